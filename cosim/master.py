@@ -229,11 +229,10 @@ class Iterative(Coupling):
     repeating it with values from the end of the step would make it act on measurements it
     has not taken yet (a non-causal controller, not the one the scenario describes).
 
-    The port contract's law is reported for the tip at the exchange point (the plant applies
-    g = gap + n.(tip - tip at the exchange)). A repeated step hands the plant the law the
-    environment reported at the previous sweep's END tip, re-based to the plant's own start
-    tip, gap <- gap - n.(tip_end - tip_start): the fixed point is the law linearised at the
-    end of the step (a linear surface reports the same law: converged at the second sweep).
+    A repeated step hands the plant the law the environment reported at the previous sweep's
+    END tip, with that tip as its law point (law_x, law_y): the plant re-bases it to its own
+    start tip (port contract), so the fixed point is the law linearised at the end of the
+    step (a linear surface reports the same law: converged at the second sweep).
     """
 
     name = "iterative"
@@ -285,51 +284,29 @@ class Iterative(Coupling):
                                       "coupling needs")
         self.states = [None] * len(self.group)
         group_keys = {n for n in names}
-        src = []
-        self.rebase = []
-        for u in self.group:
-            real_in = [c for c in master.system.connections
-                       if c.target.instance == u.name and c.target.type == "Real"]
-            src += [master.index[c.source.key] for c in real_in
-                    if c.source.instance in group_keys]
-            pos = {c.target.name: i for i, c in enumerate(real_in)}
-            tips = [master.index.get(f"{u.name}.{k}") for k in ("tip_x", "tip_y")]
-            if all(k in pos for k in ("gap", "normal_x", "normal_y")) and None not in tips:
-                self.rebase.append((u, pos["gap"], pos["normal_x"], pos["normal_y"], *tips))
+        src = [master.index[c.source.key] for c in master.system.connections
+               if c.target.instance in group_keys and c.target.type == "Real"
+               and c.source.instance in group_keys]
         self.exchanged = np.unique(np.array(src, dtype=np.intp))
         self.previous = np.empty(len(self.exchanged))
-        self.y_start = np.empty_like(master.y)
-
-    def _rebased(self, u):
-        for v, ig, inx, iny, itx, ity in self.rebase:
-            if v is u:
-                y, y0, uu = self._y, self.y_start, u.u
-                uu[ig] -= uu[inx] * (y[itx] - y0[itx]) + uu[iny] * (y[ity] - y0[ity])
 
     def step(self, master, t, h):
-        self._y = y = master.y
+        y = master.y
         for u in self.before:
             _step_unit(master, u, t, h)
         for i, u in enumerate(self.group):
             self.states[i] = u.fmu.get_state(self.states[i])
-        self.y_start[:] = y
         for it in range(1, self.max_iterations + 1):
             np.take(y, self.exchanged, out=self.previous)
             if self.jacobi:
                 for u in self.group:
                     if u.n_in:
                         np.take(y, u.src, out=u.u)
-                        if it > 1:
-                            self._rebased(u)
                 for u in self.group:
                     _step_unit(master, u, t, h, take=False)
             else:
                 for u in self.group:
-                    if u.n_in:
-                        np.take(y, u.src, out=u.u)
-                        if it > 1:
-                            self._rebased(u)
-                    _step_unit(master, u, t, h, take=False)
+                    _step_unit(master, u, t, h)
             now = y[self.exchanged]
             if it > 1 and np.all(np.abs(now - self.previous)
                                  <= self.tolerance * np.maximum(1.0, np.abs(now))):

@@ -14,7 +14,11 @@ whole run):
   seconds per wall-clock second (> 1: faster than real time);
 - ``window`` [s]: the error window actually used (clipped to the time reached);
 - ``contact_lost_at`` [s]: the first recorded time after ``[expect] contact_after`` at
-  which the contact signal is at or below the threshold (None: contact kept).
+  which the contact signal is at or below the threshold (None: contact kept);
+- ``contact_fraction`` [1]: of the loaded points, the fraction in contact (contact signal
+  above the threshold): 1 when the contact holds wherever a force is asked for, lower when
+  it chatters. Loaded: desired force above the contact threshold, from ``[expect]
+  contact_after`` (the scenario's loaded phase) or else from the window's start, to the end.
 """
 from __future__ import annotations
 
@@ -31,7 +35,7 @@ UNITS = {
     "max_force_error": "N", "rms_force_error": "N", "max_position_error": "m",
     "rms_position_error": "m", "max_deflection": "rad", "max_penetration": "m",
     "max_force_actual": "N", "max_force_desired": "N", "wall_time_s": "s",
-    "real_time_factor": "1",
+    "real_time_factor": "1", "contact_fraction": "1",
 }
 
 
@@ -73,6 +77,12 @@ def compute(result, spec: Optional[MetricsSpec] = None, contact_after: Optional[
     rtf = result.real_time_factor
     out["real_time_factor"] = float(rtf) if math.isfinite(rtf) else None
     ca = contact_after if contact_after is not None else sc.expect.contact_after
+    out["contact_fraction"] = None
+    if "contact" in cols and "force_desired" in cols:
+        thr = spec.contact_threshold
+        loaded = (t >= (a if ca is None else ca) - eps) & (np.abs(cols["force_desired"]) > thr)
+        if loaded.any():
+            out["contact_fraction"] = float(np.mean(cols["contact"][loaded] > thr))
     out["contact_lost_at"] = None
     if ca is not None and "contact" in cols:
         after = t >= ca - 1e-9

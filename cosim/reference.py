@@ -308,12 +308,23 @@ class Reference:
 
     order: the stepping order of the instances (default: the master's rule, declaration order
     with each direct-feedthrough instance after the instances feeding it).
+    algorithm: the master's exchange, which sets what each instance sees (default: the
+    scenario's). "gauss-seidel": each instance sees the newest outputs of those stepped
+    before it (the controller samples the plant at t_k+1). "jacobi": every instance sees the
+    outputs of the communication point t_k only: the controller samples the plant at t_k
+    and its torques act one step later, and the environment's groove and outputs follow the
+    tip at t_k, as in any Jacobi importer. That delay belongs to the system the master
+    runs, not to its coupling error, so the reference has it too.
     """
 
     def __init__(self, scenario: Scenario, options: Optional[SolverOptions] = None,
-                 order: Optional[Sequence[str]] = None):
+                 order: Optional[Sequence[str]] = None, algorithm: Optional[str] = None):
         self.scenario = sc = scenario
         self.options = options or SolverOptions()
+        self.algorithm = algorithm or sc.simulation.algorithm
+        if self.algorithm not in ("gauss-seidel", "jacobi"):
+            raise ReferenceError(f"{sc.where}: simulation.algorithm: the reference knows "
+                                 f"'gauss-seidel' and 'jacobi', not {self.algorithm!r}")
         roles: Dict[str, str] = {}
         idents: Dict[str, str] = {}
         for inst in sc.instances:
@@ -449,9 +460,11 @@ class Reference:
         jac = d.jacobian if opts.jacobian and opts.method in ("LSODA", "BDF", "Radau") else None
         n = self.model.n
 
-        def record(row):
+        jacobi = self.algorithm == "jacobi"
+
+        def record(row, env_in):
             out = self.plant.outputs
-            rep = self._env_report(out)
+            rep = self._env_report(env_in)
             data[row, :len(OUTPUT_NAMES)] = [out[k] for k in OUTPUT_NAMES]
             j = len(OUTPUT_NAMES)
             data[row, j:j + len(ctrl_real_out)] = [getattr(ctrl, k) for k in ctrl_real_out]
@@ -459,7 +472,7 @@ class Reference:
             data[row, j:] = [float(getattr(rep, k)) for k in _ENV_OUT]
 
         self._plant_outputs()
-        record(0)
+        record(0, self.plant.outputs)
         setup_s = time.perf_counter() - t_setup
         bar = None
         if progress:
@@ -473,9 +486,14 @@ class Reference:
         try:
             for k in range(n_steps):
                 t = sim.start + k * h
+                # what the controller and the environment read: the plant's outputs at t_k
+                # (Jacobi) or its newest (Gauss-Seidel, the plant stepped before them)
+                seen = dict(self.plant.outputs) if jacobi else self.plant.outputs
+                tau = np.array([getattr(ctrl, x) for x in _TAU], dtype=float)
                 for name in self.order:
                     if name == pn:
-                        d.tau = np.array([getattr(ctrl, x) for x in _TAU], dtype=float)
+                        d.tau = tau if jacobi else \
+                            np.array([getattr(ctrl, x) for x in _TAU], dtype=float)
                         x0 = np.concatenate((self.q, self.qd))
                         sol = solve_ivp(d.rhs, (t, t + h), x0, method=opts.method,
                                         rtol=opts.rtol, atol=opts.atol,
@@ -490,18 +508,16 @@ class Reference:
                         self.q, self.qd = dyn.project(self.model, x[:n], x[n:])
                         self._plant_outputs()
                     elif name == cn:
-                        out = self.plant.outputs
                         for x_ in _THETA + _FT:
-                            setattr(ctrl, x_, float(out[x_]))
+                            setattr(ctrl, x_, float(seen[x_]))
                         ctrl.log_queue.clear()  # its messages of this sample only
                         if not ctrl.do_step(t, h):
                             raise _Failed(_slave_failure(cn, ctrl, t))
                     else:  # the environment: the groove cut by the tip's motion over the step
-                        out = self.plant.outputs
-                        r_now = (out["tip_x"], out["tip_y"])
+                        r_now = (seen["tip_x"], seen["tip_y"])
                         advance_state(self.env_params, self.env_state, r_last, r_now)
                         r_last = r_now
-                record(k + 1)
+                record(k + 1, seen)
                 k_done = k + 1
                 if bar is not None:
                     bar.update(1)
@@ -522,7 +538,8 @@ class Reference:
             scenario=sc, names=names, units=units, time=times[:k_done + 1].copy(),
             data=data[:k_done + 1].copy(), status="completed" if error is None else "failed",
             error=error, t_end=sim.start + k_done * h, wall_time_s=wall, setup_time_s=setup_s,
-            order=list(self.order), algorithm=f"solve_ivp {opts.method} rtol {opts.rtol:g}",
+            order=list(self.order),
+            algorithm=f"solve_ivp {opts.method} rtol {opts.rtol:g}, {self.algorithm} sampling",
             coupling="monolithic")
 
 
@@ -541,6 +558,7 @@ def _unit(slave, name: str) -> Optional[str]:
 
 
 def run_reference(scenario: Scenario, options: Optional[SolverOptions] = None,
-                  order: Optional[Sequence[str]] = None, progress: bool = False):
+                  order: Optional[Sequence[str]] = None, progress: bool = False,
+                  algorithm: Optional[str] = None):
     """Run the monolithic reference of `scenario` (module docstring); a RunResult."""
-    return Reference(scenario, options, order).run(progress=progress)
+    return Reference(scenario, options, order, algorithm).run(progress=progress)

@@ -207,6 +207,32 @@ def stepping_order(names: Sequence[str], fmus: Mapping[str, Fmu],
     return order, warnings
 
 
+def _law_point_fallback(names, fmus, conns: Dict[str, Connection], constant_keys) -> List[str]:
+    """An instance that receives a contact law (its ``gap`` input is connected) but whose
+    law point inputs ``law_x``, ``law_y`` nothing drives (an environment from before the
+    port contract had them): connect them from its own ``tip_x``, ``tip_y``, the tip such a
+    law refers to under Gauss-Seidel with the environment stepped after the plant. The plant
+    then re-bases nothing, as before the law point existed. Returns the warnings."""
+    warnings = []
+    for n in names:
+        v = fmus[n].variables
+        keys = [f"{n}.law_x", f"{n}.law_y"]
+        if not all(k in v and v[k].causality == "input" for k in ("law_x", "law_y")) \
+                or f"{n}.gap" not in conns or any(k in conns or k in constant_keys for k in keys):
+            continue
+        if not all(k in v and v[k].causality == "output" for k in ("tip_x", "tip_y")):
+            continue
+        for var in ("x", "y"):
+            conns[f"{n}.law_{var}"] = Connection(Port(n, f"tip_{var}", v[f"tip_{var}"]),
+                                                 Port(n, f"law_{var}", v[f"law_{var}"]), False)
+        src = conns[f"{n}.gap"].source.instance
+        warnings.append(f"{src} reports no law point (law_x, law_y): {n}.law_x, law_y are "
+                        f"connected from {n}.tip_x, tip_y, right under Gauss-Seidel with {src} "
+                        f"stepped after {n}; under Jacobi its law is one step stale "
+                        "(DESIGN.md Section 3)")
+    return warnings
+
+
 def default_record(scenario: Scenario, fmus: Mapping[str, Fmu]) -> List[str]:
     """Without [record]: the scored variables and every Real output of every instance."""
     keys = []
@@ -294,6 +320,7 @@ def build_system(scenario: Scenario, builder: Optional[Callable] = None,
                     problems.append((f"connections.{n}.{v.name}",
                                      f"input {n}.{v.name} matches the outputs "
                                      f"{', '.join(p.key for p in srcs)}; connect it explicitly"))
+    fallback_warnings = _law_point_fallback(names, fmus, conns, constant_keys)
     for c in conns.values():
         where = f"connections.{c.target.key}"
         if c.source.type != c.target.type:
@@ -362,6 +389,7 @@ def build_system(scenario: Scenario, builder: Optional[Callable] = None,
 
     connections = list(conns.values())
     order, warnings = stepping_order(names, fmus, connections)
+    warnings = fallback_warnings + warnings
     system = System(scenario, fmus, connections, order, record, metric_ports, params, warnings,
                     constants=constants)
     system.unconnected = [p.key for p in system.unconnected_inputs()]

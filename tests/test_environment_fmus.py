@@ -7,7 +7,7 @@ import pytest
 from fmpy import read_model_description, simulate_fmu
 from fmpy.validation import validate_fmu
 
-from fmus.environment.contact import (advance_state, cut_area, deformable_params, evaluate,
+from fmus.environment.contact import (ContactReport, advance_state, cut_area, deformable_params, evaluate,
                                       new_state, nonuniform_params, rigid_params)
 
 pytestmark = pytest.mark.fmu
@@ -79,8 +79,9 @@ def test_pressed_sliding_run_matches_the_model(built_fmus, name):
         i = max(j - 1, 0)
         ref.append(evaluate(p, st, x[i], y[i], v, vy[i]) + (cut_area(p, st),))
     ref = np.array(ref, dtype=float).T
-    cols = dict(force_normal=9, force_tangential=12, gap=0, stiffness=3, groove_depth=14,
-                cut_area=15)
+    fields = ContactReport._fields + ("cut_area",)
+    cols = {n: fields.index(n) for n in ("force_normal", "force_tangential", "gap", "stiffness",
+                                         "groove_depth", "cut_area")}
     for name_, c in cols.items():
         np.testing.assert_allclose(res[name_], ref[c], rtol=1e-9, atol=1e-13, err_msg=name_)
     assert res["force_normal"][-1] > 0.0

@@ -175,7 +175,7 @@ def test_state_roundtrip_includes_internal_arrays():
 def test_port_table_matches_design_contract():
     env_in = ["tip_x", "tip_y", "tip_vx", "tip_vy"]
     law = ["gap", "normal_x", "normal_y", "stiffness", "damping", "friction_coefficient",
-           "cutting_force"]
+           "cutting_force", "law_x", "law_y"]   # DESIGN.md Section 4, with the law's point
     assert port_names("environment", "input") == env_in
     assert port_names("environment", "output", extras=False) == law + [
         "force_x", "force_y", "force_normal", "in_contact"]
@@ -251,3 +251,4 @@ def test_feedthrough_outputs_follow_inputs_without_a_step():
     d.exit_initialization_mode()
     d.set_real([_vr(d, "x")], [5.0])
     assert d.get_real([_vr(d, "z")]) == [0.5]
+

@@ -74,7 +74,8 @@ def test_built_fmu_in_contact_matches_the_model_layer(plant_fmu, fmu_slave):
         law = ContactLaw(gap=ref.outputs["tip_y"] - surface_y, normal_x=0.0, normal_y=1.0,
                          stiffness=1e5, damping=5.0, friction_coefficient=0.2)
         s.set(tau1=tau[0], tau2=tau[1], tau3=tau[2], tau4=tau[3], gap=law.gap, normal_x=0.0,
-              normal_y=1.0, stiffness=1e5, damping=5.0, friction_coefficient=0.2)
+              normal_y=1.0, stiffness=1e5, damping=5.0, friction_coefficient=0.2,
+              law_x=ref.outputs["tip_x"], law_y=ref.outputs["tip_y"])  # the law at the tip
         assert s.step(t, H) == 0, s.errors()
         ref.step(tau, law, H)
         t += H

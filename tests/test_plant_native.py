@@ -229,6 +229,7 @@ def test_slave_steps_with_c_and_matches_the_model_layer():
         (s.tau1, s.tau2, s.tau3, s.tau4) = (-0.03, 0.02, -0.015, 0.005)
         (s.gap, s.normal_x, s.normal_y, s.stiffness, s.damping, s.friction_coefficient,
          s.cutting_force) = law
+        s.law_x, s.law_y = ref.outputs["tip_x"], ref.outputs["tip_y"]  # the law at the tip
         s.step(i * H, H)
         ref.step((-0.03, 0.02, -0.015, 0.005), law, H)
     assert ref.outputs["contact_force_y"] > 0.0

@@ -53,7 +53,28 @@ from pythonfmu.default_experiment import DefaultExperiment
 from pythonfmu.enums import Fmi2Causality, Fmi2Initial, Fmi2Status, Fmi2Variability
 from pythonfmu.variables import Boolean, Integer, Real, String
 
-__all__ = ["ModelError", "SlaveBase", "VariableInfo"]
+__all__ = ["ModelError", "SlaveBase", "VariableInfo", "snapped_step"]
+
+#: ticks per second of the FMUs' clock: a step size is taken to the nearest picosecond
+STEP_TICKS = 1e12
+
+
+def snapped_step(h: float) -> float:
+    """The communication step size h [s] as the models use it: to the nearest picosecond.
+
+    Why: importers compute the same step differently in its last bits. libcosim counts time
+    in integer nanoseconds and hands over the difference of two time points as doubles (a
+    2 ms step arrives as 0.0019999999999999983 s at t = 0.016 s), cosim as the literal 0.002.
+    The closed loop with quantised encoders amplifies a one-ulp difference into a different
+    run (1e-5 m apart within 2 s), so without this the same FMUs would give different
+    results in different masters. Non-positive or non-finite h is returned as it is, for the
+    models' own checks to name it."""
+    if not (h > 0.0 and math.isfinite(h)):
+        return h
+    # dividing the integer tick count (exact in a double up to 9e3 s) rounds correctly, so
+    # 0.002 s is the same double as the literal 0.002 whoever computed it
+    snapped = round(h * STEP_TICKS) / STEP_TICKS
+    return snapped if snapped > 0.0 else h
 
 
 class ModelError(ValueError):
@@ -460,7 +481,7 @@ class SlaveBase(Fmi2Slave):
                 if self._error is not None:
                     return False
             self._check_finite(self._real_inputs, "input")
-            self.step(current_time, step_size)
+            self.step(current_time, snapped_step(step_size))
             self._inputs_dirty = False  # step() computed the outputs from these inputs
             self._check_finite(self._real_outputs, "output")
         except Exception as exc:  # noqa: BLE001 - nothing may reach pythonfmu

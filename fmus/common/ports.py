@@ -60,6 +60,12 @@ _CONTACT_LAW = [
     _p("friction_coefficient", None, "1", "Coulomb friction coefficient between tool and surface"),
     _p("cutting_force", None, "N", "tangential cutting resistance while the tool penetrates "
        "and slides (opposes sliding)"),
+    # the point the law refers to (DESIGN.md Section 3): the plant re-bases the law from it to
+    # its own tip, so that a law one exchange old (any Jacobi master) costs second order only
+    _p("law_x", None, "m", "x of the tip position at which the reported contact law was "
+       "evaluated (the law's linearisation point)"),
+    _p("law_y", None, "m", "y of the tip position at which the reported contact law was "
+       "evaluated (the law's linearisation point)"),
 ]
 _TIP = [
     _p("tip_x", None, "m", "tool tip position x in the base frame"),
@@ -138,3 +144,27 @@ def port_names(kind: str, causality: str | None = None, *, extras: bool = True):
 
 def units_of(kind: str) -> Dict[str, str | None]:
     return {p.name: p.unit for p in ports_for(kind)}
+
+
+def markdown_table() -> str:
+    """The port contract as the README's table (``python -m fmus.common.ports``): one row
+    per FMU kind, its inputs and outputs with units; project extras marked with a star."""
+    kinds = {"plant": "`FlexibleManipulator`", "controller": "`HybridController`",
+             "environment": "`RigidEnvironment`, `DeformableEnvironment`, "
+                            "`NonuniformEnvironment`"}
+
+    def cell(kind, causality):
+        parts = []
+        for p in ports_for(kind):
+            if p.causality == causality:
+                unit = f" [{p.unit}]" if p.unit and p.unit != "1" else ""
+                parts.append(f"`{p.name}`{unit}{'' if p.contract else ' *'}")
+        return ", ".join(parts)
+
+    lines = ["| FMU (model identifier) | inputs | outputs |", "|---|---|---|"]
+    lines += [f"| {kinds[k]} | {cell(k, 'input')} | {cell(k, 'output')} |" for k in KINDS]
+    return "\n".join(lines)
+
+
+if __name__ == "__main__":
+    print(markdown_table())

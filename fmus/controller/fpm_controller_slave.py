@@ -274,14 +274,18 @@ class HybridController(SlaveBase):
             self._check_step_size(h)
         if self._t_first is None:
             self._t_first = t
-        if t < self._t_first + self._k * self.law.p.Ts - 0.5 * h:
+        t_sample = self._t_first + self._k * self.law.p.Ts
+        if t < t_sample - 0.5 * h:
             return  # between samples: outputs held
         try:
+            # the sample's time from the controller's own clock, not the importer's t: masters
+            # count time differently (libcosim in integer nanoseconds, cosim as start + k h),
+            # and the trajectories must not differ by their rounding between importers
             out = self.law.sample_values(
-                t, _READINGS(self), self.x_ref if self.use_external_x_ref else None,
+                t_sample, _READINGS(self), self.x_ref if self.use_external_x_ref else None,
                 self.force_ref if self.use_external_force_ref else None)
         except ValueError as e:
-            raise ModelError(f"sample at t = {t:.6g} s: {e}") from None
+            raise ModelError(f"sample at t = {t_sample:.6g} s: {e}") from None
         self._k += 1
         # tau1..tau4 and the estimates in one update (this runs every sample)
         self.__dict__.update(zip(_SAMPLE_NAMES, out))

@@ -603,6 +603,8 @@ class ContactReport(NamedTuple):
     force_tangential: float      # [N] along the tangent t (friction + cutting)
     surface_position: float      # [m] s of the tip
     groove_depth: float          # [m] at the tip
+    law_x: float                 # [m] the tip position the law (gap ... cutting_force)
+    law_y: float                 # [m] was evaluated at: the plant re-bases it from here
 
 
 def evaluate(params: EnvironmentParams, state: ContactState, x: float, y: float,
@@ -623,7 +625,7 @@ def evaluate(params: EnvironmentParams, state: ContactState, x: float, y: float,
         k0 = law.elastic(0.0, s, g)[1]
         b0 = law.damping_of(0.0)
         return ContactReport(h_loc, sf.nx, sf.ny, k0, b0, mu, 0.0, 0.0, 0.0, 0.0, False, 0.0,
-                             0.0, s, g)
+                             0.0, s, g, x, y)
     delta = -h_loc
     f_el, k = law.elastic(delta, s, g)
     b = law.damping_of(f_el)
@@ -638,7 +640,7 @@ def evaluate(params: EnvironmentParams, state: ContactState, x: float, y: float,
     ft = 0.0 - (mu * fn + f_cut) * math.tanh(vt / fr.v_reg)
     return ContactReport(gap, sf.nx, sf.ny, k, b, mu, f_cut,
                          sf.nx * fn + sf.tx * ft, sf.ny * fn + sf.ty * ft, fn, True, delta,
-                         ft, s, g)
+                         ft, s, g, x, y)
 
 
 def contact_wrench(params: EnvironmentParams, state: ContactState,

@@ -199,7 +199,8 @@ class EnvironmentSlave:
     def _last_report(self) -> ContactReport:
         if self._report is None:  # nothing valid yet: apart, no force
             self._report = ContactReport(0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
-                                         False, 0.0, 0.0, 0.0, 0.0)
+                                         False, 0.0, 0.0, 0.0, 0.0, self.surface_x,
+                                         self.surface_y)
         return self._report
 
     def _cut_area(self) -> float:

@@ -62,8 +62,6 @@ _INT = (
 _DEFAULTS = PlantParams()
 _WARNED = False  # the warning that the C step is unavailable was logged
 _TAU = ("tau1", "tau2", "tau3", "tau4")
-_LAW = ("gap", "normal_x", "normal_y", "stiffness", "damping", "friction_coefficient",
-        "cutting_force")
 
 
 class FlexibleManipulator(SlaveBase):
@@ -103,6 +101,8 @@ class FlexibleManipulator(SlaveBase):
         self.gap, self.normal_y = 1.0, 1.0
         self.plant = Plant(defaults)
         self._copy_outputs()
+        # the law point starts at the initial tip: an unconnected law is at the plant's tip
+        self.law_x, self.law_y = self.tip_x, self.tip_y
         self.add_ports("plant")
 
     def _params(self) -> PlantParams:
@@ -131,7 +131,8 @@ class FlexibleManipulator(SlaveBase):
         plant = self.plant
         plant.step_values(self.tau1, self.tau2, self.tau3, self.tau4, self.gap, self.normal_x,
                           self.normal_y, self.stiffness, self.damping,
-                          self.friction_coefficient, self.cutting_force, h)
+                          self.friction_coefficient, self.cutting_force, h, self.law_x,
+                          self.law_y)
         self.__dict__.update(plant.outputs)
 
     def get_internal_state(self):

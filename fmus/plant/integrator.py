@@ -99,6 +99,34 @@ class ContactLaw(NamedTuple):
         return self
 
 
+def rebased_gap(gap: float, normal_x: float, normal_y: float, stiffness: float,
+                law_x: float, law_y: float, tip_x: float, tip_y: float) -> float:
+    """The law's gap moved from the point it was evaluated at, (law_x, law_y) [m], to the tip
+    at the step's start, (tip_x, tip_y) [m]: gap + n . (tip - law point), n the unit normal.
+
+    Why (DESIGN.md Section 3): the environment linearises its law about the tip it was given.
+    Under Gauss-Seidel (environment after plant) that is this step's start tip and the
+    correction is exactly zero; under Jacobi it is the tip one exchange earlier, and without
+    the correction the plant would integrate a gap stale by the tip's motion over a step
+    (tens of mN at 1e5 N/m: the contact chatters). With it, a law one exchange old errs at
+    second order in that motion only (the law's curvature: a nonlinear stiffness, a curved
+    groove). The law's force is -k (gap + n . dr), so re-basing the gap alone re-bases it to
+    first order; the tangent terms (k, c, mu, cutting force) are kept as reported.
+    Raises ModelError for a non-finite law point."""
+    if not (math.isfinite(law_x) and math.isfinite(law_y)):
+        name, v = ("law_x", law_x) if not math.isfinite(law_x) else ("law_y", law_y)
+        raise ModelError(f"contact input {name} = {v!r} is not finite")
+    if not stiffness > 0.0:
+        return gap  # no contact law: nothing to move (and the normal may be unset)
+    dx, dy = tip_x - law_x, tip_y - law_y
+    if dx == 0.0 and dy == 0.0:
+        return gap  # Gauss-Seidel: the law is at this tip already (bit for bit as reported)
+    norm = math.hypot(normal_x, normal_y)
+    if not norm > 0.0:
+        return gap  # ContactLaw.checked() refuses this normal, naming it
+    return gap + (normal_x * dx + normal_y * dy) / norm
+
+
 def force_on_tool(law: ContactLaw, g: float, gdot: float, v_t: float, v_reg: float):
     """The port contract's law in closed form: (f_n, f_t) [N] along the normal n and the
     tangent t = (-n_y, n_x) for the gap g [m], gap rate gdot [m/s] and sliding velocity
