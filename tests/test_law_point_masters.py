@@ -1,0 +1,154 @@
+"""The same physics in any master (issue 11): Gauss-Seidel, Jacobi and libcosim.
+
+- an environment without the law point ports still runs under Gauss-Seidel, as before;
+- the naive law (not re-based) under Jacobi is caught by the divergence check;
+- Jacobi runs every shipped scenario within its [expect] bounds, contact kept;
+- libcosim, a master we did not write, connected by the port contract alone with every
+  parameter at its default, equals `cosim run rigid-30s --algorithm jacobi` at every
+  communication point and stays within rigid-30s's bounds; so does the README's example.
+"""
+import json
+import os
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from cosim import cli
+from cosim.build import SLAVES
+from cosim.master import run_system
+from cosim.results import read_csv
+from cosim.scenario import load, resolve, shipped
+from cosim.system import build_system
+from fixtures.master.standins import build_standins, scenario_text
+
+ROOT = Path(__file__).resolve().parents[1]
+pytestmark = pytest.mark.fmu
+
+
+@pytest.fixture(scope="module")
+def fmu_dir(built_fmus):
+    paths = {n: built_fmus.path(n) for n in SLAVES}
+    return next(iter(paths.values())).parent
+
+
+# ---------------------------------------------------------------------------- stand-ins
+def test_an_environment_without_the_law_point_runs_as_before_under_gauss_seidel(tmp_path):
+    fmus = build_standins()
+    runs = {}
+    for env in ("StandInWall", "StandInLegacyWall"):
+        f = tmp_path / f"{env}.toml"
+        f.write_text(scenario_text(fmus, environment=env, stop=0.3))
+        system = build_system(load(f))
+        runs[env] = (system, run_system(system))
+    legacy, result = runs["StandInLegacyWall"]
+    by_target = {c.target.key: c.source.key for c in legacy.connections}
+    assert by_target["plant.law_x"] == "plant.tip_x" and by_target["plant.law_y"] == "plant.tip_y"
+    assert any("reports no law point" in w and "Jacobi" in w for w in legacy.warnings), \
+        legacy.warnings
+    assert result.completed
+    new = runs["StandInWall"][1]
+    assert runs["StandInWall"][0].warnings == []
+    for key in ("plant.tip_x", "plant.tip_y", "environment.force_normal"):
+        assert np.array_equal(result.column(key), new.column(key)), key
+
+
+def test_a_connected_law_point_is_not_replaced(tmp_path):
+    fmus = build_standins()
+    f = tmp_path / "own.toml"
+    f.write_text(scenario_text(fmus, environment="StandInLegacyWall", stop=0.1,
+                               connections='"plant.law_x" = "plant.tip_y"'))
+    system = build_system(load(f))
+    by_target = {c.target.key: c.source.key for c in system.connections}
+    assert by_target["plant.law_x"] == "plant.tip_y"   # as written (wrong, but the user's)
+    assert "plant.law_y" not in by_target               # only a full pair is supplied
+
+
+# ---------------------------------------------------------------------------- real FMUs
+def test_the_naive_law_under_jacobi_is_caught(fmu_dir, tmp_path):
+    """The law point taken from the plant's own tip (what an environment without the ports
+    gets) is one exchange stale under Jacobi: the run diverges and the master stops it."""
+    sc = resolve("rigid-30s")
+    text = sc.source.read_text().replace("[record]", '''[connections]
+"plant.law_x" = "plant.tip_x"
+"plant.law_y" = "plant.tip_y"
+
+[record]''')
+    f = tmp_path / "rigid-naive-jacobi.toml"
+    f.write_text(text.replace('algorithm = "gauss-seidel"', 'algorithm = "jacobi"'))
+    result = run_system(build_system(load(f), fmu_dir=fmu_dir))
+    assert result.status == "failed"
+    assert "divergence check" in result.error, result.error
+    assert result.t_end < 0.2, result.t_end
+    assert np.all(np.isfinite(result.data))
+
+
+@pytest.fixture(scope="module")
+def jacobi_checks(fmu_dir, tmp_path_factory):
+    out = tmp_path_factory.mktemp("jacobi")
+    status = cli.main(["check", "--fmus", str(fmu_dir), "--out", str(out), "--quiet",
+                       "--algorithm", "jacobi"])
+    return status, {n: json.loads((out / f"{n}.json").read_text()) for n in shipped()}, out
+
+
+def test_jacobi_runs_every_shipped_scenario_within_its_bounds(jacobi_checks):
+    status, docs, _ = jacobi_checks
+    report = {n: (d["status"], d["expect"]["failed"]) for n, d in docs.items()}
+    assert status == 0, report
+    for name, d in docs.items():
+        assert d["status"] == "completed" and d["expect"]["passed"], report
+        assert d["metrics"]["contact_lost_at"] is None, name
+        # contact at every loaded point of the loaded phase (from [expect] contact_after)
+        assert d["metrics"]["contact_fraction"] == 1.0, (name, d["metrics"])
+
+
+# ---------------------------------------------------------------------------- libcosim
+def _subprocess(args, cwd):
+    env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    return subprocess.run([sys.executable, *args], cwd=cwd, env=env, capture_output=True,
+                          text=True, timeout=600)
+
+
+def test_libcosim_equals_cosim_jacobi_on_rigid_30s_and_keeps_its_bounds(fmu_dir, jacobi_checks,
+                                                                         tmp_path):
+    pytest.importorskip("libcosimpy")
+    run = _subprocess(["-m", "cosim.interop.libcosim", "rigid-30s", "--fmus", str(fmu_dir),
+                       "--out", str(tmp_path)], cwd=tmp_path)
+    assert run.returncode == 0, run.stdout + run.stderr
+    doc = json.loads((tmp_path / "rigid-30s.json").read_text())
+    assert doc["status"] == "completed" and doc["expect"]["passed"], doc["expect"]
+    assert doc["metrics"]["contact_fraction"] == 1.0
+    lc_names, _, t_lc, lc = read_csv(tmp_path / "rigid-30s.csv")
+    co_names, _, t_co, co = read_csv(jacobi_checks[2] / "rigid-30s.csv")
+    assert len(t_lc) == 15000 and np.allclose(t_lc, t_co[1:], atol=1e-12)  # libcosim: no t=0 row
+    names = [n for n in lc_names if n in co_names]
+    assert "environment.force_normal" in names and "plant.tip_x" in names
+    for n in names:
+        a, b = lc[:, lc_names.index(n)], co[1:, co_names.index(n)]
+        assert np.max(np.abs(a - b)) <= 1e-9, n
+
+
+def test_the_readme_libcosim_example_reproduces_rigid_30s(fmu_dir, jacobi_checks, tmp_path):
+    pytest.importorskip("libcosimpy")
+    readme = (ROOT / "README.md").read_text()
+    m = re.search(r"<!-- libcosim-example[^>]*-->\s*```python\n(.*?)```", readme, re.S)
+    assert m, "README: no libcosim example after '<!-- libcosim-example -->'"
+    code = m.group(1)
+    (tmp_path / "build").mkdir()
+    (tmp_path / "build" / "fmus").symlink_to(fmu_dir)
+    dump = "\nimport json, os\njson.dump(force, open('force.json', 'w'))\nos._exit(0)\n"
+    (tmp_path / "example.py").write_text(code + dump)
+    run = _subprocess(["example.py"], cwd=tmp_path)
+    assert run.returncode == 0, run.stdout + run.stderr
+    force = np.array(json.loads((tmp_path / "force.json").read_text()))
+    co_names, _, _, co = read_csv(jacobi_checks[2] / "rigid-30s.csv")
+    ref = co[1:, co_names.index("environment.force_normal")]
+    assert len(force) == len(ref) == 15000
+    assert np.max(np.abs(force - ref)) <= 1e-9
+    printed = re.search(r"t = 8 s: ([0-9.]+) N", run.stdout)
+    assert printed and printed.group(1) == f"{ref[3999]:.4f}", run.stdout
+    claimed = re.search(r"It prints ([0-9.]+) N", readme)
+    assert claimed and claimed.group(1) == printed.group(1), "README: the printed force"
