@@ -152,3 +152,34 @@ def test_the_readme_libcosim_example_reproduces_rigid_30s(fmu_dir, jacobi_checks
     assert printed and printed.group(1) == f"{ref[3999]:.4f}", run.stdout
     claimed = re.search(r"It prints ([0-9.]+) N", readme)
     assert claimed and claimed.group(1) == printed.group(1), "README: the printed force"
+
+
+# ---------------------------------------------------------------------------- fidelity
+@pytest.mark.parametrize("k", [1e2, 1e3, 1e4, 1e5, 1e6])
+def test_jacobi_is_stable_on_rigid_30s_at_every_stiffness_nothing_tuned(fmu_dir, k):
+    from cosim import metrics as M
+    sc = resolve("rigid-30s").with_simulation(algorithm="jacobi").with_parameters(
+        {"environment.k_contact": k})
+    result = run_system(build_system(sc, fmu_dir=fmu_dir))
+    m = M.compute(result)
+    assert result.completed, result.error               # no divergence stop
+    assert m["contact_lost_at"] is None and m["contact_fraction"] == 1.0, m
+    # the penetration the peak force needs on this stiffness, not more (first touch aside)
+    assert m["max_penetration"] < 2.0 * m["max_force_desired"] / k + 1e-7, m
+    assert m["max_force_actual"] < 2.0 * m["max_force_desired"], m
+
+
+@pytest.mark.parametrize("name, stop", [("rigid-15s", 3.0), ("deformable-15s", 9.5)])
+def test_jacobi_agrees_with_the_reference_sampled_as_jacobi(fmu_dir, name, stop):
+    """Issue 6's bounds (1 % of the peak desired force, 0.05 mm) under Jacobi, against the
+    reference whose controller and environment see the plant at t_k as Jacobi does; the
+    deformable body through the return over the end of its slit."""
+    import dataclasses
+
+    from cosim import fidelity as F
+    sc = resolve(name).with_simulation(stop=stop, algorithm="jacobi")
+    sc = dataclasses.replace(sc, metrics=dataclasses.replace(sc.metrics, window=(1.0, stop)))
+    c = F.compare(sc, fmu_dir=fmu_dir)
+    assert "jacobi sampling" in c.reference.algorithm
+    assert c.passed, c.failures()
+    assert c.window["max_force_difference"] < 0.5 * c.bounds["max_force_difference"], c.window
