@@ -13,6 +13,7 @@ import argparse
 import ast
 import math
 import sys
+import time
 from pathlib import Path
 from typing import List, Optional, Sequence
 
@@ -37,8 +38,17 @@ def _one_line(text: str) -> str:
 
 # ---------------------------------------------------------------------------- helpers
 def _load(args, name: str):
-    sc = scenario_mod.resolve(name)
-    env = getattr(args, "environment", None)
+    return vary(scenario_mod.resolve(name), environment=getattr(args, "environment", None),
+                sets=getattr(args, "set", None) or (), stop=getattr(args, "stop", None),
+                algorithm=getattr(args, "algorithm", None),
+                coupling=getattr(args, "coupling", None))
+
+
+def vary(sc, *, environment=None, sets=(), stop=None, algorithm=None, coupling=None):
+    """The scenario with the command-line variations applied (the options of run and
+    check: --environment, --set, --stop, --algorithm, --coupling); a shorter stop clips
+    the error window to it. Raise ScenarioError."""
+    env = environment
     if env:
         from .system import ENVIRONMENTS
         if env in ENVIRONMENTS:
@@ -51,16 +61,15 @@ def _load(args, name: str):
         else:
             raise ScenarioError(f"--environment {env}: expected one of "
                                 f"{', '.join(ENVIRONMENTS)} or the path of a .fmu file")
-    sets = getattr(args, "set", None) or []
     if sets:
         sc = sc.with_parameters(dict(scenario_mod.parse_assignment(s) for s in sets))
     changes = {}
-    if getattr(args, "stop", None) is not None:
-        changes["stop"] = args.stop
-    if getattr(args, "algorithm", None):
-        changes["algorithm"] = args.algorithm
-    if getattr(args, "coupling", None):
-        changes["coupling"] = args.coupling
+    if stop is not None:
+        changes["stop"] = stop
+    if algorithm:
+        changes["algorithm"] = algorithm
+    if coupling:
+        changes["coupling"] = coupling
     if changes:
         sc = sc.with_simulation(**changes)
         if sc.metrics.window and sc.metrics.window[1] > sc.simulation.stop:
@@ -72,14 +81,16 @@ def _load(args, name: str):
 
 
 def execute(sc, out: Optional[Path], *, plot=True, progress=True, profile=False,
-            fmu_dir=None):
-    """Check, run, score and write one scenario. Returns (result, metrics, failed, paths)."""
+            fmu_dir=None, system=None):
+    """Check, run, score and write one scenario (`system`: its checked system, if built
+    already). Returns (result, metrics, failed, paths)."""
     from . import metrics as metrics_mod
     from .master import run_system
     from .results import write_csv, write_json
     from .system import build_system
 
-    system = build_system(sc, fmu_dir=Path(fmu_dir) if fmu_dir else None)
+    if system is None:
+        system = build_system(sc, fmu_dir=Path(fmu_dir) if fmu_dir else None)
     result = run_system(system, progress=progress, profile=profile)
     m = metrics_mod.compute(result)
     failed = metrics_mod.check_expectations(result, m) if not sc.expect.empty or not result.completed else []
@@ -171,36 +182,34 @@ def cmd_run(args) -> int:
 
 
 def cmd_check(args) -> int:
+    from . import testing
     files = args.scenarios or [str(p) for p in scenario_mod.shipped().values()]
     out = Path(args.out)
     status = EXIT_OK
-    report = []
+    outcomes = []
     for f in files:
+        t0 = time.perf_counter()
         try:
             sc = _load(args, f)
-            result, m, failed, _ = execute(sc, out, plot=args.plots, progress=not args.quiet,
-                                           fmu_dir=args.fmu_dir)
-        except (ScenarioError, FmuError) as exc:
-            report.append(f"ERROR {f}: {_one_line(exc)}")
-            print(report[-1], file=sys.stderr)
-            status = max(status, EXIT_USAGE)
-            continue
-        except _build_error() as exc:
-            report.append(f"ERROR {f}: {_one_line(str(exc).splitlines()[0])}")
-            print(report[-1], file=sys.stderr)
-            status = max(status, EXIT_USAGE)
-            continue
-        if sc.expect.empty and result.completed:
-            line = f"PASS {sc.name} (no expectations)"
+        except testing.input_errors() as exc:
+            o = testing.Outcome(f, error=testing.one_line(exc), time_s=time.perf_counter() - t0)
         else:
-            line = f"{'FAIL' if failed else 'PASS'} {sc.name}"
-        print(f"{line}  [{_headline(result).split(': ', 1)[1]}]")
-        for p in failed:
-            print(f"  - {p}")
-        if failed:
+            o = testing.check(sc, f, out=out, fmu_dir=args.fmu_dir, plot=args.plots,
+                              progress=not args.quiet)
+            o.time_s = time.perf_counter() - t0  # the load counts too
+        outcomes.append(o)
+        if o.error is not None:
+            print(o.line(), file=sys.stderr)
+            status = max(status, EXIT_USAGE)
+            continue
+        print("\n".join(o.lines()))
+        if o.failed:
             status = max(status, EXIT_FAILED)
     n = len(files)
     print(f"{n} scenario{'s' * (n != 1)} checked; results in {out}")
+    if args.junit:
+        from .testing import junit
+        print(f"JUnit report: {junit.write(outcomes, args.junit)}")
     return status
 
 
@@ -314,6 +323,9 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("scenarios", nargs="*", metavar="FILE", help="default: every shipped scenario")
     _scenario_options(p, out_default="results/check")
     p.add_argument("--plots", action="store_true", help="also write the figures")
+    p.add_argument("--junit", metavar="FILE",
+                   help="also write a JUnit XML report: a testcase per scenario, a failure "
+                        "per failed bound")
     p.add_argument("--quiet", "-q", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_check)
 
