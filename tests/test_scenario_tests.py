@@ -251,6 +251,13 @@ def test_the_readme_example_folder_passes(pytester, fmus):
     r.stdout.fnmatch_lines([f"*scenarios/{n}.toml::{n} PASSED*" for n in names])
 
 
+def test_the_readme_shows_the_example_scenario_as_shipped():
+    readme = (REPO / "README.md").read_text()
+    marker = "<!-- example: examples/ci-scenarios/scenarios/rigid-soft-force-loop.toml"
+    block = readme.split(marker, 1)[1].split("```toml\n", 1)[1].split("```", 1)[0]
+    assert block == (EXAMPLE / "scenarios" / "rigid-soft-force-loop.toml").read_text()
+
+
 # ---------------------------------------------------------------------------- JUnit
 @pytest.mark.fmu
 def test_cosim_check_junit_has_a_testcase_per_scenario_and_a_failure_per_bound(tmp_path, fmus,
