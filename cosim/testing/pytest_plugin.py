@@ -17,17 +17,19 @@ message. A malformed file is a collection error with the one-line message; what 
 model descriptions can tell (a misspelled variable, a unit mismatch, a missing FMU) is an
 error at set-up with the one-line message.
 
-Options: ``--cosim-fmus DIR`` (the project FMUs from DIR/<model>.fmu; default: built once
-per session into ``<rootdir>/build/fmus/`` when their sources are newer, under a file lock,
-so pytest-xdist workers building at once take turns), ``--cosim-out DIR`` (each test's
-CSV, JSON and PNG kept in DIR, their paths in the report's ``user_properties`` and a
-report section ``cosim``), ``--cosim-stop T`` (a smoke pass: every scenario stops at T s at the
-latest, its error window clipped to it, and keeps the bounds a part of a run must keep:
-it runs to T, stable, within each upper bound on a maximum, in contact from contact_after
-on; lower and rms bounds are not judged, the report section says which). Markers: ``cosim`` on every scenario item,
-``env_<kind>`` by environment (``env_rigid``, ``env_deformable``, ``env_nonuniform``; an
-FMU given by path: its file name, lower case), ``cosim_scenario(name=...)`` by scenario
-(``-m "cosim_scenario(name='rigid-30s')"`` on pytest 8+; ``-k rigid-30s`` anywhere).
+Options (give them with ``=``: pytest picks its rootdir before it knows a plugin's
+options, and would take a separate value for a test path): ``--cosim-fmus=DIR`` (the
+project FMUs from DIR/<model>.fmu; default: built once per session into
+``<rootdir>/build/fmus/`` when their sources are newer, under a file lock, so xdist
+workers building at once take turns), ``--cosim-out=DIR`` (each test's CSV, JSON and PNG
+kept in DIR, their paths in the test's ``user_properties``, its table in the report
+section ``cosim``), ``--cosim-stop=T`` (a smoke pass, cosim.testing.shortened: every
+scenario stops at T s at the latest and keeps the bounds a part of a run must keep).
+Markers: ``cosim`` on every scenario item, ``env_<kind>`` by environment (``env_rigid``,
+``env_deformable``, ``env_nonuniform``; an FMU given by path: its file name, lower case),
+``cosim_scenario(name=...)`` by scenario (``-m "cosim_scenario(name='rigid-30s')"`` on
+pytest 8+; ``-k rigid-30s`` anywhere). There is no ``--cosim-native`` while no native
+FMU set exists.
 
 Nothing heavy is imported until a scenario file is collected: installing the project adds
 no cost to a suite that has none.
@@ -37,7 +39,7 @@ from __future__ import annotations
 import os
 import re
 from pathlib import Path
-from typing import Dict, List, Optional, Set
+from typing import List, Optional, Set
 
 import pytest
 
