@@ -234,6 +234,7 @@ def test_items_run_under_xdist_each_worker_building_the_fmus_in_turn(pytester):
 
 # ---------------------------------------------------------------------------- shipped, example
 @pytest.mark.fmu
+@pytest.mark.slow
 def test_the_shipped_scenarios_pass_as_pytest_items(pytester, fmus):
     """`pytest cosim/scenarios/`, full length: the four shipped scenarios pass; the
     contrast (meant to diverge) is a strict expected failure."""
