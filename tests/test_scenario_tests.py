@@ -11,6 +11,7 @@ first run does.
 """
 from __future__ import annotations
 
+import dataclasses
 import json
 import shutil
 import sys
@@ -170,6 +171,31 @@ def test_cosim_stop_is_a_smoke_pass_on_the_bounds_a_part_of_the_run_keeps(pytest
     r.stdout.fnmatch_lines(["*--cosim-stop 1.5: not judged on a part of the run: "
                             "max_deflection >= 0.05, contact_after = 6 s"])
     r.stdout.fnmatch_lines(["  - max_penetration = * exceeds the bound 1e-06 mm"])
+
+
+def test_a_shortened_run_keeps_the_bounds_a_part_of_the_run_must_keep():
+    from cosim.scenario import Bound, load
+    from cosim.testing import shortened
+    full = load(SCENARIO_DIR / "rigid-30s.toml")
+    sc, dropped = shortened(full, 1.5)
+    assert sc.simulation.stop == 1.5 and sc.metrics.window == (1.0, 1.5)
+    assert sc.expect.bounds == (Bound("max_force_error", None, 0.04),
+                                Bound("max_position_error", None, 6e-4),
+                                Bound("max_penetration", None, 1e-4),
+                                Bound("max_deflection", None, 0.3))
+    assert sc.expect.stable and sc.expect.contact_after is None
+    assert dropped == ["max_deflection >= 0.05", "contact_after = 6 s"]
+    # stopped before the error window opens, the windowed errors cannot be judged
+    sc, dropped = shortened(full, 0.5)
+    assert [b.metric for b in sc.expect.bounds] == ["max_penetration", "max_deflection"]
+    assert dropped[:2] == ["max_force_error", "max_position_error"]
+    # contact kept from contact_after on is judged on the part after it
+    assert shortened(full, 8.0)[0].expect.contact_after == 6.0
+    # rms bounds are not maxima; a scenario as short as the stop is left whole
+    rms = dataclasses.replace(full, expect=dataclasses.replace(
+        full.expect, bounds=(Bound("rms_force_error", None, 0.01),)))
+    assert shortened(rms, 2.0)[1] == ["rms_force_error", "contact_after = 6 s"]
+    assert shortened(full, 30.0) == (full, [])
 
 
 def test_usage_errors_of_the_options_are_one_line(pytester):
