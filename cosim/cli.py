@@ -209,7 +209,11 @@ def cmd_check(args) -> int:
     print(f"{n} scenario{'s' * (n != 1)} checked; results in {out}")
     if args.junit:
         from .testing import junit
-        print(f"JUnit report: {junit.write(outcomes, args.junit)}")
+        try:
+            print(f"JUnit report: {junit.write(outcomes, args.junit)}")
+        except OSError as exc:
+            print(f"cosim check: error: --junit {args.junit}: {_one_line(exc)}", file=sys.stderr)
+            return EXIT_USAGE
     return status
 
 

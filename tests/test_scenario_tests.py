@@ -323,3 +323,8 @@ def test_cosim_check_junit_has_a_testcase_per_scenario_and_a_failure_per_bound(t
     assert float(suite.get("time")) == pytest.approx(
         sum(float(c.get("time")) for c in cases.values()), abs=0.005)
     assert f"JUnit report: {report}" in printed
+    # a report that cannot be written: one line, exit status 2
+    status = cli.main(["check", str(tmp_path / "broken.toml"), "--out", str(tmp_path / "out"),
+                       "--junit", str(tmp_path / "broken.toml" / "x.xml")])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert status == 2 and err[-1].startswith(f"cosim check: error: --junit {tmp_path}"), err
