@@ -205,6 +205,10 @@ def test_usage_errors_of_the_options_are_one_line(pytester):
     r = pytester.runpytest(f"--cosim-fmus={pytester.path / 'nowhere'}", "-p", "no:cacheprovider")
     assert r.ret == pytest.ExitCode.USAGE_ERROR
     r.stderr.fnmatch_lines(["*--cosim-fmus */nowhere: no such folder*"])
+    # a value given after a space may have been taken for a test path: a warning says so
+    r = pytester.runpytest("--cosim-stop", "2", "-p", "no:cacheprovider")
+    r.stdout.fnmatch_lines(["*PytestConfigWarning: give --cosim-stop=VALUE: pytest chose its "
+                            "rootdir*"])
 
 
 def test_only_the_ini_folders_and_the_given_paths_are_collected(pytester):

@@ -170,10 +170,18 @@ class _lock:
 _STATE = pytest.StashKey[_State]()
 
 
+_OPTIONS = ("--cosim-fmus", "--cosim-out", "--cosim-stop")
+
+
 def pytest_configure(config):
     for m in _MARKERS:
         config.addinivalue_line("markers", m)
     config.stash[_STATE] = _State(config)
+    spaced = [a for a in config.invocation_params.args if a in _OPTIONS]
+    if spaced:  # the value may have been taken for a test path when pytest chose its rootdir
+        config.issue_config_time_warning(pytest.PytestConfigWarning(
+            f"give {spaced[0]}=VALUE: pytest chose its rootdir ({config.rootpath}) and ini "
+            f"file before it knew this option, taking its value for a test path"), stacklevel=2)
 
 
 # ---------------------------------------------------------------------------- collection
