@@ -71,7 +71,8 @@ def pytest_addoption(parser):
                 help="keep each scenario test's CSV, JSON and PNG in DIR (paths in the "
                      "report)")
     g.addoption("--cosim-stop", metavar="T", type=float, default=None,
-                help="stop every scenario at T s (a quick smoke pass)")
+                help="a quick smoke pass: stop every longer scenario at T s and judge the "
+                     "bounds a part of the run must keep")
     parser.addini("cosim_scenarios", type="paths", default=[],
                   help="folders of scenario files (*.toml with an [expect] table) to "
                        "collect as tests")
@@ -98,16 +99,11 @@ class _State:
                 raise pytest.UsageError(f"cosim_scenarios: {p}: no such folder")
             self.folders.append(p)
         self.roots = list(self.folders)
-        explicit = config.args_source == pytest.Config.ArgsSource.ARGS
-        if explicit:
-            here = Path(config.invocation_params.dir)
-            for a in config.args:
-                p = (here / a.split("::")[0]).resolve()
-                if p.exists():
-                    self.roots.append(p)
+        here = Path(config.invocation_params.dir)
+        given = [(here / a.split("::")[0]).resolve() for a in config.args]
+        if config.args_source == pytest.Config.ArgsSource.ARGS:  # paths named by the user
+            self.roots += [p for p in given if p.exists()]
         else:  # a bare run: the ini folders join testpaths (or the current folder)
-            here = Path(config.invocation_params.dir)
-            given = [(here / a).resolve() for a in config.args]
             for f in self.folders:
                 if not any(f == g or g in f.parents for g in given):
                     config.args.append(str(f))
