@@ -97,9 +97,9 @@ class Plant:
                       damping, friction_coefficient, cutting_force), H,
                       None if law_x is None else (law_x, law_y))
             return
-        if law_x is not None:
-            out = self.outputs
-            try:
+        out = self.outputs
+        if law_x is not None and (law_x != out["tip_x"] or law_y != out["tip_y"]):
+            try:  # (Gauss-Seidel: the law is at the tip already, nothing to move)
                 gap = rebased_gap(gap, normal_x, normal_y, stiffness, law_x, law_y,
                                   out["tip_x"], out["tip_y"])
             except TypeError:
