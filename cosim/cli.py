@@ -23,7 +23,7 @@ from .scenario import ScenarioError
 EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
 DEFAULT_OUT = "results"
 # optional command modules: add_parser(subparsers) registers a subcommand with func=run(args)
-EXTENSIONS = ("cosim.design_cli", "cosim.compare_cli")
+EXTENSIONS = ("cosim.design_cli", "cosim.compare_cli", "cosim.export_cli")
 
 
 class _Parser(argparse.ArgumentParser):

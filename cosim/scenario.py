@@ -504,8 +504,12 @@ def shipped() -> Dict[str, Path]:
 
 
 def resolve(name_or_file: str) -> Scenario:
-    """A shipped scenario by name, or a scenario file by path."""
+    """A shipped scenario by name, or a scenario file by path (.toml, or an SSP archive
+    .ssp read by cosim.ssp)."""
     p = Path(name_or_file)
+    if p.suffix == ".ssp":
+        from .ssp import read
+        return read(p)
     if p.suffix == ".toml" or p.exists() or "/" in name_or_file:
         return load(p)
     files = shipped()

@@ -1,0 +1,51 @@
+"""The whole system as one SSP 1.0 archive (System Structure and Parameterization,
+Modelica Association, 1.0): export a scenario, read an archive back into a Scenario.
+
+:func:`export` writes ``NAME.ssp``: ``SystemStructure.ssd`` (SSP 1.0 namespaces under the
+literal prefixes ``ssd:``, ``ssc:``, ``ssv:`` that libcosim's parser matches), every FMU
+under ``resources/``, one ``ssd:Component`` per instance with typed connectors, every
+connection (the automatic ones written out), the parameters and constant inputs as an
+inline parameter set, ``ssd:Units`` and a ``DefaultExperiment`` carrying the step in
+libcosim's ``osp:FixedStepAlgorithm`` annotation. What SSP has no place for (metrics,
+record, expectations, the paper's figures, master algorithm and coupling) travels as the
+scenario's own TOML in ``extra/cosim-scenario.toml``.
+
+:func:`read` turns an archive (this project's or another tool's, within what the master
+supports) back into the :class:`cosim.scenario.Scenario` the TOML gives. Bad archives
+raise :class:`SspError`, a :class:`cosim.scenario.ScenarioError`, with a one-line message
+naming the file and the element.
+"""
+from __future__ import annotations
+
+from ..scenario import ScenarioError
+
+__all__ = ["SspError", "export", "read", "SSD_NAME", "SCENARIO_ENTRY"]
+
+SSD_NAME = "SystemStructure.ssd"
+SCENARIO_ENTRY = "extra/cosim-scenario.toml"
+
+NS = {
+    "ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
+    "ssc": "http://ssp-standard.org/SSP1/SystemStructureCommon",
+    "ssv": "http://ssp-standard.org/SSP1/SystemStructureParameterValues",
+    "osp": "http://opensimulationplatform.com/SSP/OSPAnnotations",
+}
+# the annotation type libcosim reads the step size from (ssp_parser.cpp)
+OSP_ANNOTATION = "com.opensimulationplatform"
+BASE_UNITS = ("kg", "m", "s", "A", "K", "mol", "cd", "rad")
+
+
+class SspError(ScenarioError):
+    """An archive that cannot be exported or run; the message names the file and the element.
+
+    A ScenarioError (itself a ValueError), so every command reports it as bad input (exit 2)."""
+
+
+def export(*args, **kwargs):
+    from .writer import export as _export
+    return _export(*args, **kwargs)
+
+
+def read(*args, **kwargs):
+    from .reader import read as _read
+    return _read(*args, **kwargs)

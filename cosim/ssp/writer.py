@@ -1,0 +1,198 @@
+"""Write a scenario's system as one SSP 1.0 archive (see cosim.ssp).
+
+The system is built and checked first (cosim.system.build_system), so the archive holds
+exactly what ``cosim run`` would run: the resolved FMU files, every connection (automatic
+ones included) and the parameters and constant inputs after ``--set``.
+
+Which connectors are written: every output, and every input that is connected. A constant
+input or an input left at its start value has no connector: FMPy's SSP runner drives every
+input connector from a connection (an input connector without one breaks it, and FMPy would
+overwrite a constant input with its own initial 0.0 at every step); constant inputs travel
+in the parameter set instead, which libcosim applies to inputs too.
+"""
+from __future__ import annotations
+
+import io
+import zipfile
+from pathlib import Path
+from typing import Dict, List, Optional
+from xml.etree import ElementTree as ET
+
+from ..scenario import Scenario
+from ..system import System, build_system
+from . import BASE_UNITS, NS, OSP_ANNOTATION, SCENARIO_ENTRY, SSD_NAME, SspError
+from .toml_text import dumps, scenario_doc
+
+__all__ = ["export", "system_structure"]
+
+for _prefix, _uri in NS.items():
+    ET.register_namespace(_prefix, _uri)
+
+_TYPE_TAG = {"Real": "Real", "Integer": "Integer", "Boolean": "Boolean", "String": "String"}
+
+
+def _q(prefix: str, tag: str) -> str:
+    return f"{{{NS[prefix]}}}{tag}"
+
+
+def _unit(variable) -> Optional[str]:
+    u = getattr(variable, "unit", None)
+    if u is None and getattr(variable, "declaredType", None) is not None:
+        u = getattr(variable.declaredType, "unit", None)
+    return u
+
+
+def _number(x: float) -> str:
+    return repr(float(x))
+
+
+def _base_unit(name: str, fmus) -> Dict[str, str]:
+    """SI base-unit exponents (and factor, offset) of `name`: from the first model
+    description that defines it, else parsed (cosim.build.unit_base)."""
+    for fmu in fmus:
+        for u in fmu.md.unitDefinitions:
+            if u.name == name and u.baseUnit is not None:
+                b = u.baseUnit
+                out = {k: str(int(getattr(b, k) or 0)) for k in BASE_UNITS
+                       if getattr(b, k, 0)}
+                if getattr(b, "factor", 1.0) not in (None, 1.0):
+                    out["factor"] = _number(b.factor)
+                if getattr(b, "offset", 0.0) not in (None, 0.0):
+                    out["offset"] = _number(b.offset)
+                return out
+    from ..build import BuildError, unit_base
+    try:
+        factor, exps = unit_base(name)
+    except BuildError as exc:
+        raise SspError(f"ssd:Units: unit {name!r} is defined by no model description and "
+                       f"cannot be parsed: {exc}") from None
+    out = {k: str(v) for k, v in exps.items() if v}
+    if factor != 1.0:
+        out["factor"] = _number(factor)
+    return out
+
+
+def _value_element(parent, variable, value):
+    t = variable.type
+    if t == "Real":
+        attrs = {"value": _number(value)}
+        if _unit(variable):
+            attrs["unit"] = _unit(variable)
+    elif t in ("Integer", "Enumeration"):
+        t, attrs = "Integer", {"value": str(int(value))}
+    elif t == "Boolean":
+        attrs = {"value": "true" if value else "false"}
+    else:
+        attrs = {"value": str(value)}
+    ET.SubElement(parent, _q("ssv", t), attrs)
+
+
+def system_structure(system: System, sources: Dict[str, str]) -> bytes:
+    """SystemStructure.ssd of `system`; `sources`: instance -> archive path of its FMU."""
+    sc = system.scenario
+    root = ET.Element(_q("ssd", "SystemStructureDescription"),
+                      {"version": "1.0", "name": sc.name})
+    sysel = ET.SubElement(root, _q("ssd", "System"), {"name": sc.name, **(
+        {"description": sc.description} if sc.description else {})})
+    elements = ET.SubElement(sysel, _q("ssd", "Elements"))
+    connected = {c.target.key for c in system.connections}
+    units: List[str] = []
+
+    def use(unit):
+        if unit and unit not in units:
+            units.append(unit)
+
+    for inst in sc.instances:
+        fmu = system.fmus[inst.name]
+        comp = ET.SubElement(elements, _q("ssd", "Component"), {
+            "name": inst.name, "type": "application/x-fmu-sharedlibrary",
+            "source": sources[inst.name]})
+        conns = ET.SubElement(comp, _q("ssd", "Connectors"))
+        for v in fmu.md.modelVariables:
+            if v.causality == "output" or (v.causality == "input"
+                                           and f"{inst.name}.{v.name}" in connected):
+                if v.type not in _TYPE_TAG:
+                    raise SspError(f"{sc.where}: ssd:Connector {inst.name}.{v.name}: "
+                                   f"{v.type} connectors are not supported")
+                c = ET.SubElement(conns, _q("ssd", "Connector"),
+                                  {"name": v.name, "kind": v.causality})
+                attrs = {}
+                if v.type == "Real" and _unit(v):
+                    attrs["unit"] = _unit(v)
+                    use(_unit(v))
+                ET.SubElement(c, _q("ssc", _TYPE_TAG[v.type]), attrs)
+        values = list(system.parameters.get(inst.name, ())) + \
+            list(system.constants.get(inst.name, ()))
+        if values:
+            binds = ET.SubElement(comp, _q("ssd", "ParameterBindings"))
+            bind = ET.SubElement(binds, _q("ssd", "ParameterBinding"))
+            pv = ET.SubElement(bind, _q("ssd", "ParameterValues"))
+            ps = ET.SubElement(pv, _q("ssv", "ParameterSet"),
+                               {"version": "1.0", "name": f"{inst.name}-parameters"})
+            params = ET.SubElement(ps, _q("ssv", "Parameters"))
+            for port, value in values:
+                p = ET.SubElement(params, _q("ssv", "Parameter"), {"name": port.name})
+                _value_element(p, port.variable, value)
+                if port.type == "Real":
+                    use(_unit(port.variable))
+    cons = ET.SubElement(sysel, _q("ssd", "Connections"))
+    for c in system.connections:
+        ET.SubElement(cons, _q("ssd", "Connection"), {
+            "startElement": c.source.instance, "startConnector": c.source.name,
+            "endElement": c.target.instance, "endConnector": c.target.name})
+    if units:
+        ue = ET.SubElement(root, _q("ssd", "Units"))
+        fmus = list(system.fmus.values())
+        for name in units:
+            u = ET.SubElement(ue, _q("ssc", "Unit"), {"name": name})
+            ET.SubElement(u, _q("ssc", "BaseUnit"), _base_unit(name, fmus))
+    s = sc.simulation
+    de = ET.SubElement(root, _q("ssd", "DefaultExperiment"),
+                       {"startTime": _number(s.start), "stopTime": _number(s.stop)})
+    an = ET.SubElement(ET.SubElement(de, _q("ssd", "Annotations")), _q("ssc", "Annotation"),
+                       {"type": OSP_ANNOTATION})
+    ET.SubElement(ET.SubElement(an, _q("osp", "Algorithm")), _q("osp", "FixedStepAlgorithm"),
+                  {"baseStepSize": _number(s.step)})
+    # every SSP 1.0 prefix declared, used or not (ElementTree declares only those it uses)
+    used = {el.tag[1:].partition("}")[0] for el in root.iter()}
+    for prefix in ("ssc", "ssv"):
+        if NS[prefix] not in used:
+            root.set(f"xmlns:{prefix}", NS[prefix])
+    ET.indent(root)
+    buf = io.BytesIO()
+    ET.ElementTree(root).write(buf, encoding="UTF-8", xml_declaration=True)
+    return buf.getvalue()
+
+
+def export(scenario: Scenario, out_dir: Path, *, fmu_dir: Optional[Path] = None,
+           system: Optional[System] = None) -> Path:
+    """Write OUT_DIR/NAME.ssp for `scenario` (built and checked here unless `system` is
+    given) and return its path."""
+    system = system or build_system(scenario, fmu_dir=Path(fmu_dir) if fmu_dir else None)
+    sources: Dict[str, str] = {}
+    files: Dict[str, Path] = {}   # archive path -> FMU file (one per distinct file)
+    for inst in scenario.instances:
+        path = system.fmus[inst.name].path.resolve()
+        entry = next((a for a, p in files.items() if p == path), None)
+        if entry is None:
+            entry = f"resources/{path.stem}.fmu"
+            n = 2
+            while entry in files:
+                entry, n = f"resources/{path.stem}-{n}.fmu", n + 1
+            files[entry] = path
+        sources[inst.name] = entry
+    ssd = system_structure(system, sources)
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    target = out_dir / f"{scenario.name}.ssp"
+    tmp = target.with_name(target.name + ".part")
+    with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as z:
+        z.writestr(SSD_NAME, ssd)
+        for entry, path in files.items():
+            # an FMU is already compressed: store it as it is
+            z.write(path, entry, compress_type=zipfile.ZIP_STORED)
+        z.writestr(SCENARIO_ENTRY, "# written by cosim export: what SSP 1.0 has no place "
+                   "for (FMUs, connections, parameters and the experiment are in "
+                   f"{SSD_NAME})\n" + dumps(scenario_doc(scenario)))
+    tmp.replace(target)
+    return target
