@@ -164,6 +164,21 @@ def system_structure(system: System, sources: Dict[str, str]) -> bytes:
     return buf.getvalue()
 
 
+def scenario_text(scenario: Scenario) -> str:
+    """extra/cosim-scenario.toml: the scenario without what the SSD holds. An expectation
+    of contact after a time the run does not reach (a --stop shorter than the scenario's)
+    is left out, as the scenario file would be rejected with it."""
+    doc = scenario_doc(scenario)
+    s = scenario.simulation
+    e = doc.get("expect", {})
+    note = ""
+    if "contact_after" in e and not (s.start <= e["contact_after"] < s.stop):
+        note = (f"# expect.contact_after = {e.pop('contact_after')!r} left out: the run "
+                f"stops at {s.stop!r} s\n")
+    return ("# written by cosim export: what SSP 1.0 has no place for (FMUs, connections, "
+            f"parameters and the experiment are in {SSD_NAME})\n" + note + dumps(doc))
+
+
 def export(scenario: Scenario, out_dir: Path, *, fmu_dir: Optional[Path] = None,
            system: Optional[System] = None) -> Path:
     """Write OUT_DIR/NAME.ssp for `scenario` (built and checked here unless `system` is
@@ -191,8 +206,6 @@ def export(scenario: Scenario, out_dir: Path, *, fmu_dir: Optional[Path] = None,
         for entry, path in files.items():
             # an FMU is already compressed: store it as it is
             z.write(path, entry, compress_type=zipfile.ZIP_STORED)
-        z.writestr(SCENARIO_ENTRY, "# written by cosim export: what SSP 1.0 has no place "
-                   "for (FMUs, connections, parameters and the experiment are in "
-                   f"{SSD_NAME})\n" + dumps(scenario_doc(scenario)))
+        z.writestr(SCENARIO_ENTRY, scenario_text(scenario))
     tmp.replace(target)
     return target

@@ -1,0 +1,228 @@
+"""Run an SSP archive in another tool, unchanged: libcosim (libcosimpy) or FMPy's SSP runner.
+
+    python -m cosim.ssp.foreign libcosim|fmpy FILE.ssp OUT.npz [--stop T]
+    python -m cosim.ssp.foreign cosim NAME|FILE.toml|FILE.ssp OUT.npz [--stop T]
+                                [--algorithm A] [--fmus DIR]
+
+Writes OUT.npz with `time` and one array per recorded `instance.variable` (every Real
+output), the values at the end of each step, t = h, 2h, ... (neither tool exposes the
+initial exchange the way cosim's row 0 does), and `_completed`, `_error`, `_wall_time_s`.
+The `cosim` tool writes the same from this project's master (every Real output recorded),
+at full precision, as the yardstick for the other two.
+The process then leaves with os._exit: a process that loaded PythonFMU binaries can abort
+in dlclose at exit, and the results file is what the caller reads.
+
+libcosim reads everything from the archive (FMUs, connections, parameter set, start and
+stop, the step from the osp:FixedStepAlgorithm annotation). FMPy's ``simulate_ssp``
+ignores the parameter bindings and the default experiment (a limitation of FMPy 0.3): the
+parameter set is read from the archive here and passed, with the times, explicitly
+(:func:`fmpy_parameter_set`). FMPy's runner also starts every connector at 0.0 and labels
+each row with the time at the start of its step; the row is shifted by one step here.
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+import traceback
+import zipfile
+from pathlib import Path
+from typing import Dict, List, Optional, Tuple
+from xml.etree import ElementTree as ET
+
+import numpy as np
+
+from . import NS, OSP_ANNOTATION, SSD_NAME
+
+__all__ = ["run_libcosim", "run_fmpy", "run_cosim", "max_difference", "fmpy_parameter_set", "experiment", "run_in_subprocess"]
+
+
+def experiment(ssp: Path) -> Tuple[float, float, float]:
+    """(start, stop, step) of the archive's DefaultExperiment and osp annotation."""
+    root = ET.fromstring(zipfile.ZipFile(ssp).read(SSD_NAME))
+    de = root.find(f"{{{NS['ssd']}}}DefaultExperiment")
+    start, stop, step = 0.0, 1.0, None
+    if de is not None:
+        start = float(de.get("startTime", 0.0))
+        stop = float(de.get("stopTime", 1.0))
+        for an in de.iter(f"{{{NS['ssc']}}}Annotation"):
+            if an.get("type") == OSP_ANNOTATION:
+                fs = an.find(f"{{{NS['osp']}}}Algorithm/{{{NS['osp']}}}FixedStepAlgorithm")
+                if fs is not None:
+                    step = float(fs.get("baseStepSize"))
+    return start, stop, step if step is not None else 0.002
+
+
+def run_libcosim(ssp: Path, stop: Optional[float] = None) -> Dict[str, np.ndarray]:
+    from libcosimpy.CosimEnums import CosimVariableCausality, CosimVariableType
+    from libcosimpy.CosimExecution import CosimExecution
+    from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
+    from libcosimpy.CosimObserver import CosimObserver
+
+    log_output_level(CosimLogLevel.ERROR)
+    start, stop_ssd, step = experiment(ssp)
+    stop = stop_ssd if stop is None else stop
+    n = int(round((stop - start) / step))
+    ex = CosimExecution.from_ssp_file(str(ssp))    # the step from the archive's annotation
+    obs = CosimObserver.create_last_value()
+    ex.add_observer(obs)
+    real = CosimVariableType.REAL.value
+    out_c = CosimVariableCausality.OUTPUT.value
+    slaves = []   # (index, [vr], [key])
+    for info in ex.slave_infos():
+        vrs, keys = [], []
+        for v in ex.slave_variables(info.index):
+            if v.type == real and v.causality == out_c:
+                vrs.append(v.reference)
+                keys.append(f"{info.name.decode()}.{v.name.decode()}")
+        slaves.append((info.index, vrs, keys))
+    cols = {k: np.full(n, np.nan) for _, _, ks in slaves for k in ks}
+    done, error = 0, ""
+    for k in range(n):
+        if not ex.step(1):
+            from libcosimpy._internal import get_last_error_message
+            error = f"step {k + 1} failed: {get_last_error_message()}"
+            break
+        for index, vrs, keys in slaves:
+            for key, value in zip(keys, obs.last_real_values(index, vrs)):
+                cols[key][k] = value
+        done = k + 1
+    cols["time"] = start + step * np.arange(1, n + 1)
+    cols["_completed"] = np.array(done == n)
+    cols["_error"] = np.array(error)
+    return cols
+
+
+def run_cosim(scenario: str, stop: Optional[float] = None, algorithm: Optional[str] = None,
+              fmu_dir: Optional[Path] = None) -> Dict[str, np.ndarray]:
+    import dataclasses
+
+    from ..master import run_system
+    from ..scenario import resolve
+    from ..system import build_system, default_record
+    sc = resolve(scenario)
+    changes = {k: v for k, v in (("stop", stop), ("algorithm", algorithm)) if v is not None}
+    if changes:
+        sc = sc.with_simulation(**changes)
+    # every Real output, not only the scenario's record (the other tools record them all)
+    system = build_system(sc, fmu_dir=fmu_dir)
+    sc = dataclasses.replace(sc, record=tuple(default_record(sc, system.fmus)),
+                             metrics=dataclasses.replace(sc.metrics, explicit=()))
+    result = run_system(build_system(sc, fmu_dir=fmu_dir))
+    cols = {k: result.data[1:, i] for i, k in enumerate(result.names)}
+    cols["time"] = result.time[1:]
+    cols["_completed"] = np.array(result.completed)
+    cols["_error"] = np.array(result.error or "")
+    return cols
+
+
+def fmpy_parameter_set(ssp: Path):
+    """The archive's parameter sets as the one FMPy's simulate_ssp takes: names prefixed
+    with the component, values typed (FMPy's reader keeps them as strings)."""
+    from fmpy.ssp.ssd import Parameter, ParameterSet, read_ssd
+    convert = {"Real": float, "Integer": int, "Boolean": lambda s: s in ("true", "1"),
+               "String": str}
+    params = []
+    for c in read_ssd(str(ssp)).system.elements:
+        for binding in c.parameterBindings:
+            for pset in binding.parameterValues:
+                for p in pset.parameters:
+                    params.append(Parameter(name=f"{c.name}.{p.name}", type=p.type,
+                                            value=convert[p.type](p.value)))
+    return ParameterSet(name="parameters", parameters=params)
+
+
+def run_fmpy(ssp: Path, stop: Optional[float] = None) -> Dict[str, np.ndarray]:
+    import fmpy.fmi1
+    from fmpy.ssp.simulation import simulate_ssp
+    # never unload a PythonFMU binary (see tests/conftest.py); the process ends with _exit
+    fmpy.fmi1._FMU.freeLibrary = lambda self: None
+    start, stop_ssd, step = experiment(ssp)
+    stop = stop_ssd if stop is None else stop
+    n = int(round((stop - start) / step))
+    # FMPy steps while t < stop with t accumulated: stop half a step early to get n steps
+    res = simulate_ssp(str(ssp), start_time=start, stop_time=start + (n - 0.5) * step,
+                       step_size=step, parameter_set=fmpy_parameter_set(ssp))
+    cols = {name: np.asarray(res[name], dtype=float) for name in res.dtype.names
+            if name != "time"}
+    cols["time"] = np.asarray(res["time"]) + step   # values at the end of each row's step
+    cols["_completed"] = np.array(len(res) == n)
+    cols["_error"] = np.array("" if len(res) == n else f"{len(res)} of {n} steps")
+    return cols
+
+
+def run_in_subprocess(tool: str, ssp, out: Path, stop: Optional[float] = None,
+                      timeout: float = 900, algorithm: Optional[str] = None,
+                      fmu_dir: Optional[Path] = None) -> Dict[str, np.ndarray]:
+    """Run `tool` on `ssp` in a fresh interpreter (this module as a script) and load its
+    results; raise RuntimeError with the driver's last output line if it wrote none."""
+    import subprocess
+    cmd = [sys.executable, "-m", "cosim.ssp.foreign", tool, str(ssp), str(out)]
+    if stop is not None:
+        cmd += ["--stop", repr(stop)]
+    if algorithm is not None:
+        cmd += ["--algorithm", algorithm]
+    if fmu_dir is not None:
+        cmd += ["--fmus", str(fmu_dir)]
+    p = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout)
+    if not Path(out).is_file():
+        tail = (p.stderr or p.stdout).strip().splitlines()[-1:] or [f"exit status {p.returncode}"]
+        raise RuntimeError(f"{tool} on {ssp}: {tail[0]}")
+    with np.load(out) as z:
+        return {k: z[k] for k in z.files}
+
+
+def max_difference(a: Dict[str, np.ndarray], b: Dict[str, np.ndarray],
+                   until: Optional[float] = None) -> Tuple[float, str, float]:
+    """(max |a - b|, the variable, the time) over the variables and rows both have, up to
+    `until` [s]; rows are matched by time."""
+    n = min(len(a["time"]), len(b["time"]))
+    if not np.allclose(a["time"][:n], b["time"][:n], rtol=0, atol=1e-9):
+        raise ValueError("the two runs' time points differ")
+    rows = np.arange(n) if until is None else np.flatnonzero(a["time"][:n] <= until + 1e-12)
+    worst = (0.0, "", float("nan"))
+    for key in a:
+        if key.startswith("_") or key == "time" or key not in b or not len(rows):
+            continue
+        d = np.abs(a[key][rows] - b[key][rows])
+        i = int(np.nanargmax(d)) if np.isfinite(d).any() else 0
+        if not np.isfinite(d).all():
+            return (float("inf"), key, float(a["time"][rows][np.flatnonzero(~np.isfinite(d))[0]]))
+        if d[i] > worst[0]:
+            worst = (float(d[i]), key, float(a["time"][rows][i]))
+    return worst
+
+
+def main(argv: Optional[List[str]] = None) -> None:
+    ap = argparse.ArgumentParser(prog="python -m cosim.ssp.foreign")
+    ap.add_argument("tool", choices=("libcosim", "fmpy", "cosim"))
+    ap.add_argument("ssp", help="the .ssp (for cosim: also a scenario name or .toml)")
+    ap.add_argument("out", type=Path)
+    ap.add_argument("--stop", type=float)
+    ap.add_argument("--algorithm", help="cosim only: the master algorithm")
+    ap.add_argument("--fmus", type=Path, help="cosim only: prebuilt project FMUs")
+    args = ap.parse_args(argv)
+    status = 0
+    try:
+        t0 = time.perf_counter()
+        if args.tool == "cosim":
+            cols = run_cosim(args.ssp, args.stop, args.algorithm, args.fmus)
+        else:
+            cols = (run_libcosim if args.tool == "libcosim" else run_fmpy)(Path(args.ssp),
+                                                                           args.stop)
+        cols["_wall_time_s"] = np.array(time.perf_counter() - t0)
+        args.out.parent.mkdir(parents=True, exist_ok=True)
+        tmp = args.out.with_name(args.out.name + ".part.npz")
+        np.savez(tmp, **cols)
+        tmp.replace(args.out)
+    except BaseException:  # noqa: BLE001 - report, then leave without running exit handlers
+        traceback.print_exc()
+        status = 1
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(status)
+
+
+if __name__ == "__main__":
+    main()
