@@ -1,0 +1,301 @@
+"""The whole system as one SSP 1.0 archive (issue 13): `cosim export`, the archive against the
+official SSP 1.0 schemas, the archive read back into the TOML's Scenario and run bit for bit
+equal, bad archives as one-line errors with exit status 2, and the archive run unchanged in
+libcosim and FMPy (each in a fresh interpreter, cosim.ssp.foreign) against cosim's master."""
+from __future__ import annotations
+
+import dataclasses
+import io
+import os
+import re
+import subprocess
+import sys
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from cosim import cli
+from cosim import scenario as scenario_mod
+from cosim.ssp import NS, SCENARIO_ENTRY, SSD_NAME, SspError, read
+from cosim.ssp.toml_text import dumps, scenario_doc
+
+SCHEMA_DIR = Path(__import__("fmpy.ssp", fromlist=["x"]).__file__).with_name("schema")
+
+
+# ---------------------------------------------------------------------------- no FMUs
+@pytest.mark.parametrize("name", sorted(scenario_mod.shipped()))
+def test_the_carried_scenario_toml_reads_back_to_the_same_scenario(name):
+    sc = scenario_mod.resolve(name).with_parameters({"plant.n_s": 3, "controller.kp_f": 0.25,
+                                                     "environment.mu": True})
+    back = scenario_mod.loads(dumps(scenario_doc(sc, with_system=True)), name=sc.name)
+    assert dataclasses.replace(back, source=None) == dataclasses.replace(sc, source=None)
+
+
+# ---------------------------------------------------------------------------- fixtures
+@pytest.fixture(scope="module")
+def fmu_dir(built_fmus):
+    for name in ("FlexibleManipulator", "HybridController", "RigidEnvironment",
+                 "DeformableEnvironment", "NonuniformEnvironment"):
+        built_fmus.path(name)
+    return Path(built_fmus["FlexibleManipulator"]).parent
+
+
+@pytest.fixture(scope="module", autouse=True)
+def _cache(tmp_path_factory):
+    """Unpacked FMUs go to a temporary cache, for this process and the drivers it starts."""
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv("XDG_CACHE_HOME", str(tmp_path_factory.mktemp("cache")))
+        yield
+
+
+def _export(fmu_dir, out, *args):
+    assert cli.main(["export", *map(str, args), "--fmus", str(fmu_dir), "--out", str(out)]) == 0
+
+
+@pytest.fixture(scope="module")
+def rigid(fmu_dir, tmp_path_factory):
+    out = tmp_path_factory.mktemp("ssp")
+    _export(fmu_dir, out, "rigid-30s")
+    return out / "rigid-30s.ssp"
+
+
+def _ssd(path) -> bytes:
+    return zipfile.ZipFile(path).read(SSD_NAME)
+
+
+# ---------------------------------------------------------------------------- the archive
+def _validate(path):
+    from lxml import etree
+    ssd_schema = etree.XMLSchema(file=str(SCHEMA_DIR / "SystemStructureDescription.xsd"))
+    ssv_schema = etree.XMLSchema(file=str(SCHEMA_DIR / "SystemStructureParameterValues.xsd"))
+    root = etree.fromstring(_ssd(path))
+    assert ssd_schema.validate(root), f"{path.name}: {ssd_schema.error_log}"
+    # the inline parameter sets sit in an xs:any (lax) of the SSD schema: validate them too
+    sets = root.findall(".//ssd:ParameterValues/ssv:ParameterSet", namespaces=NS)
+    for ps in sets:
+        assert ssv_schema.validate(etree.ElementTree(ps)), f"{path.name}: {ssv_schema.error_log}"
+    return root, sets
+
+
+@pytest.mark.fmu
+@pytest.mark.parametrize("name", sorted(scenario_mod.shipped()))
+def test_every_export_validates_against_the_ssp_1_0_schemas(name, fmu_dir, tmp_path):
+    args = [name]
+    if name.startswith("rigid-30s"):  # parameters and a constant input in the parameter set
+        args += ["--set", "plant.n_s=3", "--set", "controller.kp_f=0.25"]
+    _export(fmu_dir, tmp_path, *args)
+    path = tmp_path / f"{scenario_mod.resolve(name).name}.ssp"
+    root, sets = _validate(path)
+    text = _ssd(path).decode()
+    # the literal prefixes libcosim's parser matches, all four namespaces declared on the root
+    head = text.split(">", 2)[1]
+    assert head.lstrip().startswith("<ssd:SystemStructureDescription")
+    for prefix in ("ssd", "ssc", "ssv", "osp"):
+        assert f'xmlns:{prefix}="{NS[prefix]}"' in head
+    assert 'version="1.0"' in head
+    assert re.search(r'<ssc:Annotation type="com.opensimulationplatform">\s*<osp:Algorithm>\s*'
+                     r'<osp:FixedStepAlgorithm baseStepSize="0.002" />', text)
+    if name.startswith("rigid-30s"):
+        assert len(sets) == 2
+
+
+@pytest.mark.fmu
+def test_the_archive_holds_the_fmus_every_connection_typed_connectors_and_units(rigid, fmu_dir):
+    from cosim.system import build_system
+    sc = scenario_mod.resolve("rigid-30s")
+    system = build_system(sc, fmu_dir=fmu_dir)
+    z = zipfile.ZipFile(rigid)
+    assert sorted(n for n in z.namelist() if n.startswith("resources/")) == [
+        "resources/FlexibleManipulator.fmu", "resources/HybridController.fmu",
+        "resources/RigidEnvironment.fmu"]
+    for inst in sc.instances:
+        assert z.read(f"resources/{inst.fmu}.fmu") == (fmu_dir / f"{inst.fmu}.fmu").read_bytes()
+    root, _ = _validate(rigid)
+    q = lambda p, t: f"{{{NS[p]}}}{t}"  # noqa: E731
+    conns = {(c.get("startElement") + "." + c.get("startConnector"),
+              c.get("endElement") + "." + c.get("endConnector"))
+             for c in root.iter(q("ssd", "Connection"))}
+    # auto-connected ones included: every input of the port contract is driven
+    assert conns == {(c.source.key, c.target.key) for c in system.connections}
+    assert len(conns) == len(system.connections) >= 21
+    units = {u.get("name"): u.find(q("ssc", "BaseUnit")).attrib for u in root.iter(q("ssc", "Unit"))}
+    assert units["N"] == {"kg": "1", "m": "1", "s": "-2"} and units["N.s/m"] == {"kg": "1", "s": "-1"}
+    assert units["1"] == {}
+    seen = set()
+    for comp in root.iter(q("ssd", "Component")):
+        fmu = system.fmus[comp.get("name")]
+        for c in comp.iter(q("ssd", "Connector")):
+            v = fmu.variables[c.get("name")]
+            (typ,) = list(c)
+            assert typ.tag == q("ssc", v.type) and c.get("kind") == v.causality
+            if v.type == "Real":
+                assert typ.get("unit") == (v.unit or v.declaredType.unit)
+                seen.add(typ.get("unit"))
+    assert seen <= set(units)
+    assert any(c.get("name") == "in_contact" and c.find(q("ssc", "Boolean")) is not None
+               for c in root.iter(q("ssd", "Connector")))
+    de = root.find(q("ssd", "DefaultExperiment"))
+    assert (de.get("startTime"), de.get("stopTime")) == ("0.0", "30.0")
+    assert SCENARIO_ENTRY in z.namelist()
+
+
+@pytest.mark.fmu
+def test_reading_the_archive_gives_the_scenario_of_the_toml(fmu_dir, tmp_path):
+    from cosim.system import build_system
+    sc = scenario_mod.resolve("rigid-30s").with_parameters(
+        {"plant.n_s": 3, "controller.kp_f": 0.25})
+    sc = dataclasses.replace(sc, instances=tuple(
+        dataclasses.replace(i, inputs=(("cutting_force", 0.125),)) if i.name == "plant" else i
+        for i in sc.instances))
+    from cosim.ssp import export
+    back = read(export(sc, tmp_path, fmu_dir=fmu_dir))
+    for f in ("name", "description", "simulation", "record", "metrics", "expect", "paper"):
+        assert getattr(back, f) == getattr(sc, f), f
+    for a, b in zip(back.instances, sc.instances):
+        assert (a.name, dict(a.parameters), dict(a.inputs)) == \
+            (b.name, {k: float(v) if k == "kp_f" else v for k, v in b.parameters}, dict(b.inputs))
+        assert Path(a.fmu).read_bytes() == (fmu_dir / f"{b.fmu}.fmu").read_bytes()
+    assert not back.auto_connect
+    got = {(c.source.key, c.target.key) for c in build_system(back).connections}
+    assert got == {(c.source.key, c.target.key) for c in build_system(sc, fmu_dir=fmu_dir).connections}
+
+
+@pytest.mark.fmu
+def test_run_of_the_archive_equals_the_toml_run_bit_for_bit(rigid, fmu_dir, tmp_path, capsys):
+    from cosim.cli import execute
+    sc = scenario_mod.resolve("rigid-30s").with_simulation(stop=0.3)
+    toml, _, _, _ = execute(sc, None, plot=False, progress=False, fmu_dir=fmu_dir)
+    ssp, _, _, _ = execute(read(rigid).with_simulation(stop=0.3), None, plot=False,
+                           progress=False)
+    assert toml.completed and ssp.completed and ssp.names == toml.names
+    assert np.array_equal(ssp.time, toml.time) and np.array_equal(ssp.data, toml.data)
+    # and through the commands that take a scenario
+    out = tmp_path / "out"
+    assert cli.main(["run", str(rigid), "--stop", "0.1", "--out", str(out), "-q",
+                     "--no-plot"]) == 0
+    assert "rigid-30s: completed 0.1 of 0.1 s" in capsys.readouterr().out
+    assert cli.main(["bench", str(rigid), "--stop", "0.1"]) == 0
+    assert "per macro step" in capsys.readouterr().out
+    cli.main(["check", str(rigid), "--stop", "0.1", "--out", str(out), "-q"])
+    assert re.search(r"^(PASS|FAIL) rigid-30s", capsys.readouterr().out, re.M)
+
+
+# ---------------------------------------------------------------------------- bad archives
+def _variant(src: Path, dst: Path, ssd=None, drop=()):
+    """A copy of archive `src` with the SSD text changed by `ssd(text)` and entries dropped."""
+    with zipfile.ZipFile(src) as zi, zipfile.ZipFile(dst, "w") as zo:
+        for info in zi.infolist():
+            if info.filename in drop:
+                continue
+            data = zi.read(info.filename)
+            if info.filename == SSD_NAME and ssd is not None:
+                data = ssd(data.decode()).encode()
+            zo.writestr(info, data)
+    return dst
+
+
+def _sub(old, new, count=1):
+    def f(text):
+        assert old in text, old
+        return text.replace(old, new, count)
+    return f
+
+
+_PLANT_TIP_X = ('startElement="plant" startConnector="tip_x" endElement="environment" '
+                'endConnector="tip_x"')
+_COMPONENT = '<ssd:Component name="environment"'
+
+BAD = {
+    "missing-fmu": (dict(drop=("resources/RigidEnvironment.fmu",)),
+                    "ssd:Component 'environment' source='resources/RigidEnvironment.fmu': "
+                    "the FMU is missing from the archive"),
+    "unknown-connector": (dict(ssd=_sub(_PLANT_TIP_X, _PLANT_TIP_X.replace(
+        'endConnector="tip_x"', 'endConnector="tip_xx"'))),
+        "ssd:Connection plant.tip_x -> environment.tip_xx: component 'environment' has no "
+        "connector 'tip_xx'; did you mean 'tip_x'?"),
+    "unit-mismatch": (dict(ssd=_sub(_PLANT_TIP_X, _PLANT_TIP_X.replace(
+        'startConnector="tip_x"', 'startConnector="tip_vx"'))),
+        "ssd:Connection plant.tip_vx -> environment.tip_x: unit mismatch: plant.tip_vx [m/s] "
+        "-> environment.tip_x [m]"),
+    "type-mismatch": (dict(ssd=_sub(_PLANT_TIP_X, _PLANT_TIP_X.replace(
+        'startElement="plant" startConnector="tip_x"',
+        'startElement="environment" startConnector="in_contact"'))),
+        "ssd:Connection environment.in_contact -> environment.tip_x: type mismatch: "
+        "environment.in_contact is Boolean, environment.tip_x is Real"),
+    "connector-unit": (dict(ssd=_sub('<ssd:Connector name="tip_x" kind="output">\n'
+                                     '            <ssc:Real unit="m" />',
+                                     '<ssd:Connector name="tip_x" kind="output">\n'
+                                     '            <ssc:Real unit="m/s" />')),
+                       "ssd:Connector plant.tip_x: unit mismatch: the connector is [m/s], "
+                       "FlexibleManipulator.tip_x is [m]"),
+    "connector-type": (dict(ssd=_sub('<ssd:Connector name="tip_x" kind="output">\n'
+                                     '            <ssc:Real unit="m" />',
+                                     '<ssd:Connector name="tip_x" kind="output">\n'
+                                     '            <ssc:Integer />')),
+                       "ssd:Connector plant.tip_x: type mismatch: the connector is Integer, "
+                       "FlexibleManipulator.tip_x is Real"),
+    "malformed-xml": (dict(ssd=lambda t: t.replace("</ssd:Elements>", "</ssd:Element>")),
+                      "SystemStructure.ssd: malformed XML at line"),
+    "nested-system": (dict(ssd=_sub(_COMPONENT, '<ssd:System name="inner" />' + _COMPONENT)),
+                      "ssd:System 'inner': nested systems are not supported"),
+    "ssp-2": (dict(ssd=_sub('version="1.0" name="rigid-30s"', 'version="2.0" name="rigid-30s"')),
+              "ssd:SystemStructureDescription version='2.0': only SSP 1.0 archives are "
+              "supported"),
+}
+
+
+@pytest.mark.fmu
+@pytest.mark.parametrize("case", sorted(BAD))
+def test_a_bad_archive_is_a_one_line_error_naming_the_element_exit_2(case, rigid, tmp_path,
+                                                                     capsys):
+    kw, message = BAD[case]
+    bad = _variant(rigid, tmp_path / f"{case}.ssp", **kw)
+    with pytest.raises(SspError) as info:
+        read(bad)
+    assert isinstance(info.value, ValueError) and message in str(info.value)
+    assert cli.main(["run", str(bad), "--out", str(tmp_path), "-q"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith(f"cosim run: error: {bad}: ")
+    assert message in err and "Traceback" not in err
+
+
+@pytest.mark.fmu
+def test_the_command_line_reports_a_bad_archive_without_a_traceback(rigid, tmp_path):
+    bad = _variant(rigid, tmp_path / "bad.ssp", drop=("resources/HybridController.fmu",))
+    r = subprocess.run([sys.executable, "-m", "cosim.cli", "check", str(bad), "--out",
+                        str(tmp_path)], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 2 and "Traceback" not in r.stderr
+    assert "ssd:Component 'controller'" in r.stderr and "missing from the archive" in r.stderr
+
+
+# ---------------------------------------------------------------------------- other tools
+def _runs(tmp_path, ssp, tools, stop, fmu_dir=None):
+    from cosim.ssp.foreign import run_in_subprocess
+    out = {}
+    for tool in tools:
+        src = ssp if not isinstance(tool, tuple) else tool[1]
+        name = tool if not isinstance(tool, tuple) else tool[0]
+        out[name] = run_in_subprocess(name.split(":")[0], src, tmp_path / f"{name}.npz",
+                                      stop=stop, algorithm="jacobi" if name == "cosim:toml"
+                                      else None, fmu_dir=fmu_dir if name == "cosim:toml" else None)
+    return out
+
+
+@pytest.mark.fmu
+def test_libcosim_runs_the_archive_unchanged_as_cosim_jacobi_does(fmu_dir, tmp_path):
+    """Jacobi on the stiff surface diverges without the master-independent law of the port
+    contract (cosim stops it at 0.036 s): equality on the first 0.03 s."""
+    from cosim.ssp.foreign import max_difference
+    _export(fmu_dir, tmp_path, "rigid-30s", "--algorithm", "jacobi", "--stop", "0.03")
+    ssp = tmp_path / "rigid-30s.ssp"
+    r = _runs(tmp_path, ssp, ["libcosim", ("cosim:toml", "rigid-30s")], 0.03, fmu_dir)
+    lc, cs = r["libcosim"], r["cosim:toml"]
+    assert bool(lc["_completed"]) and bool(cs["_completed"]), (lc["_error"], cs["_error"])
+    assert len(lc["time"]) == len(cs["time"]) == 15
+    assert np.array_equal(lc["time"], cs["time"])
+    common = [k for k in cs if not k.startswith("_") and k != "time" and k in lc]
+    assert len(common) >= 30
+    diff, key, t = max_difference(cs, lc)
+    assert diff < 1e-9, (key, t)
