@@ -299,3 +299,29 @@ def test_libcosim_runs_the_archive_unchanged_as_cosim_jacobi_does(fmu_dir, tmp_p
     assert len(common) >= 30
     diff, key, t = max_difference(cs, lc)
     assert diff < 1e-9, (key, t)
+
+
+@pytest.mark.fmu
+def test_the_controller_takes_a_first_sample_of_all_zero_angles_as_no_reading_yet(
+        built_fmus, fmu_slave):
+    """FMPy's SSP runner starts every connector at 0.0 and exchanges only after the first
+    step; all-zero joint angles are no pose, and the first sample uses the initialisation's
+    readings, as an importer with an initial exchange gives them."""
+    path = built_fmus.path("HybridController")
+    ref = fmu_slave(path, "a").init()
+    ports = [n for n, v in ref.vars.items() if v.causality == "input" and
+             re.match(r"^(theta\d|ft_[fm][xyz])$", n)]
+    start = {n: ref.get(n) for n in ports}
+    assert ref.step(0.0, 0.002) == 0
+    zero = fmu_slave(path, "b").init()
+    zero.set(**{n: 0.0 for n in ports})
+    assert zero.step(0.0, 0.002) == 0
+    outs = [n for n, v in ref.vars.items() if v.causality == "output" and v.type == "Real"]
+    assert {n: zero.get(n) for n in outs} == {n: ref.get(n) for n in outs}
+    assert any(ref.get(f"tau{i}") != 0.0 for i in range(1, 5))
+    # later samples take what they are given: zero angles there are an error, as before
+    zero.set(**start)
+    assert zero.step(0.002, 0.002) == 0
+    zero.set(**{n: 0.0 for n in ports})
+    assert zero.step(0.004, 0.002) != 0
+    assert start["theta1"] != 0.0

@@ -222,6 +222,7 @@ class HybridController(SlaveBase):
         self._t_first = None
         self._k = 0
         self._h_ok = None
+        self._readings0 = _READINGS(self)   # start values or the importer's initial exchange
         # outputs valid at the initial exchange: references at t = 0, estimates from the
         # current inputs, zero torque (the first sample computes the first torques)
         x_d, _, F_d = self.law.references(0.0, self._x_ref_in(), self._f_ref_in())
@@ -276,9 +277,16 @@ class HybridController(SlaveBase):
             self._t_first = t
         if t < self._t_first + self._k * self.law.p.Ts - 0.5 * h:
             return  # between samples: outputs held
+        readings = _READINGS(self)
+        if self._k == 0 and not any(readings[:4]):
+            # All four joint angles exactly 0.0 are no pose of the manipulator but an importer
+            # without an initial exchange (FMPy's SSP runner starts every connector at 0.0
+            # and exchanges only after the first step): the first sample takes the readings
+            # of the initialisation instead.
+            readings = self._readings0
         try:
             out = self.law.sample_values(
-                t, _READINGS(self), self.x_ref if self.use_external_x_ref else None,
+                t, readings, self.x_ref if self.use_external_x_ref else None,
                 self.force_ref if self.use_external_force_ref else None)
         except ValueError as e:
             raise ModelError(f"sample at t = {t:.6g} s: {e}") from None
@@ -290,10 +298,11 @@ class HybridController(SlaveBase):
     # ------------------------------------------------------------------ FMU state
     def get_internal_state(self):
         return {"law": self.law.get_state() if self.law is not None else None,
-                "t_first": self._t_first, "k": self._k}
+                "t_first": self._t_first, "k": self._k, "readings0": self._readings0}
 
     def set_internal_state(self, d):
         if d["law"] is not None and self.law is not None:
             self.law.set_state(d["law"])
         self._t_first = d["t_first"]
         self._k = d["k"]
+        self._readings0 = d.get("readings0", self._readings0)
