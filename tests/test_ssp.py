@@ -271,34 +271,44 @@ def test_the_command_line_reports_a_bad_archive_without_a_traceback(rigid, tmp_p
 
 
 # ---------------------------------------------------------------------------- other tools
-def _runs(tmp_path, ssp, tools, stop, fmu_dir=None):
+# parameters that act within the first 0.03 s (beam discretisation, surface stiffness,
+# force gain), so that a tool that dropped the parameter set would differ
+SETS = ("plant.n_s=4", "environment.k_contact=50000.0", "controller.kp_f=0.8")
+
+
+@pytest.fixture(scope="module")
+def short_runs(fmu_dir, tmp_path_factory):
+    """rigid-30s under Jacobi to 0.03 s, with SETS: exported, then run by cosim from the
+    TOML (with and without SETS) and by libcosim from the archive, each in a fresh process.
+    Jacobi on the stiff surface diverges without the master-independent law of the port
+    contract (cosim stops it at 0.036 s): hence 0.03 s."""
     from cosim.ssp.foreign import run_in_subprocess
-    out = {}
-    for tool in tools:
-        src = ssp if not isinstance(tool, tuple) else tool[1]
-        name = tool if not isinstance(tool, tuple) else tool[0]
-        out[name] = run_in_subprocess(name.split(":")[0], src, tmp_path / f"{name}.npz",
-                                      stop=stop, algorithm="jacobi" if name == "cosim:toml"
-                                      else None, fmu_dir=fmu_dir if name == "cosim:toml" else None)
-    return out
+    out = tmp_path_factory.mktemp("short")
+    args = ["rigid-30s", "--algorithm", "jacobi", "--stop", "0.03"]
+    for a in SETS:
+        args += ["--set", a]
+    _export(fmu_dir, out, *args)
+    ssp = out / "rigid-30s.ssp"
+    runs = {"archive": ssp}
+    kw = dict(stop=0.03, algorithm="jacobi", fmu_dir=fmu_dir)
+    runs["cosim"] = run_in_subprocess("cosim", "rigid-30s", out / "cosim.npz", sets=SETS, **kw)
+    runs["cosim-defaults"] = run_in_subprocess("cosim", "rigid-30s", out / "defaults.npz", **kw)
+    runs["libcosim"] = run_in_subprocess("libcosim", ssp, out / "libcosim.npz")
+    return runs
 
 
 @pytest.mark.fmu
-def test_libcosim_runs_the_archive_unchanged_as_cosim_jacobi_does(fmu_dir, tmp_path):
-    """Jacobi on the stiff surface diverges without the master-independent law of the port
-    contract (cosim stops it at 0.036 s): equality on the first 0.03 s."""
+def test_libcosim_runs_the_archive_unchanged_as_cosim_jacobi_does(short_runs):
     from cosim.ssp.foreign import max_difference
-    _export(fmu_dir, tmp_path, "rigid-30s", "--algorithm", "jacobi", "--stop", "0.03")
-    ssp = tmp_path / "rigid-30s.ssp"
-    r = _runs(tmp_path, ssp, ["libcosim", ("cosim:toml", "rigid-30s")], 0.03, fmu_dir)
-    lc, cs = r["libcosim"], r["cosim:toml"]
+    lc, cs = short_runs["libcosim"], short_runs["cosim"]
     assert bool(lc["_completed"]) and bool(cs["_completed"]), (lc["_error"], cs["_error"])
     assert len(lc["time"]) == len(cs["time"]) == 15
     assert np.array_equal(lc["time"], cs["time"])
-    common = [k for k in cs if not k.startswith("_") and k != "time" and k in lc]
-    assert len(common) >= 30
+    assert len([k for k in cs if not k.startswith("_") and k != "time" and k in lc]) >= 30
     diff, key, t = max_difference(cs, lc)
     assert diff < 1e-9, (key, t)
+    # the parameter set was applied: without it the runs part at once
+    assert max_difference(short_runs["cosim-defaults"], lc)[0] > 1e-6
 
 
 @pytest.mark.fmu

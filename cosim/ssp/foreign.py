@@ -2,7 +2,7 @@
 
     python -m cosim.ssp.foreign libcosim|fmpy FILE.ssp OUT.npz [--stop T]
     python -m cosim.ssp.foreign cosim NAME|FILE.toml|FILE.ssp OUT.npz [--stop T]
-                                [--algorithm A] [--fmus DIR]
+                                [--algorithm A] [--fmus DIR] [--set INSTANCE.PARAM=VALUE ...]
 
 Writes OUT.npz with `time` and one array per recorded `instance.variable` (every Real
 output), the values at the end of each step, t = h, 2h, ... (neither tool exposes the
@@ -28,7 +28,7 @@ import time
 import traceback
 import zipfile
 from pathlib import Path
-from typing import Dict, List, Optional, Tuple
+from typing import Dict, List, Optional, Sequence, Tuple
 from xml.etree import ElementTree as ET
 
 import numpy as np
@@ -95,13 +95,15 @@ def run_libcosim(ssp: Path, stop: Optional[float] = None) -> Dict[str, np.ndarra
 
 
 def run_cosim(scenario: str, stop: Optional[float] = None, algorithm: Optional[str] = None,
-              fmu_dir: Optional[Path] = None) -> Dict[str, np.ndarray]:
+              fmu_dir: Optional[Path] = None, sets: Sequence[str] = ()) -> Dict[str, np.ndarray]:
     import dataclasses
 
     from ..master import run_system
-    from ..scenario import resolve
+    from ..scenario import parse_assignment, resolve
     from ..system import build_system, default_record
     sc = resolve(scenario)
+    if sets:
+        sc = sc.with_parameters(dict(parse_assignment(a) for a in sets))
     changes = {k: v for k, v in (("stop", stop), ("algorithm", algorithm)) if v is not None}
     if changes:
         sc = sc.with_simulation(**changes)
@@ -154,7 +156,8 @@ def run_fmpy(ssp: Path, stop: Optional[float] = None) -> Dict[str, np.ndarray]:
 
 def run_in_subprocess(tool: str, ssp, out: Path, stop: Optional[float] = None,
                       timeout: float = 900, algorithm: Optional[str] = None,
-                      fmu_dir: Optional[Path] = None) -> Dict[str, np.ndarray]:
+                      fmu_dir: Optional[Path] = None,
+                      sets: Sequence[str] = ()) -> Dict[str, np.ndarray]:
     """Run `tool` on `ssp` in a fresh interpreter (this module as a script) and load its
     results; raise RuntimeError with the driver's last output line if it wrote none."""
     import subprocess
@@ -165,6 +168,8 @@ def run_in_subprocess(tool: str, ssp, out: Path, stop: Optional[float] = None,
         cmd += ["--algorithm", algorithm]
     if fmu_dir is not None:
         cmd += ["--fmus", str(fmu_dir)]
+    for a in sets:
+        cmd += ["--set", a]
     p = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout)
     if not Path(out).is_file():
         tail = (p.stderr or p.stdout).strip().splitlines()[-1:] or [f"exit status {p.returncode}"]
@@ -202,12 +207,14 @@ def main(argv: Optional[List[str]] = None) -> None:
     ap.add_argument("--stop", type=float)
     ap.add_argument("--algorithm", help="cosim only: the master algorithm")
     ap.add_argument("--fmus", type=Path, help="cosim only: prebuilt project FMUs")
+    ap.add_argument("--set", action="append", default=[], metavar="INSTANCE.PARAM=VALUE",
+                    help="cosim only: a parameter, as cosim run --set")
     args = ap.parse_args(argv)
     status = 0
     try:
         t0 = time.perf_counter()
         if args.tool == "cosim":
-            cols = run_cosim(args.ssp, args.stop, args.algorithm, args.fmus)
+            cols = run_cosim(args.ssp, args.stop, args.algorithm, args.fmus, args.set)
         else:
             cols = (run_libcosim if args.tool == "libcosim" else run_fmpy)(Path(args.ssp),
                                                                            args.stop)
