@@ -157,9 +157,29 @@ def test_reading_the_archive_gives_the_scenario_of_the_toml(fmu_dir, tmp_path):
         assert (a.name, dict(a.parameters), dict(a.inputs)) == \
             (b.name, {k: float(v) if k == "kp_f" else v for k, v in b.parameters}, dict(b.inputs))
         assert Path(a.fmu).read_bytes() == (fmu_dir / f"{b.fmu}.fmu").read_bytes()
-    assert not back.auto_connect
+    # the SSD holds every connection by name: read back as connection by name, as the TOML
+    assert back.auto_connect and back.connections == sc.connections == ()
     got = {(c.source.key, c.target.key) for c in build_system(back).connections}
     assert got == {(c.source.key, c.target.key) for c in build_system(sc, fmu_dir=fmu_dir).connections}
+
+
+@pytest.mark.fmu
+def test_an_edited_ssd_runs_as_it_is_written(rigid, tmp_path):
+    from cosim.system import build_system
+    # one connection by name removed: the input stays unconnected, not connected again
+    cut = _variant(rigid, tmp_path / "cut.ssp", ssd=lambda t: re.sub(
+        r'\s*<ssd:Connection startElement="environment" startConnector="damping"[^>]*/>', "", t))
+    sc = read(cut)
+    assert not sc.auto_connect and len(sc.connections) >= 20
+    system = build_system(sc)
+    assert "plant.damping" in system.unconnected
+    assert "plant.damping" not in {c.target.key for c in system.connections}
+    # one connection moved to another output: an override of the connection by name
+    moved = _variant(rigid, tmp_path / "moved.ssp", ssd=_sub(
+        'startElement="environment" startConnector="normal_x" endElement="plant"',
+        'startElement="environment" startConnector="normal_y" endElement="plant"'))
+    sc = read(moved)
+    assert sc.auto_connect and sc.connections == (("plant.normal_x", "environment.normal_y"),)
 
 
 @pytest.mark.fmu
@@ -180,6 +200,10 @@ def test_run_of_the_archive_equals_the_toml_run_bit_for_bit(rigid, fmu_dir, tmp_
     assert "per macro step" in capsys.readouterr().out
     cli.main(["check", str(rigid), "--stop", "0.1", "--out", str(out), "-q"])
     assert re.search(r"^(PASS|FAIL) rigid-30s", capsys.readouterr().out, re.M)
+    assert cli.main(["compare", str(rigid), "--stop", "0.02", "--out", str(out), "-q",
+                     "--no-plot"]) in (0, 1)
+    assert "rigid-30s: co-simulation" in capsys.readouterr().out
+    assert (out / "rigid-30s.compare.json").is_file()
 
 
 # ---------------------------------------------------------------------------- bad archives

@@ -366,16 +366,40 @@ def read(path: Union[str, Path], cache: Optional[Path] = None) -> Scenario:
                     sim["step"] = _value(fs.get("baseStepSize"), "Real", a,
                                          "osp:FixedStepAlgorithm baseStepSize")
     doc["simulation"] = sim
-    doc["auto_connect"] = False
+    auto, explicit = _by_name(models, fmus, conns)
+    doc["auto_connect"] = auto
     doc["fmus"] = fmus
-    if conns:
-        doc["connections"] = conns
+    if explicit:
+        doc["connections"] = explicit
     try:
         return loads(dumps(_order(doc)), source=path)
     except SspError:
         raise
     except ScenarioError as exc:  # the carried scenario's own keys: same message, typed
         raise SspError(str(exc)) from None
+
+
+def _by_name(models, fmus, conns: Dict[str, str]) -> Tuple[bool, Dict[str, str]]:
+    """(auto_connect, the explicit connections) that give exactly the SSD's connections:
+    connection by name (cosim.system) with the connections it would not make as overrides,
+    when the SSD holds every connection by name; else every connection explicit. So an
+    export of a scenario reads back as the scenario, and an edited SSD as it is."""
+    outputs: Dict[str, List[str]] = {}
+    for inst, variables in models.items():
+        for v in variables.values():
+            if v.causality == "output":
+                outputs.setdefault(v.name, []).append(inst)
+    by_name = {}
+    for inst, variables in models.items():
+        constants = fmus[inst].get("inputs", {})
+        for v in variables.values():
+            if v.causality == "input" and v.name not in constants:
+                srcs = [i for i in outputs.get(v.name, []) if i != inst]
+                if len(srcs) == 1:
+                    by_name[f"{inst}.{v.name}"] = f"{srcs[0]}.{v.name}"
+    if not all(k in conns for k in by_name):
+        return False, dict(conns)
+    return True, {k: src for k, src in conns.items() if by_name.get(k) != src}
 
 
 def _order(doc: Dict[str, Any]) -> Dict[str, Any]:
