@@ -26,9 +26,8 @@ REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
 from cosim import cli, metrics  # noqa: E402
-from cosim.master import RunResult  # noqa: E402
 from cosim.ssp import read  # noqa: E402
-from cosim.ssp.foreign import max_difference, run_in_subprocess  # noqa: E402
+from cosim.ssp.foreign import as_result, max_difference, run_in_subprocess  # noqa: E402
 
 READ = {
     "cosim (TOML)": "`cosim run rigid-30s --algorithm jacobi`: the yardstick",
@@ -39,22 +38,6 @@ READ = {
     "FMPy": "FMUs and connections; the parameter set and the times passed explicitly "
             "(its runner ignores both)",
 }
-
-
-def _result(sc, cols) -> RunResult:
-    names = [k for k in cols if not k.startswith("_") and k != "time"]
-    t = cols["time"]
-    n = len(t)
-    data = np.column_stack([cols[k] for k in names]) if names else np.empty((n, 0))
-    done = np.isfinite(data).all(axis=1)
-    last = int(np.flatnonzero(done)[-1]) if done.any() else -1
-    ok = bool(cols["_completed"])
-    return RunResult(scenario=sc, names=names, units=[None] * len(names), time=t[:last + 1],
-                     data=data[:last + 1], status="completed" if ok else "failed",
-                     error=str(cols["_error"]) or None,
-                     t_end=float(t[last]) if last >= 0 else sc.simulation.start,
-                     wall_time_s=float(cols["_wall_time_s"]), setup_time_s=0.0, order=[],
-                     algorithm="jacobi", coupling="local-impedance")
 
 
 def main(argv=None) -> int:
@@ -101,7 +84,7 @@ def main(argv=None) -> int:
         if isinstance(c, Exception):
             print(f"| {name} | {READ[label]} | did not run: {c} | - | - | - |")
             continue
-        res = _result(sc, c)
+        res = as_result(sc, c)
         status = (f"completed {res.t_end:g} s" if res.completed else
                   f"stopped at t = {res.t_end:.4g} s: {str(c['_error'])[:80]}")
         if c is ref:

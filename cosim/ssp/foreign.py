@@ -35,7 +35,7 @@ import numpy as np
 
 from . import NS, OSP_ANNOTATION, SSD_NAME
 
-__all__ = ["run_libcosim", "run_fmpy", "run_cosim", "max_difference", "fmpy_parameter_set", "experiment", "run_in_subprocess"]
+__all__ = ["run_libcosim", "run_fmpy", "run_cosim", "max_difference", "as_result", "fmpy_parameter_set", "experiment", "run_in_subprocess"]
 
 
 def experiment(ssp: Path) -> Tuple[float, float, float]:
@@ -197,6 +197,24 @@ def max_difference(a: Dict[str, np.ndarray], b: Dict[str, np.ndarray],
         if d[i] > worst[0]:
             worst = (float(d[i]), key, float(a["time"][rows][i]))
     return worst
+
+
+def as_result(sc, cols: Dict[str, np.ndarray]):
+    """A tool's columns as a cosim.master.RunResult of scenario `sc` (up to its last finite
+    row), so that cosim.metrics scores it as cosim scores its own runs."""
+    from ..master import RunResult
+    names = [k for k in cols if not k.startswith("_") and k != "time"]
+    t = cols["time"]
+    data = np.column_stack([cols[k] for k in names]) if names else np.empty((len(t), 0))
+    finite = np.isfinite(data).all(axis=1)
+    last = int(np.flatnonzero(finite)[-1]) if finite.any() else -1
+    return RunResult(scenario=sc, names=names, units=[None] * len(names), time=t[:last + 1],
+                     data=data[:last + 1],
+                     status="completed" if bool(cols["_completed"]) else "failed",
+                     error=str(cols["_error"]) or None,
+                     t_end=float(t[last]) if last >= 0 else sc.simulation.start,
+                     wall_time_s=float(cols.get("_wall_time_s", np.nan)), setup_time_s=0.0,
+                     order=[], algorithm="jacobi", coupling="local-impedance")
 
 
 def main(argv: Optional[List[str]] = None) -> None:
