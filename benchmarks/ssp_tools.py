@@ -15,12 +15,9 @@ scores its own runs), and the wall time.
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import sys
 import tempfile
 from pathlib import Path
-
-import numpy as np
 
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
@@ -103,10 +100,10 @@ def main(argv=None) -> int:
         bounds = "all kept" if not failed else f"{len(failed)} not met: {failed[0][:70]}"
         print(f"| {name} | {READ[label]} | {status} | {diff} | {bounds} | "
               f"{float(c['_wall_time_s']):.1f} |")
-    try:
-        import OMSimulator  # noqa: F401
+    import importlib.util
+    if importlib.util.find_spec("OMSimulator") is not None:
         oms = "installed, not scripted here"
-    except ImportError:
+    else:
         oms = ("not installed: `pip install OMSimulator` fails here (its build downloads "
                "the binaries from build.openmodelica.org, which is not reachable)")
     print(f"| OMSimulator | - | {oms} | - | - | - |")

@@ -5,8 +5,6 @@ libcosim and FMPy (each in a fresh interpreter, cosim.ssp.foreign) against cosim
 from __future__ import annotations
 
 import dataclasses
-import io
-import os
 import re
 import subprocess
 import sys
@@ -120,8 +118,10 @@ def test_the_archive_holds_the_fmus_every_connection_typed_connectors_and_units(
     # auto-connected ones included: every input of the port contract is driven
     assert conns == {(c.source.key, c.target.key) for c in system.connections}
     assert len(conns) == len(system.connections) >= 21
-    units = {u.get("name"): u.find(q("ssc", "BaseUnit")).attrib for u in root.iter(q("ssc", "Unit"))}
-    assert units["N"] == {"kg": "1", "m": "1", "s": "-2"} and units["N.s/m"] == {"kg": "1", "s": "-1"}
+    units = {u.get("name"): u.find(q("ssc", "BaseUnit")).attrib
+             for u in root.iter(q("ssc", "Unit"))}
+    assert units["N"] == {"kg": "1", "m": "1", "s": "-2"}
+    assert units["N.s/m"] == {"kg": "1", "s": "-1"}
     assert units["1"] == {}
     seen = set()
     for comp in root.iter(q("ssd", "Component")):
@@ -160,7 +160,8 @@ def test_reading_the_archive_gives_the_scenario_of_the_toml(fmu_dir, tmp_path):
     # the SSD holds every connection by name: read back as connection by name, as the TOML
     assert back.auto_connect and back.connections == sc.connections == ()
     got = {(c.source.key, c.target.key) for c in build_system(back).connections}
-    assert got == {(c.source.key, c.target.key) for c in build_system(sc, fmu_dir=fmu_dir).connections}
+    want = build_system(sc, fmu_dir=fmu_dir).connections
+    assert got == {(c.source.key, c.target.key) for c in want}
 
 
 @pytest.mark.fmu

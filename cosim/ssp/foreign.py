@@ -35,7 +35,8 @@ import numpy as np
 
 from . import NS, OSP_ANNOTATION, SSD_NAME
 
-__all__ = ["run_libcosim", "run_fmpy", "run_cosim", "max_difference", "as_result", "fmpy_parameter_set", "experiment", "run_in_subprocess"]
+__all__ = ["run_libcosim", "run_fmpy", "run_cosim", "max_difference", "as_result",
+           "fmpy_parameter_set", "experiment", "run_in_subprocess"]
 
 
 def experiment(ssp: Path) -> Tuple[float, float, float]:
