@@ -79,7 +79,8 @@ def main(argv=None) -> int:
     for label, c in cols.items():
         name = f"{label} ({version[label]})" if label in version else label
         if isinstance(c, Exception):
-            print(f"| {name} | {READ[label]} | did not run: {c} | - | - | - |")
+            why = str(c).split(": ", 1)[-1]   # drop "tool on PATH"
+            print(f"| {name} | {READ[label]} | did not run: {why} | - | - | - |")
             continue
         res = as_result(sc, c)
         status = (f"completed {res.t_end:g} s" if res.completed else
