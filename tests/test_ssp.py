@@ -304,9 +304,8 @@ SETS = ("plant.n_s=4", "environment.k_contact=50000.0", "controller.kp_f=0.8")
 @pytest.fixture(scope="module")
 def short_runs(fmu_dir, tmp_path_factory):
     """rigid-30s under Jacobi to 0.03 s, with SETS: exported, then run by cosim from the
-    TOML (with and without SETS) and by libcosim from the archive, each in a fresh process.
-    Jacobi on the stiff surface diverges without the master-independent law of the port
-    contract (cosim stops it at 0.036 s): hence 0.03 s."""
+    TOML (with and without SETS) and by libcosim and FMPy from the archive, each in a fresh
+    process (cosim.ssp.foreign)."""
     from cosim.ssp.foreign import run_in_subprocess
     out = tmp_path_factory.mktemp("short")
     args = ["rigid-30s", "--algorithm", "jacobi", "--stop", "0.03"]
@@ -319,6 +318,7 @@ def short_runs(fmu_dir, tmp_path_factory):
     runs["cosim"] = run_in_subprocess("cosim", "rigid-30s", out / "cosim.npz", sets=SETS, **kw)
     runs["cosim-defaults"] = run_in_subprocess("cosim", "rigid-30s", out / "defaults.npz", **kw)
     runs["libcosim"] = run_in_subprocess("libcosim", ssp, out / "libcosim.npz")
+    runs["fmpy"] = run_in_subprocess("fmpy", ssp, out / "fmpy.npz")
     return runs
 
 
@@ -334,6 +334,55 @@ def test_libcosim_runs_the_archive_unchanged_as_cosim_jacobi_does(short_runs):
     assert diff < 1e-9, (key, t)
     # the parameter set was applied: without it the runs part at once
     assert max_difference(short_runs["cosim-defaults"], lc)[0] > 1e-6
+
+
+@pytest.mark.fmu
+def test_fmpy_runs_the_archive_with_its_parameter_set_passed_explicitly(short_runs):
+    fp = short_runs["fmpy"]
+    assert bool(fp["_completed"]), fp["_error"]
+    # FMPy sums its time step by step: equal but for the rounding of the sum
+    assert np.allclose(fp["time"], short_runs["cosim"]["time"], rtol=0, atol=1e-12)
+    # the surface stiffness of SETS, as the environment reports it (its default is 1e5 N/m)
+    assert np.all(fp["environment.stiffness"] == 50000.0)
+    assert np.all(short_runs["cosim-defaults"]["environment.stiffness"] == 100000.0)
+
+
+# ---------------------------------------------------------------------------- full length
+@pytest.fixture(scope="module")
+def full_runs(fmu_dir, tmp_path_factory):
+    """The exported rigid-30s under Jacobi, 30 s, in libcosim and FMPy, and cosim's
+    `run rigid-30s --algorithm jacobi` from the TOML, each in a fresh process."""
+    from cosim.ssp.foreign import run_in_subprocess
+    out = tmp_path_factory.mktemp("full")
+    _export(fmu_dir, out, "rigid-30s", "--algorithm", "jacobi")
+    ssp = out / "rigid-30s.ssp"
+    return {"archive": ssp,
+            "cosim": run_in_subprocess("cosim", "rigid-30s", out / "cosim.npz",
+                                       algorithm="jacobi", fmu_dir=fmu_dir),
+            "libcosim": run_in_subprocess("libcosim", ssp, out / "libcosim.npz"),
+            "fmpy": run_in_subprocess("fmpy", ssp, out / "fmpy.npz")}
+
+
+@pytest.mark.fmu
+@pytest.mark.parametrize("tool", ["libcosim", "fmpy"])
+def test_the_other_tools_run_rigid_30s_within_its_bounds(full_runs, tool):
+    from cosim import metrics
+    from cosim.ssp.foreign import as_result, max_difference
+    sc = read(full_runs["archive"])
+    cols, ref = full_runs[tool], full_runs["cosim"]
+    assert bool(cols["_completed"]), cols["_error"]
+    assert len(cols["time"]) == len(ref["time"]) == 15000
+    if tool == "fmpy":
+        # FMPy's first step gives every input 0.0: the environment's outputs at t = h report
+        # on the tip (0, 0) it was given (a 0.17 m penetration), nothing the plant felt.
+        assert cols["environment.penetration"][0] > 0.1
+        cols = {k: v[1:] if v.ndim else v for k, v in cols.items()}
+    res = as_result(sc, cols)
+    m = metrics.compute(res)
+    assert metrics.check_expectations(res, m) == []
+    if tool == "libcosim":  # the same algorithm as cosim's Jacobi
+        diff, key, t = max_difference(ref, cols)
+        assert diff < 1e-9, (key, t)
 
 
 @pytest.mark.fmu
