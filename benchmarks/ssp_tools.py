@@ -63,8 +63,8 @@ def main(argv=None) -> int:
     cols = {}
     for label, (tool, src, kw) in runs.items():
         try:
-            cols[label] = run_in_subprocess(tool, src, out / f"{tool}-{label[7:10]}.npz".replace(
-                " ", ""), stop=stop, **kw)
+            cols[label] = run_in_subprocess(tool, src, out / f"run{len(cols)}-{tool}.npz",
+                                            stop=stop, **kw)
         except RuntimeError as exc:
             cols[label] = exc
     ref = cols["cosim (TOML)"]
@@ -82,23 +82,40 @@ def main(argv=None) -> int:
             why = str(c).split(": ", 1)[-1]   # drop "tool on PATH"
             print(f"| {name} | {READ[label]} | did not run: {why} | - | - | - |")
             continue
+        first = ""
+        if label == "FMPy":
+            # FMPy's first step gives every input 0.0, so the environment's outputs at t = h
+            # report on the tip (0, 0): scored from the second point, the first named
+            whole = metrics.check_expectations(as_result(sc, c), metrics.compute(
+                as_result(sc, c)))
+            first = (f"; at t = {c['time'][0] * 1e3:g} ms the environment reports on the tip "
+                     f"(0, 0) FMPy gave it ({c['environment.force_normal'][0]:.3g} N): "
+                     f"with it {len(whole)} not met")
+            c = {k: v[1:] if v.ndim else v for k, v in c.items()}
+            ref_ = {k: v[1:] if v.ndim else v for k, v in ref.items()}
+        else:
+            ref_ = ref
         res = as_result(sc, c)
-        status = (f"completed {res.t_end:g} s" if res.completed else
+        status = (f"completed {stop:g} s" if res.completed else
                   f"stopped at t = {res.t_end:.4g} s: {str(c['_error'])[:80]}")
         if c is ref:
             diff = "-"
         else:
             until = min(res.t_end, float(ref["time"][-1]))
             f = max_difference({k: c[k] for k in ("time", "environment.force_normal")},
-                               ref, until)[0]
-            p = max(max_difference({k: c[k] for k in ("time", key)}, ref, until)[0]
+                               ref_, until)[0]
+            p = max(max_difference({k: c[k] for k in ("time", key)}, ref_, until)[0]
                     for key in ("plant.tip_x", "plant.tip_y"))
-            anyd, key, t = max_difference(c, ref, until)
+            anyd, key, t = max_difference(c, ref_, until)
             diff = "0, 0, 0 (bit for bit)" if anyd == 0 else \
                 f"{f:.3g}, {p * 1e3:.3g}, {anyd:.3g} ({key} at {t:.4g} s)"
+            if first:
+                diff = f"from t = {c['time'][0] * 1e3:g} ms: {diff}"
         m = metrics.compute(res)
         failed = metrics.check_expectations(res, m)
         bounds = "all kept" if not failed else f"{len(failed)} not met: {failed[0][:70]}"
+        if first:
+            bounds = f"from t = {c['time'][0] * 1e3:g} ms: {bounds}{first}"
         print(f"| {name} | {READ[label]} | {status} | {diff} | {bounds} | "
               f"{float(c['_wall_time_s']):.1f} |")
     import importlib.util
