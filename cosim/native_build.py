@@ -1,0 +1,300 @@
+"""Build the native FMUs: plain C FMI 2.0 co-simulation FMUs that need no Python at run time.
+
+Each native FMU is the same model as its PythonFMU build, and its model description is
+that build's (after cosim/build.py's post-pass: units, model structure, default
+experiment), rewritten only where an implementation in C must differ:
+``needsExecutionTool="false"``, ``generationTool``, and ``<SourceFiles>`` (the C sources
+are shipped in ``sources/``, so that another platform can compile them, e.g. with FMPy's
+source-FMU support). Variables, value references, units, descriptions, model structure,
+default experiment and GUID stay as they are.
+
+The C code: ``fmus/native/fmu2.c`` (every fmi2 function, shared) and a model file per kind
+(``fmus/native/environment.c``); ``model_config.h``, generated here, gives them the
+variable table by value reference and the start values. The start values come from the
+slave class itself (instantiated in a fresh interpreter), not from the XML, which rounds
+them to 15 digits: the native FMU starts from exactly the PythonFMU's defaults. The FMI
+headers are FMPy's (``fmpy/c-code/``), a dependency the project already has.
+
+Use: ``cosim build --native [--out DIR] [--force] [NAME ...]`` (default
+``build/fmus-native/``), or ``build_native()`` from Python.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import shlex
+import shutil
+import subprocess
+import sys
+import tempfile
+import zipfile
+from pathlib import Path
+from typing import Dict, Iterable, List, Optional
+from xml.etree import ElementTree as ET
+
+from . import build as pybuild
+from .build import BuildError
+
+NATIVE_DIR = pybuild.FMUS_DIR / "native"
+DEFAULT_OUT = Path("build/fmus-native")
+
+# model identifier -> (model source in fmus/native/, preprocessor definitions)
+NATIVE_MODELS: Dict[str, tuple] = {
+    "RigidEnvironment": ("environment.c", {"ENV_LAW": 0}),
+    "DeformableEnvironment": ("environment.c", {"ENV_LAW": 1}),
+    "NonuniformEnvironment": ("environment.c", {"ENV_LAW": 2}),
+}
+# what is still PythonFMU only, and why (cosim build --native says so)
+NOT_NATIVE_YET = {
+    "FlexibleManipulator": "the plant's initialisation (closed-chain pose, model matrices) "
+                           "is not in C yet",
+    "HybridController": "the controller's trajectories and estimators are not in C yet",
+}
+SHARED_SOURCES = ("fmu2.c", "fmu2.h")
+# strict IEEE arithmetic, as fmus/common/native.py: the C must agree with Python to round-off
+CFLAGS = ("-O2", "-shared", "-fPIC", "-ffp-contract=off", "-std=c99", "-D_DEFAULT_SOURCE",
+          "-Wall", "-Wextra")
+
+
+def fmi_headers() -> Path:
+    """FMPy's copy of the FMI 2.0 headers (fmi2Functions.h ...)."""
+    import fmpy
+    d = Path(fmpy.__file__).resolve().parent / "c-code"
+    if not (d / "fmi2Functions.h").is_file():
+        raise BuildError(f"FMPy at {d.parent} has no c-code/fmi2Functions.h; the native "
+                         f"build takes the FMI headers from there")
+    return d
+
+
+# ---------------------------------------------------------------------------- description
+_DEFAULTS_SCRIPT = r"""
+import importlib.util, json, sys, tempfile
+spec = importlib.util.spec_from_file_location("_native_defaults", sys.argv[1])
+mod = importlib.util.module_from_spec(spec)
+spec.loader.exec_module(mod)
+cls = getattr(mod, sys.argv[2])
+with tempfile.TemporaryDirectory() as td:
+    slave = cls(instance_name="native-build", resources=td)
+    out = {}
+    for vr, var in slave.vars.items():
+        try:
+            value = var.getter()
+        except Exception:
+            value = None
+        out[str(vr)] = [var.name, value if isinstance(value, (int, float, bool)) else None]
+print(json.dumps(out))
+"""
+
+
+def slave_values(ident: str) -> Dict[int, tuple]:
+    """value reference -> (name, start value) of the PythonFMU slave `ident`, read from a
+    fresh instance in a fresh interpreter (full precision)."""
+    script = pybuild.available().get(ident)
+    if script is None:
+        raise BuildError(f"no slave script for {ident}")
+    env = dict(os.environ)
+    env["PYTHONPATH"] = str(pybuild.REPO) + os.pathsep + env.get("PYTHONPATH", "")
+    r = subprocess.run([sys.executable, "-c", _DEFAULTS_SCRIPT, str(script), ident],
+                       capture_output=True, text=True, timeout=120, env=env,
+                       cwd=tempfile.gettempdir())
+    if r.returncode != 0:
+        lines = [ln for ln in r.stderr.strip().splitlines() if ln.strip()]
+        raise BuildError(f"{ident}: reading the slave's start values failed: "
+                         f"{lines[-1] if lines else r.returncode}")
+    return {int(k): (v[0], v[1]) for k, v in json.loads(r.stdout.strip().splitlines()[-1]).items()}
+
+
+def native_model_description(xml: bytes, sources: Iterable[str]) -> bytes:
+    """The PythonFMU model description with what the native build changes."""
+    root = ET.fromstring(xml)
+    root.set("generationTool", "flexpm-cosim native build (cosim/native_build.py)")
+    cs = root.find("CoSimulation")
+    if cs is None:
+        raise BuildError("the model description has no CoSimulation element")
+    cs.set("needsExecutionTool", "false")
+    for old in cs.findall("SourceFiles"):
+        cs.remove(old)
+    sf = ET.SubElement(cs, "SourceFiles")
+    for name in sources:
+        ET.SubElement(sf, "File", name=name)
+    ET.indent(root, space="  ")
+    return ET.tostring(root, encoding="UTF-8", xml_declaration=True)
+
+
+def _c_string(s: str) -> str:
+    return json.dumps(s)  # a JSON string of ASCII text is a valid C string literal
+
+
+def _c_double(x: float) -> str:
+    r = repr(float(x))
+    if r in ("nan", "inf", "-inf"):
+        raise BuildError(f"start value {r} cannot be a C constant")
+    return r
+
+
+def model_config(xml: bytes, values: Dict[int, tuple], defines: Dict[str, int]) -> str:
+    """model_config.h: identifier, GUID, the variable table by value reference."""
+    root = ET.fromstring(xml)
+    ident = root.find("CoSimulation").get("modelIdentifier")
+    svs = list(root.find("ModelVariables"))
+    vrs = [int(sv.get("valueReference")) for sv in svs]
+    if sorted(vrs) != list(range(len(svs))):
+        raise BuildError(f"{ident}: value references are not 0..{len(svs) - 1}; the native "
+                         f"variable table is indexed by them")
+    rows = [None] * len(svs)
+    lines = [
+        "/* Generated by cosim/native_build.py from the PythonFMU model description and the",
+        " * slave's start values: do not edit. */",
+        "#ifndef FLEXPM_MODEL_CONFIG_H", "#define FLEXPM_MODEL_CONFIG_H",
+        f"#define MODEL_IDENTIFIER {_c_string(ident)}",
+        f"#define MODEL_GUID {_c_string(root.get('guid'))}",
+        f"#define N_VARS {len(svs)}",
+    ]
+    lines += [f"#define {k} {v}" for k, v in defines.items()]
+    types = {"Real": "T_REAL", "Integer": "T_INTEGER", "Boolean": "T_BOOLEAN"}
+    causalities = {"parameter": "C_PARAMETER", "input": "C_INPUT", "output": "C_OUTPUT"}
+    for sv, vr in zip(svs, vrs):
+        name, tag, caus = sv.get("name"), sv[0].tag, sv.get("causality", "local")
+        if tag not in types or caus not in causalities:
+            raise BuildError(f"{ident}: variable {name!r} ({tag}, {caus}) has no native "
+                             f"counterpart (Real/Integer/Boolean parameters, inputs, outputs)")
+        if not name.isidentifier():
+            raise BuildError(f"{ident}: variable name {name!r} is not a C identifier")
+        vname, start = values.get(vr, (None, None))
+        if vname != name:
+            raise BuildError(f"{ident}: value reference {vr} is {name!r} in the model "
+                             f"description but {vname!r} in the slave")
+        if start is None:
+            start = 0.0
+        lines.append(f"#define VR_{name} {vr}")
+        rows[vr] = (f"    {{{_c_string(name)}, {types[tag]}, {causalities[caus]}, "
+                    f"{_c_double(float(start))}}},")
+    lines.append("static const VarInfo VARS[N_VARS] = {")
+    lines += rows
+    lines += ["};", "#endif", ""]
+    return "\n".join(lines)
+
+
+# ---------------------------------------------------------------------------- compile
+def compiler() -> List[str]:
+    return shlex.split(os.environ.get("CC") or "cc")
+
+
+def compile_binary(sources_dir: Path, c_files: Iterable[str], dest: Path,
+                   extra_flags: Iterable[str] = ()) -> None:
+    """cc the FMU's C sources into the shared library `dest`."""
+    cmd = (compiler() + list(CFLAGS) + list(extra_flags)
+           + ["-I", str(sources_dir), "-I", str(fmi_headers()), "-o", str(dest)]
+           + [str(sources_dir / f) for f in c_files] + ["-lm"])
+    dest.parent.mkdir(parents=True, exist_ok=True)
+    try:
+        r = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+    except OSError as e:
+        raise BuildError(f"cannot run the C compiler {cmd[0]!r}: {e}") from None
+    if r.returncode != 0:
+        msg = (r.stderr or r.stdout).strip().splitlines()
+        raise BuildError(f"compiling {dest.name} failed: " + "\n".join(msg[:20]))
+
+
+def stage_sources(ident: str, xml: bytes, values: Dict[int, tuple], dest: Path) -> List[str]:
+    """Write the FMU's sources/ into `dest`; return the C files to compile."""
+    model_c, defines = NATIVE_MODELS[ident]
+    dest.mkdir(parents=True, exist_ok=True)
+    for f in SHARED_SOURCES + (model_c,):
+        shutil.copyfile(NATIVE_DIR / f, dest / f)
+    (dest / "model_config.h").write_text(model_config(xml, values, defines))
+    return [f for f in SHARED_SOURCES + (model_c,) if f.endswith(".c")]
+
+
+def build_native_fmu(ident: str, pythonfmu: Path, out_dir: Path,
+                     extra_flags: Iterable[str] = ()) -> Path:
+    """The native FMU `ident` from the PythonFMU build `pythonfmu` (its model description)."""
+    if ident not in NATIVE_MODELS:
+        why = NOT_NATIVE_YET.get(ident, "unknown FMU")
+        raise BuildError(f"{ident}: no native build ({why})")
+    with zipfile.ZipFile(pythonfmu) as z:
+        py_xml = z.read("modelDescription.xml")
+    values = slave_values(ident)
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(prefix="nativefmu_") as td:
+        td = Path(td)
+        c_files = stage_sources(ident, py_xml, values, td / "sources")
+        lib = td / "binaries" / "linux64" / f"{ident}.so"
+        compile_binary(td / "sources", c_files, lib, extra_flags)
+        xml = native_model_description(py_xml, c_files)
+        dest = out_dir / f"{ident}.fmu"
+        fd, tmp = tempfile.mkstemp(prefix=f".{ident}-", suffix=".fmu.tmp", dir=str(out_dir))
+        os.close(fd)
+        try:
+            with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as z:
+                z.writestr("modelDescription.xml", xml)
+                z.write(lib, f"binaries/linux64/{ident}.so")
+                for f in sorted((td / "sources").iterdir()):
+                    z.write(f, f"sources/{f.name}")
+            os.replace(tmp, dest)
+        finally:
+            if os.path.exists(tmp):
+                os.unlink(tmp)
+    return dest.resolve()
+
+
+def _newest_source() -> float:
+    files = [Path(__file__), Path(pybuild.__file__)] + list(NATIVE_DIR.glob("*"))
+    return max(f.stat().st_mtime for f in files if f.is_file())
+
+
+def build_native(names: Optional[Iterable[str]] = None, out_dir: Path | str = DEFAULT_OUT,
+                 force: bool = False, pythonfmu_dir: Path | str | None = None
+                 ) -> Dict[str, Path]:
+    """Build the named native FMUs (default: every one with a native implementation) into
+    `out_dir`; their model descriptions from the PythonFMU builds in `pythonfmu_dir`
+    (default: built or reused in cosim/build.py's default folder). Return identifier -> path."""
+    names = list(names) if names else list(NATIVE_MODELS)
+    unknown = [n for n in names if n not in pybuild.SLAVES]
+    if unknown:
+        raise BuildError(f"unknown FMU {', '.join(unknown)}; known: {', '.join(pybuild.SLAVES)}")
+    missing = [n for n in names if n not in NATIVE_MODELS]
+    if missing:
+        raise BuildError("no native build yet for " + "; ".join(
+            f"{n} ({NOT_NATIVE_YET.get(n, '')})" for n in missing))
+    if pythonfmu_dir is None:
+        py = pybuild.ensure_built(names)
+    else:
+        py = {n: Path(pythonfmu_dir) / f"{n}.fmu" for n in names}
+    out_dir = Path(out_dir)
+    result = {}
+    for n in names:
+        dest = out_dir / f"{n}.fmu"
+        newest = max(_newest_source(), py[n].stat().st_mtime)
+        if not force and dest.is_file() and dest.stat().st_mtime >= newest:
+            result[n] = dest.resolve()
+        else:
+            result[n] = build_native_fmu(n, py[n], out_dir)
+    return result
+
+
+def main(argv: Optional[List[str]] = None) -> int:
+    ap = argparse.ArgumentParser(prog="cosim build --native",
+                                 description="build the native (C, no Python) FMUs")
+    ap.add_argument("names", nargs="*", help=f"FMUs (default all with a native build: "
+                    f"{', '.join(NATIVE_MODELS)})")
+    ap.add_argument("--out", default=str(DEFAULT_OUT), help="output folder (default %(default)s)")
+    ap.add_argument("--force", action="store_true", help="rebuild even if up to date")
+    args = ap.parse_args(argv)
+    try:
+        built = build_native(args.names or None, args.out, force=args.force)
+    except BuildError as e:
+        print(f"cosim build --native: {e}", file=sys.stderr)
+        return 2
+    for n, p in built.items():
+        print(f"{n:24s} {p}")
+    if not args.names:
+        for n, why in NOT_NATIVE_YET.items():
+            print(f"{n:24s} (no native build yet: {why})")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))
