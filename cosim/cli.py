@@ -147,6 +147,10 @@ def _headline(result) -> str:
 # ---------------------------------------------------------------------------- commands
 def cmd_build(args) -> int:
     from . import build
+    if args.native:
+        from . import native_build
+        argv = list(args.names) + (["--force"] if args.force else []) + (["--out", args.out] if args.out else [])
+        return native_build.main(argv)
     argv = list(args.names) + (["--force"] if args.force else []) + (["--out", args.out] if args.out else [])
     return build.main(argv)
 
@@ -300,7 +304,10 @@ def parser() -> argparse.ArgumentParser:
     p = sub.add_parser("build", help="build the FMUs into build/fmus/")
     p.add_argument("names", nargs="*", help="model identifiers (default: all)")
     p.add_argument("--force", action="store_true", help="rebuild even when up to date")
-    p.add_argument("--out", default=None, help="output folder")
+    p.add_argument("--out", default=None, help="output folder (default build/fmus/, with "
+                   "--native build/fmus-native/)")
+    p.add_argument("--native", action="store_true", help="build plain C FMUs that need no "
+                   "Python at run time (cosim/native_build.py)")
     p.set_defaults(func=cmd_build)
 
     p = sub.add_parser("run", help="run a scenario, write DIR/NAME.csv, .json, .png")

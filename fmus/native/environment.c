@@ -119,11 +119,27 @@ static int blade_grid(const Instance *inst, Params *p, char *err, size_t en) {
 }
 #endif
 
-/* contact.py's rigid_params / deformable_params / nonuniform_params, checks in their order */
-static int build_params(const Instance *inst, Params *p, char *err, size_t en) {
+static int surface(const Instance *inst, Params *p, char *err, size_t en) {
     double a;
+    p->x0 = V(surface_x);
+    p->y0 = V(surface_y);
+    a = V(surface_angle);
+    if (FINITE("surface_x", p->x0, "m") || FINITE("surface_y", p->y0, "m") ||
+        FINITE("surface_angle", a, "rad"))
+        return 1;
+    p->tx = cos(a);
+    p->ty = sin(a);
+    p->nx = 0.0 - sin(a);
+    p->ny = cos(a);
+    return 0;
+}
+
+/* contact.py's rigid_params / deformable_params / nonuniform_params, checks in the order
+ * Python evaluates them (a call's arguments before the call) */
+static int build_params(const Instance *inst, Params *p, char *err, size_t en) {
     memset(p, 0, sizeof *p);
 #if ENV_LAW == 0
+    if (surface(inst, p, err, en)) return 1;
     {
         double k = V(k_contact), z = V(damping_ratio), m = V(contact_mass);
         if (POSITIVE("k_contact", k, "N/m") || NONNEGATIVE("damping_ratio", z, "") ||
@@ -180,16 +196,9 @@ static int build_params(const Instance *inst, Params *p, char *err, size_t en) {
         if (blade_grid(inst, p, err, en)) return 1;
     }
 #endif
-    p->x0 = V(surface_x);
-    p->y0 = V(surface_y);
-    a = V(surface_angle);
-    if (FINITE("surface_x", p->x0, "m") || FINITE("surface_y", p->y0, "m") ||
-        FINITE("surface_angle", a, "rad"))
-        return 1;
-    p->tx = cos(a);
-    p->ty = sin(a);
-    p->nx = 0.0 - sin(a);
-    p->ny = cos(a);
+#if ENV_LAW != 0
+    if (surface(inst, p, err, en)) return 1;
+#endif
 #if ENV_LAW == 0
     if (POSITIVE("k_contact", p->k_lin, "N/m") ||
         NONNEGATIVE("contact damping", p->b_lin, "N.s/m"))

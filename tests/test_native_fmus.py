@@ -1,0 +1,510 @@
+"""The native (C, no Python) environment FMUs of `cosim build --native` (issue 15).
+
+Each native FMU is held to its PythonFMU build: the same model description but for what a
+C implementation changes, the same outputs as the Python slave for the same inputs (to
+1e-9 relative; they agree bit for bit today), the same messages for bad parameters and
+inputs, and the same records in every shipped scenario (native environment with the
+PythonFMU plant and controller). Then it is used where Python is not: an empty
+environment (`env -i`) in the project's C host, FMPy's validation, a binary compiled by
+FMPy from the FMU's own sources, and a driver built with AddressSanitizer,
+UndefinedBehaviorSanitizer and LeakSanitizer that replays every shipped scenario's tip
+trajectory and 200 instantiate/free cycles.
+"""
+from __future__ import annotations
+
+import json
+import math
+import os
+import shutil
+import subprocess
+import sys
+import zipfile
+from pathlib import Path
+from xml.etree import ElementTree as ET
+
+import numpy as np
+import pytest
+
+from cosim.native_build import NATIVE_MODELS, build_native, fmi_headers
+
+pytestmark = pytest.mark.fmu
+
+REPO = Path(__file__).resolve().parent.parent
+FIXTURES = Path(__file__).resolve().parent / "fixtures"
+ENVS = list(NATIVE_MODELS)
+RTOL = 1e-9
+H = 0.002
+
+
+@pytest.fixture(scope="module")
+def native_fmus(built_fmus, tmp_path_factory):
+    dirs = {built_fmus.path(n).parent for n in ENVS}
+    assert len(dirs) == 1
+    out = tmp_path_factory.mktemp("native")
+    return build_native(ENVS, out, force=True, pythonfmu_dir=dirs.pop())
+
+
+def _slave_class(name):
+    from fmus.environment.fpm_deformable_env_slave import DeformableEnvironment
+    from fmus.environment.fpm_nonuniform_env_slave import NonuniformEnvironment
+    from fmus.environment.fpm_rigid_env_slave import RigidEnvironment
+    return {c.__name__: c for c in (RigidEnvironment, DeformableEnvironment,
+                                    NonuniformEnvironment)}[name]
+
+
+def _trajectory(x0, y0, n=2500):
+    """Tip inputs that touch, press, slide both ways (turning over the groove) and jump
+    4 mm along the surface now and then (advance_state's long path)."""
+    rows = []
+    for k in range(n):
+        ph = k * H
+        x = x0 + 0.02 * math.sin(3 * ph) + (0.004 if k % 500 == 7 else 0.0)
+        y = y0 + 0.0005 - 0.002 * (1 + math.sin(5 * ph))
+        rows.append((x, y, 0.06 * math.cos(3 * ph), -0.01 * math.cos(5 * ph)))
+    return rows
+
+
+def _close(a, b):
+    return a == b or abs(a - b) <= RTOL * max(abs(a), abs(b))
+
+
+# ---------------------------------------------------------------------------- build
+@pytest.mark.parametrize("name", ENVS)
+def test_model_description_is_the_pythonfmu_one(name, native_fmus, built_fmus):
+    with zipfile.ZipFile(built_fmus.path(name)) as z:
+        py = ET.fromstring(z.read("modelDescription.xml"))
+    with zipfile.ZipFile(native_fmus[name]) as z:
+        files = set(z.namelist())
+        nat = ET.fromstring(z.read("modelDescription.xml"))
+    cs = nat.find("CoSimulation")
+    assert cs.get("needsExecutionTool") == "false"
+    sources = [f.get("name") for f in cs.findall("SourceFiles/File")]
+    assert sources == ["fmu2.c", "environment.c"]
+    assert {f"sources/{s}" for s in sources} | {"sources/fmu2.h", "sources/model_config.h",
+                                               f"binaries/linux64/{name}.so",
+                                               "modelDescription.xml"} == files
+    assert not any(f.endswith(".py") or f.startswith("resources/") for f in files)
+    # the FMI headers come from FMPy, not from a copy in the FMU or the repository
+    assert not any(Path(f).name.startswith("fmi2") for f in files)
+    assert not list((REPO / "fmus").rglob("fmi2*.h"))
+    assert (fmi_headers() / "fmi2Functions.h").is_file()
+    # everything else is the PythonFMU build's
+    for root in (py, nat):
+        root.attrib.pop("generationTool")
+        c = root.find("CoSimulation")
+        c.attrib.pop("needsExecutionTool")
+        for sf in c.findall("SourceFiles"):
+            c.remove(sf)
+        for el in root.iter():  # layout whitespace only
+            el.text = el.tail = None
+    assert ET.tostring(nat) == ET.tostring(py)
+
+
+@pytest.mark.parametrize("name", ENVS)
+def test_fmpy_validate_finds_no_problem(name, native_fmus):
+    from fmpy.validation import validate_fmu
+    assert validate_fmu(str(native_fmus[name])) == []
+
+
+def test_cli_builds_the_native_set_and_names_what_is_missing(tmp_path, built_fmus):
+    from cosim import native_build
+    r = native_build.main(["--out", str(tmp_path), "FlexibleManipulator"])
+    assert r == 2
+    r = native_build.main(["--out", str(tmp_path), "NoSuchFMU"])
+    assert r == 2
+
+
+# ---------------------------------------------------------------------------- same model
+class _Native:
+    """One native instance through FMPy (no pythonfmu involved)."""
+
+    def __init__(self, path, name):
+        from fmpy import extract, read_model_description
+        from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
+        from fmpy.fmi2 import defaultCallbacks
+
+        self.md = read_model_description(str(path))
+        self.vr = {v.name: v.valueReference for v in self.md.modelVariables}
+        self.outputs = [v for v in self.md.modelVariables if v.causality == "output"]
+        self.messages = []
+        self.dir = extract(str(path))
+
+        def log(_env, _name, status, _category, message):
+            self.messages.append((status, message.decode()))
+
+        self._log = fmi2CallbackLoggerTYPE(log)
+        cb = fmi2CallbackFunctions()
+        cb.logger = self._log
+        cb.allocateMemory = defaultCallbacks.allocateMemory
+        cb.freeMemory = defaultCallbacks.freeMemory
+        from ctypes import byref
+
+        from fmpy.logging import addLoggerProxy  # formats the printf-style messages
+        addLoggerProxy(byref(cb))
+        self._cb = cb
+        self.fmu = FMU2Slave(guid=self.md.guid, unzipDirectory=self.dir,
+                             modelIdentifier=name, instanceName="env")
+        self.fmu.instantiate(callbacks=cb, loggingOn=True)
+
+    def call(self, fn, *args):
+        """The FMI status of a call (FMPy raises on non-OK ones)."""
+        from fmpy.fmi1 import FMICallException
+        try:
+            fn(*args)
+        except FMICallException as e:
+            return e.status
+        return 0
+
+    def values(self):
+        out = []
+        for v in self.outputs:
+            get = self.fmu.getBoolean if v.type == "Boolean" else self.fmu.getReal
+            out.append(get([v.valueReference])[0])
+        return out
+
+    def errors(self):
+        msgs = [m for s, m in self.messages if s >= 3]
+        self.messages.clear()
+        return msgs
+
+    def close(self):
+        self.fmu.freeInstance()
+        shutil.rmtree(self.dir, ignore_errors=True)
+
+
+def _python_values(slave, outputs):
+    out = []
+    for v in outputs:
+        get = slave.get_boolean if v.type == "Boolean" else slave.get_real
+        out.append(get([v.valueReference])[0])
+    return out
+
+
+def _python_errors(slave):
+    from pythonfmu.enums import Fmi2Status
+    msgs = [m.msg for m in slave.log_queue if m.status == Fmi2Status.error]
+    slave.log_queue.clear()
+    return msgs
+
+
+@pytest.mark.parametrize("name", ENVS)
+def test_native_equals_the_python_slave_step_by_step(name, native_fmus):
+    """The same inputs through the Python slave in this process and through the native FMU:
+    every output at every step, and after an FMU state save, serialise, restore."""
+    cls = _slave_class(name)
+    py = cls(instance_name="env", resources=None)
+    py.exit_initialization_mode()
+    nat = _Native(native_fmus[name], name)
+    f = nat.fmu
+    f.setupExperiment(startTime=0.0)
+    f.enterInitializationMode()
+    f.exitInitializationMode()
+    ins = [nat.vr[n] for n in ("tip_x", "tip_y", "tip_vx", "tip_vy")]
+    rows = _trajectory(py.surface_x, py.surface_y)
+    worst, saved, py_saved, t = 0.0, None, None, 0.0
+    trace_nat, trace_py = [], []
+    assert _python_values(py, nat.outputs) == nat.values()  # initial outputs
+    for k, u in enumerate(rows):
+        if k == len(rows) // 2:
+            saved = f.deSerializeFMUstate(f.serializeFMUstate(f.getFMUstate()))
+            py_saved = py._get_fmu_state()
+        f.setReal(ins, list(u))
+        py.set_real(ins, list(u))
+        f.doStep(t, H)
+        assert py.do_step(t, H)
+        t += H
+        a, b = nat.values(), _python_values(py, nat.outputs)
+        trace_nat.append(a)
+        trace_py.append(b)
+        for x, y in zip(a, b):
+            if x != y:
+                worst = max(worst, abs(x - y) / max(abs(x), abs(y)))
+    assert worst <= RTOL, worst
+    cut = nat.vr["cut_area"]
+    if name != "RigidEnvironment":
+        assert f.getReal([cut])[0] > 1e-5  # the blade did cut: the groove was exercised
+    # replay the second half from the restored state: the same outputs again
+    f.setFMUstate(saved)
+    py._set_fmu_state(py_saved)
+    t = H * (len(rows) // 2)
+    for k in range(len(rows) // 2, len(rows)):
+        f.setReal(ins, list(rows[k]))
+        f.doStep(t, H)
+        t += H
+        assert nat.values() == trace_nat[k]
+    assert not nat.errors() and not _python_errors(py)
+    nat.close()
+
+
+_BAD_PARAMETERS = {
+    "RigidEnvironment": [dict(k_contact=-1.0), dict(damping_ratio=-0.5), dict(mu=-0.1),
+                         dict(v_reg=0.0), dict(contact_mass=math.nan),
+                         dict(surface_angle=math.inf), dict(k_contact=1e300, contact_mass=1e300)],
+    "DeformableEnvironment": [dict(poisson_ratio=0.7), dict(cut_ratio=2.0),
+                              dict(groove_s_max=-1.0), dict(groove_nodes=1),
+                              dict(blade_length=1e-5), dict(youngs_modulus=0.0),
+                              dict(hc_alpha=-1.0), dict(blade_height=0.0)],
+    "NonuniformEnvironment": [dict(layer_thickness=0.05), dict(profile_amplitude=1.0),
+                              dict(crush_strain=0.0), dict(object_modulus=-4e3),
+                              dict(profile_wavelength=0.0), dict(layer_thickness=-1e-3),
+                              dict(groove_nodes=2000000)],
+}
+
+
+@pytest.mark.parametrize("name", ENVS)
+def test_bad_parameters_give_the_python_messages(name, native_fmus):
+    cls = _slave_class(name)
+    for bad in _BAD_PARAMETERS[name]:
+        py = cls(instance_name="env", resources=None)
+        nat = _Native(native_fmus[name], name)
+        f = nat.fmu
+        f.setupExperiment(startTime=0.0)
+        f.enterInitializationMode()
+        for k, v in bad.items():
+            if isinstance(v, int):
+                py.set_integer([nat.vr[k]], [v])
+                f.setInteger([nat.vr[k]], [v])
+            else:
+                py.set_real([nat.vr[k]], [v])
+                f.setReal([nat.vr[k]], [v])
+        # the outputs read in initialisation mode say it too
+        nat.values()
+        _python_values(py, nat.outputs)
+        assert nat.errors() == _python_errors(py), bad
+        py.exit_initialization_mode()
+        status = nat.call(f.exitInitializationMode)
+        expected = _python_errors(py)
+        assert expected and expected[0].startswith("env: parameter "), (bad, expected)
+        assert nat.errors() == expected, bad
+        # pythonfmu returns OK from a failed exit of initialisation (its C++ ignores the
+        # slave's result); the native FMU says fmi2Error at once
+        assert status == 3
+        assert not py.do_step(0.0, H)
+        assert nat.call(f.doStep, 0.0, H) == 3
+        assert nat.errors() == _python_errors(py)
+        nat.close()
+
+
+@pytest.mark.parametrize("name", ENVS)
+def test_nonfinite_inputs_give_the_python_messages_and_keep_outputs(name, native_fmus):
+    cls = _slave_class(name)
+    py = cls(instance_name="env", resources=None)
+    py.exit_initialization_mode()
+    nat = _Native(native_fmus[name], name)
+    f = nat.fmu
+    f.setupExperiment(startTime=0.0)
+    f.enterInitializationMode()
+    f.exitInitializationMode()
+    ins = [nat.vr[n] for n in ("tip_x", "tip_y", "tip_vx", "tip_vy")]
+    good = [py.surface_x + 1e-3, py.surface_y - 1e-3, 0.01, -0.001]
+    for s in (f, py):
+        s.setReal(ins, good) if s is f else s.set_real(ins, good)
+    assert nat.call(f.doStep, 0.0, H) == 0 and py.do_step(0.0, H)
+    last = nat.values()
+    assert last == _python_values(py, nat.outputs)
+    for bad in ([math.nan, good[1], good[2], good[3]],
+                [good[0], math.inf, good[2], -math.inf],
+                [good[0], good[1], math.nan, math.nan]):
+        f.setReal(ins, bad)
+        py.set_real(ins, bad)
+        assert nat.values() == last == _python_values(py, nat.outputs)
+        assert nat.errors() == _python_errors(py)
+        assert nat.call(f.doStep, H, H) == 2  # fmi2Discard
+        assert not py.do_step(H, H)
+        assert nat.errors() == _python_errors(py)
+        assert nat.values() == last
+    f.setReal(ins, good)
+    assert nat.call(f.doStep, H, H) == 0
+    nat.close()
+
+
+@pytest.mark.parametrize("name", ENVS)
+def test_call_sequence_and_steps_are_checked(name, native_fmus):
+    """FMI 2.0 call sequences (issue 12's rules): a call in the wrong state and a
+    non-positive step are fmi2Error with a message, and change nothing."""
+    nat = _Native(native_fmus[name], name)
+    f = nat.fmu
+    assert nat.call(f.doStep, 0.0, H) == 3
+    assert nat.errors() == ["env: fmi2DoStep is not allowed in the instantiated state "
+                            "(before fmi2EnterInitializationMode)"]
+    f.setupExperiment(startTime=0.0)
+    f.enterInitializationMode()
+    f.exitInitializationMode()
+    before = nat.values()
+    for h in (0.0, -0.002, -0.1, math.nan, math.inf):
+        assert nat.call(f.doStep, 0.0, h) == 3
+        [msg] = nat.errors()
+        assert "communication step size" in msg and "is not a finite number > 0" in msg
+    assert nat.values() == before
+    assert nat.call(f.setReal, [nat.vr["gap"]], [1.0]) == 3
+    assert nat.errors() == ["env: fmi2SetReal: gap is an output; it cannot be set"]
+    assert nat.call(f.setReal, [nat.vr["surface_y"]], [1.0]) == 3
+    assert "parameter surface_y is fixed" in nat.errors()[0]
+    assert nat.call(f.getReal, [10_000], ) == 3
+    nat.errors()
+    assert nat.call(f.doStep, 0.0, H) == 0
+    f.terminate()
+    assert nat.call(f.doStep, H, H) == 3
+    assert nat.errors() == ["env: fmi2DoStep is not allowed in the terminated state"]
+    nat.close()
+
+
+# ---------------------------------------------------------------------------- elsewhere
+def _cc():
+    cc = shutil.which("cc") or shutil.which("gcc")
+    if cc is None or not sys.platform.startswith("linux"):
+        pytest.skip("needs a C compiler on Linux")
+    return cc
+
+
+def test_runs_in_the_c_host_with_an_empty_environment(native_fmus, tmp_path):
+    host = tmp_path / "fmi2_host"
+    subprocess.run([_cc(), "-O1", "-o", str(host), str(FIXTURES / "fmi2_host.c"), "-ldl"],
+                   check=True, capture_output=True)
+    for name, path in native_fmus.items():
+        unz = tmp_path / name
+        with zipfile.ZipFile(path) as z:
+            z.extractall(unz)
+            root = ET.fromstring(z.read("modelDescription.xml"))
+        vr = next(sv.get("valueReference") for sv in root.iter("ScalarVariable")
+                  if sv.get("name") == "normal_y")
+        r = subprocess.run(["env", "-i", str(host), str(unz), name, root.get("guid"), "0.1",
+                            "0.002", vr], capture_output=True, text=True, timeout=60)
+        assert r.returncode == 0, r.stderr
+        assert r.stdout.split() == ["t=0.1", "value=1"]
+
+
+def test_fmpy_compiles_the_sources_to_the_same_model(native_fmus, tmp_path):
+    """FMPy's source-FMU support (CMake over <SourceFiles>) builds a binary from the FMU's
+    own sources that steps to the same outputs as the shipped one."""
+    from fmpy.build import build_platform_binary
+    name = "DeformableEnvironment"
+    unz = tmp_path / "src"
+    with zipfile.ZipFile(native_fmus[name]) as z:
+        z.extractall(unz)
+    (unz / "binaries" / "linux64" / f"{name}.so").unlink()
+    (tmp_path / "cmake").mkdir()
+    build_platform_binary(unz, build_dir=tmp_path / "cmake")
+    assert (unz / "binaries" / "linux64" / f"{name}.so").is_file()
+    rebuilt = tmp_path / f"{name}.fmu"
+    with zipfile.ZipFile(rebuilt, "w") as z:
+        for f in unz.rglob("*"):
+            if f.is_file():
+                z.write(f, f.relative_to(unz).as_posix())
+    runs = []
+    for path in (native_fmus[name], rebuilt):
+        nat = _Native(path, name)
+        f = nat.fmu
+        f.setupExperiment(startTime=0.0)
+        f.enterInitializationMode()
+        f.exitInitializationMode()
+        ins = [nat.vr[n] for n in ("tip_x", "tip_y", "tip_vx", "tip_vy")]
+        x0, y0 = f.getReal([nat.vr["surface_x"], nat.vr["surface_y"]])
+        trace, t = [], 0.0
+        for u in _trajectory(x0, y0, n=1500):
+            f.setReal(ins, list(u))
+            f.doStep(t, H)
+            t += H
+            trace.append(nat.values())
+        nat.close()
+        runs.append(np.array(trace, dtype=float))
+    assert runs[0][-1, -1] > 0  # cut_area: the blade cut
+    np.testing.assert_allclose(runs[1], runs[0], rtol=RTOL, atol=0)
+
+
+# ---------------------------------------------------------------------------- scenarios
+_RUN_SCENARIOS = r"""
+import json, os, sys
+import numpy as np
+from cosim import scenario
+from cosim.master import run_system
+from cosim.system import build_system
+out = {}
+for name in sys.argv[3].split(","):
+    for label, d in (("pythonfmu", sys.argv[1]), ("native", sys.argv[2])):
+        sc = scenario.resolve(name)
+        system = build_system(sc, fmu_dir=__import__("pathlib").Path(d))
+        r = run_system(system, progress=False)
+        np.save(os.path.join(sys.argv[4], f"{name}.{label}.npy"), r.data)
+        out[f"{name}.{label}"] = dict(status=r.status, names=r.names, rows=len(r.time))
+print(json.dumps(out))
+sys.stdout.flush()
+os._exit(0)  # PythonFMU binaries: no teardown in dlclose
+"""
+
+
+@pytest.fixture(scope="module")
+def scenario_runs(native_fmus, built_fmus, tmp_path_factory):
+    """Every shipped scenario at full length, with the PythonFMU set and with the native
+    environment among the PythonFMU plant and controller (one process for all runs).
+    Returns (scenario names, run info, folder of the records)."""
+    from cosim import scenario
+    out = tmp_path_factory.mktemp("scenario_runs")
+    mixed = out / "mixed"
+    mixed.mkdir()
+    for n in ("FlexibleManipulator", "HybridController"):
+        os.symlink(built_fmus.path(n), mixed / f"{n}.fmu")
+    for n, p in native_fmus.items():
+        os.symlink(p, mixed / f"{n}.fmu")
+    names = list(scenario.shipped())
+    py_dir = built_fmus.path("FlexibleManipulator").parent
+    r = subprocess.run([sys.executable, "-c", _RUN_SCENARIOS, str(py_dir), str(mixed),
+                        ",".join(names), str(out)], capture_output=True, text=True,
+                       timeout=600, cwd=REPO)
+    assert r.returncode == 0, r.stderr[-3000:]
+    return names, json.loads(r.stdout.strip().splitlines()[-1]), out
+
+
+def test_every_shipped_scenario_gives_the_same_records(scenario_runs):
+    """Equal records to 1e-9 relative at every communication point."""
+    names, info, out = scenario_runs
+    for name in names:
+        a, b = info[f"{name}.pythonfmu"], info[f"{name}.native"]
+        assert a["status"] == b["status"] == "completed", (name, a, b)
+        da = np.load(out / f"{name}.pythonfmu.npy")
+        db = np.load(out / f"{name}.native.npy")
+        assert da.shape == db.shape and da.shape[0] == a["rows"] > 1000
+        np.testing.assert_allclose(db, da, rtol=RTOL, atol=0, err_msg=name)
+
+
+@pytest.mark.parametrize("name", ENVS)
+def test_sanitizers_find_nothing_across_scenarios_and_200_cycles(name, native_fmus,
+                                                                 scenario_runs, tmp_path):
+    """ASan + UBSan + LeakSanitizer over the FMU's own sources: every shipped scenario's tip
+    trajectory (recorded in scenario_runs) and a synthetic one that cuts deep, through the
+    environment, bad inputs, refused steps, wrong calls, state round trips, and 200
+    instantiate/free cycles in one process, with no leak."""
+    cc = _cc()
+    with zipfile.ZipFile(native_fmus[name]) as z:
+        for f in z.namelist():
+            if f.startswith("sources/"):
+                z.extract(f, tmp_path)
+    src = tmp_path / "sources"
+    exe = tmp_path / "driver"
+    r = subprocess.run([cc, "-g", "-O1", "-fsanitize=address,undefined",
+                        "-fno-sanitize-recover=undefined", "-ffp-contract=off", "-std=c99",
+                        "-D_DEFAULT_SOURCE", "-I", str(src), "-I", str(fmi_headers()),
+                        "-o", str(exe), str(FIXTURES / "native_env_driver.c"),
+                        str(src / "fmu2.c"), str(src / "environment.c"), "-lm"],
+                       capture_output=True, text=True)
+    if r.returncode != 0 and "sanitize" in r.stderr:
+        pytest.skip(f"the compiler has no sanitizers: {r.stderr.strip()[:200]}")
+    assert r.returncode == 0, r.stderr
+    names, info, out = scenario_runs
+    files = [tmp_path / "synthetic.txt"]
+    x0, y0 = 0.2801184896238298, 0.17494247692026899
+    np.savetxt(files[0], np.array(_trajectory(x0, y0)), fmt="%.17g")
+    for sc in names:
+        cols = [info[f"{sc}.native"]["names"].index(f"plant.{c}")
+                for c in ("tip_x", "tip_y", "tip_vx", "tip_vy")]
+        files.append(tmp_path / f"{sc}.txt")
+        np.savetxt(files[-1], np.load(out / f"{sc}.native.npy")[:, cols], fmt="%.17g")
+    env = dict(os.environ, ASAN_OPTIONS="detect_leaks=1:abort_on_error=0",
+               UBSAN_OPTIONS="halt_on_error=1:print_stacktrace=1")
+    for i, f in enumerate(files):
+        cycles = "200" if i == 0 else "2"
+        r = subprocess.run([str(exe), str(f), cycles], capture_output=True, text=True,
+                           timeout=300, env=env)
+        assert r.returncode == 0, (f.name, r.stderr[-3000:])
+        assert r.stdout.startswith("ok "), r.stdout
+        assert "runtime error" not in r.stderr and "Sanitizer" not in r.stderr, r.stderr
