@@ -51,6 +51,17 @@ def _load(args, name: str):
         else:
             raise ScenarioError(f"--environment {env}: expected one of "
                                 f"{', '.join(ENVIRONMENTS)} or the path of a .fmu file")
+    if getattr(args, "native", False):
+        if getattr(args, "fmu_dir", None):
+            raise ScenarioError("--native and --fmus DIR both choose the FMUs: give one")
+        from .native_build import use_native
+        try:
+            sc, python = use_native(sc)
+        except _build_error() as exc:
+            raise ScenarioError(f"--native: {_one_line(str(exc).splitlines()[0])}") from None
+        if python:
+            print(f"note: --native: no native build yet for {', '.join(python)}; "
+                  f"running its PythonFMU build", file=sys.stderr)
     sets = getattr(args, "set", None) or []
     if sets:
         sc = sc.with_parameters(dict(scenario_mod.parse_assignment(s) for s in sets))
@@ -293,6 +304,9 @@ def _scenario_options(p, out_default=DEFAULT_OUT):
                    help="results folder (default: %(default)s)")
     p.add_argument("--fmus", metavar="DIR", dest="fmu_dir",
                    help="take the project FMUs from DIR/<model>.fmu instead of building them")
+    p.add_argument("--native", action="store_true",
+                   help="use the native (C, no Python) builds of the project FMUs, built into "
+                        "build/fmus-native/ on demand (cosim build --native)")
 
 
 def parser() -> argparse.ArgumentParser:

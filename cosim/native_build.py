@@ -275,6 +275,24 @@ def build_native(names: Optional[Iterable[str]] = None, out_dir: Path | str = DE
     return result
 
 
+def use_native(sc, out_dir: Path | str | None = None):
+    """`sc` with every project FMU that has a native build replaced by it (built or reused
+    in `out_dir`), parameters kept: the native FMU is the same model. Returns (scenario,
+    instances still on their PythonFMU build)."""
+    import dataclasses
+    names = sorted({i.fmu for i in sc.instances if not i.is_path and i.fmu in NATIVE_MODELS})
+    built = build_native(names, out_dir or DEFAULT_OUT) if names else {}
+    insts, python = [], []
+    for i in sc.instances:
+        if not i.is_path and i.fmu in built:
+            insts.append(dataclasses.replace(i, fmu=str(built[i.fmu])))
+        else:
+            insts.append(i)
+            if not i.is_path:
+                python.append(f"{i.name} ({i.fmu})")
+    return dataclasses.replace(sc, instances=tuple(insts)), python
+
+
 def main(argv: Optional[List[str]] = None) -> int:
     ap = argparse.ArgumentParser(prog="cosim build --native",
                                  description="build the native (C, no Python) FMUs")

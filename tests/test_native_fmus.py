@@ -114,6 +114,30 @@ def test_cli_builds_the_native_set_and_names_what_is_missing(tmp_path, built_fmu
     assert r == 2
 
 
+def test_native_option_swaps_in_the_native_builds(built_fmus, tmp_path, monkeypatch):
+    """`cosim run/check/compare/bench --native`: every project FMU with a native build is
+    replaced by it (its scenario parameters kept), the others stay PythonFMU and are named."""
+    import argparse
+
+    from cosim import build as pybuild
+    from cosim import cli
+    from cosim.scenario import ScenarioError
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setattr(pybuild, "ensure_built",
+                        lambda names: {n: built_fmus.path(n) for n in names})
+    args = argparse.Namespace(environment="nonuniform", set=["environment.mu=0.3"],
+                              stop=0.1, native=True, fmu_dir=None)
+    sc = cli._load(args, "rigid-15s")
+    env = sc.instance("environment")
+    assert Path(env.fmu) == tmp_path / "build/fmus-native/NonuniformEnvironment.fmu"
+    assert env.parameter_dict == {"mu": 0.3}
+    assert sc.instance("plant").fmu == "FlexibleManipulator"
+    result, m, failed, _ = cli.execute(sc, None, plot=False, progress=False)
+    assert result.completed and len(result.time) == 51
+    with pytest.raises(ScenarioError, match="--native and --fmus"):
+        cli._load(argparse.Namespace(native=True, fmu_dir="x"), "rigid-15s")
+
+
 # ---------------------------------------------------------------------------- same model
 class _Native:
     """One native instance through FMPy (no pythonfmu involved)."""
