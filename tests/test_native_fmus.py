@@ -398,6 +398,57 @@ def test_runs_in_the_c_host_with_an_empty_environment(native_fmus, tmp_path):
         assert r.stdout.split() == ["t=0.1", "value=1"]
 
 
+_LIBCOSIM = r"""
+import json, sys
+from libcosimpy.CosimExecution import CosimExecution
+from libcosimpy.CosimObserver import CosimObserver
+from libcosimpy.CosimSlave import CosimLocalSlave
+ex = CosimExecution.from_step_size(step_size=2_000_000)  # 2 ms in ns
+idx = ex.add_local_slave(CosimLocalSlave(fmu_path=sys.argv[1], instance_name="environment"))
+obs = CosimObserver.create_last_value()
+ex.add_observer(obs)
+v = {x.name.decode(): x.reference for x in ex.slave_variables(idx)}
+inputs = json.loads(sys.argv[2])
+for name, value in inputs.items():
+    ex.real_initial_value(idx, v[name], value)
+ok = ex.simulate_until(target_time=100_000_000)
+names = json.loads(sys.argv[3])
+print("RESULT", json.dumps(dict(ok=bool(ok),
+                               values=obs.last_real_values(idx, [v[n] for n in names]))))
+"""
+
+
+def test_runs_in_libcosim_without_python_variables(native_fmus):
+    """libcosim (libcosimpy) loads and steps each native FMU with no LD_PRELOAD,
+    PYTHONHOME or PYTHONPATH, and reads the contact law the Python model gives there."""
+    pytest.importorskip("libcosimpy")
+    from fmus.environment import contact
+    env = {k: v for k, v in os.environ.items()
+           if k not in ("LD_PRELOAD", "PYTHONHOME", "PYTHONPATH")}
+    builders = {"RigidEnvironment": contact.rigid_params,
+                "DeformableEnvironment": contact.deformable_params,
+                "NonuniformEnvironment": contact.nonuniform_params}
+    names = ["gap", "stiffness", "damping", "force_x", "force_y", "force_normal",
+             "penetration"]
+    for name, path in native_fmus.items():
+        p = builders[name]()
+        u = dict(tip_x=p.surface.x0 + 1e-3, tip_y=p.surface.y0 - 1e-3, tip_vx=0.01,
+                 tip_vy=-0.002)
+        r = subprocess.run([sys.executable, "-c", _LIBCOSIM, str(path), json.dumps(u),
+                            json.dumps(names)], capture_output=True, text=True, timeout=120,
+                           env=env)
+        assert r.returncode == 0, r.stderr[-2000:]
+        line = next(ln for ln in r.stdout.splitlines() if ln.startswith("RESULT "))
+        out = json.loads(line[len("RESULT "):])
+        assert out["ok"]
+        # the tip stays put: no cut, the report is the Python law's at this point
+        ref = contact.evaluate(p, contact.new_state(p), u["tip_x"], u["tip_y"], u["tip_vx"],
+                               u["tip_vy"])
+        assert ref.force_normal > 0.01
+        for n, got in zip(names, out["values"]):
+            assert _close(got, getattr(ref, n)), (name, n, got, getattr(ref, n))
+
+
 def test_fmpy_compiles_the_sources_to_the_same_model(native_fmus, tmp_path):
     """FMPy's source-FMU support (CMake over <SourceFiles>) builds a binary from the FMU's
     own sources that steps to the same outputs as the shipped one."""
