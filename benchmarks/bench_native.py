@@ -1,0 +1,119 @@
+"""Benchmark of the native (C, no Python) environment FMUs against their PythonFMU builds.
+
+    python benchmarks/bench_native.py                  # both parts, 3 repetitions
+    python benchmarks/bench_native.py --repeat 5 --scenarios rigid-30s deformable-15s
+
+1. Each environment alone through FMPy, as a master drives it every 2 ms step: fmi2SetReal
+   of the four tip inputs, fmi2DoStep, fmi2GetReal of its Real outputs. Median time per
+   step over blocks of steps, PythonFMU against native, and their ratio.
+2. Whole shipped scenarios in the project's master (`cosim bench` figures): the PythonFMU
+   set against `--native` (the native environment with the PythonFMU plant and controller,
+   the only native FMUs so far), in one process, alternating, median over repetitions:
+   real-time factor and the time per step in each FMU.
+
+The README's "Native FMUs" figures come from this script.
+"""
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import shutil
+import statistics
+import sys
+import time
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(REPO))
+
+from cosim import build as pybuild  # noqa: E402
+from cosim import scenario as S  # noqa: E402
+from cosim.master import run_system  # noqa: E402
+from cosim.native_build import NATIVE_MODELS, build_native, use_native  # noqa: E402
+from cosim.system import build_system  # noqa: E402
+
+H = 0.002
+
+
+def fmi_loop(path: Path, name: str, steps: int, blocks: int) -> float:
+    """Median wall time [us] of set + doStep + get per step, over `blocks` blocks."""
+    from fmpy import extract, read_model_description
+    from fmpy.fmi2 import FMU2Slave
+    md = read_model_description(str(path))
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    outs = [v.valueReference for v in md.modelVariables
+            if v.causality == "output" and v.type == "Real"]
+    d = extract(str(path))
+    f = FMU2Slave(guid=md.guid, unzipDirectory=d, modelIdentifier=name, instanceName="bench")
+    f.instantiate(loggingOn=False)
+    f.setupExperiment(startTime=0.0)
+    f.enterInitializationMode()
+    f.exitInitializationMode()
+    x0, y0 = f.getReal([vr["surface_x"], vr["surface_y"]])
+    ins = [vr["tip_x"], vr["tip_y"], vr["tip_vx"], vr["tip_vy"]]
+    per_step, t = [], 0.0
+    for _ in range(blocks):
+        t0 = time.perf_counter()
+        for k in range(steps):
+            ph = t
+            f.setReal(ins, [x0 + 0.02 * math.sin(3 * ph), y0 - 1e-3, 0.06 * math.cos(3 * ph),
+                            0.0])
+            f.doStep(t, H)
+            f.getReal(outs)
+            t += H
+        per_step.append((time.perf_counter() - t0) / steps * 1e6)
+    f.terminate()
+    # PythonFMU binaries are never unloaded in this process (dlclose at exit; see
+    # tests/conftest.py), so freeInstance only
+    f.freeInstance()
+    shutil.rmtree(d, ignore_errors=True)
+    return statistics.median(per_step)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--steps", type=int, default=2000, help="steps per block in part 1")
+    ap.add_argument("--scenarios", nargs="*", default=["rigid-30s", "deformable-15s"])
+    args = ap.parse_args(argv)
+    import fmpy.fmi1
+    fmpy.fmi1._FMU.freeLibrary = lambda self: None  # never dlclose a PythonFMU binary
+
+    py = pybuild.ensure_built()
+    nat = build_native(list(NATIVE_MODELS))
+    print(f"machine: {os.cpu_count()} cores, load average "
+          f"{', '.join(f'{x:.2f}' for x in os.getloadavg())}")
+    print("\n1. one environment through FMPy: set 4 inputs + doStep + get outputs, per step "
+          f"(median of {args.repeat * 3} blocks of {args.steps} steps)")
+    print(f"  {'FMU':24s} {'PythonFMU':>12s} {'native':>12s} {'ratio':>8s}")
+    for name in NATIVE_MODELS:
+        a = fmi_loop(py[name], name, args.steps, args.repeat * 3)
+        b = fmi_loop(nat[name], name, args.steps, args.repeat * 3)
+        print(f"  {name:24s} {a:9.1f} us {b:9.2f} us {a / b:7.1f}x")
+
+    print(f"\n2. whole scenarios in the project's master (median of {args.repeat} runs each)")
+    for sc_name in args.scenarios:
+        sc = S.resolve(sc_name)
+        sc_nat, python = use_native(sc)
+        runs = {"PythonFMU": [], "--native": []}
+        for _ in range(args.repeat):
+            for label, s in (("PythonFMU", sc), ("--native", sc_nat)):
+                r = run_system(build_system(s), profile=True)
+                assert r.completed, r.error
+                runs[label].append(r)
+        print(f"  {sc_name} ({', '.join(python)} still PythonFMU under --native)")
+        for label, rs in runs.items():
+            rtf = statistics.median(r.real_time_factor for r in rs)
+            per = {n: statistics.median(r.profile["fmus"][n]["total_us"] for r in rs)
+                   for n in rs[0].profile["fmus"]}
+            master = statistics.median(r.profile["master_per_fmu_us"] for r in rs)
+            fmus = ", ".join(f"{n} {v:.1f} us" for n, v in per.items())
+            print(f"    {label:10s} {rtf:6.1f}x real time; per step: {fmus}; master "
+                  f"{master:.2f} us per FMU")
+    sys.stdout.flush()
+    os._exit(0)  # no interpreter teardown with PythonFMU binaries loaded
+
+
+if __name__ == "__main__":
+    sys.exit(main())
