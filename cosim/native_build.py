@@ -9,7 +9,8 @@ source-FMU support). Variables, value references, units, descriptions, model str
 default experiment and GUID stay as they are.
 
 The C code: ``fmus/native/fmu2.c`` (every fmi2 function, shared) and a model file per kind
-(``fmus/native/environment.c``); ``model_config.h``, generated here, gives them the
+(``fmus/native/environment.c``, ``controller.c``, which includes the controller's sample
+``fmus/controller/csrc/hybrid_law.c``); ``model_config.h``, generated here, gives them the
 variable table by value reference and the start values. The start values come from the
 slave class itself (instantiated in a fresh interpreter), not from the XML, which rounds
 them to 15 digits: the native FMU starts from exactly the PythonFMU's defaults. The FMI
@@ -39,17 +40,19 @@ from .build import BuildError
 NATIVE_DIR = pybuild.FMUS_DIR / "native"
 DEFAULT_OUT = Path("build/fmus-native")
 
-# model identifier -> (model source in fmus/native/, preprocessor definitions)
+# model identifier -> (model source in fmus/native/, sources it #includes (relative to
+# fmus/; shipped in sources/ beside it), preprocessor definitions for model_config.h)
 NATIVE_MODELS: Dict[str, tuple] = {
-    "RigidEnvironment": ("environment.c", {"ENV_LAW": 0}),
-    "DeformableEnvironment": ("environment.c", {"ENV_LAW": 1}),
-    "NonuniformEnvironment": ("environment.c", {"ENV_LAW": 2}),
+    "RigidEnvironment": ("environment.c", (), {"ENV_LAW": 0}),
+    "DeformableEnvironment": ("environment.c", (), {"ENV_LAW": 1}),
+    "NonuniformEnvironment": ("environment.c", (), {"ENV_LAW": 2}),
+    # the sample itself is the C twin the PythonFMU build runs through ctypes
+    "HybridController": ("controller.c", ("controller/csrc/hybrid_law.c",), {}),
 }
 # what is still PythonFMU only, and why (cosim build --native says so)
 NOT_NATIVE_YET = {
-    "FlexibleManipulator": "the plant's initialisation (closed-chain pose, model matrices) "
-                           "is not in C yet",
-    "HybridController": "the controller's trajectories and estimators are not in C yet",
+    "FlexibleManipulator": "the plant's initialisation (closed-chain pose, beam layout and "
+                           "modes, model matrices) is not in C yet",
 }
 SHARED_SOURCES = ("fmu2.c", "fmu2.h")
 # strict IEEE arithmetic, as fmus/common/native.py: the C must agree with Python to round-off
@@ -82,7 +85,7 @@ with tempfile.TemporaryDirectory() as td:
             value = var.getter()
         except Exception:
             value = None
-        out[str(vr)] = [var.name, value if isinstance(value, (int, float, bool)) else None]
+        out[str(vr)] = [var.name, value if isinstance(value, (int, float, bool, str)) else None]
 print(json.dumps(out))
 """
 
@@ -126,6 +129,20 @@ def _c_string(s: str) -> str:
     return json.dumps(s)  # a JSON string of ASCII text is a valid C string literal
 
 
+def _c_text(s: str) -> str:
+    """A C string literal of any text (UTF-8 bytes, octal escapes where needed)."""
+    out = []
+    for b in s.encode("utf-8"):
+        c = chr(b)
+        if c in '"\\':
+            out.append("\\" + c)
+        elif 32 <= b < 127 and c != "?":
+            out.append(c)
+        else:
+            out.append(f"\\{b:03o}")
+    return '"' + "".join(out) + '"'
+
+
 def _c_double(x: float) -> str:
     r = repr(float(x))
     if r in ("nan", "inf", "-inf"):
@@ -152,7 +169,8 @@ def model_config(xml: bytes, values: Dict[int, tuple], defines: Dict[str, int]) 
         f"#define N_VARS {len(svs)}",
     ]
     lines += [f"#define {k} {v}" for k, v in defines.items()]
-    types = {"Real": "T_REAL", "Integer": "T_INTEGER", "Boolean": "T_BOOLEAN"}
+    types = {"Real": "T_REAL", "Integer": "T_INTEGER", "Boolean": "T_BOOLEAN",
+             "String": "T_STRING"}
     causalities = {"parameter": "C_PARAMETER", "input": "C_INPUT", "output": "C_OUTPUT"}
     for sv, vr in zip(svs, vrs):
         name, tag, caus = sv.get("name"), sv[0].tag, sv.get("causality", "local")
@@ -165,11 +183,14 @@ def model_config(xml: bytes, values: Dict[int, tuple], defines: Dict[str, int]) 
         if vname != name:
             raise BuildError(f"{ident}: value reference {vr} is {name!r} in the model "
                              f"description but {vname!r} in the slave")
-        if start is None:
-            start = 0.0
+        if tag == "String":
+            text, start = _c_text(str(start if start is not None else "")), 0.0
+        else:
+            text = "NULL"
+            start = 0.0 if start is None else start
         lines.append(f"#define VR_{name} {vr}")
         rows[vr] = (f"    {{{_c_string(name)}, {types[tag]}, {causalities[caus]}, "
-                    f"{_c_double(float(start))}}},")
+                    f"{_c_double(float(start))}, {text}}},")
     lines.append("static const VarInfo VARS[N_VARS] = {")
     lines += rows
     lines += ["};", "#endif", ""]
@@ -199,10 +220,12 @@ def compile_binary(sources_dir: Path, c_files: Iterable[str], dest: Path,
 
 def stage_sources(ident: str, xml: bytes, values: Dict[int, tuple], dest: Path) -> List[str]:
     """Write the FMU's sources/ into `dest`; return the C files to compile."""
-    model_c, defines = NATIVE_MODELS[ident]
+    model_c, included, defines = NATIVE_MODELS[ident]
     dest.mkdir(parents=True, exist_ok=True)
     for f in SHARED_SOURCES + (model_c,):
         shutil.copyfile(NATIVE_DIR / f, dest / f)
+    for f in included:
+        shutil.copyfile(pybuild.FMUS_DIR / f, dest / Path(f).name)
     (dest / "model_config.h").write_text(model_config(xml, values, defines))
     return [f for f in SHARED_SOURCES + (model_c,) if f.endswith(".c")]
 
@@ -242,6 +265,7 @@ def build_native_fmu(ident: str, pythonfmu: Path, out_dir: Path,
 
 def _newest_source() -> float:
     files = [Path(__file__), Path(pybuild.__file__)] + list(NATIVE_DIR.glob("*"))
+    files += [pybuild.FMUS_DIR / f for m in NATIVE_MODELS.values() for f in m[1]]
     return max(f.stat().st_mtime for f in files if f.is_file())
 
 

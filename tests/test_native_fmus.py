@@ -1,14 +1,15 @@
-"""The native (C, no Python) environment FMUs of `cosim build --native` (issue 15).
+"""The native (C, no Python) FMUs of `cosim build --native` (issue 15): the three
+environments and the controller so far.
 
 Each native FMU is held to its PythonFMU build: the same model description but for what a
 C implementation changes, the same outputs as the Python slave for the same inputs (to
 1e-9 relative; they agree bit for bit today), the same messages for bad parameters and
-inputs, and the same records in every shipped scenario (native environment with the
-PythonFMU plant and controller). Then it is used where Python is not: an empty
-environment (`env -i`) in the project's C host, FMPy's validation, a binary compiled by
-FMPy from the FMU's own sources, and a driver built with AddressSanitizer,
+inputs, and the same records in every shipped scenario (native environment and controller
+with the PythonFMU plant). Then it is used where Python is not: an empty environment
+(`env -i`) in the project's C host, libcosim, FMPy's validation, a binary compiled by FMPy
+from the FMU's own sources, and a driver built with AddressSanitizer,
 UndefinedBehaviorSanitizer and LeakSanitizer that replays every shipped scenario's tip
-trajectory and 200 instantiate/free cycles.
+trajectory (environments) and 200 instantiate/free cycles.
 """
 from __future__ import annotations
 
@@ -31,25 +32,27 @@ pytestmark = pytest.mark.fmu
 
 REPO = Path(__file__).resolve().parent.parent
 FIXTURES = Path(__file__).resolve().parent / "fixtures"
-ENVS = list(NATIVE_MODELS)
+NATIVE = list(NATIVE_MODELS)
+ENVS = [n for n in NATIVE if n.endswith("Environment")]
 RTOL = 1e-9
 H = 0.002
 
 
 @pytest.fixture(scope="module")
 def native_fmus(built_fmus, tmp_path_factory):
-    dirs = {built_fmus.path(n).parent for n in ENVS}
+    dirs = {built_fmus.path(n).parent for n in NATIVE}
     assert len(dirs) == 1
     out = tmp_path_factory.mktemp("native")
-    return build_native(ENVS, out, force=True, pythonfmu_dir=dirs.pop())
+    return build_native(NATIVE, out, force=True, pythonfmu_dir=dirs.pop())
 
 
 def _slave_class(name):
+    from fmus.controller.fpm_controller_slave import HybridController
     from fmus.environment.fpm_deformable_env_slave import DeformableEnvironment
     from fmus.environment.fpm_nonuniform_env_slave import NonuniformEnvironment
     from fmus.environment.fpm_rigid_env_slave import RigidEnvironment
     return {c.__name__: c for c in (RigidEnvironment, DeformableEnvironment,
-                                    NonuniformEnvironment)}[name]
+                                    NonuniformEnvironment, HybridController)}[name]
 
 
 def _trajectory(x0, y0, n=2500):
@@ -69,7 +72,7 @@ def _close(a, b):
 
 
 # ---------------------------------------------------------------------------- build
-@pytest.mark.parametrize("name", ENVS)
+@pytest.mark.parametrize("name", NATIVE)
 def test_model_description_is_the_pythonfmu_one(name, native_fmus, built_fmus):
     with zipfile.ZipFile(built_fmus.path(name)) as z:
         py = ET.fromstring(z.read("modelDescription.xml"))
@@ -79,10 +82,11 @@ def test_model_description_is_the_pythonfmu_one(name, native_fmus, built_fmus):
     cs = nat.find("CoSimulation")
     assert cs.get("needsExecutionTool") == "false"
     sources = [f.get("name") for f in cs.findall("SourceFiles/File")]
-    assert sources == ["fmu2.c", "environment.c"]
-    assert {f"sources/{s}" for s in sources} | {"sources/fmu2.h", "sources/model_config.h",
-                                               f"binaries/linux64/{name}.so",
-                                               "modelDescription.xml"} == files
+    model_c, included, _ = NATIVE_MODELS[name]
+    assert sources == ["fmu2.c", model_c]
+    assert ({f"sources/{s}" for s in sources} | {f"sources/{Path(f).name}" for f in included}
+            | {"sources/fmu2.h", "sources/model_config.h", f"binaries/linux64/{name}.so",
+               "modelDescription.xml"}) == files
     assert not any(f.endswith(".py") or f.startswith("resources/") for f in files)
     # the FMI headers come from FMPy, not from a copy in the FMU or the repository
     assert not any(Path(f).name.startswith("fmi2") for f in files)
@@ -100,7 +104,7 @@ def test_model_description_is_the_pythonfmu_one(name, native_fmus, built_fmus):
     assert ET.tostring(nat) == ET.tostring(py)
 
 
-@pytest.mark.parametrize("name", ENVS)
+@pytest.mark.parametrize("name", NATIVE)
 def test_fmpy_validate_finds_no_problem(name, native_fmus):
     from fmpy.validation import validate_fmu
     assert validate_fmu(str(native_fmus[name])) == []
@@ -373,6 +377,136 @@ def test_call_sequence_and_steps_are_checked(name, native_fmus):
     nat.close()
 
 
+_CTRL_INPUTS = ("theta1", "theta2", "theta3", "theta4", "ft_fx", "ft_fy", "ft_fz", "ft_mx",
+                "ft_my", "ft_mz")
+
+
+def _controller_inputs(theta0, k, h):
+    """Joint angles swinging about the work point and a sensor that presses and bends."""
+    t = k * h
+    return ([theta0[i] + 0.01 * math.sin(0.3 * t * (i + 1)) for i in range(4)]
+            + [0.0, -0.1 * math.sin(t), 0.02, 0.03 * (1 + math.sin(t)), 0.0, 0.0])
+
+
+def _started(nat, py, **params):
+    f = nat.fmu
+    f.setupExperiment(startTime=0.0)
+    f.enterInitializationMode()
+    for k, v in params.items():
+        vr = nat.vr[k]
+        if isinstance(v, str):
+            f.setString([vr], [v])
+            py.set_string([vr], [v])
+        elif isinstance(v, bool):
+            f.setBoolean([vr], [v])
+            py.set_boolean([vr], [v])
+        elif isinstance(v, int):
+            f.setInteger([vr], [v])
+            py.set_integer([vr], [v])
+        else:
+            f.setReal([vr], [v])
+            py.set_real([vr], [v])
+    py.exit_initialization_mode()
+    return nat.call(f.exitInitializationMode)
+
+
+@pytest.mark.parametrize("h, params", [
+    (0.002, {}),
+    (0.001, dict(scheme="original", hold_initial_zeta=False, tau_max=0.05)),
+    (0.002, dict(x_waypoints="0:0.28, 1.5:0.3; 3:0.29", force_waypoints=" 0:0, 1:0.2, 2:0.1 ",
+                 use_external_force_ref=False, force_levels=2)),
+    (0.0005, dict(use_external_x_ref=True, use_external_force_ref=True, surface_angle=0.1)),
+])
+def test_native_controller_equals_the_python_slave(h, params, native_fmus):
+    """The controller through every sample and between samples (h < sample_period), both
+    schemes, saturation, custom and external references; FMU state save and restore."""
+    name = "HybridController"
+    py = _slave_class(name)(instance_name="env", resources=None)
+    nat = _Native(native_fmus[name], name)
+    f = nat.fmu
+    assert _started(nat, py, **params) == 0
+    assert _python_values(py, nat.outputs) == nat.values()  # initial outputs
+    ins = [nat.vr[n] for n in _CTRL_INPUTS]
+    refs = [nat.vr["x_ref"], nat.vr["force_ref"]]
+    theta0 = [py.theta1, py.theta2, py.theta3, py.theta4]
+    n = int(round(6.0 / h))
+    trace, times, saved, py_saved, t, saturated = [], [], None, None, 0.0, False
+    for k in range(n):
+        times.append(t)
+        if k == n // 2:
+            saved = f.deSerializeFMUstate(f.serializeFMUstate(f.getFMUstate()))
+            py_saved = py._get_fmu_state()
+        u = _controller_inputs(theta0, k, h)
+        r = [0.28 + 0.01 * math.sin(k * h), 0.2 * (1 - math.cos(k * h))]
+        for s_ in (f, py):
+            (s_.setReal if s_ is f else s_.set_real)(ins + refs, u + r)
+        f.doStep(t, h)
+        assert py.do_step(t, h)
+        t += h
+        a, b = nat.values(), _python_values(py, nat.outputs)
+        assert all(_close(x, y) for x, y in zip(a, b)), (k, a, b)
+        saturated |= bool(a[-1])
+        trace.append(a)
+    if params.get("tau_max"):
+        assert saturated
+    f.setFMUstate(saved)
+    py._set_fmu_state(py_saved)
+    for k in range(n // 2, n):
+        u = _controller_inputs(theta0, k, h)
+        r = [0.28 + 0.01 * math.sin(k * h), 0.2 * (1 - math.cos(k * h))]
+        f.setReal(ins + refs, u + r)
+        f.doStep(times[k], h)
+        assert nat.values() == trace[k]
+    assert not nat.errors() and not _python_errors(py)
+    nat.close()
+
+
+_BAD_CONTROLLER = [
+    dict(sample_period=0.0), dict(model_L1=-0.1), dict(model_psi=math.inf), dict(model_EI=0.0),
+    dict(kp_p=-1.0), dict(force_min=-0.01), dict(observer_bandwidth=-5.0), dict(scheme="bogus"),
+    dict(scheme="it's"), dict(x_waypoints="0:0.28, 2"), dict(x_waypoints=" ;, "),
+    dict(force_waypoints="0:0, 1:nan"), dict(force_waypoints="1:0, 0:0.1"),
+    dict(force_waypoints="0:0:1"), dict(duration=0.0), dict(force_levels=0),
+    dict(force_start_fraction=0.9), dict(force_ramp_time=-1.0), dict(zeta_ref=math.nan),
+]
+
+
+@pytest.mark.parametrize("bad", _BAD_CONTROLLER, ids=lambda d: ",".join(d))
+def test_bad_controller_parameters_give_the_python_messages(bad, native_fmus):
+    name = "HybridController"
+    py = _slave_class(name)(instance_name="env", resources=None)
+    nat = _Native(native_fmus[name], name)
+    status = _started(nat, py, **bad)
+    expected = _python_errors(py)
+    assert expected and expected[0].startswith("env: "), (bad, expected)
+    assert nat.errors() == expected, bad
+    assert status == 3  # pythonfmu: fmi2OK, the error only in the log (see above)
+    assert not py.do_step(0.0, H)
+    assert nat.call(nat.fmu.doStep, 0.0, H) == 3
+    assert nat.errors() == _python_errors(py)
+    nat.close()
+
+
+def test_controller_step_size_and_inputs_give_the_python_messages(native_fmus):
+    name = "HybridController"
+    py = _slave_class(name)(instance_name="env", resources=None)
+    nat = _Native(native_fmus[name], name)
+    f = nat.fmu
+    assert _started(nat, py) == 0
+    for h in (0.003, 0.0015, 0.004):  # not a divisor of the 2 ms sample period
+        assert nat.call(f.doStep, 0.0, h) == 2
+        assert not py.do_step(0.0, h)
+        assert nat.errors() == _python_errors(py) != []
+    before = nat.values()
+    f.setReal([nat.vr["theta2"]], [math.nan])
+    py.set_real([nat.vr["theta2"]], [math.nan])
+    assert nat.call(f.doStep, 0.0, H) == 2
+    assert not py.do_step(0.0, H)
+    assert nat.errors() == _python_errors(py) != []
+    assert nat.values() == before
+    nat.close()
+
+
 # ---------------------------------------------------------------------------- elsewhere
 def _cc():
     cc = shutil.which("cc") or shutil.which("gcc")
@@ -390,12 +524,20 @@ def test_runs_in_the_c_host_with_an_empty_environment(native_fmus, tmp_path):
         with zipfile.ZipFile(path) as z:
             z.extractall(unz)
             root = ET.fromstring(z.read("modelDescription.xml"))
+        out = "normal_y" if name in ENVS else "tau1"
         vr = next(sv.get("valueReference") for sv in root.iter("ScalarVariable")
-                  if sv.get("name") == "normal_y")
+                  if sv.get("name") == out)
         r = subprocess.run(["env", "-i", str(host), str(unz), name, root.get("guid"), "0.1",
                             "0.002", vr], capture_output=True, text=True, timeout=60)
         assert r.returncode == 0, r.stderr
-        assert r.stdout.split() == ["t=0.1", "value=1"]
+        # the Python slave through the same 50 steps from its defaults
+        py = _slave_class(name)(instance_name="host", resources=None)
+        py.exit_initialization_mode()
+        for k in range(50):
+            assert py.do_step(k * 0.002, 0.002)
+        want = py.get_real([int(vr)])[0]
+        words = r.stdout.split()
+        assert words[0] == "t=0.1" and _close(float(words[1].split("=")[1]), want), words
 
 
 _LIBCOSIM = r"""
@@ -420,7 +562,8 @@ print("RESULT", json.dumps(dict(ok=bool(ok),
 
 def test_runs_in_libcosim_without_python_variables(native_fmus):
     """libcosim (libcosimpy) loads and steps each native FMU with no LD_PRELOAD,
-    PYTHONHOME or PYTHONPATH, and reads the contact law the Python model gives there."""
+    PYTHONHOME or PYTHONPATH: the environments give the Python model's contact law, the
+    controller the Python slave's torques."""
     pytest.importorskip("libcosimpy")
     from fmus.environment import contact
     env = {k: v for k, v in os.environ.items()
@@ -430,7 +573,8 @@ def test_runs_in_libcosim_without_python_variables(native_fmus):
                 "NonuniformEnvironment": contact.nonuniform_params}
     names = ["gap", "stiffness", "damping", "force_x", "force_y", "force_normal",
              "penetration"]
-    for name, path in native_fmus.items():
+    for name in ENVS:
+        path = native_fmus[name]
         p = builders[name]()
         u = dict(tip_x=p.surface.x0 + 1e-3, tip_y=p.surface.y0 - 1e-3, tip_vx=0.01,
                  tip_vy=-0.002)
@@ -447,6 +591,22 @@ def test_runs_in_libcosim_without_python_variables(native_fmus):
         assert ref.force_normal > 0.01
         for n, got in zip(names, out["values"]):
             assert _close(got, getattr(ref, n)), (name, n, got, getattr(ref, n))
+    # the controller from its defaults over 50 samples, as the Python slave
+    name = "HybridController"
+    outs = ["tau1", "tau2", "tau3", "tau4", "x_des", "x_est", "zeta_est"]
+    r = subprocess.run([sys.executable, "-c", _LIBCOSIM, str(native_fmus[name]), "{}",
+                        json.dumps(outs)], capture_output=True, text=True, timeout=120, env=env)
+    assert r.returncode == 0, r.stderr[-2000:]
+    line = next(ln for ln in r.stdout.splitlines() if ln.startswith("RESULT "))
+    got = json.loads(line[len("RESULT "):])["values"]
+    py = _slave_class(name)(instance_name="env", resources=None)
+    py.exit_initialization_mode()
+    for k in range(50):
+        assert py.do_step(k * 0.002, 0.002)
+    vr = {v.name: v.value_reference for v in py.vars.values()}
+    want = [py.get_real([vr[n]])[0] for n in outs]
+    assert any(abs(x) > 1e-6 for x in want[:4])
+    assert all(_close(a, b) for a, b in zip(got, want)), (got, want)
 
 
 def test_fmpy_compiles_the_sources_to_the_same_model(native_fmus, tmp_path):
@@ -511,13 +671,13 @@ os._exit(0)  # PythonFMU binaries: no teardown in dlclose
 @pytest.fixture(scope="module")
 def scenario_runs(native_fmus, built_fmus, tmp_path_factory):
     """Every shipped scenario at full length, with the PythonFMU set and with the native
-    environment among the PythonFMU plant and controller (one process for all runs).
+    environment and controller around the PythonFMU plant (one process for all runs).
     Returns (scenario names, run info, folder of the records)."""
     from cosim import scenario
     out = tmp_path_factory.mktemp("scenario_runs")
     mixed = out / "mixed"
     mixed.mkdir()
-    for n in ("FlexibleManipulator", "HybridController"):
+    for n in ("FlexibleManipulator",):
         os.symlink(built_fmus.path(n), mixed / f"{n}.fmu")
     for n, p in native_fmus.items():
         os.symlink(p, mixed / f"{n}.fmu")
@@ -542,13 +702,14 @@ def test_every_shipped_scenario_gives_the_same_records(scenario_runs):
         np.testing.assert_allclose(db, da, rtol=RTOL, atol=0, err_msg=name)
 
 
-@pytest.mark.parametrize("name", ENVS)
+@pytest.mark.parametrize("name", NATIVE)
 def test_sanitizers_find_nothing_across_scenarios_and_200_cycles(name, native_fmus,
                                                                  scenario_runs, tmp_path):
-    """ASan + UBSan + LeakSanitizer over the FMU's own sources: every shipped scenario's tip
-    trajectory (recorded in scenario_runs) and a synthetic one that cuts deep, through the
-    environment, bad inputs, refused steps, wrong calls, state round trips, and 200
-    instantiate/free cycles in one process, with no leak."""
+    """ASan + UBSan + LeakSanitizer over the FMU's own sources: for an environment every
+    shipped scenario's tip trajectory (recorded in scenario_runs) and a synthetic one that
+    cuts deep, for the controller a synthetic sensor trajectory; then bad inputs, refused
+    steps, wrong calls, state round trips, and 200 instantiate/free cycles in one process,
+    with no leak."""
     cc = _cc()
     with zipfile.ZipFile(native_fmus[name]) as z:
         for f in z.namelist():
@@ -559,16 +720,23 @@ def test_sanitizers_find_nothing_across_scenarios_and_200_cycles(name, native_fm
     r = subprocess.run([cc, "-g", "-O1", "-fsanitize=address,undefined",
                         "-fno-sanitize-recover=undefined", "-ffp-contract=off", "-std=c99",
                         "-D_DEFAULT_SOURCE", "-I", str(src), "-I", str(fmi_headers()),
-                        "-o", str(exe), str(FIXTURES / "native_env_driver.c"),
-                        str(src / "fmu2.c"), str(src / "environment.c"), "-lm"],
+                        "-o", str(exe), str(FIXTURES / "native_fmu_driver.c"),
+                        str(src / "fmu2.c"), str(src / NATIVE_MODELS[name][0]), "-lm"],
                        capture_output=True, text=True)
     if r.returncode != 0 and "sanitize" in r.stderr:
         pytest.skip(f"the compiler has no sanitizers: {r.stderr.strip()[:200]}")
     assert r.returncode == 0, r.stderr
     names, info, out = scenario_runs
     files = [tmp_path / "synthetic.txt"]
-    x0, y0 = 0.2801184896238298, 0.17494247692026899
-    np.savetxt(files[0], np.array(_trajectory(x0, y0)), fmt="%.17g")
+    if name not in ENVS:  # the controller: theta1..4, ft_*, x_ref, force_ref
+        py = _slave_class(name)(instance_name="x", resources=None)
+        theta0 = [py.theta1, py.theta2, py.theta3, py.theta4]
+        rows = [_controller_inputs(theta0, k, H) + [0.28, 0.1] for k in range(3000)]
+        np.savetxt(files[0], np.array(rows), fmt="%.17g")
+        names = []
+    else:
+        x0, y0 = 0.2801184896238298, 0.17494247692026899
+        np.savetxt(files[0], np.array(_trajectory(x0, y0)), fmt="%.17g")
     for sc in names:
         cols = [info[f"{sc}.native"]["names"].index(f"plant.{c}")
                 for c in ("tip_x", "tip_y", "tip_vx", "tip_vy")]

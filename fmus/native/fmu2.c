@@ -165,13 +165,36 @@ fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingOn, size_t n,
     return fmi2OK;
 }
 
-static void set_starts(Instance *inst) {
+static char *dup_string(const char *x) {
+    char *d = (char *)malloc(strlen(x ? x : "") + 1);
+    if (d) strcpy(d, x ? x : "");
+    return d;
+}
+
+static void free_strings(Instance *inst) {
     int vr;
-    for (vr = 0; vr < N_VARS; vr++) inst->v[vr] = VARS[vr].start;
+    for (vr = 0; vr < N_VARS; vr++) {
+        free(inst->s[vr]);
+        inst->s[vr] = NULL;
+    }
+}
+
+/* 0 ok, 1 out of memory */
+static int set_starts(Instance *inst) {
+    int vr;
+    free_strings(inst);
+    for (vr = 0; vr < N_VARS; vr++) {
+        inst->v[vr] = VARS[vr].start;
+        if (VARS[vr].type == T_STRING) {
+            inst->s[vr] = dup_string(VARS[vr].start_str);
+            if (!inst->s[vr]) return 1;
+        }
+    }
     inst->time = 0.0;
     inst->init_error[0] = 0;
     inst->initialised = 0;
     inst->phase = PHASE_INSTANTIATED;
+    return 0;
 }
 
 fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String guid,
@@ -201,9 +224,9 @@ fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String guid,
         free(inst->name); free(inst);
         return NULL;
     }
-    set_starts(inst);
-    if (model_new(inst) != 0) {
+    if (set_starts(inst) != 0 || model_new(inst) != 0) {
         fmu_error(inst, "fmi2Instantiate: out of memory");
+        free_strings(inst);
         free(inst->name); free(inst);
         return NULL;
     }
@@ -214,6 +237,7 @@ void fmi2FreeInstance(fmi2Component c) {
     Instance *inst = (Instance *)c;
     if (!inst) return;
     model_free(inst);
+    free_strings(inst);
     free(inst->name);
     free(inst);
 }
@@ -275,8 +299,7 @@ fmi2Status fmi2Reset(fmi2Component c) {
     Instance *inst = (Instance *)c;
     if (!inst) return fmi2Error;
     model_free(inst);
-    set_starts(inst);
-    if (model_new(inst) != 0) {
+    if (set_starts(inst) != 0 || model_new(inst) != 0) {
         fmu_error(inst, "fmi2Reset: out of memory");
         inst->phase = PHASE_ERROR;
         return fmi2Error;
@@ -285,7 +308,7 @@ fmi2Status fmi2Reset(fmi2Component c) {
 }
 
 /* ------------------------------------------------------------------ get / set */
-static const char *const TYPE_NAMES[] = {"Real", "Integer", "Boolean"};
+static const char *const TYPE_NAMES[] = {"Real", "Integer", "Boolean", "String"};
 
 static int check_vrs(Instance *inst, const char *fn, const fmi2ValueReference vr[], size_t n,
                      int type, int *any_output) {
@@ -373,11 +396,14 @@ fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t
 }
 fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t n,
                          fmi2String value[]) {
-    (void)value;
-    if (n == 0) return fmi2OK;
-    fmu_error((Instance *)c, "fmi2GetString: %s has no String variables (value reference %u)",
-              MODEL_IDENTIFIER, vr ? (unsigned)vr[0] : 0u);
-    return fmi2Error;
+    Instance *inst = (Instance *)c;
+    int any_output;
+    size_t i;
+    if (!allowed(inst, "fmi2GetString", ANY_BUT_INSTANTIATED)) return fmi2Error;
+    if (!check_vrs(inst, "fmi2GetString", vr, n, T_STRING, &any_output)) return fmi2Error;
+    if (n > 0 && !value) { fmu_error(inst, "fmi2GetString: no value array"); return fmi2Error; }
+    for (i = 0; i < n; i++) value[i] = inst->s[vr[i]];  /* valid until the next set */
+    return fmi2OK;
 }
 fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n,
                        const fmi2Real value[]) {
@@ -393,11 +419,30 @@ fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t
 }
 fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t n,
                          const fmi2String value[]) {
-    (void)value;
-    if (n == 0) return fmi2OK;
-    fmu_error((Instance *)c, "fmi2SetString: %s has no String variables (value reference %u)",
-              MODEL_IDENTIFIER, vr ? (unsigned)vr[0] : 0u);
-    return fmi2Error;
+    Instance *inst = (Instance *)c;
+    int any_output;
+    size_t i;
+    if (!allowed(inst, "fmi2SetString",
+                 IN(PHASE_INSTANTIATED) | IN(PHASE_INITIALISATION) | IN(PHASE_STEP)))
+        return fmi2Error;
+    if (!check_vrs(inst, "fmi2SetString", vr, n, T_STRING, &any_output)) return fmi2Error;
+    if (n > 0 && !value) { fmu_error(inst, "fmi2SetString: no value array"); return fmi2Error; }
+    for (i = 0; i < n; i++) {
+        const VarInfo *var = &VARS[vr[i]];
+        if (var->causality != C_PARAMETER || inst->phase == PHASE_STEP) {
+            fmu_error(inst, "fmi2SetString: parameter %s is fixed; it can be set only "
+                      "before fmi2ExitInitializationMode", var->name);
+            return fmi2Error;
+        }
+    }
+    for (i = 0; i < n; i++) {
+        char *d = dup_string(value[i]);
+        if (!d) { fmu_error(inst, "fmi2SetString: out of memory"); return fmi2Error; }
+        free(inst->s[vr[i]]);
+        inst->s[vr[i]] = d;
+    }
+    if (n > 0) model_changed(inst, C_PARAMETER);
+    return fmi2OK;
 }
 
 /* ------------------------------------------------------------------ step */
@@ -501,12 +546,23 @@ typedef struct {
     unsigned char *data;
 } State;
 
+/* the String variables after the header: for each, uint32 length and the bytes */
+static size_t strings_bytes(const Instance *inst) {
+    size_t n = 0;
+    int vr;
+    for (vr = 0; vr < N_VARS; vr++)
+        if (VARS[vr].type == T_STRING) n += sizeof(uint32_t) + strlen(inst->s[vr]);
+    return n;
+}
+
 static size_t state_bytes(const Instance *inst) {
-    return sizeof(StateHeader) + model_state_size(inst);
+    return sizeof(StateHeader) + strings_bytes(inst) + model_state_size(inst);
 }
 
 static void save(const Instance *inst, unsigned char *out) {
     StateHeader h;
+    size_t pos = sizeof h;
+    int vr;
     memset(&h, 0, sizeof h);
     h.magic = STATE_MAGIC;
     h.n_vars = N_VARS;
@@ -518,12 +574,23 @@ static void save(const Instance *inst, unsigned char *out) {
     memcpy(h.init_error, inst->init_error, sizeof h.init_error);
     memcpy(h.v, inst->v, sizeof h.v);
     memcpy(out, &h, sizeof h);
-    model_state_save(inst, out + sizeof h);
+    for (vr = 0; vr < N_VARS; vr++) {
+        if (VARS[vr].type == T_STRING) {
+            uint32_t len = (uint32_t)strlen(inst->s[vr]);
+            memcpy(out + pos, &len, sizeof len);
+            memcpy(out + pos + sizeof len, inst->s[vr], len);
+            pos += sizeof len + len;
+        }
+    }
+    model_state_save(inst, out + pos);
 }
 
 static fmi2Status load(Instance *inst, const char *fn, const unsigned char *in, size_t n) {
     StateHeader h;
     char err[512];
+    char *strs[N_VARS];
+    size_t pos = sizeof h;
+    int vr;
     if (!in || n < sizeof h) {
         fmu_error(inst, "%s: the state is %zu bytes, too short for a %s state", fn, n,
                   MODEL_IDENTIFIER);
@@ -540,17 +607,42 @@ static fmi2Status load(Instance *inst, const char *fn, const unsigned char *in, 
         fmu_error(inst, "%s: the state holds an unknown phase %d", fn, (int)h.phase);
         return fmi2Error;
     }
+    memset(strs, 0, sizeof strs);
+    for (vr = 0; vr < N_VARS; vr++) {
+        uint32_t len;
+        if (VARS[vr].type != T_STRING) continue;
+        if (pos + sizeof len > n) break;
+        memcpy(&len, in + pos, sizeof len);
+        pos += sizeof len;
+        if (len > n - pos || !(strs[vr] = (char *)malloc((size_t)len + 1))) break;
+        memcpy(strs[vr], in + pos, len);
+        strs[vr][len] = 0;
+        pos += len;
+    }
+    if (vr < N_VARS) {
+        for (vr = 0; vr < N_VARS; vr++) free(strs[vr]);
+        fmu_error(inst, "%s: the state's String values do not fit its size", fn);
+        return fmi2Error;
+    }
     {
         /* the model rebuilds itself from the saved variables: put them in first */
         double old_v[N_VARS];
+        char *old_s[N_VARS];
         memcpy(old_v, inst->v, sizeof old_v);
+        memcpy(old_s, inst->s, sizeof old_s);
         memcpy(inst->v, h.v, sizeof h.v);
+        for (vr = 0; vr < N_VARS; vr++)
+            if (VARS[vr].type == T_STRING) inst->s[vr] = strs[vr];
         err[0] = 0;
-        if (model_state_load(inst, in + sizeof h, n - sizeof h, err, sizeof err) != 0) {
+        if (model_state_load(inst, in + pos, n - pos, err, sizeof err) != 0) {
             memcpy(inst->v, old_v, sizeof old_v);
+            memcpy(inst->s, old_s, sizeof old_s);
+            for (vr = 0; vr < N_VARS; vr++) free(strs[vr]);
             fmu_error(inst, "%s: %s", fn, err[0] ? err : "the model state does not fit");
             return fmi2Error;
         }
+        for (vr = 0; vr < N_VARS; vr++)
+            if (VARS[vr].type == T_STRING) free(old_s[vr]);
     }
     inst->phase = (Phase)h.phase;
     inst->initialised = h.initialised;

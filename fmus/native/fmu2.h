@@ -5,7 +5,7 @@
  * the PythonFMU model description and the slave's start values), the call-sequence
  * states, the logger, and the FMU state as one flat block. A model (environment.c, ...)
  * supplies the hooks below; it sees its variables as doubles in inst->v[vr] (Integer and
- * Boolean values are stored exactly as doubles).
+ * Boolean values are stored exactly as doubles), String ones in inst->s[vr].
  *
  * Messages follow fmus/common/fmi.py (SlaveBase): "<instance>: <text>", logged with status
  * fmi2Error and category logStatusError, and only while logging is on.
@@ -20,7 +20,7 @@
 #endif
 #include "fmi2Functions.h"
 
-enum { T_REAL, T_INTEGER, T_BOOLEAN };
+enum { T_REAL, T_INTEGER, T_BOOLEAN, T_STRING };
 enum { C_PARAMETER, C_INPUT, C_OUTPUT };
 
 typedef struct {
@@ -28,6 +28,7 @@ typedef struct {
     int type;
     int causality;
     double start;
+    const char *start_str;     /* String variables: the start value (else NULL) */
 } VarInfo;
 
 #include "model_config.h"  /* N_VARS, VARS[], VR_<name>, MODEL_GUID, MODEL_IDENTIFIER */
@@ -46,6 +47,7 @@ typedef struct Instance {
     Phase phase;
     double time;
     double v[N_VARS];          /* every variable, by value reference */
+    char *s[N_VARS];           /* String variables' values (NULL for the others) */
     char init_error[512];      /* message of a failed initialisation; blocks fmi2DoStep */
     int initialised;
     Model *model;

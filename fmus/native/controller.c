@@ -1,0 +1,522 @@
+/* The hybrid position/force controller in C: the FMU behaviour of
+ * fmus/controller/fpm_controller_slave.py (parameters, reference profiles, sampling, the
+ * step-size rule, FMU state) around the sample of fmus/controller/csrc/hybrid_law.c, the
+ * C twin of control_law.py that the PythonFMU build runs too (through ctypes). Included
+ * here, so that the FMU's sources are this file, hybrid_law.c and fmu2.c.
+ *
+ * The Python code stays the reference: the parameter checks give its messages, in its
+ * order (tests/test_native_fmus.py compares them).
+ */
+#include "fmu2.h"
+
+#include <ctype.h>
+#include <math.h>
+#include <stdint.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "hybrid_law.c"
+
+#define V(name) (inst->v[VR_##name])
+#define MAX_WAYPOINTS 4096
+
+typedef struct {
+    int32_t started_sampling;   /* t_first is set */
+    int32_t pad;
+    double t_first;
+    double k;                   /* samples taken */
+    double X[X_COUNT];
+} Core;
+
+struct Model {
+    double *P;                  /* hybrid_law.c's parameter block with both profiles */
+    size_t n_p;
+    int setup_done;
+    double h_ok;                /* the last step size found to divide the sample period */
+    Core core;
+    double IO[IO_COUNT];
+};
+
+/* ------------------------------------------------------------------ Python formatting */
+/* repr() of a str (ASCII rules; other bytes as they are) */
+static void py_str_repr(const char *s, char *out, size_t n) {
+    int has_single = strchr(s, '\'') != NULL, has_double = strchr(s, '"') != NULL;
+    char q = (has_single && !has_double) ? '"' : '\'';
+    size_t pos = 0;
+    if (n < 8) { if (n) out[0] = 0; return; }
+    out[pos++] = q;
+    for (; *s && pos + 6 < n; s++) {
+        unsigned char c = (unsigned char)*s;
+        if (c == (unsigned char)q || c == '\\') { out[pos++] = '\\'; out[pos++] = (char)c; }
+        else if (c == '\n') { out[pos++] = '\\'; out[pos++] = 'n'; }
+        else if (c == '\r') { out[pos++] = '\\'; out[pos++] = 'r'; }
+        else if (c == '\t') { out[pos++] = '\\'; out[pos++] = 't'; }
+        else if (c < 32 || c == 127) pos += (size_t)snprintf(out + pos, n - pos, "\\x%02x", c);
+        else out[pos++] = (char)c;
+    }
+    out[pos++] = q;
+    out[pos] = 0;
+}
+
+/* repr() of a tuple of floats */
+static void py_tuple_repr(const double *x, int n, char *out, size_t size) {
+    size_t pos = 0;
+    int i;
+    char b[32];
+    pos += (size_t)snprintf(out + pos, size - pos, "(");
+    for (i = 0; i < n && pos + 40 < size; i++)
+        pos += (size_t)snprintf(out + pos, size - pos, "%s%s", i ? ", " : "", py_repr(x[i], b));
+    snprintf(out + pos, size - pos, n == 1 ? ",)" : ")");
+}
+
+/* Python's float() of a stripped token: decimal or inf/nan, nothing else (no hex) */
+static int py_float(const char *s, size_t len, double *x) {
+    char buf[128], *end;
+    size_t a = 0, b = len;
+    while (a < b && isspace((unsigned char)s[a])) a++;
+    while (b > a && isspace((unsigned char)s[b - 1])) b--;
+    if (b == a || b - a >= sizeof buf) return 1;
+    memcpy(buf, s + a, b - a);
+    buf[b - a] = 0;
+    if (strchr(buf, 'x') || strchr(buf, 'X') || strchr(buf, '(')) return 1;
+    *x = strtod(buf, &end);
+    return *end != 0;
+}
+
+/* ------------------------------------------------------------------ parameters */
+typedef struct {
+    int n, blend;
+    double t[MAX_WAYPOINTS], v[MAX_WAYPOINTS];
+} Prof;
+
+/* reference.Profile.__post_init__ */
+static int profile_check(Prof *p, char *err, size_t en) {
+    int i;
+    for (i = 0; i < p->n; i++) {
+        if (!isfinite(p->t[i]) || !isfinite(p->v[i])) {
+            char a[2048], b[2048];
+            py_tuple_repr(p->t, p->n, a, sizeof a);
+            py_tuple_repr(p->v, p->n, b, sizeof b);
+            snprintf(err, en, "profile waypoints must be finite, got times %s and values %s",
+                     a, b);
+            return 1;
+        }
+    }
+    for (i = 1; i < p->n; i++) {
+        if (p->t[i] - p->t[i - 1] < 0.0) {
+            char a[2048];
+            py_tuple_repr(p->t, p->n, a, sizeof a);
+            snprintf(err, en, "profile times must be non-decreasing, got %s", a);
+            return 1;
+        }
+    }
+    return 0;
+}
+
+/* reference.parse_waypoints: "t:v, t:v; ..." */
+static int parse_waypoints(const char *text, const char *what, Prof *p, char *err, size_t en) {
+    const char *s = text;
+    p->n = 0;
+    while (1) {
+        const char *end = s;
+        size_t a, b;
+        while (*end && *end != ',' && *end != ';') end++;
+        a = 0;
+        b = (size_t)(end - s);
+        while (a < b && isspace((unsigned char)s[a])) a++;
+        while (b > a && isspace((unsigned char)s[b - 1])) b--;
+        if (b > a) {
+            const char *item = s + a, *colon = NULL;
+            size_t len = b - a, i, ncolon = 0;
+            for (i = 0; i < len; i++)
+                if (item[i] == ':') { ncolon++; if (!colon) colon = item + i; }
+            if (ncolon != 1 || p->n >= MAX_WAYPOINTS ||
+                py_float(item, (size_t)(colon - item), &p->t[p->n]) ||
+                py_float(colon + 1, len - (size_t)(colon - item) - 1, &p->v[p->n])) {
+                char it[512], r[1100];
+                size_t m = len < sizeof it - 1 ? len : sizeof it - 1;
+                memcpy(it, item, m);
+                it[m] = 0;
+                py_str_repr(it, r, sizeof r);
+                snprintf(err, en, "%s: waypoint %s is not 'time:value' (expected e.g. "
+                         "'0:0.28, 15:0.32, 30:0.28')", what, r);
+                return 1;
+            }
+            p->n++;
+        }
+        if (!*end) break;
+        s = end + 1;
+    }
+    if (p->n == 0) {
+        char r[1100];
+        py_str_repr(text, r, sizeof r);
+        snprintf(err, en, "%s: no waypoints in %s (expected e.g. '0:0, 5:0.3')", what, r);
+        return 1;
+    }
+    return 0;
+}
+
+static int blank(const char *s) {
+    for (; *s; s++)
+        if (!isspace((unsigned char)*s)) return 0;
+    return 1;
+}
+
+/* the slave's _profiles(): custom waypoints or the built-in profiles */
+static int profiles(const Instance *inst, Prof *xp, Prof *fp, char *err, size_t en) {
+    char b[32];
+    double d = V(duration);
+    if (!blank(inst->s[VR_x_waypoints])) {
+        if (parse_waypoints(inst->s[VR_x_waypoints], "parameter x_waypoints", xp, err, en))
+            return 1;
+    } else {
+        double x0 = V(x_start);
+        if (!(d > 0.0)) {
+            snprintf(err, en, "duration = %s s must be > 0", py_repr(d, b));
+            return 1;
+        }
+        xp->n = 3;
+        xp->t[0] = 0.0; xp->t[1] = 0.5 * d; xp->t[2] = d;
+        xp->v[0] = x0; xp->v[1] = x0 + V(stroke); xp->v[2] = x0;
+    }
+    xp->blend = 0;  /* quintic */
+    if (profile_check(xp, err, en)) return 1;
+    if (!blank(inst->s[VR_force_waypoints])) {
+        if (parse_waypoints(inst->s[VR_force_waypoints], "parameter force_waypoints", fp,
+                            err, en))
+            return 1;
+        fp->blend = 2;  /* linear */
+    } else {
+        /* reference.default_force_profile(force_max, duration, start_fraction, levels,
+         * ramp_time), end_fraction 0.75, cosine blends */
+        double fmax = V(force_max), sf = V(force_start_fraction), ef = 0.75;
+        double ramp_time = V(force_ramp_time), t0, span, dt, ramp;
+        int levels = (int)V(force_levels), k;
+        char b2[32];
+        if (!(d > 0.0)) {
+            snprintf(err, en, "duration = %s s must be > 0", py_repr(d, b));
+            return 1;
+        }
+        if (!(0.0 <= sf && sf < ef && ef <= 1.0)) {
+            snprintf(err, en, "force profile fractions must satisfy 0 <= start_fraction (%s) "
+                     "< end_fraction (%s) <= 1", py_repr(sf, b), py_repr(ef, b2));
+            return 1;
+        }
+        if (levels < 1) {
+            snprintf(err, en, "force profile levels = %d must be >= 1", levels);
+            return 1;
+        }
+        t0 = sf * d;
+        span = (ef - sf) * d;
+        dt = span / levels;
+        ramp = pmin(ramp_time, dt);
+        if (ramp <= 0.0) {
+            snprintf(err, en, "force profile ramp_time = %s s must be > 0",
+                     py_repr(ramp_time, b));
+            return 1;
+        }
+        if (2 + 2 * (long)levels > MAX_WAYPOINTS) {
+            snprintf(err, en, "force profile levels = %d: at most %d", levels,
+                     MAX_WAYPOINTS / 2 - 1);
+            return 1;
+        }
+        fp->n = 0;
+        fp->t[fp->n] = 0.0; fp->v[fp->n++] = 0.0;
+        fp->t[fp->n] = t0; fp->v[fp->n++] = 0.0;
+        for (k = 0; k < levels; k++) {
+            double level = fmax * (k + 1) / levels, ts = t0 + k * dt;
+            fp->t[fp->n] = ts + ramp; fp->v[fp->n++] = level;
+            if (k < levels - 1) { fp->t[fp->n] = ts + dt; fp->v[fp->n++] = level; }
+        }
+        fp->blend = 1;  /* cosine */
+    }
+    return profile_check(fp, err, en);
+}
+
+/* the slave's _params() and ControllerParams.__post_init__, then HybridControlLaw._pack */
+static int build(Instance *inst, char *err, size_t en) {
+    Model *m = inst->model;
+    static const char *const geo_names[5] = {"L0", "L1", "L4", "L9", "L10"};
+    double geo[5] = {V(model_L0), V(model_L1), V(model_L4), V(model_L9), V(model_L10)};
+    double psi = V(model_psi), EI_model = V(model_EI), I, E, EI, Ts, z0, alpha, beta;
+    double a;
+    char b[32];
+    Prof *xp = NULL, *fp = NULL;
+    int i, rc = 1;
+    for (i = 0; i < 5; i++) {
+        if (!(isfinite(geo[i]) && geo[i] > 0.0)) {
+            snprintf(err, en, "controller model geometry: Geometry.%s must be a positive finite "
+                     "number, got %s", geo_names[i], py_repr(geo[i], b));
+            return 1;
+        }
+    }
+    if (!isfinite(psi)) {
+        snprintf(err, en, "controller model geometry: Geometry.psi must be finite, got %s",
+                 py_repr(psi, b));
+        return 1;
+    }
+    if (!(EI_model > 0.0)) {
+        snprintf(err, en, "parameter model_EI = %s N.m2 must be > 0", py_repr(EI_model, b));
+        return 1;
+    }
+    /* BeamData(L=model_L10, E=model_EI / I, thickness, width, mass of the default beam) */
+    I = 10e-3 * pow(0.72e-3, 3.0) / 12.0;
+    E = EI_model / I;
+    if (!(isfinite(E) && E > 0.0)) {
+        snprintf(err, en, "setup failed: ValueError: BeamData.E must be a positive finite "
+                 "number, got %s", py_repr(E, b));
+        return 1;
+    }
+    EI = E * (10e-3 * pow(0.72e-3, 3.0) / 12.0);
+    {
+        double fm = V(force_min);
+        static const char *const pos_names[5] = {"Ts", "observer_bandwidth", "tau_max",
+                                                 "int_x_max", "int_f_max"};
+        double pos[5] = {V(sample_period), V(observer_bandwidth), V(tau_max), V(int_x_max),
+                         V(int_f_max)};
+        static const char *const gain_names[11] = {"kp_p", "kd_p", "ki_p", "kp_f", "ki_f",
+                                                   "kd_f", "force_feedforward", "k_zeta",
+                                                   "d_zeta", "kd_joint", "foreshortening"};
+        double gains[11] = {V(kp_p), V(kd_p), V(ki_p), V(kp_f), V(ki_f), V(kd_f),
+                            V(force_feedforward), V(k_zeta), V(d_zeta), V(kd_joint),
+                            V(foreshortening)};
+        const char *scheme = inst->s[VR_scheme];
+        if (!(isfinite(fm) && fm >= 0.0)) {
+            snprintf(err, en, "controller parameter force_min = %s N must be finite and >= 0",
+                     py_repr(fm, b));
+            return 1;
+        }
+        for (i = 0; i < 5; i++) {
+            if (!(isfinite(pos[i]) && pos[i] > 0.0)) {
+                snprintf(err, en, "controller parameter %s = %s must be a positive finite "
+                         "number", pos_names[i], py_repr(pos[i], b));
+                return 1;
+            }
+        }
+        for (i = 0; i < 11; i++) {
+            if (!(isfinite(gains[i]) && gains[i] >= 0.0)) {
+                snprintf(err, en, "controller gain %s = %s must be finite and >= 0 (a "
+                         "negative gain turns the loop's feedback positive)", gain_names[i],
+                         py_repr(gains[i], b));
+                return 1;
+            }
+        }
+        if (!isfinite(V(surface_angle))) {
+            snprintf(err, en, "controller parameter surface_angle = %s must be finite",
+                     py_repr(V(surface_angle), b));
+            return 1;
+        }
+        if (strcmp(scheme, "modified") != 0 && strcmp(scheme, "original") != 0) {
+            char r[600];
+            char s2[256];
+            strncpy(s2, scheme, sizeof s2 - 1);
+            s2[sizeof s2 - 1] = 0;
+            py_str_repr(s2, r, sizeof r);
+            snprintf(err, en, "controller parameter scheme = %s must be one of "
+                     "('modified', 'original')", r);
+            return 1;
+        }
+    }
+    xp = (Prof *)malloc(sizeof *xp);
+    fp = (Prof *)malloc(sizeof *fp);
+    if (!xp || !fp) {
+        snprintf(err, en, "out of memory");
+        goto done;
+    }
+    if (profiles(inst, xp, fp, err, en)) goto done;
+    /* observer_gains(bandwidth, Ts) */
+    Ts = V(sample_period);
+    z0 = exp(-V(observer_bandwidth) * Ts);
+    alpha = 1.0 - z0 * z0;
+    beta = pow(1.0 - z0, 2.0);
+    a = V(surface_angle);
+    {
+        size_t n = (size_t)P_COUNT + 4 + 2 * (size_t)xp->n + 2 * (size_t)fp->n, pos;
+        double *P = (double *)calloc(n, sizeof *P);
+        if (!P) {
+            snprintf(err, en, "out of memory");
+            goto done;
+        }
+        P[P_L0] = geo[0]; P[P_L1] = geo[1]; P[P_L4] = geo[2]; P[P_L10] = geo[4];
+        P[P_PSI] = psi; P[P_EI] = EI; P[P_TS] = Ts;
+        P[P_TX] = cos(a); P[P_TY] = sin(a); P[P_NX] = -sin(a); P[P_NY] = cos(a);
+        P[P_SCHEME] = strcmp(inst->s[VR_scheme], "modified") != 0 ? 1.0 : 0.0;
+        P[P_KP_P] = V(kp_p); P[P_KD_P] = V(kd_p); P[P_KI_P] = V(ki_p);
+        P[P_KP_F] = V(kp_f); P[P_KI_F] = V(ki_f); P[P_KD_F] = V(kd_f);
+        P[P_FF] = V(force_feedforward); P[P_FORCE_MIN] = V(force_min);
+        P[P_FORESHORTENING] = V(foreshortening); P[P_K_ZETA] = V(k_zeta);
+        P[P_D_ZETA] = V(d_zeta); P[P_KD_JOINT] = V(kd_joint); P[P_TAU_MAX] = V(tau_max);
+        P[P_INT_X_MAX] = V(int_x_max); P[P_INT_F_MAX] = V(int_f_max);
+        P[P_ALPHA] = alpha; P[P_BETA_TS] = beta / Ts;
+        pos = P_COUNT;
+        for (i = 0; i < 2; i++) {
+            const Prof *q = i == 0 ? xp : fp;
+            int j;
+            P[i == 0 ? P_XPROF : P_FPROF] = (double)pos;
+            P[pos++] = q->n;
+            P[pos++] = q->blend;
+            for (j = 0; j < q->n; j++) P[pos++] = q->t[j];
+            for (j = 0; j < q->n; j++) P[pos++] = q->v[j];
+        }
+        free(m->P);
+        m->P = P;
+        m->n_p = n;
+    }
+    rc = 0;
+done:
+    free(xp);
+    free(fp);
+    return rc;
+}
+
+/* ------------------------------------------------------------------ hooks */
+int model_new(Instance *inst) {
+    Model *m = (Model *)calloc(1, sizeof *m);
+    if (!m) return 1;
+    inst->model = m;
+    return 0;
+}
+
+void model_free(Instance *inst) {
+    Model *m = inst->model;
+    if (!m) return;
+    free(m->P);
+    free(m);
+    inst->model = NULL;
+}
+
+void model_changed(Instance *inst, int causality) {
+    (void)inst;
+    (void)causality;
+}
+
+void model_outputs(Instance *inst) {
+    (void)inst;  /* no direct feedthrough: outputs change at samples only */
+}
+
+int model_setup(Instance *inst, char *err, size_t n) {
+    Model *m = inst->model;
+    double x_d, xd_d, F_d, dummy, th[4], ft[6];
+    Kin k;
+    int i;
+    if (build(inst, err, n)) return 1;
+    memset(&m->core, 0, sizeof m->core);
+    m->core.X[X_ZETA_REF] = V(hold_initial_zeta) != 0.0 ? NAN : V(zeta_ref);
+    m->h_ok = NAN;
+    m->setup_done = 1;
+    /* outputs at the initial exchange: references at t = 0, estimates from the current
+     * inputs, zero torques (the first sample computes the first torques) */
+    if (V(use_external_x_ref) != 0.0) { x_d = V(x_ref); xd_d = 0.0; }
+    else profile(m->P + (int)m->P[P_XPROF], 0.0, &x_d, &xd_d);
+    if (V(use_external_force_ref) != 0.0) F_d = V(force_ref);
+    else profile(m->P + (int)m->P[P_FPROF], 0.0, &F_d, &dummy);
+    (void)xd_d;
+    V(x_des) = x_d;
+    V(force_des) = pmax(F_d, m->P[P_FORCE_MIN]);
+    th[0] = V(theta1); th[1] = V(theta2); th[2] = V(theta3); th[3] = V(theta4);
+    ft[0] = V(ft_fx); ft[1] = V(ft_fy); ft[2] = V(ft_fz);
+    ft[3] = V(ft_mx); ft[4] = V(ft_my); ft[5] = V(ft_mz);
+    estimate(m->P, th, ft, &k);
+    if (isfinite(k.T[0]) && isfinite(k.T[1])) {
+        double *P = m->P;
+        V(x_est) = P[P_TX] * k.T[0] + P[P_TY] * k.T[1];
+        V(normal_position_est) = P[P_NX] * k.T[0] + P[P_NY] * k.T[1];
+        V(force_est) = k.F_n;
+        V(deflection_est) = k.delta1;
+        V(chord_angle_est) = k.v;
+        V(zeta_est) = k.zeta;
+    }
+    for (i = 0; i < 4; i++) inst->v[VR_tau1 + i] = 0.0;
+    return 0;
+}
+
+/* the slave's _check_step_size: h must divide the sample period */
+static int step_size_ok(Instance *inst, double h) {
+    double Ts = inst->model->P[P_TS], ratio = Ts / h, k = nearbyint(ratio);
+    if (k < 1.0 || fabs(ratio - k) > 1e-6 * ratio) {
+        char bh[32], bt[32], bt2[32], br[32], bh2[32];
+        snprintf(br, sizeof br, "%.6g", ratio);
+        fmu_error(inst, "communication step size h = %s s does not divide the controller's "
+                  "sample_period = %s s (ratio %s); use h = sample_period / k for an integer "
+                  "k >= 1 (e.g. %s s or %s s), or change sample_period", py_repr(h, bh),
+                  py_repr(Ts, bt), br, py_repr(Ts, bt2), py_repr(Ts / 2, bh2));
+        return 0;
+    }
+    inst->model->h_ok = h;
+    return 1;
+}
+
+static const int SAMPLE_VRS[15] = {
+    VR_tau1, VR_tau2, VR_tau3, VR_tau4, VR_x_des, VR_x_est, VR_force_des, VR_force_est,
+    VR_deflection_est, VR_chord_angle_est, VR_zeta_est, VR_normal_position_est, VR_cond22a,
+    VR_cond22b, VR_cond23};
+
+fmi2Status model_step(Instance *inst, double t, double h) {
+    Model *m = inst->model;
+    Core before = m->core;
+    double *IO = m->IO, out_before[N_VARS];
+    int i, bad;
+    if (h != m->h_ok && !step_size_ok(inst, h)) return fmi2Discard;
+    if (!m->core.started_sampling) {
+        m->core.started_sampling = 1;
+        m->core.t_first = t;
+    }
+    if (t < m->core.t_first + m->core.k * m->P[P_TS] - 0.5 * h) return fmi2OK;  /* held */
+    IO[IO_T] = t;
+    IO[IO_TH + 0] = V(theta1); IO[IO_TH + 1] = V(theta2);
+    IO[IO_TH + 2] = V(theta3); IO[IO_TH + 3] = V(theta4);
+    IO[IO_FT + 0] = V(ft_fx); IO[IO_FT + 1] = V(ft_fy); IO[IO_FT + 2] = V(ft_fz);
+    IO[IO_FT + 3] = V(ft_mx); IO[IO_FT + 4] = V(ft_my); IO[IO_FT + 5] = V(ft_mz);
+    IO[IO_USE_X] = V(use_external_x_ref) != 0.0;
+    IO[IO_X] = V(use_external_x_ref) != 0.0 ? V(x_ref) : 0.0;
+    IO[IO_USE_F] = V(use_external_force_ref) != 0.0;
+    IO[IO_F] = V(use_external_force_ref) != 0.0 ? V(force_ref) : 0.0;
+    if (hc_sample(m->P, m->core.X, IO) != 0) {  /* the wrapper checked the inputs already */
+        m->core = before;
+        fmu_error(inst, "sample at t = %.6g s: controller inputs must be finite", t);
+        return fmi2Discard;
+    }
+    memcpy(out_before, inst->v, sizeof out_before);
+    m->core.k += 1.0;
+    for (i = 0; i < 15; i++) inst->v[SAMPLE_VRS[i]] = IO[IO_OUT + i];
+    V(saturated) = IO[IO_OUT + 15] != 0.0 ? 1.0 : 0.0;
+    bad = first_nonfinite(inst, C_OUTPUT);
+    if (bad >= 0) {
+        char b[32];
+        fmu_error(inst, "output %s = %s is not finite; it must be a finite number",
+                  VARS[bad].name, py_repr(inst->v[bad], b));
+        /* the sample did not happen: outputs and state as before it */
+        memcpy(inst->v, out_before, sizeof out_before);
+        m->core = before;
+        return fmi2Discard;
+    }
+    return fmi2OK;
+}
+
+size_t model_state_size(const Instance *inst) {
+    (void)inst;
+    return sizeof(Core) + sizeof(int32_t);
+}
+
+void model_state_save(const Instance *inst, unsigned char *out) {
+    int32_t done = inst->model->setup_done;
+    memcpy(out, &inst->model->core, sizeof(Core));
+    memcpy(out + sizeof(Core), &done, sizeof done);
+}
+
+int model_state_load(Instance *inst, const unsigned char *in, size_t n, char *err, size_t en) {
+    Model *m = inst->model;
+    int32_t done;
+    if (n != sizeof(Core) + sizeof done) {
+        snprintf(err, en, "the controller's part of the state has %zu bytes, not %zu", n,
+                 sizeof(Core) + sizeof done);
+        return 1;
+    }
+    memcpy(&done, in + sizeof(Core), sizeof done);
+    if (done && build(inst, err, en)) return 1;  /* from the saved parameters */
+    memcpy(&m->core, in, sizeof(Core));
+    m->setup_done = done;
+    m->h_ok = NAN;
+    return 0;
+}
