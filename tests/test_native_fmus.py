@@ -416,6 +416,8 @@ def _started(nat, py, **params):
     (0.002, dict(x_waypoints="0:0.28, 1.5:0.3; 3:0.29", force_waypoints=" 0:0, 1:0.2, 2:0.1 ",
                  use_external_force_ref=False, force_levels=2)),
     (0.0005, dict(use_external_x_ref=True, use_external_force_ref=True, surface_angle=0.1)),
+    # a 2 ms step as libcosim hands it over (integer nanoseconds): snapped to 2 ms by both
+    (0.0019999999999999983, {}),
 ])
 def test_native_controller_equals_the_python_slave(h, params, native_fmus):
     """The controller through every sample and between samples (h < sample_period), both

@@ -455,15 +455,18 @@ static const int SAMPLE_VRS[15] = {
 fmi2Status model_step(Instance *inst, double t, double h) {
     Model *m = inst->model;
     Core before = m->core;
-    double *IO = m->IO, out_before[N_VARS];
+    double *IO = m->IO, out_before[N_VARS], t_sample;
     int i, bad;
     if (h != m->h_ok && !step_size_ok(inst, h)) return fmi2Discard;
     if (!m->core.started_sampling) {
         m->core.started_sampling = 1;
         m->core.t_first = t;
     }
-    if (t < m->core.t_first + m->core.k * m->P[P_TS] - 0.5 * h) return fmi2OK;  /* held */
-    IO[IO_T] = t;
+    /* the sample's time from the controller's own clock, not the importer's t (as the
+     * Python slave: masters count time differently) */
+    t_sample = m->core.t_first + m->core.k * m->P[P_TS];
+    if (t < t_sample - 0.5 * h) return fmi2OK;  /* between samples: outputs held */
+    IO[IO_T] = t_sample;
     IO[IO_TH + 0] = V(theta1); IO[IO_TH + 1] = V(theta2);
     IO[IO_TH + 2] = V(theta3); IO[IO_TH + 3] = V(theta4);
     IO[IO_FT + 0] = V(ft_fx); IO[IO_FT + 1] = V(ft_fy); IO[IO_FT + 2] = V(ft_fz);
@@ -474,7 +477,7 @@ fmi2Status model_step(Instance *inst, double t, double h) {
     IO[IO_F] = V(use_external_force_ref) != 0.0 ? V(force_ref) : 0.0;
     if (hc_sample(m->P, m->core.X, IO) != 0) {  /* the wrapper checked the inputs already */
         m->core = before;
-        fmu_error(inst, "sample at t = %.6g s: controller inputs must be finite", t);
+        fmu_error(inst, "sample at t = %.6g s: controller inputs must be finite", t_sample);
         return fmi2Discard;
     }
     memcpy(out_before, inst->v, sizeof out_before);

@@ -446,6 +446,16 @@ fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t 
 }
 
 /* ------------------------------------------------------------------ step */
+/* fmus/common/fmi.py's snapped_step: the step size to the nearest picosecond, so that the
+ * same step computed differently by two importers (libcosim's integer nanoseconds, cosim's
+ * literal) is the same double for the model */
+static double snapped_step(double h) {
+    double snapped;
+    if (!(h > 0.0 && isfinite(h))) return h;
+    snapped = nearbyint(h * 1e12) / 1e12;  /* round half to even, as Python's round() */
+    return snapped > 0.0 ? snapped : h;
+}
+
 fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean noSetPrior) {
     Instance *inst = (Instance *)c;
     char buf[32];
@@ -468,7 +478,7 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean noSet
                   VARS[vr].name, py_repr(inst->v[vr], buf));
         return fmi2Discard;
     }
-    status = model_step(inst, t, h);
+    status = model_step(inst, t, snapped_step(h));
     if (status == fmi2OK) inst->time = t + h;
     return status;
 }
