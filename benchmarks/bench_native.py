@@ -1,14 +1,14 @@
-"""Benchmark of the native (C, no Python) environment FMUs against their PythonFMU builds.
+"""Benchmark of the native (C, no Python) FMUs against their PythonFMU builds.
 
     python benchmarks/bench_native.py                  # both parts, 3 repetitions
     python benchmarks/bench_native.py --repeat 5 --scenarios rigid-30s deformable-15s
 
-1. Each environment alone through FMPy, as a master drives it every 2 ms step: fmi2SetReal
-   of the four tip inputs, fmi2DoStep, fmi2GetReal of its Real outputs. Median time per
-   step over blocks of steps, PythonFMU against native, and their ratio.
+1. Each native FMU alone through FMPy, as a master drives it every 2 ms step: fmi2SetReal
+   of its Real inputs, fmi2DoStep, fmi2GetReal of its Real outputs. Median time per step
+   over blocks of steps, PythonFMU against native, and their ratio.
 2. Whole shipped scenarios in the project's master (`cosim bench` figures): the PythonFMU
-   set against `--native` (the native environment with the PythonFMU plant and controller,
-   the only native FMUs so far), in one process, alternating, median over repetitions:
+   set against `--native` (native environment and controller, the PythonFMU plant: the
+   plant has no native build yet), in one process, alternating, median over repetitions:
    real-time factor and the time per step in each FMU.
 
 The README's "Native FMUs" figures come from this script.
@@ -50,15 +50,20 @@ def fmi_loop(path: Path, name: str, steps: int, blocks: int) -> float:
     f.setupExperiment(startTime=0.0)
     f.enterInitializationMode()
     f.exitInitializationMode()
-    x0, y0 = f.getReal([vr["surface_x"], vr["surface_y"]])
-    ins = [vr["tip_x"], vr["tip_y"], vr["tip_vx"], vr["tip_vy"]]
+    ins = [v.valueReference for v in md.modelVariables
+           if v.causality == "input" and v.type == "Real"]
+    u0 = f.getReal(ins)
+    if "tip_x" in vr:  # an environment: a tip pressed 1 mm in, sliding to and fro
+        x0, y0 = f.getReal([vr["surface_x"], vr["surface_y"]])
+        u0[:4] = [x0, y0 - 1e-3, 0.0, 0.0]
     per_step, t = [], 0.0
     for _ in range(blocks):
         t0 = time.perf_counter()
         for k in range(steps):
-            ph = t
-            f.setReal(ins, [x0 + 0.02 * math.sin(3 * ph), y0 - 1e-3, 0.06 * math.cos(3 * ph),
-                            0.0])
+            u = list(u0)
+            u[0] += 0.02 * math.sin(3 * t)
+            u[2] += 0.06 * math.cos(3 * t)
+            f.setReal(ins, u)
             f.doStep(t, H)
             f.getReal(outs)
             t += H
@@ -84,7 +89,7 @@ def main(argv=None) -> int:
     nat = build_native(list(NATIVE_MODELS))
     print(f"machine: {os.cpu_count()} cores, load average "
           f"{', '.join(f'{x:.2f}' for x in os.getloadavg())}")
-    print("\n1. one environment through FMPy: set 4 inputs + doStep + get outputs, per step "
+    print("\n1. one FMU through FMPy: set inputs + doStep + get outputs, per step "
           f"(median of {args.repeat * 3} blocks of {args.steps} steps)")
     print(f"  {'FMU':24s} {'PythonFMU':>12s} {'native':>12s} {'ratio':>8s}")
     for name in NATIVE_MODELS:
@@ -102,7 +107,7 @@ def main(argv=None) -> int:
                 r = run_system(build_system(s), profile=True)
                 assert r.completed, r.error
                 runs[label].append(r)
-        print(f"  {sc_name} ({', '.join(python)} still PythonFMU under --native)")
+        print(f"  {sc_name} ({', '.join(python) or 'nothing'} still PythonFMU under --native)")
         for label, rs in runs.items():
             rtf = statistics.median(r.real_time_factor for r in rs)
             per = {n: statistics.median(r.profile["fmus"][n]["total_us"] for r in rs)
