@@ -48,12 +48,11 @@ NATIVE_MODELS: Dict[str, tuple] = {
     "NonuniformEnvironment": ("environment.c", (), {"ENV_LAW": 2}),
     # the sample itself is the C twin the PythonFMU build runs through ctypes
     "HybridController": ("controller.c", ("controller/csrc/hybrid_law.c",), {}),
+    # the step is the C transcription the PythonFMU build runs through ctypes
+    "FlexibleManipulator": ("plant.c", ("plant/csrc/plant_step.c",), {}),
 }
 # what is still PythonFMU only, and why (cosim build --native says so)
-NOT_NATIVE_YET = {
-    "FlexibleManipulator": "the plant's initialisation (closed-chain pose, beam layout and "
-                           "modes, model matrices) is not in C yet",
-}
+NOT_NATIVE_YET: Dict[str, str] = {}
 SHARED_SOURCES = ("fmu2.c", "fmu2.h")
 # strict IEEE arithmetic, as fmus/common/native.py: the C must agree with Python to round-off
 CFLAGS = ("-O2", "-shared", "-fPIC", "-ffp-contract=off", "-std=c99", "-D_DEFAULT_SOURCE",

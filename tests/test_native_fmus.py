@@ -1,11 +1,10 @@
-"""The native (C, no Python) FMUs of `cosim build --native` (issue 15): the three
-environments and the controller so far.
+"""The native (C, no Python) FMUs of `cosim build --native` (issue 15): all five.
 
 Each native FMU is held to its PythonFMU build: the same model description but for what a
 C implementation changes, the same outputs as the Python slave for the same inputs (to
 1e-9 relative; they agree bit for bit today), the same messages for bad parameters and
-inputs, and the same records in every shipped scenario (native environment and controller
-with the PythonFMU plant). Then it is used where Python is not: an empty environment
+inputs, and the same records in every shipped scenario (the native set against the
+PythonFMU set). Then it is used where Python is not: an empty environment
 (`env -i`) in the project's C host, libcosim, FMPy's validation, a binary compiled by FMPy
 from the FMU's own sources, and a driver built with AddressSanitizer,
 UndefinedBehaviorSanitizer and LeakSanitizer that replays every shipped scenario's tip
@@ -47,12 +46,14 @@ def native_fmus(built_fmus, tmp_path_factory):
 
 
 def _slave_class(name):
+    from fmus.plant.fpm_plant_slave import FlexibleManipulator
     from fmus.controller.fpm_controller_slave import HybridController
     from fmus.environment.fpm_deformable_env_slave import DeformableEnvironment
     from fmus.environment.fpm_nonuniform_env_slave import NonuniformEnvironment
     from fmus.environment.fpm_rigid_env_slave import RigidEnvironment
     return {c.__name__: c for c in (RigidEnvironment, DeformableEnvironment,
-                                    NonuniformEnvironment, HybridController)}[name]
+                                    NonuniformEnvironment, HybridController,
+                                    FlexibleManipulator)}[name]
 
 
 def _trajectory(x0, y0, n=2500):
@@ -110,12 +111,10 @@ def test_fmpy_validate_finds_no_problem(name, native_fmus):
     assert validate_fmu(str(native_fmus[name])) == []
 
 
-def test_cli_builds_the_native_set_and_names_what_is_missing(tmp_path, built_fmus):
+def test_cli_names_an_unknown_fmu(tmp_path):
     from cosim import native_build
-    r = native_build.main(["--out", str(tmp_path), "FlexibleManipulator"])
-    assert r == 2
-    r = native_build.main(["--out", str(tmp_path), "NoSuchFMU"])
-    assert r == 2
+    assert native_build.main(["--out", str(tmp_path), "NoSuchFMU"]) == 2
+    assert set(native_build.NATIVE_MODELS) == set(native_build.pybuild.SLAVES)
 
 
 def test_native_option_swaps_in_the_native_builds(built_fmus, tmp_path, monkeypatch):
@@ -135,7 +134,7 @@ def test_native_option_swaps_in_the_native_builds(built_fmus, tmp_path, monkeypa
     env = sc.instance("environment")
     assert Path(env.fmu) == tmp_path / "build/fmus-native/NonuniformEnvironment.fmu"
     assert env.parameter_dict == {"mu": 0.3}
-    assert sc.instance("plant").fmu == "FlexibleManipulator"
+    assert Path(sc.instance("plant").fmu) == tmp_path / "build/fmus-native/FlexibleManipulator.fmu"
     result, m, failed, _ = cli.execute(sc, None, plot=False, progress=False)
     assert result.completed and len(result.time) == 51
     with pytest.raises(ScenarioError, match="--native and --fmus"):
@@ -509,6 +508,115 @@ def test_controller_step_size_and_inputs_give_the_python_messages(native_fmus):
     nat.close()
 
 
+def _plant_inputs(k, h, tip, y0):
+    """Torques that swing the arm and a rigid surface 0.5 mm under the start tip, its law
+    reported at a point off the tip (the plant re-bases it)."""
+    tip_x, tip_y = tip
+    return dict(tau1=0.01 * math.sin(k * h), tau2=-0.01, tau3=0.005, tau4=0.0,
+                gap=tip_y - (y0 - 0.0005), normal_x=0.0, normal_y=1.0,
+                stiffness=1e4 if tip_y < y0 - 0.0005 + 1e-4 else 0.0, damping=10.0,
+                friction_coefficient=0.1, cutting_force=0.01, law_x=tip_x - 1e-4,
+                law_y=tip_y + 1e-5)
+
+
+@pytest.mark.parametrize("params", [
+    {}, dict(layout="equal", n_s=3, substeps=2, encoder_ppr=0),
+    dict(hold_arm=True, gravity_y=-9.81, tau_max=0.004),
+])
+def test_native_plant_equals_the_python_slave(params, native_fmus):
+    """The plant stepped through contact, friction and cutting with the law re-based,
+    both beam layouts, exact and quantised encoders, a held arm with in-plane gravity,
+    torque saturation; FMU state save, serialise, restore."""
+    name = "FlexibleManipulator"
+    py = _slave_class(name)(instance_name="env", resources=None)
+    nat = _Native(native_fmus[name], name)
+    f = nat.fmu
+    assert _started(nat, py, **params) == 0
+    assert _python_values(py, nat.outputs) == nat.values()  # initial pose and outputs
+    vr_tip = [nat.vr["tip_x"], nat.vr["tip_y"]]
+    y0 = f.getReal(vr_tip)[1]
+    trace, saved, py_saved, t, h, n = [], None, None, 0.0, 0.002, 1500
+    for k in range(n):
+        if k == n // 2:
+            saved = f.deSerializeFMUstate(f.serializeFMUstate(f.getFMUstate()))
+            py_saved = py._get_fmu_state()
+        u = _plant_inputs(k, h, f.getReal(vr_tip), y0)
+        vrs = [nat.vr[x] for x in u]
+        f.setReal(vrs, list(u.values()))
+        py.set_real(vrs, list(u.values()))
+        f.doStep(k * h, h)
+        assert py.do_step(k * h, h)
+        a, b = nat.values(), _python_values(py, nat.outputs)
+        assert all(_close(x, y) for x, y in zip(a, b)), (k, a, b)
+        trace.append((a, u))
+    assert any(u["stiffness"] > 0 for _, u in trace)  # it touched
+    f.setFMUstate(saved)
+    for k in range(n // 2, n):
+        u = trace[k][1]
+        f.setReal([nat.vr[x] for x in u], list(u.values()))
+        f.doStep(k * h, h)
+        assert nat.values() == trace[k][0]
+    assert not nat.errors() and not _python_errors(py)
+    nat.close()
+
+
+_BAD_PLANT = [
+    dict(L1=-0.1), dict(psi=math.inf), dict(beam_E=0.0), dict(link_density=-1.0),
+    dict(link_width=0.0, damping_ratio=-0.1, gravity_x=math.nan), dict(n_s=0),
+    dict(layout="cubic"), dict(contact_coupling="magic"), dict(encoder_ppr=-1),
+    dict(counts_per_pulse=0), dict(substeps=0), dict(substeps=1001),
+    dict(tip_x0=0.9), dict(tip_y0=-0.3, zeta0=1.0),
+]
+
+
+@pytest.mark.parametrize("bad", _BAD_PLANT, ids=lambda d: ",".join(d))
+def test_bad_plant_parameters_give_the_python_messages(bad, native_fmus):
+    name = "FlexibleManipulator"
+    py = _slave_class(name)(instance_name="env", resources=None)
+    nat = _Native(native_fmus[name], name)
+    status = _started(nat, py, **bad)
+    expected = _python_errors(py)
+    assert expected and expected[0].startswith("env: "), (bad, expected)
+    assert nat.errors() == expected, bad
+    assert status == 3
+    assert not py.do_step(0.0, H)
+    assert nat.call(nat.fmu.doStep, 0.0, H) == 3
+    assert nat.errors() == _python_errors(py)
+    nat.close()
+
+
+def test_plant_refuses_what_the_native_build_lacks(native_fmus):
+    """The F/T noise (numpy's generator) and the naive force_hold coupling stay PythonFMU
+    only: refused at initialisation, by name."""
+    name = "FlexibleManipulator"
+    for bad, word in ((dict(noise_force=0.01), "noise"),
+                      (dict(contact_coupling="force_hold"), "force_hold")):
+        py = _slave_class(name)(instance_name="env", resources=None)
+        nat = _Native(native_fmus[name], name)
+        assert _started(nat, py, **bad) == 3
+        [msg] = nat.errors()
+        assert word in msg and "not in the native build" in msg
+        nat.close()
+
+
+def test_plant_bad_contact_inputs_give_the_python_messages(native_fmus):
+    name = "FlexibleManipulator"
+    for bad in (dict(stiffness=-1.0), dict(damping=-2.0), dict(stiffness=10.0, normal_y=3.0),
+                dict(law_x=math.nan), dict(tau3=math.inf)):
+        py = _slave_class(name)(instance_name="env", resources=None)
+        nat = _Native(native_fmus[name], name)
+        assert _started(nat, py) == 0
+        vrs = [nat.vr[x] for x in bad]
+        nat.fmu.setReal(vrs, list(bad.values()))
+        py.set_real(vrs, list(bad.values()))
+        before = nat.values()
+        assert nat.call(nat.fmu.doStep, 0.0, H) == 2
+        assert not py.do_step(0.0, H)
+        assert nat.errors() == _python_errors(py) != [], bad
+        assert nat.values() == before
+        nat.close()
+
+
 # ---------------------------------------------------------------------------- elsewhere
 def _cc():
     cc = shutil.which("cc") or shutil.which("gcc")
@@ -526,7 +634,8 @@ def test_runs_in_the_c_host_with_an_empty_environment(native_fmus, tmp_path):
         with zipfile.ZipFile(path) as z:
             z.extractall(unz)
             root = ET.fromstring(z.read("modelDescription.xml"))
-        out = "normal_y" if name in ENVS else "tau1"
+        out = ("normal_y" if name in ENVS else "tau1" if name == "HybridController"
+               else "tip_y")
         vr = next(sv.get("valueReference") for sv in root.iter("ScalarVariable")
                   if sv.get("name") == out)
         r = subprocess.run(["env", "-i", str(host), str(unz), name, root.get("guid"), "0.1",
@@ -565,7 +674,7 @@ print("RESULT", json.dumps(dict(ok=bool(ok),
 def test_runs_in_libcosim_without_python_variables(native_fmus):
     """libcosim (libcosimpy) loads and steps each native FMU with no LD_PRELOAD,
     PYTHONHOME or PYTHONPATH: the environments give the Python model's contact law, the
-    controller the Python slave's torques."""
+    controller and the plant the Python slaves' outputs."""
     pytest.importorskip("libcosimpy")
     from fmus.environment import contact
     env = {k: v for k, v in os.environ.items()
@@ -593,22 +702,25 @@ def test_runs_in_libcosim_without_python_variables(native_fmus):
         assert ref.force_normal > 0.01
         for n, got in zip(names, out["values"]):
             assert _close(got, getattr(ref, n)), (name, n, got, getattr(ref, n))
-    # the controller from its defaults over 50 samples, as the Python slave
-    name = "HybridController"
-    outs = ["tau1", "tau2", "tau3", "tau4", "x_des", "x_est", "zeta_est"]
-    r = subprocess.run([sys.executable, "-c", _LIBCOSIM, str(native_fmus[name]), "{}",
-                        json.dumps(outs)], capture_output=True, text=True, timeout=120, env=env)
-    assert r.returncode == 0, r.stderr[-2000:]
-    line = next(ln for ln in r.stdout.splitlines() if ln.startswith("RESULT "))
-    got = json.loads(line[len("RESULT "):])["values"]
-    py = _slave_class(name)(instance_name="env", resources=None)
-    py.exit_initialization_mode()
-    for k in range(50):
-        assert py.do_step(k * 0.002, 0.002)
-    vr = {v.name: v.value_reference for v in py.vars.values()}
-    want = [py.get_real([vr[n]])[0] for n in outs]
-    assert any(abs(x) > 1e-6 for x in want[:4])
-    assert all(_close(a, b) for a, b in zip(got, want)), (got, want)
+    # the controller and the plant from their defaults over 50 steps, as the Python slaves
+    for name, outs in (("HybridController", ["tau1", "tau2", "tau3", "tau4", "x_des", "x_est",
+                                             "zeta_est"]),
+                       ("FlexibleManipulator", ["theta1", "tip_x", "tip_y", "tip_vy", "zeta",
+                                                "energy"])):
+        r = subprocess.run([sys.executable, "-c", _LIBCOSIM, str(native_fmus[name]), "{}",
+                            json.dumps(outs)], capture_output=True, text=True, timeout=120,
+                           env=env)
+        assert r.returncode == 0, r.stderr[-2000:]
+        line = next(ln for ln in r.stdout.splitlines() if ln.startswith("RESULT "))
+        got = json.loads(line[len("RESULT "):])["values"]
+        py = _slave_class(name)(instance_name="env", resources=None)
+        py.exit_initialization_mode()
+        for k in range(50):
+            assert py.do_step(k * 0.002, 0.002)
+        vr = {v.name: v.value_reference for v in py.vars.values()}
+        want = [py.get_real([vr[n]])[0] for n in outs]
+        assert any(abs(x) > 1e-6 for x in want[:4])
+        assert all(_close(a, b) for a, b in zip(got, want)), (name, got, want)
 
 
 def test_fmpy_compiles_the_sources_to_the_same_model(native_fmus, tmp_path):
@@ -673,14 +785,12 @@ os._exit(0)  # PythonFMU binaries: no teardown in dlclose
 @pytest.fixture(scope="module")
 def scenario_runs(native_fmus, built_fmus, tmp_path_factory):
     """Every shipped scenario at full length, with the PythonFMU set and with the native
-    environment and controller around the PythonFMU plant (one process for all runs).
+    set (one process for all runs).
     Returns (scenario names, run info, folder of the records)."""
     from cosim import scenario
     out = tmp_path_factory.mktemp("scenario_runs")
     mixed = out / "mixed"
     mixed.mkdir()
-    for n in ("FlexibleManipulator",):
-        os.symlink(built_fmus.path(n), mixed / f"{n}.fmu")
     for n, p in native_fmus.items():
         os.symlink(p, mixed / f"{n}.fmu")
     names = list(scenario.shipped())
@@ -730,7 +840,15 @@ def test_sanitizers_find_nothing_across_scenarios_and_200_cycles(name, native_fm
     assert r.returncode == 0, r.stderr
     names, info, out = scenario_runs
     files = [tmp_path / "synthetic.txt"]
-    if name not in ENVS:  # the controller: theta1..4, ft_*, x_ref, force_ref
+    if name == "FlexibleManipulator":  # tau1..4, the law, law_x, law_y: touching, sliding
+        y0 = 0.17494247692026899
+        rows = []
+        for k in range(1500):
+            u = _plant_inputs(k, H, (0.2801184896238298, y0 - 0.0006 * math.sin(k * H)), y0)
+            rows.append(list(u.values()))
+        np.savetxt(files[0], np.array(rows), fmt="%.17g")
+        names = []
+    elif name not in ENVS:  # the controller: theta1..4, ft_*, x_ref, force_ref
         py = _slave_class(name)(instance_name="x", resources=None)
         theta0 = [py.theta1, py.theta2, py.theta3, py.theta4]
         rows = [_controller_inputs(theta0, k, H) + [0.28, 0.1] for k in range(3000)]

@@ -238,7 +238,11 @@ def _two_link_ik(base, target, L1: float, L4: float, elbow: int, arm: str):
             f"{d:.4f} m away, but L1 = {L1:.4f} m and L4 = {L4:.4f} m reach only "
             f"{abs(L1 - L4):.4f} to {L1 + L4:.4f} m")
     cos_a = (L1 * L1 + d * d - L4 * L4) / (2.0 * L1 * d)
-    a = float(np.arccos(np.clip(cos_a, -1.0, 1.0)))
+    # math.acos (libm) rather than np.arccos: numpy dispatches arccos to its own SIMD
+    # routines on some CPUs (AVX512: 1 ulp from libm here), so the initial pose, and a
+    # closed loop with quantised encoders after it, would differ between machines and from
+    # the native FMUs' C (fmus/native/plant.c)
+    a = math.acos(min(max(float(cos_a), -1.0), 1.0))
     t_prox = float(np.arctan2(r[1], r[0])) + elbow * a
     elbow_pt = base + L1 * np.array([np.cos(t_prox), np.sin(t_prox)])
     e = target - elbow_pt

@@ -116,6 +116,26 @@ const char *py_repr(double x, char *buf) {
     return buf;
 }
 
+/* repr() of a str (ASCII rules; other bytes as they are) */
+void py_str_repr(const char *s, char *out, size_t n) {
+    int has_single = strchr(s, '\'') != NULL, has_double = strchr(s, '"') != NULL;
+    char q = (has_single && !has_double) ? '"' : '\'';
+    size_t pos = 0;
+    if (n < 8) { if (n) out[0] = 0; return; }
+    out[pos++] = q;
+    for (; *s && pos + 6 < n; s++) {
+        unsigned char c = (unsigned char)*s;
+        if (c == (unsigned char)q || c == '\\') { out[pos++] = '\\'; out[pos++] = (char)c; }
+        else if (c == '\n') { out[pos++] = '\\'; out[pos++] = 'n'; }
+        else if (c == '\r') { out[pos++] = '\\'; out[pos++] = 'r'; }
+        else if (c == '\t') { out[pos++] = '\\'; out[pos++] = 't'; }
+        else if (c < 32 || c == 127) pos += (size_t)snprintf(out + pos, n - pos, "\\x%02x", c);
+        else out[pos++] = (char)c;
+    }
+    out[pos++] = q;
+    out[pos] = 0;
+}
+
 int first_nonfinite(const Instance *inst, int causality) {
     int vr;
     for (vr = 0; vr < N_VARS; vr++)

@@ -82,6 +82,8 @@ void fmu_error(Instance *inst, const char *fmt, ...)
 /* Python's repr() of a float ("1e-05", "100000.0", "nan"), for messages that match the
  * PythonFMU build's; buf of at least 32 chars */
 const char *py_repr(double x, char *buf);
+/* Python's repr() of a str (ASCII escapes; other bytes as they are) into out[n] */
+void py_str_repr(const char *s, char *out, size_t n);
 /* first non-finite Real variable of a causality, or -1 */
 int first_nonfinite(const Instance *inst, int causality);
 

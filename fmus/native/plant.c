@@ -1,0 +1,412 @@
+/* The flexible manipulator in C: the FMU behaviour of fmus/plant/fpm_plant_slave.py and
+ * the initialisation of fmus/plant/model.py (PlantParams checks, the beam layout of
+ * beam.py, the masses and springs of dynamics.PlantModel, the initial pose by the inverse
+ * kinematics of fmus/common/kinematics.py, the parameter block of fast.NativeStepper)
+ * around the step of fmus/plant/csrc/plant_step.c, which the PythonFMU build runs too
+ * (through ctypes). Included here, so the FMU's sources are this file, plant_step.c and
+ * fmu2.c.
+ *
+ * Not in C: the F/T sensor noise (numpy's Generator; off by default, refused here when on)
+ * and contact_coupling = "force_hold" (the naive scheme, numpy only in the PythonFMU build
+ * too): both are refused at initialisation with a message naming them.
+ */
+#include "fmu2.h"
+
+#include <math.h>
+#include <stdint.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "plant_step.c"
+
+#define V(name) (inst->v[VR_##name])
+
+typedef struct {
+    long psize, ssize, wsize, oq, oqd, oqdd, oqm, oqdm, omaps, oout;
+} Layout;
+
+struct Model {
+    double *P, *S, *W;
+    Layout lay;
+    int setup_done;
+};
+
+static const int OUT_VRS[NOUT] = {
+    VR_theta1, VR_theta2, VR_theta3, VR_theta4, VR_tip_x, VR_tip_y, VR_tip_vx, VR_tip_vy,
+    VR_ft_fx, VR_ft_fy, VR_ft_fz, VR_ft_mx, VR_ft_my, VR_ft_mz, VR_beam_deflection, VR_zeta,
+    VR_contact_force_x, VR_contact_force_y, VR_closure_error, VR_energy, VR_chord_angle};
+
+static size_t append(char *buf, size_t n, size_t used, const char *fmt, const char *a,
+                     const char *b) {
+    if (used < n) used += (size_t)snprintf(buf + used, n - used, fmt, a, b);
+    return used;
+}
+
+/* kinematics._two_link_ik; 0 ok, else the UnreachablePose message in err */
+static int two_link_ik(double bx, double tx, double ty, double L1, double L4, int elbow,
+                       const char *arm, double *t_prox, double *t_dist, char *err, size_t en) {
+    double rx = tx - bx, ry = ty, d = hypot(rx, ry), cos_a, a, ex, ey;
+    if (!(fabs(L1 - L4) < d && d < L1 + L4)) {
+        snprintf(err, en, "%s arm cannot reach (%.4f, %.4f) m: its base is %.4f m away, but "
+                 "L1 = %.4f m and L4 = %.4f m reach only %.4f to %.4f m", arm, tx, ty, d, L1,
+                 L4, fabs(L1 - L4), L1 + L4);
+        return 1;
+    }
+    cos_a = (L1 * L1 + d * d - L4 * L4) / (2.0 * L1 * d);
+    a = acos(cos_a < -1.0 ? -1.0 : (cos_a > 1.0 ? 1.0 : cos_a));
+    *t_prox = atan2(ry, rx) + elbow * a;
+    ex = tx - (bx + L1 * cos(*t_prox));
+    ey = ty - (0.0 + L1 * sin(*t_prox));
+    *t_dist = atan2(ey, ex);
+    return 0;
+}
+
+/* the slave's _params() (PlantParams.from_values), build_model, initial_state and
+ * fast.NativeStepper: the C step's parameter and state blocks */
+static int build(Instance *inst, char *err, size_t en) {
+    Model *m = inst->model;
+    static const char *const geo_names[5] = {"L0", "L1", "L4", "L9", "L10"};
+    double geo[5] = {V(L0), V(L1), V(L4), V(L9), V(L10)};
+    static const char *const beam_names[5] = {"L", "E", "thickness", "width", "mass"};
+    double beam[5] = {V(L10), V(beam_E), V(beam_thickness), V(beam_width), V(beam_mass)};
+    char b[32], b2[32], b3[32], problems[4096];
+    size_t used = 0;
+    int i, ns, nsub, npt;
+    long lay[24];
+    problems[0] = 0;
+    for (i = 0; i < 5; i++) {
+        if (!(isfinite(geo[i]) && geo[i] > 0.0)) {
+            snprintf(err, en, "plant geometry: Geometry.%s must be a positive finite number, "
+                     "got %s", geo_names[i], py_repr(geo[i], b));
+            return 1;
+        }
+    }
+    if (!isfinite(V(psi))) {
+        snprintf(err, en, "plant geometry: Geometry.psi must be finite, got %s",
+                 py_repr(V(psi), b));
+        return 1;
+    }
+    for (i = 0; i < 5; i++) {
+        if (!(isfinite(beam[i]) && beam[i] > 0.0)) {
+            snprintf(err, en, "plant beam: BeamData.%s must be a positive finite number, got %s",
+                     beam_names[i], py_repr(beam[i], b));
+            return 1;
+        }
+    }
+    /* PlantParams.__post_init__: every problem, in its order */
+    {
+        static const char *const pos[7] = {"link_density", "link_width", "sensor_mass",
+                                           "rotor_inertia", "tau_max", "friction_velocity",
+                                           "joint_friction_velocity"};
+        const double posv[7] = {V(link_density), V(link_width), V(sensor_mass),
+                                V(rotor_inertia), V(tau_max), V(friction_velocity),
+                                V(joint_friction_velocity)};
+        static const char *const nonneg[7] = {"damping_ratio", "joint_mass", "sensor_inertia",
+                                              "joint_viscous", "joint_coulomb", "noise_force",
+                                              "noise_moment"};
+        const double nonnegv[7] = {V(damping_ratio), V(joint_mass), V(sensor_inertia),
+                                   V(joint_viscous), V(joint_coulomb), V(noise_force),
+                                   V(noise_moment)};
+        static const char *const fin[6] = {"gravity_x", "gravity_y", "gravity_z", "tip_x0",
+                                           "tip_y0", "zeta0"};
+        const double finv[6] = {V(gravity_x), V(gravity_y), V(gravity_z), V(tip_x0),
+                                V(tip_y0), V(zeta0)};
+        const char *layout = inst->s[VR_layout], *coupling = inst->s[VR_contact_coupling];
+        char r[600];
+#define PROBLEM(name, value, rule)                                                        \
+    used = append(problems, sizeof problems, used, used ? "; %s = %s: " rule : "%s = %s: " rule, \
+                  name, value)
+        for (i = 0; i < 7; i++)
+            if (!(isfinite(posv[i]) && posv[i] > 0)) {
+                PROBLEM(pos[i], py_repr(posv[i], b), "must be a positive finite number");
+            }
+        for (i = 0; i < 7; i++)
+            if (!(isfinite(nonnegv[i]) && nonnegv[i] >= 0)) {
+                PROBLEM(nonneg[i], py_repr(nonnegv[i], b), "must be a finite number >= 0");
+            }
+        for (i = 0; i < 6; i++)
+            if (!isfinite(finv[i])) {
+                PROBLEM(fin[i], py_repr(finv[i], b), "must be finite");
+            }
+        snprintf(b2, sizeof b2, "%d", (int)V(n_s));
+        if (!(V(n_s) >= 1)) PROBLEM("n_s", b2, "must be an integer >= 1");
+        if (strcmp(layout, "hencky") != 0 && strcmp(layout, "equal") != 0) {
+            char s2[256];
+            strncpy(s2, layout, sizeof s2 - 1);
+            s2[sizeof s2 - 1] = 0;
+            py_str_repr(s2, r, sizeof r);
+            PROBLEM("layout", r, "must be one of ('hencky', 'equal')");
+        }
+        if (strcmp(coupling, "impedance") != 0 && strcmp(coupling, "force_hold") != 0) {
+            char s2[256];
+            strncpy(s2, coupling, sizeof s2 - 1);
+            s2[sizeof s2 - 1] = 0;
+            py_str_repr(s2, r, sizeof r);
+            PROBLEM("contact_coupling", r, "must be one of ('impedance', 'force_hold')");
+        }
+        snprintf(b2, sizeof b2, "%d", (int)V(encoder_ppr));
+        if (!(V(encoder_ppr) >= 0)) PROBLEM("encoder_ppr", b2, "must be an integer >= 0 (0: exact angles)");
+        snprintf(b2, sizeof b2, "%d", (int)V(counts_per_pulse));
+        if (!(V(counts_per_pulse) >= 1)) PROBLEM("counts_per_pulse", b2, "must be an integer >= 1");
+        snprintf(b2, sizeof b2, "%d", (int)V(substeps));
+        if (!(V(substeps) >= 1 && V(substeps) <= 1000))
+            PROBLEM("substeps", b2, "must be an integer from 1 to 1000");
+#undef PROBLEM
+        if (used) {
+            snprintf(err, en, "plant parameters: %s", problems);
+            return 1;
+        }
+        if (strcmp(coupling, "impedance") != 0) {
+            snprintf(err, en, "contact_coupling = 'force_hold' is not in the native build "
+                     "(the naive scheme is numpy only); use the PythonFMU build for it");
+            return 1;
+        }
+        if (V(noise_force) > 0.0 || V(noise_moment) > 0.0) {
+            snprintf(err, en, "noise_force = %s N, noise_moment = %s N.m: the F/T sensor noise "
+                     "(numpy's generator) is not in the native build; use the PythonFMU build "
+                     "for it", py_repr(V(noise_force), b), py_repr(V(noise_moment), b3));
+            return 1;
+        }
+    }
+    ns = (int)V(n_s);
+    if (ns > 200 || fpm_layout(ns, lay) != 0) {
+        snprintf(err, en, "plant parameters: n_s = %d: the native build takes 1 to 200", ns);
+        return 1;
+    }
+    nsub = ns + 1;
+    npt = ns + 7;
+    {
+        double L = beam[0], E = beam[1], th = beam[2], wd = beam[3], mass = beam[4];
+        double EI = E * (wd * pow(th, 3.0) / 12.0);
+        double *seg = (double *)calloc((size_t)nsub, sizeof(double));
+        double *P = (double *)calloc((size_t)lay[0], sizeof(double));
+        double *S = (double *)calloc((size_t)lay[1], sizeof(double));
+        double *W = (double *)calloc((size_t)lay[2], sizeof(double));
+        double K, omega1, beta, rho = V(link_density), w = V(link_width), mj = V(joint_mass);
+        double m1 = 0, f1 = 0, I1 = 0, m4 = 0, f4 = 0, I4 = 0, m9, I9, Ls[2], *mp, th0[4];
+        int hencky = strcmp(inst->s[VR_layout], "hencky") == 0, k;
+        long o;
+        if (!seg || !P || !S || !W) {
+            free(seg); free(P); free(S); free(W);
+            snprintf(err, en, "out of memory");
+            return 1;
+        }
+        /* beam.beam_layout */
+        if (!hencky) {
+            for (k = 0; k < nsub; k++) seg[k] = L / (ns + 1);
+            K = EI * ns * (2 * ns + 1) / (2.0 * L * (ns + 1));
+        } else {
+            double l_e = L / ns;
+            for (k = 0; k < nsub; k++) seg[k] = l_e;
+            seg[0] = seg[nsub - 1] = 0.5 * l_e;
+            K = EI / l_e * (1.0 - 1.0 / (4.0 * ns * ns));
+        }
+        /* dynamics.PlantModel: euler_bernoulli mode 1, stiffness-proportional damping */
+        omega1 = pow(1.875104068711961, 2.0) * sqrt(EI / (mass * pow(L, 3.0)));
+        beta = 2.0 * V(damping_ratio) / omega1;
+        Ls[0] = geo[1];
+        Ls[1] = geo[2];
+        for (k = 0; k < 2; k++) {
+            double Lk = Ls[k], mb = rho * Lk, mm = mb + mj;
+            double c = (mb * 0.5 * Lk + mj * Lk) / mm;
+            double I = mb * (Lk * Lk + w * w) / 12.0 + mb * pow(0.5 * Lk - c, 2.0)
+                       + mj * pow(Lk - c, 2.0);
+            if (k == 0) { m1 = mm; f1 = c / Lk; I1 = I; }
+            else { m4 = mm; f4 = c / Lk; I4 = I; }
+        }
+        m9 = rho * geo[3] + V(sensor_mass);
+        I9 = rho * geo[3] * (pow(geo[3], 2.0) + w * w) / 12.0 + V(sensor_inertia);
+        /* fast.NativeStepper: header, then seg, m_pt, I_body, K, D */
+        P[PR_NS] = ns;
+        P[PR_NSUB] = V(substeps);
+        P[PR_HOLD] = V(hold_arm) != 0.0;
+        P[PR_GRAV] = (V(gravity_x) != 0.0 || V(gravity_y) != 0.0) ? 1.0 : 0.0;
+        P[PR_L0] = geo[0]; P[PR_L1] = geo[1]; P[PR_L4] = geo[2]; P[PR_L9] = geo[3];
+        P[PR_PSI] = V(psi); P[PR_F1] = f1; P[PR_F4] = f4;
+        P[PR_ROTOR] = V(rotor_inertia); P[PR_VREG] = V(friction_velocity);
+        P[PR_IW] = 1.0 / V(joint_friction_velocity); P[PR_BV] = V(joint_viscous);
+        P[PR_TC] = V(joint_coulomb); P[PR_TAUMAX] = V(tau_max);
+        P[PR_GX] = V(gravity_x); P[PR_GY] = V(gravity_y);
+        {
+            double cpr = V(encoder_ppr) * V(counts_per_pulse);
+            P[PR_QS] = cpr > 0 ? 2.0 * M_PI / cpr : 0.0;
+        }
+        P[PR_L9SQ] = pow(geo[3], 2.0);
+        o = PR_HDR;
+        for (k = 0; k < nsub; k++) P[o++] = seg[k];
+        P[o++] = m1; P[o++] = m4; P[o++] = m1; P[o++] = m4; P[o++] = m9;
+        for (k = 0; k < nsub; k++) P[o++] = mass * seg[k] / L;
+        P[o++] = 0.0;
+        P[o++] = I1; P[o++] = I4; P[o++] = I1; P[o++] = I4; P[o++] = I9;
+        for (k = 0; k < nsub; k++) {
+            double ms = mass * seg[k] / L;
+            P[o++] = ms * pow(seg[k], 2.0) / 12.0;
+        }
+        for (k = 0; k < ns; k++) P[o++] = K;
+        for (k = 0; k < ns; k++) P[o++] = beta * K;
+        (void)npt;
+        /* dynamics.initial_state: inverse kinematics of the undeflected tip pose */
+        {
+            double x_T = V(tip_x0), y_T = V(tip_y0), z = V(zeta0), sx = 0.0, sy = 0.0;
+            double e9x, e9y, Px, Py, Nx, Ny, Mx, My;
+            char why[400];
+            for (k = 0; k < nsub; k++) {
+                double ux = seg[k] * cos(z), uy = seg[k] * sin(z);
+                if (k == 0) { sx = ux; sy = uy; } else { sx += ux; sy += uy; }
+            }
+            Px = x_T - sx;
+            Py = y_T - sy;
+            e9x = cos(z - V(psi));
+            e9y = sin(z - V(psi));
+            Nx = Px + 0.5 * geo[3] * e9x; Ny = Py + 0.5 * geo[3] * e9y;
+            Mx = Px - 0.5 * geo[3] * e9x; My = Py - 0.5 * geo[3] * e9y;
+            if (two_link_ik(0.5 * geo[0], Nx, Ny, geo[1], geo[2], -1, "right", &th0[0], &th0[1],
+                            why, sizeof why) ||
+                two_link_ik(-0.5 * geo[0], Mx, My, geo[1], geo[2], 1, "left", &th0[2], &th0[3],
+                            why, sizeof why)) {
+                free(seg); free(P); free(S); free(W);
+                snprintf(err, en, "initial tip pose tip_x0 = %s m, tip_y0 = %s m, zeta0 = %s "
+                         "rad is not reachable: %s", py_repr(x_T, b), py_repr(y_T, b2),
+                         py_repr(z, b3), why);
+                return 1;
+            }
+        }
+        m->lay.psize = lay[0]; m->lay.ssize = lay[1]; m->lay.wsize = lay[2];
+        m->lay.oq = lay[3]; m->lay.oqd = lay[4]; m->lay.oqdd = lay[5]; m->lay.oqm = lay[6];
+        m->lay.oqdm = lay[7]; m->lay.omaps = lay[8]; m->lay.oout = lay[9];
+        mp = S + m->lay.oq;
+        for (k = 0; k < 4; k++) mp[k] = th0[k];
+        free(seg);
+        free(m->P); free(m->S); free(m->W);
+        m->P = P; m->S = S; m->W = W;
+    }
+    return 0;
+}
+
+static void copy_outputs(Instance *inst) {
+    const double *out = inst->model->S + inst->model->lay.oout;
+    int i;
+    for (i = 0; i < NOUT; i++) inst->v[OUT_VRS[i]] = out[i];
+}
+
+/* ------------------------------------------------------------------ hooks */
+int model_new(Instance *inst) {
+    Model *m = (Model *)calloc(1, sizeof *m);
+    if (!m) return 1;
+    inst->model = m;
+    return 0;
+}
+
+void model_free(Instance *inst) {
+    Model *m = inst->model;
+    if (!m) return;
+    free(m->P); free(m->S); free(m->W);
+    free(m);
+    inst->model = NULL;
+}
+
+void model_changed(Instance *inst, int causality) { (void)inst; (void)causality; }
+void model_outputs(Instance *inst) { (void)inst; }
+
+int model_setup(Instance *inst, char *err, size_t n) {
+    Model *m = inst->model;
+    if (build(inst, err, n)) return 1;
+    m->setup_done = 1;
+    fpm_outputs(m->P, m->S, m->W);  /* at rest, undeflected: the sensor without inertia */
+    copy_outputs(inst);
+    return 0;
+}
+
+fmi2Status model_step(Instance *inst, double t, double h) {
+    Model *m = inst->model;
+    double gap = V(gap), nx = V(normal_x), ny = V(normal_y), k = V(stiffness);
+    double tau[4] = {V(tau1), V(tau2), V(tau3), V(tau4)};
+    char b[6][32];
+    int rc, i;
+    (void)t;
+    /* integrator.rebased_gap: the law moved from (law_x, law_y) to this step's start tip */
+    if (k > 0.0) {
+        double dx = V(tip_x) - V(law_x), dy = V(tip_y) - V(law_y);
+        if (!(dx == 0.0 && dy == 0.0)) {
+            double norm = hypot(nx, ny);
+            if (norm > 0.0) gap = gap + (nx * dx + ny * dy) / norm;
+        }
+    }
+    rc = fpm_step(m->P, m->S, m->W, tau[0], tau[1], tau[2], tau[3], gap, nx, ny, k,
+                  V(damping), V(friction_coefficient), V(cutting_force), h);
+    if (rc == OK) {
+        copy_outputs(inst);
+        i = first_nonfinite(inst, C_OUTPUT);
+        if (i >= 0) {  /* cannot happen after a finite state, kept as the Python check */
+            fmu_error(inst, "output %s = %s is not finite; it must be a finite number",
+                      VARS[i].name, py_repr(inst->v[i], b[0]));
+            return fmi2Discard;
+        }
+        return fmi2OK;
+    }
+    /* the reference's messages (ContactLaw.checked, fast.NativeStepper.error) */
+    if (rc == E_LAW) {
+        static const char *const names[4] = {"stiffness", "damping", "friction_coefficient",
+                                              "cutting_force"};
+        double vals[4] = {k, V(damping), V(friction_coefficient), V(cutting_force)};
+        for (i = 0; i < 4; i++)
+            if (vals[i] < 0.0) {
+                fmu_error(inst, "contact input %s = %s is negative; it must be >= 0", names[i],
+                          py_repr(vals[i], b[0]));
+                return fmi2Discard;
+            }
+        fmu_error(inst, "contact normal (%s, %s) has length %.3g; it must be a unit vector",
+                  py_repr(nx, b[0]), py_repr(ny, b[1]), hypot(nx, ny));
+        return fmi2Discard;
+    }
+    if (rc == E_SINGULAR) {
+        fmu_error(inst, "the plant's effective mass matrix is singular (a degenerate "
+                  "configuration or non-positive inertia parameters)");
+    } else if (rc == E_PROJECT) {
+        fmu_error(inst, "closure projection did not converge: the chain is at or near a "
+                  "singular configuration");
+    } else {
+        double norm = hypot(nx, ny);
+        if (k > 0.0 && norm != 1.0) { nx = nx / norm; ny = ny / norm; }
+        fmu_error(inst, "the plant state became non-finite at t = %.6g s (inputs tau = [%s, "
+                  "%s, %s, %s], ContactLaw(gap=%s, normal_x=%s, normal_y=%s, ...))",
+                  m->S[S_T] + h, py_repr(tau[0], b[0]), py_repr(tau[1], b[1]),
+                  py_repr(tau[2], b[2]), py_repr(tau[3], b[3]), py_repr(gap, b[4]),
+                  py_repr(nx, b[5]), py_repr(ny, b[5 - 1]));
+    }
+    return fmi2Discard;
+}
+
+size_t model_state_size(const Instance *inst) {
+    const Model *m = inst->model;
+    return sizeof(int32_t) + (m->setup_done ? (size_t)m->lay.ssize * sizeof(double) : 0);
+}
+
+void model_state_save(const Instance *inst, unsigned char *out) {
+    const Model *m = inst->model;
+    int32_t done = m->setup_done;
+    memcpy(out, &done, sizeof done);
+    if (done) memcpy(out + sizeof done, m->S, (size_t)m->lay.ssize * sizeof(double));
+}
+
+int model_state_load(Instance *inst, const unsigned char *in, size_t n, char *err, size_t en) {
+    Model *m = inst->model;
+    int32_t done;
+    if (n < sizeof done) {
+        snprintf(err, en, "the plant's part of the state is too short");
+        return 1;
+    }
+    memcpy(&done, in, sizeof done);
+    if (done) {
+        if (build(inst, err, en)) return 1;  /* the blocks of the saved parameters */
+        if (n != sizeof done + (size_t)m->lay.ssize * sizeof(double)) {
+            snprintf(err, en, "the plant's state has %zu bytes; its parameters need %zu", n,
+                     sizeof done + (size_t)m->lay.ssize * sizeof(double));
+            return 1;
+        }
+        memcpy(m->S, in + sizeof done, (size_t)m->lay.ssize * sizeof(double));
+    }
+    m->setup_done = done;
+    return 0;
+}
