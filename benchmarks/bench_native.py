@@ -7,9 +7,10 @@
    of its Real inputs, fmi2DoStep, fmi2GetReal of its Real outputs. Median time per step
    over blocks of steps, PythonFMU against native, and their ratio.
 2. Whole shipped scenarios in the project's master (`cosim bench` figures): the PythonFMU
-   set against `--native` (native environment and controller, the PythonFMU plant: the
-   plant has no native build yet), in one process, alternating, median over repetitions:
-   real-time factor and the time per step in each FMU.
+   set against the native set (`--native`), in one process, alternating, median over
+   repetitions: real-time factor, the time per step in each FMU, the master's own time per
+   FMU, and the largest relative difference between the two runs' records.
+3. The same scenario in libcosim (cosim.interop.libcosim) with both sets, timed side by side.
 
 The README's "Native FMUs" figures come from this script.
 """
@@ -53,7 +54,7 @@ def fmi_loop(path: Path, name: str, steps: int, blocks: int) -> float:
     ins = [v.valueReference for v in md.modelVariables
            if v.causality == "input" and v.type == "Real"]
     u0 = f.getReal(ins)
-    if "tip_x" in vr:  # an environment: a tip pressed 1 mm in, sliding to and fro
+    if "surface_x" in vr:  # an environment: a tip pressed 1 mm in, sliding to and fro
         x0, y0 = f.getReal([vr["surface_x"], vr["surface_y"]])
         u0[:4] = [x0, y0 - 1e-3, 0.0, 0.0]
     per_step, t = [], 0.0
@@ -76,11 +77,20 @@ def fmi_loop(path: Path, name: str, steps: int, blocks: int) -> float:
     return statistics.median(per_step)
 
 
+def _largest(a, b) -> float:
+    import numpy as np
+    with np.errstate(all="ignore"):
+        rel = np.abs(a - b) / np.maximum(np.abs(a), np.abs(b))
+    rel[a == b] = 0.0
+    return float(np.nanmax(rel)) if rel.size else 0.0
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser()
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--steps", type=int, default=2000, help="steps per block in part 1")
     ap.add_argument("--scenarios", nargs="*", default=["rigid-30s", "deformable-15s"])
+    ap.add_argument("--libcosim", default="rigid-30s", help="scenario of part 3 ('' skips it)")
     args = ap.parse_args(argv)
     import fmpy.fmi1
     fmpy.fmi1._FMU.freeLibrary = lambda self: None  # never dlclose a PythonFMU binary
@@ -116,6 +126,27 @@ def main(argv=None) -> int:
             fmus = ", ".join(f"{n} {v:.1f} us" for n, v in per.items())
             print(f"    {label:10s} {rtf:6.1f}x real time; per step: {fmus}; master "
                   f"{master:.2f} us per FMU")
+        print(f"    largest relative difference of the records: "
+              f"{_largest(runs['PythonFMU'][0].data, runs['--native'][0].data):.3g}")
+
+    if args.libcosim:
+        from cosim.interop.libcosim import available, run_libcosim
+        why = available()
+        if why:
+            print(f"\n3. libcosim: skipped ({why})")
+        else:
+            sc = S.resolve(args.libcosim)
+            sc_nat, _ = use_native(sc)
+            print(f"\n3. {args.libcosim} in libcosim (median of {args.repeat} runs each)")
+            res = {}
+            for label, s_ in (("PythonFMU", sc), ("native", sc_nat)):
+                rs = [run_libcosim(build_system(s_)) for _ in range(args.repeat)]
+                res[label] = rs
+                wall = statistics.median(r.wall_time_s for r in rs)
+                print(f"    {label:10s} {wall:7.3f} s wall = "
+                      f"{rs[0].simulated_s / wall:6.1f}x real time ({rs[0].status})")
+            print(f"    largest relative difference of the records: "
+                  f"{_largest(res['PythonFMU'][0].data, res['native'][0].data):.3g}")
     sys.stdout.flush()
     os._exit(0)  # no interpreter teardown with PythonFMU binaries loaded
 
