@@ -629,7 +629,8 @@ def test_runs_in_the_c_host_with_an_empty_environment(native_fmus, tmp_path):
     host = tmp_path / "fmi2_host"
     subprocess.run([_cc(), "-O1", "-o", str(host), str(FIXTURES / "fmi2_host.c"), "-ldl"],
                    check=True, capture_output=True)
-    for name, path in native_fmus.items():
+    for name in ("FlexibleManipulator", "HybridController", "DeformableEnvironment"):
+        path = native_fmus[name]
         unz = tmp_path / name
         with zipfile.ZipFile(path) as z:
             z.extractall(unz)
@@ -724,41 +725,35 @@ def test_runs_in_libcosim_without_python_variables(native_fmus):
 
 
 def test_fmpy_compiles_the_sources_to_the_same_model(native_fmus, tmp_path):
-    """FMPy's source-FMU support (CMake over <SourceFiles>) builds a binary from the FMU's
-    own sources that steps to the same outputs as the shipped one."""
+    """FMPy's source-FMU support (CMake over <SourceFiles>) builds each FMU's binary from its
+    own sources; the recompiled plant, controller and deformable environment run
+    deformable-15s (contact, cutting) to the same records as the shipped binaries."""
     from fmpy.build import build_platform_binary
-    name = "DeformableEnvironment"
-    unz = tmp_path / "src"
-    with zipfile.ZipFile(native_fmus[name]) as z:
-        z.extractall(unz)
-    (unz / "binaries" / "linux64" / f"{name}.so").unlink()
-    (tmp_path / "cmake").mkdir()
-    build_platform_binary(unz, build_dir=tmp_path / "cmake")
-    assert (unz / "binaries" / "linux64" / f"{name}.so").is_file()
-    rebuilt = tmp_path / f"{name}.fmu"
-    with zipfile.ZipFile(rebuilt, "w") as z:
-        for f in unz.rglob("*"):
-            if f.is_file():
-                z.write(f, f.relative_to(unz).as_posix())
-    runs = []
-    for path in (native_fmus[name], rebuilt):
-        nat = _Native(path, name)
-        f = nat.fmu
-        f.setupExperiment(startTime=0.0)
-        f.enterInitializationMode()
-        f.exitInitializationMode()
-        ins = [nat.vr[n] for n in ("tip_x", "tip_y", "tip_vx", "tip_vy")]
-        x0, y0 = f.getReal([nat.vr["surface_x"], nat.vr["surface_y"]])
-        trace, t = [], 0.0
-        for u in _trajectory(x0, y0, n=1500):
-            f.setReal(ins, list(u))
-            f.doStep(t, H)
-            t += H
-            trace.append(nat.values())
-        nat.close()
-        runs.append(np.array(trace, dtype=float))
-    assert runs[0][-1, -1] > 0  # cut_area: the blade cut
-    np.testing.assert_allclose(runs[1], runs[0], rtol=RTOL, atol=0)
+
+    from cosim import scenario
+    from cosim.master import run_system
+    from cosim.system import build_system
+    rebuilt = tmp_path / "rebuilt"
+    rebuilt.mkdir()
+    for name in ("FlexibleManipulator", "HybridController", "DeformableEnvironment"):
+        path = native_fmus[name]
+        unz = tmp_path / name
+        with zipfile.ZipFile(path) as z:
+            z.extractall(unz)
+        (unz / "binaries" / "linux64" / f"{name}.so").unlink()
+        (tmp_path / f"cmake-{name}").mkdir()
+        build_platform_binary(unz, build_dir=tmp_path / f"cmake-{name}")
+        assert (unz / "binaries" / "linux64" / f"{name}.so").is_file()
+        with zipfile.ZipFile(rebuilt / f"{name}.fmu", "w") as z:
+            for f in unz.rglob("*"):
+                if f.is_file():
+                    z.write(f, f.relative_to(unz).as_posix())
+    sc = scenario.resolve("deformable-15s").with_simulation(stop=6.0)
+    runs = [run_system(build_system(sc, fmu_dir=d), progress=False)
+            for d in (Path(next(iter(native_fmus.values()))).parent, rebuilt)]
+    assert all(r.completed for r in runs)
+    assert runs[0].column("environment.force_normal").max() > 0.05
+    np.testing.assert_allclose(runs[1].data, runs[0].data, rtol=RTOL, atol=0)
 
 
 # ---------------------------------------------------------------------------- scenarios
