@@ -28,8 +28,8 @@ scenario stops at T s at the latest and keeps the bounds a part of a run must ke
 Markers: ``cosim`` on every scenario item, ``env_<kind>`` by environment (``env_rigid``,
 ``env_deformable``, ``env_nonuniform``; an FMU given by path: its file name, lower case),
 ``cosim_scenario(name=...)`` by scenario (``-m "cosim_scenario(name='rigid-30s')"`` on
-pytest 8+; ``-k rigid-30s`` anywhere). There is no ``--cosim-native`` while no native
-FMU set exists.
+pytest 8+; ``-k rigid-30s`` anywhere). The native FMU set (``cosim build --native``) is taken with
+``--cosim-fmus=build/fmus-native``; no option builds it.
 
 Nothing heavy is imported until a scenario file is collected: installing the project adds
 no cost to a suite that has none.
