@@ -38,10 +38,29 @@ def _one_line(text: str) -> str:
 
 # ---------------------------------------------------------------------------- helpers
 def _load(args, name: str):
-    return vary(scenario_mod.resolve(name), environment=getattr(args, "environment", None),
-                sets=getattr(args, "set", None) or (), stop=getattr(args, "stop", None),
-                algorithm=getattr(args, "algorithm", None),
-                coupling=getattr(args, "coupling", None))
+    sc = vary(scenario_mod.resolve(name), environment=getattr(args, "environment", None),
+              sets=getattr(args, "set", None) or (), stop=getattr(args, "stop", None),
+              algorithm=getattr(args, "algorithm", None),
+              coupling=getattr(args, "coupling", None))
+    if getattr(args, "native", False):
+        sc = _native(sc, getattr(args, "fmu_dir", None))
+    return sc
+
+
+def _native(sc, fmu_dir):
+    """--native: the project FMUs that have a native build swapped in (cosim.native_build),
+    the others named on stderr. Raise ScenarioError."""
+    if fmu_dir:
+        raise ScenarioError("--native and --fmus DIR both choose the FMUs: give one")
+    from .native_build import use_native
+    try:
+        sc, python = use_native(sc)
+    except _build_error() as exc:
+        raise ScenarioError(f"--native: {_one_line(str(exc).splitlines()[0])}") from None
+    if python:
+        print(f"note: --native: no native build yet for {', '.join(python)}; "
+              f"running its PythonFMU build", file=sys.stderr)
+    return sc
 
 
 def vary(sc, *, environment=None, sets=(), stop=None, algorithm=None, coupling=None):
@@ -158,6 +177,10 @@ def _headline(result) -> str:
 # ---------------------------------------------------------------------------- commands
 def cmd_build(args) -> int:
     from . import build
+    if args.native:
+        from . import native_build
+        argv = list(args.names) + (["--force"] if args.force else []) + (["--out", args.out] if args.out else [])
+        return native_build.main(argv)
     argv = list(args.names) + (["--force"] if args.force else []) + (["--out", args.out] if args.out else [])
     return build.main(argv)
 
@@ -302,6 +325,9 @@ def _scenario_options(p, out_default=DEFAULT_OUT):
                    help="results folder (default: %(default)s)")
     p.add_argument("--fmus", metavar="DIR", dest="fmu_dir",
                    help="take the project FMUs from DIR/<model>.fmu instead of building them")
+    p.add_argument("--native", action="store_true",
+                   help="use the native (C, no Python) builds of the project FMUs, built into "
+                        "build/fmus-native/ on demand (cosim build --native)")
 
 
 def parser() -> argparse.ArgumentParser:
@@ -313,7 +339,10 @@ def parser() -> argparse.ArgumentParser:
     p = sub.add_parser("build", help="build the FMUs into build/fmus/")
     p.add_argument("names", nargs="*", help="model identifiers (default: all)")
     p.add_argument("--force", action="store_true", help="rebuild even when up to date")
-    p.add_argument("--out", default=None, help="output folder")
+    p.add_argument("--out", default=None, help="output folder (default build/fmus/, with "
+                   "--native build/fmus-native/)")
+    p.add_argument("--native", action="store_true", help="build plain C FMUs that need no "
+                   "Python at run time (cosim/native_build.py)")
     p.set_defaults(func=cmd_build)
 
     p = sub.add_parser("run", help="run a scenario, write DIR/NAME.csv, .json, .png")
