@@ -462,6 +462,32 @@ def test_native_controller_equals_the_python_slave(h, params, native_fmus):
     nat.close()
 
 
+def test_a_first_sample_of_zero_angles_takes_the_initial_readings_in_both_builds(native_fmus):
+    """FMPy's SSP runner starts every connector at 0.0 and exchanges only after the first
+    step: the first sample's four joint angles are exactly 0.0, no pose of the manipulator.
+    Both builds take the readings of the initialisation for it (then the inputs as given)."""
+    name = "HybridController"
+    py = _slave_class(name)(instance_name="env", resources=None)
+    nat = _Native(native_fmus[name], name)
+    f = nat.fmu
+    assert _started(nat, py) == 0
+    ins = [nat.vr[n] for n in _CTRL_INPUTS]
+    theta0 = [py.theta1, py.theta2, py.theta3, py.theta4]
+    h, t = 0.002, 0.0
+    for k in range(50):
+        u = [0.0] * 10 if k == 0 else _controller_inputs(theta0, k, h)
+        for s_ in (f, py):
+            (s_.setReal if s_ is f else s_.set_real)(ins, u)
+        f.doStep(t, h)
+        assert py.do_step(t, h)
+        t += h
+        a, b = nat.values(), _python_values(py, nat.outputs)
+        assert all(math.isfinite(x) for x in a), (k, a)
+        assert all(_close(x, y) for x, y in zip(a, b)), (k, a, b)
+    assert not nat.errors() and not _python_errors(py)
+    nat.close()
+
+
 _BAD_CONTROLLER = [
     dict(sample_period=0.0), dict(model_L1=-0.1), dict(model_psi=math.inf), dict(model_EI=0.0),
     dict(kp_p=-1.0), dict(force_min=-0.01), dict(observer_bandwidth=-5.0), dict(scheme="bogus"),

@@ -26,6 +26,8 @@ typedef struct {
     int32_t pad;
     double t_first;
     double k;                   /* samples taken */
+    double readings0[10];       /* theta1..4, ft_* at initialisation (the first sample's
+                                 * fallback: see model_step) */
     double X[X_COUNT];
 } Core;
 
@@ -382,6 +384,11 @@ int model_setup(Instance *inst, char *err, size_t n) {
     int i;
     if (build(inst, err, n)) return 1;
     memset(&m->core, 0, sizeof m->core);
+    m->core.readings0[0] = V(theta1); m->core.readings0[1] = V(theta2);
+    m->core.readings0[2] = V(theta3); m->core.readings0[3] = V(theta4);
+    m->core.readings0[4] = V(ft_fx); m->core.readings0[5] = V(ft_fy);
+    m->core.readings0[6] = V(ft_fz); m->core.readings0[7] = V(ft_mx);
+    m->core.readings0[8] = V(ft_my); m->core.readings0[9] = V(ft_mz);
     m->core.X[X_ZETA_REF] = V(hold_initial_zeta) != 0.0 ? NAN : V(zeta_ref);
     m->h_ok = NAN;
     m->setup_done = 1;
@@ -451,6 +458,14 @@ fmi2Status model_step(Instance *inst, double t, double h) {
     IO[IO_TH + 2] = V(theta3); IO[IO_TH + 3] = V(theta4);
     IO[IO_FT + 0] = V(ft_fx); IO[IO_FT + 1] = V(ft_fy); IO[IO_FT + 2] = V(ft_fz);
     IO[IO_FT + 3] = V(ft_mx); IO[IO_FT + 4] = V(ft_my); IO[IO_FT + 5] = V(ft_mz);
+    if (m->core.k == 0.0 && IO[IO_TH] == 0.0 && IO[IO_TH + 1] == 0.0 && IO[IO_TH + 2] == 0.0
+        && IO[IO_TH + 3] == 0.0) {
+        /* four joint angles exactly 0.0 are no pose but an importer without an initial
+         * exchange (FMPy's SSP runner starts every connector at 0.0): the first sample takes
+         * the readings of the initialisation, as the Python slave does */
+        for (i = 0; i < 4; i++) IO[IO_TH + i] = m->core.readings0[i];
+        for (i = 0; i < 6; i++) IO[IO_FT + i] = m->core.readings0[4 + i];
+    }
     IO[IO_USE_X] = V(use_external_x_ref) != 0.0;
     IO[IO_X] = V(use_external_x_ref) != 0.0 ? V(x_ref) : 0.0;
     IO[IO_USE_F] = V(use_external_force_ref) != 0.0;
