@@ -38,7 +38,19 @@ from xml.etree import ElementTree as ET
 
 REPO = Path(__file__).resolve().parent.parent
 FMUS_DIR = REPO / "fmus"
-DEFAULT_OUT = Path("build/fmus")
+
+
+def _default_out() -> Path:
+    """Where FMUs are built unless told otherwise: build/fmus/ of the project checkout
+    (an editable install), whatever the current folder, so that every run from anywhere
+    shares one set; for an installed package, the user's cache folder."""
+    if (REPO / "pyproject.toml").is_file() and os.access(REPO, os.W_OK):
+        return REPO / "build" / "fmus"
+    cache = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
+    return cache / "flexpm-cosim" / "fmus"
+
+
+DEFAULT_OUT = _default_out()
 
 # model identifier -> slave script, relative to the fmus package
 SLAVES: Dict[str, str] = {
@@ -310,14 +322,22 @@ def complete_model_description(xml: bytes, cls) -> bytes:
 
 
 def _rewrite_zip(fmu: Path, dest: Path, cls) -> None:
-    tmp = dest.with_name(f".{dest.name}.tmp")
-    with zipfile.ZipFile(fmu) as zin, zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as zout:
-        for item in zin.infolist():
-            data = zin.read(item.filename)
-            if item.filename == "modelDescription.xml":
-                data = complete_model_description(data, cls)
-            zout.writestr(item, data)
-    os.replace(tmp, dest)
+    # a name of its own: two builds at once (two `cosim run` in a fresh folder) must not
+    # write into, or rename away, each other's temporary file; the last rename wins whole
+    fd, tmp = tempfile.mkstemp(prefix=f".{dest.name}.", suffix=".tmp", dir=dest.parent)
+    os.close(fd)
+    try:
+        with zipfile.ZipFile(fmu) as zin, zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as zout:
+            for item in zin.infolist():
+                data = zin.read(item.filename)
+                if item.filename == "modelDescription.xml":
+                    data = complete_model_description(data, cls)
+                zout.writestr(item, data)
+        os.chmod(tmp, 0o644)
+        os.replace(tmp, dest)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
 
 
 def _worker(script: Path, out_dir: Path, package_dir: Path) -> Path:

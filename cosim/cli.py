@@ -18,9 +18,11 @@ from typing import List, Optional, Sequence
 
 from . import scenario as scenario_mod
 from .fmi import FmuError
+from .results import OutDirError
 from .scenario import ScenarioError
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
+EXIT_INTERRUPTED = 130  # 128 + SIGINT, as a shell reports Ctrl-C
 DEFAULT_OUT = "results"
 # optional command modules: add_parser(subparsers) registers a subcommand with func=run(args)
 EXTENSIONS = ("cosim.design_cli", "cosim.compare_cli")
@@ -42,14 +44,14 @@ def _load(args, name: str):
     if env:
         from .system import ENVIRONMENTS
         if env in ENVIRONMENTS:
-            sc = sc.with_fmu("environment", ENVIRONMENTS[env])
+            sc = sc.with_fmu("environment", ENVIRONMENTS[env], f"--environment {env}")
         elif env.endswith(".fmu") or "/" in env:
             p = Path(env).expanduser().resolve()
             if not p.is_file():
-                raise ScenarioError(f"--environment {env}: FMU file {p} not found")
-            sc = sc.with_fmu("environment", str(p))
+                raise ScenarioError(f"command line: --environment {env}: FMU file {p} not found")
+            sc = sc.with_fmu("environment", str(p), f"--environment {env}")
         else:
-            raise ScenarioError(f"--environment {env}: expected one of "
+            raise ScenarioError(f"command line: --environment {env}: expected one of "
                                 f"{', '.join(ENVIRONMENTS)} or the path of a .fmu file")
     sets = getattr(args, "set", None) or []
     if sets:
@@ -68,28 +70,61 @@ def _load(args, name: str):
             a = min(sc.metrics.window[0], sc.simulation.stop)
             sc = dataclasses.replace(sc, metrics=dataclasses.replace(
                 sc.metrics, window=(a, sc.simulation.stop) if a < sc.simulation.stop else None))
+    interval = getattr(args, "record_interval", None)
+    if interval is not None:
+        sc = sc.with_record_interval(interval)
+    elif changes and sc.record_interval is not None:
+        sc = sc.with_record_interval(sc.record_interval)  # still a whole number of steps?
     return sc
 
 
 def execute(sc, out: Optional[Path], *, plot=True, progress=True, profile=False,
             fmu_dir=None):
-    """Check, run, score and write one scenario. Returns (result, metrics, failed, paths)."""
+    """Check, run, score and write one scenario. Returns (result, metrics, failed, paths).
+    The results folder is checked before the run; the record is streamed to NAME.csv as
+    the run goes; a file that cannot be written at the end goes to a fallback folder
+    instead, named in result.notes."""
     from . import metrics as metrics_mod
     from .master import run_system
-    from .results import write_csv, write_json
+    from .results import check_out_dir, fallback_dir, write_csv, write_json
     from .system import build_system
 
     system = build_system(sc, fmu_dir=Path(fmu_dir) if fmu_dir else None)
-    result = run_system(system, progress=progress, profile=profile)
+    if out is not None:  # after the scenario's checks (a bad scenario writes nothing)
+        check_out_dir(out)
+    csv = out / f"{sc.name}.csv" if out is not None else None
+    try:
+        result = run_system(system, progress=progress, profile=profile, csv=csv)
+    except OSError as exc:  # the CSV could not be created after all
+        raise ScenarioError(f"--out {out}: cannot write {csv}: {exc.strerror or exc}") from None
     m = metrics_mod.compute(result)
     failed = metrics_mod.check_expectations(result, m) if not sc.expect.empty or not result.completed else []
     paths = []
-    if out is not None:
-        paths.append(write_csv(result, out / f"{sc.name}.csv"))
-        paths.append(write_json(result, m, out / f"{sc.name}.json", failed))
-        if plot:
-            from .plots import plot_run
-            paths.append(plot_run(result, out / f"{sc.name}.png", m))
+    if out is None:
+        return result, m, failed, paths
+    fallback = []
+
+    def write(fn, name, error=None):
+        if error is None:
+            try:
+                return fn(out / name)
+            except OSError as exc:
+                error = exc
+        if not fallback:
+            fallback.append(fallback_dir())
+        p = fn(fallback[0] / name)
+        result.notes.append(f"could not write {out / name} ({error.strerror or error}); "
+                            f"wrote {p} instead")
+        return p
+
+    if result.record_error is None:
+        paths.append(csv)
+    else:
+        paths.append(write(lambda p: write_csv(result, p), csv.name, result.record_error))
+    paths.append(write(lambda p: write_json(result, m, p, failed), f"{sc.name}.json"))
+    if plot:
+        from .plots import plot_run
+        paths.append(write(lambda p: plot_run(result, p, m), f"{sc.name}.png"))
     return result, m, failed, paths
 
 
@@ -167,6 +202,10 @@ def cmd_run(args) -> int:
         for f in failed:
             print(f"  - {f}")
     print("results: " + ", ".join(str(p) for p in paths))
+    for n in result.notes:
+        print(f"warning: {n}", file=sys.stderr)
+    if result.interrupted:
+        return EXIT_INTERRUPTED
     return EXIT_OK if result.completed else EXIT_FAILED
 
 
@@ -289,6 +328,9 @@ def _scenario_options(p, out_default=DEFAULT_OUT):
                    help="results folder (default: %(default)s)")
     p.add_argument("--fmus", metavar="DIR", dest="fmu_dir",
                    help="take the project FMUs from DIR/<model>.fmu instead of building them")
+    p.add_argument("--record-interval", type=float, metavar="DT",
+                   help="record every DT seconds (a whole number of steps) instead of every "
+                        "step, as [record] interval; the last point is always recorded")
 
 
 def parser() -> argparse.ArgumentParser:
@@ -297,10 +339,11 @@ def parser() -> argparse.ArgumentParser:
     sub = ap.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     sub.required = True
 
-    p = sub.add_parser("build", help="build the FMUs into build/fmus/")
+    from .build import DEFAULT_OUT as FMU_OUT
+    p = sub.add_parser("build", help=f"build the FMUs into {FMU_OUT}")
     p.add_argument("names", nargs="*", help="model identifiers (default: all)")
     p.add_argument("--force", action="store_true", help="rebuild even when up to date")
-    p.add_argument("--out", default=None, help="output folder")
+    p.add_argument("--out", default=None, help=f"output folder (default: {FMU_OUT})")
     p.set_defaults(func=cmd_build)
 
     p = sub.add_parser("run", help="run a scenario, write DIR/NAME.csv, .json, .png")
@@ -354,9 +397,12 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         lines = str(exc).strip().splitlines() or ["build failed"]
         print(f"{prog}: error: {_one_line(lines[0])}", file=sys.stderr)
         return EXIT_USAGE
+    except OutDirError as exc:
+        print(f"{prog}: error: {_one_line(exc)}", file=sys.stderr)
+        return EXIT_USAGE
     except KeyboardInterrupt:
         print(f"{prog}: interrupted", file=sys.stderr)
-        return 130
+        return EXIT_INTERRUPTED
 
 
 if __name__ == "__main__":

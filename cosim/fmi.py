@@ -195,8 +195,15 @@ class Fmu:
     # ------------------------------------------------------------------ life cycle
     def instantiate(self, logging_on: bool = True) -> None:
         self._unzip = self._unzip_dir = _unzip_dir(self.path)
-        self._slave = FMU2Slave(guid=self.md.guid, unzipDirectory=self._unzip,
-                                modelIdentifier=self.model_identifier, instanceName=self.name)
+        try:  # loads the binary: missing, or not a library for this platform
+            self._slave = FMU2Slave(guid=self.md.guid, unzipDirectory=self._unzip,
+                                    modelIdentifier=self.model_identifier,
+                                    instanceName=self.name)
+        except Exception as exc:  # noqa: BLE001 - FMPy raises OSError or a plain Exception
+            why = " ".join(str(exc).replace(str(self._unzip), "").split())
+            raise FmuError(self.name, "load", None,
+                           detail=f"cannot load the binary of {self.path} "
+                                  f"({self.model_identifier}): {why}") from None
         self._id = next(_IDS)
         _INSTANCES[self._id] = weakref.ref(self)
         cb = fmi2CallbackFunctions()

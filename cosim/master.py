@@ -26,6 +26,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Callable, Dict, List, Optional, Sequence
 
 import numpy as np
@@ -54,25 +55,94 @@ class Observer:
 
 
 class Recorder(Observer):
-    """Records the system's recorded ports at every communication point into a
-    preallocated array (row 0: the initial exchange)."""
+    """Records the system's recorded ports at every `every`-th communication point (row 0:
+    the initial exchange; the last point reached is always recorded) and streams them to
+    disk as the run goes, so memory does not grow with the number of steps.
 
-    def __init__(self, master: "Master"):
+    Rows gather in a buffer of CHUNK rows; each full buffer is appended to an unlinked
+    binary spill file (float64, for the run's result: :meth:`arrays` maps it) and, when
+    `csv` is given, to that CSV file (cosim.results' format), flushed to the OS: a process
+    killed at any point leaves a valid CSV up to the last flushed chunk. A failed CSV write
+    (disk full, folder gone) is kept in ``csv_error`` and the run goes on: the spill file
+    still holds every row, and the caller writes them elsewhere."""
+
+    CHUNK = 512
+
+    def __init__(self, master: "Master", csv: Optional[Path] = None, every: int = 1):
         self.index = np.array([master.index[p.key] for p in master.system.record], dtype=np.intp)
         self.names = [p.key for p in master.system.record]
         self.units = [p.unit for p in master.system.record]
-        n = master.n_steps + 1
-        self.time = master.start + master.h * np.arange(n, dtype=float)
-        self.data = np.full((n, len(self.index)), np.nan)
-        self.rows = 0
+        self.every = max(1, int(every))
+        self.tbuf = np.empty(self.CHUNK)
+        self.buf = np.empty((self.CHUNK, len(self.index)))
+        self._rows = list(self.buf)           # one view per row: no slicing per step
+        self.n = 0                            # rows in the buffer
+        self.rows = 0                         # rows recorded
+        self.last_k = -1
+        self.csv_path = Path(csv) if csv is not None else None
+        self.csv_error: Optional[OSError] = None
+        self._csv = None
+        self._spill = None
+        if self.csv_path is not None:  # opened now: an unwritable folder fails before stepping
+            from .results import csv_header
+            self._csv = self.csv_path.open("w", encoding="utf-8", newline="\n")
+            self._csv.write(csv_header(self.names, self.units) + "\n")
+            self._csv.flush()
+
+    def _take(self, master, k):
+        n = self.n
+        self.tbuf[n] = master.t
+        np.take(master.y, self.index, out=self._rows[n])
+        self.n = n + 1
+        self.rows += 1
+        self.last_k = k
+        if n + 1 == self.CHUNK:
+            self.flush()
 
     def started(self, master):
-        np.take(master.y, self.index, out=self.data[0])
-        self.rows = 1
+        import tempfile
+        self._spill = tempfile.TemporaryFile(
+            prefix="cosim-record-", dir=self.csv_path.parent if self.csv_path else None)
+        self._take(master, 0)
 
     def stepped(self, master, k):
-        np.take(master.y, self.index, out=self.data[k])
-        self.rows = k + 1
+        if k % self.every == 0:
+            self._take(master, k)
+
+    def finished(self, master, error):
+        if error is None and self.last_k != master.k:
+            self._take(master, master.k)
+        self.flush()
+        if self._csv is not None:
+            try:
+                self._csv.close()
+            except OSError as exc:
+                self.csv_error = self.csv_error or exc
+            self._csv = None
+
+    def flush(self):
+        n = self.n
+        if not n:
+            return
+        table = np.column_stack([self.tbuf[:n], self.buf[:n]])
+        self._spill.write(table.tobytes())
+        self.n = 0
+        if self._csv is not None and self.csv_error is None:
+            try:
+                np.savetxt(self._csv, table, delimiter=",", fmt="%.10g")
+                self._csv.flush()
+            except OSError as exc:
+                self.csv_error = exc
+
+    def arrays(self):
+        """(time, data) of every row recorded, mapped from the spill file (copy on write:
+        pages are read from disk as they are used, not held in memory)."""
+        width = 1 + len(self.index)
+        if self._spill is None or not self.rows:
+            return np.zeros(0), np.zeros((0, len(self.index)))
+        self._spill.flush()
+        table = np.memmap(self._spill, dtype=float, mode="c", shape=(self.rows, width))
+        return table[:, 0], table[:, 1:]
 
 
 class DivergenceGuard(Observer):
@@ -437,6 +507,10 @@ class RunResult:
     unconnected: List[str] = field(default_factory=list)
     profile: Optional[dict] = None
     iterations: Optional[List[int]] = None
+    interrupted: bool = False          # stopped by Ctrl-C (SIGINT)
+    csv: Optional[Path] = None         # the file the record was streamed to
+    record_error: Optional[OSError] = None   # writing the CSV failed (the record is whole)
+    notes: List[str] = field(default_factory=list)   # where results went instead
 
     @property
     def completed(self) -> bool:
@@ -460,7 +534,7 @@ class Master:
     """Steps the system of a scenario. Use :meth:`run`, or initialize/step/close."""
 
     def __init__(self, system: System, observers: Sequence[Observer] = (),
-                 profile: bool = False):
+                 profile: bool = False, csv: Optional[Path] = None):
         self.system = system
         sim = system.scenario.simulation
         self.start, self.stop, self.h = sim.start, sim.stop, sim.step
@@ -471,10 +545,13 @@ class Master:
             raise system.scenario.error("simulation.coupling", f"{sim.coupling!r} is not one "
                                         f"of {', '.join(COUPLINGS)}")
         self.profile = profile
+        self.interrupted = False
         self.t = self.start
         self.k = 0
         self._layout()
-        self.recorder = Recorder(self)
+        interval = system.scenario.record_interval
+        self.recorder = Recorder(self, csv=csv,
+                                 every=round(interval / self.h) if interval else 1)
         self.observers: List[Observer] = [self.recorder, *observers]
         ex = system.scenario.expect
         if ex.stable and "force_actual" in system.metric_ports:
@@ -667,10 +744,14 @@ class Master:
         timing = None
         try:
             self.initialize()
-        except BaseException:
+        except BaseException as exc:
+            self.recorder.finished(self, exc)  # closes the CSV (its header only)
             self.close()
             raise
         t0 = time.perf_counter()
+        # Ctrl-C lands wherever Python happens to be, often inside an FMU's own Python code,
+        # which then reports fmi2Fatal: remember the signal, so the run reads "interrupted"
+        old_handler = self._catch_interrupt()
         try:
             if self.profile:
                 if self.coupling_name != "local-impedance" or any(u.slow_in or u.slow_out
@@ -683,11 +764,14 @@ class Master:
                 for _ in range(self.n_steps):
                     step()
         except FmuError as exc:
-            error = exc
+            error = KeyboardInterrupt() if self.interrupted else exc
         except KeyboardInterrupt as exc:
             error = exc
         finally:
             self.wall_time_s = time.perf_counter() - t0
+            if old_handler is not None:
+                import signal
+                signal.signal(signal.SIGINT, old_handler)
             if hasattr(self.coupling, "finish"):
                 self.coupling.finish(self)
             for ob in self.observers:
@@ -697,6 +781,7 @@ class Master:
                     pass
             self.close()
         rec = self.recorder
+        r_time, r_data = rec.arrays()
         warnings = list(self.system.warnings)
         for u in self.units:
             warnings.extend(u.fmu.warnings[:20])
@@ -710,13 +795,34 @@ class Master:
             profile = _profile_summary(self, *timing)
         return RunResult(
             scenario=self.system.scenario, names=rec.names, units=rec.units,
-            time=rec.time[:rec.rows].copy(), data=rec.data[:rec.rows].copy(),
+            time=r_time, data=r_data,
             status="completed" if error is None else "failed", error=msg, t_end=self.t,
             wall_time_s=self.wall_time_s, setup_time_s=self.setup_time_s,
             order=[u.name for u in self.units], algorithm=self.algorithm,
             coupling=self.coupling_name, warnings=warnings,
             unconnected=list(self.system.unconnected), profile=profile,
-            iterations=getattr(self.coupling, "iterations", None))
+            iterations=getattr(self.coupling, "iterations", None),
+            interrupted=isinstance(error, KeyboardInterrupt), csv=rec.csv_path,
+            record_error=rec.csv_error)
+
+    def _catch_interrupt(self):
+        """Install a SIGINT handler that notes the interrupt (self.interrupted) and raises
+        KeyboardInterrupt as Python's own does; return the previous handler (None when not
+        in the main thread, where signals cannot be handled)."""
+        import signal
+        import threading
+        self.interrupted = False
+        if threading.current_thread() is not threading.main_thread():
+            return None
+
+        def on_interrupt(signum, frame):
+            self.interrupted = True
+            raise KeyboardInterrupt
+
+        try:
+            return signal.signal(signal.SIGINT, on_interrupt)
+        except (ValueError, TypeError):  # not in a Python-managed main thread
+            return None
 
 
 def _profile_summary(master: Master, calls: np.ndarray, total: np.ndarray) -> dict:
@@ -744,9 +850,10 @@ def _profile_summary(master: Master, calls: np.ndarray, total: np.ndarray) -> di
 
 
 def run_system(system: System, observers: Sequence[Observer] = (), progress: bool = False,
-               profile: bool = False) -> RunResult:
-    """Run a checked system to its stop time (or first failure)."""
-    master = Master(system, profile=profile)
+               profile: bool = False, csv: Optional[Path] = None) -> RunResult:
+    """Run a checked system to its stop time (or first failure); `csv`: the file the
+    record is streamed to as the run goes (see Recorder)."""
+    master = Master(system, profile=profile, csv=csv)
     if progress:
         master.observers.append(Progress(master))
     master.observers.extend(observers)

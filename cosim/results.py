@@ -14,18 +14,23 @@ from typing import Dict, Optional
 
 import numpy as np
 
-__all__ = ["write_csv", "write_json", "read_csv", "summary"]
+__all__ = ["write_csv", "write_json", "read_csv", "summary", "csv_header", "check_out_dir",
+           "fallback_dir"]
 
 
 def _header(name: str, unit: Optional[str]) -> str:
     return f"{name} [{unit}]" if unit else name
 
 
+def csv_header(names, units) -> str:
+    return ",".join([_header("time", "s")] + [_header(n, u) for n, u in zip(names, units)])
+
+
 def write_csv(result, path) -> Path:
+    """The whole record of `result` at once (a run streams its own: cosim.master.Recorder)."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    header = ",".join([_header("time", "s")] + [_header(n, u) for n, u in
-                                                 zip(result.names, result.units)])
+    header = csv_header(result.names, result.units)
     table = np.column_stack([result.time, result.data]) if len(result.time) else \
         np.zeros((0, 1 + len(result.names)))
     np.savetxt(path, table, delimiter=",", header=header, comments="", fmt="%.10g")
@@ -43,7 +48,42 @@ def read_csv(path):
         names.append(name)
         units.append(unit[:-1] if unit else None)
     table = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
+    if table.size == 0:
+        table = np.zeros((0, len(names)))
     return names[1:], units[1:], table[:, 0], table[:, 1:]
+
+
+class OutDirError(ValueError):
+    """The results folder cannot be used: the message names it and why."""
+
+
+def check_out_dir(out, option: str = "--out") -> Path:
+    """Create the results folder `out` if needed and make sure files can be written in it,
+    BEFORE a run starts, so that a bad folder costs no simulated time (OutDirError)."""
+    import os
+    import tempfile
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise OutDirError(f"{option} {out}: exists and is not a folder")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise OutDirError(f"{option} {out}: cannot create the results folder: "
+                          f"{exc.strerror or exc}") from None
+    try:
+        fd, probe = tempfile.mkstemp(prefix=".cosim-write-test-", dir=out)
+        os.close(fd)
+        os.unlink(probe)
+    except OSError as exc:
+        raise OutDirError(f"{option} {out}: cannot write in the results folder: "
+                          f"{exc.strerror or exc}") from None
+    return out
+
+
+def fallback_dir() -> Path:
+    """A fresh folder for results that could not be written where asked."""
+    import tempfile
+    return Path(tempfile.mkdtemp(prefix="cosim-results-"))
 
 
 def _clean(x):

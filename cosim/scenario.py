@@ -31,6 +31,7 @@ Schema (every table but ``[fmus]`` is optional)::
     "environment.tip_x" = "plant.tip_x"
     [record]
     variables = ["plant.tip_x", "controller.x_des"]
+    interval = 0.01                     # [s] record every 5th step (default: every step)
     [metrics]
     window = [2.0, 30.0]                # errors are taken over this time window [s]
     force_desired = "controller.force_des"
@@ -174,6 +175,10 @@ class Scenario:
     metrics: MetricsSpec = field(default_factory=MetricsSpec)
     expect: Expect = field(default_factory=Expect)
     paper: Tuple[Tuple[str, Any], ...] = ()
+    # (key, option) of values given on the command line, not in the file: a message about
+    # key names the option ("--set controller.force_max=-1"), not the file
+    origins: Tuple[Tuple[str, str], ...] = ()
+    record_interval: Optional[float] = None           # [record] interval [s]; None: every step
 
     # -- the file in messages
     @property
@@ -181,6 +186,9 @@ class Scenario:
         return str(self.source) if self.source else f"<scenario {self.name}>"
 
     def error(self, key: str, message: str) -> ScenarioError:
+        origin = dict(self.origins).get(key)
+        if origin is not None:
+            return ScenarioError(f"command line: {origin}: {message}")
         return ScenarioError(f"{self.where}: {key}: {message}")
 
     def instance(self, name: str) -> Instance:
@@ -195,32 +203,40 @@ class Scenario:
         return dict(self.paper)
 
     # -- variations (command-line options)
-    def with_fmu(self, instance: str, fmu: str) -> "Scenario":
+    def with_fmu(self, instance: str, fmu: str, origin: Optional[str] = None) -> "Scenario":
         """Swap the FMU of `instance`; its parameters are dropped, as they belong to the
         model being replaced."""
         self.instance(instance)  # exists?
         insts = tuple(Instance(i.name, fmu, (), i.inputs) if i.name == instance else i
                       for i in self.instances)
-        return dataclasses.replace(self, instances=insts)
+        return dataclasses.replace(self, instances=insts, origins=self.origins + (
+            (f"fmus.{instance}.fmu", origin or f"FMU {fmu}"),))
 
     def with_parameters(self, assignments: Mapping[str, Any]) -> "Scenario":
         """Override parameters: {'instance.parameter': value}."""
         by_name = {i.name: dict(i.parameters) for i in self.instances}
+        origins = []
         for key, value in assignments.items():
             inst, _, par = key.partition(".")
             if inst not in by_name or not par:
                 raise ScenarioError(
-                    f"{self.where}: --set {key}: expected INSTANCE.PARAMETER with INSTANCE one "
+                    f"command line: --set {key}: expected INSTANCE.PARAMETER with INSTANCE one "
                     f"of {', '.join(by_name)}")
             by_name[inst][par] = value
+            origins.append((f"fmus.{inst}.parameters.{par}", f"--set {key}={value!r}"))
         insts = tuple(Instance(i.name, i.fmu, tuple(by_name[i.name].items()), i.inputs)
                       for i in self.instances)
-        return dataclasses.replace(self, instances=insts)
+        return dataclasses.replace(self, instances=insts, origins=self.origins + tuple(origins))
 
     def with_simulation(self, **changes) -> "Scenario":
+        """Change [simulation] values from the command line (messages name the option)."""
         sim = dataclasses.replace(self.simulation, **changes)
-        _check_simulation(sim, self.where)
+        _check_simulation(sim, "command line", option=True)
         return dataclasses.replace(self, simulation=sim)
+
+    def with_record_interval(self, interval: Optional[float]) -> "Scenario":
+        _check_interval(interval, self.simulation, "command line", "--record-interval")
+        return dataclasses.replace(self, record_interval=interval)
 
 
 # ---------------------------------------------------------------------------- parsing helpers
@@ -308,8 +324,15 @@ def _flatten(table: Mapping, prefix: str = "") -> Dict[str, Any]:
     return out
 
 
-def _check_simulation(sim: Simulation, where: str) -> None:
+def _check_simulation(sim: Simulation, where: str, option: bool = False) -> None:
     r = _Reader(where)
+    if option:  # command-line values: name the option, not the table
+        r.fail = lambda key, message: ScenarioError(
+            f"{where}: --{key.rpartition('.')[2]}: {message}")
+    for key in ("start", "stop", "step"):
+        v = getattr(sim, key)
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+            raise r.fail(f"simulation.{key}", f"expected a finite number of seconds, got {v!r}")
     if not sim.step > 0:
         raise r.fail("simulation.step", f"must be > 0 s, got {sim.step!r}")
     if not sim.stop > sim.start:
@@ -323,6 +346,20 @@ def _check_simulation(sim: Simulation, where: str) -> None:
                      f"{sim.algorithm!r} is not one of {', '.join(ALGORITHMS)}")
     if sim.max_iterations < 1:
         raise r.fail("simulation.max_iterations", f"must be >= 1, got {sim.max_iterations!r}")
+
+
+def _check_interval(interval: Optional[float], sim: Simulation, where: str, key: str) -> None:
+    """[record] interval: a whole number of communication steps."""
+    if interval is None:
+        return
+    if isinstance(interval, bool) or not isinstance(interval, (int, float)) \
+            or not math.isfinite(interval) or not interval > 0:
+        raise ScenarioError(f"{where}: {key}: expected a finite number of seconds > 0, "
+                            f"got {interval!r}")
+    n = interval / sim.step
+    if round(n) < 1 or abs(n - round(n)) > 1e-6 * max(1.0, n):
+        raise ScenarioError(f"{where}: {key}: {interval:g} s is not a whole number of "
+                            f"communication steps of {sim.step:g} s")
 
 
 # ---------------------------------------------------------------------------- loader
@@ -414,7 +451,7 @@ def loads(text: str, source: Optional[Union[str, Path]] = None, name: Optional[s
 
     # [record]
     rt = r.table(doc, "record", "record")
-    r.unknown(rt, ("variables",), "record")
+    r.unknown(rt, ("variables", "interval"), "record")
     record = None
     if "variables" in rt:
         vs = rt["variables"]
@@ -424,6 +461,8 @@ def loads(text: str, source: Optional[Union[str, Path]] = None, name: Optional[s
         if len(set(record)) != len(record):
             dup = sorted({v for v in record if record.count(v) > 1})
             raise r.fail("record.variables", f"recorded twice: {', '.join(dup)}")
+    record_interval = r.number(rt, "interval", "record.interval", positive=True)
+    _check_interval(record_interval, sim, where, "record.interval")
 
     # [metrics]
     mt = r.table(doc, "metrics", "metrics")
@@ -484,7 +523,8 @@ def loads(text: str, source: Optional[Union[str, Path]] = None, name: Optional[s
 
     return Scenario(name=sc_name, source=src, description=description, simulation=sim,
                     instances=tuple(instances), connections=tuple(conns), auto_connect=auto,
-                    record=record, metrics=metrics, expect=expect, paper=tuple(pt.items()))
+                    record=record, metrics=metrics, expect=expect, paper=tuple(pt.items()),
+                    record_interval=record_interval)
 
 
 def load(path: Union[str, Path]) -> Scenario:

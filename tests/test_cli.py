@@ -93,7 +93,9 @@ def test_input_errors_are_one_line_with_exit_status_2(fmus, tmp_path, case):
     elif case == "parameter":
         f = _file(tmp_path, fmus)
         code, out, err = _cosim("run", f, "--set", "environment.wall_stifness=1", "--out", tmp_path)
-        assert code == 2 and "fmus.environment.parameters.wall_stifness" in err
+        # the value came from the command line: the message names the option, not the file
+        assert code == 2 and "command line: --set environment.wall_stifness=1:" in err
+        assert str(f) not in err
         assert "did you mean 'wall_stiffness'" in err and "Traceback" not in err
         return
     else:
