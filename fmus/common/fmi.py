@@ -131,6 +131,8 @@ class SlaveBase(Fmi2Slave):
         super().__init__(**kw)
         self._error: Optional[str] = None    # message of a failed setup(); blocks do_step
         self._initialised = False
+        self._terminated = False              # fmi2Terminate was called: no more steps
+        self._good_outputs = None             # Real output values after the last good step
         self._real_inputs: List[tuple] = []  # (name, getter) of Real inputs, checked each step
         self._real_params: List[tuple] = []
         self._real_outputs: List[tuple] = []
@@ -291,11 +293,12 @@ class SlaveBase(Fmi2Slave):
                                                              [g for _, g in entries])
         values = fast(self)
         if math.isfinite(sum(values)):
-            return
+            return values
         for (name, _), value in zip(entries, values):
             if not math.isfinite(value):
                 raise ModelError(f"{what} {name} = {value!r} is not finite; "
                                  f"it must be a finite number")
+        return values
 
     def fast_getter(self, names):
         """Optional hook: a function ``self -> sequence of the values of names`` (in that
@@ -440,7 +443,7 @@ class SlaveBase(Fmi2Slave):
                 self._check_finite(self._real_inputs, "input")
                 self.evaluate()
                 self._inputs_dirty = False
-            self._check_finite(self._real_outputs, "initial output")
+            self._good_outputs = self._check_finite(self._real_outputs, "initial output")
         except Exception as exc:  # noqa: BLE001 - nothing may reach pythonfmu
             self._fail("setup", exc)
             self._error = str(exc) or type(exc).__name__
@@ -450,23 +453,49 @@ class SlaveBase(Fmi2Slave):
         return True
 
     def do_step(self, current_time: float, step_size: float) -> bool:
+        # FMI 2.0 call sequence (Section 4.2.4): fmi2DoStep only in the stepping state,
+        # after fmi2ExitInitializationMode and before fmi2Terminate. pythonfmu turns False
+        # into a non-OK status (fmi2Discard; only an exception gives more: fmi2Fatal).
+        if self._terminated:
+            self.log(f"{self.instance_name}: fmi2DoStep after fmi2Terminate: the instance "
+                     "has stopped stepping", Fmi2Status.error)
+            return False
         if self._error is not None:
             self.log(f"{self.instance_name}: cannot step, initialisation failed: "
                      f"{self._error}", Fmi2Status.error)
             return False
+        if not self._initialised:
+            self.log(f"{self.instance_name}: fmi2DoStep before fmi2ExitInitializationMode: "
+                     "call fmi2EnterInitializationMode and fmi2ExitInitializationMode "
+                     "first", Fmi2Status.error)
+            return False
+        if not step_size > 0.0:  # also NaN
+            self.log(f"{self.instance_name}: communication step size h = {step_size!r} s "
+                     f"at t = {current_time!r} s must be > 0", Fmi2Status.error)
+            return False
         try:
-            if not self._initialised:  # an importer that skipped exitInitializationMode
-                self.exit_initialization_mode()
-                if self._error is not None:
-                    return False
             self._check_finite(self._real_inputs, "input")
             self.step(current_time, step_size)
             self._inputs_dirty = False  # step() computed the outputs from these inputs
-            self._check_finite(self._real_outputs, "output")
+            self._good_outputs = self._check_finite(self._real_outputs, "output")
         except Exception as exc:  # noqa: BLE001 - nothing may reach pythonfmu
             self._fail(f"step at t={current_time:.6g} s", exc)
+            self._restore_outputs()
             return False
         return True
+
+    def _restore_outputs(self) -> None:
+        """After a failed step the outputs are those of the last good step (FMI 2.0 leaves
+        them undefined after fmi2Discard; an importer that reads them gets finite values)."""
+        good = self._good_outputs
+        if good is None:
+            return
+        for (name, _), value in zip(self._real_outputs, good):
+            if name in self._attr_bound:
+                self.__dict__[name] = value
+
+    def terminate(self):
+        self._terminated = True
 
     # ------------------------------------------------------------------ FMU state
     def _get_fmu_state(self) -> Dict[str, Any]:
@@ -477,7 +506,8 @@ class SlaveBase(Fmi2Slave):
             self._fail("get FMU state", exc)
             variables, internal = {}, {}
         return {"variables": variables, "internal": internal,
-                "_error": self._error, "_initialised": self._initialised}
+                "_error": self._error, "_initialised": self._initialised,
+                "_terminated": self._terminated, "_good_outputs": self._good_outputs}
 
     def _set_fmu_state(self, state: Dict[str, Any]):
         try:
@@ -493,6 +523,8 @@ class SlaveBase(Fmi2Slave):
             self.set_internal_state(copy.deepcopy(state["internal"]))
             self._error = state["_error"]
             self._initialised = state["_initialised"]
+            self._terminated = state.get("_terminated", False)
+            self._good_outputs = state.get("_good_outputs")
             self._inputs_dirty = False  # outputs were restored with the inputs
         except Exception as exc:  # noqa: BLE001
             self._fail("set FMU state", exc)

@@ -161,6 +161,12 @@ class EnvironmentSlave:
         self._version += 1
 
     def step(self, t, h):
+        u = (self.tip_x, self.tip_y, self.tip_vx, self.tip_vy)
+        self.report()
+        if self._bad_key == u:  # refused by the model (logged): the groove is not advanced
+            raise ModelError(f"tip ({u[0]!r}, {u[1]!r}) m moving at ({u[2]!r}, {u[3]!r}) "
+                             f"m/s gives no valid contact report; outputs keep their last "
+                             f"valid values")
         r_now = (self.tip_x, self.tip_y)
         advance_state(self._params, self._state, self._r_last, r_now)
         self._r_last = r_now
@@ -185,7 +191,17 @@ class EnvironmentSlave:
             if params is None:  # initialisation mode: parameters may still change
                 params = self._make_params()
                 state = new_state(params)
-            self._report = evaluate(params, state, *u)
+            report = evaluate(params, state, *u)
+            if not math.isfinite(sum(report)):  # finite but absurd inputs (1e300 m)
+                if u != self._bad_key:
+                    bad = ", ".join(f"{n} = {v!r}" for n, v in zip(report._fields, report)
+                                    if not math.isfinite(v))
+                    self.log(f"{self.instance_name}: tip ({u[0]!r}, {u[1]!r}) gives "
+                             f"non-finite outputs ({bad}); outputs keep their last valid "
+                             f"values", Fmi2Status.error)
+                    self._bad_key = u
+                return self._last_report()
+            self._report = report
             self._key = key
             self._bad_key = None  # a bad input set seen again later is logged again
         except Exception as exc:  # noqa: BLE001 - an exception here would be fmi2Fatal
