@@ -30,7 +30,8 @@ SOURCE = "plant/csrc/plant_step.c"
 
 # header indices, as in plant_step.c
 _PR = dict(NS=0, NSUB=1, HOLD=2, GRAV=3, L0=4, L1=5, L4=6, L9=7, PSI=8, F1=9, F4=10, ROTOR=11,
-           VREG=12, IW=13, BV=14, TC=15, TAUMAX=16, GX=17, GY=18, QS=19, L9SQ=20)
+           VREG=12, IW=13, BV=14, TC=15, TAUMAX=16, GX=17, GY=18, QS=19, L9SQ=20,
+           MAXSTEP=21)
 S_T, S_FN, S_FT, S_FTX, S_FTY, S_HAS_TM = range(6)
 M_HAS, M_H, M_HASN, M_NX, M_NY, M_HASPC, M_PC0 = range(7)
 E_STEP, E_TAU, E_LAW, E_SINGULAR, E_PROJECT, E_NONFINITE = 1, 2, 3, 10, 11, 12
@@ -43,7 +44,8 @@ IMPLEMENTED = frozenset((
     "joint_mass", "sensor_mass", "sensor_inertia", "rotor_inertia", "joint_viscous",
     "joint_coulomb", "joint_friction_velocity", "tau_max", "gravity_x", "gravity_y",
     "gravity_z", "friction_velocity", "encoder_ppr", "counts_per_pulse", "noise_force",
-    "noise_moment", "noise_seed", "tip_x0", "tip_y0", "zeta0", "substeps", "hold_arm"))
+    "noise_moment", "noise_seed", "tip_x0", "tip_y0", "zeta0", "substeps", "max_step",
+    "hold_arm"))
 
 _lib = None
 _lib_tried = False
@@ -124,7 +126,7 @@ class NativeStepper:
                "IW": 1.0 / p.joint_friction_velocity, "BV": p.joint_viscous,
                "TC": p.joint_coulomb, "TAUMAX": p.tau_max, "GX": float(model.g_xy[0]),
                "GY": float(model.g_xy[1]), "QS": plant._count if plant.counts_per_rev > 0 else 0.0,
-               "L9SQ": g.L9 ** 2}
+               "L9SQ": g.L9 ** 2, "MAXSTEP": p.max_step}
         for k, v in hdr.items():
             P[_PR[k]] = v
         P[pr_hdr:] = np.concatenate((model.seg, model.m_pt, model.I_body, model.K, model.D))

@@ -47,6 +47,8 @@ _REAL = (
     ("tip_x0", "m", "initial undeflected tip position x"),
     ("tip_y0", "m", "initial undeflected tip position y"),
     ("zeta0", "rad", "initial undeflected beam direction"),
+    ("max_step", "s", "longest step taken with frozen terms: a longer communication step is "
+     "taken as several equal steps of at most this length (each of `substeps` substeps)"),
 )
 _INT = (
     ("n_s", "number of virtual torsion springs of the beam (>= 1)"),

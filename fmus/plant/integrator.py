@@ -50,7 +50,7 @@ import numpy as np
 from scipy.linalg.lapack import dgetrf, dgetri
 
 from ..common.fmi import ModelError
-from .dynamics import PlantModel, Terms, closure_and_gradient, terms
+from .dynamics import PlantModel, Terms, closure_and_gradient, end_state, terms
 
 
 def _inv(A: np.ndarray) -> np.ndarray:
@@ -63,6 +63,12 @@ def _inv(A: np.ndarray) -> np.ndarray:
         raise ModelError("the plant's effective mass matrix is singular (a degenerate "
                          "configuration or non-positive inertia parameters)")
     return inv
+
+
+def inner_steps(H: float, max_step: float) -> int:
+    """How many steps of at most max_step a communication step H is taken as (the same
+    floating-point expression as csrc/plant_step.c)."""
+    return math.ceil(H / max_step * (1.0 - 1e-12)) if H > max_step else 1
 
 
 class ContactLaw(NamedTuple):
@@ -419,7 +425,40 @@ class Integrator:
     # ---------------------------------------------------------------- the step
     def step(self, st: PlantState, tau, law: ContactLaw, H: float) -> None:
         """Advance st in place from st.t to st.t + H with torques tau (4,) [N.m] held over the
-        step and the contact law ``law`` (checked) reported at st.t."""
+        step and the contact law ``law`` (checked) reported at st.t.
+
+        The terms are frozen over a step, so a step longer than ``max_step`` would be
+        inaccurate however many substeps it had (a 1 s step put the tip 167 mm off): it is
+        taken as ceil(H / max_step) equal steps of ``substeps`` substeps each, the law
+        re-based to the tip at each one's start (gap + n . (tip - tip at st.t), the port
+        contract's law). csrc/plant_step.c fpm_step does the same."""
+        k = inner_steps(H, self.model.params.max_step)
+        if k == 1:
+            self._step(st, tau, law, H)
+            return
+        t0 = st.t
+        saved = (st.q, st.qd, st.qdd, st.maps, st.tm, st.qd_mid, st.f_n, st.f_t, st.f_tip)
+        tip0 = end_state(self.model, st.q, st.qd).tip
+        nx, ny = law.normal_x, law.normal_y
+        h = H / k
+        try:
+            for i in range(k):
+                if i:
+                    tip = end_state(self.model, st.q, st.qd).tip
+                    law_i = law._replace(gap=law.gap + nx * (tip[0] - tip0[0])
+                                         + ny * (tip[1] - tip0[1]))
+                else:
+                    law_i = law
+                self._step(st, tau, law_i, h)
+        except BaseException:  # the state is left as it was, as a single step does
+            (st.q, st.qd, st.qdd, st.maps, st.tm, st.qd_mid, st.f_n, st.f_t,
+             st.f_tip) = saved
+            st.t = t0
+            raise
+        st.t = t0 + H
+
+    def _step(self, st: PlantState, tau, law: ContactLaw, H: float) -> None:
+        """One step of at most max_step: terms frozen at its midpoint, `substeps` substeps."""
         model, n = self.model, self.n
         p = model.params
         N = p.substeps

@@ -78,8 +78,10 @@ class PlantParams:
       tip_x0, tip_y0  undeflected tip position at t = 0 [m] (Task.default() work point)
       zeta0           undeflected beam direction at t = 0 [rad]
     Numerics
-      substeps        plant substeps per communication step (contact and beam resolved
-                      inside them)
+      substeps        plant substeps per step (contact and beam resolved inside them)
+      max_step        longest step taken with frozen terms [s] (0.002): a longer communication
+                      step is taken as ceil(H / max_step) equal steps of `substeps` substeps,
+                      so the substep length is at most max_step / substeps whatever H is
       hold_arm        hold the four joints fixed (a clamped beam on a held arm; tests)
     """
 
@@ -111,6 +113,7 @@ class PlantParams:
     tip_y0: float = field(default_factory=lambda: _task_default("y"))
     zeta0: float = field(default_factory=lambda: _task_default("zeta0"))
     substeps: int = 4
+    max_step: float = 0.002
     hold_arm: bool = False
     contact_coupling: str = "impedance"
 
@@ -144,6 +147,8 @@ class PlantParams:
              "must be an integer >= 1")
         need("substeps", isinstance(self.substeps, int) and 1 <= self.substeps <= 1000,
              "must be an integer from 1 to 1000")
+        need("max_step", isinstance(self.max_step, (int, float)) and math.isfinite(self.max_step)
+             and 1e-6 <= self.max_step <= 1.0, "must be a number of seconds from 1e-6 to 1")
         if not isinstance(self.geometry, Geometry):
             problems.append(f"geometry must be a Geometry, got {type(self.geometry).__name__}")
         if not isinstance(self.beam, BeamData):

@@ -25,7 +25,7 @@
 enum {
     PR_NS, PR_NSUB, PR_HOLD, PR_GRAV, PR_L0, PR_L1, PR_L4, PR_L9, PR_PSI, PR_F1, PR_F4,
     PR_ROTOR, PR_VREG, PR_IW, PR_BV, PR_TC, PR_TAUMAX, PR_GX, PR_GY, PR_QS, PR_L9SQ,
-    PR_HDR = 32
+    PR_MAXSTEP, PR_HDR = 32
 };
 
 /* state header and the maps block header (offsets inside a maps block) */
@@ -823,12 +823,12 @@ static void outputs(const Dims *d, const Par *p, const double *q, const double *
 }
 
 /* ---------------------------------------------------------------- the step */
-/* Integrator.step + Plant._update_outputs with torques tau1..tau4 [N.m], the contact law
+/* Integrator._step + Plant._update_outputs with torques tau1..tau4 [N.m], the contact law
  * (gap, normal, stiffness, damping, friction coefficient, cutting force) and the step Hs [s].
  * Returns OK or an E_* code (S untouched then). */
-int fpm_step(const double *P, double *S, double *W, double tau1, double tau2, double tau3,
-             double tau4, double gap, double nx, double ny, double k, double c, double mu,
-             double fcut, double Hs) {
+static int step_once(const double *P, double *S, double *W, double tau1, double tau2,
+                     double tau3, double tau4, double gap, double nx, double ny, double k,
+                     double c, double mu, double fcut, double Hs) {
     const double in[12] = {tau1, tau2, tau3, tau4, gap, nx, ny, k, c, mu, fcut, Hs};
     Dims d; SOff so; WOff wo; Par p;
     int ns = (int)P[PR_NS];
@@ -924,5 +924,40 @@ int fpm_outputs(const double *P, double *S, double *W) {
     dims((int)P[PR_NS], &d); soff(&d, &so); woff(&d, &wo); par(P, &d, &p);
     outputs(&d, &p, S + so.q, S + so.qd, S + so.qdd, W + wo.E, W + wo.bias, 0,
             S[S_FTX], S[S_FTY], S + so.out);
+    return OK;
+}
+
+/* Integrator.step: a step longer than max_step as ceil(Hs / max_step) equal steps, the law
+ * re-based to the tip at each one's start (gap + n . (tip - tip at the step's start)). */
+int fpm_step(const double *P, double *S, double *W, double tau1, double tau2, double tau3,
+             double tau4, double gap, double nx, double ny, double k, double c, double mu,
+             double fcut, double Hs) {
+    double hmax = P[PR_MAXSTEP];
+    if (!(Hs > 0.0) || !isfinite(Hs)) return E_STEP;
+    if (!(Hs > hmax))
+        return step_once(P, S, W, tau1, tau2, tau3, tau4, gap, nx, ny, k, c, mu, fcut, Hs);
+    int K = (int)ceil(Hs / hmax * (1.0 - 1e-12));
+    Dims d; SOff so;
+    dims((int)P[PR_NS], &d); soff(&d, &so);
+    if (k > 0.0 && isfinite(nx + ny)) {  /* the normal as the step uses it (checked there) */
+        double norm = hypot(nx, ny);
+        if (0.5 < norm && norm < 2.0 && norm != 1.0) { nx = nx / norm; ny = ny / norm; }
+    }
+    long ssize = so.size;
+    double saved[ssize];
+    memcpy(saved, S, sizeof(double) * (size_t)ssize);
+    double t0 = S[S_T];
+    fpm_outputs(P, S, W);  /* the tip at the start, from q */
+    double tx0 = S[so.out + 4], ty0 = S[so.out + 5];
+    double h = Hs / K;
+    for (int i = 0; i < K; i++) {
+        double g = i ? gap + nx * (S[so.out + 4] - tx0) + ny * (S[so.out + 5] - ty0) : gap;
+        int rc = step_once(P, S, W, tau1, tau2, tau3, tau4, g, nx, ny, k, c, mu, fcut, h);
+        if (rc) {
+            memcpy(S, saved, sizeof(double) * (size_t)ssize);
+            return rc;
+        }
+    }
+    S[S_T] = t0 + Hs;
     return OK;
 }
