@@ -151,6 +151,8 @@ class Fmu:
         self._instantiated = False
         self._initialised = False
         self._n_errors = 0  # log lines at Error or Fatal so far
+        self._n_warnings = 0  # log lines at Warning so far
+        self._n_lines = 0
         self._fatal = False
 
     # ------------------------------------------------------------------ the one check
@@ -169,7 +171,7 @@ class Fmu:
         """Call an FMPy low-level function on this instance and check its status. An FMU
         that logs an error but returns OK (pythonfmu ignores the result of
         exit_initialization_mode, for one) is taken at its word: the call failed."""
-        errors = self._n_errors
+        errors, warned, lines = self._n_errors, self._n_warnings, self._n_lines
         try:
             status = getattr(self._slave, function)(self._c, *args)
         except FMICallException as exc:
@@ -177,7 +179,11 @@ class Fmu:
         if self._n_errors != errors:
             raise FmuError(self.name, function, None,
                            [m for (s, _c, m) in self.log if s >= 3], self.time)
-        if status == 1:
+        if self._n_warnings != warned:  # logged at warning level, whatever the status
+            since = min(self._n_lines - lines, len(self.log))
+            new = [m for (s, _c, m) in list(self.log)[-since:] if s == 1]
+            self.warnings.extend(f"{self.name}: {function}: {m}" for m in new)
+        elif status == 1:
             self.warnings.append(f"{function}: " + ("; ".join(self._messages()[-1:]) or "warning"))
         return status
 
@@ -189,8 +195,11 @@ class Fmu:
         except Exception:  # noqa: BLE001 - never raise into C
             text, cat = repr(message), ""
         self.log.append((int(status), cat, text))
+        self._n_lines += 1
         if status >= 3:
             self._n_errors += 1
+        elif status == 1:
+            self._n_warnings += 1
 
     # ------------------------------------------------------------------ life cycle
     def instantiate(self, logging_on: bool = True) -> None:

@@ -128,8 +128,11 @@ class Recorder(Observer):
         self._spill.write(table.tobytes())
         self.n = 0
         if self._csv is not None and self.csv_error is None:
-            try:
-                np.savetxt(self._csv, table, delimiter=",", fmt="%.10g")
+            import io
+            text = io.StringIO()
+            np.savetxt(text, table, delimiter=",", fmt="%.10g")
+            try:  # one write of whole rows, then to the OS: a kill leaves whole lines
+                self._csv.write(text.getvalue())
                 self._csv.flush()
             except OSError as exc:
                 self.csv_error = exc
@@ -151,12 +154,16 @@ class DivergenceGuard(Observer):
     desired force), so that a diverging coupling (issue 6: the naive force-hold scheme on a
     rigid surface) ends with a message naming the signal, its value and the bound, and the
     record keeps every step up to it (finite values), instead of running on or overflowing.
-    The peak desired force is the running maximum (at least 1 mN, as the post-run check)."""
+    The peak desired force is the running maximum (at least 1 mN, as the post-run check).
+    Whatever the desired force, an actual force above ``stable_force_limit`` (10 N: twenty
+    times what the beam carries) is divergence too: an absurd desired force (1e9 N) must not
+    make the check blind."""
 
     def __init__(self, master: "Master"):
         sc = master.system.scenario
         ports = master.system.metric_ports
         self.factor = sc.expect.stable_force_factor
+        self.limit = sc.expect.stable_force_limit
         self.actual = ports["force_actual"]
         self.i_actual = master.index[self.actual.key]
         desired = ports.get("force_desired")
@@ -170,6 +177,11 @@ class DivergenceGuard(Observer):
             if d > self.peak:
                 self.peak = d
         f = abs(float(y[self.i_actual]))
+        if f > self.limit:
+            raise FmuError(self.actual.instance, "divergence check", None, time=master.t,
+                           detail=f"the run diverged: {self.actual.key} = {f:.4g} N exceeds "
+                                  f"the absolute limit of {self.limit:g} N ([expect] "
+                                  f"stable_force_limit); the record ends here")
         if f > self.factor * self.peak:
             raise FmuError(self.actual.instance, "divergence check", None, time=master.t,
                            detail=f"the run diverged: {self.actual.key} = {f:.4g} N exceeds "

@@ -106,6 +106,10 @@ def check_expectations(result, metrics: Dict, expect: Optional[Expect] = None) -
                     problems.append(f"stable: the actual force reached {fa:.4g} N, more than "
                                     f"{expect.stable_force_factor:g} x the peak desired force "
                                     f"({fd:.4g} N)")
+                elif fa > expect.stable_force_limit:
+                    problems.append(f"stable: the actual force reached {fa:.4g} N, more than "
+                                    f"the absolute limit stable_force_limit = "
+                                    f"{expect.stable_force_limit:g} N")
     elif not result.completed:
         problems.append(f"the run stopped at t = {result.t_end:.4g} s of {stop:g} s: "
                         f"{result.error}")

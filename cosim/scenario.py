@@ -47,6 +47,8 @@ Schema (every table but ``[fmus]`` is optional)::
     max_deflection = {min = 0.01, max = 0.3}   # or a table with min and/or max
     contact_after = 1.0                 # in contact at every recorded point after 1 s
     stable = true                       # reached the stop time, finite, forces bounded
+    stable_force_factor = 5.0           # bounded: at most 5 x the peak desired force
+    stable_force_limit = 10.0           # and at most 10 N [N], whatever is desired
 
 Connections: with ``auto_connect = true`` (the default, top level) every input is connected
 to the output of the same name of another instance when exactly one instance has one; the
@@ -156,6 +158,9 @@ class Expect:
     stable: Optional[bool] = None
     # a run is unstable when the actual force exceeds this multiple of the peak desired force
     stable_force_factor: float = 5.0
+    # ... or this absolute force [N], whatever the desired force (a desired force that is
+    # itself absurd must not make the check blind): 20 x what the beam carries at 0.2 L
+    stable_force_limit: float = 10.0
 
     @property
     def empty(self) -> bool:
@@ -368,7 +373,7 @@ _TOP = ("name", "description", "paper", "simulation", "fmus", "connections", "au
 _SIM = ("start", "stop", "step", "algorithm", "coupling", "max_iterations", "tolerance")
 _METRICS = ("window",) + tuple(f.name for f in dataclasses.fields(MetricsSpec)
                                if f.name not in ("window", "explicit"))
-_EXPECT_SPECIAL = ("contact_after", "stable", "stable_force_factor")
+_EXPECT_SPECIAL = ("contact_after", "stable", "stable_force_factor", "stable_force_limit")
 
 
 def loads(text: str, source: Optional[Union[str, Path]] = None, name: Optional[str] = None) -> Scenario:
@@ -511,6 +516,8 @@ def loads(text: str, source: Optional[Union[str, Path]] = None, name: Optional[s
                      f"[{sim.start:g}, {sim.stop:g}) s")
     expect = Expect(tuple(bounds), contact_after, r.boolean(et, "stable", "expect.stable"),
                     r.number(et, "stable_force_factor", "expect.stable_force_factor", 5.0,
+                             positive=True),
+                    r.number(et, "stable_force_limit", "expect.stable_force_limit", 10.0,
                              positive=True))
 
     # [paper]

@@ -95,3 +95,36 @@ def test_after_a_refused_step_the_outputs_are_the_last_valid_ones(cls, name, val
     s._set_fmu_state(state)
     assert s.do_step(H, H) is True, _errors(s)
     assert all(math.isfinite(v) for v in _outputs(s))
+
+
+# ---------------------------------------------------------------- meaningless parameters
+def _controller(**params):
+    s = HybridController(instance_name="ctrl")
+    for k, v in params.items():
+        setattr(s, k, v)
+    s.exit_initialization_mode()
+    return s
+
+
+@pytest.mark.parametrize("params,expect", [
+    (dict(force_max=-1.0), "force_max: a desired normal force of -1.0 N is negative"),
+    (dict(force_waypoints="0:0, 1:-0.1"), "force_waypoints: a desired normal force of -0.1 N"),
+    (dict(force_max=1e9), "force_max: the desired normal force of 1e+09 N is far past the "
+                          "beam's deflection limit: 0.444 N"),
+])
+def test_a_physically_meaningless_desired_force_is_refused_at_initialisation(params, expect):
+    s = _controller(**params)
+    assert s._error is not None
+    assert any(expect in m for m in _errors(s)), _errors(s)
+    assert s.do_step(0.0, H) is False
+
+
+def test_a_desired_force_past_what_the_beam_carries_is_a_warning_naming_the_limit():
+    s = _controller(force_max=0.6)
+    assert s._error is None
+    (warning,) = [m.msg for m in s.log_queue if m.status == Fmi2Status.warning]
+    assert "0.6 N exceeds the beam's deflection limit: 0.444 N" in warning
+    assert "%" not in warning  # importers format log messages as printf formats
+    assert s.do_step(0.0, H) is True
+    assert not [m.msg for m in _controller(force_max=0.3).log_queue
+                if m.status == Fmi2Status.warning]  # the paper's 0.3 N is fine

@@ -14,6 +14,7 @@ import math
 import operator
 
 import numpy as np
+from pythonfmu.enums import Fmi2Status
 
 from fmus.common import kinematics as kin
 from fmus.common.fmi import ModelError, SlaveBase
@@ -215,9 +216,38 @@ class HybridController(SlaveBase):
             raise ModelError(str(e)) from None
         return xp, fp
 
+    # the tip deflection the desired force may cause, as a fraction of the beam's length
+    # (Task: "beam deflection under 20 % of its length", Section 4); far past it (this many
+    # times) the force is refused, not warned about
+    DEFLECTION_LIMIT = 0.2
+    REFUSE_FACTOR = 10.0
+
+    def _check_force_profile(self, fp, params) -> None:
+        """A desired force the beam cannot carry, or a negative one, is physically meaningless:
+        a warning naming the limit, or a ModelError when far past it or negative."""
+        source = ("force_waypoints" if self.force_waypoints.strip() else "force_max")
+        low, peak = min(fp.values), max(max(fp.values), params.force_min)
+        if low < 0.0:
+            raise ModelError(f"parameter {source}: a desired normal force of {low!r} N is "
+                             f"negative; the tool presses on the surface (>= 0 N)")
+        L, EI = params.beam.L, params.beam.E * params.beam.I
+        limit = self.DEFLECTION_LIMIT * L * 3.0 * EI / L ** 3
+        # (no percent sign: importers format FMU log messages as printf formats)
+        what = (f"the beam's deflection limit: {limit:.3g} N bends the tip by "
+                f"{self.DEFLECTION_LIMIT:g} x its {L:g} m length (tip stiffness 3 EI / L^3 "
+                f"with the controller's model_EI = {EI:.4g} N.m2)")
+        if peak > self.REFUSE_FACTOR * limit:
+            raise ModelError(f"parameter {source}: the desired normal force of {peak:.4g} N is "
+                             f"far past {what}")
+        if peak > limit:
+            self.log(f"{self.instance_name}: parameter {source}: the desired normal force of "
+                     f"{peak:.4g} N exceeds {what}", Fmi2Status.warning)
+
     def setup(self):
         params = self._params()
         xp, fp = self._profiles()
+        if not self.use_external_force_ref:
+            self._check_force_profile(fp, params)
         self.law = HybridControlLaw(params, xp, fp)
         self._t_first = None
         self._k = 0
