@@ -290,6 +290,9 @@ class HybridController(SlaveBase):
         if not (h > 0.0):
             raise ModelError(f"communication step size h = {h!r} s must be > 0")
         ratio = Ts / h
+        if not math.isfinite(ratio):  # a subnormal h
+            raise ModelError(f"communication step size h = {h!r} s is too small to divide "
+                             f"the controller's sample_period = {Ts!r} s")
         k = round(ratio)
         if k < 1 or abs(ratio - k) > 1e-6 * ratio:
             raise ModelError(

@@ -34,7 +34,7 @@ _PR = dict(NS=0, NSUB=1, HOLD=2, GRAV=3, L0=4, L1=5, L4=6, L9=7, PSI=8, F1=9, F4
            MAXSTEP=21)
 S_T, S_FN, S_FT, S_FTX, S_FTY, S_HAS_TM = range(6)
 M_HAS, M_H, M_HASN, M_NX, M_NY, M_HASPC, M_PC0 = range(7)
-E_STEP, E_TAU, E_LAW, E_SINGULAR, E_PROJECT, E_NONFINITE = 1, 2, 3, 10, 11, 12
+E_STEP, E_TAU, E_LAW, E_LONG, E_SINGULAR, E_PROJECT, E_NONFINITE = 1, 2, 3, 4, 10, 11, 12
 
 #: the PlantParams fields the C step implements; a plant whose parameters set any OTHER field
 #: (one added later) to a non-default value steps with numpy, so a new option is never
@@ -131,6 +131,7 @@ class NativeStepper:
             P[_PR[k]] = v
         P[pr_hdr:] = np.concatenate((model.seg, model.m_pt, model.I_body, model.K, model.D))
         self.P, self.S, self.W = P, np.zeros(ssize), np.zeros(wsize)
+        self.plant_max_step = p.max_step
         S = self.S
         self.head = S[:5]
         self.q, self.qd, self.qdd = S[oq:oq + n], S[oqd:oqd + n], S[oqdd:oqdd + n]
@@ -216,6 +217,9 @@ class NativeStepper:
     def error(self, rc: int, t: float, tau, law, H) -> ModelError:
         """The reference path's message for a C return code (input codes are re-checked by
         the caller with the Python checks, which name the bad value)."""
+        if rc == E_LONG:
+            from .integrator import inner_steps
+            inner_steps(H, self.plant_max_step)  # raises the reference's message
         if rc == E_SINGULAR:
             return ModelError("the plant's effective mass matrix is singular (a degenerate "
                               "configuration or non-positive inertia parameters)")

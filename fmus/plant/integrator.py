@@ -65,10 +65,27 @@ def _inv(A: np.ndarray) -> np.ndarray:
     return inv
 
 
+#: the most steps of max_step one communication step may take (200 s at 2 ms: a longer one
+#: is refused rather than left to run for minutes inside one fmi2DoStep)
+MAX_INNER_STEPS = 100_000
+#: the shortest communication step [s] (a subnormal one divided into substeps is 0)
+MIN_STEP = 1e-9
+
+
 def inner_steps(H: float, max_step: float) -> int:
     """How many steps of at most max_step a communication step H is taken as (the same
-    floating-point expression as csrc/plant_step.c)."""
-    return math.ceil(H / max_step * (1.0 - 1e-12)) if H > max_step else 1
+    floating-point expressions as csrc/plant_step.c); ModelError past MAX_INNER_STEPS or
+    below MIN_STEP."""
+    if not H > max_step:
+        if not H >= MIN_STEP:
+            raise ModelError(f"communication step size {H!r} s is shorter than the plant "
+                             f"resolves (at least {MIN_STEP:g} s)")
+        return 1
+    if H / max_step > MAX_INNER_STEPS:
+        raise ModelError(f"communication step size {H!r} s is longer than the plant takes "
+                         f"in one step: at most {MAX_INNER_STEPS} steps of max_step = "
+                         f"{max_step!r} s ({MAX_INNER_STEPS * max_step:g} s)")
+    return math.ceil(H / max_step * (1.0 - 1e-12))
 
 
 class ContactLaw(NamedTuple):

@@ -33,8 +33,10 @@ enum { S_T, S_FN, S_FT, S_FTX, S_FTY, S_HAS_TM, S_HDR = 8 };
 enum { M_HAS, M_H, M_HASN, M_NX, M_NY, M_HASPC, M_PC0, M_PC1, M_PC2, M_HDR = 10 };
 
 /* return codes (fast.py maps them to the reference's ModelError messages) */
-enum { OK = 0, E_STEP = 1, E_TAU = 2, E_LAW = 3, E_SINGULAR = 10, E_PROJECT = 11,
-       E_NONFINITE = 12 };
+enum { OK = 0, E_STEP = 1, E_TAU = 2, E_LAW = 3, E_LONG = 4, E_SINGULAR = 10,
+       E_PROJECT = 11, E_NONFINITE = 12 };
+#define MAX_INNER_STEPS 100000  /* integrator.py MAX_INNER_STEPS */
+#define MIN_STEP 1e-9           /* integrator.py MIN_STEP */
 
 #define NOUT 21
 
@@ -934,8 +936,11 @@ int fpm_step(const double *P, double *S, double *W, double tau1, double tau2, do
              double fcut, double Hs) {
     double hmax = P[PR_MAXSTEP];
     if (!(Hs > 0.0) || !isfinite(Hs)) return E_STEP;
-    if (!(Hs > hmax))
+    if (!(Hs > hmax)) {
+        if (!(Hs >= MIN_STEP)) return E_LONG;
         return step_once(P, S, W, tau1, tau2, tau3, tau4, gap, nx, ny, k, c, mu, fcut, Hs);
+    }
+    if (Hs / hmax > MAX_INNER_STEPS) return E_LONG;
     int K = (int)ceil(Hs / hmax * (1.0 - 1e-12));
     Dims d; SOff so;
     dims((int)P[PR_NS], &d); soff(&d, &so);
