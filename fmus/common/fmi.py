@@ -69,7 +69,7 @@ def snapped_step(h: float) -> float:
     run (1e-5 m apart within 2 s), so without this the same FMUs would give different
     results in different masters. Non-positive or non-finite h is returned as it is, for the
     models' own checks to name it."""
-    if not (h > 0.0 and math.isfinite(h)):
+    if not (h > 0.0 and math.isfinite(h * STEP_TICKS)):  # (1e300 s: no tick count)
         return h
     # dividing the integer tick count (exact in a double up to 9e3 s) rounds correctly, so
     # 0.002 s is the same double as the literal 0.002 whoever computed it
