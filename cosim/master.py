@@ -61,10 +61,12 @@ class Recorder(Observer):
 
     Rows gather in a buffer of CHUNK rows; each full buffer is appended to an unlinked
     binary spill file (float64, for the run's result: :meth:`arrays` maps it) and, when
-    `csv` is given, to that CSV file (cosim.results' format), flushed to the OS: a process
-    killed at any point leaves a valid CSV up to the last flushed chunk. A failed CSV write
-    (disk full, folder gone) is kept in ``csv_error`` and the run goes on: the spill file
-    still holds every row, and the caller writes them elsewhere."""
+    `csv` is given, to that CSV file (cosim.results' format), flushed to the OS in one
+    write: a process killed at any point leaves a valid CSV up to the last flushed chunk.
+    A failed CSV write (disk full, folder gone) is kept in ``csv_error`` and the run goes
+    on: the spill file still holds every row, and the caller writes them elsewhere.
+    The rows of a buffer are the steps k0, k0 + every, ...: a row's time is computed at
+    the flush (start + k h, as the master's t), nothing but the values is stored per step."""
 
     CHUNK = 512
 
@@ -73,12 +75,15 @@ class Recorder(Observer):
         self.names = [p.key for p in master.system.record]
         self.units = [p.unit for p in master.system.record]
         self.every = max(1, int(every))
-        self.tbuf = np.empty(self.CHUNK)
+        if self.every == 1:
+            self.stepped = self._stepped_each  # no stride test on the hot path
+        self.start, self.h = master.start, master.h
         self.buf = np.empty((self.CHUNK, len(self.index)))
         self._rows = list(self.buf)           # one view per row: no slicing per step
         self.n = 0                            # rows in the buffer
-        self.rows = 0                         # rows recorded
-        self.last_k = -1
+        self.k0 = 0                           # step count of the buffer's first row
+        self.flushed = 0                      # rows written out
+        self.last_k = -1                      # step count of the last row written out
         self.csv_path = Path(csv) if csv is not None else None
         self.csv_error: Optional[OSError] = None
         self._csv = None
@@ -89,30 +94,41 @@ class Recorder(Observer):
             self._csv.write(csv_header(self.names, self.units) + "\n")
             self._csv.flush()
 
-    def _take(self, master, k):
-        n = self.n
-        self.tbuf[n] = master.t
-        np.take(master.y, self.index, out=self._rows[n])
-        self.n = n + 1
-        self.rows += 1
-        self.last_k = k
-        if n + 1 == self.CHUNK:
-            self.flush()
+    @property
+    def rows(self) -> int:
+        """Rows recorded so far."""
+        return self.flushed + self.n
 
     def started(self, master):
         import tempfile
         self._spill = tempfile.TemporaryFile(
             prefix="cosim-record-", dir=self.csv_path.parent if self.csv_path else None)
-        self._take(master, 0)
+        self.k0 = 0
+        self.stepped(master, 0)
 
     def stepped(self, master, k):
-        if k % self.every == 0:
-            self._take(master, k)
+        if k % self.every:
+            return
+        n = self.n
+        np.take(master.y, self.index, out=self._rows[n])
+        self.n = n + 1
+        if n + 1 == self.CHUNK:
+            self.flush()
+
+    def _stepped_each(self, master, k):  # stepped() for every = 1: this runs every step
+        n = self.n
+        np.take(master.y, self.index, out=self._rows[n])
+        self.n = n + 1
+        if n + 1 == self.CHUNK:
+            self.flush()
 
     def finished(self, master, error):
-        if error is None and self.last_k != master.k:
-            self._take(master, master.k)
         self.flush()
+        if error is None and self.last_k != master.k:  # the last point, off the stride
+            self.k0 = master.k
+            np.take(master.y, self.index, out=self._rows[0])
+            self.n = 1
+            self.flush(stride=0)
         if self._csv is not None:
             try:
                 self._csv.close()
@@ -120,12 +136,16 @@ class Recorder(Observer):
                 self.csv_error = self.csv_error or exc
             self._csv = None
 
-    def flush(self):
+    def flush(self, stride=None):
         n = self.n
-        if not n:
+        if not n or self._spill is None:
             return
-        table = np.column_stack([self.tbuf[:n], self.buf[:n]])
+        k = self.k0 + (self.every if stride is None else stride) * np.arange(n)
+        table = np.column_stack([self.start + k * self.h, self.buf[:n]])
         self._spill.write(table.tobytes())
+        self.last_k = int(k[-1])
+        self.k0 = self.last_k + self.every
+        self.flushed += n
         self.n = 0
         if self._csv is not None and self.csv_error is None:
             import io

@@ -153,6 +153,7 @@ class SlaveBase(Fmi2Slave):
         self._error: Optional[str] = None    # message of a failed setup(); blocks do_step
         self._initialised = False
         self._terminated = False              # fmi2Terminate was called: no more steps
+        self._stepping = False                # initialised, not terminated, no error
         self._good_outputs = None             # Real output values after the last good step
         self._real_inputs: List[tuple] = []  # (name, getter) of Real inputs, checked each step
         self._real_params: List[tuple] = []
@@ -468,32 +469,20 @@ class SlaveBase(Fmi2Slave):
         except Exception as exc:  # noqa: BLE001 - nothing may reach pythonfmu
             self._fail("setup", exc)
             self._error = str(exc) or type(exc).__name__
+            self._update_stepping()
             return False
         self._error = None
         self._initialised = True
+        self._update_stepping()
         return True
 
     def do_step(self, current_time: float, step_size: float) -> bool:
         # FMI 2.0 call sequence (Section 4.2.4): fmi2DoStep only in the stepping state,
-        # after fmi2ExitInitializationMode and before fmi2Terminate. pythonfmu turns False
-        # into a non-OK status (fmi2Discard; only an exception gives more: fmi2Fatal).
-        if self._terminated:
-            self.log(f"{self.instance_name}: fmi2DoStep after fmi2Terminate: the instance "
-                     "has stopped stepping", Fmi2Status.error)
-            return False
-        if self._error is not None:
-            self.log(f"{self.instance_name}: cannot step, initialisation failed: "
-                     f"{self._error}", Fmi2Status.error)
-            return False
-        if not self._initialised:
-            self.log(f"{self.instance_name}: fmi2DoStep before fmi2ExitInitializationMode: "
-                     "call fmi2EnterInitializationMode and fmi2ExitInitializationMode "
-                     "first", Fmi2Status.error)
-            return False
-        if not step_size > 0.0:  # also NaN
-            self.log(f"{self.instance_name}: communication step size h = {step_size!r} s "
-                     f"at t = {current_time!r} s must be > 0", Fmi2Status.error)
-            return False
+        # after fmi2ExitInitializationMode and before fmi2Terminate, with a step > 0.
+        # pythonfmu turns False into a non-OK status (fmi2Discard; only an exception gives
+        # more: fmi2Fatal). One flag on the hot path; the reasons in _refuse.
+        if not (self._stepping and step_size > 0.0):
+            return self._refuse(current_time, step_size)
         try:
             self._check_finite(self._real_inputs, "input")
             self.step(current_time, snapped_step(step_size))
@@ -504,6 +493,23 @@ class SlaveBase(Fmi2Slave):
             self._restore_outputs()
             return False
         return True
+
+    def _refuse(self, current_time, step_size) -> bool:
+        if self._terminated:
+            why = "fmi2DoStep after fmi2Terminate: the instance has stopped stepping"
+        elif self._error is not None:
+            why = f"cannot step, initialisation failed: {self._error}"
+        elif not self._initialised:
+            why = ("fmi2DoStep before fmi2ExitInitializationMode: call "
+                   "fmi2EnterInitializationMode and fmi2ExitInitializationMode first")
+        else:  # also NaN
+            why = (f"communication step size h = {step_size!r} s at t = {current_time!r} s "
+                   f"must be > 0")
+        self.log(f"{self.instance_name}: {why}", Fmi2Status.error)
+        return False
+
+    def _update_stepping(self) -> None:
+        self._stepping = self._initialised and not self._terminated and self._error is None
 
     def _restore_outputs(self) -> None:
         """After a failed step the outputs are those of the last good step (FMI 2.0 leaves
@@ -517,6 +523,7 @@ class SlaveBase(Fmi2Slave):
 
     def terminate(self):
         self._terminated = True
+        self._stepping = False
 
     # ------------------------------------------------------------------ FMU state
     def _get_fmu_state(self) -> Dict[str, Any]:
@@ -546,6 +553,7 @@ class SlaveBase(Fmi2Slave):
             self._initialised = state["_initialised"]
             self._terminated = state.get("_terminated", False)
             self._good_outputs = state.get("_good_outputs")
+            self._update_stepping()
             self._inputs_dirty = False  # outputs were restored with the inputs
         except Exception as exc:  # noqa: BLE001
             self._fail("set FMU state", exc)

@@ -160,17 +160,25 @@ class EnvironmentSlave:
         self._r_last = (self.tip_x, self.tip_y)
         self._version += 1
 
+    # a tip this far from anything (or this fast) is refused before it touches the groove:
+    # its contact report would overflow (a 1e300 m tip gave gap = -inf)
+    INPUT_LIMIT = 1e6  # [m], [m/s]
+
     def step(self, t, h):
         u = (self.tip_x, self.tip_y, self.tip_vx, self.tip_vy)
-        self.report()
-        if self._bad_key == u:  # refused by the model (logged): the groove is not advanced
-            raise ModelError(f"tip ({u[0]!r}, {u[1]!r}) m moving at ({u[2]!r}, {u[3]!r}) "
-                             f"m/s gives no valid contact report; outputs keep their last "
-                             f"valid values")
+        if not abs(u[0]) + abs(u[1]) + abs(u[2]) + abs(u[3]) < self.INPUT_LIMIT:
+            raise ModelError(f"tip ({u[0]!r}, {u[1]!r}) m moving at ({u[2]!r}, {u[3]!r}) m/s "
+                             f"is beyond {self.INPUT_LIMIT:g} m or m/s; outputs keep their "
+                             f"last valid values")
         r_now = (self.tip_x, self.tip_y)
         advance_state(self._params, self._state, self._r_last, r_now)
         self._r_last = r_now
         self._version += 1
+        self.report()  # the outputs after the step (cached: fmi2GetReal reads this one)
+        if self._bad_key == u:  # refused by the model (logged)
+            raise ModelError(f"tip ({u[0]!r}, {u[1]!r}) m moving at ({u[2]!r}, {u[3]!r}) "
+                             f"m/s gives no valid contact report; outputs keep their last "
+                             f"valid values")
 
     def report(self) -> ContactReport:
         """The model's report for the current inputs (cached per input set and state)."""
