@@ -242,3 +242,15 @@ def test_the_divergence_check_has_an_absolute_limit(fmus, tmp_path, cosim):
     assert doc["status"] == "failed"
     names, _, t, data = read_csv(out / "s.csv")
     assert len(t) > 2 and np.all(np.isfinite(data)) and t[-1] == pytest.approx(doc["t_end"])
+
+
+def test_a_command_line_value_is_blamed_on_the_option_not_the_file(fmus, tmp_path, cosim):
+    f = _file(tmp_path, fmus)
+    for args, expect in (
+            (["--set", "controller.bogus=1"], "command line: --set controller.bogus=1: "),
+            (["--environment", tmp_path / "none.fmu"], "command line: --environment "),
+            (["--environment", fmus["StandInWall"], "--set", "environment.nope=2"],
+             "command line: --set environment.nope=2: ")):
+        code, _, err = cosim("run", f, *args, "--out", tmp_path / "o")
+        line = _one_line(err)
+        assert code == 2 and expect in line and str(f) not in line, line

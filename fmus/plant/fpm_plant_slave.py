@@ -55,7 +55,7 @@ _INT = (
     ("encoder_ppr", "encoder pulses per revolution (0: exact angles)"),
     ("counts_per_pulse", "encoder counts per pulse (4: quadrature decoding)"),
     ("noise_seed", "seed of the F/T sensor noise"),
-    ("substeps", "plant substeps per communication step"),
+    ("substeps", "plant substeps per step of at most max_step (a longer communication step is several such steps)"),
 )
 # The defaults are taken once, at import, while the FMU's resources (the design's default
 # geometry file) certainly exist: an importer may delete an instance's unzip folder while the

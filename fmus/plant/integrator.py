@@ -15,7 +15,9 @@ solver per step is far too slow and an explicit scheme would need ~100 substeps.
    between the ends, the free-motion energy drifted 20 to 40 times more in tests (an
    explicit choice of the frozen terms is not symmetric; the mean of the ends also low-passes
    the beam modes near the step's Nyquist frequency, which the frozen terms cannot resolve).
-2. Each substep h = H / substeps solves the KKT system of the frozen equations with the
+2. A communication step H longer than max_step is taken as ceil(H / max_step) equal steps
+   (Integrator.step): the terms above are frozen over at most max_step. Each substep
+   h = H / substeps of such a step solves the KKT system of the frozen equations with the
    closure at velocity level,
        (M + C) qd1 + a mu = M qd0 + h F,      a . qd1 = a . qd0 - h Adot qd,
    which is Eqs. 16-17 (corrected) integrated over the substep. C = h D + h^2/4 K collects
