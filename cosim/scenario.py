@@ -182,7 +182,7 @@ class Scenario:
     paper: Tuple[Tuple[str, Any], ...] = ()
     # (key, option) of values given on the command line, not in the file: a message about
     # key names the option ("--set controller.force_max=-1"), not the file
-    origins: Tuple[Tuple[str, str], ...] = ()
+    origins: Tuple[Tuple[str, str], ...] = field(default=(), compare=False)
     record_interval: Optional[float] = None           # [record] interval [s]; None: every step
 
     # -- the file in messages

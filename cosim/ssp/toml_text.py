@@ -97,8 +97,13 @@ def scenario_doc(sc: Scenario, *, with_system: bool = False) -> Dict[str, Any]:
         doc["fmus"] = fm
         if sc.connections:
             doc["connections"] = {t: src for t, src in sc.connections}
-    if sc.record is not None:
-        doc["record"] = {"variables": list(sc.record)}
+    if sc.record is not None or sc.record_interval is not None:
+        rt: Dict[str, Any] = {}
+        if sc.record is not None:
+            rt["variables"] = list(sc.record)
+        if sc.record_interval is not None:
+            rt["interval"] = sc.record_interval
+        doc["record"] = rt
     m = sc.metrics
     mt: Dict[str, Any] = {}
     if m.window is not None:
@@ -120,5 +125,6 @@ def scenario_doc(sc: Scenario, *, with_system: bool = False) -> Dict[str, Any]:
     if e.stable is not None:
         et["stable"] = e.stable
     et["stable_force_factor"] = e.stable_force_factor
+    et["stable_force_limit"] = e.stable_force_limit
     doc["expect"] = et
     return doc
