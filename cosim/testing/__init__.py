@@ -35,8 +35,9 @@ def input_errors() -> tuple:
     line, never with a traceback."""
     from .. import build
     from ..fmi import FmuError
+    from ..results import OutDirError
     from ..scenario import ScenarioError
-    return ScenarioError, FmuError, build.BuildError
+    return ScenarioError, FmuError, build.BuildError, OutDirError
 
 
 def one_line(exc: BaseException) -> str:

@@ -47,13 +47,15 @@ _REAL = (
     ("tip_x0", "m", "initial undeflected tip position x"),
     ("tip_y0", "m", "initial undeflected tip position y"),
     ("zeta0", "rad", "initial undeflected beam direction"),
+    ("max_step", "s", "longest step taken with frozen terms: a longer communication step is "
+     "taken as several equal steps of at most this length (each of `substeps` substeps)"),
 )
 _INT = (
     ("n_s", "number of virtual torsion springs of the beam (>= 1)"),
     ("encoder_ppr", "encoder pulses per revolution (0: exact angles)"),
     ("counts_per_pulse", "encoder counts per pulse (4: quadrature decoding)"),
     ("noise_seed", "seed of the F/T sensor noise"),
-    ("substeps", "plant substeps per communication step"),
+    ("substeps", "plant substeps per step of at most max_step (a longer communication step is several such steps)"),
 )
 # The defaults are taken once, at import, while the FMU's resources (the design's default
 # geometry file) certainly exist: an importer may delete an instance's unzip folder while the
