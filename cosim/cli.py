@@ -23,7 +23,7 @@ from .scenario import ScenarioError
 EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
 DEFAULT_OUT = "results"
 # optional command modules: add_parser(subparsers) registers a subcommand with func=run(args)
-EXTENSIONS = ("cosim.design_cli", "cosim.compare_cli")
+EXTENSIONS = ("cosim.design_cli", "cosim.compare_cli", "cosim.sweep_cli")
 
 
 class _Parser(argparse.ArgumentParser):
@@ -37,8 +37,19 @@ def _one_line(text: str) -> str:
 
 # ---------------------------------------------------------------------------- helpers
 def _load(args, name: str):
-    sc = scenario_mod.resolve(name)
-    env = getattr(args, "environment", None)
+    sets = getattr(args, "set", None) or []
+    return vary(scenario_mod.resolve(name), environment=getattr(args, "environment", None),
+                assignments=dict(scenario_mod.parse_assignment(s) for s in sets),
+                stop=getattr(args, "stop", None), algorithm=getattr(args, "algorithm", None),
+                coupling=getattr(args, "coupling", None))
+
+
+def vary(sc, environment=None, assignments=None, stop=None, algorithm=None, coupling=None):
+    """`sc` with the options of `cosim run` applied, in their order: the environment swapped
+    (its parameters go with the FMU it replaces), parameters set ({'instance.param': value}),
+    then the simulation's stop time (the error window clipped to it), algorithm, coupling.
+    Also the variations of a point of `cosim sweep`."""
+    env = environment
     if env:
         from .system import ENVIRONMENTS
         if env in ENVIRONMENTS:
@@ -51,16 +62,15 @@ def _load(args, name: str):
         else:
             raise ScenarioError(f"--environment {env}: expected one of "
                                 f"{', '.join(ENVIRONMENTS)} or the path of a .fmu file")
-    sets = getattr(args, "set", None) or []
-    if sets:
-        sc = sc.with_parameters(dict(scenario_mod.parse_assignment(s) for s in sets))
+    if assignments:
+        sc = sc.with_parameters(assignments)
     changes = {}
-    if getattr(args, "stop", None) is not None:
-        changes["stop"] = args.stop
-    if getattr(args, "algorithm", None):
-        changes["algorithm"] = args.algorithm
-    if getattr(args, "coupling", None):
-        changes["coupling"] = args.coupling
+    if stop is not None:
+        changes["stop"] = stop
+    if algorithm:
+        changes["algorithm"] = algorithm
+    if coupling:
+        changes["coupling"] = coupling
     if changes:
         sc = sc.with_simulation(**changes)
         if sc.metrics.window and sc.metrics.window[1] > sc.simulation.stop:

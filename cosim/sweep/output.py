@@ -1,0 +1,355 @@
+"""A study's results: DIR/NAME.csv (row by row), DIR/NAME.json, DIR/NAME.png, per-point files.
+
+DIR/NAME.csv has one row per point: ``point`` (its index), ``key`` (the hash of its inputs,
+which a rerun compares), the parameters (cases flattened into their assignments), ``status``
+(cosim.sweep.point.STATUSES), ``error``, the study's metrics (SI units, as cosim.metrics and
+cosim.fidelity name them; ``wall_time_s`` is the run's stepping), ``point_wall_s`` (the
+whole point on its worker, set-up included) and ``worker``. Rows are appended as points finish and the file is rewritten in point order at
+the end. DIR/NAME.json holds the same rows with the study's facts (mode, sampling, counts,
+elapsed time, workers). The figure draws each metric over the varied parameters: lines over
+one parameter (one line per value of the others), heat maps over two (one row of maps per
+value of the others), a scatter for sampled ranges; failed points are marked.
+"""
+from __future__ import annotations
+
+import csv
+import json
+import math
+from pathlib import Path
+from typing import Any, Dict, Iterable, List, Optional, Sequence
+
+from ..results import _clean
+from .study import Point, Study
+
+__all__ = ["Table", "error_row", "tally", "write_point", "plot_study", "read_rows"]
+
+_LEAD = ("point", "key")
+_TAIL = ("point_wall_s", "worker")
+
+
+def error_row(point: Point, message: str) -> Dict:
+    return {"index": point.index, "key": "", "status": "error", "error": message,
+            "metrics": {}, "wall_time_s": None, "worker": ""}
+
+
+def tally(rows: Iterable[Dict]) -> str:
+    n: Dict[str, int] = {}
+    for r in rows:
+        n[r.get("status")] = n.get(r.get("status"), 0) + 1
+    done = n.get("completed", 0)
+    bad = sum(v for k, v in n.items() if k != "completed")
+    return f"completed {done}, failed {bad}"
+
+
+def _cell(v) -> str:
+    if v is None:
+        return ""
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, float):
+        return "" if not math.isfinite(v) else repr(v)
+    return str(v)
+
+
+def _parse(text: str):
+    if text == "":
+        return None
+    if text in ("true", "false"):
+        return text == "true"
+    try:
+        f = float(text)
+    except ValueError:
+        return text
+    return int(text) if text.lstrip("-").isdigit() else f
+
+
+class Table:
+    """DIR/NAME.csv of one study, written as rows arrive."""
+
+    def __init__(self, study: Study, out_dir):
+        self.study = study
+        self.dir = Path(out_dir)
+        self.csv = self.dir / f"{study.name}.csv"
+        self.json = self.dir / f"{study.name}.json"
+        self.params = study.parameter_columns()
+        self.columns = list(_LEAD) + self.params + ["status", "error"] + \
+            list(study.metrics) + list(_TAIL)
+        self._f = None
+        self._w = None
+
+    def read_previous(self) -> Dict[str, Dict]:
+        """key -> row of an earlier run's CSV (rows without every metric of the study are
+        left out: they would lack a column)."""
+        if not self.csv.is_file():
+            return {}
+        return {r["key"]: r for r in read_rows(self.csv, self.study.metrics) if r["key"]}
+
+    def row_cells(self, row: Dict, point: Point) -> List[str]:
+        a = point.assignments()
+        m = row.get("metrics") or {}
+        return ([str(point.index), row.get("key") or ""] + [_cell(a.get(p)) for p in self.params]
+                + [row.get("status") or "", row.get("error") or ""]
+                + [_cell(m.get(k)) for k in self.study.metrics]
+                + [_cell(row.get("wall_time_s")), row.get("worker") or ""])
+
+    def start(self, rows: Sequence[Dict], points: Sequence[Point]) -> None:
+        self.dir.mkdir(parents=True, exist_ok=True)
+        self._f = self.csv.open("w", newline="")
+        self._w = csv.writer(self._f)
+        self._w.writerow(self.columns)
+        for r in rows:
+            self._w.writerow(self.row_cells(r, points[r["index"]]))
+        self._f.flush()
+
+    def append(self, row: Dict, point: Point) -> None:
+        self._w.writerow(self.row_cells(row, point))
+        self._f.flush()
+
+    def finish(self, rows: Sequence[Dict], points: Sequence[Point], outcome,
+               plot: bool = True) -> List[Path]:
+        if self._f is not None:
+            self._f.close()
+        with self.csv.open("w", newline="") as f:       # in point order
+            w = csv.writer(f)
+            w.writerow(self.columns)
+            for r in rows:
+                w.writerow(self.row_cells(r, points[r["index"]]))
+        st = self.study
+        doc = {
+            "study": st.name, "description": st.description,
+            "source": str(st.source) if st.source else None, "scenario": st.scenario,
+            "mode": st.mode, "metrics": list(st.metrics),
+            "sampling": {"method": st.method, "samples": st.samples, "seed": st.seed},
+            "parameters": [_axis_doc(a) for a in st.axes],
+            "points": len(points),
+            "counts": {s: sum(1 for r in rows if r.get("status") == s)
+                       for s in ("completed", "failed", "outside-bounds", "error")},
+            "reused": outcome.reused, "interrupted": outcome.interrupted,
+            "elapsed_s": outcome.elapsed_s, "workers": outcome.workers,
+            "rows": [{"point": r["index"], "key": r.get("key"),
+                      "parameters": points[r["index"]].assignments(),
+                      "status": r.get("status"), "error": r.get("error"),
+                      "metrics": {k: (r.get("metrics") or {}).get(k) for k in st.metrics},
+                      "wall_time_s": r.get("wall_time_s"), "worker": r.get("worker")}
+                     for r in rows],
+        }
+        self.json.write_text(json.dumps(_clean(doc), indent=2) + "\n")
+        paths = [self.csv, self.json]
+        if plot and any(r.get("status") != "error" for r in rows):
+            paths.append(plot_study(st, rows, points, self.dir / f"{st.name}.png"))
+        return paths
+
+
+def _axis_doc(a) -> Dict:
+    if a.is_range:
+        return {"name": a.name, "min": a.min, "max": a.max, "scale": a.scale}
+    return {"name": a.name, "values": list(a.values)}
+
+
+def read_rows(path, metrics: Sequence[str]) -> List[Dict]:
+    """The rows of a study CSV (values typed back), as run_study keeps them."""
+    with Path(path).open(newline="") as f:
+        reader = csv.DictReader(f)
+        header = reader.fieldnames or []
+        if any(m not in header for m in metrics) or "key" not in header:
+            return []
+        out = []
+        for r in reader:
+            out.append({"index": int(r["point"]), "key": r["key"], "status": r["status"],
+                        "error": r["error"] or None,
+                        "metrics": {m: _parse(r[m]) for m in metrics},
+                        "wall_time_s": _parse(r.get("point_wall_s", "")),
+                        "worker": r.get("worker", "")})
+        return out
+
+
+def write_point(study: Study, out_dir, index: int, record) -> List[Path]:
+    """DIR/NAME/points/NAME-NNNN.csv and .json (compare mode: also .compare.json)."""
+    from .. import fidelity
+    from ..results import write_csv, write_json
+    d = Path(out_dir) / study.name / "points"
+    if isinstance(record, fidelity.Comparison):
+        name = record.scenario.name
+        paths = fidelity.write(record, d, plot_figure=False)
+        paths.append(write_csv(record.cosim, d / f"{name}.csv"))
+        return paths
+    result, m, failed = record
+    name = result.scenario.name
+    return [write_csv(result, d / f"{name}.csv"), write_json(result, m, d / f"{name}.json", failed)]
+
+
+# ---------------------------------------------------------------------------- figure
+_UNIT_OF = {"max_force_difference": "N", "max_position_difference": "m",
+            "max_deflection_difference": "rad", "force_bound": "N", "position_bound": "m",
+            "reference_wall_time_s": "s", "reference_rhs_per_step": "1", "t_end": "s",
+            "contact_lost_at": "s"}
+
+
+def _display(metric: str):
+    """(label, scale) of a metric on the figure."""
+    from ..metrics import UNITS
+    unit = UNITS.get(metric) or _UNIT_OF.get(metric.replace("whole_run_", ""), "")
+    if unit == "m":
+        return f"{metric} [mm]", 1e3
+    if unit == "N" and "difference" in metric:
+        return f"{metric} [mN]", 1e3
+    return (f"{metric} [{unit}]" if unit and unit != "1" else metric), 1.0
+
+
+def _coord(axis, value):
+    """The axis coordinate of a value: a case is drawn at its first assignment's value."""
+    if isinstance(value, dict):
+        return next(iter(value.values()))
+    return value
+
+
+def _numeric(vals) -> bool:
+    return all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in vals)
+
+
+def _axis_label(axis) -> str:
+    if axis.is_cases:
+        return next(iter(axis.values[0]))
+    return axis.name
+
+
+def _fmt(v) -> str:
+    if isinstance(v, float):
+        return f"{v:.3g}"
+    return str(v)
+
+
+def plot_study(study: Study, rows: Sequence[Dict], points: Sequence[Point], path) -> Path:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    axes = list(study.axes)
+    coords = {a.name: [_coord(a, dict(p.values)[a.name]) for p in points] for a in axes}
+    numeric = [a for a in axes if _numeric(coords[a.name])]
+    by_name = {a.name: a for a in axes}
+    fx, fy = study.figure_axes
+    x = by_name[fx] if fx else (numeric[0] if numeric else axes[0])
+    rest = [a for a in axes if a is not x]
+    y = by_name[fy] if fy else next((a for a in numeric if a is not x), None)
+    if y is None and len(rest) >= 1 and not fx and not numeric:
+        y = None
+    if len(axes) == 1:
+        y = None
+    groups_axes = [a for a in rest if a is not y]
+    row_of = {r["index"]: r for r in rows}
+    metrics = list(study.metrics)
+
+    def value(i, m):
+        r = row_of.get(i)
+        v = None if r is None else (r.get("metrics") or {}).get(m)
+        return np.nan if v is None else float(v) * _display(m)[1]
+
+    def group_key(i):
+        return tuple(_fmt(coords[a.name][i]) for a in groups_axes)
+
+    groups: Dict[tuple, List[int]] = {}
+    for p in points:
+        groups.setdefault(group_key(p.index), []).append(p.index)
+
+    def glabel(g):
+        return ", ".join(f"{_axis_label(a)} = {v}" for a, v in zip(groups_axes, g))
+
+    def logscale(a):
+        vals = [v for v in coords[a.name] if isinstance(v, (int, float))]
+        return a.scale == "log" or (vals and min(vals) > 0 and max(vals) / min(vals) >= 100)
+
+    title = f"{study.name}: {study.description}" if study.description else study.name
+    if y is None:                                          # lines over one parameter
+        fig, axs = plt.subplots(len(metrics), 1, figsize=(7, 2.6 * len(metrics) + 0.6),
+                                squeeze=False, sharex=True)
+        xnum = x in numeric
+        cats = list(dict.fromkeys(_fmt(v) for v in coords[x.name]))
+        for ax, m in zip(axs[:, 0], metrics):
+            for g, idx in groups.items():
+                xs = [coords[x.name][i] if xnum else cats.index(_fmt(coords[x.name][i]))
+                      for i in idx]
+                order = np.argsort(xs)
+                xv = np.asarray(xs, dtype=float)[order]
+                yv = np.asarray([value(i, m) for i in idx])[order]
+                line, = ax.plot(xv, yv, "o-", ms=4, label=glabel(g) or None)
+                bad = [k for k, i in enumerate(np.asarray(idx)[order])
+                       if row_of.get(int(i), {}).get("status") != "completed"]
+                if bad:
+                    ax.plot(xv[bad], np.where(np.isfinite(yv[bad]), yv[bad], np.nanmin(
+                        yv) if np.isfinite(yv).any() else 0.0), "x", color="r", ms=9, mew=2)
+            ax.set_ylabel(_display(m)[0], fontsize=8)
+            ax.grid(True, alpha=0.3)
+            if xnum and logscale(x):
+                ax.set_xscale("log")
+            if not xnum:
+                ax.set_xticks(range(len(cats)), cats)
+            if groups_axes:
+                ax.legend(fontsize=7)
+        axs[-1, 0].set_xlabel(_axis_label(x))
+        fig.suptitle(title + ("\n(red x: point not completed)" if any(
+            r.get("status") != "completed" for r in rows) else ""), fontsize=9)
+    elif x.is_range or y.is_range:                         # sampled: scatter
+        fig, axs = plt.subplots(1, len(metrics), figsize=(4.2 * len(metrics), 3.8),
+                                squeeze=False)
+        for ax, m in zip(axs[0], metrics):
+            idx = [p.index for p in points]
+            c = np.asarray([value(i, m) for i in idx])
+            sc = ax.scatter([coords[x.name][i] for i in idx], [coords[y.name][i] for i in idx],
+                            c=c, cmap="viridis", s=30)
+            fig.colorbar(sc, ax=ax, label=_display(m)[0])
+            for a, ax_set in ((x, ax.set_xscale), (y, ax.set_yscale)):
+                if logscale(a):
+                    ax_set("log")
+            ax.set_xlabel(_axis_label(x), fontsize=8)
+            ax.set_ylabel(_axis_label(y), fontsize=8)
+        fig.suptitle(title, fontsize=9)
+    else:                                                  # heat maps over two
+        xs = list(dict.fromkeys(coords[x.name]))
+        ys = list(dict.fromkeys(coords[y.name]))
+        if _numeric(xs):
+            xs = sorted(xs)
+        if _numeric(ys):
+            ys = sorted(ys)
+        ng = len(groups)
+        fig, axs = plt.subplots(ng, len(metrics), squeeze=False,
+                                figsize=(max(3.6, 0.9 * len(xs) + 1.8) * len(metrics),
+                                         (0.55 * len(ys) + 1.6) * ng + 0.5))
+        for gi, (g, idx) in enumerate(groups.items()):
+            for mi, m in enumerate(metrics):
+                ax = axs[gi, mi]
+                grid = np.full((len(ys), len(xs)), np.nan)
+                status = {}
+                for i in idx:
+                    cx, cy = xs.index(coords[x.name][i]), ys.index(coords[y.name][i])
+                    grid[cy, cx] = value(i, m)
+                    status[(cy, cx)] = row_of.get(i, {}).get("status")
+                cmap = matplotlib.colormaps["viridis"].copy()
+                cmap.set_bad("0.85")
+                im = ax.imshow(np.ma.masked_invalid(grid), origin="lower", aspect="auto",
+                               cmap=cmap)
+                cb = fig.colorbar(im, ax=ax, label=_display(m)[0], shrink=0.9)
+                cb.formatter.set_useOffset(False)
+                cb.update_ticks()
+                finite = grid[np.isfinite(grid)]
+                mid = (finite.min() + finite.max()) / 2 if finite.size else 0.0
+                for (cy, cx), s in status.items():
+                    v = grid[cy, cx]
+                    text = f"{v:.3g}" if np.isfinite(v) else ""
+                    if s != "completed":
+                        text = (text + "\n" if text else "") + (s or "missing")
+                    ax.text(cx, cy, text, ha="center", va="center", fontsize=7,
+                            color="w" if np.isfinite(v) and v < mid else "k")
+                ax.set_xticks(range(len(xs)), [_fmt(v) for v in xs], fontsize=7)
+                ax.set_yticks(range(len(ys)), [_fmt(v) for v in ys], fontsize=7)
+                ax.set_xlabel(_axis_label(x), fontsize=8)
+                ax.set_ylabel(_axis_label(y), fontsize=8)
+                if groups_axes:
+                    ax.set_title(glabel(g), fontsize=8)
+        fig.suptitle(title, fontsize=9)
+    fig.tight_layout()
+    path = Path(path)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path

@@ -1,0 +1,206 @@
+"""One point of a study, as a worker runs it: its FMUs from bytes, the run, one row.
+
+:class:`Task` is what travels to a worker: the point's resolved scenario (variations
+applied, FMUs named as in the scenario), the content hash of each instance's FMU and the
+mode. The FMU files travel apart, once per worker, as bytes (cosim.sweep.driver scatters
+them); :func:`local_fmu` writes each to a temporary folder of the worker process the first
+time its hash is seen, so each worker process unpacks and loads each FMU once (cosim.fmi
+extracts a file once per process, pythonfmu imports its modules once), however many points
+it runs. No shared filesystem and no build folder are needed on the worker.
+
+:func:`run_point` never raises: a point that cannot be set up, whose run fails or diverges,
+or that breaks its bounds is a row with its status and error, like any other.
+"""
+from __future__ import annotations
+
+import atexit
+import dataclasses
+import hashlib
+import os
+import shutil
+import socket
+import tempfile
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Dict, Mapping, Optional, Tuple
+
+__all__ = ["Task", "run_point", "local_fmu", "point_key", "STATUSES", "FINISHED"]
+
+#: completed: ran to the stop time (check: within [expect]; compare: within the bounds);
+#: failed: the run stopped early (an FMU error, a non-finite output, divergence);
+#: outside-bounds: ran, but broke [expect] (check) or the fidelity bounds (compare);
+#: error: the point could not be set up (or its worker died)
+STATUSES = ("completed", "failed", "outside-bounds", "error")
+#: statuses a rerun keeps (an error may be passing, e.g. a worker lost: it is run again)
+FINISHED = ("completed", "failed", "outside-bounds")
+
+
+@dataclass(frozen=True)
+class Task:
+    index: int
+    key: str                               # hash of the point's inputs (point_key)
+    scenario: Any                          # cosim.scenario.Scenario, variations applied
+    fmus: Tuple[Tuple[str, str, str], ...]  # (instance, FMU content hash, file name)
+    mode: str = "run"                      # run, check, compare
+    compare: Tuple[Tuple[str, Any], ...] = ()
+    keep_record: bool = False              # return the run itself (per-point files)
+
+
+def point_key(scenario, mode: str, compare: Mapping, fmu_hashes: Mapping[str, str]) -> str:
+    """Hash of everything a point's result depends on: the resolved scenario's content (not
+    its file's path), the mode and its options, and the content of each FMU."""
+    sc = dataclasses.replace(scenario, source=None)
+    text = repr((sc, mode, sorted(compare.items()), sorted(fmu_hashes.items())))
+    return hashlib.sha256(text.encode()).hexdigest()[:20]
+
+
+def file_hash(path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for chunk in iter(lambda: f.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()
+
+
+# ---------------------------------------------------------------------------- worker cache
+_CACHE: Dict[str, Path] = {}     # FMU content hash -> its file in this process's folder
+_ROOT: Optional[Path] = None
+
+
+def _root() -> Path:
+    global _ROOT
+    if _ROOT is None or not _ROOT.is_dir():
+        _ROOT = Path(tempfile.mkdtemp(prefix=f"cosim-sweep-fmus-{os.getpid()}-"))
+        atexit.register(_leave, _in_worker())
+    return _ROOT
+
+
+def _in_worker() -> bool:
+    try:
+        from distributed import get_worker
+        get_worker()
+        return True
+    except (ImportError, ValueError):
+        return False
+
+
+def _leave(worker: bool) -> None:
+    """At exit: remove the unpacked FMUs; a worker process then leaves at once. Its
+    interpreter would otherwise tear down the PythonFMU binaries it loaded, which can abort
+    the process ('free(): corrupted unsorted chunks'; README, 'Using the FMUs') after all
+    its work is done."""
+    from .. import fmi
+    if _ROOT is not None:
+        shutil.rmtree(_ROOT, ignore_errors=True)
+    fmi._remove_unzipped()
+    if worker:
+        import sys
+        for stream in (sys.stdout, sys.stderr):
+            try:
+                stream.flush()
+            except Exception:  # noqa: BLE001 - leaving anyway
+                pass
+        os._exit(0)
+
+
+def local_fmu(digest: str, name: str, data) -> Path:
+    """This process's copy of the FMU whose content hash is `digest` (written from `data`,
+    its bytes, the first time). The file keeps its name, as the model's file name."""
+    p = _CACHE.get(digest)
+    if p is not None and p.is_file():
+        return p
+    d = _root() / digest[:16]
+    d.mkdir(parents=True, exist_ok=True)
+    p = d / name
+    tmp = d / f".{name}.part"
+    tmp.write_bytes(bytes(data))
+    if hashlib.sha256(tmp.read_bytes()).hexdigest() != digest:
+        raise RuntimeError(f"{name}: the FMU's bytes do not match their hash {digest[:12]}")
+    tmp.replace(p)
+    _CACHE[digest] = p
+    return p
+
+
+def cached_fmus() -> Dict[str, str]:
+    """Hash -> file of the FMUs this process has unpacked (for tests and the benchmark)."""
+    return {k: str(v) for k, v in _CACHE.items()}
+
+
+# ---------------------------------------------------------------------------- one point
+def _one_line(text) -> str:
+    return " ".join(str(text).split())
+
+
+def _localised(sc, task: Task, blobs: Mapping[str, Any]):
+    """The scenario with each instance's FMU the worker's own copy (parameters kept)."""
+    paths = {inst: str(local_fmu(h, name, blobs[h])) for inst, h, name in task.fmus}
+    insts = tuple(dataclasses.replace(i, fmu=paths.get(i.name, i.fmu)) for i in sc.instances)
+    return dataclasses.replace(sc, instances=insts)
+
+
+def _run(task: Task, sc) -> Tuple[str, Optional[str], Dict, Any]:
+    from ..cli import execute
+    result, m, failed, _ = execute(sc, None, plot=False, progress=False)
+    result.scenario = task.scenario           # the study's names, not the worker's paths
+    m = dict(m, t_end=result.t_end)
+    if not result.completed:
+        return "failed", _one_line(result.error), m, (result, m, failed)
+    if task.mode == "check" and failed:
+        return "outside-bounds", "; ".join(_one_line(f) for f in failed), m, (result, m, failed)
+    return "completed", None, m, (result, m, failed if task.mode == "check" else None)
+
+
+def _compare(task: Task, sc) -> Tuple[str, Optional[str], Dict, Any]:
+    from .. import fidelity, metrics as metrics_mod
+    from ..reference import SolverOptions
+    opts = dict(task.compare)
+    options = SolverOptions(opts.get("method", "LSODA"), opts.get("rtol", 1e-6),
+                            opts.get("atol", 1e-9))
+    cmp = fidelity.compare(sc, exact=not opts.get("quantised", False), options=options)
+    run_sc = fidelity.exact_sensors(task.scenario) if not opts.get("quantised", False) \
+        else task.scenario
+    cmp.scenario = cmp.cosim.scenario = cmp.reference.scenario = run_sc
+    m = dict(metrics_mod.compute(cmp.cosim), t_end=cmp.cosim.t_end)
+    for k in ("max_force_difference", "max_position_difference", "max_deflection_difference"):
+        m[k] = cmp.window.get(k)
+        m[f"whole_run_{k}"] = cmp.whole_run.get(k)
+    m["force_bound"] = cmp.bounds["max_force_difference"]
+    m["position_bound"] = cmp.bounds["max_position_difference"]
+    m["reference_wall_time_s"] = cmp.reference.wall_time_s
+    m["reference_rhs_per_step"] = cmp.reference_stats.get("rhs_per_step")
+    failures = cmp.failures()
+    if not cmp.cosim.completed or not cmp.reference.completed:
+        return "failed", "; ".join(_one_line(f) for f in failures), m, cmp
+    if failures:
+        return "outside-bounds", "; ".join(_one_line(f) for f in failures), m, cmp
+    return "completed", None, m, cmp
+
+
+def run_point(task: Task, blobs: Mapping[str, Any]) -> Dict:
+    """Run one point; return its row: index, key, status, error, metrics, wall_time_s,
+    worker, and `record` (the RunResult, or the Comparison, when task.keep_record)."""
+    t0 = time.perf_counter()
+    row: Dict[str, Any] = {"index": task.index, "key": task.key,
+                           "worker": f"{socket.gethostname()}:{os.getpid()}"}
+    record = None
+    try:
+        sc = _localised(task.scenario, task, blobs)
+        if task.mode == "compare":
+            status, error, m, record = _compare(task, sc)
+        else:
+            status, error, m, record = _run(task, sc)
+    except Exception as exc:  # noqa: BLE001 - a point's failure is its row, never the study's
+        from ..build import BuildError
+        from ..fmi import FmuError
+        from ..scenario import ScenarioError
+        status, m = "error", {}
+        if isinstance(exc, (ScenarioError, FmuError, BuildError, ValueError)):
+            error = _one_line(exc)
+        else:
+            error = f"{type(exc).__name__}: {_one_line(exc)}"
+    row.update(status=status, error=error, metrics=m,
+               wall_time_s=time.perf_counter() - t0)
+    if task.keep_record and record is not None:
+        row["record"] = record
+    return row

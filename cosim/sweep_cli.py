@@ -1,0 +1,87 @@
+"""`cosim sweep`: a parameter study on Dask workers (issue 14).
+
+    cosim sweep STUDY.toml|NAME [--out DIR] [--workers N | --scheduler ADDRESS] [--stop T]
+                [--fmus DIR] [--points] [--fresh] [--no-plot] [--quiet]
+
+Runs every point of the study (cosim.sweep.study) on a LocalCluster of N worker processes
+(default: one per core) or on the cluster of a running `dask scheduler`, and writes
+DIR/NAME.csv (one row per point, as they finish), DIR/NAME.json and DIR/NAME.png. Running
+it again resumes: points whose inputs did not change keep their rows. Ctrl-C keeps every
+finished row. Exit status: 0 every point completed; 1 some point failed, broke its bounds
+or could not be set up (its row says why); 2 a problem with the study or its inputs;
+130 interrupted.
+"""
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+__all__ = ["add_parser", "run"]
+
+
+def add_parser(subparsers):
+    p = subparsers.add_parser(
+        "sweep", help="run a parameter study on Dask workers: DIR/NAME.csv, .json, .png",
+        description=__doc__.split("\n\n")[1])
+    p.add_argument("study", metavar="STUDY", help="a study file (.toml) or a shipped study "
+                   "(cosim/studies/)")
+    p.add_argument("--out", "-o", default="results", metavar="DIR",
+                   help="results folder (default: %(default)s)")
+    where = p.add_mutually_exclusive_group()
+    where.add_argument("--workers", "-n", type=int, metavar="N",
+                       help="local worker processes (default: one per core)")
+    where.add_argument("--scheduler", metavar="ADDRESS",
+                       help="run on an existing cluster: its scheduler, e.g. tcp://host:8786")
+    p.add_argument("--stop", type=float, metavar="T",
+                   help="every point's stop time [s] instead of the study's (a shortened study)")
+    p.add_argument("--fmus", metavar="DIR", dest="fmu_dir",
+                   help="take the project FMUs from DIR/<model>.fmu instead of building them")
+    p.add_argument("--points", action="store_true",
+                   help="also write each point's CSV and JSON (DIR/NAME/points/)")
+    p.add_argument("--fresh", action="store_true",
+                   help="run every point again, ignoring the rows of an earlier run")
+    p.add_argument("--no-plot", action="store_true", help="do not write the figure")
+    p.add_argument("--quiet", "-q", action="store_true", help="no progress bar")
+    p.set_defaults(func=run)
+    return p
+
+
+def run(args) -> int:
+    from .cli import EXIT_FAILED, EXIT_OK, EXIT_USAGE
+    from .sweep import driver
+    from .sweep.study import StudyError, resolve
+    if args.workers is not None and args.workers < 1:
+        print(f"cosim sweep: error: --workers {args.workers}: expected at least 1",
+              file=sys.stderr)
+        return EXIT_USAGE
+    if args.stop is not None and not args.stop > 0:
+        print(f"cosim sweep: error: --stop {args.stop:g}: expected a time > 0 s", file=sys.stderr)
+        return EXIT_USAGE
+    try:
+        study = resolve(args.study)
+        outcome = driver.run_study(study, Path(args.out), workers=args.workers,
+                                   scheduler=args.scheduler, stop=args.stop,
+                                   fmu_dir=args.fmu_dir, fresh=args.fresh,
+                                   progress=not args.quiet, plot=not args.no_plot,
+                                   write_points=True if args.points else None)
+    except StudyError as exc:
+        print(f"cosim sweep: error: {' '.join(str(exc).split())}", file=sys.stderr)
+        return EXIT_USAGE
+    except OSError as exc:   # e.g. no scheduler at the address
+        print(f"cosim sweep: error: {' '.join(str(exc).split())}", file=sys.stderr)
+        return EXIT_USAGE
+    n = len(outcome.rows)
+    counts = {s: outcome.count(s) for s in ("completed", "failed", "outside-bounds", "error")}
+    text = ", ".join(f"{v} {k}" for k, v in counts.items() if v)
+    print(f"{study.name}: {n} points ({text}); {outcome.reused} kept from an earlier run; "
+          f"{outcome.elapsed_s:.1f} s on {outcome.workers or 0} worker"
+          f"{'s' * (outcome.workers != 1)}")
+    for r in outcome.rows:
+        if r.get("status") != "completed" and r.get("error"):
+            print(f"  point {r['index']}: {r['status']}: {r['error'][:300]}")
+    print("results: " + ", ".join(str(p) for p in outcome.paths))
+    if outcome.interrupted:
+        print(f"cosim sweep: interrupted; {n} finished rows kept in {outcome.paths[0]}; run "
+              f"it again to resume", file=sys.stderr)
+        return 130
+    return EXIT_OK if counts["completed"] == n else EXIT_FAILED
