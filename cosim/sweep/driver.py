@@ -107,10 +107,13 @@ def prepare(study: Study, *, stop: Optional[float] = None, fmu_dir=None,
 def local_client(workers: Optional[int] = None):
     """A Client of a new LocalCluster: `workers` processes (default: one per core), one
     thread each, no dashboard, quiet logs."""
+    import warnings
     from dask.distributed import Client, LocalCluster
     n = workers or os.cpu_count() or 1
-    cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                           dashboard_address=None, silence_logs=logging.ERROR)
+    with warnings.catch_warnings():   # its HTTP routes move off a taken port 8787: fine here
+        warnings.filterwarnings("ignore", message="Port .* is already in use")
+        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                               dashboard_address=None, silence_logs=logging.ERROR)
     return Client(cluster)
 
 
@@ -165,6 +168,7 @@ def run_study(study: Study, out_dir, *, client=None, workers: Optional[int] = No
     scatter_s = 0.0
     n_workers = 0
     interrupted = False
+    ran = 0
     bar = None
     try:
         if todo:
@@ -195,6 +199,7 @@ def run_study(study: Study, out_dir, *, client=None, workers: Optional[int] = No
                            "metrics": {}, "wall_time_s": None}
                 record = row.pop("record", None)
                 rows[t.index] = row
+                ran += 1
                 table.append(row, prep.points[t.index])
                 if record is not None:
                     output.write_point(study, out, t.index, record)
@@ -218,8 +223,7 @@ def run_study(study: Study, out_dir, *, client=None, workers: Optional[int] = No
                 pass
     elapsed = time.perf_counter() - t0
     ordered = [rows[i] for i in sorted(rows)]
-    outcome = SweepOutcome(ordered, reused, len(ordered) - len([r for r in ordered if r.get("reused")])
-                           - len(prep.errors), interrupted, elapsed, n_workers,
+    outcome = SweepOutcome(ordered, reused, ran, interrupted, elapsed, n_workers,
                            prepare_s=prep.seconds, scatter_s=scatter_s)
     outcome.paths = table.finish(ordered, prep.points, outcome,
                                  plot=plot and study.figure and not interrupted)
