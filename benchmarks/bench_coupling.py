@@ -14,7 +14,8 @@ Parts (the test suite shows the same on shortened runs, tests/test_coupling_*.py
   (1 % of the peak desired force, 0.05 mm), and the reference's cost;
 - sweep: rigid-30s at environment.k_contact = 1e2 .. 1e6 N/m, the same coupling and step,
   nothing tuned: run to the end (stable), largest penetration against F_max / k, and the
-  differences against the reference;
+  differences against the reference; the shipped study coupling-stiffness on the sweep
+  engine (`cosim sweep coupling-stiffness`), its points in parallel;
 - halved: each shipped scenario at a 1 ms communication step (controller still sampling
   at 2 ms) against the 2 ms co-simulation: how much the results move;
 - naive: the contact force held over the step (plant.contact_coupling = "force_hold") on
@@ -99,24 +100,38 @@ def fidelity(args, out, cache):
 
 
 def sweep(args, out, cache):
-    print("\n## sweep: rigid-30s, environment.k_contact, nothing else changed\n")
+    """The shipped study cosim/studies/coupling-stiffness.toml on the sweep engine (cosim
+    sweep: its points in parallel on worker processes; a rerun with --out keeps the points
+    whose inputs did not change)."""
+    import tempfile
+    from cosim.sweep import study as sweep_study
+    from cosim.sweep.driver import run_study
+    print("\n## sweep: rigid-30s, environment.k_contact, nothing else changed "
+          "(cosim sweep coupling-stiffness)\n")
     print(HEADER.replace("| within |", "| within | max penetration (F_max / k) |")
           .replace("|---|---|---|---|---|---|", "|---|---|---|---|---|---|---|"))
+    st = sweep_study.resolve("coupling-stiffness")
+    res = run_study(st, out or Path(tempfile.mkdtemp(prefix="bench_coupling_")),
+                    stop=args.stop, fmu_dir=args.fmus, progress=False, plot=out is not None,
+                    write_points=out is not None)
     rows = {}
-    for k in STIFFNESSES:
-        sc = _scenario("rigid-30s", args.stop, **{"environment.k_contact": k})
-        sc = dataclasses.replace(sc, name=f"rigid-30s-k{k:.0e}")
-        c = F.compare(sc, fmu_dir=args.fmus)
-        r = _row(c)
-        pen = float(max(c.cosim.column("environment.penetration")))
-        fmax = float(max(c.cosim.column("environment.force_normal")))
-        r.update(completed=c.cosim.completed, max_penetration=pen, max_force=fmax,
-                 static_penetration=fmax / k)
+    for point, row in zip(st.points(), res.rows):
+        k = point.assignments()["environment.k_contact"]
+        m = row.get("metrics") or {}
+        if row["status"] == "error":
+            print(f"| {k:.0e} N/m | error: {row['error']} |")
+            continue
+        r = {key: m.get(key) for key in ("max_force_difference", "max_position_difference",
+                                         "max_deflection_difference", "force_bound")}
+        r.update(position_bound=F.POSITION_BOUND, passed=row["status"] == "completed",
+                 failures=[row["error"]] if row.get("error") else [],
+                 completed=row["status"] != "failed", max_penetration=m.get("max_penetration"),
+                 max_force=m.get("max_force_actual"),
+                 static_penetration=m.get("max_force_actual") / k,
+                 reference_wall_s=m.get("reference_wall_time_s"))
         rows[f"{k:.0e}"] = r
-        print(_line(f"{k:.0e} N/m", r) + f" {pen * 1e6:.4g} um ({fmax / k * 1e6:.4g} um) |",
-              flush=True)
-        if args.out:
-            F.write(c, out)
+        print(_line(f"{k:.0e} N/m", r) + f" {r['max_penetration'] * 1e6:.4g} um "
+              f"({r['static_penetration'] * 1e6:.4g} um) |", flush=True)
     return rows
 
 

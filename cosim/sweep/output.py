@@ -312,13 +312,18 @@ def plot_study(study: Study, rows: Sequence[Dict], points: Sequence[Point], path
             xs = sorted(xs)
         if _numeric(ys):
             ys = sorted(ys)
-        ng = len(groups)
-        fig, axs = plt.subplots(ng, len(metrics), squeeze=False,
-                                figsize=(max(3.6, 0.9 * len(xs) + 1.8) * len(metrics),
-                                         (0.55 * len(ys) + 1.6) * ng + 0.5))
+        ng, nm = len(groups), len(metrics)
+        # one row of maps per group; a single group wraps its maps three to a row
+        ncols = nm if ng > 1 else min(3, nm)
+        nrows = ng if ng > 1 else -(-nm // ncols)
+        fig, axs = plt.subplots(nrows, ncols, squeeze=False,
+                                figsize=(max(3.4, 0.75 * len(xs) + 1.9) * ncols,
+                                         (0.5 * len(ys) + 1.7) * nrows + 0.5))
+        for a in axs.flat[ng * nm:]:
+            a.set_visible(False)
         for gi, (g, idx) in enumerate(groups.items()):
             for mi, m in enumerate(metrics):
-                ax = axs[gi, mi]
+                ax = axs.flat[gi * nm + mi]
                 grid = np.full((len(ys), len(xs)), np.nan)
                 status = {}
                 for i in idx:

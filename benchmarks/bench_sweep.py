@@ -1,0 +1,215 @@
+"""Throughput of `cosim sweep` against one process, and its scheduling and shipping cost.
+
+    python benchmarks/bench_sweep.py                  # 8 rigid-30s points, 2 workers, 3 repeats
+    python benchmarks/bench_sweep.py --points 12 --workers 2 --repeats 5 --out results/bench
+
+A study of `--points` full rigid-30s runs (controller.force_max from 0.25 to 0.32 N, so
+every point is its own run) is run
+
+- in one process, one point after the other (cosim.cli.execute, the FMUs loaded once):
+  the baseline;
+- on a LocalCluster of N worker processes (the default of `cosim sweep`);
+- on an external cluster: a `dask scheduler` and `dask worker --nworkers N` started here on
+  the loopback, each in a folder of its own.
+
+Per configuration (medians over the repeats): the wall time of the study from the first
+submission to the last row (cluster start-up apart), the throughput ratio against the
+baseline (target >= 0.8 N), and the cost per point of scheduling and shipping, measured
+two ways: (a) the workers' time not spent inside a point, N x wall - sum of the points'
+own times, per point; (b) the round trip of a task that carries the same FMU futures and
+task data but runs no simulation (submit to result, one at a time). Both against the
+median time of a run. The machine's load average is printed before and after: on a shared
+machine the ratio is depressed by whatever else runs.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import signal
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(REPO))
+
+
+def _study(n: int, stop=None):
+    from cosim.sweep import study as S
+    forces = ", ".join(f"{0.25 + 0.07 * i / max(n - 1, 1):.4f}" for i in range(n))
+    text = (f'name = "bench-sweep"\nscenario = "rigid-30s"\nmode = "run"\n'
+            f'metrics = ["max_force_error", "max_position_error", "wall_time_s"]\n'
+            + (f"stop = {stop}\n" if stop else "")
+            + f'[parameters]\n"controller.force_max" = [{forces}]\n[output]\nfigure = false\n')
+    return S.loads(text, name="bench-sweep")
+
+
+def _noop(task, blobs):
+    """What a point costs besides its run: the task and the FMU futures reach the worker."""
+    return {"index": task.index, "n": sum(len(b) for b in blobs.values())}
+
+
+def baseline(study, fmu_dir):
+    """The points one after the other in this process."""
+    from cosim.cli import execute
+    from cosim.sweep.driver import prepare
+    prep = prepare(study, fmu_dir=fmu_dir)
+    t0 = time.perf_counter()
+    walls = []
+    for task in prep.tasks:
+        a = time.perf_counter()
+        sc = task.scenario
+        res, m, _, _ = execute(sc, None, plot=False, progress=False, fmu_dir=fmu_dir)
+        assert res.completed, res.error
+        walls.append(time.perf_counter() - a)
+    return time.perf_counter() - t0, walls
+
+
+def on_dask(study, client, fmu_dir, out):
+    from cosim.sweep.driver import prepare, run_study
+    res = run_study(study, out, client=client, fmu_dir=fmu_dir, fresh=True, progress=False,
+                    plot=False)
+    assert res.count("completed") == len(res.rows), [r.get("error") for r in res.rows]
+    walls = [r["wall_time_s"] for r in res.rows]
+    n = res.workers
+    idle = (n * res.elapsed_s - sum(walls)) / len(walls)
+    # (b) round trips of tasks that carry what a point carries but run nothing
+    prep = prepare(study, fmu_dir=fmu_dir)
+    futs = {h: client.scatter(prep.blobs[h][1], broadcast=True, hash=False)
+            for h in prep.blobs}
+    trips = []
+    for t in prep.tasks:
+        a = time.perf_counter()
+        client.submit(_noop, t, {h: futs[h] for _, h, _ in t.fmus}, pure=False).result()
+        trips.append(time.perf_counter() - a)
+    return {"elapsed_s": res.elapsed_s, "point_walls": walls, "idle_per_point_s": idle,
+            "roundtrip_s": statistics.median(trips), "workers": n,
+            "prepare_s": res.prepare_s, "scatter_s": res.scatter_s}
+
+
+class External:
+    """`dask scheduler` and `dask worker` on the loopback, in folders of their own."""
+
+    def __init__(self, workers: int):
+        self.dir = Path(tempfile.mkdtemp(prefix="bench_sweep_"))
+        (self.dir / "scheduler").mkdir()
+        (self.dir / "worker").mkdir()
+        self.log = open(self.dir / "dask.log", "w")
+        sf = self.dir / "scheduler" / "scheduler.json"
+        self.procs = [self._start("scheduler", "--host", "127.0.0.1", "--port", "0",
+                                  "--no-dashboard", "--scheduler-file", str(sf),
+                                  cwd=self.dir / "scheduler")]
+        for _ in range(300):
+            if sf.is_file() and sf.stat().st_size:
+                break
+            time.sleep(0.1)
+        self.address = json.loads(sf.read_text())["address"]
+        self.procs.append(self._start("worker", self.address, "--nworkers", str(workers),
+                                      "--nthreads", "1", "--no-dashboard",
+                                      cwd=self.dir / "worker"))
+
+    def _start(self, *args, cwd):
+        return subprocess.Popen([sys.executable, "-m", "dask", *args], cwd=cwd,
+                                stdout=self.log, stderr=subprocess.STDOUT,
+                                start_new_session=True)
+
+    def close(self):
+        for p in reversed(self.procs):
+            if p.poll() is None:
+                os.killpg(p.pid, signal.SIGTERM)
+                try:
+                    p.wait(10)
+                except subprocess.TimeoutExpired:
+                    os.killpg(p.pid, signal.SIGKILL)
+        self.log.close()
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--points", type=int, default=8)
+    ap.add_argument("--workers", type=int, default=os.cpu_count() or 2)
+    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--stop", type=float, help="shorten the runs (default: rigid-30s, 30 s)")
+    ap.add_argument("--fmus", help="prebuilt FMUs (default: build/fmus, built on demand)")
+    ap.add_argument("--out", help="write DIR/bench_sweep.json")
+    args = ap.parse_args(argv)
+    from cosim import build
+    from cosim.sweep.driver import local_client
+    from dask.distributed import Client
+    fmu_dir = Path(args.fmus) if args.fmus else Path(build.DEFAULT_OUT)
+    if not args.fmus:
+        build.ensure_built(out_dir=fmu_dir)
+    study = _study(args.points, args.stop)
+    tmp = Path(tempfile.mkdtemp(prefix="bench_sweep_out_"))
+    load0 = os.getloadavg()
+    print(f"{args.points} points of rigid-30s{f' to {args.stop:g} s' if args.stop else ''}, "
+          f"{args.workers} workers, {args.repeats} repeats, {os.cpu_count()} cores; "
+          f"load average before {load0[0]:.2f} {load0[1]:.2f} {load0[2]:.2f}", flush=True)
+    res = {"baseline": [], "local": [], "external": []}
+    t = time.perf_counter()
+    client = local_client(args.workers)
+    local_start = time.perf_counter() - t
+    ext = External(args.workers)
+    t = time.perf_counter()
+    ext_client = Client(ext.address, timeout="30s")
+    ext_client.wait_for_workers(args.workers, timeout=120)
+    ext_start = time.perf_counter() - t
+    try:
+        on_dask(study, client, fmu_dir, tmp / "warm")       # workers load their FMUs once
+        on_dask(study, ext_client, fmu_dir, tmp / "warm-ext")
+        baseline(_study(1, 0.1), fmu_dir)                   # this process loads them too
+        for r in range(args.repeats):
+            wall, walls = baseline(study, fmu_dir)
+            res["baseline"].append({"elapsed_s": wall, "point_walls": walls})
+            res["local"].append(on_dask(study, client, fmu_dir, tmp / f"l{r}"))
+            res["external"].append(on_dask(study, ext_client, fmu_dir, tmp / f"e{r}"))
+            print(f"  repeat {r + 1}: one process {wall:.2f} s, local "
+                  f"{res['local'][-1]['elapsed_s']:.2f} s, external "
+                  f"{res['external'][-1]['elapsed_s']:.2f} s", flush=True)
+    finally:
+        client.close()
+        client.cluster.close()
+        ext_client.close()
+        ext.close()
+    load1 = os.getloadavg()
+    med = statistics.median
+    base = med(r["elapsed_s"] for r in res["baseline"])
+    run_s = med(w for r in res["baseline"] for w in r["point_walls"])
+    print(f"\nload average after {load1[0]:.2f} {load1[1]:.2f} {load1[2]:.2f}; "
+          f"cluster start-up: local {local_start:.1f} s, external {ext_start:.1f} s (apart)")
+    print(f"\n| configuration | study wall time | throughput vs one process | target | "
+          f"cost per point (a) idle | (b) task round trip | run (median) |\n"
+          f"|---|---|---|---|---|---|---|")
+    print(f"| one process | {base:.2f} s | 1 | | | | {run_s:.3f} s |")
+    summary = {"points": args.points, "workers": args.workers, "repeats": args.repeats,
+               "cores": os.cpu_count(), "load_before": load0, "load_after": load1,
+               "baseline_s": base, "run_s": run_s, "local_startup_s": local_start,
+               "external_startup_s": ext_start, "runs": res}
+    for name in ("local", "external"):
+        wall = med(r["elapsed_s"] for r in res[name])
+        idle = med(r["idle_per_point_s"] for r in res[name])
+        trip = med(r["roundtrip_s"] for r in res[name])
+        prun = med(w for r in res[name] for w in r["point_walls"])
+        ratio = base / wall
+        summary[name] = {"elapsed_s": wall, "ratio": ratio, "idle_per_point_s": idle,
+                         "roundtrip_s": trip, "point_run_s": prun}
+        print(f"| {name} ({args.workers} workers) | {wall:.2f} s | {ratio:.2f} | "
+              f">= {0.8 * args.workers:.1f} | {idle * 1e3:.0f} ms ({idle / run_s:.1%}) | "
+              f"{trip * 1e3:.1f} ms ({trip / run_s:.2%}) | {prun:.3f} s |")
+    if args.out:
+        out = Path(args.out)
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "bench_sweep.json").write_text(json.dumps(summary, indent=2) + "\n")
+        print(f"wrote {out / 'bench_sweep.json'}")
+    sys.stdout.flush()
+    sys.stderr.flush()
+    # this process ran PythonFMU binaries (the baseline): leave without tearing them down
+    os._exit(0)
+
+
+if __name__ == "__main__":
+    main()
