@@ -73,7 +73,8 @@ def run(args) -> int:
     n = len(outcome.rows)
     counts = {s: outcome.count(s) for s in ("completed", "failed", "outside-bounds", "error")}
     text = ", ".join(f"{v} {k}" for k, v in counts.items() if v)
-    print(f"{study.name}: {n} points ({text}); {outcome.reused} kept from an earlier run; "
+    of = f"{n} of {outcome.total}" if n != outcome.total else f"{n}"
+    print(f"{study.name}: {of} points ({text}); {outcome.reused} kept from an earlier run; "
           f"{outcome.elapsed_s:.1f} s on {outcome.workers or 0} worker"
           f"{'s' * (outcome.workers != 1)}")
     for r in outcome.rows:

@@ -237,6 +237,8 @@ def test_interrupted_study_keeps_finished_rows_and_resumes(built_fmus, client, t
 def test_seeded_sampled_study_reproduces_on_the_workers(built_fmus, client, tmp_path):
     from cosim.sweep.driver import run_study
     fmus = built_fmus.path("FlexibleManipulator").parent
+    head = BASE.replace('"t_end"]', '"t_end", "max:environment.force_normal", '
+                        '"min:controller.cond23"]')
     f = _write(tmp_path, "lhs", '''
 [parameters]
 "controller.force_max" = { min = 0.1, max = 0.4 }
@@ -245,7 +247,7 @@ def test_seeded_sampled_study_reproduces_on_the_workers(built_fmus, client, tmp_
 method = "lhs"
 samples = 3
 seed = 11
-''')
+''', head=head)
     a = run_study(S.load(f), tmp_path / "a", client=client, fmu_dir=fmus, progress=False)
     b = run_study(S.load(f), tmp_path / "b", client=client, fmu_dir=fmus, progress=False)
     assert a.ran == b.ran == 3 and a.count("completed") == 3
@@ -254,6 +256,12 @@ seed = 11
             "max_force_error", "max_position_error", "max_force_actual", "t_end"]
     assert [{k: r[k] for k in keep} for r in ra] == [{k: r[k] for k in keep} for r in rb]
     assert (tmp_path / "a" / "lhs.png").is_file()
+    # statistics of signals: the peak normal force is max_force_actual by another road;
+    # the Eq. 23 margin, not in the scenario's [record], was recorded for the study
+    for r in ra:
+        assert float(r["max:environment.force_normal"]) == pytest.approx(
+            float(r["max_force_actual"]), rel=1e-12)
+        assert -10.0 < float(r["min:controller.cond23"]) <= 1.0
 
 
 # ---------------------------------------------------------------------------- external cluster

@@ -26,7 +26,7 @@ from .. import scenario as scenario_mod
 from ..scenario import ScenarioError
 from . import output
 from .point import FINISHED, Task, file_hash, point_key, run_point
-from .study import Point, Study, StudyError
+from .study import SIGNAL_METRIC, Point, Study, StudyError
 
 __all__ = ["Prepared", "prepare", "run_study", "SweepOutcome", "local_client"]
 
@@ -74,6 +74,9 @@ def prepare(study: Study, *, stop: Optional[float] = None, fmu_dir=None,
         opts, params = _assignments(study, p, stop)
         try:
             sc = vary(base, assignments=params, **opts)
+            missing = [v for v in study.signals if sc.record is not None and v not in sc.record]
+            if missing:
+                sc = dataclasses.replace(sc, record=sc.record + tuple(missing))
             fmus = []
             for inst in sc.instances:
                 f = files.get(inst.fmu)
@@ -100,20 +103,32 @@ def prepare(study: Study, *, stop: Optional[float] = None, fmu_dir=None,
             continue
         key = point_key(sc, study.mode, dict(study.compare), {i: h for i, h, _ in fmus})
         sc = dataclasses.replace(sc, name=f"{study.name}-{p.index:04d}")
-        tasks.append(Task(p.index, key, sc, tuple(fmus), study.mode, study.compare, keep))
+        tasks.append(Task(p.index, key, sc, tuple(fmus), study.mode, study.compare, keep,
+                          tuple(m for m in study.metrics if SIGNAL_METRIC.match(m))))
     return Prepared(study, points, tasks, errors, blobs, time.perf_counter() - t0)
 
 
 def local_client(workers: Optional[int] = None):
     """A Client of a new LocalCluster: `workers` processes (default: one per core), one
     thread each, no dashboard, quiet logs."""
+    import signal
+    import threading
     import warnings
     from dask.distributed import Client, LocalCluster
     n = workers or os.cpu_count() or 1
-    with warnings.catch_warnings():   # its HTTP routes move off a taken port 8787: fine here
-        warnings.filterwarnings("ignore", message="Port .* is already in use")
-        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                               dashboard_address=None, silence_logs=logging.ERROR)
+    # The worker processes start with Ctrl-C ignored (a disposition they inherit): it is
+    # for this process, which stops the study and closes them; each would otherwise print
+    # its own traceback.
+    main_thread = threading.current_thread() is threading.main_thread()
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN) if main_thread else None
+    try:
+        with warnings.catch_warnings():   # its HTTP routes move off a taken port 8787: fine
+            warnings.filterwarnings("ignore", message="Port .* is already in use")
+            cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                                   dashboard_address=None, silence_logs=logging.ERROR)
+    finally:
+        if main_thread:
+            signal.signal(signal.SIGINT, previous)
     return Client(cluster)
 
 
@@ -125,6 +140,7 @@ class SweepOutcome:
     interrupted: bool
     elapsed_s: float
     workers: int
+    total: int = 0                       # points in the study
     paths: List[Path] = field(default_factory=list)
     prepare_s: float = 0.0
     scatter_s: float = 0.0
@@ -204,8 +220,8 @@ def run_study(study: Study, out_dir, *, client=None, workers: Optional[int] = No
                 if record is not None:
                     output.write_point(study, out, t.index, record)
                 if bar is not None:
+                    bar.set_postfix_str(output.tally(rows.values()), refresh=False)
                     bar.update(1)
-                    bar.set_postfix_str(output.tally(rows.values()))
                 if on_row is not None:
                     on_row(row)
     except KeyboardInterrupt:
@@ -224,7 +240,7 @@ def run_study(study: Study, out_dir, *, client=None, workers: Optional[int] = No
     elapsed = time.perf_counter() - t0
     ordered = [rows[i] for i in sorted(rows)]
     outcome = SweepOutcome(ordered, reused, ran, interrupted, elapsed, n_workers,
-                           prepare_s=prep.seconds, scatter_s=scatter_s)
+                           total=len(prep.points), prepare_s=prep.seconds, scatter_s=scatter_s)
     outcome.paths = table.finish(ordered, prep.points, outcome,
                                  plot=plot and study.figure and not interrupted)
     return outcome

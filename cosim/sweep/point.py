@@ -45,6 +45,24 @@ class Task:
     mode: str = "run"                      # run, check, compare
     compare: Tuple[Tuple[str, Any], ...] = ()
     keep_record: bool = False              # return the run itself (per-point files)
+    signal_metrics: Tuple[str, ...] = ()   # "max:X", "min:X", "final:X" (cosim.sweep.study)
+
+
+def signal_statistics(result, names) -> Dict[str, Optional[float]]:
+    """max, min or final value of a recorded variable over the run (its finite values;
+    None if it is not recorded or never finite)."""
+    import numpy as np
+    out: Dict[str, Optional[float]] = {}
+    for name in names:
+        stat, _, var = name.partition(":")
+        v = None
+        if var in result.names and len(result.time):
+            col = result.column(var)
+            col = col[np.isfinite(col)]
+            if col.size:
+                v = float({"max": np.max, "min": np.min, "final": lambda c: c[-1]}[stat](col))
+        out[name] = v
+    return out
 
 
 def point_key(scenario, mode: str, compare: Mapping, fmu_hashes: Mapping[str, str]) -> str:
@@ -143,7 +161,7 @@ def _run(task: Task, sc) -> Tuple[str, Optional[str], Dict, Any]:
     from ..cli import execute
     result, m, failed, _ = execute(sc, None, plot=False, progress=False)
     result.scenario = task.scenario           # the study's names, not the worker's paths
-    m = dict(m, t_end=result.t_end)
+    m = dict(m, t_end=result.t_end, **signal_statistics(result, task.signal_metrics))
     if not result.completed:
         return "failed", _one_line(result.error), m, (result, m, failed)
     if task.mode == "check" and failed:
@@ -161,7 +179,8 @@ def _compare(task: Task, sc) -> Tuple[str, Optional[str], Dict, Any]:
     run_sc = fidelity.exact_sensors(task.scenario) if not opts.get("quantised", False) \
         else task.scenario
     cmp.scenario = cmp.cosim.scenario = cmp.reference.scenario = run_sc
-    m = dict(metrics_mod.compute(cmp.cosim), t_end=cmp.cosim.t_end)
+    m = dict(metrics_mod.compute(cmp.cosim), t_end=cmp.cosim.t_end,
+             **signal_statistics(cmp.cosim, task.signal_metrics))
     for k in ("max_force_difference", "max_position_difference", "max_deflection_difference"):
         m[k] = cmp.window.get(k)
         m[f"whole_run_{k}"] = cmp.whole_run.get(k)

@@ -8,7 +8,8 @@ A study is plain data, read and checked here before any point runs; every proble
     scenario = "deformable-15s"        # a shipped scenario, or a .toml path relative to this file
     mode = "run"                       # "run", "check" ([expect] bounds) or "compare"
                                        # (co-simulation against the monolithic reference)
-    metrics = ["max_position_error", "max_force_error"]   # the columns of DIR/NAME.csv
+    metrics = ["max_position_error", "max_force_error"]   # the columns of DIR/NAME.csv;
+                                       # also "max:X", "min:X", "final:X" of a variable X
     stop = 15.0                        # optional: every point's stop time (window clipped)
 
     [parameters]                       # axis name -> its values
@@ -62,7 +63,7 @@ else:  # pragma: no cover
     import tomli as tomllib
 
 __all__ = ["StudyError", "Axis", "Point", "Study", "load", "loads", "MODES", "METHODS",
-           "OPTIONS", "metric_names", "shipped", "STUDY_DIR"]
+           "OPTIONS", "metric_names", "SIGNAL_METRIC", "shipped", "STUDY_DIR"]
 
 STUDY_DIR = Path(__file__).resolve().parent.parent / "studies"
 MODES = ("run", "check", "compare")
@@ -84,8 +85,15 @@ _COMPARE_METRICS = ("max_force_difference", "max_position_difference",
                     "reference_rhs_per_step")
 
 
+#: a statistic of one recorded signal over the whole run (the co-simulation's in compare
+#: mode): "max:controller.cond22b", "min:...", "final:..." (recorded for the study if the
+#: scenario's [record] leaves it out)
+SIGNAL_METRIC = re.compile(r"^(max|min|final):([A-Za-z_][A-Za-z0-9_]*\.[A-Za-z_][A-Za-z0-9_.\[\]]*)$")
+
+
 def metric_names(mode: str) -> Tuple[str, ...]:
-    """The metrics a point of `mode` reports (the names `metrics` may list)."""
+    """The metrics a point of `mode` reports (the names `metrics` may list, besides the
+    statistics of signals, SIGNAL_METRIC)."""
     return _RUN_METRICS + (_COMPARE_METRICS if mode == "compare" else ())
 
 
@@ -157,6 +165,16 @@ class Study:
     @property
     def where(self) -> str:
         return str(self.source) if self.source else f"<study {self.name}>"
+
+    @property
+    def signals(self) -> Tuple[str, ...]:
+        """The recorded variables that signal metrics (max:X, min:X, final:X) need."""
+        out = []
+        for m in self.metrics:
+            hit = SIGNAL_METRIC.match(m)
+            if hit and hit.group(2) not in out:
+                out.append(hit.group(2))
+        return tuple(out)
 
     def points(self) -> List[Point]:
         """Every point, in a fixed order (the same file and seed give the same points)."""
@@ -365,11 +383,11 @@ def loads(text: str, source: Optional[Union[str, Path]] = None, name: Optional[s
     if not isinstance(metrics, list) or not metrics or not all(isinstance(m, str) for m in metrics):
         raise r.fail("metrics", f"expected a non-empty array of metric names, got {metrics!r}")
     for i, m in enumerate(metrics):
-        if m not in known:
+        if m not in known and not SIGNAL_METRIC.match(m):
             close = difflib.get_close_matches(m, known, n=1)
             hint = f"did you mean {close[0]!r}? " if close else ""
             raise r.fail(f"metrics[{i}]", f"{m!r} is not a metric of mode {mode!r}; {hint}"
-                         f"metrics: {', '.join(known)}")
+                         f"metrics: {', '.join(known)}, or max:, min:, final: INSTANCE.VARIABLE")
     stop = r.number(doc, "stop", "stop", positive=True)
 
     pt = r.table(doc, "parameters")
