@@ -74,9 +74,10 @@ def run(args) -> int:
     counts = {s: outcome.count(s) for s in ("completed", "failed", "outside-bounds", "error")}
     text = ", ".join(f"{v} {k}" for k, v in counts.items() if v)
     of = f"{n} of {outcome.total}" if n != outcome.total else f"{n}"
+    where = (f"{outcome.ran} run in {outcome.elapsed_s:.1f} s on {outcome.workers} worker"
+             f"{'s' * (outcome.workers != 1)}") if outcome.ran else "nothing to run"
     print(f"{study.name}: {of} points ({text}); {outcome.reused} kept from an earlier run; "
-          f"{outcome.elapsed_s:.1f} s on {outcome.workers or 0} worker"
-          f"{'s' * (outcome.workers != 1)}")
+          f"{where}")
     for r in outcome.rows:
         if r.get("status") != "completed" and r.get("error"):
             print(f"  point {r['index']}: {r['status']}: {r['error'][:300]}")

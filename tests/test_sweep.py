@@ -317,7 +317,8 @@ def test_study_on_an_external_scheduler_and_workers_in_other_folders(built_fmus,
                             str(run_dir / "out"), "--scheduler", address, "--fmus", str(fmus),
                             "--quiet"], cwd=run_dir, capture_output=True, text=True, timeout=180)
         assert r.returncode == 0, r.stdout + r.stderr
-        assert "ext: 4 points (4 completed)" in r.stdout and "on 2 workers" in r.stdout
+        assert "ext: 4 points (4 completed)" in r.stdout and "4 run in" in r.stdout
+        assert "on 2 workers" in r.stdout
         rows = _rows(run_dir / "out" / "ext.csv")
         assert [r["status"] for r in rows] == ["completed"] * 4
         assert len({r["worker"] for r in rows}) == 2

@@ -6,7 +6,8 @@ which a rerun compares), the parameters (cases flattened into their assignments)
 cosim.fidelity name them; ``wall_time_s`` is the run's stepping), ``point_wall_s`` (the
 whole point on its worker, set-up included) and ``worker``. Rows are appended as points finish and the file is rewritten in point order at
 the end. DIR/NAME.json holds the same rows with the study's facts (mode, sampling, counts,
-elapsed time, workers). The figure draws each metric over the varied parameters: lines over
+this run's elapsed time, points run and workers; points_wall_s, the points' own times
+summed, kept rows included). The figure draws each metric over the varied parameters: lines over
 one parameter (one line per value of the others), heat maps over two (one row of maps per
 value of the others), a scatter for sampled ranges; failed points are marked.
 """
@@ -126,6 +127,8 @@ class Table:
                        for s in ("completed", "failed", "outside-bounds", "error")},
             "reused": outcome.reused, "interrupted": outcome.interrupted,
             "elapsed_s": outcome.elapsed_s, "workers": outcome.workers,
+            "ran": outcome.ran,
+            "points_wall_s": sum(r.get("wall_time_s") or 0.0 for r in rows),
             "rows": [{"point": r["index"], "key": r.get("key"),
                       "parameters": points[r["index"]].assignments(),
                       "status": r.get("status"), "error": r.get("error"),
@@ -239,7 +242,7 @@ def plot_study(study: Study, rows: Sequence[Dict], points: Sequence[Point], path
         y = None
     groups_axes = [a for a in rest if a is not y]
     row_of = {r["index"]: r for r in rows}
-    metrics = list(study.metrics)
+    metrics = list(study.figure_metrics or study.metrics)
 
     def value(i, m):
         r = row_of.get(i)
@@ -332,13 +335,15 @@ def plot_study(study: Study, rows: Sequence[Dict], points: Sequence[Point], path
                     status[(cy, cx)] = row_of.get(i, {}).get("status")
                 cmap = matplotlib.colormaps["viridis"].copy()
                 cmap.set_bad("0.85")
+                allv = np.asarray([value(i, m) for i in row_of])   # one scale per metric
+                allv = allv[np.isfinite(allv)]
+                lim = (allv.min(), allv.max()) if allv.size else (None, None)
                 im = ax.imshow(np.ma.masked_invalid(grid), origin="lower", aspect="auto",
-                               cmap=cmap)
+                               cmap=cmap, vmin=lim[0], vmax=lim[1])
                 cb = fig.colorbar(im, ax=ax, label=_display(m)[0], shrink=0.9)
                 cb.formatter.set_useOffset(False)
                 cb.update_ticks()
-                finite = grid[np.isfinite(grid)]
-                mid = (finite.min() + finite.max()) / 2 if finite.size else 0.0
+                mid = (lim[0] + lim[1]) / 2 if allv.size else 0.0
                 for (cy, cx), s in status.items():
                     v = grid[cy, cx]
                     text = f"{v:.3g}" if np.isfinite(v) else ""

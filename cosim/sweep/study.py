@@ -39,6 +39,7 @@ A study is plain data, read and checked here before any point runs; every proble
     figure = true                      # DIR/NAME.png: lines for one axis, heat maps for two
     x = "environment.youngs_modulus"   # optional: the figure's axes (default: the first
     y = "controller.force_max"         # two numeric axes)
+    metrics = ["max_position_error"]   # optional: the metrics drawn (default: all)
 
 A parameter name is any ``--set`` name (``INSTANCE.PARAMETER``) or one of the options
 ``environment`` (rigid, deformable, nonuniform or a .fmu path, relative to this file),
@@ -161,6 +162,7 @@ class Study:
     write_points: bool = False
     figure: bool = True
     figure_axes: Tuple[Optional[str], Optional[str]] = (None, None)
+    figure_metrics: Tuple[str, ...] = ()     # default: every metric
 
     @property
     def where(self) -> str:
@@ -431,7 +433,12 @@ def loads(text: str, source: Optional[Union[str, Path]] = None, name: Optional[s
         r.boolean(ct, "quantised", "compare.quantised", False)
 
     ot = r.table(doc, "output")
-    r.unknown(ot, ("points", "figure", "x", "y"), "output")
+    r.unknown(ot, ("points", "figure", "x", "y", "metrics"), "output")
+    fig_metrics = ot.get("metrics", list(metrics))
+    if not isinstance(fig_metrics, list) or not fig_metrics or any(
+            m not in metrics for m in fig_metrics):
+        raise r.fail("output.metrics", f"expected a non-empty array of the study's metrics "
+                     f"({', '.join(metrics)}), got {fig_metrics!r}")
     columns = [a.name for a in axes]
     fig_axes = []
     for k in ("x", "y"):
@@ -446,7 +453,7 @@ def loads(text: str, source: Optional[Union[str, Path]] = None, name: Optional[s
                   samples=samples, seed=seed, compare=tuple(ct.items()),
                   write_points=r.boolean(ot, "points", "output.points", False),
                   figure=r.boolean(ot, "figure", "output.figure", True),
-                  figure_axes=tuple(fig_axes))
+                  figure_axes=tuple(fig_axes), figure_metrics=tuple(fig_metrics))
     return study
 
 

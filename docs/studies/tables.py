@@ -78,6 +78,16 @@ def scheme_stiffness_speed() -> str:
                 cell = r["status"]
             cells.append(cell)
         out.append(f"| {scheme}, {dur:g} s | " + " | ".join(cells) + " |")
+    out += ["", "The kinematic stability margins of Eqs. 22-23 (the controller's worst case over "
+            "unit joint errors, >= 0: satisfied), lowest over each run, range over the "
+            "scheme's points:\n", "| scheme | min cond22b | min cond23 |", "|---|---|---|"]
+    for scheme in dict.fromkeys(s for s, _ in keyed):
+        mine = [r for r in rows if r["parameters"]["controller.scheme"] == scheme]
+        cells = []
+        for k in ("min:controller.cond22b", "min:controller.cond23"):
+            v = [r["metrics"][k] for r in mine if r["metrics"].get(k) is not None]
+            cells.append(f"{min(v):.3g} .. {max(v):.3g}")
+        out.append(f"| {scheme} | " + " | ".join(cells) + " |")
     return "\n".join(out) + "\n"
 
 
