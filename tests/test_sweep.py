@@ -327,3 +327,33 @@ def test_study_on_an_external_scheduler_and_workers_in_other_folders(built_fmus,
         for p in reversed(procs):
             _stop(p)
         log.close()
+
+
+@pytest.mark.fmu
+def test_compare_mode_points_run_the_monolithic_reference_on_the_workers(built_fmus, client,
+                                                                        tmp_path):
+    from cosim.sweep.driver import run_study
+    fmus = built_fmus.path("FlexibleManipulator").parent
+    head = '''name = "cmp"
+scenario = "rigid-30s"
+mode = "compare"
+stop = 0.2
+metrics = ["max_force_difference", "max_position_difference", "force_bound",
+           "reference_wall_time_s", "reference_rhs_per_step"]
+'''
+    f = _write(tmp_path, "cmp", '[parameters]\n"environment.k_contact" = [1e3, 1e5]\n', head=head)
+    res = run_study(S.load(f), tmp_path / "out", client=client, fmu_dir=fmus, progress=False,
+                    plot=False, write_points=True)
+    # over 0.2 s the desired force is the 10 mN preload, so the force bound is 0.1 mN and
+    # the first touch exceeds it (cosim compare says the same): a row apart, with the reason
+    for r in res.rows:
+        m = r["metrics"]
+        assert r["status"] == "outside-bounds" and r["error"].startswith("max_force_difference")
+        assert m["force_bound"] == pytest.approx(1e-4)
+        assert m["force_bound"] <= m["max_force_difference"] < 0.02
+        assert 0.0 <= m["max_position_difference"] < 5e-5
+        assert m["reference_wall_time_s"] > 0 and m["reference_rhs_per_step"] > 1
+    doc = json.loads((tmp_path / "out" / "cmp" / "points" / "cmp-0001.compare.json").read_text())
+    assert doc["sensors"] == "exact" and doc["passed"] is False
+    assert doc["parameters"]["environment"]["k_contact"] == 1e5
+    assert doc["max_force_difference"] == res.rows[1]["metrics"]["max_force_difference"]
