@@ -255,6 +255,8 @@ seed = 11
     keep = ["key", "controller.force_max", "environment.k_contact", "status",
             "max_force_error", "max_position_error", "max_force_actual", "t_end"]
     assert [{k: r[k] for k in keep} for r in ra] == [{k: r[k] for k in keep} for r in rb]
+    # ... from two runs, not one result served twice
+    assert [r["point_wall_s"] for r in ra] != [r["point_wall_s"] for r in rb]
     assert (tmp_path / "a" / "lhs.png").is_file()
     # statistics of signals: the peak normal force is max_force_actual by another road;
     # the Eq. 23 margin, not in the scenario's [record], was recorded for the study

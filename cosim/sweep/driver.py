@@ -18,6 +18,7 @@ import dataclasses
 import logging
 import os
 import time
+import uuid
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Dict, List, Optional, Tuple
@@ -201,8 +202,11 @@ def run_study(study: Study, out_dir, *, client=None, workers: Optional[int] = No
                 bar = tqdm(total=len(prep.points), initial=len(rows), unit="pt",
                            desc=study.name, dynamic_ncols=True)
                 bar.set_postfix_str(output.tally(rows.values()))
+            # a key of its own per submission: a point submitted again (a rerun with
+            # --fresh on the same cluster) runs again instead of taking a held result
+            run = uuid.uuid4().hex[:8]
             futs = [client.submit(run_point, t, {h: futures_of[h] for _, h, _ in t.fmus},
-                                  key=f"point-{study.name}-{t.index}-{t.key}", pure=False)
+                                  key=f"point-{study.name}-{t.index}-{run}", pure=False)
                     for t in todo]
             task_of = {f.key: t for f, t in zip(futs, todo)}
             for fut in as_completed(futs):
