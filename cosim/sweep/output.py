@@ -358,7 +358,7 @@ def plot_study(study: Study, rows: Sequence[Dict], points: Sequence[Point], path
                 if groups_axes:
                     ax.set_title(glabel(g), fontsize=8)
         fig.suptitle(title, fontsize=9)
-    fig.tight_layout()
+    fig.tight_layout(rect=(0, 0, 1, 0.96))
     path = Path(path)
     fig.savefig(path, dpi=110)
     plt.close(fig)

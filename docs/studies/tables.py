@@ -108,6 +108,8 @@ def coupling_stiffness() -> str:
                    f"{_v(r, 'max_position_difference', 1e3, '{:.2g}')} mm | "
                    f"{_v(r, 'max_deflection_difference', 1e3)} mrad | "
                    f"{_v(r, 'reference_wall_time_s', 1, '{:.0f}')} s |")
+    out.append(f"\nThe five points' own times summed: {doc['points_wall_s']:.0f} s; the longest "
+               f"point: {max(r['wall_time_s'] for r in doc['rows']):.0f} s.")
     return "\n".join(out) + "\n"
 
 
