@@ -69,6 +69,30 @@ def baseline(study, fmu_dir):
     return time.perf_counter() - t0, walls
 
 
+def _pool_init():
+    import atexit
+    atexit.register(os._exit, 0)    # leave without tearing down the PythonFMU binaries
+
+
+def _bare_point(scenario, fmu_dir):
+    from cosim.cli import execute
+    a = time.perf_counter()
+    res, _, _, _ = execute(scenario, None, plot=False, progress=False, fmu_dir=fmu_dir)
+    return res.completed, time.perf_counter() - a
+
+
+def ceiling(study, fmu_dir, workers, pool):
+    """The same points on N plain processes at once, no Dask (a process pool whose
+    processes have loaded the FMUs already): what this machine allows, whatever the engine."""
+    from cosim.sweep.driver import prepare
+    prep = prepare(study, fmu_dir=fmu_dir)
+    t0 = time.perf_counter()
+    out = list(pool.map(_bare_point, [t.scenario for t in prep.tasks],
+                        [fmu_dir] * len(prep.tasks)))
+    assert all(ok for ok, _ in out)
+    return {"elapsed_s": time.perf_counter() - t0, "point_walls": [w for _, w in out]}
+
+
 def on_dask(study, client, fmu_dir, out):
     from cosim.sweep.driver import prepare, run_study
     res = run_study(study, out, client=client, fmu_dir=fmu_dir, fresh=True, progress=False,
@@ -149,7 +173,11 @@ def main(argv=None) -> int:
     print(f"{args.points} points of rigid-30s{f' to {args.stop:g} s' if args.stop else ''}, "
           f"{args.workers} workers, {args.repeats} repeats, {os.cpu_count()} cores; "
           f"load average before {load0[0]:.2f} {load0[1]:.2f} {load0[2]:.2f}", flush=True)
-    res = {"baseline": [], "local": [], "external": []}
+    res = {"baseline": [], "local": [], "external": [], "ceiling": []}
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+    pool = ProcessPoolExecutor(args.workers, mp_context=multiprocessing.get_context("spawn"),
+                               initializer=_pool_init)
     t = time.perf_counter()
     client = local_client(args.workers)
     local_start = time.perf_counter() - t
@@ -162,15 +190,19 @@ def main(argv=None) -> int:
         on_dask(study, client, fmu_dir, tmp / "warm")       # workers load their FMUs once
         on_dask(study, ext_client, fmu_dir, tmp / "warm-ext")
         baseline(_study(1, 0.1), fmu_dir)                   # this process loads them too
+        ceiling(_study(args.workers, 0.1), fmu_dir, args.workers, pool)   # and the pool's
         for r in range(args.repeats):
             wall, walls = baseline(study, fmu_dir)
             res["baseline"].append({"elapsed_s": wall, "point_walls": walls})
             res["local"].append(on_dask(study, client, fmu_dir, tmp / f"l{r}"))
             res["external"].append(on_dask(study, ext_client, fmu_dir, tmp / f"e{r}"))
+            res["ceiling"].append(ceiling(study, fmu_dir, args.workers, pool))
             print(f"  repeat {r + 1}: one process {wall:.2f} s, local "
                   f"{res['local'][-1]['elapsed_s']:.2f} s, external "
-                  f"{res['external'][-1]['elapsed_s']:.2f} s", flush=True)
+                  f"{res['external'][-1]['elapsed_s']:.2f} s, {args.workers} plain processes "
+                  f"{res['ceiling'][-1]['elapsed_s']:.2f} s", flush=True)
     finally:
+        pool.shutdown(cancel_futures=True)
         client.close()
         client.cluster.close()
         ext_client.close()
@@ -185,10 +217,15 @@ def main(argv=None) -> int:
           f"cost per point (a) idle | (b) task round trip | run (median) |\n"
           f"|---|---|---|---|---|---|---|")
     print(f"| one process | {base:.2f} s | 1 | | | | {run_s:.3f} s |")
+    cwall = med(r["elapsed_s"] for r in res["ceiling"])
+    crun = med(w for r in res["ceiling"] for w in r["point_walls"])
+    print(f"| {args.workers} plain processes, no Dask (the machine's ceiling) | {cwall:.2f} s | "
+          f"{base / cwall:.2f} | | | | {crun:.3f} s |")
     summary = {"points": args.points, "workers": args.workers, "repeats": args.repeats,
                "cores": os.cpu_count(), "load_before": load0, "load_after": load1,
                "baseline_s": base, "run_s": run_s, "local_startup_s": local_start,
-               "external_startup_s": ext_start, "runs": res}
+               "external_startup_s": ext_start, "runs": res,
+               "ceiling": {"elapsed_s": cwall, "ratio": base / cwall, "point_run_s": crun}}
     for name in ("local", "external"):
         wall = med(r["elapsed_s"] for r in res[name])
         idle = med(r["idle_per_point_s"] for r in res[name])
@@ -200,6 +237,9 @@ def main(argv=None) -> int:
         print(f"| {name} ({args.workers} workers) | {wall:.2f} s | {ratio:.2f} | "
               f">= {0.8 * args.workers:.1f} | {idle * 1e3:.0f} ms ({idle / run_s:.1%}) | "
               f"{trip * 1e3:.1f} ms ({trip / run_s:.2%}) | {prun:.3f} s |")
+    print(f"\nDask against the plain processes: local {summary['ceiling']['elapsed_s'] / summary['local']['elapsed_s']:.2f}, "
+          f"external {summary['ceiling']['elapsed_s'] / summary['external']['elapsed_s']:.2f} "
+          f"of their throughput")
     if args.out:
         out = Path(args.out)
         out.mkdir(parents=True, exist_ok=True)
