@@ -96,7 +96,7 @@ def coupling_stiffness() -> str:
     out = ["| `environment.k_contact` | status | max penetration (F_max / k) | "
            "max_force_difference | max_position_difference | max_deflection_difference | "
            "reference |", "|---|---|---|---|---|---|---|"]
-    for r in doc["rows"]:
+    for r in sorted(doc["rows"], key=lambda r: r["parameters"]["environment.k_contact"]):
         k = r["parameters"]["environment.k_contact"]
         m = r.get("metrics") or {}
         if r["status"] == "error":
