@@ -244,6 +244,18 @@ def cmd_list(args) -> int:
             print(f"  {name:18s} {sc.description}" + (f" [{env}]" if env else ""))
         except ScenarioError as exc:
             print(f"  {name:18s} (invalid: {_one_line(exc)})")
+    try:
+        from .sweep import study as study_mod
+        studies = study_mod.shipped()
+    except ImportError:   # cosim sweep needs dask; the rest does not
+        studies = {}
+    if studies:
+        print("studies (cosim sweep NAME):")
+    for name, path in studies.items():
+        try:
+            print(f"  {name:24s} {study_mod.load(path).description}")
+        except study_mod.StudyError as exc:
+            print(f"  {name:24s} (invalid: {_one_line(exc)})")
     print("FMUs:")
     have = build.available()
     out = Path(build.DEFAULT_OUT)

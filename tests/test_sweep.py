@@ -108,6 +108,17 @@ def test_a_bad_study_is_one_line_naming_the_file_and_the_key(tmp_path, body, mes
     assert text.startswith(f"{f}: ") and message in text and "\n" not in text
 
 
+def test_shipped_studies_load_and_cosim_list_names_them(capsys):
+    names = S.shipped()
+    assert set(names) >= {"force-elasticity", "scheme-stiffness-speed", "coupling-stiffness"}
+    sizes = {n: len(S.load(p).points()) for n, p in names.items()}
+    assert sizes["force-elasticity"] == 20 and sizes["scheme-stiffness-speed"] == 24
+    assert S.load(names["coupling-stiffness"]).mode == "compare"
+    assert cli.main(["list"]) == 0
+    text = capsys.readouterr().out
+    assert "studies (cosim sweep NAME):" in text and "coupling-stiffness" in text
+
+
 def test_bad_metric_and_scenario_and_cli_exit_status_2(tmp_path, capsys):
     f = _write(tmp_path, "m", '[parameters]\n"plant.n_s" = [4]\n',
                head='scenario = "rigid-30"\nmetrics = ["max_force_eror"]\n')
