@@ -370,3 +370,17 @@ metrics = ["max_force_difference", "max_position_difference", "force_bound",
     assert doc["sensors"] == "exact" and doc["passed"] is False
     assert doc["parameters"]["environment"]["k_contact"] == 1e5
     assert doc["max_force_difference"] == res.rows[1]["metrics"]["max_force_difference"]
+
+
+@pytest.mark.fmu
+def test_a_parameter_the_fmus_lack_is_a_usage_error_before_anything_runs(built_fmus, tmp_path,
+                                                                        capsys):
+    fmus = built_fmus.path("FlexibleManipulator").parent
+    f = _write(tmp_path, "typo", '[parameters]\n"controller.force_maxx" = [0.1, 0.2]\n')
+    assert cli.main(["sweep", str(f), "--out", str(tmp_path / "out"), "--fmus", str(fmus),
+                     "-q"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith(f"cosim sweep: error: {f}: parameters: the first point "
+                          "(controller.force_maxx = 0.1) cannot be set up: ")
+    assert "did you mean 'force_max'?" in err and "\n" not in err
+    assert not (tmp_path / "out" / "typo.csv").exists()
