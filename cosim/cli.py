@@ -26,7 +26,7 @@ EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
 EXIT_INTERRUPTED = 130  # 128 + SIGINT, as a shell reports Ctrl-C
 DEFAULT_OUT = "results"
 # optional command modules: add_parser(subparsers) registers a subcommand with func=run(args)
-EXTENSIONS = ("cosim.design_cli", "cosim.compare_cli", "cosim.export_cli")
+EXTENSIONS = ("cosim.design_cli", "cosim.compare_cli", "cosim.export_cli", "cosim.sweep_cli")
 
 
 class _Parser(argparse.ArgumentParser):
@@ -66,11 +66,13 @@ def _native(sc, fmu_dir):
     return sc
 
 
-def vary(sc, *, environment=None, sets=(), stop=None, algorithm=None, coupling=None,
-         record_interval=None):
+def vary(sc, *, environment=None, sets=(), assignments=None, stop=None, algorithm=None,
+         coupling=None, record_interval=None):
     """The scenario with the command-line variations applied (the options of run and
-    check: --environment, --set, --stop, --algorithm, --coupling, --record-interval); a
-    shorter stop clips the error window to it. Raise ScenarioError."""
+    check: --environment, --set, --stop, --algorithm, --coupling, --record-interval), in
+    that order: the environment's parameters go with the FMU it replaces; `assignments`
+    ({'instance.param': value}, typed: a point of `cosim sweep`) after `sets`; a shorter
+    stop clips the error window to it. Raise ScenarioError."""
     env = environment
     if env:
         from .system import ENVIRONMENTS
@@ -86,6 +88,8 @@ def vary(sc, *, environment=None, sets=(), stop=None, algorithm=None, coupling=N
                                 f"{', '.join(ENVIRONMENTS)} or the path of a .fmu file")
     if sets:
         sc = sc.with_parameters(dict(scenario_mod.parse_assignment(s) for s in sets))
+    if assignments:
+        sc = sc.with_parameters(assignments)
     changes = {}
     if stop is not None:
         changes["stop"] = stop
@@ -301,6 +305,18 @@ def cmd_list(args) -> int:
             print(f"  {name:18s} {sc.description}" + (f" [{env}]" if env else ""))
         except ScenarioError as exc:
             print(f"  {name:18s} (invalid: {_one_line(exc)})")
+    try:
+        from .sweep import study as study_mod
+        studies = study_mod.shipped()
+    except ImportError:   # cosim sweep needs dask; the rest does not
+        studies = {}
+    if studies:
+        print("studies (cosim sweep NAME):")
+    for name, path in studies.items():
+        try:
+            print(f"  {name:24s} {study_mod.load(path).description}")
+        except study_mod.StudyError as exc:
+            print(f"  {name:24s} (invalid: {_one_line(exc)})")
     print("FMUs:")
     have = build.available()
     out = Path(build.DEFAULT_OUT)
