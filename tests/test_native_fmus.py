@@ -590,8 +590,8 @@ _BAD_PLANT = [
     dict(L1=-0.1), dict(psi=math.inf), dict(beam_E=0.0), dict(link_density=-1.0),
     dict(link_width=0.0, damping_ratio=-0.1, gravity_x=math.nan), dict(n_s=0),
     dict(layout="cubic"), dict(contact_coupling="magic"), dict(encoder_ppr=-1),
-    dict(counts_per_pulse=0), dict(substeps=0), dict(substeps=1001),
-    dict(tip_x0=0.9), dict(tip_y0=-0.3, zeta0=1.0),
+    dict(counts_per_pulse=0), dict(substeps=0), dict(substeps=1001), dict(max_step=0.0),
+    dict(max_step=2.0, substeps=0), dict(tip_x0=0.9), dict(tip_y0=-0.3, zeta0=1.0),
 ]
 
 
@@ -608,6 +608,39 @@ def test_bad_plant_parameters_give_the_python_messages(bad, native_fmus):
     assert not py.do_step(0.0, H)
     assert nat.call(nat.fmu.doStep, 0.0, H) == 3
     assert nat.errors() == _python_errors(py)
+    nat.close()
+
+
+@pytest.mark.parametrize("h", [0.05, 1.0, 1e-10, 500.0])
+def test_native_plant_takes_long_and_refuses_unresolvable_steps_as_the_python_slave(h,
+                                                                                      native_fmus):
+    """Issue 12: a step longer than max_step is taken as equal steps of at most max_step,
+    the law re-based to the tip at each one's start; shorter than 1 ns or longer than
+    100000 max_step is refused, with the same message in both builds."""
+    name = "FlexibleManipulator"
+    py = _slave_class(name)(instance_name="env", resources=None)
+    nat = _Native(native_fmus[name], name)
+    f = nat.fmu
+    assert _started(nat, py) == 0
+    vr_tip = [nat.vr["tip_x"], nat.vr["tip_y"]]
+    y0 = f.getReal(vr_tip)[1]
+    t = 0.0
+    for k in range(3):
+        u = _plant_inputs(k, 0.002, f.getReal(vr_tip), y0)
+        u["stiffness"] = 1e4  # in contact: the law is re-based inside the long step
+        vrs = [nat.vr[x] for x in u]
+        f.setReal(vrs, list(u.values()))
+        py.set_real(vrs, list(u.values()))
+        status = nat.call(f.doStep, t, h)
+        ok = py.do_step(t, h)
+        assert (status == 0) == ok, (h, status, _python_errors(py))
+        if not ok:
+            errors = nat.errors()
+            assert errors and errors == _python_errors(py), (h, errors)
+            break
+        t += h
+        a, b = nat.values(), _python_values(py, nat.outputs)
+        assert all(_close(x, y) for x, y in zip(a, b)), (k, a, b)
     nat.close()
 
 

@@ -152,6 +152,8 @@ static int build(Instance *inst, char *err, size_t en) {
         snprintf(b2, sizeof b2, "%d", (int)V(substeps));
         if (!(V(substeps) >= 1 && V(substeps) <= 1000))
             PROBLEM("substeps", b2, "must be an integer from 1 to 1000");
+        if (!(isfinite(V(max_step)) && V(max_step) >= 1e-6 && V(max_step) <= 1.0))
+            PROBLEM("max_step", py_repr(V(max_step), b), "must be a number of seconds from 1e-6 to 1");
 #undef PROBLEM
         if (used) {
             snprintf(err, en, "plant parameters: %s", problems);
@@ -220,6 +222,7 @@ static int build(Instance *inst, char *err, size_t en) {
         /* fast.NativeStepper: header, then seg, m_pt, I_body, K, D */
         P[PR_NS] = ns;
         P[PR_NSUB] = V(substeps);
+        P[PR_MAXSTEP] = V(max_step);
         P[PR_HOLD] = V(hold_arm) != 0.0;
         P[PR_GRAV] = (V(gravity_x) != 0.0 || V(gravity_y) != 0.0) ? 1.0 : 0.0;
         P[PR_L0] = geo[0]; P[PR_L1] = geo[1]; P[PR_L4] = geo[2]; P[PR_L9] = geo[3];
@@ -322,7 +325,7 @@ fmi2Status model_step(Instance *inst, double t, double h) {
     Model *m = inst->model;
     double gap = V(gap), nx = V(normal_x), ny = V(normal_y), k = V(stiffness);
     double tau[4] = {V(tau1), V(tau2), V(tau3), V(tau4)};
-    char b[6][32];
+    char b[7][32];
     int rc, i;
     (void)t;
     /* integrator.rebased_gap: the law moved from (law_x, law_y) to this step's start tip */
@@ -360,6 +363,17 @@ fmi2Status model_step(Instance *inst, double t, double h) {
                   py_repr(nx, b[0]), py_repr(ny, b[1]), hypot(nx, ny));
         return fmi2Discard;
     }
+    if (rc == E_LONG) {  /* integrator.inner_steps's messages */
+        if (!(h > m->P[PR_MAXSTEP]))
+            fmu_error(inst, "communication step size %s s is shorter than the plant resolves "
+                      "(at least %g s)", py_repr(h, b[0]), MIN_STEP);
+        else
+            fmu_error(inst, "communication step size %s s is longer than the plant takes in "
+                      "one step: at most %d steps of max_step = %s s (%g s)", py_repr(h, b[0]),
+                      MAX_INNER_STEPS, py_repr(m->P[PR_MAXSTEP], b[1]),
+                      MAX_INNER_STEPS * m->P[PR_MAXSTEP]);
+        return fmi2Discard;
+    }
     if (rc == E_SINGULAR) {
         fmu_error(inst, "the plant's effective mass matrix is singular (a degenerate "
                   "configuration or non-positive inertia parameters)");
@@ -373,7 +387,7 @@ fmi2Status model_step(Instance *inst, double t, double h) {
                   "%s, %s, %s], ContactLaw(gap=%s, normal_x=%s, normal_y=%s, ...))",
                   m->S[S_T] + h, py_repr(tau[0], b[0]), py_repr(tau[1], b[1]),
                   py_repr(tau[2], b[2]), py_repr(tau[3], b[3]), py_repr(gap, b[4]),
-                  py_repr(nx, b[5]), py_repr(ny, b[5 - 1]));
+                  py_repr(nx, b[5]), py_repr(ny, b[6]));
     }
     return fmi2Discard;
 }
