@@ -91,11 +91,12 @@ def measure(name: str, stop, fmu_dir) -> dict:
             exact_run = _libcosim(sc, fmu_dir, exact=True)
             ref = refs["jacobi"]
             diff = F.differences(exact_run, ref.reference, F.exact_sensors(sc))
+            bounds = ref.bounds
         else:
             shipped = run_system(build_system(sc, fmu_dir=fmu_dir))
             cmp = F.compare(sc, fmu_dir=fmu_dir)
             refs[master] = cmp
-            diff = cmp.window
+            diff, bounds = cmp.window, cmp.bounds
         runs[master] = shipped
         m = M.compute(shipped)
         failed = M.check_expectations(shipped, m)
@@ -106,6 +107,8 @@ def measure(name: str, stop, fmu_dir) -> dict:
             "check_passed": not failed, "check_failed": failed,
             "max_force_difference": diff["max_force_difference"],
             "max_position_difference": diff["max_position_difference"],
+            "force_difference_bound": bounds["max_force_difference"],
+            "position_difference_bound": bounds["max_position_difference"],
             "wall_time_s": shipped.wall_time_s,
         }
     # libcosim against cosim's Jacobi run: every signal both recorded, at every common point,
@@ -128,18 +131,28 @@ def _mm(v):
 
 
 def _mn(v):
-    return "-" if v is None else f"{v * 1e3:.3g} mN"
+    return "-" if v is None else f"{v * 1e3:.4f} mN"
 
 
 def _n(v):
     return "-" if v is None else f"{v:.3g} N"
 
 
+def _same(r):
+    d = r["libcosim_vs_jacobi"]
+    return f"{d['max_difference']:.3g} ({d['points']} points)"
+
+
+def _of(row, key, fmt):
+    return f" (< {fmt(row[key])})" if row.get(key) is not None else ""
+
+
 def table(results) -> str:
     lines = ["| scenario | master | max force error (paper) | max position error (paper) | "
              "loaded points in contact | `cosim check` | max force difference from the "
-             "reference | max position difference from the reference |",
-             "|---|---|---|---|---|---|---|---|"]
+             "reference | max position difference from the reference | largest difference "
+             "from cosim's Jacobi run, any signal |",
+             "|---|---|---|---|---|---|---|---|---|"]
     for r in results:
         paper = r["paper"]
         pf = paper.get("max_force_error")
@@ -152,7 +165,10 @@ def table(results) -> str:
                 f"({_mm(pp) if pp else '-'}) | "
                 f"{'-' if frac is None else f'{100 * frac:.2f} %'} | "
                 f"{'pass' if row['check_passed'] else 'FAIL'} | "
-                f"{_mn(row['max_force_difference'])} | {_mm(row['max_position_difference'])} |")
+                f"{_mn(row['max_force_difference'])}{_of(row, 'force_difference_bound', _mn)} | "
+                f"{_mm(row['max_position_difference'])}"
+                f"{_of(row, 'position_difference_bound', _mm)} | "
+                f"{_same(r) if master == 'libcosim' else '-'} |")
     return "\n".join(lines)
 
 

@@ -3,6 +3,7 @@
     python docs/readme_tables.py check              # run `cosim check`, print the table
     python docs/readme_tables.py check --write      # ... and rewrite it in README.md
     python docs/readme_tables.py check --results results/check   # from an earlier run
+    python docs/readme_tables.py masters --results results/masters   # bench_masters.py's
 
 A table lives in README.md between two marker comments, with the command that makes it
 named beside it:
@@ -85,15 +86,38 @@ def check(args) -> str:
     return check_table(docs)
 
 
+# ---------------------------------------------------------------- the per-master table
+def masters(args) -> str:
+    """Issue 11's table: each shipped scenario in cosim's Gauss-Seidel and Jacobi masters and
+    in libcosim (benchmarks/bench_masters.py, about 15 minutes on one free core; --results
+    DIR takes its masters.json from an earlier `bench_masters.py --out DIR`)."""
+    results = Path(args.results) if args.results else REPO / "results" / "masters"
+    if not args.results:
+        r = subprocess.run([sys.executable, str(REPO / "benchmarks" / "bench_masters.py"),
+                            "--out", str(results)], cwd=REPO, stdout=sys.stderr)
+        if r.returncode != 0:
+            sys.exit(f"readme_tables: bench_masters.py failed (exit status {r.returncode})")
+    f = results / "masters.json"
+    if not f.is_file():
+        sys.exit(f"readme_tables: no {f}: run `python benchmarks/bench_masters.py --out "
+                 f"{results}` first")
+    sys.path.insert(0, str(REPO / "benchmarks"))
+    from bench_masters import table
+    docs = json.loads(f.read_text())
+    docs.sort(key=lambda d: ORDER.index(d["scenario"]) if d["scenario"] in ORDER else len(ORDER))
+    return table(docs) + "\n"
+
+
 ORDER = ("rigid-30s", "rigid-15s", "deformable-15s", "nonuniform-24s")  # the paper's
-TABLES = {"check": check}
+TABLES = {"check": check, "masters": masters}
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="python docs/readme_tables.py", description=__doc__.split("\n\n")[0])
     ap.add_argument("table", choices=sorted(TABLES))
     ap.add_argument("--results", metavar="DIR", help="take the runs' JSON files from DIR "
-                    "instead of running (check: a `cosim check --out DIR` folder)")
+                    "instead of running (check: a `cosim check --out DIR` folder; masters: a "
+                    "`benchmarks/bench_masters.py --out DIR` folder)")
     ap.add_argument("--write", action="store_true", help="rewrite the table in README.md")
     args = ap.parse_args(argv)
     sys.path.insert(0, str(REPO))
