@@ -743,6 +743,8 @@ class Master:
             for ob in observers:
                 ob.stepped(self, self.k)
             total[k] = clock() - c0
+            if self.interrupted:
+                raise KeyboardInterrupt
         return calls, total
 
     def run(self) -> RunResult:
@@ -772,6 +774,8 @@ class Master:
                 step = self.step
                 for _ in range(self.n_steps):
                     step()
+                    if self.interrupted:
+                        raise KeyboardInterrupt
         except FmuError as exc:
             error = KeyboardInterrupt() if self.interrupted else exc
         except KeyboardInterrupt as exc:
@@ -815,9 +819,10 @@ class Master:
             record_error=rec.csv_error)
 
     def _catch_interrupt(self):
-        """Install a SIGINT handler that notes the interrupt (self.interrupted) and raises
-        KeyboardInterrupt as Python's own does; return the previous handler (None when not
-        in the main thread, where signals cannot be handled)."""
+        """Install a SIGINT handler that notes the interrupt (self.interrupted), on which the
+        loop stops after the step in progress; a second one raises KeyboardInterrupt at
+        once. Return the previous handler (None when not in the main thread, where signals
+        cannot be handled)."""
         import signal
         import threading
         self.interrupted = False
@@ -825,8 +830,12 @@ class Master:
             return None
 
         def on_interrupt(signum, frame):
+            if self.interrupted:  # a second Ctrl-C: now, wherever the run is
+                raise KeyboardInterrupt
+            # the first: noted, and the run stops after the step in progress, once that
+            # step is recorded (raising here could land inside an FMU's own Python code,
+            # which reports fmi2Fatal, or between a step and its record)
             self.interrupted = True
-            raise KeyboardInterrupt
 
         try:
             return signal.signal(signal.SIGINT, on_interrupt)

@@ -215,7 +215,7 @@ class Scenario:
         insts = tuple(Instance(i.name, fmu, (), i.inputs) if i.name == instance else i
                       for i in self.instances)
         return dataclasses.replace(self, instances=insts, origins=self.origins + (
-            (f"fmus.{instance}.fmu", origin or f"FMU {fmu}"),))
+            (f"fmus.{instance}.fmu", origin or f"{instance} FMU {fmu}"),))
 
     def with_parameters(self, assignments: Mapping[str, Any]) -> "Scenario":
         """Override parameters: {'instance.parameter': value}."""

@@ -42,8 +42,20 @@ def test_rigid_30s_tracks_within_twice_the_papers_errors(checked):
     assert m["max_position_error"] <= 0.6e-3, m
 
 
-def test_the_fast_trajectory_errs_more_than_the_slow_one(checked):
-    m30 = checked[1]["rigid-30s"]["metrics"]
-    m15 = checked[1]["rigid-15s"]["metrics"]
+def test_the_fast_trajectory_errs_more_than_the_slow_one(built_fmus, tmp_path):
+    """Figs. 9-10: the two times faster run errs more. With the shipped encoders (4096
+    counts per turn, about 0.3 mm at the tip) the errors on the rigid surface are set by the
+    quantisation, and which run errs more is decided by it: a one-ulp change of the initial
+    pose (numpy's arccos against libm's acos) swapped the max position errors, 0.20 and
+    0.22 mm then, 0.198 and 0.194 mm now. So the trend is judged with the quantiser off,
+    where the speed shows: rms position error 0.036 against 0.022 mm, rms force error
+    1.46 against 1.04 mN."""
+    fmu_dir = built_fmus.path("FlexibleManipulator").parent
+    out = tmp_path / "exact"
+    cli.main(["check", "rigid-30s", "rigid-15s", "--set", "plant.encoder_ppr=0", "--fmus",
+              str(fmu_dir), "--out", str(out), "--quiet"])
+    m30, m15 = (json.loads((out / f"{n}.json").read_text())["metrics"]
+                for n in ("rigid-30s", "rigid-15s"))
+    assert m15["rms_position_error"] > 1.3 * m30["rms_position_error"], (m15, m30)
+    assert m15["rms_force_error"] > 1.2 * m30["rms_force_error"], (m15, m30)
     assert m15["max_position_error"] > m30["max_position_error"], (m15, m30)
-    assert m15["rms_position_error"] > m30["rms_position_error"], (m15, m30)
