@@ -10,7 +10,7 @@ import math
 import numpy as np
 import pytest
 
-from cosim import design_cli
+from cosim.cli import design as design_cli
 from fmus.common import kinematics as kin
 from fmus.common.geometry import DEFAULT_GEOMETRY_FILE, Geometry, Task
 from fmus.design import parameter_file

@@ -1,4 +1,4 @@
-"""`cosim compare` (cosim/compare_cli.py): the files it writes, its table and exit status.
+"""`cosim compare` (cosim/cli/compare.py): the files it writes, its table and exit status.
 
 A 1.2 s run of rigid-30s (the reference's cost is seconds per simulated second): the point
 is the command, the physics is in tests/test_coupling_fidelity.py.

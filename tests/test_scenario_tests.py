@@ -318,7 +318,8 @@ def test_cosim_check_junit_has_a_testcase_per_scenario_and_a_failure_per_bound(t
         for f in c.findall("failure"):
             assert f"  - {f.get('message')}" in printed.splitlines()
         assert float(c.get("time")) >= 0 and c.get("classname") == "cosim.check"
-    assert all(float(cases[n].get("time")) > 0.05 for n in ("steady", "too-tight"))
+    # the time of each run that ran (a duration, not a speed: no threshold on a shared machine)
+    assert all(float(cases[n].get("time")) > 0.0 for n in ("steady", "too-tight"))
     assert "divergence check at t = 0.07" in cases["rigid-naive"].find("failure").get("message")
     assert "malformed TOML" in cases["broken"].find("error").get("message")
     so = cases["too-tight"].find("system-out").text

@@ -17,16 +17,16 @@ import time
 from pathlib import Path
 from typing import List, Optional, Sequence
 
-from . import scenario as scenario_mod
-from .fmi import FmuError
-from .results import OutDirError
-from .scenario import ScenarioError
+from .. import scenario as scenario_mod
+from ..fmi import FmuError
+from ..results import OutDirError
+from ..scenario import ScenarioError
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
 EXIT_INTERRUPTED = 130  # 128 + SIGINT, as a shell reports Ctrl-C
 DEFAULT_OUT = "results"
 # optional command modules: add_parser(subparsers) registers a subcommand with func=run(args)
-EXTENSIONS = ("cosim.design_cli", "cosim.compare_cli", "cosim.export_cli", "cosim.sweep_cli")
+EXTENSIONS = ("cosim.cli.design", "cosim.cli.compare", "cosim.cli.export", "cosim.cli.sweep")
 
 
 class _Parser(argparse.ArgumentParser):
@@ -55,7 +55,7 @@ def _native(sc, fmu_dir):
     the others named on stderr. Raise ScenarioError."""
     if fmu_dir:
         raise ScenarioError("--native and --fmus DIR both choose the FMUs: give one")
-    from .native_build import use_native
+    from ..native_build import use_native
     try:
         sc, python = use_native(sc)
     except _build_error() as exc:
@@ -75,7 +75,7 @@ def vary(sc, *, environment=None, sets=(), assignments=None, stop=None, algorith
     stop clips the error window to it. Raise ScenarioError."""
     env = environment
     if env:
-        from .system import ENVIRONMENTS
+        from ..system import ENVIRONMENTS
         if env in ENVIRONMENTS:
             sc = sc.with_fmu("environment", ENVIRONMENTS[env], f"--environment {env}")
         elif env.endswith(".fmu") or "/" in env:
@@ -117,10 +117,10 @@ def execute(sc, out: Optional[Path], *, plot=True, progress=True, profile=False,
     already). Returns (result, metrics, failed, paths). The results folder is checked
     before the run; the record is streamed to NAME.csv as the run goes; a file that cannot
     be written at the end goes to a fallback folder instead, named in result.notes."""
-    from . import metrics as metrics_mod
-    from .master import run_system
-    from .results import check_out_dir, fallback_dir, write_csv, write_json
-    from .system import build_system
+    from .. import metrics as metrics_mod
+    from ..master import run_system
+    from ..results import check_out_dir, fallback_dir, write_csv, write_json
+    from ..system import build_system
 
     if system is None:
         system = build_system(sc, fmu_dir=Path(fmu_dir) if fmu_dir else None)
@@ -157,7 +157,7 @@ def execute(sc, out: Optional[Path], *, plot=True, progress=True, profile=False,
         paths.append(write(lambda p: write_csv(result, p), csv.name, result.record_error))
     paths.append(write(lambda p: write_json(result, m, p, failed), f"{sc.name}.json"))
     if plot:
-        from .plots import plot_run
+        from ..plots import plot_run
         paths.append(write(lambda p: plot_run(result, p, m), f"{sc.name}.png"))
     return result, m, failed, paths
 
@@ -173,7 +173,7 @@ def _fmt(v, unit):
 
 
 def _table(result, m) -> str:
-    from .metrics import UNITS
+    from ..metrics import UNITS
     sc = result.scenario
     paper = sc.paper_dict
     bounds = {b.metric: b for b in sc.expect.bounds}
@@ -215,9 +215,9 @@ def _headline(result) -> str:
 
 # ---------------------------------------------------------------------------- commands
 def cmd_build(args) -> int:
-    from . import build
+    from .. import build
     if args.native:
-        from . import native_build
+        from .. import native_build
         argv = list(args.names) + (["--force"] if args.force else []) + (["--out", args.out] if args.out else [])
         return native_build.main(argv)
     argv = list(args.names) + (["--force"] if args.force else []) + (["--out", args.out] if args.out else [])
@@ -248,7 +248,7 @@ def cmd_run(args) -> int:
 
 
 def cmd_check(args) -> int:
-    from . import testing
+    from .. import testing
     files = args.scenarios or [str(p) for p in scenario_mod.shipped().values()]
     out = Path(args.out)
     status = EXIT_OK
@@ -274,7 +274,7 @@ def cmd_check(args) -> int:
     n = len(files)
     print(f"{n} scenario{'s' * (n != 1)} checked; results in {out}")
     if args.junit:
-        from .testing import junit
+        from ..testing import junit
         try:
             print(f"JUnit report: {junit.write(outcomes, args.junit)}")
         except OSError as exc:
@@ -296,7 +296,7 @@ def _slave_description(script: Path) -> str:
 
 
 def cmd_list(args) -> int:
-    from . import build
+    from .. import build
     print("scenarios:")
     for name, path in scenario_mod.shipped().items():
         try:
@@ -306,7 +306,7 @@ def cmd_list(args) -> int:
         except ScenarioError as exc:
             print(f"  {name:18s} (invalid: {_one_line(exc)})")
     try:
-        from .sweep import study as study_mod
+        from ..sweep import study as study_mod
         studies = study_mod.shipped()
     except ImportError:   # cosim sweep needs dask; the rest does not
         studies = {}
@@ -356,7 +356,7 @@ def cmd_bench(args) -> int:
 
 def _build_error():
     try:
-        from .build import BuildError
+        from ..build import BuildError
         return BuildError
     except Exception:  # noqa: BLE001
         class _Never(Exception):
@@ -394,7 +394,7 @@ def parser() -> argparse.ArgumentParser:
     sub = ap.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     sub.required = True
 
-    from .build import DEFAULT_OUT as FMU_OUT
+    from ..build import DEFAULT_OUT as FMU_OUT
     p = sub.add_parser("build", help=f"build the FMUs into {FMU_OUT}")
     p.add_argument("names", nargs="*", help="model identifiers (default: all)")
     p.add_argument("--force", action="store_true", help="rebuild even when up to date")
@@ -464,7 +464,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     except KeyboardInterrupt:
         print(f"{prog}: interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED
-
-
-if __name__ == "__main__":
-    sys.exit(main())
+    except BrokenPipeError:  # `cosim list | head`: the reader left; nothing more to say
+        import os
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return EXIT_FAILED

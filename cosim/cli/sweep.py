@@ -47,9 +47,9 @@ def add_parser(subparsers):
 
 
 def run(args) -> int:
-    from .cli import EXIT_FAILED, EXIT_OK, EXIT_USAGE
-    from .sweep import driver
-    from .sweep.study import StudyError, resolve
+    from . import EXIT_FAILED, EXIT_OK, EXIT_USAGE
+    from ..sweep import driver
+    from ..sweep.study import StudyError, resolve
     if args.workers is not None and args.workers < 1:
         print(f"cosim sweep: error: --workers {args.workers}: expected at least 1",
               file=sys.stderr)

@@ -21,7 +21,7 @@ __all__ = ["add_parser", "run"]
 
 
 def add_parser(subparsers):
-    from .cli import _scenario_options
+    from . import _scenario_options
     p = subparsers.add_parser(
         "compare", help="co-simulation against the monolithic reference: "
                         "DIR/NAME.compare.json and .png", description=__doc__.split("\n\n")[1])
@@ -52,9 +52,9 @@ def _n(v):
 
 
 def run(args) -> int:
-    from . import fidelity
-    from .cli import EXIT_FAILED, EXIT_OK, EXIT_USAGE, _load
-    from .reference import SolverOptions
+    from .. import fidelity
+    from . import EXIT_FAILED, EXIT_OK, EXIT_USAGE, _load
+    from ..reference import SolverOptions
     try:
         options = SolverOptions(args.method, args.rtol, args.atol)
     except ValueError as exc:

@@ -12,7 +12,7 @@ without ``--out``). The region is the paper's task (``Region.from_task(Task.defa
 unless ``--region`` overrides some of its ranges: x, y in metres, zeta in degrees.
 
 Entry points: ``main(argv) -> int``; ``add_parser(subparsers)`` + ``run(args)`` for the
-``cosim`` command; ``python -m cosim.design_cli``.
+``cosim`` command; ``python -m cosim.cli.design``.
 """
 from __future__ import annotations
 
