@@ -534,15 +534,35 @@ def loads(text: str, source: Optional[Union[str, Path]] = None, name: Optional[s
                     record_interval=record_interval)
 
 
+def read_text(path: Path, error: type, kind: str) -> str:
+    """The text of a `kind` file ("scenario", "study"), or `error` in one line."""
+    try:
+        return path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise error(f"{path}: no such {kind} file") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise error(f"{path}: cannot read: {exc}") from None
+
+
+def resolve_file(name_or_file: str, files: Dict[str, Path], error: type, kind: str,
+                 kinds: str) -> Path:
+    """The file meant by `name_or_file`: a path as given, or a shipped one by name
+    (`files`, name -> file); `error` naming the closest shipped name otherwise."""
+    p = Path(name_or_file)
+    if p.suffix == ".toml" or p.exists() or "/" in name_or_file:
+        return p
+    if name_or_file in files:
+        return files[name_or_file]
+    import difflib
+    close = difflib.get_close_matches(name_or_file, list(files), n=1)
+    hint = f"did you mean {close[0]!r}? " if close else ""
+    raise error(f"{name_or_file}: unknown {kind}; {hint}shipped {kinds}: "
+                f"{', '.join(files) or 'none'} (or give the path of a .toml file)")
+
+
 def load(path: Union[str, Path]) -> Scenario:
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise ScenarioError(f"{path}: no such scenario file") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ScenarioError(f"{path}: cannot read: {exc}") from None
-    return loads(text, source=path)
+    return loads(read_text(path, ScenarioError, "scenario"), source=path)
 
 
 def shipped() -> Dict[str, Path]:
@@ -553,20 +573,11 @@ def shipped() -> Dict[str, Path]:
 def resolve(name_or_file: str) -> Scenario:
     """A shipped scenario by name, or a scenario file by path (.toml, or an SSP archive
     .ssp read by cosim.ssp)."""
-    p = Path(name_or_file)
-    if p.suffix == ".ssp":
+    if Path(name_or_file).suffix == ".ssp":
         from .ssp import read
-        return read(p)
-    if p.suffix == ".toml" or p.exists() or "/" in name_or_file:
-        return load(p)
-    files = shipped()
-    if name_or_file in files:
-        return load(files[name_or_file])
-    import difflib
-    close = difflib.get_close_matches(name_or_file, list(files), n=1)
-    hint = f"did you mean {close[0]!r}? " if close else ""
-    raise ScenarioError(f"{name_or_file}: unknown scenario; {hint}shipped scenarios: "
-                        f"{', '.join(files) or 'none'} (or give the path of a .toml file)")
+        return read(Path(name_or_file))
+    return load(resolve_file(name_or_file, shipped(), ScenarioError, "scenario",
+                             "scenarios"))
 
 
 def parse_assignment(text: str) -> Tuple[str, Any]:

@@ -58,6 +58,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple, Union
 
+from ..scenario import read_text, resolve_file
+
 if sys.version_info >= (3, 11):
     import tomllib
 else:  # pragma: no cover
@@ -459,13 +461,7 @@ def loads(text: str, source: Optional[Union[str, Path]] = None, name: Optional[s
 
 def load(path: Union[str, Path]) -> Study:
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise StudyError(f"{path}: no such study file") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise StudyError(f"{path}: cannot read: {exc}") from None
-    return loads(text, source=path)
+    return loads(read_text(path, StudyError, "study"), source=path)
 
 
 def shipped() -> Dict[str, Path]:
@@ -475,13 +471,4 @@ def shipped() -> Dict[str, Path]:
 
 def resolve(name_or_file: str) -> Study:
     """A shipped study by name, or a study file by path."""
-    p = Path(name_or_file)
-    if p.suffix == ".toml" or p.exists() or "/" in name_or_file:
-        return load(p)
-    files = shipped()
-    if name_or_file in files:
-        return load(files[name_or_file])
-    close = difflib.get_close_matches(name_or_file, list(files), n=1)
-    hint = f"did you mean {close[0]!r}? " if close else ""
-    raise StudyError(f"{name_or_file}: unknown study; {hint}shipped studies: "
-                     f"{', '.join(files) or 'none'} (or give the path of a .toml file)")
+    return load(resolve_file(name_or_file, shipped(), StudyError, "study", "studies"))
