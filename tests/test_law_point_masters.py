@@ -94,18 +94,7 @@ def jacobi_checks(fmu_dir, tmp_path_factory):
     return status, {n: json.loads((out / f"{n}.json").read_text()) for n in shipped()}, out
 
 
-# Under Jacobi the controller acts on measurements one step older than under cosim's
-# Gauss-Seidel order; on rigid-30s its force loop, with the quantised encoders, then errs by
-# 0.0403 N at the loaded end of the stroke, over the scenario's 0.04 N (twice the paper's).
-# The reference sampled the same way errs the same (0.07 mN apart): a property of the
-# controller with that delay, not of the coupling. Strict: it fails loudly once it passes.
-_JACOBI_OVER_BOUND = {"rigid-30s": "max_force_error 0.0403 N > 0.04 N: the controller's "
-                      "force loop with one more step of delay (issue 11, open)"}
-
-
-@pytest.mark.parametrize("name", [
-    pytest.param(n, marks=pytest.mark.xfail(strict=True, reason=_JACOBI_OVER_BOUND[n]))
-    if n in _JACOBI_OVER_BOUND else n for n in shipped()])
+@pytest.mark.parametrize("name", shipped())
 def test_jacobi_runs_every_shipped_scenario_stably_in_contact_within_its_bounds(jacobi_checks,
                                                                                 name):
     d = jacobi_checks[1][name]
@@ -116,16 +105,23 @@ def test_jacobi_runs_every_shipped_scenario_stably_in_contact_within_its_bounds(
     assert d["expect"]["passed"], d["expect"]["failed"]
 
 
-def test_jacobi_misses_only_the_known_bound(jacobi_checks):
-    """Everything else of [expect] holds under Jacobi, on every shipped scenario."""
-    for name, d in jacobi_checks[1].items():
-        assert d["status"] == "completed" and d["metrics"]["contact_fraction"] == 1.0, name
-        failed = [f for f in d["expect"]["failed"] if not f.startswith("max_force_error = ")]
-        assert not failed, (name, failed)
-        if name not in _JACOBI_OVER_BOUND:
-            assert d["expect"]["passed"], (name, d["expect"]["failed"])
-        else:
-            assert d["metrics"]["max_force_error"] < 1.02 * 0.04, d["metrics"]
+@pytest.mark.parametrize("algorithm", ["gauss-seidel", "jacobi"])
+def test_the_force_loop_held_at_rest_does_not_ring_with_or_without_the_delay(fmu_dir, algorithm):
+    """Under Jacobi the controller's torques act one sample later. With the observer at
+    its earlier 150 rad/s that delay turned the force loop, held at 0.3 N at rest after the
+    stroke, into a limit cycle of +-0.03 N at about 28 Hz from the quantisation noise of the
+    rate estimates: 0.042 N off over 30 to 34 s, past the scenario's bound (twice the
+    paper's 0.02 N). At the present 100 rad/s (control_law module doc) the hold errs by
+    0.017 N without the delay and 0.028 N with it, bounded ringing of the quantisation and
+    the joints' Coulomb friction."""
+    sc = resolve("rigid-30s").with_simulation(algorithm=algorithm, stop=34.0)
+    res = run_system(build_system(sc, fmu_dir=fmu_dir))
+    assert res.completed, res.error
+    t, e = res.time, res.column("environment.force_normal") - res.column("controller.force_des")
+    rest = t >= 30.0
+    assert np.all(res.column("controller.force_des")[rest] == pytest.approx(0.3))
+    bound = next(b.max for b in sc.expect.bounds if b.metric == "max_force_error")
+    assert np.max(np.abs(e[rest])) < bound, (np.max(np.abs(e[rest])), bound)
 
 
 # ---------------------------------------------------------------------------- libcosim

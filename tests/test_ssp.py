@@ -364,12 +364,7 @@ def full_runs(fmu_dir, tmp_path_factory):
 
 
 @pytest.mark.fmu
-@pytest.mark.parametrize("tool", [
-    # libcosim is cosim's Jacobi run, bound for bound (tests/test_law_point_masters.py): the
-    # controller acting one sample later misses rigid-30s's max_force_error (0.0403 N)
-    pytest.param("libcosim", marks=pytest.mark.xfail(
-        strict=True, reason="Jacobi: max_force_error 0.0403 N > 0.04 N (issue 11, open)")),
-    "fmpy"])
+@pytest.mark.parametrize("tool", ["libcosim", "fmpy"])
 def test_the_other_tools_run_rigid_30s_within_its_bounds(full_runs, tool):
     from cosim import metrics
     from cosim.ssp.foreign import as_result, max_difference

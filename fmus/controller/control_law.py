@@ -77,6 +77,23 @@ first 1.5 s (tests/test_controller_plant_loop.py). The position-loop stiffness i
 kp_p / |t^T J|^2, about 150 N/m at the work point; the derivative gains are kept low because
 the encoder quantisation reaches the torques through them (observer noise gain).
 
+The observer's bandwidth (100 rad/s; it was 150) is set for a one-sample computation delay
+as well as for none. A master that steps Jacobi (libcosim, FMPy's SSP runner, OMSimulator)
+hands the controller the plant's readings of the previous exchange, so its torques act one
+2 ms sample later than under cosim's Gauss-Seidel order. The rate estimates differentiate
+4096-count encoders, and through the rate gains (kd_f above all) their quantisation noise
+drives the force loop: at 150 rad/s, with the delay, the loop held at 0.3 N at rest after
+the stroke rang in a limit cycle of +-0.03 N at about 28 Hz, and rigid-30s under Jacobi
+erred by 0.039-0.040 N, at its bound of twice the paper's 0.02 N (0.015-0.019 N without
+the delay), over small changes of the desired force that move the quantisation. At
+100 rad/s the same runs err by 0.027-0.029 N with the delay and 0.015-0.020 N without it
+(tests/test_law_point_masters.py holds the delayed loop at rest). Lower is not better: at
+75 rad/s the position loop of a plant without Coulomb friction oscillates
+(tests/test_controller_loops.py). Lowering kd_f instead cuts the noise too (0.018-0.022 N
+under Jacobi at kd_f = 0.25) but leaves the soft nonuniform contact at 0.01 N underdamped:
+under Jacobi it rings for seconds before the first force step, 8.8 mN from the monolithic
+reference against the 3 mN bound of cosim compare.
+
 Kinematic stability conditions (Eqs. 22-23), reported at each sample as worst-case margins
 over all closure-consistent unit joint errors q_e (so they do not depend on the current
 error): with Q the map q_e -> q_es (Q = (SJ)^+ S J modified, J^+ S J original) and
@@ -143,7 +160,7 @@ class ControllerParams:
     # tip estimate: axial foreshortening correction, times L v^2 (choice (d)); 0: the paper's
     foreshortening: float = 0.4    # one-spring estimate alone [1]
     # estimation and limits
-    observer_bandwidth: float = 150.0  # high-gain observer 1/eps [rad/s]
+    observer_bandwidth: float = 100.0  # high-gain observer 1/eps [rad/s] (see the module doc)
     tau_max: float = 0.5           # torque limit per motor [N.m] (uniform scaling)
     int_x_max: float = 0.01        # anti-windup clamp of int e_x [m.s]
     int_f_max: float = 1.0         # anti-windup clamp of int lambda_e [N.s]
