@@ -179,7 +179,10 @@ def test_port_table_matches_design_contract():
     assert port_names("environment", "input") == env_in
     assert port_names("environment", "output", extras=False) == law + [
         "force_x", "force_y", "force_normal", "in_contact"]
-    assert port_names("plant", "input") == [f"tau{i}" for i in range(1, 5)] + law
+    assert port_names("plant", "input", extras=False) == [f"tau{i}" for i in range(1, 5)] + law
+    # the project's extra: the rest of the law's first-order re-basing (a groove's slope)
+    assert port_names("plant", "input") == [f"tau{i}" for i in range(1, 5)] + law + ["gap_slope"]
+    assert "gap_slope" in port_names("environment", "output")
     assert port_names("controller", "input") == [f"theta{i}" for i in range(1, 5)] + [
         "ft_fx", "ft_fy", "ft_fz", "ft_mx", "ft_my", "ft_mz"]
     assert set(port_names("controller", "output")) == {f"tau{i}" for i in range(1, 5)} | {

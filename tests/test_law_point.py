@@ -2,8 +2,9 @@
 the plant re-bases it to its own tip, so that the result does not depend on the master.
 
 Model tier: a stale law re-based equals a fresh one to second order in the step (flat rigid
-surface: exactly; the deformable body's groove: second order), where the stale law alone
-errs at first order; the plant's step is unchanged, bit for bit, when the law is at its tip.
+surface: exactly; the deformable body's groove, the slope at a slit's end and a stiffness
+varying along the surface: second order), where the stale law alone, or re-based along the
+normal only, errs at first order; the plant's step is unchanged, bit for bit, when the law is at its tip.
 Master tier: an environment without the law ports is still run under Gauss-Seidel (its law
 point taken from the plant's tip), and the naive, non-re-based law under Jacobi is caught.
 """
@@ -12,8 +13,8 @@ import math
 import numpy as np
 import pytest
 
-from fmus.environment.contact import (advance_state, deformable_params, evaluate, new_state,
-                                      rigid_params)
+from fmus.environment.contact import (advance_state, deformable_params, evaluate, groove_at,
+                                      new_state, nonuniform_params, rigid_params)
 from fmus.plant.integrator import ContactLaw, rebased_gap
 
 H = 0.002
@@ -31,19 +32,24 @@ def _moved(p, x, y, dt):
     return x + dt * (V_T * sf.tx + V_N * sf.nx), y + dt * (V_T * sf.ty + V_N * sf.ny)
 
 
-def _law_force(r, x, y):
-    """The elastic force [N] the reported law r predicts at the tip (x, y)."""
-    g = rebased_gap(r.gap, r.normal_x, r.normal_y, r.stiffness, r.law_x, r.law_y, x, y)
+def _law_force(r, x, y, slope=True):
+    """The elastic force [N] the reported law r predicts at the tip (x, y); slope=False:
+    re-based along the normal only (an environment without gap_slope)."""
+    g = rebased_gap(r.gap, r.normal_x, r.normal_y, r.stiffness, r.law_x, r.law_y, x, y,
+                    r.gap_slope if slope else 0.0)
     return max(0.0, -r.stiffness * g)
 
 
-def _errors(p, st, x0, y0, dt):
-    """(re-based, stale) error [N] of the law reported at (x0, y0) when the tip is dt later."""
+def _errors(p, st, x0, y0, dt, flat=False):
+    """(re-based, stale) error [N] of the law reported at (x0, y0) when the tip is dt later;
+    flat=True: (re-based, re-based along the normal only)."""
     stale = evaluate(p, st, x0, y0, 0.0, 0.0)
     x1, y1 = _moved(p, x0, y0, dt)
     fresh = evaluate(p, st, x1, y1, 0.0, 0.0).force_normal
     assert (stale.law_x, stale.law_y) == (x0, y0)
-    return abs(_law_force(stale, x1, y1) - fresh), abs(max(0.0, -stale.stiffness * stale.gap) - fresh)
+    other = (_law_force(stale, x1, y1, slope=False) if flat
+             else max(0.0, -stale.stiffness * stale.gap))
+    return abs(_law_force(stale, x1, y1) - fresh), abs(other - fresh)
 
 
 def test_the_law_point_is_the_tip_the_law_was_evaluated_at():
@@ -96,12 +102,67 @@ def test_a_stale_law_rebased_in_the_deformable_groove_errs_at_second_order():
     assert rebased[0] < 1e-6
 
 
+def _second_order(p, st, x0, y0):
+    """Halving the step quarters the re-based error, and only halves the flat re-basing's."""
+    steps = [H, H / 2, H / 4, H / 8]
+    rebased, flat = zip(*(_errors(p, st, x0, y0, dt, flat=True) for dt in steps))
+    for e1, e2 in zip(rebased, rebased[1:]):
+        assert 3.6 < e1 / e2 < 4.4, rebased
+    for e1, e2 in zip(flat, flat[1:]):
+        assert 1.8 < e1 / e2 < 2.2, flat
+    return rebased, flat
+
+
+def test_a_stale_law_rebased_down_the_end_of_a_slit_errs_at_second_order():
+    """Where the slit ends the bottom rises over the blade's length (3 to 5 mm here, 1 mm in
+    2 mm): along the normal alone the re-basing misses the slope times the sliding, first
+    order; with the law's gap_slope it errs at second order (issue 11: the nonuniform body
+    under Jacobi was 3.0 mN from the reference there)."""
+    p, st = _grooved()
+    x0, y0 = _tip(p, 4e-3, 2.0e-3)
+    r = evaluate(p, st, x0, y0, 0.0, 0.0)
+    assert r.in_contact and 0.05 < r.force_normal < 1.0, r
+    # Hunt-Crossley: gap_slope is the groove's slope
+    e = 1e-4
+    g_prime = (groove_at(p, st, r.surface_position + e)
+               - groove_at(p, st, r.surface_position - e)) / (2 * e)
+    assert g_prime == pytest.approx(-0.5, rel=0.02)
+    assert r.gap_slope == pytest.approx(g_prime, rel=1e-6)
+    rebased, flat = _second_order(p, st, x0, y0)
+    # at the 2 ms step: 0.8 uN with the slope, against 0.5 mN along the normal alone
+    assert rebased[0] < 1e-2 * flat[0], (rebased, flat)
+
+
+def test_a_stale_law_rebased_on_a_stiffness_varying_along_the_surface_errs_at_second_order():
+    """The nonuniform body, uncut: its object's stiffness varies along s (+-50 % over 40 mm),
+    so the law at a fixed height changes along the surface; gap_slope carries that too."""
+    p = nonuniform_params()
+    st = new_state(p)
+    x0, y0 = _tip(p, 0.0, 1.2e-3)   # where the profile's slope is steepest (phase 0)
+    r = evaluate(p, st, x0, y0, 0.0, 0.0)
+    assert r.in_contact and r.groove_depth == 0.0 and r.gap_slope != 0.0, r
+    rebased, flat = _second_order(p, st, x0, y0)
+    # at the 2 ms step: 0.09 uN against 23 uN
+    assert rebased[0] < 1e-2 * flat[0], (rebased, flat)
+
+
+def test_the_rigid_surface_reports_no_slope():
+    p = rigid_params()
+    r = evaluate(p, new_state(p), *_tip(p, 1e-3, 1e-6), 1e-3, -1e-3)
+    assert r.gap_slope == 0.0
+
+
 def test_rebased_gap_refuses_a_non_finite_law_point_and_ignores_no_contact():
     from fmus.common.fmi import ModelError
     with pytest.raises(ModelError, match="law_x = nan is not finite"):
         rebased_gap(0.0, 0.0, 1.0, 1e5, math.nan, 0.0, 0.0, 0.0)
     with pytest.raises(ModelError, match="law_y = inf is not finite"):
         rebased_gap(0.0, 0.0, 1.0, 1e5, 0.0, math.inf, 0.0, 0.0)
+    with pytest.raises(ModelError, match="gap_slope = nan is not finite"):
+        rebased_gap(0.0, 0.0, 1.0, 1e5, 0.0, 0.0, 1e-3, 0.0, math.nan)
+    # the slope acts along the tangent (n_y, -n_x) only
+    assert rebased_gap(0.0, 0.0, 1.0, 1e5, 0.0, 0.0, 1e-3, 0.0, 0.5) == pytest.approx(0.5e-3)
+    assert rebased_gap(0.0, 0.0, 1.0, 1e5, 0.0, 0.0, 0.0, 1e-3, 0.5) == pytest.approx(1e-3)
     # no law (stiffness 0): nothing to move, whatever the normal
     assert rebased_gap(1.0, 0.0, 0.0, 0.0, 5.0, 5.0, 0.0, 0.0) == 1.0
     # a non-unit normal is taken as its direction (ContactLaw.checked normalises it too)

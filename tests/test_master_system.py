@@ -40,7 +40,7 @@ def test_the_port_contract_alone_wires_the_system(fmus, tmp_path):
     expected |= {(f"plant.{n}", f"environment.{n}") for n in ("tip_x", "tip_y", "tip_vx", "tip_vy")}
     expected |= {(f"environment.{n}", f"plant.{n}") for n in (
         "gap", "normal_x", "normal_y", "stiffness", "damping", "friction_coefficient",
-        "cutting_force", "law_x", "law_y")}
+        "cutting_force", "law_x", "law_y", "gap_slope")}
     assert wired == expected
     assert system.unconnected == []
     assert all(not c.explicit for c in system.connections)

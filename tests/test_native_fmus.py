@@ -536,13 +536,13 @@ def test_controller_step_size_and_inputs_give_the_python_messages(native_fmus):
 
 def _plant_inputs(k, h, tip, y0):
     """Torques that swing the arm and a rigid surface 0.5 mm under the start tip, its law
-    reported at a point off the tip (the plant re-bases it)."""
+    reported at a point off the tip, on a slope (the plant re-bases it)."""
     tip_x, tip_y = tip
     return dict(tau1=0.01 * math.sin(k * h), tau2=-0.01, tau3=0.005, tau4=0.0,
                 gap=tip_y - (y0 - 0.0005), normal_x=0.0, normal_y=1.0,
                 stiffness=1e4 if tip_y < y0 - 0.0005 + 1e-4 else 0.0, damping=10.0,
                 friction_coefficient=0.1, cutting_force=0.01, law_x=tip_x - 1e-4,
-                law_y=tip_y + 1e-5)
+                law_y=tip_y + 1e-5, gap_slope=0.2)
 
 
 @pytest.mark.parametrize("params", [

@@ -66,6 +66,10 @@ _CONTACT_LAW = [
        "evaluated (the law's linearisation point)"),
     _p("law_y", None, "m", "y of the tip position at which the reported contact law was "
        "evaluated (the law's linearisation point)"),
+    # ... and the law's slope along the surface there, the rest of its first-order re-basing
+    _p("gap_slope", None, "1", "change of the reported gap per metre of tip motion along the "
+       "surface tangent (normal_y, -normal_x) at the law point (a groove's slope, a stiffness "
+       "that varies along the surface); 0 on a uniform flat surface", contract=False),
 ]
 _TIP = [
     _p("tip_x", None, "m", "tool tip position x in the base frame"),

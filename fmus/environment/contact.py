@@ -605,6 +605,7 @@ class ContactReport(NamedTuple):
     groove_depth: float          # [m] at the tip
     law_x: float                 # [m] the tip position the law (gap ... cutting_force)
     law_y: float                 # [m] was evaluated at: the plant re-bases it from here
+    gap_slope: float = 0.0       # [1] d gap / d s there, at a fixed height (_gap_slope)
 
 
 def evaluate(params: EnvironmentParams, state: ContactState, x: float, y: float,
@@ -625,7 +626,7 @@ def evaluate(params: EnvironmentParams, state: ContactState, x: float, y: float,
         k0 = law.elastic(0.0, s, g)[1]
         b0 = law.damping_of(0.0)
         return ContactReport(h_loc, sf.nx, sf.ny, k0, b0, mu, 0.0, 0.0, 0.0, 0.0, False, 0.0,
-                             0.0, s, g, x, y)
+                             0.0, s, g, x, y, _gap_slope(params, state, h_loc - g, s, 0.0))
     delta = -h_loc
     f_el, k = law.elastic(delta, s, g)
     b = law.damping_of(f_el)
@@ -640,7 +641,40 @@ def evaluate(params: EnvironmentParams, state: ContactState, x: float, y: float,
     ft = 0.0 - (mu * fn + f_cut) * math.tanh(vt / fr.v_reg)
     return ContactReport(gap, sf.nx, sf.ny, k, b, mu, f_cut,
                          sf.nx * fn + sf.tx * ft, sf.ny * fn + sf.ty * ft, fn, True, delta,
-                         ft, s, g, x, y)
+                         ft, s, g, x, y, _gap_slope(params, state, h_loc - g, s, k))
+
+
+#: the half-step [m] of _gap_slope's central difference: well inside a groove cell (0.1 mm),
+#: so that the slope of the piecewise linear groove is exact away from its nodes
+GAP_SLOPE_STEP = 1e-6
+
+
+def _gap_slope(params: EnvironmentParams, state: ContactState, h: float, s: float,
+               k: float) -> float:
+    """d gap / d s at surface coordinate s and height h above the undisturbed surface (fixed):
+    the rest of the first-order re-basing of the law after its normal part (DESIGN.md
+    Section 3). The plant moves the gap to its own tip by n . dr + gap_slope t . dr; without
+    the tangential term, a tip returning down the end of its own slit (slope 0.6) under a
+    Jacobi master errs by the slope times a step's sliding (issue 11: 3.0 mN from the
+    monolithic reference on nonuniform-24s, where the flat re-basing is exact elsewhere).
+
+    In contact the linear law -k (gap + ...) must move as F_el does: -dF_el/ds / k, F_el
+    taken along s at the fixed height, through the groove g(s) and the law's own dependence
+    on s and g (the nonuniform body's stiffness profile and the layer the groove thins).
+    Apart (or k = 0) the gap is the height above the local surface, h + g(s): g'(s).
+    A central difference (GAP_SLOPE_STEP) takes every law as it is. Exactly 0 on a
+    uniform surface without a blade (the rigid environment), so that is not computed."""
+    law = params.law
+    if params.blade is None and not isinstance(law, LayeredLaw):
+        return 0.0
+    e = GAP_SLOPE_STEP
+    ga = groove_at(params, state, s - e)
+    gb = groove_at(params, state, s + e)
+    if not k > 0.0:
+        return (gb - ga) / (2.0 * e)
+    fa = law.elastic(-(h + ga), s - e, ga)[0]
+    fb = law.elastic(-(h + gb), s + e, gb)[0]
+    return -(fb - fa) / (2.0 * e * k)
 
 
 def contact_wrench(params: EnvironmentParams, state: ContactState,

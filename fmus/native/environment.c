@@ -39,7 +39,7 @@ typedef struct {
     double gap, normal_x, normal_y, stiffness, damping, friction_coefficient, cutting_force;
     double force_x, force_y, force_normal;
     int in_contact;
-    double penetration, force_tangential, surface_position, groove_depth;
+    double penetration, force_tangential, surface_position, groove_depth, gap_slope;
 } Report;
 
 /* the part of the model saved in the FMU state, besides the groove arrays */
@@ -314,6 +314,23 @@ static double groove_at(const Params *p, const double *groove, double s) {
     return groove[i] * (1.0 - f) + groove[i + 1] * f;
 }
 
+/* contact.py's _gap_slope(): d gap / d s at the fixed height h, by a central difference */
+#define GAP_SLOPE_STEP 1e-6
+static double gap_slope(const Params *p, const double *groove, double h, double s, double k) {
+#if ENV_LAW == 0
+    (void)p; (void)groove; (void)h; (void)s; (void)k;
+    return 0.0;  /* no blade, a uniform law: exactly 0 */
+#else
+    double e = GAP_SLOPE_STEP, ga, gb, fa, fb, dk;
+    ga = groove_at(p, groove, s - e);
+    gb = groove_at(p, groove, s + e);
+    if (!(k > 0.0)) return (gb - ga) / (2.0 * e);
+    elastic(p, -(h + ga), s - e, ga, &fa, &dk);
+    elastic(p, -(h + gb), s + e, gb, &fb, &dk);
+    return -(fb - fa) / (2.0 * e * k);
+#endif
+}
+
 /* contact.py's evaluate() */
 static void evaluate(const Params *p, const double *groove, double x, double y, double vx,
                      double vy, Report *r) {
@@ -333,6 +350,7 @@ static void evaluate(const Params *p, const double *groove, double x, double y, 
         elastic(p, 0.0, s, g, &f0, &r->stiffness);
         r->gap = h_loc;
         r->damping = damping_of(p, 0.0);
+        r->gap_slope = gap_slope(p, groove, h_loc - g, s, 0.0);
         return;
     }
     delta = -h_loc;
@@ -357,6 +375,7 @@ static void evaluate(const Params *p, const double *groove, double x, double y, 
     r->in_contact = 1;
     r->penetration = delta;
     r->force_tangential = ft;
+    r->gap_slope = gap_slope(p, groove, h_loc - g, s, k);
 }
 
 #if HAS_BLADE
@@ -480,6 +499,9 @@ static void write_report(const Report *r, double *v, double cut_area, double x, 
     v[VR_law_y] = y;
 #else
     (void)x; (void)y;
+#endif
+#ifdef VR_gap_slope
+    v[VR_gap_slope] = r->gap_slope;
 #endif
 }
 

@@ -328,12 +328,14 @@ fmi2Status model_step(Instance *inst, double t, double h) {
     char b[7][32];
     int rc, i;
     (void)t;
-    /* integrator.rebased_gap: the law moved from (law_x, law_y) to this step's start tip */
+    /* integrator.rebased_gap: the law moved from (law_x, law_y) to this step's start tip,
+     * along the normal and, by the law's gap_slope, along the tangent (ny, -nx) */
     if (k > 0.0) {
         double dx = V(tip_x) - V(law_x), dy = V(tip_y) - V(law_y);
         if (!(dx == 0.0 && dy == 0.0)) {
             double norm = hypot(nx, ny);
-            if (norm > 0.0) gap = gap + (nx * dx + ny * dy) / norm;
+            if (norm > 0.0)
+                gap = gap + ((nx * dx + ny * dy) + V(gap_slope) * (ny * dx - nx * dy)) / norm;
         }
     }
     rc = fpm_step(m->P, m->S, m->W, tau[0], tau[1], tau[2], tau[3], gap, nx, ny, k,

@@ -105,6 +105,7 @@ class FlexibleManipulator(SlaveBase):
         self._copy_outputs()
         # the law point starts at the initial tip: an unconnected law is at the plant's tip
         self.law_x, self.law_y = self.tip_x, self.tip_y
+        self.gap_slope = 0.0  # unconnected: a flat surface (an environment without the port)
         self.add_ports("plant")
 
     def _params(self) -> PlantParams:
@@ -134,7 +135,7 @@ class FlexibleManipulator(SlaveBase):
         plant.step_values(self.tau1, self.tau2, self.tau3, self.tau4, self.gap, self.normal_x,
                           self.normal_y, self.stiffness, self.damping,
                           self.friction_coefficient, self.cutting_force, h, self.law_x,
-                          self.law_y)
+                          self.law_y, self.gap_slope)
         self.__dict__.update(plant.outputs)
 
     def get_internal_state(self):

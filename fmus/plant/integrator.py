@@ -125,9 +125,12 @@ class ContactLaw(NamedTuple):
 
 
 def rebased_gap(gap: float, normal_x: float, normal_y: float, stiffness: float,
-                law_x: float, law_y: float, tip_x: float, tip_y: float) -> float:
+                law_x: float, law_y: float, tip_x: float, tip_y: float,
+                gap_slope: float = 0.0) -> float:
     """The law's gap moved from the point it was evaluated at, (law_x, law_y) [m], to the tip
-    at the step's start, (tip_x, tip_y) [m]: gap + n . (tip - law point), n the unit normal.
+    at the step's start, (tip_x, tip_y) [m]: gap + n . dr + gap_slope t . dr, dr = tip - law
+    point, n the unit normal, t = (n_y, -n_x) the surface tangent, gap_slope [1] the law's
+    d gap / d s (a groove's slope; 0 on a flat uniform surface).
 
     Why (DESIGN.md Section 3): the environment linearises its law about the tip it was given.
     Under Gauss-Seidel (environment after plant) that is this step's start tip and the
@@ -135,9 +138,9 @@ def rebased_gap(gap: float, normal_x: float, normal_y: float, stiffness: float,
     the correction the plant would integrate a gap stale by the tip's motion over a step
     (tens of mN at 1e5 N/m: the contact chatters). With it, a law one exchange old errs at
     second order in that motion only (the law's curvature: a nonlinear stiffness, a curved
-    groove). The law's force is -k (gap + n . dr), so re-basing the gap alone re-bases it to
-    first order; the tangent terms (k, c, mu, cutting force) are kept as reported.
-    Raises ModelError for a non-finite law point."""
+    groove). The law's force is -k (gap + n . dr + gap_slope t . dr), so re-basing the gap
+    alone re-bases it to first order; the tangent terms (k, c, mu, cutting force) are kept as
+    reported. Raises ModelError for a non-finite law point or slope."""
     if not (math.isfinite(law_x) and math.isfinite(law_y)):
         name, v = ("law_x", law_x) if not math.isfinite(law_x) else ("law_y", law_y)
         raise ModelError(f"contact input {name} = {v!r} is not finite")
@@ -149,7 +152,10 @@ def rebased_gap(gap: float, normal_x: float, normal_y: float, stiffness: float,
     norm = math.hypot(normal_x, normal_y)
     if not norm > 0.0:
         return gap  # ContactLaw.checked() refuses this normal, naming it
-    return gap + (normal_x * dx + normal_y * dy) / norm
+    if not math.isfinite(gap_slope):
+        raise ModelError(f"contact input gap_slope = {gap_slope!r} is not finite")
+    return gap + ((normal_x * dx + normal_y * dy)
+                  + gap_slope * (normal_y * dx - normal_x * dy)) / norm
 
 
 def force_on_tool(law: ContactLaw, g: float, gdot: float, v_t: float, v_reg: float):

@@ -24,8 +24,8 @@ OUTPUT_NAMES = ("theta1", "theta2", "theta3", "theta4", "tip_x", "tip_y", "tip_v
                 "ft_fx", "ft_fy", "ft_fz", "ft_mx", "ft_my", "ft_mz", "beam_deflection", "zeta",
                 "contact_force_x", "contact_force_y", "closure_error", "energy", "chord_angle")
 
-_NOT_NUMBERS = ("contact inputs gap, normal_x, normal_y, stiffness, law_x, law_y = {!r}, {!r}, "
-                "{!r}, {!r}, {!r}, {!r} must be numbers")
+_NOT_NUMBERS = ("contact inputs gap, normal_x, normal_y, stiffness, law_x, law_y, gap_slope = "
+                "{!r}, {!r}, {!r}, {!r}, {!r}, {!r}, {!r} must be numbers")
 
 
 class Plant:
@@ -66,12 +66,12 @@ class Plant:
             raise ModelError(f"the native plant step is unavailable: {fast.unavailable_reason()}")
 
     # ---------------------------------------------------------------- stepping
-    def step(self, tau, law: ContactLaw, H: float, law_point=None) -> None:
+    def step(self, tau, law: ContactLaw, H: float, law_point=None, gap_slope=0.0) -> None:
         """Advance by H [s] with motor torques tau (4,) [N.m] and the contact law reported by
         the environment. law_point = (law_x, law_y) [m]: the tip position the law was
         evaluated at (port contract), from which it is re-based to this step's start tip
-        (integrator.rebased_gap); None: the law is taken as evaluated at that tip already.
-        Raises ModelError on bad inputs."""
+        (integrator.rebased_gap, with the law's gap_slope [1] along the surface); None: the
+        law is taken as evaluated at that tip already. Raises ModelError on bad inputs."""
         if self.native is not None:
             try:
                 t1, t2, t3, t4 = tau
@@ -79,32 +79,33 @@ class Plant:
                 self._checked(tau, law, H)  # raises, naming the input
                 raise
             lx, ly = (None, None) if law_point is None else law_point
-            self.step_values(t1, t2, t3, t4, *law, H, lx, ly)
+            self.step_values(t1, t2, t3, t4, *law, H, lx, ly, gap_slope)
             return
         if law_point is not None:
-            law = self._rebased(law, *law_point)
+            law = self._rebased(law, *law_point, gap_slope)
         tau, law, H = self._checked(tau, law, H)
         self.integrator.step(self.state, tau, law, H)
         self._update_outputs()
 
     def step_values(self, tau1, tau2, tau3, tau4, gap, normal_x, normal_y, stiffness, damping,
-                    friction_coefficient, cutting_force, H, law_x=None, law_y=None) -> None:
+                    friction_coefficient, cutting_force, H, law_x=None, law_y=None,
+                    gap_slope=0.0) -> None:
         """``step`` with the inputs as plain floats (the slave's hot path: on the C path one
         ctypes call, which also checks the inputs); law_x, law_y as ``step``'s law_point."""
         nat = self.native
         if nat is None:
             self.step((tau1, tau2, tau3, tau4), ContactLaw(gap, normal_x, normal_y, stiffness,
                       damping, friction_coefficient, cutting_force), H,
-                      None if law_x is None else (law_x, law_y))
+                      None if law_x is None else (law_x, law_y), gap_slope)
             return
         out = self.outputs
         if law_x is not None and (law_x != out["tip_x"] or law_y != out["tip_y"]):
             try:  # (Gauss-Seidel: the law is at the tip already, nothing to move)
                 gap = rebased_gap(gap, normal_x, normal_y, stiffness, law_x, law_y,
-                                  out["tip_x"], out["tip_y"])
+                                  out["tip_x"], out["tip_y"], gap_slope)
             except TypeError:
                 raise ModelError(_NOT_NUMBERS.format(gap, normal_x, normal_y, stiffness,
-                                                     law_x, law_y)) from None
+                                                     law_x, law_y, gap_slope)) from None
         st = self.state
         if st is not nat.bound:
             nat.bind(st)
@@ -134,14 +135,15 @@ class Plant:
                 vals[11 + i] += p.noise_moment * float(nz[3 + i])
         self.outputs.update(zip(OUTPUT_NAMES, vals))
 
-    def _rebased(self, law: ContactLaw, law_x, law_y) -> ContactLaw:
+    def _rebased(self, law: ContactLaw, law_x, law_y, gap_slope=0.0) -> ContactLaw:
         out = self.outputs
         try:
             g = rebased_gap(law.gap, law.normal_x, law.normal_y, law.stiffness, law_x, law_y,
-                            out["tip_x"], out["tip_y"])
+                            out["tip_x"], out["tip_y"], gap_slope)
         except TypeError:
             raise ModelError(_NOT_NUMBERS.format(law.gap, law.normal_x, law.normal_y,
-                                                 law.stiffness, law_x, law_y)) from None
+                                                 law.stiffness, law_x, law_y,
+                                                 gap_slope)) from None
         return law._replace(gap=g)
 
     def _checked(self, tau, law: ContactLaw, H):
