@@ -84,7 +84,8 @@ def differences(a, b, sc: Scenario, window: Optional[Tuple[float, float]] = "sce
     """max |a - b| of the compared signals (module docstring) at the communication points
     both RunResults reached, inside `window` ("scenario": the scenario's error window; None:
     the whole run). Keys max_force_difference, max_position_difference,
-    max_deflection_difference, plus 'window' (the span used) and 'points'."""
+    max_deflection_difference, the time of each largest difference (t_max_force_difference,
+    ...), plus 'window' (the span used) and 'points'."""
     keys = _keys(sc)
     t, ia, ib = _common(a, b)
     if window == "scenario":
@@ -100,10 +101,11 @@ def differences(a, b, sc: Scenario, window: Optional[Tuple[float, float]] = "sce
     for name, _, _ in SIGNALS:
         key = keys[name]
         if key not in a.names or key not in b.names or not sel.any():
-            out[f"max_{name}_difference"] = None
+            out[f"max_{name}_difference"] = out[f"t_max_{name}_difference"] = None
             continue
         d = np.abs(a.column(key)[ia][sel] - b.column(key)[ib][sel])
         out[f"max_{name}_difference"] = float(np.max(d)) if np.all(np.isfinite(d)) else math.inf
+        out[f"t_max_{name}_difference"] = float(t[sel][int(np.argmax(d))])  # nan counts as max
     return out
 
 
@@ -181,7 +183,10 @@ class Comparison:
             "sensors": self.sensors,
             "signals": {f"max_{n}_difference": keys[n] for n, _, _ in SIGNALS},
             **{k: self.window.get(k) for k in ("max_force_difference", "max_position_difference",
-                                               "max_deflection_difference")},
+                                               "max_deflection_difference",
+                                               "t_max_force_difference",
+                                               "t_max_position_difference",
+                                               "t_max_deflection_difference")},
             "window": self.window.get("window"),
             "whole_run": {k: v for k, v in self.whole_run.items() if k != "points"},
             "peak_desired_force": self.peak_desired_force,

@@ -173,8 +173,12 @@ def _fmt(v, unit):
 
 
 def _table(result, m) -> str:
+    return run_table(result.scenario, m)
+
+
+def run_table(sc, m) -> str:
+    """The run's errors beside the paper's and the scenario's bounds (`m`: its metrics)."""
     from ..metrics import UNITS
-    sc = result.scenario
     paper = sc.paper_dict
     bounds = {b.metric: b for b in sc.expect.bounds}
     rows = [("", "this run", "paper", "expected")]
@@ -204,13 +208,25 @@ def _table(result, m) -> str:
 
 
 def _headline(result) -> str:
-    sc = result.scenario
+    sim = result.scenario.simulation
     rtf = result.real_time_factor
-    speed = f"{rtf:.1f}x real time" if math.isfinite(rtf) else "instant"
-    state = "completed" if result.completed else "FAILED"
-    return (f"{sc.name}: {state} {result.simulated_s:.4g} of "
-            f"{sc.simulation.stop - sc.simulation.start:.4g} s in {result.wall_time_s:.2f} s "
-            f"({speed}); {sc.simulation.algorithm}, order {' -> '.join(result.order)}")
+    return headline({"scenario": result.scenario.name, "status": result.status,
+                     "t_end": result.t_end, "order": result.order,
+                     "simulation": {"start": sim.start, "stop": sim.stop,
+                                    "algorithm": sim.algorithm},
+                     "metrics": {"wall_time_s": result.wall_time_s,
+                                 "real_time_factor": rtf if math.isfinite(rtf) else None}})
+
+
+def headline(doc) -> str:
+    """The first line `cosim run` prints, from the run's JSON document."""
+    sim, m = doc["simulation"], doc["metrics"]
+    rtf = m.get("real_time_factor")
+    speed = f"{rtf:.1f}x real time" if rtf is not None else "instant"
+    state = "completed" if doc["status"] == "completed" else "FAILED"
+    return (f"{doc['scenario']}: {state} {doc['t_end'] - sim['start']:.4g} of "
+            f"{sim['stop'] - sim['start']:.4g} s in {m['wall_time_s']:.2f} s ({speed}); "
+            f"{sim['algorithm']}, order {' -> '.join(doc['order'])}")
 
 
 # ---------------------------------------------------------------------------- commands
@@ -331,24 +347,34 @@ def cmd_list(args) -> int:
     return EXIT_OK
 
 
+def bench_report(doc) -> str:
+    """What `cosim bench` prints, from the run's JSON document (cosim.results.summary of a
+    profiled run): benchmarks/bench_master.py and the README use the same lines."""
+    sim, m, p = doc["simulation"], doc["metrics"], doc["profile"]
+    rtf = m.get("real_time_factor")
+    n = len(doc["order"])
+    lines = [
+        headline(doc),
+        f"  wall time {m['wall_time_s']:.3f} s for {p['steps']} macro steps of "
+        f"{sim['step'] * 1e3:g} ms; real-time factor {rtf or math.inf:.1f}",
+        f"  per macro step (median): total {p['step_us']:.1f} us; master "
+        f"{p['master_us']:.1f} us = {p['master_per_fmu_us']:.2f} us per FMU "
+        f"({n} FMUs; 90th percentile {p['master_p90_us']:.1f} us)",
+        f"  {'FMU':14s} {'do_step':>10s} {'get+set':>10s} {'total':>10s}"]
+    for name, d in p["fmus"].items():
+        lines.append(f"  {name:14s} {d['do_step_us']:8.1f} us {d['get_set_us']:7.1f} us "
+                     f"{d['total_us']:7.1f} us")
+    return "\n".join(lines) + "\n"
+
+
 def cmd_bench(args) -> int:
+    from ..results import summary
     sc = _load(args, args.scenario)
     result, m, _, paths = execute(sc, Path(args.out) if args.out else None, plot=False,
                                   progress=False, profile=True, fmu_dir=args.fmu_dir)
-    p = result.profile
-    print(_headline(result))
+    print(bench_report(summary(result, m)), end="")
     if not result.completed:
         print(f"error: {result.error}", file=sys.stderr)
-    n = len(result.order)
-    print(f"  wall time {result.wall_time_s:.3f} s for {p['steps']} macro steps of "
-          f"{sc.simulation.step * 1e3:g} ms; real-time factor {result.real_time_factor:.1f}")
-    print(f"  per macro step (median): total {p['step_us']:.1f} us; master "
-          f"{p['master_us']:.1f} us = {p['master_per_fmu_us']:.2f} us per FMU "
-          f"({n} FMUs; 90th percentile {p['master_p90_us']:.1f} us)")
-    print(f"  {'FMU':14s} {'do_step':>10s} {'get+set':>10s} {'total':>10s}")
-    for name, d in p["fmus"].items():
-        print(f"  {name:14s} {d['do_step_us']:8.1f} us {d['get_set_us']:7.1f} us "
-              f"{d['total_us']:7.1f} us")
     if paths:
         print("results: " + ", ".join(str(x) for x in paths))
     return EXIT_OK if result.completed else EXIT_FAILED
