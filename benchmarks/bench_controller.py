@@ -22,11 +22,14 @@ the default 30 s references; the rigid environment with the tip sliding along th
 ``--repeat`` medians (the machine is shared: the smallest is the cost).
 
 Run:  python benchmarks/bench_controller.py [--steps 3000] [--repeat 5] [--no-fmu] [--fmus DIR]
+                                           [--out DIR]   # + DIR/bench_controller.json
 """
 from __future__ import annotations
 
 import argparse
+import json
 import math
+import os
 import statistics
 import sys
 import tempfile
@@ -67,7 +70,11 @@ def reading(k: int, zeta: float = -0.26):
     return (0.0, -math.cos(zeta) * f, math.sin(zeta) * f, 0.28 * f, 0.0, 1e-6 * math.cos(k))
 
 
+RESULTS = {"lines": {}, "fmus": {}}   # what --out writes: every printed figure
+
+
 def line(label: str, before: float, after: float) -> None:
+    RESULTS["lines"][label] = {"before_us": before, "after_us": after}
     print(f"  {label:62s} {before:6.2f} us -> {after:6.2f} us  ({before / after:4.1f}x)")
 
 
@@ -202,6 +209,8 @@ def bench_fmus(fmu_dir: Path, steps, repeat):
                 one(k)
             for key, v in times.items():
                 best[key] = min(best[key], statistics.median(v) / 1e3)
+        RESULTS["fmus"][ident] = {"do_step_us": best["do_step"], "get_set_us": best["get+set"],
+                                  "floor_us": best["floor"]}
         print(f"  {ident + ' FMU':20s} do_step {best['do_step']:5.2f} us, get+set "
               f"{best['get+set']:5.2f} us (floor: empty set+get {best['floor']:4.2f} us)")
         f.close()
@@ -213,7 +222,9 @@ def main(argv=None) -> int:
     ap.add_argument("--repeat", type=int, default=5)
     ap.add_argument("--no-fmu", action="store_true", help="in-process figures only")
     ap.add_argument("--fmus", type=Path, help="folder of built FMUs (default: build them)")
+    ap.add_argument("--out", type=Path, help="write DIR/bench_controller.json")
     a = ap.parse_args(argv)
+    load0 = os.getloadavg()
     print("median per call, smallest of the repeats (before -> after, ratio):")
     bench_law(a.steps, a.repeat)
     bench_slaves(a.steps, a.repeat)
@@ -225,6 +236,15 @@ def main(argv=None) -> int:
             with tempfile.TemporaryDirectory() as td:
                 build_fmus(["HybridController", "RigidEnvironment"], out_dir=Path(td))
                 bench_fmus(Path(td), a.steps, a.repeat)
+    if a.out:
+        RESULTS["meta"] = {"command": "python benchmarks/bench_controller.py "
+                                      + " ".join(argv if argv is not None else sys.argv[1:]),
+                           "steps": a.steps, "repeat": a.repeat, "cores": os.cpu_count(),
+                           "load_before": list(load0), "load_after": list(os.getloadavg()),
+                           "date": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}
+        a.out.mkdir(parents=True, exist_ok=True)
+        (a.out / "bench_controller.json").write_text(json.dumps(RESULTS, indent=2) + "\n")
+        print(f"wrote {a.out / 'bench_controller.json'}")
     return 0
 
 

@@ -3,6 +3,11 @@
     python benchmarks/bench_master.py                 # stand-ins, then rigid-30s if the real FMUs exist
     python benchmarks/bench_master.py --stop 10       # shorter real run
     python benchmarks/bench_master.py --standins-only
+    python benchmarks/bench_master.py --repeat 3 --out docs/bench   # + bench_master.json
+
+The README's "Benchmark" block is `cosim bench`'s report (cosim.cli.bench_report) of the
+fastest of the --repeat runs, and its table of medians is `speed_table` below, of this
+script's JSON beside bench_plant.py's and bench_controller.py's (docs/readme_tables.py).
 
 Target (issue 5): the master's own time under 15 us per FMU per step, and rigid-30s at least
 20 times faster than real time on one core. The master's time is the macro step's wall time
@@ -16,9 +21,11 @@ as many values per step as with the real FMUs; only their physics is cheaper.
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import sys
 import tempfile
+import time
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parent.parent
@@ -58,11 +65,14 @@ def standins(stop: float) -> None:
     report("stand-ins (all outputs recorded)", result)
 
 
-def real(name: str, stop: float | None, fmu_dir: str | None) -> None:
+def real(name: str, stop: float | None, fmu_dir: str | None):
+    """One profiled run of `name`: its JSON document (cosim.results.summary), or None."""
+    from cosim import metrics
+    from cosim.results import summary
     missing = [n for n in SLAVES if n not in available()]
     if missing and not fmu_dir:
         print(f"{name}: skipped, no slave script yet for {', '.join(missing)}")
-        return
+        return None
     sc = S.resolve(name)
     if stop is not None:
         sc = sc.with_simulation(stop=stop)
@@ -71,23 +81,92 @@ def real(name: str, stop: float | None, fmu_dir: str | None) -> None:
     report(name, result)
     rtf = result.real_time_factor
     print(f"  at least 20x faster than real time: {'yes' if rtf >= 20 else 'NO'} ({rtf:.1f}x)")
+    doc = summary(result, metrics.compute(result))
+    return {k: doc[k] for k in ("scenario", "status", "error", "t_end", "simulation", "order",
+                                "profile")} | {"metrics": {k: doc["metrics"][k] for k in
+                                                           ("wall_time_s", "real_time_factor")}}
 
 
-def main() -> int:
+# ---------------------------------------------------------------- the README's figures
+def fastest(master) -> dict:
+    return max(master["runs"], key=lambda d: d["metrics"]["real_time_factor"] or 0.0)
+
+
+def bench_block(plant, controller, master) -> str:
+    """The README's `cosim bench` paragraph and block: the fastest of the runs."""
+    from cosim.cli import bench_report
+    runs = master["runs"]
+    best = fastest(master)
+    rtfs = sorted(d["metrics"]["real_time_factor"] for d in runs)
+    sim = best["simulation"]
+    return (f"One of {len(runs)} runs of `python benchmarks/bench_master.py --repeat "
+            f"{len(runs)}` (the fastest; real-time factors "
+            + ", ".join(f"{r:.1f}" for r in rtfs[:-1]) + f" and {rtfs[-1]:.1f}; target: at "
+            f"least 20), pinned to one core, over the {best['profile']['steps']:,} macro steps "
+            f"of {sim['step'] * 1e3:g} ms:\n\n```\n" + bench_report(best) + "```\n")
+
+
+def _span(values, fmt="{:.1f}"):
+    lo, hi = fmt.format(min(values)), fmt.format(max(values))
+    return lo if lo == hi else f"{lo}-{hi}"
+
+
+def speed_table(plant, controller, master) -> str:
+    """The README's table of medians from bench_plant.json, bench_controller.json and
+    bench_master.json."""
+    law = controller["lines"]["control law, one sample (Python -> C)"]
+    runs = master["runs"]
+    per_fmu = [d["profile"]["master_per_fmu_us"] for d in runs]
+    rtfs = [d["metrics"]["real_time_factor"] for d in runs]
+    m = plant["model_us"]
+    k = f"{plant['stiffness']:.0e}".replace("e+0", "e")
+    return "\n".join([
+        "| what (medians) | figure | target |", "|---|---|---|",
+        f"| plant, one {plant['step_s'] * 1e3:g} ms `fmi2DoStep` in contact with a {k} N/m "
+        f"surface (`benchmarks/bench_plant.py`) | {plant['fmu_do_step_us']:.1f} us | <= 150 us |",
+        f"| plant model-layer step, C path / numpy reference path | {m['C']:.1f} us / "
+        f"{m['numpy']:.1f} us (ratio {m['numpy'] / m['C']:.0f}) | |",
+        f"| controller sample, C path / Python reference path "
+        f"(`benchmarks/bench_controller.py`) | {law['after_us']:.1f} us / "
+        f"{law['before_us']:.1f} us | |",
+        f"| master's own overhead per FMU per step (`benchmarks/bench_master.py`, "
+        f"{len(runs)} runs) | {_span(per_fmu)} us | < 15 us |",
+        f"| whole `{runs[0]['scenario']}` run | {_span(rtfs, '{:.0f}')}x real time | >= 20x |",
+    ]) + "\n"
+
+
+def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--scenario", default="rigid-30s")
     ap.add_argument("--stop", type=float, help="stop time of the real run (default: the scenario's)")
     ap.add_argument("--standin-stop", type=float, default=4.0)
     ap.add_argument("--standins-only", action="store_true")
+    ap.add_argument("--repeat", type=int, default=1, help="real runs (default 1)")
     ap.add_argument("--fmus", help="prebuilt FMU folder")
-    args = ap.parse_args()
+    ap.add_argument("--out", type=Path, help="write DIR/bench_master.json")
+    args = ap.parse_args(argv)
     try:  # one core, as the target says
         os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})
     except (AttributeError, OSError):
         pass
+    load0 = os.getloadavg()
     standins(args.standin_stop)
+    runs = []
     if not args.standins_only:
-        real(args.scenario, args.stop, args.fmus)
+        for _ in range(args.repeat):
+            doc = real(args.scenario, args.stop, args.fmus)
+            if doc is not None:
+                runs.append(doc)
+    if args.out and runs:
+        out = {"meta": {"command": "python benchmarks/bench_master.py "
+                                   + " ".join(argv if argv is not None else sys.argv[1:]),
+                        "cores": os.cpu_count(), "load_before": list(load0),
+                        "load_after": list(os.getloadavg()),
+                        "date": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())},
+               "runs": runs}
+        args.out.mkdir(parents=True, exist_ok=True)
+        (args.out / "bench_master.json").write_text(json.dumps(out, indent=2) + "\n")
+        print(f"wrote {args.out / 'bench_master.json'}")
     return 0
 
 

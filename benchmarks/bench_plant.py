@@ -19,12 +19,15 @@ the smallest and the largest of those medians (the machine is shared: the smalle
 cost, the spread the noise). ``--profile`` adds a cProfile of the numpy model-layer step.
 
 Run:  python benchmarks/bench_plant.py [--steps 1500] [--repeat 5] [--profile] [--no-fmu]
+                                      [--out DIR]   # + DIR/bench_plant.json (the README's)
 """
 from __future__ import annotations
 
 import argparse
 import cProfile
 import io
+import json
+import os
 import pstats
 import sys
 import tempfile
@@ -153,7 +156,12 @@ def main(argv=None) -> int:
     ap.add_argument("--profile", action="store_true")
     ap.add_argument("--no-fmu", action="store_true")
     ap.add_argument("--fmu", type=Path, default=None, help="a built FlexibleManipulator.fmu")
+    ap.add_argument("--out", type=Path, help="write DIR/bench_plant.json")
     args = ap.parse_args(argv)
+    load0 = os.getloadavg()
+    doc = {"step_s": H, "stiffness": STIFFNESS, "n_s": PlantParams().n_s,
+           "substeps": PlantParams().substeps, "steps": args.steps, "repeat": args.repeat,
+           "model_us": {}, "model_medians_us": {}, "fmu_do_step_us": None}
     p = PlantParams()
     print(f"plant step benchmark: n_s = {p.n_s} ({p.layout}), {p.substeps} substeps, "
           f"H = {H * 1e3:.0f} ms, surface {STIFFNESS:.0e} N/m")
@@ -165,6 +173,7 @@ def main(argv=None) -> int:
         med, force, report = bench_model(args.steps, args.repeat, args.profile and not native,
                                          native)
         results[label] = min(med)
+        doc["model_us"][label], doc["model_medians_us"][label] = min(med), med
         print(f"model layer Plant.step, {label:5s}: median {min(med):6.1f} us (medians "
               f"{min(med):.1f} .. {max(med):.1f} us over {args.repeat} x {args.steps} steps), "
               f"contact force {force:.3f} N")
@@ -172,11 +181,21 @@ def main(argv=None) -> int:
         print(f"model layer ratio numpy / C: {results['numpy'] / results['C']:.1f}")
     if not args.no_fmu:
         fmed, fforce = bench_fmu(args.steps, args.repeat, args.fmu)
+        doc["fmu_do_step_us"], doc["fmu_medians_us"] = min(fmed), fmed
         print(f"FMU fmi2DoStep via FMPy: median {min(fmed):.1f} us (medians {min(fmed):.1f} .. "
               f"{max(fmed):.1f} us), contact force {fforce:.3f} N; target <= 150 us: "
               f"{'met' if min(fmed) <= 150.0 else 'NOT met'}")
     if report:
         print(report)
+    if args.out:
+        doc["meta"] = {"command": "python benchmarks/bench_plant.py "
+                                  + " ".join(argv if argv is not None else sys.argv[1:]),
+                       "cores": os.cpu_count(), "load_before": list(load0),
+                       "load_after": list(os.getloadavg()),
+                       "date": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}
+        args.out.mkdir(parents=True, exist_ok=True)
+        (args.out / "bench_plant.json").write_text(json.dumps(doc, indent=2) + "\n")
+        print(f"wrote {args.out / 'bench_plant.json'}")
     return 0
 
 

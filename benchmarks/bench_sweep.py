@@ -152,6 +152,52 @@ class External:
         self.log.close()
 
 
+def table(summary) -> str:
+    """The README's throughput table from a bench_sweep.json document (medians)."""
+    base, run_s, n = summary["baseline_s"], summary["run_s"], summary["workers"]
+    c = summary["ceiling"]
+    out = ["| configuration | study wall time | throughput vs one process | target | "
+           "cost per point (a) idle | (b) task round trip | run (median) |",
+           "|---|---|---|---|---|---|---|",
+           f"| one process | {base:.2f} s | 1 | | | | {run_s:.3f} s |",
+           f"| {n} plain processes, no Dask (the machine's ceiling) | {c['elapsed_s']:.2f} s | "
+           f"{c['ratio']:.2f} | | | | {c['point_run_s']:.3f} s |"]
+    for name in ("local", "external"):
+        r = summary[name]
+        idle, trip = r["idle_per_point_s"], r["roundtrip_s"]
+        out.append(f"| {name} ({n} workers) | {r['elapsed_s']:.2f} s | {r['ratio']:.2f} | "
+                   f">= {0.8 * n:.1f} | {idle * 1e3:.0f} ms ({idle / run_s:.1%}) | "
+                   f"{trip * 1e3:.1f} ms ({trip / run_s:.2%}) | {r['point_run_s']:.3f} s |")
+    return "\n".join(out) + "\n"
+
+
+def prose(summary) -> str:
+    """The README's reading of a bench_sweep.json document: the ratios against the target
+    and where the time goes."""
+    n, target, run_s = summary["workers"], 0.8 * summary["workers"], summary["run_s"]
+    lb, la = summary["load_before"], summary["load_after"]
+
+    def spread(name):
+        rs = [b["elapsed_s"] / r["elapsed_s"]
+              for b, r in zip(summary["runs"]["baseline"], summary["runs"][name])]
+        return f"the {len(rs)} repeats from {min(rs):.2f} to {max(rs):.2f}"
+
+    def verdict(name, label):
+        r = summary[name]
+        meets = "meets the target" if r["ratio"] >= target else "does not meet the target"
+        return (f"{label} {meets} ({r['ratio']:.2f} times, {spread(name)}; "
+                f"{r['idle_per_point_s'] / run_s:.1%} of a run idle per point, a task round "
+                f"trip {r['roundtrip_s'] / run_s:.2%} of a run)")
+
+    return (f"{summary['repeats']} repeats of {summary['points']} points on "
+            f"{summary['cores']} cores, load average before {lb[0]:.2f} {lb[1]:.2f} "
+            f"{lb[2]:.2f}, after {la[0]:.2f} {la[1]:.2f} {la[2]:.2f}. The machine itself gives "
+            f"{summary['ceiling']['ratio']:.2f} times one process ({n} plain processes); "
+            f"against the target of {target:.1f}, the "
+            + verdict("external", "external cluster") + " and the "
+            + verdict("local", "local default") + ".\n")
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--points", type=int, default=8)
@@ -213,30 +259,21 @@ def main(argv=None) -> int:
     run_s = med(w for r in res["baseline"] for w in r["point_walls"])
     print(f"\nload average after {load1[0]:.2f} {load1[1]:.2f} {load1[2]:.2f}; "
           f"cluster start-up: local {local_start:.1f} s, external {ext_start:.1f} s (apart)")
-    print(f"\n| configuration | study wall time | throughput vs one process | target | "
-          f"cost per point (a) idle | (b) task round trip | run (median) |\n"
-          f"|---|---|---|---|---|---|---|")
-    print(f"| one process | {base:.2f} s | 1 | | | | {run_s:.3f} s |")
-    cwall = med(r["elapsed_s"] for r in res["ceiling"])
-    crun = med(w for r in res["ceiling"] for w in r["point_walls"])
-    print(f"| {args.workers} plain processes, no Dask (the machine's ceiling) | {cwall:.2f} s | "
-          f"{base / cwall:.2f} | | | | {crun:.3f} s |")
     summary = {"points": args.points, "workers": args.workers, "repeats": args.repeats,
                "cores": os.cpu_count(), "load_before": load0, "load_after": load1,
                "baseline_s": base, "run_s": run_s, "local_startup_s": local_start,
-               "external_startup_s": ext_start, "runs": res,
-               "ceiling": {"elapsed_s": cwall, "ratio": base / cwall, "point_run_s": crun}}
+               "external_startup_s": ext_start, "runs": res}
+    cwall = med(r["elapsed_s"] for r in res["ceiling"])
+    summary["ceiling"] = {"elapsed_s": cwall, "ratio": base / cwall,
+                          "point_run_s": med(w for r in res["ceiling"] for w in r["point_walls"])}
     for name in ("local", "external"):
         wall = med(r["elapsed_s"] for r in res[name])
-        idle = med(r["idle_per_point_s"] for r in res[name])
-        trip = med(r["roundtrip_s"] for r in res[name])
-        prun = med(w for r in res[name] for w in r["point_walls"])
-        ratio = base / wall
-        summary[name] = {"elapsed_s": wall, "ratio": ratio, "idle_per_point_s": idle,
-                         "roundtrip_s": trip, "point_run_s": prun}
-        print(f"| {name} ({args.workers} workers) | {wall:.2f} s | {ratio:.2f} | "
-              f">= {0.8 * args.workers:.1f} | {idle * 1e3:.0f} ms ({idle / run_s:.1%}) | "
-              f"{trip * 1e3:.1f} ms ({trip / run_s:.2%}) | {prun:.3f} s |")
+        summary[name] = {"elapsed_s": wall, "ratio": base / wall,
+                         "idle_per_point_s": med(r["idle_per_point_s"] for r in res[name]),
+                         "roundtrip_s": med(r["roundtrip_s"] for r in res[name]),
+                         "point_run_s": med(w for r in res[name] for w in r["point_walls"])}
+    print("\n" + table(summary))
+    print(prose(summary))
     print(f"\nDask against the plain processes: local {summary['ceiling']['elapsed_s'] / summary['local']['elapsed_s']:.2f}, "
           f"external {summary['ceiling']['elapsed_s'] / summary['external']['elapsed_s']:.2f} "
           f"of their throughput")

@@ -1,43 +1,83 @@
-"""Tables of README.md produced from a run, so that a table cannot drift from the code.
+"""README.md's tables and measured figures, rendered from committed data, so that none is
+typed by hand and none can drift from the script that measured it.
 
-    python docs/readme_tables.py check              # run `cosim check`, print the table
-    python docs/readme_tables.py check --write      # ... and rewrite it in README.md
-    python docs/readme_tables.py check --results results/check   # from an earlier run
-    python docs/readme_tables.py masters --results results/masters   # bench_masters.py's
+    python docs/readme_tables.py all --write            # every table from the committed data
+    python docs/readme_tables.py all --check            # exit 1 if README.md differs from that
+    python docs/readme_tables.py all --rerun --write    # run every script first (see --list)
+    python docs/readme_tables.py NAME [--rerun] [--write]   # one table (or its source's)
+    python docs/readme_tables.py check --results results/check --write   # from a folder
+    python docs/readme_tables.py --list                 # tables, their data and commands
 
 A table lives in README.md between two marker comments, with the command that makes it
 named beside it:
 
     <!-- table: NAME (python docs/readme_tables.py NAME --write) -->
-    | ... the generated markdown ... |
+    | ... the generated markdown (a table, or a paragraph of figures) ... |
     <!-- /table -->
 
 ``rewrite(text, NAME, markdown)`` replaces what is between the markers of NAME and nothing
-else. Another table joins by adding a function ``NAME(args) -> markdown`` to TABLES (and
-its options to ``main``).
+else. Each table is rendered from one SOURCE: committed data under docs/ and the commands
+that make it again (``--rerun`` runs them; their output goes to results/ and the files the
+README needs are copied under docs/). The formatting functions live beside the scripts
+that measure (benchmarks/*.py ``table``, ``prose``), so a script's printed table and the
+README's are the same text. Every renderer reads its data through ``load`` (the test
+changes a datum there and expects the README check to fail).
 """
 from __future__ import annotations
 
 import argparse
+import glob
 import json
 import re
+import shutil
 import subprocess
 import sys
+from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Callable, Dict, Tuple
 
 REPO = Path(__file__).resolve().parent.parent
 README = REPO / "README.md"
+PY = "python"   # in the printed commands; --rerun uses this interpreter
+ORDER = ("rigid-30s", "rigid-15s", "deformable-15s", "nonuniform-24s")  # the paper's
 
 
 def rewrite(text: str, name: str, markdown: str) -> str:
     """`text` with the block between ``<!-- table: name ... -->`` and the next
     ``<!-- /table -->`` replaced by `markdown` (ValueError if the markers are missing)."""
-    pattern = re.compile(r"(<!-- table: " + re.escape(name) + r"\b[^\n]*-->\n)(.*?)(<!-- /table -->)",
-                         re.S)
+    pattern = _pattern(name)
     if len(pattern.findall(text)) != 1:
         raise ValueError(f"README.md needs exactly one '<!-- table: {name} ... -->' ... "
                          f"'<!-- /table -->' block")
     return pattern.sub(lambda m: m.group(1) + markdown.rstrip("\n") + "\n" + m.group(3), text)
+
+
+def block(text: str, name: str) -> str:
+    """What README `text` holds between the markers of `name` (ValueError if missing)."""
+    m = _pattern(name).search(text)
+    if m is None:
+        raise ValueError(f"README.md has no '<!-- table: {name} ... -->' block")
+    return m.group(2)
+
+
+def _pattern(name):
+    return re.compile(r"(<!-- table: " + re.escape(name) + r" [^\n]*-->\n)(.*?)(<!-- /table -->)",
+                      re.S)
+
+
+def load(rel: str):
+    """The committed JSON document REPO/rel (every renderer reads through this)."""
+    path = REPO / rel
+    if not path.is_file():
+        raise FileNotFoundError(f"no {rel}: make it with `python docs/readme_tables.py "
+                                f"{_source_of_data(rel)} --rerun`")
+    return json.loads(path.read_text())
+
+
+def _bench(module: str):
+    sys.path.insert(0, str(REPO / "benchmarks"))
+    sys.path.insert(0, str(REPO))
+    return __import__(module)
 
 
 # ---------------------------------------------------------------- the `cosim check` table
@@ -68,63 +108,412 @@ def check_table(docs) -> str:
     return "\n".join(rows) + "\n"
 
 
-def check(args) -> str:
+def _shipped_order(names):
+    return sorted(names, key=lambda n: (ORDER.index(n) if n in ORDER else len(ORDER), n))
+
+
+def check(results=None) -> str:
+    """From docs/check/NAME.json (copied from `cosim check --out results/check`), or from
+    the JSON files of an earlier `cosim check --out DIR` given as `results`."""
     from cosim.scenario import shipped
-    results = Path(args.results) if args.results else REPO / "results" / "check"
-    if not args.results:  # run every shipped scenario, as a user would
-        r = subprocess.run([sys.executable, "-m", "cosim.cli", "check", "--quiet", "--out",
-                            str(results)], cwd=REPO, stdout=sys.stderr)
-        if r.returncode not in (0, 1):
-            sys.exit(f"readme_tables: cosim check failed (exit status {r.returncode})")
     docs = []
-    names = sorted(shipped(), key=lambda n: (ORDER.index(n) if n in ORDER else len(ORDER), n))
-    for name in names:
-        f = results / f"{name}.json"
-        if not f.is_file():
-            sys.exit(f"readme_tables: no {f}: run `cosim check --out {results}` first")
-        docs.append(json.loads(f.read_text()))
+    for name in _shipped_order(shipped()):
+        if results:
+            f = Path(results) / f"{name}.json"
+            if not f.is_file():
+                sys.exit(f"readme_tables: no {f}: run `cosim check --out {results}` first")
+            docs.append(json.loads(f.read_text()))
+        else:
+            docs.append(load(f"docs/check/{name}.json"))
     return check_table(docs)
 
 
+def run_output() -> str:
+    """What `cosim run rigid-30s` prints, for the rigid-30s run of docs/check/ (the
+    scenario's bounds from its shipped file)."""
+    from cosim.cli import headline, run_table
+    from cosim.scenario import resolve
+    doc = load("docs/check/rigid-30s.json")
+    return ("```\n" + headline(doc) + "\n" + run_table(resolve(doc["scenario"]), doc["metrics"])
+            + "\n```\n")
+
+
 # ---------------------------------------------------------------- the per-master table
-def masters(args) -> str:
+def masters(results=None) -> str:
     """Issue 11's table: each shipped scenario in cosim's Gauss-Seidel and Jacobi masters and
-    in libcosim (benchmarks/bench_masters.py, about 15 minutes on one free core; --results
-    DIR takes its masters.json from an earlier `bench_masters.py --out DIR`)."""
-    results = Path(args.results) if args.results else REPO / "results" / "masters"
-    if not args.results:
-        r = subprocess.run([sys.executable, str(REPO / "benchmarks" / "bench_masters.py"),
-                            "--out", str(results)], cwd=REPO, stdout=sys.stderr)
-        if r.returncode != 0:
-            sys.exit(f"readme_tables: bench_masters.py failed (exit status {r.returncode})")
-    f = results / "masters.json"
-    if not f.is_file():
-        sys.exit(f"readme_tables: no {f}: run `python benchmarks/bench_masters.py --out "
-                 f"{results}` first")
-    sys.path.insert(0, str(REPO / "benchmarks"))
-    from bench_masters import table
-    docs = json.loads(f.read_text())
-    docs.sort(key=lambda d: ORDER.index(d["scenario"]) if d["scenario"] in ORDER else len(ORDER))
-    return table(docs) + "\n"
+    in libcosim (benchmarks/bench_masters.py)."""
+    if results:
+        docs = json.loads((Path(results) / "masters.json").read_text())
+    else:
+        docs = load("docs/masters/masters.json")
+    docs = sorted(docs, key=lambda d: ORDER.index(d["scenario"]) if d["scenario"] in ORDER
+                  else len(ORDER))
+    return _bench("bench_masters").table(docs) + "\n"
 
 
-ORDER = ("rigid-30s", "rigid-15s", "deformable-15s", "nonuniform-24s")  # the paper's
-TABLES = {"check": check, "masters": masters}
+# ---------------------------------------------------------------- the shipped studies
+def _v(row, key, scale=1.0, fmt="{:.3g}"):
+    v = (row.get("metrics") or {}).get(key)
+    return "-" if v is None else fmt.format(v * scale)
+
+
+def force_elasticity() -> str:
+    rows = load("docs/studies/force-elasticity.json")["rows"]
+    forces = sorted({r["parameters"]["controller.force_max"] for r in rows})
+    moduli = sorted({r["parameters"]["environment.youngs_modulus"] for r in rows})
+    at = {(r["parameters"]["controller.force_max"], r["parameters"]["environment.youngs_modulus"]): r
+          for r in rows}
+    out = []
+    for title, keys, scale in (
+            ("max / rms position error [mm]", ("max_position_error", "rms_position_error"), 1e3),
+            ("max / rms force error [N]", ("max_force_error", "rms_force_error"), 1.0)):
+        out.append(f"{title}, desired force (rows) x Young's modulus (columns):\n")
+        out.append("| force_max | " + " | ".join(f"E = {e / 1e3:g} kPa" for e in moduli) + " |")
+        out.append("|---|" + "---|" * len(moduli))
+        for f in forces:
+            cells = []
+            for e in moduli:
+                r = at[(f, e)]
+                cells.append(" / ".join(_v(r, k, scale) for k in keys)
+                             if r["status"] == "completed" else r["status"])
+            out.append(f"| {f:g} N | " + " | ".join(cells) + " |")
+        out.append("")
+    return "\n".join(out)
+
+
+def scheme_stiffness_speed() -> str:
+    rows = load("docs/studies/scheme-stiffness-speed.json")["rows"]
+    ks = sorted({r["parameters"]["environment.k_contact"] for r in rows})
+    out = ["max position error [mm] / max force error [N] (or how the run ended), per scheme "
+           "and trajectory duration (rows) and contact stiffness (columns):\n",
+           "| scheme, trajectory | " + " | ".join(f"k = {k:.0e} N/m" for k in ks) + " |",
+           "|---|" + "---|" * len(ks)]
+    keyed = {}
+    for r in rows:
+        p = r["parameters"]
+        keyed.setdefault((p["controller.scheme"], p["controller.duration"]), {})[
+            p["environment.k_contact"]] = r
+    for (scheme, dur), by_k in keyed.items():
+        cells = []
+        for k in ks:
+            r = by_k[k]
+            m = r.get("metrics") or {}
+            if r["status"] == "completed":
+                cell = f"{_v(r, 'max_position_error', 1e3)} / {_v(r, 'max_force_error')}"
+                if m.get("contact_lost_at") is not None:
+                    cell += f", contact lost at {m['contact_lost_at']:.3g} s"
+            elif r["status"] == "failed":
+                cell = (f"diverged at {m['t_end']:.3g} s" if "diverged" in (r["error"] or "")
+                        else f"failed at {m.get('t_end', 0):.3g} s")
+            else:
+                cell = r["status"]
+            cells.append(cell)
+        out.append(f"| {scheme}, {dur:g} s | " + " | ".join(cells) + " |")
+    out += ["", "The kinematic stability margins of Eqs. 22-23 (the controller's worst case over "
+            "unit joint errors, >= 0: satisfied), lowest over each run, range over the "
+            "scheme's points:\n", "| scheme | min cond22b | min cond23 |", "|---|---|---|"]
+    for scheme in dict.fromkeys(s for s, _ in keyed):
+        mine = [r for r in rows if r["parameters"]["controller.scheme"] == scheme]
+        cells = []
+        for k in ("min:controller.cond22b", "min:controller.cond23"):
+            v = [r["metrics"][k] for r in mine if r["metrics"].get(k) is not None]
+            cells.append(f"{min(v):.3g} .. {max(v):.3g}")
+        out.append(f"| {scheme} | " + " | ".join(cells) + " |")
+    return "\n".join(out) + "\n"
+
+
+def coupling_stiffness() -> str:
+    doc = load("docs/studies/coupling-stiffness.json")
+    out = ["| `environment.k_contact` | status | max penetration (F_max / k) | "
+           "max_force_difference | max_position_difference | max_deflection_difference | "
+           "reference |", "|---|---|---|---|---|---|---|"]
+    for r in sorted(doc["rows"], key=lambda r: r["parameters"]["environment.k_contact"]):
+        k = r["parameters"]["environment.k_contact"]
+        m = r.get("metrics") or {}
+        if r["status"] == "error":
+            out.append(f"| {k:.0e} N/m | error | {r['error']} | | | | |")
+            continue
+        pen, fmax = m.get("max_penetration"), m.get("max_force_actual")
+        out.append(f"| {k:.0e} N/m | {r['status']} | {pen * 1e6:.4g} um ({fmax / k * 1e6:.4g} um)"
+                   f" | {_v(r, 'max_force_difference', 1e3)} mN | "
+                   f"{_v(r, 'max_position_difference', 1e3, '{:.2g}')} mm | "
+                   f"{_v(r, 'max_deflection_difference', 1e3)} mrad | "
+                   f"{_v(r, 'reference_wall_time_s', 1, '{:.0f}')} s |")
+    out.append(f"\nThe five points' own times summed: {doc['points_wall_s']:.0f} s; the longest "
+               f"point: {max(r['wall_time_s'] for r in doc['rows']):.0f} s.")
+    return "\n".join(out) + "\n"
+
+
+def coupling_stiffness_reading() -> str:
+    """The study's run: its wall time against its points' and the range of the differences
+    against the bounds."""
+    import math
+
+    from cosim.fidelity import POSITION_BOUND  # the rows carry only the force's bound
+    doc = load("docs/studies/coupling-stiffness.json")
+    rows = [r for r in doc["rows"] if r["status"] != "error"]
+    m = [r["metrics"] for r in rows]
+    longest = max(rows, key=lambda r: r["wall_time_s"])
+    f = [x["max_force_difference"] for x in m]
+    p = [x["max_position_difference"] for x in m]
+    worst = min(min(x["force_bound"] / x["max_force_difference"] for x in m),
+                min(POSITION_BOUND / x["max_position_difference"] for x in m))
+    return (f"The run shown: {doc['elapsed_s']:.0f} s of wall time on {doc['workers']} workers "
+            f"for the {doc['points_wall_s']:.0f} s of its points; the longest point "
+            f"(k = {longest['parameters']['environment.k_contact']:.0e}".replace("e+0", "e")
+            + f" N/m, "
+            f"{longest['wall_time_s']:.0f} s) ran beside the others, and the study took its "
+            f"time plus {doc['elapsed_s'] - longest['wall_time_s']:.0f} s. The differences: "
+            f"{min(f) * 1e3:.2g} to {max(f) * 1e3:.3g} mN, {min(p) * 1e6:.2g} to "
+            f"{max(p) * 1e6:.2g} um, each under 1/{math.floor(worst)} of its bound.\n")
+
+
+# ---------------------------------------------------------------- benchmarks
+def _coupling(fn_name):
+    def render():
+        return getattr(_bench("bench_coupling"), fn_name)(load("docs/coupling/bench_coupling.json"))
+    render.__doc__ = f"bench_coupling.{fn_name} of docs/coupling/bench_coupling.json"
+    return render
+
+
+def _sweep(fn_name, rel):
+    def render():
+        return getattr(_bench("bench_sweep"), fn_name)(load(rel))
+    render.__doc__ = f"bench_sweep.{fn_name} of {rel}"
+    return render
+
+
+def _speed(fn_name):
+    def render():
+        return getattr(_bench("bench_master"), fn_name)(load("docs/bench/bench_plant.json"),
+                                                        load("docs/bench/bench_controller.json"),
+                                                        load("docs/bench/bench_master.json"))
+    render.__doc__ = f"bench_master.{fn_name} of docs/bench/bench_*.json"
+    return render
+
+
+def _native(fn_name):
+    def render():
+        return getattr(_bench("bench_native"), fn_name)(load("docs/native/bench_native.json"))
+    render.__doc__ = f"bench_native.{fn_name} of docs/native/bench_native.json"
+    return render
+
+
+# ---------------------------------------------------------------- sources and tables
+@dataclass(frozen=True)
+class Source:
+    """Committed data and the commands that make it again (run from the checkout)."""
+    data: Tuple[str, ...]                    # committed files, relative to REPO
+    commands: Tuple[Tuple[str, ...], ...]    # argv, "python" = this interpreter
+    copy: Tuple[Tuple[str, str], ...] = ()   # (glob under REPO, folder under REPO), afterwards
+    minutes: float = 0.0                     # on a free 2-core machine, roughly
+    ok: Tuple[int, ...] = (0,)               # exit statuses that count as a run done
+    note: str = ""
+
+
+SOURCES: Dict[str, Source] = {
+    "check": Source(
+        ("docs/check/*.json",),
+        (("python", "-m", "cosim.cli", "check", "--quiet", "--out", "results/check"),),
+        (("results/check/*.json", "docs/check"),), minutes=1.5, ok=(0, 1)),
+    "figures": Source(
+        ("docs/figures/rigid-30s.png",),
+        (("python", "-m", "cosim.cli", "run", "rigid-30s", "--quiet", "--out", "results/figures"),),
+        (("results/figures/rigid-30s.png", "docs/figures"),), minutes=0.2, ok=(0, 1),
+        note="the figure of `cosim run rigid-30s` in README 'Results'"),
+    "coupling": Source(
+        ("docs/coupling/bench_coupling.json", "docs/studies/coupling-stiffness.json",
+         "docs/figures/rigid-30s.compare.png", "docs/figures/deformable-15s.compare.png"),
+        (("python", "benchmarks/bench_coupling.py", "--out", "results/coupling"),),
+        (("results/coupling/bench_coupling.json", "docs/coupling"),
+         ("results/coupling/coupling-stiffness.*", "docs/studies"),
+         ("results/coupling/rigid-30s.compare.png", "docs/figures"),
+         ("results/coupling/deformable-15s.compare.png", "docs/figures")), minutes=25,
+        note="its sweep part is the study coupling-stiffness, on 2 worker processes"),
+    "masters": Source(
+        ("docs/masters/masters.json",),
+        (("python", "benchmarks/bench_masters.py", "--out", "docs/masters"),), minutes=20),
+    "force-elasticity": Source(
+        ("docs/studies/force-elasticity.json",),
+        (("python", "-m", "cosim.cli", "sweep", "force-elasticity", "--fresh", "--out",
+          "docs/studies"),), minutes=2, ok=(0, 1)),
+    "scheme-stiffness-speed": Source(
+        ("docs/studies/scheme-stiffness-speed.json",),
+        (("python", "-m", "cosim.cli", "sweep", "scheme-stiffness-speed", "--fresh", "--out",
+          "docs/studies"),), minutes=2, ok=(0, 1)),
+    "sweep-bench": Source(
+        ("docs/studies/bench/bench_sweep.json",),
+        (("python", "benchmarks/bench_sweep.py", "--repeats", "5", "--out",
+          "docs/studies/bench"),), minutes=6, note="on an otherwise idle machine"),
+    "sweep-bench-shared": Source(
+        ("docs/studies/bench/bench_sweep-run1.json", "docs/studies/bench/bench_sweep-run2.json"),
+        (), note="two earlier runs on the shared machine, kept as a record: not rerun"),
+    "speed-bench": Source(
+        ("docs/bench/bench_plant.json", "docs/bench/bench_controller.json",
+         "docs/bench/bench_master.json"),
+        (("python", "benchmarks/bench_plant.py", "--out", "docs/bench"),
+         ("python", "benchmarks/bench_controller.py", "--out", "docs/bench"),
+         ("python", "benchmarks/bench_master.py", "--repeat", "3", "--out", "docs/bench")),
+        minutes=3,
+        note="on an otherwise idle machine"),
+}
+
+
+@dataclass(frozen=True)
+class Table:
+    source: str
+    render: Callable[[], str]
+    results: bool = False    # takes --results DIR (a folder of the source's raw output)
+
+
+TABLES: Dict[str, Table] = {
+    "check": Table("check", check, results=True),
+    "run-rigid-30s": Table("check", run_output),
+    "masters": Table("masters", masters, results=True),
+    "fidelity": Table("coupling", _coupling("table_fidelity")),
+    "fidelity-reading": Table("coupling", _coupling("prose_fidelity")),
+    "stiffness-sweep": Table("coupling", _coupling("table_sweep")),
+    "stiffness-sweep-reading": Table("coupling", _coupling("prose_sweep")),
+    "halved-step": Table("coupling", _coupling("table_halved")),
+    "naive-sweep": Table("coupling", _coupling("prose_naive")),
+    "iterative": Table("coupling", _coupling("table_iterative")),
+    "iterative-reading": Table("coupling", _coupling("prose_iterative")),
+    "force-elasticity": Table("force-elasticity", force_elasticity),
+    "scheme-stiffness-speed": Table("scheme-stiffness-speed", scheme_stiffness_speed),
+    "coupling-stiffness": Table("coupling", coupling_stiffness),
+    "coupling-stiffness-reading": Table("coupling", coupling_stiffness_reading),
+    "throughput": Table("sweep-bench", _sweep("table", "docs/studies/bench/bench_sweep.json")),
+    "throughput-reading": Table("sweep-bench",
+                                _sweep("prose", "docs/studies/bench/bench_sweep.json")),
+    "throughput-run1": Table("sweep-bench-shared",
+                             _sweep("table", "docs/studies/bench/bench_sweep-run1.json")),
+    "throughput-run2": Table("sweep-bench-shared",
+                             _sweep("table", "docs/studies/bench/bench_sweep-run2.json")),
+    "bench-rigid-30s": Table("speed-bench", _speed("bench_block")),
+    "speed": Table("speed-bench", _speed("speed_table")),
+}
+
+
+def _source_of_data(rel):
+    for name, s in SOURCES.items():
+        if any(Path(rel).match(d) for d in s.data):
+            return name
+    return "all"
+
+
+def commands(names) -> list:
+    """The shell commands that make the data of `names` (tables) again, in order."""
+    out = []
+    for src in dict.fromkeys(TABLES[n].source if n in TABLES else n for n in names):
+        s = SOURCES[src]
+        out += [" ".join(c) for c in s.commands]
+        out += [f"cp {a} {b}/" for a, b in s.copy]
+    return out
+
+
+def rerun(source: str) -> None:
+    s = SOURCES[source]
+    if not s.commands:
+        print(f"readme_tables: {source}: {s.note}", file=sys.stderr)
+        return
+    for argv in s.commands:
+        argv = [sys.executable if a == "python" else a for a in argv]
+        print(f"readme_tables: {source}: {' '.join(argv[1:])} (about {s.minutes:g} min in all)",
+              file=sys.stderr, flush=True)
+        r = subprocess.run(argv, cwd=REPO, stdout=sys.stderr)
+        if r.returncode not in s.ok:
+            sys.exit(f"readme_tables: {source}: {' '.join(argv[1:])} failed "
+                     f"(exit status {r.returncode})")
+    for pattern, to in s.copy:
+        found = glob.glob(str(REPO / pattern))
+        if not found:
+            sys.exit(f"readme_tables: {source}: nothing matches {pattern} after the run")
+        (REPO / to).mkdir(parents=True, exist_ok=True)
+        for f in found:
+            shutil.copy2(f, REPO / to)
+
+
+def render_all(names=None) -> Dict[str, str]:
+    return {n: TABLES[n].render() for n in (names or TABLES)}
+
+
+def stale(text: str, names=None) -> list:
+    """The tables whose README block is not what their committed data renders."""
+    return [n for n, md in render_all(names).items()
+            if block(text, n).rstrip("\n") != md.rstrip("\n")]
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(prog="python docs/readme_tables.py", description=__doc__.split("\n\n")[0])
-    ap.add_argument("table", choices=sorted(TABLES))
-    ap.add_argument("--results", metavar="DIR", help="take the runs' JSON files from DIR "
-                    "instead of running (check: a `cosim check --out DIR` folder; masters: a "
-                    "`benchmarks/bench_masters.py --out DIR` folder)")
-    ap.add_argument("--write", action="store_true", help="rewrite the table in README.md")
+    ap = argparse.ArgumentParser(prog="python docs/readme_tables.py",
+                                 description=__doc__.split("\n\n")[0])
+    ap.add_argument("table", nargs="?", choices=["all", *dict.fromkeys([*TABLES, *SOURCES])],
+                    help="a table, a source (every table it feeds), or all")
+    ap.add_argument("--rerun", action="store_true",
+                    help="run the scripts that make the data first (see --list)")
+    ap.add_argument("--results", metavar="DIR", help="check, masters: take the runs' JSON "
+                    "from DIR (a `cosim check --out DIR` or `bench_masters.py --out DIR` "
+                    "folder) instead of the committed data")
+    ap.add_argument("--write", action="store_true", help="rewrite the tables in README.md")
+    ap.add_argument("--check", action="store_true",
+                    help="exit 1 if README.md differs from the committed data's rendering")
+    ap.add_argument("--list", action="store_true", help="print each source's data, commands "
+                    "and run time, then the whole command list")
     args = ap.parse_args(argv)
     sys.path.insert(0, str(REPO))
-    markdown = TABLES[args.table](args)
-    print(markdown, end="")
+    if args.list:
+        for name, s in SOURCES.items():
+            tables = [t for t, v in TABLES.items() if v.source == name]
+            print(f"{name}: {', '.join(s.data)} -> {', '.join(tables) or '(a figure)'}; "
+                  f"about {s.minutes:g} min{'; ' + s.note if s.note else ''}")
+            for c in commands([name]):
+                print(f"    {c}")
+        total = sum(s.minutes for s in SOURCES.values())
+        print(f"all --rerun: about {total:g} minutes")
+        return 0
+    if args.table is None:
+        ap.error("name a table, a source or all (or --list)")
+    if args.table == "all":
+        names = list(TABLES)
+    elif args.table in SOURCES:
+        names = [t for t, v in TABLES.items() if v.source == args.table]
+    else:
+        names = [args.table]
+    if args.results and not all(TABLES[n].results for n in names):
+        ap.error("--results goes with check or masters")
+    if args.rerun:
+        for src in (dict.fromkeys(TABLES[n].source for n in names) if args.table != "all"
+                    else SOURCES):
+            rerun(src)
+    text = README.read_text()
+    try:
+        rendered = {n: (TABLES[n].render(args.results) if args.results else TABLES[n].render())
+                    for n in names}
+    except (FileNotFoundError, ValueError, KeyError) as exc:
+        print(f"readme_tables: {exc}", file=sys.stderr)
+        return 2
+    if args.check:
+        try:
+            bad = [n for n, md in rendered.items()
+                   if block(text, n).rstrip("\n") != md.rstrip("\n")]
+        except ValueError as exc:
+            print(f"readme_tables: {exc}", file=sys.stderr)
+            return 1
+        for n in bad:
+            print(f"README.md: table {n} differs from its data "
+                  f"(python docs/readme_tables.py {n} --write)", file=sys.stderr)
+        return 1 if bad else 0
+    for n, md in rendered.items():
+        if len(names) > 1:
+            print(f"<!-- table: {n} -->")
+        print(md, end="" if md.endswith("\n") else "\n")
     if args.write:
-        README.write_text(rewrite(README.read_text(), args.table, markdown))
+        try:
+            for n, md in rendered.items():
+                text = rewrite(text, n, md)
+        except ValueError as exc:
+            print(f"readme_tables: {exc}", file=sys.stderr)
+            return 2
+        README.write_text(text)
         print(f"(rewritten in {README})", file=sys.stderr)
     return 0
 

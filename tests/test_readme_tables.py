@@ -1,6 +1,10 @@
-"""docs/readme_tables.py: README tables are rewritten from a run between marker comments,
-and the `cosim check` table in README.md is one of them, with its script named beside it."""
+"""docs/readme_tables.py: every README table and measured figure is rendered from committed
+data between marker comments, with its script named beside it, and README.md holds exactly
+that rendering (a changed datum, or a hand-edited figure, fails here)."""
+import copy
 import importlib.util
+import json
+import sys
 from pathlib import Path
 
 import pytest
@@ -8,15 +12,19 @@ import pytest
 REPO = Path(__file__).resolve().parent.parent
 spec = importlib.util.spec_from_file_location("readme_tables", REPO / "docs" / "readme_tables.py")
 rt = importlib.util.module_from_spec(spec)
+sys.modules["readme_tables"] = rt  # its dataclasses look their module up
 spec.loader.exec_module(rt)
+README = (REPO / "README.md").read_text()
 
 
 def test_rewrite_replaces_only_the_named_block():
     text = ("intro\n<!-- table: a (make a) -->\nold a\n<!-- /table -->\nmiddle\n"
+            "<!-- table: a-b (make a-b) -->\nold ab\n<!-- /table -->\n"
             "<!-- table: b -->\nold b\n<!-- /table -->\nend\n")
     new = rt.rewrite(text, "a", "| new |\n")
     assert new == text.replace("old a\n", "| new |\n")
     assert rt.rewrite(new, "a", "| new |\n") == new  # idempotent
+    assert rt.block(new, "a-b") == "old ab\n"         # a name is not a prefix of another
     with pytest.raises(ValueError, match="table: c"):
         rt.rewrite(text, "c", "x")
 
@@ -35,11 +43,84 @@ def test_the_check_table_shows_the_run_figures_beside_the_paper():
     assert row.startswith("| `rigid-30s` | 0.0271 (0.02) | 0.00445 | 0.322 | - | 0.210 | - | 23 | met |")
 
 
-def test_the_readme_check_table_comes_from_the_script():
-    text = (REPO / "README.md").read_text()
-    start = text.index("<!-- table: check (python docs/readme_tables.py check --write) -->")
-    block = text[start:text.index("<!-- /table -->", start)]
-    assert block.count("\n| `") == 4  # one row per shipped scenario
-    # rewriting with the block's own rows changes nothing: the markers are well formed
-    rows = block.split("\n", 1)[1]
-    assert rt.rewrite(text, "check", rows) == text
+def test_every_table_has_one_marked_block_naming_its_command():
+    for name in rt.TABLES:
+        marker = f"<!-- table: {name} (python docs/readme_tables.py {name} --write) -->"
+        assert README.count(marker) == 1, name
+    # and no marker in the README names a table the script does not know
+    import re
+    assert set(re.findall(r"<!-- table: (\S+) ", README)) == set(rt.TABLES)
+
+
+@pytest.mark.parametrize("name", list(rt.TABLES))
+def test_the_readme_block_is_the_rendering_of_the_committed_data(name):
+    assert rt.block(README, name).rstrip("\n") == rt.TABLES[name].render().rstrip("\n"), (
+        f"README.md's table {name} is not what its data renders: "
+        f"python docs/readme_tables.py {name} --write")
+
+
+def _perturbed(x, count=None):
+    """Every number of a JSON document changed, by turns times 1.37 and times 0.61, so
+    that ratios change too (bools and strings kept)."""
+    count = [0] if count is None else count
+    if isinstance(x, bool) or x is None or isinstance(x, str):
+        return x
+    if isinstance(x, (int, float)):
+        count[0] += 1
+        return x * (1.37 if count[0] % 2 else 0.61)
+    if isinstance(x, dict):
+        return {k: v if k == "parameters" else _perturbed(v, count) for k, v in x.items()}
+    return [_perturbed(v, count) for v in x]
+
+
+@pytest.mark.parametrize("name", list(rt.TABLES))
+def test_changed_data_fails_the_readme_check(name, monkeypatch):
+    original = rt.load
+    monkeypatch.setattr(rt, "load", lambda rel: _perturbed(original(rel)))
+    assert rt.stale(README, [name]) == [name]
+
+
+def test_one_changed_figure_is_caught(monkeypatch):
+    """The fidelity table's first force difference, 0.065 -> 0.066 mN: that table and only
+    the tables that show it become stale."""
+    original = rt.load
+
+    def load(rel):
+        doc = copy.deepcopy(original(rel))
+        if rel == "docs/coupling/bench_coupling.json":
+            doc["fidelity"]["rigid-30s"]["max_force_difference"] *= 0.066 / 0.065
+        return doc
+    monkeypatch.setattr(rt, "load", load)
+    assert rt.stale(README) == ["fidelity", "fidelity-reading"]
+
+
+def test_the_check_command_reports_a_hand_edited_figure(tmp_path, monkeypatch, capsys):
+    edited = README.replace("| `rigid-30s` | 0.065 mN |", "| `rigid-30s` | 0.064 mN |")
+    assert edited != README
+    f = tmp_path / "README.md"
+    f.write_text(edited)
+    monkeypatch.setattr(rt, "README", f)
+    assert rt.main(["all", "--check"]) == 1
+    assert "table fidelity differs" in capsys.readouterr().err
+    f.write_text(README)
+    assert rt.main(["all", "--check"]) == 0
+
+
+def test_every_source_names_its_commands_and_committed_data():
+    for name, s in rt.SOURCES.items():
+        for d in s.data:
+            assert list(REPO.glob(d)), f"{name}: no committed {d}"
+        for argv in s.commands:
+            script = argv[1]
+            assert script == "-m" or (REPO / script).is_file(), (name, argv)
+    # every table's source is known, and every source feeds a table or a README figure
+    assert {t.source for t in rt.TABLES.values()} <= set(rt.SOURCES)
+
+
+def test_transcribed_data_says_so():
+    """Data typed in from an earlier README is marked for the lead to regenerate."""
+    for rel in ("docs/coupling/bench_coupling.json", "docs/bench/bench_plant.json",
+                "docs/bench/bench_controller.json", "docs/bench/bench_master.json"):
+        meta = json.loads((REPO / rel).read_text()).get("meta", {})
+        if "transcribed" in meta:
+            assert "fe58056" in meta["transcribed"], rel
