@@ -1,7 +1,7 @@
 """The exported rigid-30s.ssp run unchanged in other tools, against cosim (the README table in
 "The whole system in another tool").
 
-    python benchmarks/ssp_tools.py [--stop T] [--out DIR] [--fmus DIR]
+    python benchmarks/ssp_tools.py [--stop T] [--out DIR] [--fmus DIR]   # + DIR/ssp_tools.json
 
 Exports rigid-30s with `--algorithm jacobi` (libcosim's fixed-step algorithm and FMPy's SSP
 runner both step Jacobi), runs the archive in libcosim (libcosimpy), FMPy (simulate_ssp) and
@@ -15,6 +15,7 @@ scores its own runs), and the wall time.
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 import tempfile
 from pathlib import Path
@@ -23,6 +24,7 @@ REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
 from cosim import cli, metrics  # noqa: E402
+from cosim.results import _clean  # noqa: E402
 from cosim.ssp import read  # noqa: E402
 from cosim.ssp.foreign import as_result, max_difference, run_in_subprocess  # noqa: E402
 
@@ -40,7 +42,8 @@ READ = {
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--stop", type=float, default=None, help="stop time [s] (default: 30)")
-    ap.add_argument("--out", type=Path, default=None, help="folder for the archive and runs")
+    ap.add_argument("--out", type=Path, default=None,
+                    help="folder for the archive, the runs and ssp_tools.json")
     ap.add_argument("--fmus", type=Path, default=None, help="prebuilt project FMUs")
     args = ap.parse_args(argv)
     out = args.out or Path(tempfile.mkdtemp(prefix="ssp_tools_"))
@@ -71,62 +74,89 @@ def main(argv=None) -> int:
     from importlib.metadata import version as dist_version
     version = {"libcosim": f"libcosimpy {dist_version('libcosimpy')}",
                "FMPy": f"FMPy {dist_version('fmpy')}"}
-    print(f"rigid-30s, Jacobi, 0 .. {stop:g} s ({int(round(stop / sc.simulation.step))} steps "
-          f"of {sc.simulation.step * 1e3:g} ms)\n")
-    print("| tool | what it read | status | max difference against cosim: force [N], "
-          "tip position [mm], any output | [expect] bounds | wall time [s] (load and run) |")
-    print("|---|---|---|---|---|---|")
+    rows = []
     for label, c in cols.items():
-        name = f"{label} ({version[label]})" if label in version else label
+        row = {"label": label, "version": version.get(label)}
+        rows.append(row)
         if isinstance(c, Exception):
-            why = str(c).split(": ", 1)[-1]   # drop "tool on PATH"
-            print(f"| {name} | {READ[label]} | did not run: {why} | - | - | - |")
+            row["did_not_run"] = str(c).split(": ", 1)[-1]   # drop "tool on PATH"
             continue
-        first = ""
         if label == "FMPy":
             # FMPy's first step gives every input 0.0, so the environment's outputs at t = h
             # report on the tip (0, 0): scored from the second point, the first named
             whole = metrics.check_expectations(as_result(sc, c), metrics.compute(
                 as_result(sc, c)))
-            first = (f"; at t = {c['time'][0] * 1e3:g} ms the environment reports on the tip "
-                     f"(0, 0) FMPy gave it ({c['environment.force_normal'][0]:.3g} N): "
-                     f"with it {len(whole)} not met")
+            row["first_point"] = {"t": float(c["time"][0]),
+                                  "force_normal": float(c["environment.force_normal"][0]),
+                                  "failed_with_it": len(whole)}
             c = {k: v[1:] if v.ndim else v for k, v in c.items()}
             ref_ = {k: v[1:] if v.ndim else v for k, v in ref.items()}
         else:
             ref_ = ref
         res = as_result(sc, c)
-        status = (f"completed {stop:g} s" if res.completed else
-                  f"stopped at t = {res.t_end:.4g} s: {str(c['_error'])[:80]}")
-        if c is ref:
-            diff = "-"
-        else:
+        row.update(completed=res.completed, t_end=res.t_end,
+                   error=None if res.completed else str(c["_error"]),
+                   wall_s=float(c["_wall_time_s"]), from_t=float(c["time"][0]))
+        if c is not ref:
             until = min(res.t_end, float(ref["time"][-1]))
             f = max_difference({k: c[k] for k in ("time", "environment.force_normal")},
                                ref_, until)[0]
             p = max(max_difference({k: c[k] for k in ("time", key)}, ref_, until)[0]
                     for key in ("plant.tip_x", "plant.tip_y"))
             anyd, key, t = max_difference(c, ref_, until)
-            diff = "0, 0, 0 (bit for bit)" if anyd == 0 else \
-                f"{f:.3g}, {p * 1e3:.3g}, {anyd:.3g} ({key} at {t:.4g} s)"
-            if first:
-                diff = f"from t = {c['time'][0] * 1e3:g} ms: {diff}"
-        m = metrics.compute(res)
-        failed = metrics.check_expectations(res, m)
-        bounds = "all kept" if not failed else f"{len(failed)} not met: {failed[0][:70]}"
-        if first:
-            bounds = f"from t = {c['time'][0] * 1e3:g} ms: {bounds}{first}"
-        print(f"| {name} | {READ[label]} | {status} | {diff} | {bounds} | "
-              f"{float(c['_wall_time_s']):.1f} |")
+            row["difference"] = {"force": f, "position": p, "any": anyd, "any_key": key,
+                                 "any_t": t}
+        row["failed"] = metrics.check_expectations(res, metrics.compute(res))
     import importlib.util
-    if importlib.util.find_spec("OMSimulator") is not None:
-        oms = "installed, not scripted here"
-    else:
-        oms = ("not installed: `pip install OMSimulator` fails here (its build downloads "
-               "the binaries from build.openmodelica.org, which is not reachable)")
-    print(f"| OMSimulator | - | {oms} | - | - | - |")
-    print(f"\narchive and runs in {out}")
+    oms = ("installed, not scripted here" if importlib.util.find_spec("OMSimulator") is not None
+           else "not installed: `pip install OMSimulator` fails here (its build downloads the "
+                "binaries from build.openmodelica.org, which is not reachable)")
+    rows.append({"label": "OMSimulator", "not_run": oms})
+    doc = {"stop": stop, "step": sc.simulation.step, "rows": rows}
+    print(f"rigid-30s, Jacobi, 0 .. {stop:g} s ({int(round(stop / sc.simulation.step))} steps "
+          f"of {sc.simulation.step * 1e3:g} ms)\n")
+    print(table(doc))
+    print(f"archive and runs in {out}")
+    if args.out is not None:
+        (out / "ssp_tools.json").write_text(json.dumps(_clean(doc), indent=2) + "\n")
+        print(f"wrote {out / 'ssp_tools.json'}")
     return 0
+
+
+def table(doc) -> str:
+    """The README's table ("The whole system in another tool") from ssp_tools.json."""
+    out = ["| tool | what it read | status | max difference against cosim: force [N], "
+           "tip position [mm], any output | [expect] bounds | wall time [s] (load and run) |",
+           "|---|---|---|---|---|---|"]
+    for r in doc["rows"]:
+        label = r["label"]
+        if "not_run" in r:
+            out.append(f"| {label} | - | {r['not_run']} | - | - | - |")
+            continue
+        name = f"{label} ({r['version']})" if r.get("version") else label
+        if "did_not_run" in r:
+            out.append(f"| {name} | {READ[label]} | did not run: {r['did_not_run']} | - | - | - |")
+            continue
+        status = (f"completed {doc['stop']:g} s" if r["completed"] else
+                  f"stopped at t = {r['t_end']:.4g} s: {(r['error'] or '')[:80]}")
+        first = r.get("first_point")
+        since = f"from t = {r['from_t'] * 1e3:g} ms: " if first else ""
+        d = r.get("difference")
+        if d is None:
+            diff = "-"
+        elif d["any"] == 0:
+            diff = since + "0, 0, 0 (bit for bit)"
+        else:
+            diff = (since + f"{d['force']:.3g}, {d['position'] * 1e3:.3g}, {d['any']:.3g} "
+                    f"({d['any_key']} at {d['any_t']:.4g} s)")
+        failed = r["failed"]
+        bounds = since + ("all kept" if not failed else f"{len(failed)} not met: {failed[0][:70]}")
+        if first:
+            bounds += (f"; at t = {first['t'] * 1e3:g} ms the environment reports on the tip "
+                       f"(0, 0) FMPy gave it ({first['force_normal']:.3g} N): with it "
+                       f"{first['failed_with_it']} not met")
+        out.append(f"| {name} | {READ[label]} | {status} | {diff} | {bounds} | {r['wall_s']:.1f} |")
+    return "\n".join(out) + "\n"
 
 
 if __name__ == "__main__":

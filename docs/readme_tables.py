@@ -341,6 +341,10 @@ SOURCES: Dict[str, Source] = {
         ("docs/studies/scheme-stiffness-speed.json",),
         (("python", "-m", "cosim.cli", "sweep", "scheme-stiffness-speed", "--fresh", "--out",
           "docs/studies"),), minutes=2, ok=(0, 1)),
+    "ssp-tools": Source(
+        ("docs/ssp/ssp_tools.json",),
+        (("python", "benchmarks/ssp_tools.py", "--out", "results/ssp-tools"),),
+        (("results/ssp-tools/ssp_tools.json", "docs/ssp"),), minutes=2),
     "sweep-bench": Source(
         ("docs/studies/bench/bench_sweep.json",),
         (("python", "benchmarks/bench_sweep.py", "--repeats", "5", "--out",
@@ -389,6 +393,7 @@ TABLES: Dict[str, Table] = {
                              _sweep("table", "docs/studies/bench/bench_sweep-run1.json")),
     "throughput-run2": Table("sweep-bench-shared",
                              _sweep("table", "docs/studies/bench/bench_sweep-run2.json")),
+    "ssp-tools": Table("ssp-tools", lambda: _bench("ssp_tools").table(load("docs/ssp/ssp_tools.json"))),
     "bench-rigid-30s": Table("speed-bench", _speed("bench_block")),
     "speed": Table("speed-bench", _speed("speed_table")),
 }

@@ -118,9 +118,14 @@ def test_every_source_names_its_commands_and_committed_data():
 
 
 def test_transcribed_data_says_so():
-    """Data typed in from an earlier README is marked for the lead to regenerate."""
-    for rel in ("docs/coupling/bench_coupling.json", "docs/bench/bench_plant.json",
-                "docs/bench/bench_controller.json", "docs/bench/bench_master.json"):
-        meta = json.loads((REPO / rel).read_text()).get("meta", {})
+    """Data typed in from an earlier README is marked for the lead to regenerate, with the
+    commit it came from and the command that makes it."""
+    marked = 0
+    for f in sorted((REPO / "docs").rglob("*.json")):
+        doc = json.loads(f.read_text())
+        meta = doc.get("meta", {}) if isinstance(doc, dict) else {}
         if "transcribed" in meta:
-            assert "fe58056" in meta["transcribed"], rel
+            marked += 1
+            assert "fe58056" in meta["transcribed"], f
+            assert "readme_tables.py" in meta["transcribed"], f
+    assert marked >= 1
