@@ -32,6 +32,7 @@ import re
 import shutil
 import subprocess
 import sys
+import textwrap
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable, Dict, Tuple
@@ -438,8 +439,23 @@ def rerun(source: str) -> None:
             shutil.copy2(f, REPO / to)
 
 
+def _wrap(md: str, width: int = 91) -> str:
+    """Paragraphs filled to the README's line length; tables and code blocks as they are."""
+    blocks = md.rstrip("\n").split("\n\n")
+    out = [b if b.lstrip().startswith(("|", "```", "<", "!")) or "\n|" in b else
+           textwrap.fill(" ".join(b.split()), width, break_long_words=False,
+                         break_on_hyphens=False) for b in blocks]
+    return "\n\n".join(out) + "\n"
+
+
+def rendered(name: str, results=None) -> str:
+    """Table `name` as README.md holds it: from the committed data (or from `results`)."""
+    t = TABLES[name]
+    return _wrap(t.render(results) if results else t.render())
+
+
 def render_all(names=None) -> Dict[str, str]:
-    return {n: TABLES[n].render() for n in (names or TABLES)}
+    return {n: rendered(n) for n in (names or TABLES)}
 
 
 def stale(text: str, names=None) -> list:
@@ -491,15 +507,13 @@ def main(argv=None) -> int:
             rerun(src)
     text = README.read_text()
     try:
-        rendered = {n: (TABLES[n].render(args.results) if args.results else TABLES[n].render())
-                    for n in names}
+        out = {n: rendered(n, args.results) for n in names}
     except (FileNotFoundError, ValueError, KeyError) as exc:
         print(f"readme_tables: {exc}", file=sys.stderr)
         return 2
     if args.check:
         try:
-            bad = [n for n, md in rendered.items()
-                   if block(text, n).rstrip("\n") != md.rstrip("\n")]
+            bad = [n for n, md in out.items() if block(text, n).rstrip("\n") != md.rstrip("\n")]
         except ValueError as exc:
             print(f"readme_tables: {exc}", file=sys.stderr)
             return 1
@@ -507,13 +521,13 @@ def main(argv=None) -> int:
             print(f"README.md: table {n} differs from its data "
                   f"(python docs/readme_tables.py {n} --write)", file=sys.stderr)
         return 1 if bad else 0
-    for n, md in rendered.items():
+    for n, md in out.items():
         if len(names) > 1:
             print(f"<!-- table: {n} -->")
         print(md, end="" if md.endswith("\n") else "\n")
     if args.write:
         try:
-            for n, md in rendered.items():
+            for n, md in out.items():
                 text = rewrite(text, n, md)
         except ValueError as exc:
             print(f"readme_tables: {exc}", file=sys.stderr)

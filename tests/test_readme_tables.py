@@ -54,7 +54,7 @@ def test_every_table_has_one_marked_block_naming_its_command():
 
 @pytest.mark.parametrize("name", list(rt.TABLES))
 def test_the_readme_block_is_the_rendering_of_the_committed_data(name):
-    assert rt.block(README, name).rstrip("\n") == rt.TABLES[name].render().rstrip("\n"), (
+    assert rt.block(README, name).rstrip("\n") == rt.rendered(name).rstrip("\n"), (
         f"README.md's table {name} is not what its data renders: "
         f"python docs/readme_tables.py {name} --write")
 
