@@ -293,11 +293,81 @@ def _speed(fn_name):
     return render
 
 
-def _native(fn_name):
-    def render():
-        return getattr(_bench("bench_native"), fn_name)(load("docs/native/bench_native.json"))
-    render.__doc__ = f"bench_native.{fn_name} of docs/native/bench_native.json"
-    return render
+# bench_native.py (issue 15) writes one flat object of named figures; the README's tables
+# of it are formatted here. Part 2's scenarios: the first unprefixed, the others "NAME_".
+SETS = (("pythonfmu", "PythonFMU"), ("native", "native"))
+
+
+def _native_scenarios(d):
+    names = [d["scenario"]] + sorted({k.split("_native_real_time_factor")[0] for k in d
+                                      if k.endswith("_native_real_time_factor")
+                                      and not k.startswith(("libcosim", "alone"))})
+    return [(n, "" if i == 0 else f"{n}_") for i, n in enumerate(names)]
+
+
+def _instances(d, prefix, key):
+    head, tail = f"{prefix}{key}_", "_us_per_step"
+    return {k[len(head):-len(tail)]: v for k, v in d.items()
+            if k.startswith(head) and k.endswith(tail)
+            and k[len(head):-len(tail)] not in ("fmus", "wall")}
+
+
+def native() -> str:
+    d = load("docs/bench/bench_native.json")
+    la, lb = d.get("load_average_before"), d.get("load_average_after")
+    out = [f"Machine: {d['cores']} cores, load average before "
+           f"{' '.join(f'{x:.2f}' for x in la)}"
+           + (f", after {' '.join(f'{x:.2f}' for x in lb)}" if lb else "")
+           + f"; medians over {d['repeats']} run{'s' * (d['repeats'] != 1)} (each FMU alone: "
+           f"over blocks of steps).", ""]
+    alone = [k[len("alone_"):-len("_pythonfmu_us_per_step")] for k in d
+             if k.startswith("alone_") and k.endswith("_pythonfmu_us_per_step")]
+    if alone:
+        out += ["| one FMU alone, set inputs + doStep + get outputs per 2 ms step | PythonFMU "
+                "| native | ratio |", "|---|---|---|---|"]
+        for n in alone:
+            a, b = d[f"alone_{n}_pythonfmu_us_per_step"], d[f"alone_{n}_native_us_per_step"]
+            out.append(f"| `{n}` | {a:.1f} us | {b:.2f} us | {a / b:.1f}x |")
+        out.append("")
+    out += ["| scenario in cosim's master (`cosim bench`) | FMUs | real-time factor | median "
+            "macro step | time per step in each FMU's calls | master's own time per FMU | "
+            "largest relative difference of the records |", "|---|---|---|---|---|---|---|"]
+    for name, prefix in _native_scenarios(d):
+        for key, label in SETS:
+            per = ", ".join(f"{n} {v:.1f} us" for n, v in _instances(d, prefix, key).items())
+            diff = (f"{d[f'{prefix}records_largest_relative_difference']:.3g}"
+                    if key == "native" else "")
+            step = d.get(f"{prefix}{key}_step_us")
+            out.append(f"| `{name}` | {label} | {d[f'{prefix}{key}_real_time_factor']:.1f}x | "
+                       f"{'-' if step is None else f'{step:.1f} us'} | {per} | {d[f'{prefix}{key}_master_us_per_fmu']:.2f} us | {diff} |")
+    if "libcosim_skipped" in d:
+        out += ["", f"libcosim: skipped ({d['libcosim_skipped']})."]
+    elif "libcosim_scenario" in d:
+        out += ["", f"| `{d['libcosim_scenario']}` in libcosim | wall time | real-time factor | "
+                "status |", "|---|---|---|---|"]
+        for key, label in SETS:
+            out.append(f"| {label} | {d[f'libcosim_{key}_wall_s']:.3f} s | "
+                       f"{d[f'libcosim_{key}_real_time_factor']:.1f}x | "
+                       f"{d[f'libcosim_{key}_status']} |")
+        out.append(f"\nThe largest relative difference of the two sets' libcosim records: "
+                   f"{d['libcosim_records_largest_relative_difference']:.3g}.")
+    return "\n".join(out) + "\n"
+
+
+def native_reading() -> str:
+    """The target of issue 15 against the measured real-time factor, and where a step goes."""
+    d = load("docs/bench/bench_native.json")
+    per = _instances(d, "", "native")
+    n = len(per)
+    rtf, target = d["native_real_time_factor"], d["target_real_time_factor"]
+    slowest = max(per, key=per.get)
+    master = d["native_master_us_per_fmu"]
+    return (f"The issue's target for `{d['scenario']}` with the native set is {target:g}x real "
+            f"time; this gives {rtf:.0f}x: the {n} FMUs take {d['native_fmus_us_per_step']:.0f} "
+            f"us per 2 ms step ({slowest} {per[slowest]:.1f} us) and the master "
+            f"{master * n:.1f} us ({master:.1f} us per FMU), against "
+            f"{d['pythonfmu_real_time_factor']:.0f}x with the PythonFMU set. The "
+            f"{target:g}x is {'reached' if rtf >= target else 'not reached'}.\n")
 
 
 # ---------------------------------------------------------------- sources and tables
@@ -353,6 +423,10 @@ SOURCES: Dict[str, Source] = {
     "sweep-bench-shared": Source(
         ("docs/studies/bench/bench_sweep-run1.json", "docs/studies/bench/bench_sweep-run2.json"),
         (), note="two earlier runs on the shared machine, kept as a record: not rerun"),
+    "native-bench": Source(
+        ("docs/bench/bench_native.json",),
+        (("python", "benchmarks/bench_native.py", "--out", "docs/bench"),), minutes=4,
+        note="on an otherwise idle machine; --out comes with issue 15's bench_native.py"),
     "speed-bench": Source(
         ("docs/bench/bench_plant.json", "docs/bench/bench_controller.json",
          "docs/bench/bench_master.json"),
@@ -395,6 +469,8 @@ TABLES: Dict[str, Table] = {
     "throughput-run2": Table("sweep-bench-shared",
                              _sweep("table", "docs/studies/bench/bench_sweep-run2.json")),
     "ssp-tools": Table("ssp-tools", lambda: _bench("ssp_tools").table(load("docs/ssp/ssp_tools.json"))),
+    "native": Table("native-bench", native),
+    "native-reading": Table("native-bench", native_reading),
     "bench-rigid-30s": Table("speed-bench", _speed("bench_block")),
     "speed": Table("speed-bench", _speed("speed_table")),
 }

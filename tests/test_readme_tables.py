@@ -123,7 +123,7 @@ def test_transcribed_data_says_so():
     marked = 0
     for f in sorted((REPO / "docs").rglob("*.json")):
         doc = json.loads(f.read_text())
-        meta = doc.get("meta", {}) if isinstance(doc, dict) else {}
+        meta = doc.get("meta", doc) if isinstance(doc, dict) else {}  # bench_native: flat
         if "transcribed" in meta:
             marked += 1
             assert "fe58056" in meta["transcribed"], f
