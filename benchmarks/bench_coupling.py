@@ -263,8 +263,46 @@ def prose_iterative(doc) -> str:
     return ("Iterating costs, " + "; ".join(out) + ".\n") if out else ""
 
 
-TABLES = {"fidelity": (table_fidelity, prose_fidelity), "sweep": (table_sweep, prose_sweep), "halved": (table_halved,),
-          "naive": (prose_naive,), "iterative": (table_iterative, prose_iterative)}
+def prose_cost(doc) -> str:
+    """What the reference costs (fidelity and sweep parts) and what the benchmark took."""
+    fid = _part(doc, "fidelity")
+    per = [r["reference_rhs_per_step"] for r in fid.values() if r.get("reference_rhs_per_step")]
+    stop = doc.get("meta", {}).get("stop")
+    rates = []
+    for part in ("fidelity", "sweep"):
+        for key, r in (doc.get(part) or {}).items():
+            length = stop or (S.resolve(key).simulation.stop if part == "fidelity" else
+                              S.resolve("rigid-30s").simulation.stop)
+            if r.get("reference_wall_s"):
+                rates.append(r["reference_wall_s"] / length)
+    text = []
+    if per and "rigid-30s" in fid and fid["rigid-30s"].get("reference_rhs_per_step"):
+        steps = (stop or S.resolve("rigid-30s").simulation.stop) / 0.002
+        text.append(f"{min(per):.0f} to {max(per):.0f} evaluations of its right-hand side per "
+                    f"2 ms step on average over the shipped scenarios (about "
+                    f"{fid['rigid-30s']['reference_rhs_per_step'] * steps / 1e6:.2g} million "
+                    f"for `rigid-30s`)")
+    if rates:
+        text.append(f"{min(rates):.2g} to {max(rates):.2g} s of wall time per simulated second "
+                    f"over those and the stiffness sweep")
+    total = doc.get("meta", {}).get("total_s")
+    out = "The reference took " + ", and ".join(text) + "." if text else ""
+    if total:
+        out += (f" The benchmark's run of every part took {total / 60:.0f} minutes"
+                + (f" (every run shortened to {stop:g} s)." if stop else "."))
+    return out + "\n"
+
+
+TABLES = {"fidelity": (table_fidelity, prose_fidelity), "sweep": (table_sweep, prose_sweep),
+          "halved": (table_halved,), "naive": (prose_naive,),
+          "iterative": (table_iterative, prose_iterative)}
+
+
+def _print(fn, doc):
+    try:
+        print(fn(doc))
+    except (ValueError, KeyError) as exc:   # a reading that needs a part not run
+        print(f"({fn.__name__}: {exc})\n")
 
 
 def _done(label, t0):
@@ -384,9 +422,10 @@ def main(argv=None) -> int:
         results[part] = globals()[part](args, out, cache)
         print(f"\n## {part}\n")
         for fn in TABLES[part]:
-            print(fn(results))
+            _print(fn, results)
     results["meta"]["total_s"] = time.perf_counter() - t0
     results["meta"]["load_after"] = list(os.getloadavg())
+    _print(prose_cost, results)
     print(f"total {results['meta']['total_s']:.0f} s")
     if out is not None:
         out.mkdir(parents=True, exist_ok=True)

@@ -457,6 +457,7 @@ TABLES: Dict[str, Table] = {
     "naive-sweep": Table("coupling", _coupling("prose_naive")),
     "iterative": Table("coupling", _coupling("table_iterative")),
     "iterative-reading": Table("coupling", _coupling("prose_iterative")),
+    "coupling-cost": Table("coupling", _coupling("prose_cost")),
     "force-elasticity": Table("force-elasticity", force_elasticity),
     "scheme-stiffness-speed": Table("scheme-stiffness-speed", scheme_stiffness_speed),
     "coupling-stiffness": Table("coupling", coupling_stiffness),
