@@ -370,6 +370,17 @@ def native_reading() -> str:
             f"{target:g}x is {'reached' if rtf >= target else 'not reached'}.\n")
 
 
+def _sweep_run(label, rel):
+    """An earlier bench_sweep.json kept as a record: its load and its table."""
+    def render():
+        d = load(rel)
+        lb, la = d["load_before"], d["load_after"]
+        return (f"{label} ({d['repeats']} repeats; load average before "
+                f"{' '.join(f'{x:.2f}' for x in lb)}, after {' '.join(f'{x:.2f}' for x in la)}; "
+                f"`{rel}`):\n\n" + _bench("bench_sweep").table(d))
+    return render
+
+
 # ---------------------------------------------------------------- sources and tables
 @dataclass(frozen=True)
 class Source:
@@ -466,9 +477,9 @@ TABLES: Dict[str, Table] = {
     "throughput-reading": Table("sweep-bench",
                                 _sweep("prose", "docs/studies/bench/bench_sweep.json")),
     "throughput-run1": Table("sweep-bench-shared",
-                             _sweep("table", "docs/studies/bench/bench_sweep-run1.json")),
+                             _sweep_run("Run 1", "docs/studies/bench/bench_sweep-run1.json")),
     "throughput-run2": Table("sweep-bench-shared",
-                             _sweep("table", "docs/studies/bench/bench_sweep-run2.json")),
+                             _sweep_run("Run 2", "docs/studies/bench/bench_sweep-run2.json")),
     "ssp-tools": Table("ssp-tools", lambda: _bench("ssp_tools").table(load("docs/ssp/ssp_tools.json"))),
     "native": Table("native-bench", native),
     "native-reading": Table("native-bench", native_reading),
