@@ -381,6 +381,45 @@ def _sweep_run(label, rel):
     return render
 
 
+def shared_runs_reading() -> str:
+    """What the two runs on the shared machine show, from their JSON."""
+    docs = [load(f"docs/studies/bench/bench_sweep-run{n}.json") for n in (1, 2)]
+    n = docs[0]["workers"]
+
+    def span(values, fmt):
+        return f"{fmt.format(min(values))} to {fmt.format(max(values))}"
+
+    sweep = [d[c]["ratio"] for d in docs for c in ("local", "external")]
+    plain = [d["ceiling"]["ratio"] for d in docs]
+    runs = {k: [r["elapsed_s"] for d in docs for r in d["runs"][k]]
+            for k in ("baseline", "local", "external", "ceiling")}
+    best = {k: min(v) for k, v in runs.items()}
+    trip = [d[c]["roundtrip_s"] for d in docs for c in ("local", "external")]
+    trip_rel = [d[c]["roundtrip_s"] / d["run_s"] for d in docs for c in ("local", "external")]
+    idle_rel = [d[c]["idle_per_point_s"] / d["run_s"] for d in docs for c in ("local", "external")]
+    shown = "is shown" if min(sweep) >= 0.8 * n else "is not shown"
+    return (
+        f"The throughput target (at least 0.8 N = {0.8 * n:.1f} times one process on {n} cores) "
+        f"{shown} on this machine: the medians give the sweep {span(sweep, '{:.2f}')} times the "
+        f"throughput of one process, and in the same runs {n} plain processes without Dask gave "
+        f"{span(plain, '{:.2f}')} times, their points taking "
+        f"{span([d['ceiling']['point_run_s'] for d in docs], '{:.1f}')} s against "
+        f"{span([d['run_s'] for d in docs], '{:.1f}')} s in one process: the machine had about "
+        f"one core to spare. The load moved between the phases of each repeat (one process's "
+        f"{docs[0]['points']} runs took {span(runs['baseline'], '{:.1f}')} s over the "
+        f"{len(runs['baseline'])} repeats, the plain processes' {span(runs['ceiling'], '{:.1f}')}"
+        f" s), so these ratios measure the machine more than the engine; the best repeats "
+        f"(external cluster {best['external']:.2f} s, one process {best['baseline']:.2f} s: "
+        f"{best['baseline'] / best['external']:.2f} times; local cluster {best['local']:.2f} s: "
+        f"{best['baseline'] / best['local']:.2f} times) are no better evidence. An unloaded "
+        f"multi-core machine is needed to measure the ratio. The scheduling and shipping cost "
+        f"per point is (b) {span([t * 1e3 for t in trip], '{:.0f}')} ms, "
+        f"{span([t * 100 for t in trip_rel], '{:.1f}')} % of a run (target: under 5 %), for the "
+        f"local and the external cluster alike; (a) is larger "
+        f"({span([t * 100 for t in idle_rel], '{:.2g}')} % of a run) because it also counts the "
+        f"tail of the study and the spread of the points' times under this load.\n")
+
+
 # ---------------------------------------------------------------- sources and tables
 @dataclass(frozen=True)
 class Source:
@@ -483,6 +522,7 @@ TABLES: Dict[str, Table] = {
     "ssp-tools": Table("ssp-tools", lambda: _bench("ssp_tools").table(load("docs/ssp/ssp_tools.json"))),
     "native": Table("native-bench", native),
     "native-reading": Table("native-bench", native_reading),
+    "throughput-shared-reading": Table("sweep-bench-shared", shared_runs_reading),
     "bench-rigid-30s": Table("speed-bench", _speed("bench_block")),
     "speed": Table("speed-bench", _speed("speed_table")),
 }
