@@ -192,7 +192,7 @@ def prose_sweep(doc) -> str:
     worst = min(min(_ratio(r["force_bound"], r["max_force_difference"]),
                     _ratio(r["position_bound"], r["max_position_difference"])) for r in rows)
     ran = all(r["completed"] for r in rows)
-    return ((f"Every stiffness runs to the end" if ran else "Not every stiffness runs to the end")
+    return (("Every stiffness runs to the end" if ran else "Not every stiffness runs to the end")
             + f"; every difference is under 1/{math.floor(worst)} of its bound.\n")
 
 
@@ -249,14 +249,15 @@ def table_iterative(doc) -> str:
 def prose_iterative(doc) -> str:
     rows = _part(doc, "iterative")
     out = []
-    for name, body in (("rigid-30s", "the rigid surface"), ("deformable-15s", "the Hunt-Crossley body")):
+    for name, body in (("rigid-30s", "the rigid surface"),
+                       ("deformable-15s", "the Hunt-Crossley body")):
         a, b = rows.get(f"{name}/local-impedance"), rows.get(f"{name}/iterative")
         if not (a and b):
             continue
         it = b.get("iterations") or {"mean": 1.0}
-        out.append(f"on {body} {it['mean']:.2g} sweeps per step, {b['cosim_wall_s'] / a['cosim_wall_s']:.2g}"
-                   f" times the wall time, for a position difference of "
-                   f"{b['max_position_difference'] * 1e6:.2g} against "
+        out.append(f"on {body} {it['mean']:.2g} sweeps per step, "
+                   f"{b['cosim_wall_s'] / a['cosim_wall_s']:.2g} times the wall time, for a "
+                   f"position difference of {b['max_position_difference'] * 1e6:.2g} against "
                    f"{a['max_position_difference'] * 1e6:.2g} um and a force difference of "
                    f"{b['max_force_difference'] * 1e3:.2g} against "
                    f"{a['max_force_difference'] * 1e3:.2g} mN")

@@ -33,13 +33,12 @@ import shutil
 import subprocess
 import sys
 import textwrap
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable, Dict, Tuple
 
 REPO = Path(__file__).resolve().parent.parent
 README = REPO / "README.md"
-PY = "python"   # in the printed commands; --rerun uses this interpreter
 ORDER = ("rigid-30s", "rigid-15s", "deformable-15s", "nonuniform-24s")  # the paper's
 
 
@@ -76,8 +75,10 @@ def load(rel: str):
 
 
 def _bench(module: str):
-    sys.path.insert(0, str(REPO / "benchmarks"))
-    sys.path.insert(0, str(REPO))
+    """A benchmark script as a module (its table and prose functions)."""
+    for d in (str(REPO), str(REPO / "benchmarks")):
+        if d not in sys.path:
+            sys.path.insert(0, d)
     return __import__(module)
 
 
@@ -339,7 +340,8 @@ def native() -> str:
                     if key == "native" else "")
             step = d.get(f"{prefix}{key}_step_us")
             out.append(f"| `{name}` | {label} | {d[f'{prefix}{key}_real_time_factor']:.1f}x | "
-                       f"{'-' if step is None else f'{step:.1f} us'} | {per} | {d[f'{prefix}{key}_master_us_per_fmu']:.2f} us | {diff} |")
+                       f"{'-' if step is None else f'{step:.1f} us'} | {per} | "
+                       f"{d[f'{prefix}{key}_master_us_per_fmu']:.2f} us | {diff} |")
     if "libcosim_skipped" in d:
         out += ["", f"libcosim: skipped ({d['libcosim_skipped']})."]
     elif "libcosim_scenario" in d:
@@ -519,7 +521,8 @@ TABLES: Dict[str, Table] = {
                              _sweep_run("Run 1", "docs/studies/bench/bench_sweep-run1.json")),
     "throughput-run2": Table("sweep-bench-shared",
                              _sweep_run("Run 2", "docs/studies/bench/bench_sweep-run2.json")),
-    "ssp-tools": Table("ssp-tools", lambda: _bench("ssp_tools").table(load("docs/ssp/ssp_tools.json"))),
+    "ssp-tools": Table("ssp-tools",
+                       lambda: _bench("ssp_tools").table(load("docs/ssp/ssp_tools.json"))),
     "native": Table("native-bench", native),
     "native-reading": Table("native-bench", native_reading),
     "throughput-shared-reading": Table("sweep-bench-shared", shared_runs_reading),
