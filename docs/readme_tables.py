@@ -224,6 +224,39 @@ def scheme_stiffness_speed() -> str:
     return "\n".join(out) + "\n"
 
 
+def scheme_stiffness_speed_reading() -> str:
+    """Whether the original scheme's runs complete and keep contact, its errors against the
+    modified scheme's, and the Eq. 22-23 margins of each."""
+    rows = load("docs/studies/scheme-stiffness-speed.json")["rows"]
+    by = {}
+    for r in rows:
+        by.setdefault(r["parameters"]["controller.scheme"], []).append(r)
+    mod, orig = by.get("modified", []), by.get("original", [])
+
+    def span(rs, key, scale=1.0, fmt="{:.3g}"):
+        v = [r["metrics"][key] * scale for r in rs if r["metrics"].get(key) is not None]
+        if not v:
+            return "-"
+        lo, hi = fmt.format(min(v)), fmt.format(max(v))
+        return lo if lo == hi else f"{lo} to {hi}"
+
+    kept = [r for r in orig if r["status"] == "completed"
+            and r["metrics"].get("contact_lost_at") is None]
+    head = (f"Not here: all {len(orig)} runs of the original scheme complete with contact kept"
+            if len(kept) == len(orig) else
+            f"{len(orig) - len(kept)} of the {len(orig)} runs of the original scheme fail or "
+            f"lose contact")
+    return (f"Where does the original fail? {head}; their errors against the modified "
+            f"scheme's points: max position error {span(orig, 'max_position_error', 1e3)} mm against "
+            f"{span(mod, 'max_position_error', 1e3)} mm, max force error "
+            f"{span(orig, 'max_force_error', 1, '{:.2g}')} N against "
+            f"{span(mod, 'max_force_error', 1, '{:.2g}')} N. The worst-case margins of Eqs. 22 "
+            f"and 23, lowest over each run, over the scheme's points: {span(orig, 'min:controller.cond22b', 1, '{:.2g}')} and "
+            f"{span(orig, 'min:controller.cond23', 1, '{:.2g}')} for the original scheme, "
+            f"{span(mod, 'min:controller.cond22b', 1, '{:.2g}')} and "
+            f"{span(mod, 'min:controller.cond23', 1, '{:.2g}')} for the modified one.\n")
+
+
 def coupling_stiffness() -> str:
     doc = load("docs/studies/coupling-stiffness.json")
     out = ["| `environment.k_contact` | status | max penetration (F_max / k) | "
@@ -512,6 +545,8 @@ TABLES: Dict[str, Table] = {
     "coupling-cost": Table("coupling", _coupling("prose_cost")),
     "force-elasticity": Table("force-elasticity", force_elasticity),
     "scheme-stiffness-speed": Table("scheme-stiffness-speed", scheme_stiffness_speed),
+    "scheme-stiffness-speed-reading": Table("scheme-stiffness-speed",
+                                            scheme_stiffness_speed_reading),
     "coupling-stiffness": Table("coupling", coupling_stiffness),
     "coupling-stiffness-reading": Table("coupling", coupling_stiffness_reading),
     "throughput": Table("sweep-bench", _sweep("table", "docs/studies/bench/bench_sweep.json")),
