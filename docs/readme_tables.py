@@ -183,6 +183,85 @@ def force_elasticity() -> str:
     return "\n".join(out)
 
 
+def force_elasticity_reading() -> str:
+    """The figures behind the reading of Section 5: each error over the elasticity (rows)
+    and over the desired force (columns), and the penetration."""
+    rows = [r for r in load("docs/studies/force-elasticity.json")["rows"]
+            if r["status"] == "completed"]
+    at = {(r["parameters"]["controller.force_max"],
+           r["parameters"]["environment.youngs_modulus"]): r["metrics"] for r in rows}
+    forces = sorted({f for f, _ in at})
+    moduli = sorted({e for _, e in at}, reverse=True)       # the stiffest first
+    stiff, soft = moduli[0], moduli[-1]
+
+    def kpa(e):
+        return f"{e / 1e3:g} kPa"
+
+    def span(values, fmt="{:.2g}"):
+        lo, hi = fmt.format(min(values)), fmt.format(max(values))
+        return lo if lo == hi else f"{lo}-{hi}"
+
+    def col(key, e, scale=1.0):
+        return [at[(f, e)][key] * scale for f in forces if (f, e) in at]
+
+    def exceptions(pairs):
+        return "everywhere" if not pairs else "except " + "; ".join(pairs)
+
+    def along_rows(key):
+        """Where the error does not grow from a body to the next more elastic one."""
+        out = []
+        for f in forces:
+            v = [(e, at[(f, e)][key] * 1e3) for e in moduli if (f, e) in at]
+            out += [f"{b:#.3g} mm at {kpa(eb)} after {a:#.3g} mm at {kpa(ea)} ({f:g} N)"
+                    for (ea, a), (eb, b) in zip(v, v[1:]) if not b > a]
+        return exceptions(out)
+
+    def along_columns(key):
+        out = []
+        for e in moduli:
+            v = [(f, at[(f, e)][key] * 1e3) for f in forces if (f, e) in at]
+            out += [f"{a:#.3g} to {b:#.3g} mm from {fa:g} to {fb:g} N on {kpa(e)}"
+                    for (fa, a), (fb, b) in zip(v, v[1:]) if not b > a]
+        return exceptions(out)
+
+    over = []
+    for e in moduli:
+        fs = [f for f in forces if (f, e) in at and at[(f, e)]["max_force_error"] > 0.04]
+        if fs:
+            over.append(f"on {kpa(e)} " + ("at every force" if len(fs) == len(forces) else
+                                           "at " + ", ".join(f"{f:g}" for f in fs) + " N"))
+    ends = [e for e in moduli if (forces[0], e) in at and (forces[-1], e) in at]
+    ratio = {e: at[(forces[-1], e)]["max_position_error"] / at[(forces[0], e)]["max_position_error"]
+             for e in ends}
+    grow = ", ".join(f"{ratio[e]:.2g} ({kpa(e)})" for e in ends)
+    rms_drop = max(1 - at[(forces[-1], e)]["rms_position_error"]
+                   / max(col("rms_position_error", e)) for e in moduli if (forces[-1], e) in at)
+    worst = max(forces, key=lambda f: at[(f, soft)]["max_position_error"])
+    pen = {k: m["max_penetration"] for k, m in at.items()}
+    lo, hi = min(pen, key=pen.get), max(pen, key=pen.get)
+    return (
+        f"Over the elasticity: from the stiffest body ({kpa(stiff)}) to the most elastic "
+        f"({kpa(soft)}) the max position error goes from "
+        f"{span(col('max_position_error', stiff, 1e3))} mm to "
+        f"{span(col('max_position_error', soft, 1e3))} mm and the rms from "
+        f"{span(col('rms_position_error', stiff, 1e3))} mm to "
+        f"{span(col('rms_position_error', soft, 1e3))} mm, over the desired forces. From each "
+        f"body to the next more elastic one the rms grows {along_rows('rms_position_error')}, "
+        f"and the max grows {along_rows('max_position_error')}. The max force error goes from "
+        f"{span(col('max_force_error', stiff), '{:.3f}')} N to "
+        f"{span(col('max_force_error', soft), '{:.3f}')} N; it is past the paper's 0.04 N "
+        f"{'; '.join(over) or 'nowhere'}.\n\n"
+        f"Over the desired force: from {forces[0]:g} to {forces[-1]:g} N the max position error "
+        f"changes by a factor of {grow}; from each force to the next it grows "
+        f"{along_columns('max_position_error')}. The rms position error at {forces[-1]:g} N is "
+        f"up to {rms_drop:.0%} below its largest over the forces. On the most elastic body "
+        f"{worst:g} N gives the largest errors "
+        f"({at[(worst, soft)]['max_position_error'] * 1e3:.3g} mm max, "
+        f"{at[(worst, soft)]['rms_position_error'] * 1e3:.2g} mm rms).\n\n"
+        f"The max penetration goes from {pen[lo] * 1e3:.2g} mm ({lo[0]:g} N on {kpa(lo[1])}) to "
+        f"{pen[hi] * 1e3:.2g} mm ({hi[0]:g} N on {kpa(hi[1])}).\n")
+
+
 def scheme_stiffness_speed() -> str:
     rows = load("docs/studies/scheme-stiffness-speed.json")["rows"]
     ks = sorted({r["parameters"]["environment.k_contact"] for r in rows})
@@ -544,6 +623,7 @@ TABLES: Dict[str, Table] = {
     "iterative-reading": Table("coupling", _coupling("prose_iterative")),
     "coupling-cost": Table("coupling", _coupling("prose_cost")),
     "force-elasticity": Table("force-elasticity", force_elasticity),
+    "force-elasticity-reading": Table("force-elasticity", force_elasticity_reading),
     "scheme-stiffness-speed": Table("scheme-stiffness-speed", scheme_stiffness_speed),
     "scheme-stiffness-speed-reading": Table("scheme-stiffness-speed",
                                             scheme_stiffness_speed_reading),
