@@ -325,15 +325,17 @@ def scheme_stiffness_speed_reading() -> str:
             if len(kept) == len(orig) else
             f"{len(orig) - len(kept)} of the {len(orig)} runs of the original scheme fail or "
             f"lose contact")
+    def margins(rs):
+        return (f"{span(rs, 'min:controller.cond22b', 1, '{:.2g}')} and "
+                f"{span(rs, 'min:controller.cond23', 1, '{:.2g}')}")
+
     return (f"Where does the original fail? {head}; their errors against the modified "
-            f"scheme's points: max position error {span(orig, 'max_position_error', 1e3)} mm against "
-            f"{span(mod, 'max_position_error', 1e3)} mm, max force error "
+            f"scheme's points: max position error {span(orig, 'max_position_error', 1e3)} mm "
+            f"against {span(mod, 'max_position_error', 1e3)} mm, max force error "
             f"{span(orig, 'max_force_error', 1, '{:.2g}')} N against "
             f"{span(mod, 'max_force_error', 1, '{:.2g}')} N. The worst-case margins of Eqs. 22 "
-            f"and 23, lowest over each run, over the scheme's points: {span(orig, 'min:controller.cond22b', 1, '{:.2g}')} and "
-            f"{span(orig, 'min:controller.cond23', 1, '{:.2g}')} for the original scheme, "
-            f"{span(mod, 'min:controller.cond22b', 1, '{:.2g}')} and "
-            f"{span(mod, 'min:controller.cond23', 1, '{:.2g}')} for the modified one.\n")
+            f"and 23, lowest over each run, over the scheme's points: {margins(orig)} for the "
+            f"original scheme, {margins(mod)} for the modified one.\n")
 
 
 def coupling_stiffness() -> str:
