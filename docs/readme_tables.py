@@ -665,26 +665,29 @@ def commands(names) -> list:
     return out
 
 
-def rerun(source: str) -> None:
+def rerun(source: str):
+    """Run the source's commands and copy its files under docs/; None, or what failed (the
+    committed data of a failed source is left as it was)."""
     s = SOURCES[source]
     if not s.commands:
         print(f"readme_tables: {source}: {s.note}", file=sys.stderr)
-        return
+        return None
     for argv in s.commands:
         argv = [sys.executable if a == "python" else a for a in argv]
         print(f"readme_tables: {source}: {' '.join(argv[1:])} (about {s.minutes:g} min in all)",
               file=sys.stderr, flush=True)
         r = subprocess.run(argv, cwd=REPO, stdout=sys.stderr)
         if r.returncode not in s.ok:
-            sys.exit(f"readme_tables: {source}: {' '.join(argv[1:])} failed "
-                     f"(exit status {r.returncode})")
-    for pattern, to in s.copy:
-        found = glob.glob(str(REPO / pattern))
-        if not found:
-            sys.exit(f"readme_tables: {source}: nothing matches {pattern} after the run")
+            return f"{source}: {' '.join(argv[1:])} failed (exit status {r.returncode})"
+    found = [(glob.glob(str(REPO / pattern)), to) for pattern, to in s.copy]
+    missing = [p for (f, _), (p, _) in zip(found, s.copy) if not f]
+    if missing:
+        return f"{source}: nothing matches {', '.join(missing)} after the run"
+    for files, to in found:
         (REPO / to).mkdir(parents=True, exist_ok=True)
-        for f in found:
+        for f in files:
             shutil.copy2(f, REPO / to)
+    return None
 
 
 def _wrap(md: str, width: int = 91) -> str:
@@ -749,10 +752,14 @@ def main(argv=None) -> int:
         names = [args.table]
     if args.results and not all(TABLES[n].results for n in names):
         ap.error("--results goes with check or masters")
+    failed = []
     if args.rerun:
         for src in (dict.fromkeys(TABLES[n].source for n in names) if args.table != "all"
                     else SOURCES):
-            rerun(src)
+            why = rerun(src)
+            if why:
+                print(f"readme_tables: {why}", file=sys.stderr)
+                failed.append(why)
     text = README.read_text()
     try:
         out = {n: rendered(n, args.results) for n in names}
@@ -782,6 +789,10 @@ def main(argv=None) -> int:
             return 2
         README.write_text(text)
         print(f"(rewritten in {README})", file=sys.stderr)
+    if failed:
+        print("readme_tables: not rerun, their tables from the committed data as before:\n  "
+              + "\n  ".join(failed), file=sys.stderr)
+        return 1
     return 0
 
 
