@@ -9,17 +9,22 @@ The hot path (one macro step) is three calls per FMU: ``fmi2SetReal`` of all its
 inputs at once, ``fmi2DoStep``, ``fmi2GetReal`` of all its needed outputs at once, on ctypes
 arrays of value references and values allocated once (:meth:`Fmu.bind_real_inputs`,
 :meth:`Fmu.bind_real_outputs`), the values living directly in the master's numpy buffers.
+These three call the FMU's own fmi2 functions (the library FMPy loaded) through function
+pointers without ctypes argument types, every argument converted once at binding: FMPy's
+wrapper adds two Python frames and a pointer-type check per argument, about 0.9 us per
+call, which was a third of a native FMU's time per step. The status check stays here.
 """
 from __future__ import annotations
 
 import atexit
 import collections
 import ctypes
+import functools
 import itertools
 import shutil
 import weakref
 import tempfile
-from ctypes import POINTER, byref, c_double
+from ctypes import CFUNCTYPE, POINTER, byref, c_double, c_int, c_size_t, c_void_p
 from pathlib import Path
 from typing import Deque, List, Optional, Sequence, Tuple
 
@@ -91,6 +96,16 @@ def _dispatch(env, instance, status, category, message):
 
 
 _DISPATCH = fmi2CallbackLoggerTYPE(_dispatch)
+
+
+# An fmi2 function as a bare pointer: no argtypes, so ctypes passes the (preconverted) ctypes
+# arguments as they are; fmi2Status is an int.
+_RAW = CFUNCTYPE(c_int)
+
+
+def _raw(slave: FMU2Slave, function: str):
+    """The FMU's `function` from the library FMPy loaded for `slave`, with no argtypes."""
+    return _RAW(ctypes.cast(getattr(slave.dll, function), c_void_p).value)
 
 
 def _label(status: int) -> str:
@@ -233,10 +248,13 @@ class Fmu:
                            detail=f"{exc}; " + "; ".join(self._messages())) from None
         self._c = self._slave.component
         self._instantiated = True
-        # the hot path's FMPy functions, and no bound values until bind_real_*()
-        self._do_step = self._slave.fmi2DoStep
-        self._set_real = self._slave.fmi2SetReal
-        self._get_real = self._slave.fmi2GetReal
+        # the hot path's raw functions (module docstring), and no bound values until
+        # bind_real_*()
+        self._comp = c_void_p(self._c)
+        self._raw_do_step = functools.partial(_raw(self._slave, "fmi2DoStep"), self._comp)
+        self._raw_set_real = _raw(self._slave, "fmi2SetReal")
+        self._raw_get_real = _raw(self._slave, "fmi2GetReal")
+        self._set_bound = self._get_bound = None
         self._in_n = self._out_n = 0
 
     def setup_experiment(self, start: float, stop: Optional[float] = None,
@@ -345,7 +363,9 @@ class Fmu:
         self._in_vr = self._vrs(vrs)
         self._in_n = len(vrs)
         self._in_buf = values  # keep the memory alive
-        self._in_ptr = values.ctypes.data_as(POINTER(c_double))
+        # fmi2SetReal(c, vr, n, value), every argument converted once
+        self._set_bound = functools.partial(self._raw_set_real, self._comp, self._in_vr,
+                                            c_size_t(len(vrs)), c_void_p(values.ctypes.data))
 
     def bind_real_outputs(self, vrs: Sequence[int], values: np.ndarray) -> None:
         """Bind the Real outputs read at each step: fmi2GetReal writes into ``values`` (a
@@ -354,34 +374,36 @@ class Fmu:
         self._out_vr = self._vrs(vrs)
         self._out_n = len(vrs)
         self._out_buf = values
-        self._out_ptr = values.ctypes.data_as(POINTER(c_double))
+        self._get_bound = functools.partial(self._raw_get_real, self._comp, self._out_vr,
+                                            c_size_t(len(vrs)), c_void_p(values.ctypes.data))
 
     def set_inputs(self) -> None:
         """fmi2SetReal of all bound inputs at once."""
         if self._in_n:
-            try:
-                if self._set_real(self._c, self._in_vr, self._in_n, self._in_ptr):
-                    self._warned("fmi2SetReal")
-            except FMICallException as exc:
-                raise self._fail("fmi2SetReal", exc.status) from None
+            status = self._set_bound()
+            if status:
+                self._status("fmi2SetReal", status)
 
     def do_step(self, t: float, h: float) -> None:
         """fmi2DoStep from communication point t over h."""
         self.time = t
-        try:
-            if self._do_step(self._c, t, h, fmi2True):
-                self._warned("fmi2DoStep")
-        except FMICallException as exc:
-            raise self._fail("fmi2DoStep", exc.status) from None
+        status = self._raw_do_step(c_double(t), c_double(h), fmi2True)
+        if status:
+            self._status("fmi2DoStep", status)
 
     def get_outputs(self) -> None:
         """fmi2GetReal of all bound outputs at once, into the bound buffer."""
         if self._out_n:
-            try:
-                if self._get_real(self._c, self._out_vr, self._out_n, self._out_ptr):
-                    self._warned("fmi2GetReal")
-            except FMICallException as exc:
-                raise self._fail("fmi2GetReal", exc.status) from None
+            status = self._get_bound()
+            if status:
+                self._status("fmi2GetReal", status)
+
+    def _status(self, function: str, status: int) -> None:
+        # as FMPy's check: a Warning is kept, anything worse is an FmuError
+        if status == 1:
+            self._warned(function)
+        else:
+            raise self._fail(function, status)
 
     def _warned(self, function: str) -> None:
         # a Warning is not a stop; keep it (with the FMU's message) for the run's report

@@ -10,9 +10,13 @@ Data layout, for speed (the master's own cost must stay a few microseconds per F
 step): every value the master needs from an FMU lives in ONE float64 buffer ``y``; each
 instance's Real outputs are a contiguous slice of it that fmi2GetReal writes in place. Each
 connection is resolved once to an index into ``y``, so gathering an instance's inputs is
-one ``numpy.take`` into its preallocated input buffer, read in place by fmi2SetReal. One
+one ``take`` into its preallocated input buffer, read in place by fmi2SetReal. One
 macro step per instance is therefore: take, fmi2SetReal, fmi2DoStep, fmi2GetReal, a finite
-check (a sum), and the recorder's ``take`` into a preallocated row.
+check (a dot product with ones: NaN or inf in, NaN or inf out), and the recorder's ``take``
+into a preallocated row. Each ``take`` is the array's method with mode="clip": the indices
+are resolved once and valid, and numpy.take's default mode="raise" with ``out`` goes
+through a temporary copy (with its dispatch, about 1 us a call against 0.2 us); the dot
+product costs half a ``sum()``. Same values either way.
 
 Initialisation (FMI 2.0 Section 3.2.3 / 4.2.4): instantiate, setup experiment, set
 parameters, enter initialisation mode for all; then, in stepping order, each instance gets
@@ -110,14 +114,14 @@ class Recorder(Observer):
         if k % self.every:
             return
         n = self.n
-        np.take(master.y, self.index, out=self._rows[n])
+        master.y.take(self.index, out=self._rows[n], mode="clip")
         self.n = n + 1
         if n + 1 == self.CHUNK:
             self.flush()
 
     def _stepped_each(self, master, k):  # stepped() for every = 1: this runs every step
         n = self.n
-        np.take(master.y, self.index, out=self._rows[n])
+        master.y.take(self.index, out=self._rows[n], mode="clip")
         self.n = n + 1
         if n + 1 == self.CHUNK:
             self.flush()
@@ -126,7 +130,7 @@ class Recorder(Observer):
         self.flush()
         if error is None and self.last_k != master.k:  # the last point, off the stride
             self.k0 = master.k
-            np.take(master.y, self.index, out=self._rows[0])
+            master.y.take(self.index, out=self._rows[0], mode="clip")
             self.n = 1
             self.flush(stride=0)
         if self._csv is not None:
@@ -273,10 +277,10 @@ class GaussSeidel(Coupling):
 
     def step(self, master, t, h):
         y = master.y
-        take = np.take
+        take = y.take
         for u in master.units:
             if u.n_in:
-                take(y, u.src, out=u.u)
+                take(u.src, out=u.u, mode="clip")
                 u.fmu.set_inputs()
             if u.slow_in:
                 u.set_slow_inputs(y)
@@ -284,7 +288,7 @@ class GaussSeidel(Coupling):
             u.fmu.get_outputs()
             if u.slow_out:
                 u.get_slow_outputs(y)
-            s = u.yview.sum()
+            s = u.yview.dot(u.ones)
             if s - s != 0.0:
                 master.non_finite(u, t + h)
 
@@ -296,10 +300,10 @@ class Jacobi(Coupling):
 
     def step(self, master, t, h):
         y = master.y
-        take = np.take
+        take = y.take
         for u in master.units:
             if u.n_in:
-                take(y, u.src, out=u.u)
+                take(u.src, out=u.u, mode="clip")
         for u in master.units:
             if u.n_in:
                 u.fmu.set_inputs()
@@ -310,7 +314,7 @@ class Jacobi(Coupling):
             u.fmu.get_outputs()
             if u.slow_out:
                 u.get_slow_outputs(y)
-            s = u.yview.sum()
+            s = u.yview.dot(u.ones)
             if s - s != 0.0:
                 master.non_finite(u, t + h)
 
@@ -399,11 +403,11 @@ class Iterative(Coupling):
         for i, u in enumerate(self.group):
             self.states[i] = u.fmu.get_state(self.states[i])
         for it in range(1, self.max_iterations + 1):
-            np.take(y, self.exchanged, out=self.previous)
+            y.take(self.exchanged, out=self.previous, mode="clip")
             if self.jacobi:
                 for u in self.group:
                     if u.n_in:
-                        np.take(y, u.src, out=u.u)
+                        y.take(u.src, out=u.u, mode="clip")
                 for u in self.group:
                     _step_unit(master, u, t, h, take=False)
             else:
@@ -437,7 +441,7 @@ def _step_unit(master, u, t, h, take=True):
     y = master.y
     if u.n_in:
         if take:
-            np.take(y, u.src, out=u.u)
+            y.take(u.src, out=u.u, mode="clip")
         u.fmu.set_inputs()
     if u.slow_in:
         u.set_slow_inputs(y)
@@ -445,7 +449,7 @@ def _step_unit(master, u, t, h, take=True):
     u.fmu.get_outputs()
     if u.slow_out:
         u.get_slow_outputs(y)
-    s = u.yview.sum()
+    s = u.yview.dot(u.ones)
     if s - s != 0.0:
         master.non_finite(u, t + h)
 
@@ -476,7 +480,7 @@ register_coupling("iterative", _iterative)
 class _Unit:
     """One instance in the master's loop: its Fmu and its resolved index arrays."""
 
-    __slots__ = ("name", "fmu", "src", "u", "n_in", "yview", "slow_in", "slow_out",
+    __slots__ = ("name", "fmu", "src", "u", "n_in", "yview", "ones", "slow_in", "slow_out",
                  "real_keys", "_slow_in", "_slow_out", "_real_in_vrs", "_real_out_vrs")
 
     def __init__(self, name: str, fmu: Fmu):
@@ -607,6 +611,7 @@ class Master:
             reals = [p for p in needed[n] if p.type == "Real"]
             lo = index[reals[0].key] if reals else n_real
             u.yview = self.y[lo:lo + len(reals)]
+            u.ones = np.ones(len(reals))  # the finite check: yview . ones
             u.real_keys = [p.key for p in reals]
             ins = [c for c in sys_.connections if c.target.instance == n]
             real_in = [c for c in ins if c.target.type == "Real"]
@@ -658,7 +663,7 @@ class Master:
             self._write(u)
             u.fmu.exit_initialization_mode()
             self._read(u)
-            s = u.yview.sum()
+            s = u.yview.dot(u.ones)
             if s - s != 0.0:
                 self.non_finite(u, self.start)
         for u in self.units:  # the initial exchange
@@ -676,7 +681,7 @@ class Master:
 
     def _write(self, u: _Unit):
         if u.n_in:
-            np.take(self.y, u.src, out=u.u)
+            self.y.take(u.src, out=u.u, mode="clip")
             u.fmu.set_inputs()
         if u.slow_in:
             u.set_slow_inputs(self.y)
@@ -701,7 +706,8 @@ class Master:
         calls = np.zeros((n, nu, 2), dtype=np.int64)
         total = np.zeros(n, dtype=np.int64)
         clock = time.perf_counter_ns
-        y, take, units, h = self.y, np.take, self.units, self.h
+        y, units, h = self.y, self.units, self.h
+        take = y.take
         jacobi = self.algorithm == "jacobi"
         observers = self.observers
         for k in range(n):
@@ -711,10 +717,10 @@ class Master:
             if jacobi:
                 for u in units:
                     if u.n_in:
-                        take(y, u.src, out=u.u)
+                        take(u.src, out=u.u, mode="clip")
             for j, u in enumerate(units):
                 if u.n_in and not jacobi:
-                    take(y, u.src, out=u.u)
+                    take(u.src, out=u.u, mode="clip")
                 a = clock()
                 if u.n_in:
                     u.fmu.set_inputs()
@@ -727,7 +733,7 @@ class Master:
                 row[j, 0] = (b - a) + (d - c)
                 row[j, 1] = c - b
                 if not jacobi:
-                    s = u.yview.sum()
+                    s = u.yview.dot(u.ones)
                     if s - s != 0.0:
                         self.non_finite(u, t + h)
             if jacobi:
@@ -735,7 +741,7 @@ class Master:
                     a = clock()
                     u.fmu.get_outputs()
                     row[j, 0] += clock() - a
-                    s = u.yview.sum()
+                    s = u.yview.dot(u.ones)
                     if s - s != 0.0:
                         self.non_finite(u, t + h)
             self.k += 1
