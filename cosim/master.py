@@ -27,6 +27,7 @@ plant's initial tip; finally every input is set once more from the initial outpu
 """
 from __future__ import annotations
 
+import array
 import math
 import time
 from dataclasses import dataclass, field
@@ -700,47 +701,60 @@ class Master:
 
     # -- profiled stepping (cosim bench)
     def _profiled_loop(self, n: int):
-        """Gauss-Seidel/Jacobi loop instrumented per FMU call; fills self.timing:
-        (steps, units, 2) ns in [exchange calls (set+get), do_step], and (steps,) total."""
+        """Gauss-Seidel/Jacobi loop instrumented per FMU call. Returns (calls, total):
+        (steps, units, 2) ns in [exchange calls (set+get), do_step], and (steps,) total.
+        The clock readings are appended to one flat array as the run goes (an append costs
+        a fraction of a numpy element store) and differenced once at the end."""
         nu = len(self.units)
-        calls = np.zeros((n, nu, 2), dtype=np.int64)
-        total = np.zeros(n, dtype=np.int64)
+        marks = array.array("q")
+        mark = marks.append
         clock = time.perf_counter_ns
         y, units, h = self.y, self.units, self.h
         take = y.take
         jacobi = self.algorithm == "jacobi"
         observers = self.observers
-        for k in range(n):
+        for _ in range(n):
             t = self.t
-            c0 = clock()
-            row = calls[k]
-            if jacobi:
+            mark(clock())
+            if jacobi:  # per step: start, (a, b, c) per unit, (a, d) per unit, end
                 for u in units:
                     if u.n_in:
                         take(u.src, out=u.u, mode="clip")
-            for j, u in enumerate(units):
-                if u.n_in and not jacobi:
-                    take(u.src, out=u.u, mode="clip")
-                a = clock()
-                if u.n_in:
-                    u.fmu.set_inputs()
-                b = clock()
-                u.fmu.do_step(t, h)
-                c = clock()
-                if not jacobi:
+                for u in units:
+                    a = clock()
+                    if u.n_in:
+                        u.fmu.set_inputs()
+                    b = clock()
+                    u.fmu.do_step(t, h)
+                    c = clock()
+                    mark(a)
+                    mark(b)
+                    mark(c)
+                for u in units:
+                    a = clock()
                     u.fmu.get_outputs()
-                d = clock()
-                row[j, 0] = (b - a) + (d - c)
-                row[j, 1] = c - b
-                if not jacobi:
+                    d = clock()
+                    mark(a)
+                    mark(d)
                     s = u.yview.dot(u.ones)
                     if s - s != 0.0:
                         self.non_finite(u, t + h)
-            if jacobi:
-                for j, u in enumerate(units):
+            else:  # per step: start, (a, b, c, d) per unit, end
+                for u in units:
+                    if u.n_in:
+                        take(u.src, out=u.u, mode="clip")
                     a = clock()
+                    if u.n_in:
+                        u.fmu.set_inputs()
+                    b = clock()
+                    u.fmu.do_step(t, h)
+                    c = clock()
                     u.fmu.get_outputs()
-                    row[j, 0] += clock() - a
+                    d = clock()
+                    mark(a)
+                    mark(b)
+                    mark(c)
+                    mark(d)
                     s = u.yview.dot(u.ones)
                     if s - s != 0.0:
                         self.non_finite(u, t + h)
@@ -748,10 +762,20 @@ class Master:
             self.t = self.start + self.k * h
             for ob in observers:
                 ob.stepped(self, self.k)
-            total[k] = clock() - c0
+            mark(clock())
             if self.interrupted:
                 raise KeyboardInterrupt
-        return calls, total
+        m = np.frombuffer(marks, dtype=np.int64).reshape(n, -1)
+        calls = np.zeros((n, nu, 2), dtype=np.int64)
+        if jacobi:
+            a, b, c = m[:, 1:1 + 3 * nu:3], m[:, 2:2 + 3 * nu:3], m[:, 3:3 + 3 * nu:3]
+            ga, gd = m[:, 1 + 3 * nu:-1:2], m[:, 2 + 3 * nu:-1:2]
+            calls[:, :, 0] = (b - a) + (gd - ga)
+        else:
+            a, b, c, d = (m[:, i:i + 4 * nu:4] for i in (1, 2, 3, 4))
+            calls[:, :, 0] = (b - a) + (d - c)
+        calls[:, :, 1] = c - b
+        return calls, m[:, -1] - m[:, 0]
 
     def run(self) -> RunResult:
         """Initialise, step to the stop time (or the first failure), close; never raises
