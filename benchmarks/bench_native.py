@@ -1,26 +1,36 @@
 """Benchmark of the native (C, no Python) FMUs against their PythonFMU builds.
 
-    python benchmarks/bench_native.py                  # both parts, 3 repetitions
-    python benchmarks/bench_native.py --repeat 5 --scenarios rigid-30s deformable-15s
+    python benchmarks/bench_native.py                  # all parts, 3 repetitions
+    python benchmarks/bench_native.py --repeat 5 --out docs/studies/bench
+    python benchmarks/bench_native.py --scenarios rigid-30s --libcosim '' --fmu-steps 0
 
-1. Each native FMU alone through FMPy, as a master drives it every 2 ms step: fmi2SetReal
-   of its Real inputs, fmi2DoStep, fmi2GetReal of its Real outputs. Median time per step
-   over blocks of steps, PythonFMU against native, and their ratio.
-2. Whole shipped scenarios in the project's master (`cosim bench` figures): the PythonFMU
-   set against the native set (`--native`), in one process, alternating, median over
-   repetitions: real-time factor, the time per step in each FMU, the master's own time per
-   FMU, and the largest relative difference between the two runs' records.
+1. Each FMU alone, driven as the master drives it every 2 ms step, through the master's
+   own hot path (cosim.fmi.Fmu: fmi2SetReal of its Real inputs, fmi2DoStep, fmi2GetReal of
+   its Real outputs): median time per step over blocks of steps, PythonFMU against native.
+2. Whole shipped scenarios in the project's master, as `cosim bench NAME` and `cosim bench
+   NAME --native` time them: the PythonFMU set against the native set, in one process,
+   alternating, median over repetitions of each run's figures: real-time factor, median
+   time per macro step, time per step in each FMU's calls (and their sum), the master's own
+   time per FMU, and the largest relative difference between the two sets' records.
 3. The same scenario in libcosim (cosim.interop.libcosim) with both sets, timed side by side.
 
-The README's "Native FMUs" figures come from this script.
+Target (issue 15): `cosim bench rigid-30s --native` at least 100x real time, with the
+master's own time per FMU per step no worse than before (3.27 us on the idle machine).
+
+The machine's load average is printed (and stored) before and after: on a shared machine
+compare the ratios, and rerun on an idle one for the figures. `--out DIR` writes
+DIR/bench_native.json: one flat object of named figures (units in the names: _us, _s),
+which docs/readme_tables.py renders. The README's "Native FMUs" figures come from it.
 """
 from __future__ import annotations
 
 import argparse
+import datetime
+import json
 import math
 import os
-import shutil
 import statistics
+import subprocess
 import sys
 import time
 from pathlib import Path
@@ -35,45 +45,47 @@ from cosim.native_build import NATIVE_MODELS, build_native, use_native  # noqa: 
 from cosim.system import build_system  # noqa: E402
 
 H = 0.002
+TARGET_RTF = 100.0
+SETS = (("pythonfmu", "PythonFMU"), ("native", "--native"))
 
 
-def fmi_loop(path: Path, name: str, steps: int, blocks: int) -> float:
-    """Median wall time [us] of set + doStep + get per step, over `blocks` blocks."""
-    from fmpy import extract, read_model_description
-    from fmpy.fmi2 import FMU2Slave
-    md = read_model_description(str(path))
-    vr = {v.name: v.valueReference for v in md.modelVariables}
-    outs = [v.valueReference for v in md.modelVariables
-            if v.causality == "output" and v.type == "Real"]
-    d = extract(str(path))
-    f = FMU2Slave(guid=md.guid, unzipDirectory=d, modelIdentifier=name, instanceName="bench")
-    f.instantiate(loggingOn=False)
-    f.setupExperiment(startTime=0.0)
-    f.enterInitializationMode()
-    f.exitInitializationMode()
+def fmu_loop(path: Path, name: str, steps: int, blocks: int) -> float:
+    """Median wall time [us] of set + doStep + get per step, over `blocks` blocks, through
+    cosim.fmi.Fmu's bound hot path (the master's calls)."""
+    import numpy as np
+
+    from cosim.fmi import Fmu
+    f = Fmu(path, "bench")
+    md = f.md
     ins = [v.valueReference for v in md.modelVariables
            if v.causality == "input" and v.type == "Real"]
-    u0 = f.getReal(ins)
-    if "surface_x" in vr:  # an environment: a tip pressed 1 mm in, sliding to and fro
-        x0, y0 = f.getReal([vr["surface_x"], vr["surface_y"]])
+    outs = [v.valueReference for v in md.modelVariables
+            if v.causality == "output" and v.type == "Real"]
+    f.instantiate(logging_on=False)
+    u, y = np.zeros(len(ins)), np.zeros(len(outs))
+    f.bind_real_inputs(ins, u)
+    f.bind_real_outputs(outs, y)
+    f.setup_experiment(0.0)
+    f.enter_initialization_mode()
+    f.exit_initialization_mode()
+    u0 = np.array(f.get_real(ins))
+    if "surface_x" in f.variables:  # an environment: a tip pressed 1 mm in, sliding to and fro
+        x0, y0 = f.get_real([f.variables[n].valueReference for n in ("surface_x", "surface_y")])
         u0[:4] = [x0, y0 - 1e-3, 0.0, 0.0]
     per_step, t = [], 0.0
     for _ in range(blocks):
         t0 = time.perf_counter()
-        for k in range(steps):
-            u = list(u0)
+        for _ in range(steps):
+            u[:] = u0
             u[0] += 0.02 * math.sin(3 * t)
             u[2] += 0.06 * math.cos(3 * t)
-            f.setReal(ins, u)
-            f.doStep(t, H)
-            f.getReal(outs)
+            f.set_inputs()
+            f.do_step(t, H)
+            f.get_outputs()
             t += H
         per_step.append((time.perf_counter() - t0) / steps * 1e6)
-    f.terminate()
-    # PythonFMU binaries are never unloaded in this process (dlclose at exit; see
-    # tests/conftest.py), so freeInstance only
-    f.freeInstance()
-    shutil.rmtree(d, ignore_errors=True)
+    # PythonFMU binaries are never unloaded in this process (Fmu.free keeps the library)
+    f.close()
     return statistics.median(per_step)
 
 
@@ -85,68 +97,150 @@ def _largest(a, b) -> float:
     return float(np.nanmax(rel)) if rel.size else 0.0
 
 
+def _load() -> list:
+    return [round(x, 2) for x in os.getloadavg()]
+
+
+def _commit() -> str:
+    try:
+        return subprocess.run(["git", "-C", str(REPO), "rev-parse", "--short", "HEAD"],
+                              capture_output=True, text=True, timeout=10).stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        return ""
+
+
+def master_runs(sc_name: str, repeat: int, out: dict, prefix: str) -> None:
+    """Part 2 for one scenario; figures into `out` under `prefix`."""
+    sc = S.resolve(sc_name)
+    sc_nat, python = use_native(sc)
+    runs = {key: [] for key, _ in SETS}
+    for _ in range(repeat):
+        for key, s in (("pythonfmu", sc), ("native", sc_nat)):
+            r = run_system(build_system(s), profile=True)
+            if not r.completed:
+                raise SystemExit(f"bench_native: {sc_name} ({key}) failed: {r.error}")
+            runs[key].append(r)
+    print(f"  {sc_name} ({', '.join(python) or 'nothing'} still PythonFMU under --native)")
+    for key, label in SETS:
+        rs = runs[key]
+        rtf = statistics.median(r.real_time_factor for r in rs)
+        step = statistics.median(r.profile["step_us"] for r in rs)
+        per = {n: statistics.median(r.profile["fmus"][n]["total_us"] for r in rs)
+               for n in rs[0].profile["fmus"]}
+        fmus = statistics.median(sum(d["total_us"] for d in r.profile["fmus"].values())
+                                 for r in rs)
+        master = statistics.median(r.profile["master_per_fmu_us"] for r in rs)
+        out[f"{prefix}{key}_real_time_factor"] = round(rtf, 2)
+        out[f"{prefix}{key}_real_time_factor_runs"] = [round(r.real_time_factor, 2) for r in rs]
+        out[f"{prefix}{key}_step_us"] = round(step, 3)
+        out[f"{prefix}{key}_fmus_us_per_step"] = round(fmus, 3)
+        for n, v in per.items():
+            out[f"{prefix}{key}_{n}_us_per_step"] = round(v, 3)
+        out[f"{prefix}{key}_master_us_per_fmu"] = round(master, 3)
+        print(f"    {label:10s} {rtf:6.1f}x real time; median step {step:.1f} us; FMUs "
+              f"{fmus:.1f} us ({', '.join(f'{n} {v:.1f}' for n, v in per.items())}); "
+              f"master {master:.2f} us per FMU")
+    a, b = out[f"{prefix}native_real_time_factor"], out[f"{prefix}pythonfmu_real_time_factor"]
+    out[f"{prefix}native_over_pythonfmu_real_time_factor"] = round(a / b, 3)
+    out[f"{prefix}native_over_pythonfmu_fmus_time"] = round(
+        out[f"{prefix}native_fmus_us_per_step"] / out[f"{prefix}pythonfmu_fmus_us_per_step"], 3)
+    diff = _largest(runs["pythonfmu"][0].data, runs["native"][0].data)
+    out[f"{prefix}records_largest_relative_difference"] = diff
+    print(f"    native / PythonFMU: real-time factor x{a / b:.2f}; largest relative "
+          f"difference of the records: {diff:.3g}")
+
+
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser()
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=3)
-    ap.add_argument("--steps", type=int, default=2000, help="steps per block in part 1")
-    ap.add_argument("--scenarios", nargs="*", default=["rigid-30s", "deformable-15s"])
+    ap.add_argument("--fmu-steps", type=int, default=2000,
+                    help="steps per block in part 1 (0 skips part 1)")
+    ap.add_argument("--scenarios", nargs="*", default=["rigid-30s", "deformable-15s"],
+                    help="part 2; the first is the target's (its figures unprefixed in the JSON)")
     ap.add_argument("--libcosim", default="rigid-30s", help="scenario of part 3 ('' skips it)")
+    ap.add_argument("--out", help="write DIR/bench_native.json")
     args = ap.parse_args(argv)
-    import fmpy.fmi1
-    fmpy.fmi1._FMU.freeLibrary = lambda self: None  # never dlclose a PythonFMU binary
 
     py = pybuild.ensure_built()
     nat = build_native(list(NATIVE_MODELS))
-    print(f"machine: {os.cpu_count()} cores, load average "
-          f"{', '.join(f'{x:.2f}' for x in os.getloadavg())}")
-    print("\n1. one FMU through FMPy: set inputs + doStep + get outputs, per step "
-          f"(median of {args.repeat * 3} blocks of {args.steps} steps)")
-    print(f"  {'FMU':24s} {'PythonFMU':>12s} {'native':>12s} {'ratio':>8s}")
-    for name in NATIVE_MODELS:
-        a = fmi_loop(py[name], name, args.steps, args.repeat * 3)
-        b = fmi_loop(nat[name], name, args.steps, args.repeat * 3)
-        print(f"  {name:24s} {a:9.1f} us {b:9.2f} us {a / b:7.1f}x")
+    load0 = _load()
+    out: dict = {
+        "benchmark": "benchmarks/bench_native.py",
+        "about": "cosim bench with the native FMUs against the PythonFMU FMUs, in one process "
+                 "on one machine; every figure a median over `repeats` runs (part 2: of each "
+                 "run's median over its macro steps); _us per 2 ms macro step; "
+                 "master_us_per_fmu: the master's own time per FMU per step (the step minus "
+                 "the FMI calls); fmus_us_per_step: the time in all FMUs' FMI calls; "
+                 "libcosim_*: the same scenario in libcosim",
+        "date_utc": datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M"),
+        "commit": _commit(),
+        "cores": os.cpu_count(),
+        "load_average_before": load0,
+        "repeats": args.repeat,
+        "target_real_time_factor": TARGET_RTF,
+    }
+    print(f"machine: {os.cpu_count()} cores, load average {' '.join(map(str, load0))}")
 
-    print(f"\n2. whole scenarios in the project's master (median of {args.repeat} runs each)")
-    for sc_name in args.scenarios:
-        sc = S.resolve(sc_name)
-        sc_nat, python = use_native(sc)
-        runs = {"PythonFMU": [], "--native": []}
-        for _ in range(args.repeat):
-            for label, s in (("PythonFMU", sc), ("--native", sc_nat)):
-                r = run_system(build_system(s), profile=True)
-                assert r.completed, r.error
-                runs[label].append(r)
-        print(f"  {sc_name} ({', '.join(python) or 'nothing'} still PythonFMU under --native)")
-        for label, rs in runs.items():
-            rtf = statistics.median(r.real_time_factor for r in rs)
-            per = {n: statistics.median(r.profile["fmus"][n]["total_us"] for r in rs)
-                   for n in rs[0].profile["fmus"]}
-            master = statistics.median(r.profile["master_per_fmu_us"] for r in rs)
-            fmus = ", ".join(f"{n} {v:.1f} us" for n, v in per.items())
-            print(f"    {label:10s} {rtf:6.1f}x real time; per step: {fmus}; master "
-                  f"{master:.2f} us per FMU")
-        print(f"    largest relative difference of the records: "
-              f"{_largest(runs['PythonFMU'][0].data, runs['--native'][0].data):.3g}")
+    if args.fmu_steps > 0:
+        blocks = args.repeat * 3
+        print(f"\n1. one FMU through cosim.fmi.Fmu: set inputs + doStep + get outputs, per "
+              f"step (median of {blocks} blocks of {args.fmu_steps} steps)")
+        print(f"  {'FMU':24s} {'PythonFMU':>12s} {'native':>12s} {'ratio':>8s}")
+        for name in NATIVE_MODELS:
+            a = fmu_loop(py[name], name, args.fmu_steps, blocks)
+            b = fmu_loop(nat[name], name, args.fmu_steps, blocks)
+            out[f"alone_{name}_pythonfmu_us_per_step"] = round(a, 3)
+            out[f"alone_{name}_native_us_per_step"] = round(b, 3)
+            out[f"alone_{name}_pythonfmu_over_native"] = round(a / b, 2)
+            print(f"  {name:24s} {a:9.1f} us {b:9.2f} us {a / b:7.1f}x")
+
+    print(f"\n2. whole scenarios in the project's master, `cosim bench` (median of "
+          f"{args.repeat} runs each)")
+    for i, sc_name in enumerate(args.scenarios):
+        if i == 0:
+            out["scenario"] = sc_name
+        master_runs(sc_name, args.repeat, out, "" if i == 0 else f"{sc_name}_")
+    if args.scenarios:
+        rtf = out["native_real_time_factor"]
+        out["native_meets_target"] = rtf >= TARGET_RTF
+        print(f"  target: {args.scenarios[0]} --native at least {TARGET_RTF:g}x real time: "
+              f"{'yes' if rtf >= TARGET_RTF else 'NO'} ({rtf:.1f}x)")
 
     if args.libcosim:
         from cosim.interop.libcosim import available, run_libcosim
         why = available()
+        out["libcosim_scenario"] = args.libcosim
         if why:
+            out["libcosim_skipped"] = why
             print(f"\n3. libcosim: skipped ({why})")
         else:
             sc = S.resolve(args.libcosim)
             sc_nat, _ = use_native(sc)
             print(f"\n3. {args.libcosim} in libcosim (median of {args.repeat} runs each)")
             res = {}
-            for label, s_ in (("PythonFMU", sc), ("native", sc_nat)):
+            for key, s_ in (("pythonfmu", sc), ("native", sc_nat)):
                 rs = [run_libcosim(build_system(s_)) for _ in range(args.repeat)]
-                res[label] = rs
+                res[key] = rs
                 wall = statistics.median(r.wall_time_s for r in rs)
-                print(f"    {label:10s} {wall:7.3f} s wall = "
+                out[f"libcosim_{key}_wall_s"] = round(wall, 4)
+                out[f"libcosim_{key}_real_time_factor"] = round(rs[0].simulated_s / wall, 2)
+                out[f"libcosim_{key}_status"] = rs[0].status
+                print(f"    {key:10s} {wall:7.3f} s wall = "
                       f"{rs[0].simulated_s / wall:6.1f}x real time ({rs[0].status})")
-            print(f"    largest relative difference of the records: "
-                  f"{_largest(res['PythonFMU'][0].data, res['native'][0].data):.3g}")
+            ratio = out["libcosim_pythonfmu_wall_s"] / out["libcosim_native_wall_s"]
+            out["libcosim_pythonfmu_over_native_wall"] = round(ratio, 3)
+            diff = _largest(res["pythonfmu"][0].data, res["native"][0].data)
+            out["libcosim_records_largest_relative_difference"] = diff
+            print(f"    native {ratio:.2f}x faster; largest relative difference of the "
+                  f"records: {diff:.3g}")
+
+    out["load_average_after"] = _load()
+    print(f"\nload average after {' '.join(map(str, out['load_average_after']))}")
+    if args.out:
+        d = Path(args.out)
+        d.mkdir(parents=True, exist_ok=True)
+        (d / "bench_native.json").write_text(json.dumps(out, indent=2) + "\n")
+        print(f"wrote {d / 'bench_native.json'}")
     sys.stdout.flush()
     os._exit(0)  # no interpreter teardown with PythonFMU binaries loaded
 

@@ -12,7 +12,10 @@ arrays of value references and values allocated once (:meth:`Fmu.bind_real_input
 These three call the FMU's own fmi2 functions (the library FMPy loaded) through function
 pointers without ctypes argument types, every argument converted once at binding: FMPy's
 wrapper adds two Python frames and a pointer-type check per argument, about 0.9 us per
-call, which was a third of a native FMU's time per step. The status check stays here.
+call, which was a third of a native FMU's time per step. fmi2SetReal and fmi2GetReal of an
+FMU that runs no Python in this process (needsExecutionTool="false") are called without
+releasing the GIL (ctypes' PYFUNCTYPE): releasing and taking it back costs about 0.1 us,
+more than the copy itself. fmi2DoStep always releases it. The status check stays here.
 """
 from __future__ import annotations
 
@@ -24,7 +27,7 @@ import itertools
 import shutil
 import weakref
 import tempfile
-from ctypes import CFUNCTYPE, POINTER, byref, c_double, c_int, c_size_t, c_void_p
+from ctypes import CFUNCTYPE, PYFUNCTYPE, POINTER, byref, c_double, c_int, c_size_t, c_void_p
 from pathlib import Path
 from typing import Deque, List, Optional, Sequence, Tuple
 
@@ -99,13 +102,15 @@ _DISPATCH = fmi2CallbackLoggerTYPE(_dispatch)
 
 
 # An fmi2 function as a bare pointer: no argtypes, so ctypes passes the (preconverted) ctypes
-# arguments as they are; fmi2Status is an int.
+# arguments as they are; fmi2Status is an int. _RAW_GIL keeps the GIL over the call.
 _RAW = CFUNCTYPE(c_int)
+_RAW_GIL = PYFUNCTYPE(c_int)
 
 
-def _raw(slave: FMU2Slave, function: str):
+def _raw(slave: FMU2Slave, function: str, keep_gil: bool = False):
     """The FMU's `function` from the library FMPy loaded for `slave`, with no argtypes."""
-    return _RAW(ctypes.cast(getattr(slave.dll, function), c_void_p).value)
+    return (_RAW_GIL if keep_gil else _RAW)(ctypes.cast(getattr(slave.dll, function),
+                                                        c_void_p).value)
 
 
 def _label(status: int) -> str:
@@ -252,8 +257,10 @@ class Fmu:
         # bind_real_*()
         self._comp = c_void_p(self._c)
         self._raw_do_step = functools.partial(_raw(self._slave, "fmi2DoStep"), self._comp)
-        self._raw_set_real = _raw(self._slave, "fmi2SetReal")
-        self._raw_get_real = _raw(self._slave, "fmi2GetReal")
+        # a PythonFMU binary takes the GIL itself inside every call: let it
+        no_python = self.md.coSimulation.needsExecutionTool is not True
+        self._raw_set_real = _raw(self._slave, "fmi2SetReal", keep_gil=no_python)
+        self._raw_get_real = _raw(self._slave, "fmi2GetReal", keep_gil=no_python)
         self._set_bound = self._get_bound = None
         self._in_n = self._out_n = 0
 
