@@ -24,6 +24,7 @@ import collections
 import ctypes
 import functools
 import itertools
+import math
 import shutil
 import weakref
 import tempfile
@@ -262,6 +263,7 @@ class Fmu:
         self._raw_set_real = _raw(self._slave, "fmi2SetReal", keep_gil=no_python)
         self._raw_get_real = _raw(self._slave, "fmi2GetReal", keep_gil=no_python)
         self._set_bound = self._get_bound = None
+        self._h, self._c_h = math.nan, None
         self._in_n = self._out_n = 0
 
     def setup_experiment(self, start: float, stop: Optional[float] = None,
@@ -394,7 +396,9 @@ class Fmu:
     def do_step(self, t: float, h: float) -> None:
         """fmi2DoStep from communication point t over h."""
         self.time = t
-        status = self._raw_do_step(c_double(t), c_double(h), fmi2True)
+        if h != self._h:  # the step size is converted once per run, not per step
+            self._h, self._c_h = h, c_double(h)
+        status = self._raw_do_step(c_double(t), self._c_h, fmi2True)
         if status:
             self._status("fmi2DoStep", status)
 
