@@ -133,6 +133,9 @@ def master_runs(sc_name: str, repeat: int, out: dict, prefix: str) -> None:
         out[f"{prefix}{key}_real_time_factor"] = round(rtf, 2)
         out[f"{prefix}{key}_real_time_factor_runs"] = [round(r.real_time_factor, 2) for r in rs]
         out[f"{prefix}{key}_step_us"] = round(step, 3)
+        # what the real-time factor counts: the whole stepping wall time over the steps
+        out[f"{prefix}{key}_wall_us_per_step"] = round(statistics.median(
+            r.wall_time_s / r.profile["steps"] * 1e6 for r in rs), 3)
         out[f"{prefix}{key}_fmus_us_per_step"] = round(fmus, 3)
         for n, v in per.items():
             out[f"{prefix}{key}_{n}_us_per_step"] = round(v, 3)
@@ -168,7 +171,9 @@ def main(argv=None) -> int:
         "benchmark": "benchmarks/bench_native.py",
         "about": "cosim bench with the native FMUs against the PythonFMU FMUs, in one process "
                  "on one machine; every figure a median over `repeats` runs (part 2: of each "
-                 "run's median over its macro steps); _us per 2 ms macro step; "
+                 "run's median over its macro steps); _us per 2 ms macro step; step_us: the "
+                 "median macro step; wall_us_per_step: the stepping wall time per step, "
+                 "which the real-time factor counts (100x: 20 us); "
                  "master_us_per_fmu: the master's own time per FMU per step (the step minus "
                  "the FMI calls); fmus_us_per_step: the time in all FMUs' FMI calls; "
                  "libcosim_*: the same scenario in libcosim",
