@@ -46,6 +46,7 @@ from cosim.system import build_system  # noqa: E402
 
 H = 0.002
 TARGET_RTF = 100.0
+DRIVE_S = 36.0  # part 1: simulated seconds each FMU is driven alone
 SETS = (("pythonfmu", "PythonFMU"), ("native", "--native"))
 
 
@@ -61,7 +62,7 @@ def fmu_loop(path: Path, name: str, steps: int, blocks: int) -> float:
            if v.causality == "input" and v.type == "Real"]
     outs = [v.valueReference for v in md.modelVariables
             if v.causality == "output" and v.type == "Real"]
-    f.instantiate(logging_on=False)
+    f.instantiate()
     u, y = np.zeros(len(ins)), np.zeros(len(outs))
     f.bind_real_inputs(ins, u)
     f.bind_real_outputs(outs, y)
@@ -133,6 +134,10 @@ def master_runs(sc_name: str, repeat: int, out: dict, prefix: str) -> None:
         out[f"{prefix}{key}_real_time_factor"] = round(rtf, 2)
         out[f"{prefix}{key}_real_time_factor_runs"] = [round(r.real_time_factor, 2) for r in rs]
         out[f"{prefix}{key}_step_us"] = round(step, 3)
+        # the median step's real-time factor: what a run gives when nothing preempts it
+        # (on a loaded machine the wall time's tail, not the median, moves)
+        out[f"{prefix}{key}_median_step_real_time_factor"] = round(
+            rs[0].scenario.simulation.step * 1e6 / step, 2)
         # what the real-time factor counts: the whole stepping wall time over the steps
         out[f"{prefix}{key}_wall_us_per_step"] = round(statistics.median(
             r.wall_time_s / r.profile["steps"] * 1e6 for r in rs), 3)
@@ -140,7 +145,8 @@ def master_runs(sc_name: str, repeat: int, out: dict, prefix: str) -> None:
         for n, v in per.items():
             out[f"{prefix}{key}_{n}_us_per_step"] = round(v, 3)
         out[f"{prefix}{key}_master_us_per_fmu"] = round(master, 3)
-        print(f"    {label:10s} {rtf:6.1f}x real time; median step {step:.1f} us; FMUs "
+        print(f"    {label:10s} {rtf:6.1f}x real time; median step {step:.1f} us "
+              f"({out[f'{prefix}{key}_median_step_real_time_factor']:.0f}x); FMUs "
               f"{fmus:.1f} us ({', '.join(f'{n} {v:.1f}' for n, v in per.items())}); "
               f"master {master:.2f} us per FMU")
     a, b = out[f"{prefix}native_real_time_factor"], out[f"{prefix}pythonfmu_real_time_factor"]
@@ -173,7 +179,8 @@ def main(argv=None) -> int:
                  "on one machine; every figure a median over `repeats` runs (part 2: of each "
                  "run's median over its macro steps); _us per 2 ms macro step; step_us: the "
                  "median macro step; wall_us_per_step: the stepping wall time per step, "
-                 "which the real-time factor counts (100x: 20 us); "
+                 "which the real-time factor counts (100x: 20 us); median_step_real_time_factor: "
+                 "the step over the median step, less sensitive to the machine's load; "
                  "master_us_per_fmu: the master's own time per FMU per step (the step minus "
                  "the FMI calls); fmus_us_per_step: the time in all FMUs' FMI calls; "
                  "libcosim_*: the same scenario in libcosim",
@@ -187,7 +194,9 @@ def main(argv=None) -> int:
     print(f"machine: {os.cpu_count()} cores, load average {' '.join(map(str, load0))}")
 
     if args.fmu_steps > 0:
-        blocks = args.repeat * 3
+        # 36 s of driving in all: the plant, held by constant torques near its initial
+        # pose, drifts out of its workspace (fmi2Discard) at about 50 s
+        blocks = max(1, int(DRIVE_S / (H * args.fmu_steps)))
         print(f"\n1. one FMU through cosim.fmi.Fmu: set inputs + doStep + get outputs, per "
               f"step (median of {blocks} blocks of {args.fmu_steps} steps)")
         print(f"  {'FMU':24s} {'PythonFMU':>12s} {'native':>12s} {'ratio':>8s}")

@@ -28,7 +28,7 @@ import math
 import shutil
 import weakref
 import tempfile
-from ctypes import CFUNCTYPE, PYFUNCTYPE, POINTER, byref, c_double, c_int, c_size_t, c_void_p
+from ctypes import CFUNCTYPE, PYFUNCTYPE, byref, c_double, c_int, c_size_t, c_void_p
 from pathlib import Path
 from typing import Deque, List, Optional, Sequence, Tuple
 
