@@ -145,6 +145,7 @@ class SweepOutcome:
     paths: List[Path] = field(default_factory=list)
     prepare_s: float = 0.0
     scatter_s: float = 0.0
+    started_at: float = 0.0              # time.time() when the run began (after prepare)
 
     def count(self, status: str) -> int:
         return sum(1 for r in self.rows if r.get("status") == status)
@@ -181,6 +182,7 @@ def run_study(study: Study, out_dir, *, client=None, workers: Optional[int] = No
     reused = sum(1 for r in rows.values() if r.get("reused"))
 
     own = client is None
+    started_at = time.time()
     t0 = time.perf_counter()
     scatter_s = 0.0
     n_workers = 0
@@ -209,7 +211,13 @@ def run_study(study: Study, out_dir, *, client=None, workers: Optional[int] = No
                                   key=f"point-{study.name}-{t.index}-{run}", pure=False)
                     for t in todo]
             task_of = {f.key: t for f, t in zip(futs, todo)}
-            for fut in as_completed(futs):
+            # on this client's loop: as_completed otherwise waits on the loop of the
+            # process's default client, the last one made; when that is another client
+            # (a second cluster in the same process), a finished point is only seen when
+            # that loop next wakes for its own timers, up to seconds later (dask/distributed
+            # issue 4357): the local cluster's rows came 0.1-3.8 s late, its last row
+            # ending the study that much after its last point
+            for fut in as_completed(futs, loop=client.loop):
                 t = task_of[fut.key]
                 try:
                     row = fut.result()
@@ -244,7 +252,8 @@ def run_study(study: Study, out_dir, *, client=None, workers: Optional[int] = No
     elapsed = time.perf_counter() - t0
     ordered = [rows[i] for i in sorted(rows)]
     outcome = SweepOutcome(ordered, reused, ran, interrupted, elapsed, n_workers,
-                           total=len(prep.points), prepare_s=prep.seconds, scatter_s=scatter_s)
+                           total=len(prep.points), prepare_s=prep.seconds, scatter_s=scatter_s,
+                           started_at=started_at)
     outcome.paths = table.finish(ordered, prep.points, outcome,
                                  plot=plot and study.figure and not interrupted)
     return outcome
