@@ -18,8 +18,17 @@ baseline (target >= 0.8 N), and the cost per point of scheduling and shipping, m
 two ways: (a) the workers' time not spent inside a point, N x wall - sum of the points'
 own times, per point; (b) the round trip of a task that carries the same FMU futures and
 task data but runs no simulation (submit to result, one at a time). Both against the
-median time of a run. The machine's load average is printed before and after: on a shared
-machine the ratio is depressed by whatever else runs.
+median time of a run. Then (a) taken apart from dask's task stream (each point's start and
+end on its worker): the workers' wait before their first point, the gaps between points
+(scheduling and shipping), and the tail after a worker's last point (the points' spread,
+and the last row's way back to the client); each row's way back; the CPU seconds of the
+engine's processes and of the workers per point (robust to the machine's load), the tasks
+moved by work stealing and the points per worker. The machine's load average is printed
+before and after: on a shared machine the ratio is depressed by whatever else runs.
+
+The local and the external cluster live side by side in this process, each idle while the
+other runs, as two clients of one process: the case that made `cosim sweep`'s rows come
+back seconds late before the driver waited on its own client's loop (cosim.sweep.driver).
 """
 from __future__ import annotations
 
@@ -93,14 +102,72 @@ def ceiling(study, fmu_dir, workers, pool):
     return {"elapsed_s": time.perf_counter() - t0, "point_walls": [w for _, w in out]}
 
 
-def on_dask(study, client, fmu_dir, out):
+def _cpu_s(pids) -> float:
+    """User + system CPU seconds so far of the processes `pids` (all their threads)."""
+    import psutil
+    total = 0.0
+    for pid in pids:
+        try:
+            t = psutil.Process(pid).cpu_times()
+            total += t.user + t.system
+        except psutil.NoSuchProcess:
+            pass
+    return total
+
+
+def breakdown(stream, t0: float, arrived):
+    """Where the workers' time went from the study's start `t0` to its last row `t1`
+    (time.time()), from dask's task stream: per worker, the wait before its first point
+    (head), the gaps between its points, and the time after its last one (tail).
+    N x (t1 - t0) = runs + heads + gaps + tails."""
+    by = {}
+    transfers = 0
+    stops = {}
+    for t in stream:
+        if not str(t["key"]).startswith("point-"):
+            continue
+        for s in t["startstops"]:
+            if s["action"] == "compute":
+                by.setdefault(t["worker"], []).append((s["start"], s["stop"]))
+                stops[int(str(t["key"]).split("-")[-2])] = s["stop"]
+            elif s["action"] == "transfer":
+                transfers += 1
+    t1 = max(arrived.values())
+    head = gaps = tail = busy = 0.0
+    for spans in by.values():
+        spans.sort()
+        head += spans[0][0] - t0
+        gaps += sum(b[0] - a[1] for a, b in zip(spans, spans[1:]))
+        tail += t1 - spans[-1][1]
+        busy += sum(b - a for a, b in spans)
+    spans_of = {w: [[round(a - t0, 3), round(b - t0, 3)] for a, b in v] for w, v in by.items()}
+    return {"head_s": head, "gaps_s": gaps, "tail_s": tail, "busy_s": busy,
+            "points_per_worker": sorted((len(v) for v in by.values()), reverse=True),
+            "transfers": transfers, "spans": spans_of,
+            "latency_s": {i: arrived[i] - stops[i] for i in sorted(stops)}}
+
+
+def on_dask(study, client, fmu_dir, out, engine_pids):
+    """The study on `client`'s cluster; `engine_pids`: the processes of the engine
+    besides this one (an external scheduler and its workers' nannies)."""
     from cosim.sweep.driver import prepare, run_study
-    res = run_study(study, out, client=client, fmu_dir=fmu_dir, fresh=True, progress=False,
-                    plot=False)
+    from dask.distributed import get_task_stream
+    worker_pids = list(client.run(os.getpid).values())
+    engine = [os.getpid(), *engine_pids]
+    steals0 = client.run_on_scheduler(_steals)
+    arrived = {}
+    c0, w0 = _cpu_s(engine), _cpu_s(worker_pids)
+    with get_task_stream(client) as ts:
+        res = run_study(study, out, client=client, fmu_dir=fmu_dir, fresh=True,
+                        progress=False, plot=False,
+                        on_row=lambda row: arrived.__setitem__(row["index"], time.time()))
+    c1, w1 = _cpu_s(engine), _cpu_s(worker_pids)
     assert res.count("completed") == len(res.rows), [r.get("error") for r in res.rows]
     walls = [r["wall_time_s"] for r in res.rows]
     n = res.workers
-    idle = (n * res.elapsed_s - sum(walls)) / len(walls)
+    k = len(walls)
+    idle = (n * res.elapsed_s - sum(walls)) / k
+    where = breakdown(ts.data, res.started_at, arrived)
     # (b) round trips of tasks that carry what a point carries but run nothing
     prep = prepare(study, fmu_dir=fmu_dir)
     futs = {h: client.scatter(prep.blobs[h][1], broadcast=True, hash=False)
@@ -112,7 +179,20 @@ def on_dask(study, client, fmu_dir, out):
         trips.append(time.perf_counter() - a)
     return {"elapsed_s": res.elapsed_s, "point_walls": walls, "idle_per_point_s": idle,
             "roundtrip_s": statistics.median(trips), "workers": n,
-            "prepare_s": res.prepare_s, "scatter_s": res.scatter_s}
+            "prepare_s": res.prepare_s, "scatter_s": res.scatter_s,
+            "head_per_point_s": where["head_s"] / k, "gaps_per_point_s": where["gaps_s"] / k,
+            "tail_per_point_s": where["tail_s"] / k,
+            "points_per_worker": where["points_per_worker"], "transfers": where["transfers"],
+            "spans": where["spans"], "latency_s": where["latency_s"],
+            "steals": client.run_on_scheduler(_steals) - steals0,
+            "engine_cpu_per_point_s": (c1 - c0) / k,
+            "worker_cpu_per_point_s": (w1 - w0) / k}
+
+
+def _steals(dask_scheduler=None) -> int:
+    """Tasks the scheduler's work stealing has moved so far."""
+    ext = dask_scheduler.extensions.get("stealing")
+    return ext.count if ext is not None else 0
 
 
 class External:
@@ -136,10 +216,20 @@ class External:
                                       "--nthreads", "1", "--no-dashboard",
                                       cwd=self.dir / "worker"))
 
+    @property
+    def pids(self):
+        """The scheduler's process and the `dask worker` process that holds the nannies."""
+        return [p.pid for p in self.procs]
+
     def _start(self, *args, cwd):
+        # a process group of its own (to end it with its children), but this process's
+        # session: Linux's autogroup scheduler shares the CPU between sessions, and a
+        # session of its own gave the external workers a share of their own on a loaded
+        # machine (84 % of a core per point against the local workers' 47 %)
+        group = {"process_group": 0} if sys.version_info >= (3, 11) else \
+            {"preexec_fn": os.setpgrp}
         return subprocess.Popen([sys.executable, "-m", "dask", *args], cwd=cwd,
-                                stdout=self.log, stderr=subprocess.STDOUT,
-                                start_new_session=True)
+                                stdout=self.log, stderr=subprocess.STDOUT, **group)
 
     def close(self):
         for p in reversed(self.procs):
@@ -187,15 +277,15 @@ def main(argv=None) -> int:
     ext_client.wait_for_workers(args.workers, timeout=120)
     ext_start = time.perf_counter() - t
     try:
-        on_dask(study, client, fmu_dir, tmp / "warm")       # workers load their FMUs once
-        on_dask(study, ext_client, fmu_dir, tmp / "warm-ext")
+        on_dask(study, client, fmu_dir, tmp / "warm", [])       # workers load their FMUs once
+        on_dask(study, ext_client, fmu_dir, tmp / "warm-ext", ext.pids)
         baseline(_study(1, 0.1), fmu_dir)                   # this process loads them too
         ceiling(_study(args.workers, 0.1), fmu_dir, args.workers, pool)   # and the pool's
         for r in range(args.repeats):
             wall, walls = baseline(study, fmu_dir)
             res["baseline"].append({"elapsed_s": wall, "point_walls": walls})
-            res["local"].append(on_dask(study, client, fmu_dir, tmp / f"l{r}"))
-            res["external"].append(on_dask(study, ext_client, fmu_dir, tmp / f"e{r}"))
+            res["local"].append(on_dask(study, client, fmu_dir, tmp / f"l{r}", []))
+            res["external"].append(on_dask(study, ext_client, fmu_dir, tmp / f"e{r}", ext.pids))
             res["ceiling"].append(ceiling(study, fmu_dir, args.workers, pool))
             print(f"  repeat {r + 1}: one process {wall:.2f} s, local "
                   f"{res['local'][-1]['elapsed_s']:.2f} s, external "
@@ -234,9 +324,40 @@ def main(argv=None) -> int:
         ratio = base / wall
         summary[name] = {"elapsed_s": wall, "ratio": ratio, "idle_per_point_s": idle,
                          "roundtrip_s": trip, "point_run_s": prun}
+        for k in ("head_per_point_s", "gaps_per_point_s", "tail_per_point_s",
+                  "engine_cpu_per_point_s", "worker_cpu_per_point_s", "steals", "transfers"):
+            summary[name][k] = med(r[k] for r in res[name])
+        summary[name]["points_per_worker"] = [r["points_per_worker"] for r in res[name]]
         print(f"| {name} ({args.workers} workers) | {wall:.2f} s | {ratio:.2f} | "
               f">= {0.8 * args.workers:.1f} | {idle * 1e3:.0f} ms ({idle / run_s:.1%}) | "
               f"{trip * 1e3:.1f} ms ({trip / run_s:.2%}) | {prun:.3f} s |")
+    print(f"\nWhere the workers' time goes, per point, from dask's task stream (medians; % of "
+          f"a run in one process): their wait for their first point (head), between points "
+          f"(gaps), after their last point until the last row (tail: the points' spread and "
+          f"the last result's way back); a row's way back (worker's end of the point to the "
+          f"row in the client, median and slowest); CPU of the engine (this process: the "
+          f"client, and for the local cluster its scheduler and nannies; for the external "
+          f"one also its scheduler and nanny processes) and of the workers, per point; "
+          f"tasks moved by work stealing and dependency transfers per study; points per "
+          f"worker in each repeat.\n")
+    print("| configuration | head | gaps | tail | row back (median / slowest) | engine CPU | "
+          "worker CPU | steals | transfers | points per worker |\n"
+          "|---|---|---|---|---|---|---|---|---|---|")
+    cell = lambda v: f"{v * 1e3:.0f} ms ({v / run_s:.1%})"
+    for name in ("local", "external"):
+        m = summary[name]
+        m["row_back_s"] = med(v for r in res[name] for v in r["latency_s"].values())
+        m["row_back_max_s"] = max(v for r in res[name] for v in r["latency_s"].values())
+        m["scheduling_per_point_s"] = m["head_per_point_s"] + m["gaps_per_point_s"]
+        split = ", ".join("+".join(map(str, p)) for p in m["points_per_worker"])
+        print(f"| {name} | {cell(m['head_per_point_s'])} | {cell(m['gaps_per_point_s'])} | "
+              f"{cell(m['tail_per_point_s'])} | {m['row_back_s'] * 1e3:.0f} / "
+              f"{m['row_back_max_s'] * 1e3:.0f} ms | {cell(m['engine_cpu_per_point_s'])} | "
+              f"{m['worker_cpu_per_point_s']:.3f} s | {m['steals']:g} | {m['transfers']:g} | "
+              f"{split} |")
+    print("\nScheduling and shipping per point (head + gaps; target < 5 % of a run): "
+          + ", ".join(f"{name} {cell(summary[name]['scheduling_per_point_s'])}"
+                      for name in ("local", "external")))
     print(f"\nDask against the plain processes: local {summary['ceiling']['elapsed_s'] / summary['local']['elapsed_s']:.2f}, "
           f"external {summary['ceiling']['elapsed_s'] / summary['external']['elapsed_s']:.2f} "
           f"of their throughput")

@@ -109,12 +109,27 @@ def prepare(study: Study, *, stop: Optional[float] = None, fmu_dir=None,
     return Prepared(study, points, tasks, errors, blobs, time.perf_counter() - t0)
 
 
+#: The local cluster's housekeeping, which runs on the cores the points need. At dask's
+#: defaults each worker's statistical profiler samples its threads every 10 ms, every
+#: server checks its event loop every 20 ms and the nannies poll memory every 100 ms: an
+#: idle 2-worker cluster then takes 0.11 of a core (over 10 s: 0.46 s of CPU in this
+#: process, the scheduler's and the nannies', 0.63 s in the workers), against 0.02 with
+#: these (0.12 s and 0.11 s). Neither the profile nor the loop checks are read by the sweep;
+#: memory is still watched, once a second.
+QUIET_CLUSTER = {
+    "distributed.worker.profile.enabled": False,
+    "distributed.admin.tick.interval": "500ms",
+    "distributed.worker.memory.monitor-interval": "1s",
+}
+
+
 def local_client(workers: Optional[int] = None):
     """A Client of a new LocalCluster: `workers` processes (default: one per core), one
-    thread each, no dashboard, quiet logs."""
+    thread each, no dashboard, quiet logs, little housekeeping (QUIET_CLUSTER)."""
     import signal
     import threading
     import warnings
+    import dask
     from dask.distributed import Client, LocalCluster
     n = workers or os.cpu_count() or 1
     # The worker processes start with Ctrl-C ignored (a disposition they inherit): it is
@@ -123,8 +138,10 @@ def local_client(workers: Optional[int] = None):
     main_thread = threading.current_thread() is threading.main_thread()
     previous = signal.signal(signal.SIGINT, signal.SIG_IGN) if main_thread else None
     try:
-        with warnings.catch_warnings():   # its HTTP routes move off a taken port 8787: fine
+        with warnings.catch_warnings(), dask.config.set(QUIET_CLUSTER):
+            # its HTTP routes move off a taken port 8787: fine
             warnings.filterwarnings("ignore", message="Port .* is already in use")
+            # the nannies keep this configuration for the workers they start, restarts too
             cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
                                    dashboard_address=None, silence_logs=logging.ERROR)
     finally:
