@@ -242,6 +242,82 @@ class External:
         self.log.close()
 
 
+def table(summary) -> str:
+    """The README's throughput table from a bench_sweep.json document (medians)."""
+    base, run_s, n = summary["baseline_s"], summary["run_s"], summary["workers"]
+    c = summary["ceiling"]
+    out = ["| configuration | study wall time | throughput vs one process | target | "
+           "cost per point (a) idle | (b) task round trip | run (median) |",
+           "|---|---|---|---|---|---|---|",
+           f"| one process | {base:.2f} s | 1 | | | | {run_s:.3f} s |",
+           f"| {n} plain processes, no Dask (the machine's ceiling) | {c['elapsed_s']:.2f} s | "
+           f"{c['ratio']:.2f} | | | | {c['point_run_s']:.3f} s |"]
+    for name in ("local", "external"):
+        r = summary[name]
+        idle, trip = r["idle_per_point_s"], r["roundtrip_s"]
+        out.append(f"| {name} ({n} workers) | {r['elapsed_s']:.2f} s | {r['ratio']:.2f} | "
+                   f">= {0.8 * n:.1f} | {idle * 1e3:.0f} ms ({idle / run_s:.1%}) | "
+                   f"{trip * 1e3:.1f} ms ({trip / run_s:.2%}) | {r['point_run_s']:.3f} s |")
+    return "\n".join(out) + "\n"
+
+
+def costs(summary) -> str:
+    """The README's cost-per-point breakdown from a bench_sweep.json document (medians over
+    the repeats, each against the median run in one process)."""
+    run_s = summary["run_s"]
+    if "head_per_point_s" not in summary["local"]:
+        lb = summary["load_before"]
+        return (f"The committed run ({summary['repeats']} repeats, load average before "
+                f"{lb[0]:.2f} {lb[1]:.2f} {lb[2]:.2f}) predates this breakdown: "
+                f"`python docs/readme_tables.py sweep-bench --rerun --write` fills it in.\n")
+    cell = lambda v: f"{v * 1e3:.0f} ms ({v / run_s:.1%})"
+    out = ["| configuration | head | gaps | tail | row back (median / slowest) | "
+           "engine CPU | worker CPU | steals | transfers | points per worker |",
+           "|---|---|---|---|---|---|---|---|---|---|"]
+    for name in ("local", "external"):
+        m = summary[name]
+        split = ", ".join("+".join(map(str, p)) for p in m["points_per_worker"])
+        out.append(f"| {name} | {cell(m['head_per_point_s'])} | {cell(m['gaps_per_point_s'])} | "
+                   f"{cell(m['tail_per_point_s'])} | {m['row_back_s'] * 1e3:.0f} / "
+                   f"{m['row_back_max_s'] * 1e3:.0f} ms | {cell(m['engine_cpu_per_point_s'])} | "
+                   f"{m['worker_cpu_per_point_s']:.3f} s | {m['steals']:g} | "
+                   f"{m['transfers']:g} | {split} |")
+    sched = ", ".join(f"{name} {cell(summary[name]['scheduling_per_point_s'])}"
+                      for name in ("local", "external"))
+    return ("\n".join(out) + "\n\nScheduling and shipping per point (head + gaps; target: "
+            f"under 5 % of a run): {sched}.\n")
+
+
+def prose(summary) -> str:
+    """The README's reading of a bench_sweep.json document: the ratios against the target
+    and where the time goes."""
+    n, target, run_s = summary["workers"], 0.8 * summary["workers"], summary["run_s"]
+    lb, la = summary["load_before"], summary["load_after"]
+
+    def spread(name):
+        rs = [b["elapsed_s"] / r["elapsed_s"]
+              for b, r in zip(summary["runs"]["baseline"], summary["runs"][name])]
+        return f"the {len(rs)} repeats from {min(rs):.2f} to {max(rs):.2f}"
+
+    def verdict(name, label):
+        r = summary[name]
+        meets = "meets the target" if r["ratio"] >= target else "does not meet the target"
+        sched = (f", scheduling and shipping (head + gaps) "
+                 f"{r['scheduling_per_point_s'] / run_s:.1%}" if "scheduling_per_point_s" in r
+                 else "")
+        return (f"{label} {meets} ({r['ratio']:.2f} times, {spread(name)}; "
+                f"{r['idle_per_point_s'] / run_s:.1%} of a run idle per point{sched}, a task "
+                f"round trip {r['roundtrip_s'] / run_s:.2%} of a run)")
+
+    return (f"{summary['repeats']} repeats of {summary['points']} points on "
+            f"{summary['cores']} cores, load average before {lb[0]:.2f} {lb[1]:.2f} "
+            f"{lb[2]:.2f}, after {la[0]:.2f} {la[1]:.2f} {la[2]:.2f}. The machine itself gives "
+            f"{summary['ceiling']['ratio']:.2f} times one process ({n} plain processes); "
+            f"against the target of {target:.1f}, the "
+            + verdict("external", "external cluster") + " and the "
+            + verdict("local", "local default") + ".\n")
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--points", type=int, default=8)
@@ -303,61 +379,30 @@ def main(argv=None) -> int:
     run_s = med(w for r in res["baseline"] for w in r["point_walls"])
     print(f"\nload average after {load1[0]:.2f} {load1[1]:.2f} {load1[2]:.2f}; "
           f"cluster start-up: local {local_start:.1f} s, external {ext_start:.1f} s (apart)")
-    print(f"\n| configuration | study wall time | throughput vs one process | target | "
-          f"cost per point (a) idle | (b) task round trip | run (median) |\n"
-          f"|---|---|---|---|---|---|---|")
-    print(f"| one process | {base:.2f} s | 1 | | | | {run_s:.3f} s |")
-    cwall = med(r["elapsed_s"] for r in res["ceiling"])
-    crun = med(w for r in res["ceiling"] for w in r["point_walls"])
-    print(f"| {args.workers} plain processes, no Dask (the machine's ceiling) | {cwall:.2f} s | "
-          f"{base / cwall:.2f} | | | | {crun:.3f} s |")
     summary = {"points": args.points, "workers": args.workers, "repeats": args.repeats,
                "cores": os.cpu_count(), "load_before": load0, "load_after": load1,
                "baseline_s": base, "run_s": run_s, "local_startup_s": local_start,
-               "external_startup_s": ext_start, "runs": res,
-               "ceiling": {"elapsed_s": cwall, "ratio": base / cwall, "point_run_s": crun}}
+               "external_startup_s": ext_start, "runs": res}
+    cwall = med(r["elapsed_s"] for r in res["ceiling"])
+    summary["ceiling"] = {"elapsed_s": cwall, "ratio": base / cwall,
+                          "point_run_s": med(w for r in res["ceiling"] for w in r["point_walls"])}
     for name in ("local", "external"):
         wall = med(r["elapsed_s"] for r in res[name])
-        idle = med(r["idle_per_point_s"] for r in res[name])
-        trip = med(r["roundtrip_s"] for r in res[name])
-        prun = med(w for r in res[name] for w in r["point_walls"])
-        ratio = base / wall
-        summary[name] = {"elapsed_s": wall, "ratio": ratio, "idle_per_point_s": idle,
-                         "roundtrip_s": trip, "point_run_s": prun}
+        summary[name] = {"elapsed_s": wall, "ratio": base / wall,
+                         "idle_per_point_s": med(r["idle_per_point_s"] for r in res[name]),
+                         "roundtrip_s": med(r["roundtrip_s"] for r in res[name]),
+                         "point_run_s": med(w for r in res[name] for w in r["point_walls"])}
+        m = summary[name]
         for k in ("head_per_point_s", "gaps_per_point_s", "tail_per_point_s",
                   "engine_cpu_per_point_s", "worker_cpu_per_point_s", "steals", "transfers"):
-            summary[name][k] = med(r[k] for r in res[name])
-        summary[name]["points_per_worker"] = [r["points_per_worker"] for r in res[name]]
-        print(f"| {name} ({args.workers} workers) | {wall:.2f} s | {ratio:.2f} | "
-              f">= {0.8 * args.workers:.1f} | {idle * 1e3:.0f} ms ({idle / run_s:.1%}) | "
-              f"{trip * 1e3:.1f} ms ({trip / run_s:.2%}) | {prun:.3f} s |")
-    print(f"\nWhere the workers' time goes, per point, from dask's task stream (medians; % of "
-          f"a run in one process): their wait for their first point (head), between points "
-          f"(gaps), after their last point until the last row (tail: the points' spread and "
-          f"the last result's way back); a row's way back (worker's end of the point to the "
-          f"row in the client, median and slowest); CPU of the engine (this process: the "
-          f"client, and for the local cluster its scheduler and nannies; for the external "
-          f"one also its scheduler and nanny processes) and of the workers, per point; "
-          f"tasks moved by work stealing and dependency transfers per study; points per "
-          f"worker in each repeat.\n")
-    print("| configuration | head | gaps | tail | row back (median / slowest) | engine CPU | "
-          "worker CPU | steals | transfers | points per worker |\n"
-          "|---|---|---|---|---|---|---|---|---|---|")
-    cell = lambda v: f"{v * 1e3:.0f} ms ({v / run_s:.1%})"
-    for name in ("local", "external"):
-        m = summary[name]
-        m["row_back_s"] = med(v for r in res[name] for v in r["latency_s"].values())
-        m["row_back_max_s"] = max(v for r in res[name] for v in r["latency_s"].values())
+            m[k] = med(r[k] for r in res[name])
+        backs = [v for r in res[name] for v in r["latency_s"].values()]
+        m["row_back_s"], m["row_back_max_s"] = med(backs), max(backs)
         m["scheduling_per_point_s"] = m["head_per_point_s"] + m["gaps_per_point_s"]
-        split = ", ".join("+".join(map(str, p)) for p in m["points_per_worker"])
-        print(f"| {name} | {cell(m['head_per_point_s'])} | {cell(m['gaps_per_point_s'])} | "
-              f"{cell(m['tail_per_point_s'])} | {m['row_back_s'] * 1e3:.0f} / "
-              f"{m['row_back_max_s'] * 1e3:.0f} ms | {cell(m['engine_cpu_per_point_s'])} | "
-              f"{m['worker_cpu_per_point_s']:.3f} s | {m['steals']:g} | {m['transfers']:g} | "
-              f"{split} |")
-    print("\nScheduling and shipping per point (head + gaps; target < 5 % of a run): "
-          + ", ".join(f"{name} {cell(summary[name]['scheduling_per_point_s'])}"
-                      for name in ("local", "external")))
+        m["points_per_worker"] = [r["points_per_worker"] for r in res[name]]
+    print("\n" + table(summary))
+    print(costs(summary))
+    print(prose(summary))
     print(f"\nDask against the plain processes: local {summary['ceiling']['elapsed_s'] / summary['local']['elapsed_s']:.2f}, "
           f"external {summary['ceiling']['elapsed_s'] / summary['external']['elapsed_s']:.2f} "
           f"of their throughput")

@@ -1,43 +1,85 @@
-"""Tables of README.md produced from a run, so that a table cannot drift from the code.
+"""README.md's tables and measured figures, rendered from committed data, so that none is
+typed by hand and none can drift from the script that measured it.
 
-    python docs/readme_tables.py check              # run `cosim check`, print the table
-    python docs/readme_tables.py check --write      # ... and rewrite it in README.md
-    python docs/readme_tables.py check --results results/check   # from an earlier run
-    python docs/readme_tables.py masters --results results/masters   # bench_masters.py's
+    python docs/readme_tables.py all --write            # every table from the committed data
+    python docs/readme_tables.py all --check            # exit 1 if README.md differs from that
+    python docs/readme_tables.py all --rerun --write    # run every script first (see --list)
+    python docs/readme_tables.py NAME [--rerun] [--write]   # one table (or its source's)
+    python docs/readme_tables.py check --results results/check --write   # from a folder
+    python docs/readme_tables.py --list                 # tables, their data and commands
 
 A table lives in README.md between two marker comments, with the command that makes it
 named beside it:
 
     <!-- table: NAME (python docs/readme_tables.py NAME --write) -->
-    | ... the generated markdown ... |
+    | ... the generated markdown (a table, or a paragraph of figures) ... |
     <!-- /table -->
 
 ``rewrite(text, NAME, markdown)`` replaces what is between the markers of NAME and nothing
-else. Another table joins by adding a function ``NAME(args) -> markdown`` to TABLES (and
-its options to ``main``).
+else. Each table is rendered from one SOURCE: committed data under docs/ and the commands
+that make it again (``--rerun`` runs them; their output goes to results/ and the files the
+README needs are copied under docs/). The formatting functions live beside the scripts
+that measure (benchmarks/*.py ``table``, ``prose``), so a script's printed table and the
+README's are the same text. Every renderer reads its data through ``load`` (the test
+changes a datum there and expects the README check to fail).
 """
 from __future__ import annotations
 
 import argparse
+import glob
 import json
 import re
+import shutil
 import subprocess
 import sys
+import textwrap
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Callable, Dict, Tuple
 
 REPO = Path(__file__).resolve().parent.parent
 README = REPO / "README.md"
+ORDER = ("rigid-30s", "rigid-15s", "deformable-15s", "nonuniform-24s")  # the paper's
 
 
 def rewrite(text: str, name: str, markdown: str) -> str:
     """`text` with the block between ``<!-- table: name ... -->`` and the next
     ``<!-- /table -->`` replaced by `markdown` (ValueError if the markers are missing)."""
-    pattern = re.compile(r"(<!-- table: " + re.escape(name) + r"\b[^\n]*-->\n)(.*?)(<!-- /table -->)",
-                         re.S)
+    pattern = _pattern(name)
     if len(pattern.findall(text)) != 1:
         raise ValueError(f"README.md needs exactly one '<!-- table: {name} ... -->' ... "
                          f"'<!-- /table -->' block")
     return pattern.sub(lambda m: m.group(1) + markdown.rstrip("\n") + "\n" + m.group(3), text)
+
+
+def block(text: str, name: str) -> str:
+    """What README `text` holds between the markers of `name` (ValueError if missing)."""
+    m = _pattern(name).search(text)
+    if m is None:
+        raise ValueError(f"README.md has no '<!-- table: {name} ... -->' block")
+    return m.group(2)
+
+
+def _pattern(name):
+    return re.compile(r"(<!-- table: " + re.escape(name) + r" [^\n]*-->\n)(.*?)(<!-- /table -->)",
+                      re.S)
+
+
+def load(rel: str):
+    """The committed JSON document REPO/rel (every renderer reads through this)."""
+    path = REPO / rel
+    if not path.is_file():
+        raise FileNotFoundError(f"no {rel}: make it with `python docs/readme_tables.py "
+                                f"{_source_of_data(rel)} --rerun`")
+    return json.loads(path.read_text())
+
+
+def _bench(module: str):
+    """A benchmark script as a module (its table and prose functions)."""
+    for d in (str(REPO), str(REPO / "benchmarks")):
+        if d not in sys.path:
+            sys.path.insert(0, d)
+    return __import__(module)
 
 
 # ---------------------------------------------------------------- the `cosim check` table
@@ -68,64 +110,689 @@ def check_table(docs) -> str:
     return "\n".join(rows) + "\n"
 
 
-def check(args) -> str:
+def _shipped_order(names):
+    return sorted(names, key=lambda n: (ORDER.index(n) if n in ORDER else len(ORDER), n))
+
+
+def check(results=None) -> str:
+    """From docs/check/NAME.json (copied from `cosim check --out results/check`), or from
+    the JSON files of an earlier `cosim check --out DIR` given as `results`."""
     from cosim.scenario import shipped
-    results = Path(args.results) if args.results else REPO / "results" / "check"
-    if not args.results:  # run every shipped scenario, as a user would
-        r = subprocess.run([sys.executable, "-m", "cosim.cli", "check", "--quiet", "--out",
-                            str(results)], cwd=REPO, stdout=sys.stderr)
-        if r.returncode not in (0, 1):
-            sys.exit(f"readme_tables: cosim check failed (exit status {r.returncode})")
     docs = []
-    names = sorted(shipped(), key=lambda n: (ORDER.index(n) if n in ORDER else len(ORDER), n))
-    for name in names:
-        f = results / f"{name}.json"
-        if not f.is_file():
-            sys.exit(f"readme_tables: no {f}: run `cosim check --out {results}` first")
-        docs.append(json.loads(f.read_text()))
+    for name in _shipped_order(shipped()):
+        if results:
+            f = Path(results) / f"{name}.json"
+            if not f.is_file():
+                sys.exit(f"readme_tables: no {f}: run `cosim check --out {results}` first")
+            docs.append(json.loads(f.read_text()))
+        else:
+            docs.append(load(f"docs/check/{name}.json"))
     return check_table(docs)
 
 
+def run_output() -> str:
+    """What `cosim run rigid-30s` prints, for the rigid-30s run of docs/check/ (the
+    scenario's bounds from its shipped file)."""
+    from cosim.cli import headline, run_table
+    from cosim.scenario import resolve
+    doc = load("docs/check/rigid-30s.json")
+    return ("```\n" + headline(doc) + "\n" + run_table(resolve(doc["scenario"]), doc["metrics"])
+            + "\n```\n")
+
+
 # ---------------------------------------------------------------- the per-master table
-def masters(args) -> str:
+def masters(results=None) -> str:
     """Issue 11's table: each shipped scenario in cosim's Gauss-Seidel and Jacobi masters and
-    in libcosim (benchmarks/bench_masters.py, about 15 minutes on one free core; --results
-    DIR takes its masters.json from an earlier `bench_masters.py --out DIR`)."""
-    results = Path(args.results) if args.results else REPO / "results" / "masters"
-    if not args.results:
-        r = subprocess.run([sys.executable, str(REPO / "benchmarks" / "bench_masters.py"),
-                            "--out", str(results)], cwd=REPO, stdout=sys.stderr)
-        if r.returncode != 0:
-            sys.exit(f"readme_tables: bench_masters.py failed (exit status {r.returncode})")
-    f = results / "masters.json"
-    if not f.is_file():
-        sys.exit(f"readme_tables: no {f}: run `python benchmarks/bench_masters.py --out "
-                 f"{results}` first")
-    sys.path.insert(0, str(REPO / "benchmarks"))
-    from bench_masters import table
-    docs = json.loads(f.read_text())
-    docs.sort(key=lambda d: ORDER.index(d["scenario"]) if d["scenario"] in ORDER else len(ORDER))
-    return table(docs) + "\n"
+    in libcosim (benchmarks/bench_masters.py)."""
+    if results:
+        docs = json.loads((Path(results) / "masters.json").read_text())
+    else:
+        docs = load("docs/masters/masters.json")
+    docs = sorted(docs, key=lambda d: ORDER.index(d["scenario"]) if d["scenario"] in ORDER
+                  else len(ORDER))
+    return _bench("bench_masters").table(docs) + "\n"
 
 
-ORDER = ("rigid-30s", "rigid-15s", "deformable-15s", "nonuniform-24s")  # the paper's
-TABLES = {"check": check, "masters": masters}
+# ---------------------------------------------------------------- the shipped studies
+def _v(row, key, scale=1.0, fmt="{:.3g}"):
+    v = (row.get("metrics") or {}).get(key)
+    return "-" if v is None else fmt.format(v * scale)
+
+
+def force_elasticity() -> str:
+    rows = load("docs/studies/force-elasticity.json")["rows"]
+    forces = sorted({r["parameters"]["controller.force_max"] for r in rows})
+    moduli = sorted({r["parameters"]["environment.youngs_modulus"] for r in rows})
+    at = {(r["parameters"]["controller.force_max"], r["parameters"]["environment.youngs_modulus"]): r
+          for r in rows}
+    out = []
+    for title, keys, scale in (
+            ("max / rms position error [mm]", ("max_position_error", "rms_position_error"), 1e3),
+            ("max / rms force error [N]", ("max_force_error", "rms_force_error"), 1.0)):
+        out.append(f"{title}, desired force (rows) x Young's modulus (columns):\n")
+        out.append("| force_max | " + " | ".join(f"E = {e / 1e3:g} kPa" for e in moduli) + " |")
+        out.append("|---|" + "---|" * len(moduli))
+        for f in forces:
+            cells = []
+            for e in moduli:
+                r = at[(f, e)]
+                cells.append(" / ".join(_v(r, k, scale) for k in keys)
+                             if r["status"] == "completed" else r["status"])
+            out.append(f"| {f:g} N | " + " | ".join(cells) + " |")
+        out.append("")
+    return "\n".join(out)
+
+
+def force_elasticity_reading() -> str:
+    """The figures behind the reading of Section 5: each error over the elasticity (rows)
+    and over the desired force (columns), and the penetration."""
+    rows = [r for r in load("docs/studies/force-elasticity.json")["rows"]
+            if r["status"] == "completed"]
+    at = {(r["parameters"]["controller.force_max"],
+           r["parameters"]["environment.youngs_modulus"]): r["metrics"] for r in rows}
+    forces = sorted({f for f, _ in at})
+    moduli = sorted({e for _, e in at}, reverse=True)       # the stiffest first
+    stiff, soft = moduli[0], moduli[-1]
+
+    def kpa(e):
+        return f"{e / 1e3:g} kPa"
+
+    def span(values, fmt="{:.2g}"):
+        lo, hi = fmt.format(min(values)), fmt.format(max(values))
+        return lo if lo == hi else f"{lo}-{hi}"
+
+    def col(key, e, scale=1.0):
+        return [at[(f, e)][key] * scale for f in forces if (f, e) in at]
+
+    def exceptions(pairs):
+        return "everywhere" if not pairs else "except " + "; ".join(pairs)
+
+    def along_rows(key):
+        """Where the error does not grow from a body to the next more elastic one."""
+        out = []
+        for f in forces:
+            v = [(e, at[(f, e)][key] * 1e3) for e in moduli if (f, e) in at]
+            out += [f"{b:#.3g} mm at {kpa(eb)} after {a:#.3g} mm at {kpa(ea)} ({f:g} N)"
+                    for (ea, a), (eb, b) in zip(v, v[1:]) if not b > a]
+        return exceptions(out)
+
+    def along_columns(key):
+        out = []
+        for e in moduli:
+            v = [(f, at[(f, e)][key] * 1e3) for f in forces if (f, e) in at]
+            out += [f"{a:#.3g} to {b:#.3g} mm from {fa:g} to {fb:g} N on {kpa(e)}"
+                    for (fa, a), (fb, b) in zip(v, v[1:]) if not b > a]
+        return exceptions(out)
+
+    over = []
+    for e in moduli:
+        fs = [f for f in forces if (f, e) in at and at[(f, e)]["max_force_error"] > 0.04]
+        if fs:
+            over.append(f"on {kpa(e)} " + ("at every force" if len(fs) == len(forces) else
+                                           "at " + ", ".join(f"{f:g}" for f in fs) + " N"))
+    ends = [e for e in moduli if (forces[0], e) in at and (forces[-1], e) in at]
+    ratio = {e: at[(forces[-1], e)]["max_position_error"] / at[(forces[0], e)]["max_position_error"]
+             for e in ends}
+    grow = ", ".join(f"{ratio[e]:.2g} ({kpa(e)})" for e in ends)
+    rms_drop = max(1 - at[(forces[-1], e)]["rms_position_error"]
+                   / max(col("rms_position_error", e)) for e in moduli if (forces[-1], e) in at)
+    worst = max(forces, key=lambda f: at[(f, soft)]["max_position_error"])
+    pen = {k: m["max_penetration"] for k, m in at.items()}
+    lo, hi = min(pen, key=pen.get), max(pen, key=pen.get)
+    return (
+        f"Over the elasticity: from the stiffest body ({kpa(stiff)}) to the most elastic "
+        f"({kpa(soft)}) the max position error goes from "
+        f"{span(col('max_position_error', stiff, 1e3))} mm to "
+        f"{span(col('max_position_error', soft, 1e3))} mm and the rms from "
+        f"{span(col('rms_position_error', stiff, 1e3))} mm to "
+        f"{span(col('rms_position_error', soft, 1e3))} mm, over the desired forces. From each "
+        f"body to the next more elastic one the rms grows {along_rows('rms_position_error')}, "
+        f"and the max grows {along_rows('max_position_error')}. The max force error goes from "
+        f"{span(col('max_force_error', stiff), '{:.3f}')} N to "
+        f"{span(col('max_force_error', soft), '{:.3f}')} N; it is past the paper's 0.04 N "
+        f"{'; '.join(over) or 'nowhere'}.\n\n"
+        f"Over the desired force: from {forces[0]:g} to {forces[-1]:g} N the max position error "
+        f"changes by a factor of {grow}; from each force to the next it grows "
+        f"{along_columns('max_position_error')}. The rms position error at {forces[-1]:g} N is "
+        f"up to {rms_drop:.0%} below its largest over the forces. On the most elastic body "
+        f"{worst:g} N gives the largest errors "
+        f"({at[(worst, soft)]['max_position_error'] * 1e3:.3g} mm max, "
+        f"{at[(worst, soft)]['rms_position_error'] * 1e3:.2g} mm rms).\n\n"
+        f"The max penetration goes from {pen[lo] * 1e3:.2g} mm ({lo[0]:g} N on {kpa(lo[1])}) to "
+        f"{pen[hi] * 1e3:.2g} mm ({hi[0]:g} N on {kpa(hi[1])}).\n")
+
+
+def scheme_stiffness_speed() -> str:
+    rows = load("docs/studies/scheme-stiffness-speed.json")["rows"]
+    ks = sorted({r["parameters"]["environment.k_contact"] for r in rows})
+    out = ["max position error [mm] / max force error [N] (or how the run ended), per scheme "
+           "and trajectory duration (rows) and contact stiffness (columns):\n",
+           "| scheme, trajectory | " + " | ".join(f"k = {k:.0e} N/m" for k in ks) + " |",
+           "|---|" + "---|" * len(ks)]
+    keyed = {}
+    for r in rows:
+        p = r["parameters"]
+        keyed.setdefault((p["controller.scheme"], p["controller.duration"]), {})[
+            p["environment.k_contact"]] = r
+    for (scheme, dur), by_k in keyed.items():
+        cells = []
+        for k in ks:
+            r = by_k[k]
+            m = r.get("metrics") or {}
+            if r["status"] == "completed":
+                cell = f"{_v(r, 'max_position_error', 1e3)} / {_v(r, 'max_force_error')}"
+                if m.get("contact_lost_at") is not None:
+                    cell += f", contact lost at {m['contact_lost_at']:.3g} s"
+            elif r["status"] == "failed":
+                cell = (f"diverged at {m['t_end']:.3g} s" if "diverged" in (r["error"] or "")
+                        else f"failed at {m.get('t_end', 0):.3g} s")
+            else:
+                cell = r["status"]
+            cells.append(cell)
+        out.append(f"| {scheme}, {dur:g} s | " + " | ".join(cells) + " |")
+    out += ["", "The kinematic stability margins of Eqs. 22-23 (the controller's worst case over "
+            "unit joint errors, >= 0: satisfied), lowest over each run, range over the "
+            "scheme's points:\n", "| scheme | min cond22b | min cond23 |", "|---|---|---|"]
+    for scheme in dict.fromkeys(s for s, _ in keyed):
+        mine = [r for r in rows if r["parameters"]["controller.scheme"] == scheme]
+        cells = []
+        for k in ("min:controller.cond22b", "min:controller.cond23"):
+            v = [r["metrics"][k] for r in mine if r["metrics"].get(k) is not None]
+            cells.append(f"{min(v):.3g} .. {max(v):.3g}")
+        out.append(f"| {scheme} | " + " | ".join(cells) + " |")
+    return "\n".join(out) + "\n"
+
+
+def scheme_stiffness_speed_reading() -> str:
+    """Whether the original scheme's runs complete and keep contact, its errors against the
+    modified scheme's, and the Eq. 22-23 margins of each."""
+    rows = load("docs/studies/scheme-stiffness-speed.json")["rows"]
+    by = {}
+    for r in rows:
+        by.setdefault(r["parameters"]["controller.scheme"], []).append(r)
+    mod, orig = by.get("modified", []), by.get("original", [])
+
+    def span(rs, key, scale=1.0, fmt="{:.3g}"):
+        v = [r["metrics"][key] * scale for r in rs if r["metrics"].get(key) is not None]
+        if not v:
+            return "-"
+        lo, hi = fmt.format(min(v)), fmt.format(max(v))
+        return lo if lo == hi else f"{lo} to {hi}"
+
+    kept = [r for r in orig if r["status"] == "completed"
+            and r["metrics"].get("contact_lost_at") is None]
+    head = (f"Not here: all {len(orig)} runs of the original scheme complete with contact kept"
+            if len(kept) == len(orig) else
+            f"{len(orig) - len(kept)} of the {len(orig)} runs of the original scheme fail or "
+            f"lose contact")
+    def margins(rs):
+        return (f"{span(rs, 'min:controller.cond22b', 1, '{:.2g}')} and "
+                f"{span(rs, 'min:controller.cond23', 1, '{:.2g}')}")
+
+    return (f"Where does the original fail? {head}; their errors against the modified "
+            f"scheme's points: max position error {span(orig, 'max_position_error', 1e3)} mm "
+            f"against {span(mod, 'max_position_error', 1e3)} mm, max force error "
+            f"{span(orig, 'max_force_error', 1, '{:.2g}')} N against "
+            f"{span(mod, 'max_force_error', 1, '{:.2g}')} N. The worst-case margins of Eqs. 22 "
+            f"and 23, lowest over each run, over the scheme's points: {margins(orig)} for the "
+            f"original scheme, {margins(mod)} for the modified one.\n")
+
+
+def coupling_stiffness() -> str:
+    doc = load("docs/studies/coupling-stiffness.json")
+    out = ["| `environment.k_contact` | status | max penetration (F_max / k) | "
+           "max_force_difference | max_position_difference | max_deflection_difference | "
+           "reference |", "|---|---|---|---|---|---|---|"]
+    for r in sorted(doc["rows"], key=lambda r: r["parameters"]["environment.k_contact"]):
+        k = r["parameters"]["environment.k_contact"]
+        m = r.get("metrics") or {}
+        if r["status"] == "error":
+            out.append(f"| {k:.0e} N/m | error | {r['error']} | | | | |")
+            continue
+        pen, fmax = m.get("max_penetration"), m.get("max_force_actual")
+        out.append(f"| {k:.0e} N/m | {r['status']} | {pen * 1e6:.4g} um ({fmax / k * 1e6:.4g} um)"
+                   f" | {_v(r, 'max_force_difference', 1e3)} mN | "
+                   f"{_v(r, 'max_position_difference', 1e3, '{:.2g}')} mm | "
+                   f"{_v(r, 'max_deflection_difference', 1e3)} mrad | "
+                   f"{_v(r, 'reference_wall_time_s', 1, '{:.0f}')} s |")
+    out.append(f"\nThe five points' own times summed: {doc['points_wall_s']:.0f} s; the longest "
+               f"point: {max(r['wall_time_s'] for r in doc['rows']):.0f} s.")
+    return "\n".join(out) + "\n"
+
+
+def coupling_stiffness_reading() -> str:
+    """The study's run: its wall time against its points' and the range of the differences
+    against the bounds."""
+    import math
+
+    from cosim.fidelity import POSITION_BOUND  # the rows carry only the force's bound
+    doc = load("docs/studies/coupling-stiffness.json")
+    rows = [r for r in doc["rows"] if r["status"] != "error"]
+    m = [r["metrics"] for r in rows]
+    longest = max(rows, key=lambda r: r["wall_time_s"])
+    f = [x["max_force_difference"] for x in m]
+    p = [x["max_position_difference"] for x in m]
+    worst = min(min(x["force_bound"] / x["max_force_difference"] for x in m),
+                min(POSITION_BOUND / x["max_position_difference"] for x in m))
+    return (f"The run shown: {doc['elapsed_s']:.0f} s of wall time on {doc['workers']} workers "
+            f"for the {doc['points_wall_s']:.0f} s of its points; the longest point "
+            f"(k = {longest['parameters']['environment.k_contact']:.0e}".replace("e+0", "e")
+            + f" N/m, "
+            f"{longest['wall_time_s']:.0f} s) ran beside the others, and the study took its "
+            f"time plus {doc['elapsed_s'] - longest['wall_time_s']:.0f} s. The differences: "
+            f"{min(f) * 1e3:.2g} to {max(f) * 1e3:.3g} mN, {min(p) * 1e6:.2g} to "
+            f"{max(p) * 1e6:.2g} um, each under 1/{math.floor(worst)} of its bound.\n")
+
+
+# ---------------------------------------------------------------- benchmarks
+def _coupling(fn_name):
+    def render():
+        return getattr(_bench("bench_coupling"), fn_name)(load("docs/coupling/bench_coupling.json"))
+    render.__doc__ = f"bench_coupling.{fn_name} of docs/coupling/bench_coupling.json"
+    return render
+
+
+def _sweep(fn_name, rel):
+    def render():
+        return getattr(_bench("bench_sweep"), fn_name)(load(rel))
+    render.__doc__ = f"bench_sweep.{fn_name} of {rel}"
+    return render
+
+
+def _speed(fn_name):
+    def render():
+        return getattr(_bench("bench_master"), fn_name)(load("docs/bench/bench_plant.json"),
+                                                        load("docs/bench/bench_controller.json"),
+                                                        load("docs/bench/bench_master.json"))
+    render.__doc__ = f"bench_master.{fn_name} of docs/bench/bench_*.json"
+    return render
+
+
+# bench_native.py (issue 15) writes one flat object of named figures; the README's tables
+# of it are formatted here. Part 2's scenarios: the first unprefixed, the others "NAME_".
+SETS = (("pythonfmu", "PythonFMU"), ("native", "native"))
+
+
+def _native_scenarios(d):
+    names = [d["scenario"]] + sorted({k.split("_native_real_time_factor")[0] for k in d
+                                      if k.endswith("_native_real_time_factor")
+                                      and not k.startswith(("libcosim", "alone"))})
+    return [(n, "" if i == 0 else f"{n}_") for i, n in enumerate(names)]
+
+
+def _instances(d, prefix, key):
+    head, tail = f"{prefix}{key}_", "_us_per_step"
+    return {k[len(head):-len(tail)]: v for k, v in d.items()
+            if k.startswith(head) and k.endswith(tail)
+            and k[len(head):-len(tail)] not in ("fmus", "wall")}
+
+
+def native() -> str:
+    d = load("docs/bench/bench_native.json")
+    la, lb = d.get("load_average_before"), d.get("load_average_after")
+    out = [f"Machine: {d['cores']} cores, load average before "
+           f"{' '.join(f'{x:.2f}' for x in la)}"
+           + (f", after {' '.join(f'{x:.2f}' for x in lb)}" if lb else "")
+           + f"; medians over {d['repeats']} run{'s' * (d['repeats'] != 1)} (each FMU alone: "
+           f"over blocks of steps).", ""]
+    alone = [k[len("alone_"):-len("_pythonfmu_us_per_step")] for k in d
+             if k.startswith("alone_") and k.endswith("_pythonfmu_us_per_step")]
+    if alone:
+        out += ["| one FMU alone, set inputs + doStep + get outputs per 2 ms step | PythonFMU "
+                "| native | ratio |", "|---|---|---|---|"]
+        for n in alone:
+            a, b = d[f"alone_{n}_pythonfmu_us_per_step"], d[f"alone_{n}_native_us_per_step"]
+            out.append(f"| `{n}` | {a:.1f} us | {b:.2f} us | {a / b:.1f}x |")
+        out.append("")
+    out += ["| scenario in cosim's master (`cosim bench`) | FMUs | real-time factor | median "
+            "macro step | time per step in each FMU's calls | master's own time per FMU | "
+            "largest relative difference of the records |", "|---|---|---|---|---|---|---|"]
+    for name, prefix in _native_scenarios(d):
+        for key, label in SETS:
+            per = ", ".join(f"{n} {v:.1f} us" for n, v in _instances(d, prefix, key).items())
+            diff = (f"{d[f'{prefix}records_largest_relative_difference']:.3g}"
+                    if key == "native" else "")
+            step = d.get(f"{prefix}{key}_step_us")
+            out.append(f"| `{name}` | {label} | {d[f'{prefix}{key}_real_time_factor']:.1f}x | "
+                       f"{'-' if step is None else f'{step:.1f} us'} | {per} | "
+                       f"{d[f'{prefix}{key}_master_us_per_fmu']:.2f} us | {diff} |")
+    if "libcosim_skipped" in d:
+        out += ["", f"libcosim: skipped ({d['libcosim_skipped']})."]
+    elif "libcosim_scenario" in d:
+        out += ["", f"| `{d['libcosim_scenario']}` in libcosim | wall time | real-time factor | "
+                "status |", "|---|---|---|---|"]
+        for key, label in SETS:
+            out.append(f"| {label} | {d[f'libcosim_{key}_wall_s']:.3f} s | "
+                       f"{d[f'libcosim_{key}_real_time_factor']:.1f}x | "
+                       f"{d[f'libcosim_{key}_status']} |")
+        out.append(f"\nThe largest relative difference of the two sets' libcosim records: "
+                   f"{d['libcosim_records_largest_relative_difference']:.3g}.")
+    return "\n".join(out) + "\n"
+
+
+def native_reading() -> str:
+    """The target of issue 15 against the measured real-time factor, and where a step goes."""
+    d = load("docs/bench/bench_native.json")
+    per = _instances(d, "", "native")
+    n = len(per)
+    rtf, target = d["native_real_time_factor"], d["target_real_time_factor"]
+    slowest = max(per, key=per.get)
+    master = d["native_master_us_per_fmu"]
+    return (f"The issue's target for `{d['scenario']}` with the native set is {target:g}x real "
+            f"time; this gives {rtf:.0f}x: the {n} FMUs take {d['native_fmus_us_per_step']:.0f} "
+            f"us per 2 ms step ({slowest} {per[slowest]:.1f} us) and the master "
+            f"{master * n:.1f} us ({master:.1f} us per FMU), against "
+            f"{d['pythonfmu_real_time_factor']:.0f}x with the PythonFMU set. The "
+            f"{target:g}x is {'reached' if rtf >= target else 'not reached'}.\n")
+
+
+def _sweep_run(label, rel):
+    """An earlier bench_sweep.json kept as a record: its load and its table."""
+    def render():
+        d = load(rel)
+        lb, la = d["load_before"], d["load_after"]
+        return (f"{label} ({d['repeats']} repeats; load average before "
+                f"{' '.join(f'{x:.2f}' for x in lb)}, after {' '.join(f'{x:.2f}' for x in la)}; "
+                f"`{rel}`):\n\n" + _bench("bench_sweep").table(d))
+    return render
+
+
+def shared_runs_reading() -> str:
+    """What the two runs on the shared machine show, from their JSON."""
+    docs = [load(f"docs/studies/bench/bench_sweep-run{n}.json") for n in (1, 2)]
+    n = docs[0]["workers"]
+
+    def span(values, fmt):
+        return f"{fmt.format(min(values))} to {fmt.format(max(values))}"
+
+    sweep = [d[c]["ratio"] for d in docs for c in ("local", "external")]
+    plain = [d["ceiling"]["ratio"] for d in docs]
+    runs = {k: [r["elapsed_s"] for d in docs for r in d["runs"][k]]
+            for k in ("baseline", "local", "external", "ceiling")}
+    best = {k: min(v) for k, v in runs.items()}
+    trip = [d[c]["roundtrip_s"] for d in docs for c in ("local", "external")]
+    trip_rel = [d[c]["roundtrip_s"] / d["run_s"] for d in docs for c in ("local", "external")]
+    idle_rel = [d[c]["idle_per_point_s"] / d["run_s"] for d in docs for c in ("local", "external")]
+    shown = "is shown" if min(sweep) >= 0.8 * n else "is not shown"
+    return (
+        f"The throughput target (at least 0.8 N = {0.8 * n:.1f} times one process on {n} cores) "
+        f"{shown} on this machine: the medians give the sweep {span(sweep, '{:.2f}')} times the "
+        f"throughput of one process, and in the same runs {n} plain processes without Dask gave "
+        f"{span(plain, '{:.2f}')} times, their points taking "
+        f"{span([d['ceiling']['point_run_s'] for d in docs], '{:.1f}')} s against "
+        f"{span([d['run_s'] for d in docs], '{:.1f}')} s in one process: the machine had about "
+        f"one core to spare. The load moved between the phases of each repeat (one process's "
+        f"{docs[0]['points']} runs took {span(runs['baseline'], '{:.1f}')} s over the "
+        f"{len(runs['baseline'])} repeats, the plain processes' {span(runs['ceiling'], '{:.1f}')}"
+        f" s), so these ratios measure the machine more than the engine; the best repeats "
+        f"(external cluster {best['external']:.2f} s, one process {best['baseline']:.2f} s: "
+        f"{best['baseline'] / best['external']:.2f} times; local cluster {best['local']:.2f} s: "
+        f"{best['baseline'] / best['local']:.2f} times) are no better evidence. An unloaded "
+        f"multi-core machine is needed to measure the ratio. The scheduling and shipping cost "
+        f"per point is (b) {span([t * 1e3 for t in trip], '{:.0f}')} ms, "
+        f"{span([t * 100 for t in trip_rel], '{:.1f}')} % of a run (target: under 5 %), for the "
+        f"local and the external cluster alike; (a) is larger "
+        f"({span([t * 100 for t in idle_rel], '{:.2g}')} % of a run) because it also counts the "
+        f"tail of the study and the spread of the points' times under this load.\n")
+
+
+# ---------------------------------------------------------------- sources and tables
+@dataclass(frozen=True)
+class Source:
+    """Committed data and the commands that make it again (run from the checkout)."""
+    data: Tuple[str, ...]                    # committed files, relative to REPO
+    commands: Tuple[Tuple[str, ...], ...]    # argv, "python" = this interpreter
+    copy: Tuple[Tuple[str, str], ...] = ()   # (glob under REPO, folder under REPO), afterwards
+    minutes: float = 0.0                     # on a free 2-core machine, roughly
+    ok: Tuple[int, ...] = (0,)               # exit statuses that count as a run done
+    note: str = ""
+
+
+SOURCES: Dict[str, Source] = {
+    "check": Source(
+        ("docs/check/*.json",),
+        (("python", "-m", "cosim.cli", "check", "--quiet", "--out", "results/check"),),
+        (("results/check/*.json", "docs/check"),), minutes=1.5, ok=(0, 1)),
+    "figures": Source(
+        ("docs/figures/rigid-30s.png",),
+        (("python", "-m", "cosim.cli", "run", "rigid-30s", "--quiet", "--out", "results/figures"),),
+        (("results/figures/rigid-30s.png", "docs/figures"),), minutes=0.2, ok=(0, 1),
+        note="the figure of `cosim run rigid-30s` in README 'Results'"),
+    "coupling": Source(
+        ("docs/coupling/bench_coupling.json", "docs/studies/coupling-stiffness.json",
+         "docs/figures/rigid-30s.compare.png", "docs/figures/deformable-15s.compare.png"),
+        (("python", "benchmarks/bench_coupling.py", "--out", "results/coupling"),),
+        (("results/coupling/bench_coupling.json", "docs/coupling"),
+         ("results/coupling/coupling-stiffness.*", "docs/studies"),
+         ("results/coupling/rigid-30s.compare.png", "docs/figures"),
+         ("results/coupling/deformable-15s.compare.png", "docs/figures")), minutes=25,
+        note="its sweep part is the study coupling-stiffness, on 2 worker processes"),
+    "masters": Source(
+        ("docs/masters/masters.json",),
+        (("python", "benchmarks/bench_masters.py", "--out", "docs/masters"),), minutes=20),
+    "force-elasticity": Source(
+        ("docs/studies/force-elasticity.json",),
+        (("python", "-m", "cosim.cli", "sweep", "force-elasticity", "--fresh", "--out",
+          "docs/studies"),), minutes=2, ok=(0, 1)),
+    "scheme-stiffness-speed": Source(
+        ("docs/studies/scheme-stiffness-speed.json",),
+        (("python", "-m", "cosim.cli", "sweep", "scheme-stiffness-speed", "--fresh", "--out",
+          "docs/studies"),), minutes=2, ok=(0, 1)),
+    "ssp-tools": Source(
+        ("docs/ssp/ssp_tools.json",),
+        (("python", "benchmarks/ssp_tools.py", "--out", "results/ssp-tools"),),
+        (("results/ssp-tools/ssp_tools.json", "docs/ssp"),), minutes=2),
+    "sweep-bench": Source(
+        ("docs/studies/bench/bench_sweep.json",),
+        (("python", "benchmarks/bench_sweep.py", "--repeats", "5", "--out",
+          "docs/studies/bench"),), minutes=6, note="on an otherwise idle machine"),
+    "sweep-bench-shared": Source(
+        ("docs/studies/bench/bench_sweep-run1.json", "docs/studies/bench/bench_sweep-run2.json"),
+        (), note="two earlier runs on the shared machine, kept as a record: not rerun"),
+    "native-bench": Source(
+        ("docs/bench/bench_native.json",),
+        (("python", "benchmarks/bench_native.py", "--out", "docs/bench"),), minutes=4,
+        note="on an otherwise idle machine; --out comes with issue 15's bench_native.py"),
+    "speed-bench": Source(
+        ("docs/bench/bench_plant.json", "docs/bench/bench_controller.json",
+         "docs/bench/bench_master.json"),
+        (("python", "benchmarks/bench_plant.py", "--out", "docs/bench"),
+         ("python", "benchmarks/bench_controller.py", "--out", "docs/bench"),
+         ("python", "benchmarks/bench_master.py", "--repeat", "3", "--out", "docs/bench")),
+        minutes=3,
+        note="on an otherwise idle machine"),
+}
+
+
+@dataclass(frozen=True)
+class Table:
+    source: str
+    render: Callable[[], str]
+    results: bool = False    # takes --results DIR (a folder of the source's raw output)
+
+
+TABLES: Dict[str, Table] = {
+    "check": Table("check", check, results=True),
+    "run-rigid-30s": Table("check", run_output),
+    "masters": Table("masters", masters, results=True),
+    "fidelity": Table("coupling", _coupling("table_fidelity")),
+    "fidelity-reading": Table("coupling", _coupling("prose_fidelity")),
+    "stiffness-sweep": Table("coupling", _coupling("table_sweep")),
+    "stiffness-sweep-reading": Table("coupling", _coupling("prose_sweep")),
+    "halved-step": Table("coupling", _coupling("table_halved")),
+    "naive-sweep": Table("coupling", _coupling("prose_naive")),
+    "iterative": Table("coupling", _coupling("table_iterative")),
+    "iterative-reading": Table("coupling", _coupling("prose_iterative")),
+    "coupling-cost": Table("coupling", _coupling("prose_cost")),
+    "force-elasticity": Table("force-elasticity", force_elasticity),
+    "force-elasticity-reading": Table("force-elasticity", force_elasticity_reading),
+    "scheme-stiffness-speed": Table("scheme-stiffness-speed", scheme_stiffness_speed),
+    "scheme-stiffness-speed-reading": Table("scheme-stiffness-speed",
+                                            scheme_stiffness_speed_reading),
+    "coupling-stiffness": Table("coupling", coupling_stiffness),
+    "coupling-stiffness-reading": Table("coupling", coupling_stiffness_reading),
+    "throughput": Table("sweep-bench", _sweep("table", "docs/studies/bench/bench_sweep.json")),
+    "throughput-reading": Table("sweep-bench",
+                                _sweep("prose", "docs/studies/bench/bench_sweep.json")),
+    "throughput-run1": Table("sweep-bench-shared",
+                             _sweep_run("Run 1", "docs/studies/bench/bench_sweep-run1.json")),
+    "throughput-run2": Table("sweep-bench-shared",
+                             _sweep_run("Run 2", "docs/studies/bench/bench_sweep-run2.json")),
+    "ssp-tools": Table("ssp-tools",
+                       lambda: _bench("ssp_tools").table(load("docs/ssp/ssp_tools.json"))),
+    "native": Table("native-bench", native),
+    "native-reading": Table("native-bench", native_reading),
+    "throughput-shared-reading": Table("sweep-bench-shared", shared_runs_reading),
+    "bench-rigid-30s": Table("speed-bench", _speed("bench_block")),
+    "speed": Table("speed-bench", _speed("speed_table")),
+}
+
+
+def _source_of_data(rel):
+    for name, s in SOURCES.items():
+        if any(Path(rel).match(d) for d in s.data):
+            return name
+    return "all"
+
+
+def commands(names) -> list:
+    """The shell commands that make the data of `names` (tables) again, in order."""
+    out = []
+    for src in dict.fromkeys(TABLES[n].source if n in TABLES else n for n in names):
+        s = SOURCES[src]
+        out += [" ".join(c) for c in s.commands]
+        out += [f"cp {a} {b}/" for a, b in s.copy]
+    return out
+
+
+def rerun(source: str):
+    """Run the source's commands and copy its files under docs/; None, or what failed (the
+    committed data of a failed source is left as it was)."""
+    s = SOURCES[source]
+    if not s.commands:
+        print(f"readme_tables: {source}: {s.note}", file=sys.stderr)
+        return None
+    for argv in s.commands:
+        argv = [sys.executable if a == "python" else a for a in argv]
+        print(f"readme_tables: {source}: {' '.join(argv[1:])} (about {s.minutes:g} min in all)",
+              file=sys.stderr, flush=True)
+        r = subprocess.run(argv, cwd=REPO, stdout=sys.stderr)
+        if r.returncode not in s.ok:
+            return f"{source}: {' '.join(argv[1:])} failed (exit status {r.returncode})"
+    found = [(glob.glob(str(REPO / pattern)), to) for pattern, to in s.copy]
+    missing = [p for (f, _), (p, _) in zip(found, s.copy) if not f]
+    if missing:
+        return f"{source}: nothing matches {', '.join(missing)} after the run"
+    for files, to in found:
+        (REPO / to).mkdir(parents=True, exist_ok=True)
+        for f in files:
+            shutil.copy2(f, REPO / to)
+    return None
+
+
+def _wrap(md: str, width: int = 91) -> str:
+    """Paragraphs filled to the README's line length; tables and code blocks as they are."""
+    blocks = md.rstrip("\n").split("\n\n")
+    out = [b if b.lstrip().startswith(("|", "```", "<", "!")) or "\n|" in b else
+           textwrap.fill(" ".join(b.split()), width, break_long_words=False,
+                         break_on_hyphens=False) for b in blocks]
+    return "\n\n".join(out) + "\n"
+
+
+def rendered(name: str, results=None) -> str:
+    """Table `name` as README.md holds it: from the committed data (or from `results`)."""
+    t = TABLES[name]
+    return _wrap(t.render(results) if results else t.render())
+
+
+def render_all(names=None) -> Dict[str, str]:
+    return {n: rendered(n) for n in (names or TABLES)}
+
+
+def stale(text: str, names=None) -> list:
+    """The tables whose README block is not what their committed data renders."""
+    return [n for n, md in render_all(names).items()
+            if block(text, n).rstrip("\n") != md.rstrip("\n")]
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(prog="python docs/readme_tables.py", description=__doc__.split("\n\n")[0])
-    ap.add_argument("table", choices=sorted(TABLES))
-    ap.add_argument("--results", metavar="DIR", help="take the runs' JSON files from DIR "
-                    "instead of running (check: a `cosim check --out DIR` folder; masters: a "
-                    "`benchmarks/bench_masters.py --out DIR` folder)")
-    ap.add_argument("--write", action="store_true", help="rewrite the table in README.md")
+    ap = argparse.ArgumentParser(prog="python docs/readme_tables.py",
+                                 description=__doc__.split("\n\n")[0])
+    ap.add_argument("table", nargs="?", choices=["all", *dict.fromkeys([*TABLES, *SOURCES])],
+                    help="a table, a source (every table it feeds), or all")
+    ap.add_argument("--rerun", action="store_true",
+                    help="run the scripts that make the data first (see --list)")
+    ap.add_argument("--results", metavar="DIR", help="check, masters: take the runs' JSON "
+                    "from DIR (a `cosim check --out DIR` or `bench_masters.py --out DIR` "
+                    "folder) instead of the committed data")
+    ap.add_argument("--write", action="store_true", help="rewrite the tables in README.md")
+    ap.add_argument("--check", action="store_true",
+                    help="exit 1 if README.md differs from the committed data's rendering")
+    ap.add_argument("--list", action="store_true", help="print each source's data, commands "
+                    "and run time, then the whole command list")
     args = ap.parse_args(argv)
     sys.path.insert(0, str(REPO))
-    markdown = TABLES[args.table](args)
-    print(markdown, end="")
+    if args.list:
+        for name, s in SOURCES.items():
+            tables = [t for t, v in TABLES.items() if v.source == name]
+            print(f"{name}: {', '.join(s.data)} -> {', '.join(tables) or '(a figure)'}; "
+                  f"about {s.minutes:g} min{'; ' + s.note if s.note else ''}")
+            for c in commands([name]):
+                print(f"    {c}")
+        total = sum(s.minutes for s in SOURCES.values())
+        print(f"all --rerun: about {total:g} minutes")
+        return 0
+    if args.table is None:
+        ap.error("name a table, a source or all (or --list)")
+    if args.table == "all":
+        names = list(TABLES)
+    elif args.table in SOURCES:
+        names = [t for t, v in TABLES.items() if v.source == args.table]
+    else:
+        names = [args.table]
+    if args.results and not all(TABLES[n].results for n in names):
+        ap.error("--results goes with check or masters")
+    failed = []
+    if args.rerun:
+        for src in (dict.fromkeys(TABLES[n].source for n in names) if args.table != "all"
+                    else SOURCES):
+            why = rerun(src)
+            if why:
+                print(f"readme_tables: {why}", file=sys.stderr)
+                failed.append(why)
+    text = README.read_text()
+    try:
+        out = {n: rendered(n, args.results) for n in names}
+    except (FileNotFoundError, ValueError, KeyError) as exc:
+        print(f"readme_tables: {exc}", file=sys.stderr)
+        return 2
+    if args.check:
+        try:
+            bad = [n for n, md in out.items() if block(text, n).rstrip("\n") != md.rstrip("\n")]
+        except ValueError as exc:
+            print(f"readme_tables: {exc}", file=sys.stderr)
+            return 1
+        for n in bad:
+            print(f"README.md: table {n} differs from its data "
+                  f"(python docs/readme_tables.py {n} --write)", file=sys.stderr)
+        return 1 if bad else 0
+    for n, md in out.items():
+        if len(names) > 1:
+            print(f"<!-- table: {n} -->")
+        print(md, end="" if md.endswith("\n") else "\n")
     if args.write:
-        README.write_text(rewrite(README.read_text(), args.table, markdown))
+        try:
+            for n, md in out.items():
+                text = rewrite(text, n, md)
+        except ValueError as exc:
+            print(f"readme_tables: {exc}", file=sys.stderr)
+            return 2
+        README.write_text(text)
         print(f"(rewritten in {README})", file=sys.stderr)
+    if failed:
+        print("readme_tables: not rerun, their tables from the committed data as before:\n  "
+              + "\n  ".join(failed), file=sys.stderr)
+        return 1
     return 0
 
 
