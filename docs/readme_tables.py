@@ -632,6 +632,8 @@ TABLES: Dict[str, Table] = {
     "coupling-stiffness": Table("coupling", coupling_stiffness),
     "coupling-stiffness-reading": Table("coupling", coupling_stiffness_reading),
     "throughput": Table("sweep-bench", _sweep("table", "docs/studies/bench/bench_sweep.json")),
+    "throughput-costs": Table("sweep-bench",
+                              _sweep("costs", "docs/studies/bench/bench_sweep.json")),
     "throughput-reading": Table("sweep-bench",
                                 _sweep("prose", "docs/studies/bench/bench_sweep.json")),
     "throughput-run1": Table("sweep-bench-shared",
