@@ -109,12 +109,27 @@ def prepare(study: Study, *, stop: Optional[float] = None, fmu_dir=None,
     return Prepared(study, points, tasks, errors, blobs, time.perf_counter() - t0)
 
 
+#: The local cluster's housekeeping, which runs on the cores the points need. At dask's
+#: defaults each worker's statistical profiler samples its threads every 10 ms, every
+#: server checks its event loop every 20 ms and the nannies poll memory every 100 ms: an
+#: idle 2-worker cluster then takes 0.11 of a core (over 10 s: 0.46 s of CPU in this
+#: process, the scheduler's and the nannies', 0.63 s in the workers), against 0.02 with
+#: these (0.12 s and 0.11 s). Neither the profile nor the loop checks are read by the sweep;
+#: memory is still watched, once a second.
+QUIET_CLUSTER = {
+    "distributed.worker.profile.enabled": False,
+    "distributed.admin.tick.interval": "500ms",
+    "distributed.worker.memory.monitor-interval": "1s",
+}
+
+
 def local_client(workers: Optional[int] = None):
     """A Client of a new LocalCluster: `workers` processes (default: one per core), one
-    thread each, no dashboard, quiet logs."""
+    thread each, no dashboard, quiet logs, little housekeeping (QUIET_CLUSTER)."""
     import signal
     import threading
     import warnings
+    import dask
     from dask.distributed import Client, LocalCluster
     n = workers or os.cpu_count() or 1
     # The worker processes start with Ctrl-C ignored (a disposition they inherit): it is
@@ -123,8 +138,10 @@ def local_client(workers: Optional[int] = None):
     main_thread = threading.current_thread() is threading.main_thread()
     previous = signal.signal(signal.SIGINT, signal.SIG_IGN) if main_thread else None
     try:
-        with warnings.catch_warnings():   # its HTTP routes move off a taken port 8787: fine
+        with warnings.catch_warnings(), dask.config.set(QUIET_CLUSTER):
+            # its HTTP routes move off a taken port 8787: fine
             warnings.filterwarnings("ignore", message="Port .* is already in use")
+            # the nannies keep this configuration for the workers they start, restarts too
             cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
                                    dashboard_address=None, silence_logs=logging.ERROR)
     finally:
@@ -145,6 +162,7 @@ class SweepOutcome:
     paths: List[Path] = field(default_factory=list)
     prepare_s: float = 0.0
     scatter_s: float = 0.0
+    started_at: float = 0.0              # time.time() when the run began (after prepare)
 
     def count(self, status: str) -> int:
         return sum(1 for r in self.rows if r.get("status") == status)
@@ -181,6 +199,7 @@ def run_study(study: Study, out_dir, *, client=None, workers: Optional[int] = No
     reused = sum(1 for r in rows.values() if r.get("reused"))
 
     own = client is None
+    started_at = time.time()
     t0 = time.perf_counter()
     scatter_s = 0.0
     n_workers = 0
@@ -209,7 +228,13 @@ def run_study(study: Study, out_dir, *, client=None, workers: Optional[int] = No
                                   key=f"point-{study.name}-{t.index}-{run}", pure=False)
                     for t in todo]
             task_of = {f.key: t for f, t in zip(futs, todo)}
-            for fut in as_completed(futs):
+            # on this client's loop: as_completed otherwise waits on the loop of the
+            # process's default client, the last one made; when that is another client
+            # (a second cluster in the same process), a finished point is only seen when
+            # that loop next wakes for its own timers, up to seconds later (dask/distributed
+            # issue 4357): the local cluster's rows came 0.1-3.8 s late, its last row
+            # ending the study that much after its last point
+            for fut in as_completed(futs, loop=client.loop):
                 t = task_of[fut.key]
                 try:
                     row = fut.result()
@@ -244,7 +269,8 @@ def run_study(study: Study, out_dir, *, client=None, workers: Optional[int] = No
     elapsed = time.perf_counter() - t0
     ordered = [rows[i] for i in sorted(rows)]
     outcome = SweepOutcome(ordered, reused, ran, interrupted, elapsed, n_workers,
-                           total=len(prep.points), prepare_s=prep.seconds, scatter_s=scatter_s)
+                           total=len(prep.points), prepare_s=prep.seconds, scatter_s=scatter_s,
+                           started_at=started_at)
     outcome.paths = table.finish(ordered, prep.points, outcome,
                                  plot=plot and study.figure and not interrupted)
     return outcome
