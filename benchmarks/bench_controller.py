@@ -178,6 +178,10 @@ def bench_fmus(fmu_dir: Path, steps, repeat):
         u0 = u.copy()
         raw_set, raw_get = (f._slave._functions[n] for n in ("fmi2SetReal", "fmi2GetReal"))
         vr0 = (ctypes.c_uint * 1)()
+        # FMPy's own wrappers, as the floor of a call from Python (the master's raw calls are
+        # cheaper, see cosim.fmi)
+        in_ptr = u.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
+        out_ptr = y.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
         t = [0.0]
         times = {"do_step": [], "get+set": [], "floor": []}
 
@@ -193,8 +197,8 @@ def bench_fmus(fmu_dir: Path, steps, repeat):
             c = clock()
             f.get_outputs()
             d = clock()
-            raw_set(f._c, vr0, 0, f._in_ptr)
-            raw_get(f._c, vr0, 0, f._out_ptr)
+            raw_set(f._c, vr0, 0, in_ptr)
+            raw_get(f._c, vr0, 0, out_ptr)
             e = clock()
             t[0] += 0.002
             times["do_step"].append(c - b)
