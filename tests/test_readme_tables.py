@@ -4,6 +4,7 @@ that rendering (a changed datum, or a hand-edited figure, fails here)."""
 import copy
 import importlib.util
 import json
+import re
 import sys
 from pathlib import Path
 
@@ -81,22 +82,25 @@ def test_changed_data_fails_the_readme_check(name, monkeypatch):
 
 
 def test_one_changed_figure_is_caught(monkeypatch):
-    """The fidelity table's first force difference, 0.065 -> 0.066 mN: that table and only
-    the tables that show it become stale."""
+    """The fidelity table's first force difference, times 1.5: that table and only the
+    tables that show it (the reading's "times inside the bound") become stale."""
     original = rt.load
 
     def load(rel):
         doc = copy.deepcopy(original(rel))
         if rel == "docs/coupling/bench_coupling.json":
-            doc["fidelity"]["rigid-30s"]["max_force_difference"] *= 0.066 / 0.065
+            doc["fidelity"]["rigid-30s"]["max_force_difference"] *= 1.5
         return doc
     monkeypatch.setattr(rt, "load", load)
     assert rt.stale(README) == ["fidelity", "fidelity-reading"]
 
 
 def test_the_check_command_reports_a_hand_edited_figure(tmp_path, monkeypatch, capsys):
-    edited = README.replace("| `rigid-30s` | 0.065 mN |", "| `rigid-30s` | 0.064 mN |")
-    assert edited != README
+    start = README.index("<!-- table: fidelity ")
+    row = re.compile(r"\| `rigid-30s` \| ([0-9.]+) mN \|").search(README, start)
+    assert row, "no rigid-30s row in the fidelity table"
+    figure = row.group(1)
+    edited = README[:row.start(1)] + figure + "1" + README[row.end(1):]  # one digit more
     f = tmp_path / "README.md"
     f.write_text(edited)
     monkeypatch.setattr(rt, "README", f)
@@ -117,15 +121,14 @@ def test_every_source_names_its_commands_and_committed_data():
     assert {t.source for t in rt.TABLES.values()} <= set(rt.SOURCES)
 
 
-def test_transcribed_data_says_so():
-    """Data typed in from an earlier README is marked for the lead to regenerate, with the
-    commit it came from and the command that makes it."""
-    marked = 0
+def test_no_figure_is_transcribed():
+    """Data typed in from an earlier README (while the scripts gained their --out) was marked
+    with the commit it came from and the command that makes it; it has all been rerun since,
+    so every figure in the README is a script's output."""
+    marked = []
     for f in sorted((REPO / "docs").rglob("*.json")):
         doc = json.loads(f.read_text())
         meta = doc.get("meta", doc) if isinstance(doc, dict) else {}  # bench_native: flat
         if "transcribed" in meta:
-            marked += 1
-            assert "fe58056" in meta["transcribed"], f
-            assert "readme_tables.py" in meta["transcribed"], f
-    assert marked >= 1
+            marked.append(str(f.relative_to(REPO)))
+    assert not marked, f"transcribed, to be regenerated: {marked}"
