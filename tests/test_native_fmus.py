@@ -498,22 +498,6 @@ _BAD_CONTROLLER = [
 ]
 
 
-@pytest.mark.parametrize("bad", _BAD_CONTROLLER, ids=lambda d: ",".join(d))
-def test_bad_controller_parameters_give_the_python_messages(bad, native_fmus):
-    name = "HybridController"
-    py = _slave_class(name)(instance_name="env", resources=None)
-    nat = _Native(native_fmus[name], name)
-    status = _started(nat, py, **bad)
-    expected = _python_errors(py)
-    assert expected and expected[0].startswith("env: "), (bad, expected)
-    assert nat.errors() == expected, bad
-    assert status == 3  # pythonfmu: fmi2OK, the error only in the log (see above)
-    assert not py.do_step(0.0, H)
-    assert nat.call(nat.fmu.doStep, 0.0, H) == 3
-    assert nat.errors() == _python_errors(py)
-    nat.close()
-
-
 def test_controller_step_size_and_inputs_give_the_python_messages(native_fmus):
     name = "HybridController"
     py = _slave_class(name)(instance_name="env", resources=None)
@@ -595,16 +579,17 @@ _BAD_PLANT = [
 ]
 
 
-@pytest.mark.parametrize("bad", _BAD_PLANT, ids=lambda d: ",".join(d))
-def test_bad_plant_parameters_give_the_python_messages(bad, native_fmus):
-    name = "FlexibleManipulator"
+@pytest.mark.parametrize("name, bad", [("HybridController", b) for b in _BAD_CONTROLLER]
+                         + [("FlexibleManipulator", b) for b in _BAD_PLANT],
+                         ids=lambda v: ",".join(v) if isinstance(v, dict) else v)
+def test_bad_controller_and_plant_parameters_give_the_python_messages(name, bad, native_fmus):
     py = _slave_class(name)(instance_name="env", resources=None)
     nat = _Native(native_fmus[name], name)
     status = _started(nat, py, **bad)
     expected = _python_errors(py)
     assert expected and expected[0].startswith("env: "), (bad, expected)
     assert nat.errors() == expected, bad
-    assert status == 3
+    assert status == 3  # pythonfmu: fmi2OK, the error only in the log (see above)
     assert not py.do_step(0.0, H)
     assert nat.call(nat.fmu.doStep, 0.0, H) == 3
     assert nat.errors() == _python_errors(py)

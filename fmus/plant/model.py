@@ -100,12 +100,9 @@ class Plant:
             return
         out = self.outputs
         if law_x is not None and (law_x != out["tip_x"] or law_y != out["tip_y"]):
-            try:  # (Gauss-Seidel: the law is at the tip already, nothing to move)
-                gap = rebased_gap(gap, normal_x, normal_y, stiffness, law_x, law_y,
-                                  out["tip_x"], out["tip_y"], gap_slope)
-            except TypeError:
-                raise ModelError(_NOT_NUMBERS.format(gap, normal_x, normal_y, stiffness,
-                                                     law_x, law_y, gap_slope)) from None
+            # (Gauss-Seidel: the law is at the tip already, nothing to move)
+            gap = self._rebased_gap(gap, normal_x, normal_y, stiffness, law_x, law_y,
+                                    gap_slope)
         st = self.state
         if st is not nat.bound:
             nat.bind(st)
@@ -136,15 +133,19 @@ class Plant:
         self.outputs.update(zip(OUTPUT_NAMES, vals))
 
     def _rebased(self, law: ContactLaw, law_x, law_y, gap_slope=0.0) -> ContactLaw:
+        return law._replace(gap=self._rebased_gap(law.gap, law.normal_x, law.normal_y,
+                                                  law.stiffness, law_x, law_y, gap_slope))
+
+    def _rebased_gap(self, gap, normal_x, normal_y, stiffness, law_x, law_y, gap_slope):
+        """integrator.rebased_gap to this step's start tip; inputs that are not numbers give
+        a ModelError naming them all."""
         out = self.outputs
         try:
-            g = rebased_gap(law.gap, law.normal_x, law.normal_y, law.stiffness, law_x, law_y,
-                            out["tip_x"], out["tip_y"], gap_slope)
+            return rebased_gap(gap, normal_x, normal_y, stiffness, law_x, law_y,
+                               out["tip_x"], out["tip_y"], gap_slope)
         except TypeError:
-            raise ModelError(_NOT_NUMBERS.format(law.gap, law.normal_x, law.normal_y,
-                                                 law.stiffness, law_x, law_y,
-                                                 gap_slope)) from None
-        return law._replace(gap=g)
+            raise ModelError(_NOT_NUMBERS.format(gap, normal_x, normal_y, stiffness, law_x,
+                                                 law_y, gap_slope)) from None
 
     def _checked(self, tau, law: ContactLaw, H):
         """(tau as four floats, the checked law, H) or ModelError naming the bad input."""
