@@ -84,18 +84,18 @@ hands the controller the plant's readings of the previous exchange, so its torqu
 4096-count encoders, and through the rate gains (kd_f above all) their quantisation noise
 drives the force loop: at 150 rad/s, with the delay, the loop held at 0.3 N at rest after
 the stroke rang in a limit cycle of +-0.03 N at about 28 Hz, and rigid-30s under Jacobi
-erred by 0.039-0.040 N, at its bound of twice the paper's 0.02 N (0.015-0.019 N without
-the delay), over small changes of the desired force that move the quantisation. At
-100 rad/s the same runs err by 0.027-0.029 N with the delay and 0.015-0.020 N without it
-(tests/test_law_point_masters.py holds the delayed loop at rest). Lower is not better: the
-observer's lag is the position loop's, and at 75 rad/s the position loop of a plant without
-Coulomb friction oscillates (tests/test_controller_loops.py); at 100 rad/s a position loop
-stiffened by half (kp_p = 6, kd_p = 0.075) on the deformable body's 10 s cut bounces off the
-surface at 1.6 s, where at 150 rad/s it held: a stiffer position loop wants the observer
-back up. Lowering kd_f instead cuts the noise too (0.018-0.022 N
-under Jacobi at kd_f = 0.25) but leaves the soft nonuniform contact at 0.01 N underdamped:
-under Jacobi it rings for seconds before the first force step, 8.8 mN from the monolithic
-reference against the 3 mN bound of cosim compare.
+erred by 0.030-0.040 N over small changes of the desired force that move the quantisation
+(0.0403 N as shipped), against its bound of twice the paper's 0.02 N (0.015-0.019 N without
+the delay). At 100 rad/s the same runs err by 0.027-0.029 N with the delay and
+0.015-0.020 N without it (tests/test_law_point_masters.py holds the delayed loop at rest).
+Lower is not better: the observer's lag is the position loop's, and at 75 rad/s the
+position loop of a plant without Coulomb friction oscillates (tests/test_controller_loops.py);
+at 100 rad/s a position loop stiffened by half (kp_p = 6, kd_p = 0.075) on the deformable
+body's 10 s cut bounces off the surface at 1.6 s, where at 150 rad/s it held: a stiffer
+position loop wants the observer back up. Lowering kd_f instead cuts the noise too
+(0.018-0.022 N under Jacobi at kd_f = 0.25) but leaves the soft nonuniform contact at
+0.01 N underdamped: under Jacobi it rings for seconds before the first force step, 8.8 mN
+from the monolithic reference against the 3 mN bound of cosim compare.
 
 Kinematic stability conditions (Eqs. 22-23), reported at each sample as worst-case margins
 over all closure-consistent unit joint errors q_e (so they do not depend on the current
