@@ -9,7 +9,7 @@ import pytest
 
 from cosim import cli
 from cosim.results import read_csv
-from fixtures.master.standins import build_standins, scenario_text
+from fixtures.master.standins import build_standins, scenario_file, scenario_text
 
 pytestmark = pytest.mark.fmu
 
@@ -17,12 +17,6 @@ pytestmark = pytest.mark.fmu
 @pytest.fixture(scope="module")
 def fmus():
     return build_standins()
-
-
-def _file(tmp_path, fmus, name="s", **kw):
-    f = tmp_path / f"{name}.toml"
-    f.write_text(scenario_text(fmus, name=name, **kw))
-    return f
 
 
 def _cosim(*args):
@@ -33,7 +27,7 @@ def _cosim(*args):
 
 
 def test_run_writes_csv_json_png_and_prints_the_comparison(fmus, tmp_path, capsys):
-    f = _file(tmp_path, fmus, stop=0.4, expect="max_force_error = 0.05\nstable = true",
+    f = scenario_file(tmp_path, fmus, stop=0.4, expect="max_force_error = 0.05\nstable = true",
               record=["plant.tip_x", "controller.x_des", "controller.force_des",
                       "environment.force_normal", "plant.beam_deflection"])
     out = tmp_path / "out"
@@ -60,7 +54,7 @@ def test_run_writes_csv_json_png_and_prints_the_comparison(fmus, tmp_path, capsy
 
 
 def test_set_and_environment_options(fmus, tmp_path, capsys):
-    f = _file(tmp_path, fmus, stop=0.1, record=["environment.gap", "plant.tip_y"])
+    f = scenario_file(tmp_path, fmus, stop=0.1, record=["environment.gap", "plant.tip_y"])
     out = tmp_path / "o"
     assert cli.main(["run", str(f), "--out", str(out), "--no-plot", "-q",
                      "--set", "environment.surface_y=0.17"]) == 0
@@ -76,9 +70,9 @@ def test_set_and_environment_options(fmus, tmp_path, capsys):
                                   "parameter", "environment"])
 def test_input_errors_are_one_line_with_exit_status_2(fmus, tmp_path, case):
     if case == "misspelled":
-        f, expect = _file(tmp_path, fmus, record=["plant.tip_xx"]), "record.variables[0]: plant.tip_xx"
+        f, expect = scenario_file(tmp_path, fmus, record=["plant.tip_xx"]), "record.variables[0]: plant.tip_xx"
     elif case == "unit":
-        f = _file(tmp_path, fmus, connections='"environment.tip_x" = "plant.tip_vx"')
+        f = scenario_file(tmp_path, fmus, connections='"environment.tip_x" = "plant.tip_vx"')
         expect = "unit mismatch: plant.tip_vx [m/s] -> environment.tip_x [m]"
     elif case == "missing":
         f = tmp_path / "m.toml"
@@ -91,7 +85,7 @@ def test_input_errors_are_one_line_with_exit_status_2(fmus, tmp_path, case):
     elif case == "unknown":
         f, expect = "rigid-300s", "rigid-300s: unknown scenario; did you mean 'rigid-30s'?"
     elif case == "parameter":
-        f = _file(tmp_path, fmus)
+        f = scenario_file(tmp_path, fmus)
         code, out, err = _cosim("run", f, "--set", "environment.wall_stifness=1", "--out", tmp_path)
         # the value came from the command line: the message names the option, not the file
         assert code == 2 and "command line: --set environment.wall_stifness=1:" in err
@@ -99,7 +93,7 @@ def test_input_errors_are_one_line_with_exit_status_2(fmus, tmp_path, case):
         assert "did you mean 'wall_stiffness'" in err and "Traceback" not in err
         return
     else:
-        f, expect = _file(tmp_path, fmus), "--environment granite: expected one of rigid"
+        f, expect = scenario_file(tmp_path, fmus), "--environment granite: expected one of rigid"
         code, out, err = _cosim("run", f, "--environment", "granite", "--out", tmp_path)
         assert code == 2 and expect in err and len(err.strip().splitlines()) == 1
         return
@@ -113,7 +107,7 @@ def test_input_errors_are_one_line_with_exit_status_2(fmus, tmp_path, case):
 
 
 def test_fmu_failing_mid_run_shows_its_message_and_writes_what_it_has(fmus, tmp_path):
-    f = _file(tmp_path, fmus, name="torn", stop=0.4, env_params="fail_at = 0.101",
+    f = scenario_file(tmp_path, fmus, name="torn", stop=0.4, env_params="fail_at = 0.101",
               record=["plant.tip_y", "environment.gap"])
     code, out, err = _cosim("run", f, "--out", tmp_path / "r")
     assert code == 1 and "Traceback" not in err
@@ -127,9 +121,9 @@ def test_fmu_failing_mid_run_shows_its_message_and_writes_what_it_has(fmus, tmp_
 
 
 def test_check_reports_each_failed_bound(fmus, tmp_path, capsys):
-    good = _file(tmp_path, fmus, name="good", stop=0.4,
+    good = scenario_file(tmp_path, fmus, name="good", stop=0.4,
                  expect="max_force_error = 0.05\ncontact_after = 0.3\nstable = true")
-    bad = _file(tmp_path, fmus, name="bad", stop=0.4,
+    bad = scenario_file(tmp_path, fmus, name="bad", stop=0.4,
                 expect="max_force_error = 1e-6\nmax_deflection = {min = 1.0}\nstable = true")
     out = tmp_path / "c"
     assert cli.main(["check", str(good), "--out", str(out), "-q"]) == 0
@@ -143,9 +137,9 @@ def test_check_reports_each_failed_bound(fmus, tmp_path, capsys):
 
 def test_check_reports_lost_contact_and_instability(fmus, tmp_path, capsys):
     # lifting the wall 1 mm off the tip after a while: no contact at all
-    lost = _file(tmp_path, fmus, name="lost", stop=0.4, env_params="surface_y = 0.15",
+    lost = scenario_file(tmp_path, fmus, name="lost", stop=0.4, env_params="surface_y = 0.15",
                  expect="contact_after = 0.1")
-    torn = _file(tmp_path, fmus, name="torn", stop=0.4, env_params="fail_at = 0.2",
+    torn = scenario_file(tmp_path, fmus, name="torn", stop=0.4, env_params="fail_at = 0.2",
                  expect="stable = true")
     assert cli.main(["check", str(lost), str(torn), "--out", str(tmp_path / "c"), "-q"]) == 1
     text = capsys.readouterr().out
@@ -159,7 +153,7 @@ def test_list_and_bench(fmus, tmp_path, capsys):
     for name in ("rigid-30s", "rigid-15s", "deformable-15s", "nonuniform-24s"):
         assert name in text
     assert "FlexibleManipulator" in text and "RigidEnvironment" in text
-    f = _file(tmp_path, fmus, stop=0.2)
+    f = scenario_file(tmp_path, fmus, stop=0.2)
     assert cli.main(["bench", str(f)]) == 0
     text = capsys.readouterr().out
     assert "real-time factor" in text and "us per FMU" in text

@@ -9,7 +9,7 @@ from cosim.fmi import FmuError
 from cosim.master import Master, Observer, run_system
 from cosim.metrics import check_expectations, compute
 from cosim.system import build_system
-from fixtures.master.standins import build_standins, scenario_text
+from fixtures.master.standins import build_standins, scenario_file, scenario_text
 
 pytestmark = pytest.mark.fmu
 SURFACE_Y = 0.18  # the stand-in wall's default surface height (and the plant's start y)
@@ -24,8 +24,7 @@ def fmus():
 
 
 def _run(fmus, tmp_path, name="s", **kw):
-    f = tmp_path / f"{name}.toml"
-    f.write_text(scenario_text(fmus, name=name, record=kw.pop("record", REC), **kw))
+    f = scenario_file(tmp_path, fmus, name, record=kw.pop("record", REC), **kw)
     return run_system(build_system(S.load(f)))
 
 

@@ -18,7 +18,7 @@ from cosim import scenario as S
 from cosim.master import Master
 from cosim.results import read_csv
 from cosim.system import build_system
-from fixtures.master.standins import build_standins, scenario_text
+from fixtures.master.standins import build_standins, scenario_file, scenario_text
 
 pytestmark = pytest.mark.fmu
 
@@ -26,12 +26,6 @@ pytestmark = pytest.mark.fmu
 @pytest.fixture(scope="module")
 def fmus():
     return build_standins()
-
-
-def _file(tmp_path, fmus, name="s", **kw):
-    f = tmp_path / f"{name}.toml"
-    f.write_text(scenario_text(fmus, name=name, **kw))
-    return f
 
 
 @pytest.fixture
@@ -69,7 +63,7 @@ def _wait_for_rows(csv, rows, proc, timeout=60):
 
 # ---------------------------------------------------------------- case 1: a huge stop time
 def test_a_huge_stop_time_allocates_nothing_per_step(fmus, tmp_path):
-    f = _file(tmp_path, fmus, stop=1e9, metrics="")
+    f = scenario_file(tmp_path, fmus, stop=1e9, metrics="")
     m = Master(build_system(S.load(f)))
     tracemalloc.start()
     try:
@@ -88,7 +82,7 @@ def test_a_huge_stop_time_allocates_nothing_per_step(fmus, tmp_path):
 
 
 def test_a_killed_run_leaves_a_valid_csv_up_to_the_last_flushed_step(fmus, tmp_path):
-    f = _file(tmp_path, fmus, stop=1e9, metrics="")
+    f = scenario_file(tmp_path, fmus, stop=1e9, metrics="")
     out = tmp_path / "out"
     proc = _start("run", f, "--out", out, "--quiet", "--no-plot")
     _wait_for_rows(out / "s.csv", 1500, proc)
@@ -105,7 +99,7 @@ def test_a_killed_run_leaves_a_valid_csv_up_to_the_last_flushed_step(fmus, tmp_p
 # ---------------------------------------------------------------- case 2: a non-finite stop
 @pytest.mark.parametrize("stop", ["inf", "nan", "-inf"])
 def test_a_non_finite_stop_on_the_command_line_is_a_one_line_error(fmus, tmp_path, stop, cosim):
-    code, _, err = cosim("run", _file(tmp_path, fmus), f"--stop={stop}", "--out", tmp_path / "o")
+    code, _, err = cosim("run", scenario_file(tmp_path, fmus), f"--stop={stop}", "--out", tmp_path / "o")
     assert code == 2
     assert "command line: --stop: expected a finite number of seconds" in _one_line(err)
     assert not (tmp_path / "o").exists()
@@ -114,7 +108,7 @@ def test_a_non_finite_stop_on_the_command_line_is_a_one_line_error(fmus, tmp_pat
 # ---------------------------------------------------------------- cases 3, 4: bad --out
 def test_out_naming_a_file_is_refused_before_the_run(fmus, tmp_path, cosim):
     (tmp_path / "taken").write_text("mine")
-    code, out, err = cosim("run", _file(tmp_path, fmus), "--out", tmp_path / "taken")
+    code, out, err = cosim("run", scenario_file(tmp_path, fmus), "--out", tmp_path / "taken")
     assert code == 2 and "exists and is not a folder" in _one_line(err)
     assert out == "" and (tmp_path / "taken").read_text() == "mine"
 
@@ -136,7 +130,7 @@ def locked_dir(tmp_path):
 
 
 def test_out_in_an_unwritable_folder_is_refused_before_the_run(fmus, tmp_path, locked_dir, cosim):
-    f = _file(tmp_path, fmus)
+    f = scenario_file(tmp_path, fmus)
     code, out, err = cosim("run", f, "--out", locked_dir)
     assert code == 2 and f"--out {locked_dir}: cannot write in the results folder" in _one_line(err)
     code, out, err = cosim("run", f, "--out", locked_dir / "sub")
@@ -146,7 +140,7 @@ def test_out_in_an_unwritable_folder_is_refused_before_the_run(fmus, tmp_path, l
 def test_a_result_that_cannot_be_written_at_the_end_goes_to_a_fallback(fmus, tmp_path, capsys):
     out = tmp_path / "out"
     (out / "s.json").mkdir(parents=True)  # in the way of the JSON file
-    assert cli.main(["run", str(_file(tmp_path, fmus, stop=0.1)), "--out", str(out), "-q",
+    assert cli.main(["run", str(scenario_file(tmp_path, fmus, stop=0.1)), "--out", str(out), "-q",
                      "--no-plot"]) == 0
     err = capsys.readouterr().err
     line = next(ln for ln in err.splitlines() if "could not write" in ln)
@@ -166,7 +160,7 @@ def test_an_fmu_with_a_broken_binary_is_a_one_line_error(fmus, tmp_path, kind, c
                     zo.writestr(item, b"not a shared library" * 8)
             else:
                 zo.writestr(item, zi.read(item.filename))
-    code, _, err = cosim("run", _file(tmp_path, fmus), "--environment", bad, "--out",
+    code, _, err = cosim("run", scenario_file(tmp_path, fmus), "--environment", bad, "--out",
                           tmp_path / "o")
     line = _one_line(err)
     assert code == 2 and f"cannot load the binary of {bad}" in line
@@ -174,7 +168,7 @@ def test_an_fmu_with_a_broken_binary_is_a_one_line_error(fmus, tmp_path, kind, c
 
 # ---------------------------------------------------------------- case 6: Ctrl-C
 def test_ctrl_c_is_an_interruption_not_an_fmu_failure_and_keeps_the_results(fmus, tmp_path):
-    f = _file(tmp_path, fmus, stop=1e9, metrics="")
+    f = scenario_file(tmp_path, fmus, stop=1e9, metrics="")
     for i in range(2):
         out = tmp_path / f"out{i}"
         proc = _start("run", f, "--out", out, "--quiet", "--no-plot")
@@ -219,15 +213,15 @@ def test_two_builders_of_one_fmu_do_not_collide(tmp_path):
 # ---------------------------------------------------------------- records, divergence
 def test_record_interval_decimates_and_keeps_the_last_point(fmus, tmp_path, cosim):
     out = tmp_path / "out"
-    code, _, err = cosim("run", _file(tmp_path, fmus, stop=0.41), "--out", out, "-q",
+    code, _, err = cosim("run", scenario_file(tmp_path, fmus, stop=0.41), "--out", out, "-q",
                           "--no-plot", "--record-interval", "0.02")
     assert code == 0, err
     t = read_csv(out / "s.csv")[2]
     np.testing.assert_allclose(t, np.r_[np.arange(0, 0.41, 0.02), 0.41], atol=1e-12)
-    code, _, err = cosim("run", _file(tmp_path, fmus, stop=0.4), "--out", out,
+    code, _, err = cosim("run", scenario_file(tmp_path, fmus, stop=0.4), "--out", out,
                           "--record-interval", "0.003")
     assert code == 2 and "--record-interval: 0.003 s is not a whole number" in _one_line(err)
-    f = _file(tmp_path, fmus, stop=0.4, name="t")
+    f = scenario_file(tmp_path, fmus, stop=0.4, name="t")
     f.write_text(f.read_text().replace("[metrics]", "[record]\ninterval = 0.1\n[metrics]"))
     assert cosim("run", f, "--out", out, "-q", "--no-plot")[0] == 0
     assert len(read_csv(out / "t.csv")[2]) == 5
@@ -235,7 +229,7 @@ def test_record_interval_decimates_and_keeps_the_last_point(fmus, tmp_path, cosi
 
 def test_the_divergence_check_has_an_absolute_limit(fmus, tmp_path, cosim):
     out = tmp_path / "out"
-    f = _file(tmp_path, fmus, stop=0.4, expect="stable = true\nstable_force_limit = 0.05")
+    f = scenario_file(tmp_path, fmus, stop=0.4, expect="stable = true\nstable_force_limit = 0.05")
     code, stdout, err = cosim("run", f, "--out", out, "-q", "--no-plot")
     assert code == 1 and "exceeds the absolute limit of 0.05 N" in err and "Traceback" not in err
     doc = json.loads((out / "s.json").read_text())
@@ -245,7 +239,7 @@ def test_the_divergence_check_has_an_absolute_limit(fmus, tmp_path, cosim):
 
 
 def test_a_command_line_value_is_blamed_on_the_option_not_the_file(fmus, tmp_path, cosim):
-    f = _file(tmp_path, fmus)
+    f = scenario_file(tmp_path, fmus)
     for args, expect in (
             (["--set", "controller.bogus=1"], "command line: --set controller.bogus=1: "),
             (["--environment", tmp_path / "none.fmu"], "command line: --environment "),
