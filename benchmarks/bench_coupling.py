@@ -13,7 +13,7 @@ from the committed docs/coupling/bench_coupling.json with the same functions.
 Parts (the test suite shows the same on shortened runs, tests/test_coupling_*.py):
 
 - fidelity: each shipped scenario as co-simulation against the monolithic reference
-  (cosim.fidelity.compare, exact sensors): max_force_difference, max_position_difference,
+  (cosim.reference.fidelity.compare, exact sensors): max_force_difference, max_position_difference,
   max_deflection_difference over the scenario's error window, against issue 6's bounds
   (1 % of the peak desired force, 0.05 mm), and the reference's cost;
 - sweep: rigid-30s at environment.k_contact = 1e2 .. 1e6 N/m, the same coupling and step,
@@ -44,10 +44,10 @@ import numpy as np
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
-from cosim import fidelity as F  # noqa: E402
-from cosim import scenario as S  # noqa: E402
-from cosim.master import run_system  # noqa: E402
-from cosim.system import build_system  # noqa: E402
+from cosim.reference import fidelity as F  # noqa: E402
+from cosim.formats import scenario as S  # noqa: E402
+from cosim.engine.master import run_system  # noqa: E402
+from cosim.engine.system import build_system  # noqa: E402
 
 PARTS = ("fidelity", "sweep", "halved", "naive", "iterative")
 STIFFNESSES = (1e2, 1e3, 1e4, 1e5, 1e6)
@@ -327,12 +327,12 @@ def fidelity(args, out, cache):
 
 
 def sweep(args, out, cache):
-    """The shipped study cosim/studies/coupling-stiffness.toml on the sweep engine (cosim
+    """The shipped study cosim/studies/shipped/coupling-stiffness.toml on the sweep engine (cosim
     sweep: its points in parallel on worker processes; a rerun with --out keeps the points
     whose inputs did not change)."""
     import tempfile
-    from cosim.sweep import study as sweep_study
-    from cosim.sweep.driver import run_study
+    from cosim.studies import study as sweep_study
+    from cosim.studies.driver import run_study
     st = sweep_study.resolve("coupling-stiffness")
     t0 = time.perf_counter()
     res = run_study(st, out or Path(tempfile.mkdtemp(prefix="bench_coupling_")),

@@ -32,10 +32,10 @@ REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 sys.path.insert(0, str(REPO / "tests"))
 
-from cosim import scenario as S  # noqa: E402
-from cosim.build import SLAVES, available  # noqa: E402
-from cosim.master import run_system  # noqa: E402
-from cosim.system import build_system  # noqa: E402
+from cosim.formats import scenario as S  # noqa: E402
+from cosim.builders.pyfmu import SLAVES, available  # noqa: E402
+from cosim.engine.master import run_system  # noqa: E402
+from cosim.engine.system import build_system  # noqa: E402
 
 
 def report(label: str, result) -> dict:
@@ -66,9 +66,9 @@ def standins(stop: float) -> None:
 
 
 def real(name: str, stop: float | None, fmu_dir: str | None):
-    """One profiled run of `name`: its JSON document (cosim.results.summary), or None."""
-    from cosim import metrics
-    from cosim.results import summary
+    """One profiled run of `name`: its JSON document (cosim.results.files.summary), or None."""
+    from cosim.results import metrics
+    from cosim.results.files import summary
     missing = [n for n in SLAVES if n not in available()]
     if missing and not fmu_dir:
         print(f"{name}: skipped, no slave script yet for {', '.join(missing)}")

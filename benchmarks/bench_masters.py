@@ -34,13 +34,13 @@ import numpy as np
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
-from cosim import fidelity as F  # noqa: E402
-from cosim import metrics as M  # noqa: E402
-from cosim import scenario as S  # noqa: E402
-from cosim.build import ensure_built  # noqa: E402
-from cosim.master import RunResult, run_system  # noqa: E402
-from cosim.results import _clean, read_csv  # noqa: E402
-from cosim.system import build_system  # noqa: E402
+from cosim.reference import fidelity as F  # noqa: E402
+from cosim.results import metrics as M  # noqa: E402
+from cosim.formats import scenario as S  # noqa: E402
+from cosim.builders.pyfmu import ensure_built  # noqa: E402
+from cosim.engine.master import RunResult, run_system  # noqa: E402
+from cosim.results.files import _clean, read_csv  # noqa: E402
+from cosim.engine.system import build_system  # noqa: E402
 
 MASTERS = ("gauss-seidel", "jacobi", "libcosim")
 
@@ -115,7 +115,7 @@ def measure(name: str, stop, fmu_dir) -> dict:
     # both as the results CSV holds them (libcosim's run comes back through its CSV)
     a, b = runs["libcosim"], runs["jacobi"]
     t, ia, ib = F._common(a, b)
-    as_csv = np.vectorize(lambda v: float(f"{v:.10g}"))  # cosim.results.write_csv's format
+    as_csv = np.vectorize(lambda v: float(f"{v:.10g}"))  # cosim.results.files.write_csv's format
     worst = 0.0
     for n in a.names:
         if n in b.names:

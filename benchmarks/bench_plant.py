@@ -105,7 +105,7 @@ def bench_fmu(steps: int, repeat: int, fmu_path: Path | None):
     from fmpy.fmi2 import FMU2Slave
 
     if fmu_path is None:
-        from cosim.build import build_fmu
+        from cosim.builders.pyfmu import build_fmu
         out = Path(tempfile.mkdtemp(prefix="bench_plant_"))
         fmu_path = build_fmu(REPO / "fmus" / "plant" / "fpm_plant_slave.py", out)
     md = read_model_description(str(fmu_path))

@@ -28,7 +28,7 @@ before and after: on a shared machine the ratio is depressed by whatever else ru
 
 The local and the external cluster live side by side in this process, each idle while the
 other runs, as two clients of one process: the case that made `cosim sweep`'s rows come
-back seconds late before the driver waited on its own client's loop (cosim.sweep.driver).
+back seconds late before the driver waited on its own client's loop (cosim.studies.driver).
 """
 from __future__ import annotations
 
@@ -48,7 +48,7 @@ sys.path.insert(0, str(REPO))
 
 
 def _study(n: int, stop=None):
-    from cosim.sweep import study as S
+    from cosim.studies import study as S
     forces = ", ".join(f"{0.25 + 0.07 * i / max(n - 1, 1):.4f}" for i in range(n))
     text = (f'name = "bench-sweep"\nscenario = "rigid-30s"\nmode = "run"\n'
             f'metrics = ["max_force_error", "max_position_error", "wall_time_s"]\n'
@@ -65,7 +65,7 @@ def _noop(task, blobs):
 def baseline(study, fmu_dir):
     """The points one after the other in this process."""
     from cosim.cli import execute
-    from cosim.sweep.driver import prepare
+    from cosim.studies.driver import prepare
     prep = prepare(study, fmu_dir=fmu_dir)
     t0 = time.perf_counter()
     walls = []
@@ -93,7 +93,7 @@ def _bare_point(scenario, fmu_dir):
 def ceiling(study, fmu_dir, workers, pool):
     """The same points on N plain processes at once, no Dask (a process pool whose
     processes have loaded the FMUs already): what this machine allows, whatever the engine."""
-    from cosim.sweep.driver import prepare
+    from cosim.studies.driver import prepare
     prep = prepare(study, fmu_dir=fmu_dir)
     t0 = time.perf_counter()
     out = list(pool.map(_bare_point, [t.scenario for t in prep.tasks],
@@ -150,7 +150,7 @@ def breakdown(stream, t0: float, arrived):
 def on_dask(study, client, fmu_dir, out, engine_pids):
     """The study on `client`'s cluster; `engine_pids`: the processes of the engine
     besides this one (an external scheduler and its workers' nannies)."""
-    from cosim.sweep.driver import prepare, run_study
+    from cosim.studies.driver import prepare, run_study
     from dask.distributed import get_task_stream
     worker_pids = list(client.run(os.getpid).values())
     engine = [os.getpid(), *engine_pids]
@@ -327,8 +327,8 @@ def main(argv=None) -> int:
     ap.add_argument("--fmus", help="prebuilt FMUs (default: build/fmus, built on demand)")
     ap.add_argument("--out", help="write DIR/bench_sweep.json")
     args = ap.parse_args(argv)
-    from cosim import build
-    from cosim.sweep.driver import local_client
+    from cosim.builders import pyfmu as build
+    from cosim.studies.driver import local_client
     from dask.distributed import Client
     fmu_dir = Path(args.fmus) if args.fmus else Path(build.DEFAULT_OUT)
     if not args.fmus:

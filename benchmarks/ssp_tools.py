@@ -6,7 +6,7 @@
 Exports rigid-30s with `--algorithm jacobi` (libcosim's fixed-step algorithm and FMPy's SSP
 runner both step Jacobi), runs the archive in libcosim (libcosimpy), FMPy (simulate_ssp) and
 cosim, and `cosim run rigid-30s --algorithm jacobi` from the TOML as the yardstick, each in a
-fresh interpreter (cosim.ssp.foreign), then prints one markdown row per tool: what it read
+fresh interpreter (cosim.interop.ssp_tools), then prints one markdown row per tool: what it read
 from the archive, whether it reached the stop time, the max difference against the TOML run
 (force the environment feels, true tip position, and the largest over every Real output at
 the same time points), whether the run keeps the scenario's [expect] bounds (scored as cosim
@@ -23,10 +23,11 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
-from cosim import cli, metrics  # noqa: E402
-from cosim.results import _clean  # noqa: E402
-from cosim.ssp import read  # noqa: E402
-from cosim.ssp.foreign import as_result, max_difference, run_in_subprocess  # noqa: E402
+from cosim import cli  # noqa: E402
+from cosim.results import metrics  # noqa: E402
+from cosim.results.files import _clean  # noqa: E402
+from cosim.formats.ssp import read  # noqa: E402
+from cosim.interop.ssp_tools import as_result, max_difference, run_in_subprocess  # noqa: E402
 
 READ = {
     "cosim (TOML)": "`cosim run rigid-30s --algorithm jacobi`: the yardstick",

@@ -117,7 +117,7 @@ def _shipped_order(names):
 def check(results=None) -> str:
     """From docs/check/NAME.json (copied from `cosim check --out results/check`), or from
     the JSON files of an earlier `cosim check --out DIR` given as `results`."""
-    from cosim.scenario import shipped
+    from cosim.formats.scenario import shipped
     docs = []
     for name in _shipped_order(shipped()):
         if results:
@@ -134,7 +134,7 @@ def run_output() -> str:
     """What `cosim run rigid-30s` prints, for the rigid-30s run of docs/check/ (the
     scenario's bounds from its shipped file)."""
     from cosim.cli import headline, run_table
-    from cosim.scenario import resolve
+    from cosim.formats.scenario import resolve
     doc = load("docs/check/rigid-30s.json")
     return ("```\n" + headline(doc) + "\n" + run_table(resolve(doc["scenario"]), doc["metrics"])
             + "\n```\n")
@@ -365,7 +365,7 @@ def coupling_stiffness_reading() -> str:
     against the bounds."""
     import math
 
-    from cosim.fidelity import POSITION_BOUND  # the rows carry only the force's bound
+    from cosim.reference.fidelity import POSITION_BOUND  # the rows carry only the force's bound
     doc = load("docs/studies/coupling-stiffness.json")
     rows = [r for r in doc["rows"] if r["status"] != "error"]
     m = [r["metrics"] for r in rows]

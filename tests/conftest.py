@@ -12,13 +12,13 @@ from pathlib import Path
 
 import pytest
 
-from cosim.build import BuildError, available, build_fmu
+from cosim.builders.pyfmu import BuildError, available, build_fmu
 
 # Never unload an FMU's shared library in the test process (FMPy's freeInstance and
 # simulate_fmu call dlclose). A PythonFMU binary leaves objects in the interpreter (its
 # imported modules, their references into the library) that outlive the instance; unloading
 # the code they point to corrupts the process later, typically at interpreter exit, which
-# would turn a green test run into a crashed one (cosim/fmi.py does the same for the master).
+# would turn a green test run into a crashed one (cosim/engine/fmi.py does the same for the master).
 import fmpy.fmi1 as _fmpy_fmi1  # noqa: E402
 
 _fmpy_fmi1._FMU.freeLibrary = lambda self: None

@@ -1,4 +1,4 @@
-"""cosim/build.py: vendoring under unique names, the model-description post-pass, and what
+"""cosim/builders/pyfmu.py: vendoring under unique names, the model-description post-pass, and what
 pythonfmu's C side makes of SlaveBase's error handling and state hooks (fixture FMUs)."""
 import math
 import os
@@ -10,7 +10,7 @@ from xml.etree import ElementTree as ET
 import pytest
 from fmpy.validation import validate_fmu
 
-from cosim.build import (FMUS_DIR, BuildError, build_fmu, complete_model_description,
+from cosim.builders.pyfmu import (FMUS_DIR, BuildError, build_fmu, complete_model_description,
                          is_stale, stage, unit_base)
 from fmus.common.fmi import SlaveBase
 

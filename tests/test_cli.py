@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from cosim import cli
-from cosim.results import read_csv
+from cosim.results.files import read_csv
 from fixtures.master.standins import build_standins, scenario_file, scenario_text
 
 pytestmark = pytest.mark.fmu

@@ -8,8 +8,8 @@ import json
 import pytest
 
 from cosim import cli
-from cosim.build import SLAVES, available
-from cosim.scenario import shipped
+from cosim.builders.pyfmu import SLAVES, available
+from cosim.formats.scenario import shipped
 
 _missing = [f"fmus/{SLAVES[n]}" for n in SLAVES if n not in available()]
 pytestmark = [pytest.mark.slow, pytest.mark.fmu, pytest.mark.skipif(

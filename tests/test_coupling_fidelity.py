@@ -2,7 +2,7 @@
 
 Bounds (issue 6): max_force_difference < 1 % of the run's peak desired force and
 max_position_difference < 0.05 mm, over the scenario's error window (which leaves out the
-start-up transient), exact sensors in both runs (cosim/fidelity.py: with quantised encoders
+start-up transient), exact sensors in both runs (cosim/reference/fidelity.py: with quantised encoders
 two references that differ only in solver tolerance drift apart by as much).
 
 Shortened runs, said so here and where they are cut: the reference costs 2-10 s per
@@ -23,10 +23,10 @@ import dataclasses
 import numpy as np
 import pytest
 
-from cosim import fidelity as F
-from cosim import scenario as S
-from cosim.master import run_system
-from cosim.system import build_system
+from cosim.reference import fidelity as F
+from cosim.formats import scenario as S
+from cosim.engine.master import run_system
+from cosim.engine.system import build_system
 
 pytestmark = pytest.mark.fmu
 

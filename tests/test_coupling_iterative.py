@@ -1,5 +1,5 @@
 """Iterative coupling (issue 6): each communication step repeated with FMU state rollback
-(fmi2GetFMUstate / fmi2SetFMUstate) until the exchanged values converge, cosim.master.Iterative.
+(fmi2GetFMUstate / fmi2SetFMUstate) until the exchanged values converge, cosim.engine.master.Iterative.
 
 It repeats the plant <-> environment loop only (the environment's outputs depend directly on
 the plant's tip); the sampled controller is stepped once per step, so it stays causal; the
@@ -15,10 +15,10 @@ import dataclasses
 import numpy as np
 import pytest
 
-from cosim import fidelity as F
-from cosim import scenario as S
-from cosim.master import Iterative, run_system
-from cosim.system import build_system
+from cosim.reference import fidelity as F
+from cosim.formats import scenario as S
+from cosim.engine.master import Iterative, run_system
+from cosim.engine.system import build_system
 
 pytestmark = pytest.mark.fmu
 

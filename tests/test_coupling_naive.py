@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 
 from cosim import cli
-from cosim.scenario import SCENARIO_DIR, shipped
+from cosim.formats.scenario import SCENARIO_DIR, shipped
 from fmus.common.fmi import ModelError
 from fmus.environment import contact as ct
 from fmus.plant.integrator import ContactLaw

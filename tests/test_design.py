@@ -13,10 +13,10 @@ import pytest
 from cosim.cli import design as design_cli
 from fmus.common import kinematics as kin
 from fmus.common.geometry import DEFAULT_GEOMETRY_FILE, Geometry, Task
-from fmus.design import parameter_file
-from fmus.design.gii import (DesignError, Limits, Region, as_params, batch, evaluate,
+from cosim.design import parameter_file
+from cosim.design.gii import (DesignError, Limits, Region, as_params, batch, evaluate,
                              full_wrench_force_gii, indices)
-from fmus.design.optimise import Bounds, Settings, optimise, random_geometries, scores
+from cosim.design.optimise import Bounds, Settings, optimise, random_geometries, scores
 
 SHIPPED = Geometry.default()
 SETTINGS = Settings.default()
@@ -111,7 +111,7 @@ def test_force_index_is_the_minimum_norm_torque_for_a_point_contact_force():
 
 
 def test_full_wrench_force_index_would_repeat_the_kinematic_one():
-    # duality: why the force index is taken for the point-contact force (see fmus.design.gii)
+    # duality: why the force index is taken for the point-contact force (see cosim.design.gii)
     e = evaluate(SHIPPED, REGION)
     assert full_wrench_force_gii(SHIPPED, REGION) == pytest.approx(e.kinematic, rel=1e-10)
     assert abs(e.force - e.kinematic) > 0.05

@@ -9,7 +9,7 @@ import pytest
 from fmpy import read_model_description, simulate_fmu
 from fmpy.validation import validate_fmu
 
-from cosim.build import SLAVES
+from cosim.builders.pyfmu import SLAVES
 from fmus.common.ports import MODEL_KIND, ports_for
 
 pytestmark = pytest.mark.fmu

@@ -1,6 +1,6 @@
 """Property-based fuzzing (hypothesis), held to a time budget (about a minute in all):
 
-- scenario TOML generated from the scenario schema (cosim/scenario.py), then mutated: wrong
+- scenario TOML generated from the scenario schema (cosim/formats/scenario.py), then mutated: wrong
   types, missing and unknown tables and keys, extreme and non-finite numbers, unicode names,
   truncated text. Parsing gives a Scenario or a ScenarioError, nothing else; a run through
   ``cosim.cli.main`` (stand-in FMUs, a 10 ms stop) ends with exit status 0, 1 or 2;
@@ -19,7 +19,7 @@ from hypothesis import strategies as st
 from pythonfmu.enums import Fmi2Status
 
 from cosim import cli
-from cosim import scenario as S
+from cosim.formats import scenario as S
 from fmus.controller.fpm_controller_slave import HybridController
 from fmus.environment.fpm_deformable_env_slave import DeformableEnvironment
 from fmus.environment.fpm_nonuniform_env_slave import NonuniformEnvironment

@@ -18,11 +18,11 @@ import numpy as np
 import pytest
 
 from cosim import cli
-from cosim.build import SLAVES
-from cosim.master import run_system
-from cosim.results import read_csv
-from cosim.scenario import load, resolve, shipped
-from cosim.system import build_system
+from cosim.builders.pyfmu import SLAVES
+from cosim.engine.master import run_system
+from cosim.results.files import read_csv
+from cosim.formats.scenario import load, resolve, shipped
+from cosim.engine.system import build_system
 from fixtures.master.standins import build_standins, scenario_text
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -178,7 +178,7 @@ def test_the_readme_libcosim_example_reproduces_rigid_30s(fmu_dir, jacobi_checks
 # ---------------------------------------------------------------------------- fidelity
 @pytest.mark.parametrize("k", [1e2, 1e3, 1e4, 1e5, 1e6])
 def test_jacobi_is_stable_on_rigid_30s_at_every_stiffness_nothing_tuned(fmu_dir, k):
-    from cosim import metrics as M
+    from cosim.results import metrics as M
     sc = resolve("rigid-30s").with_simulation(algorithm="jacobi").with_parameters(
         {"environment.k_contact": k})
     result = run_system(build_system(sc, fmu_dir=fmu_dir))
@@ -197,7 +197,7 @@ def test_jacobi_agrees_with_the_reference_sampled_as_jacobi(fmu_dir, name, stop)
     deformable body through the return over the end of its slit."""
     import dataclasses
 
-    from cosim import fidelity as F
+    from cosim.reference import fidelity as F
     sc = resolve(name).with_simulation(stop=stop, algorithm="jacobi")
     sc = dataclasses.replace(sc, metrics=dataclasses.replace(sc.metrics, window=(1.0, stop)))
     c = F.compare(sc, fmu_dir=fmu_dir)

@@ -4,11 +4,11 @@ import math
 import numpy as np
 import pytest
 
-from cosim import scenario as S
-from cosim.fmi import FmuError
-from cosim.master import Master, Observer, run_system
-from cosim.metrics import check_expectations, compute
-from cosim.system import build_system
+from cosim.formats import scenario as S
+from cosim.engine.fmi import FmuError
+from cosim.engine.master import Master, Observer, run_system
+from cosim.results.metrics import check_expectations, compute
+from cosim.engine.system import build_system
 from fixtures.master.standins import build_standins, scenario_file, scenario_text
 
 pytestmark = pytest.mark.fmu
@@ -182,7 +182,7 @@ def test_constant_inputs_replace_their_connection(fmus, tmp_path):
 def test_progress_bar_counts_simulated_seconds(fmus, tmp_path):
     import io
 
-    from cosim.master import Progress
+    from cosim.engine.master import Progress
     f = tmp_path / "p.toml"
     f.write_text(scenario_text(fmus, stop=0.2, record=["plant.tip_x"]))
     m = Master(build_system(S.load(f)))

@@ -2,9 +2,9 @@
 (stand-in FMUs with the port contract's names and units)."""
 import pytest
 
-from cosim import scenario as S
-from cosim.scenario import ScenarioError
-from cosim.system import build_system, stepping_order
+from cosim.formats import scenario as S
+from cosim.formats.scenario import ScenarioError
+from cosim.engine.system import build_system, stepping_order
 from fixtures.master.standins import build_standins, scenario_text
 
 pytestmark = pytest.mark.fmu
@@ -119,7 +119,7 @@ def test_all_problems_are_collected(fmus, tmp_path):
 def test_project_fmus_come_from_the_builder_or_a_folder(fmus, tmp_path):
     import shutil
 
-    from cosim.build import BuildError
+    from cosim.builders.pyfmu import BuildError
     text = scenario_text(fmus).replace(f'"{fmus["StandInWall"]}"', '"RigidEnvironment"')
     f = tmp_path / "p.toml"
     f.write_text(text)
@@ -150,13 +150,13 @@ def test_project_fmus_come_from_the_builder_or_a_folder(fmus, tmp_path):
 
 
 def test_the_real_fmus_are_wired_by_the_contract_alone(built_fmus):
-    from cosim.build import SLAVES
+    from cosim.builders.pyfmu import SLAVES
     from fmus.common.ports import port_names
     paths = {n: built_fmus.path(n) for n in SLAVES}  # skips while a slave script is missing
     fmu_dir = paths["FlexibleManipulator"].parent
     for env in ("rigid", "deformable", "nonuniform"):
         sc = S.resolve("rigid-30s")
-        from cosim.system import ENVIRONMENTS
+        from cosim.engine.system import ENVIRONMENTS
         sc = sc.with_fmu("environment", ENVIRONMENTS[env])
         system = build_system(sc, fmu_dir=fmu_dir)
         assert system.order == ["plant", "controller", "environment"]

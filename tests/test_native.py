@@ -1,12 +1,12 @@
 """fmus/common/native.py: C hot paths through ctypes (cache, prebuilt libraries, fallback) and
-the FMU build's precompile step (cosim/build.py stage)."""
+the FMU build's precompile step (cosim/builders/pyfmu.py stage)."""
 import ctypes
 import shutil
 from pathlib import Path
 
 import pytest
 
-from cosim.build import FMUS_DIR, precompile_native, stage
+from cosim.builders.pyfmu import FMUS_DIR, precompile_native, stage
 from fmus.common import native
 
 SRC = "double twice(double x) { return 2.0 * x; }\n"

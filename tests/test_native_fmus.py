@@ -25,7 +25,7 @@ from xml.etree import ElementTree as ET
 import numpy as np
 import pytest
 
-from cosim.native_build import NATIVE_MODELS, build_native, fmi_headers
+from cosim.builders.native import NATIVE_MODELS, build_native, fmi_headers
 
 pytestmark = pytest.mark.fmu
 
@@ -112,7 +112,7 @@ def test_fmpy_validate_finds_no_problem(name, native_fmus):
 
 
 def test_cli_names_an_unknown_fmu(tmp_path):
-    from cosim import native_build
+    from cosim.builders import native as native_build
     assert native_build.main(["--out", str(tmp_path), "NoSuchFMU"]) == 2
     assert set(native_build.NATIVE_MODELS) == set(native_build.pybuild.SLAVES)
 
@@ -122,9 +122,9 @@ def test_native_option_swaps_in_the_native_builds(built_fmus, tmp_path, monkeypa
     replaced by it (its scenario parameters kept), the others stay PythonFMU and are named."""
     import argparse
 
-    from cosim import build as pybuild
+    from cosim.builders import pyfmu as pybuild
     from cosim import cli
-    from cosim.scenario import ScenarioError
+    from cosim.formats.scenario import ScenarioError
     monkeypatch.chdir(tmp_path)
     monkeypatch.setattr(pybuild, "ensure_built",
                         lambda names: {n: built_fmus.path(n) for n in names})
@@ -774,9 +774,9 @@ def test_fmpy_compiles_the_sources_to_the_same_model(native_fmus, tmp_path):
     deformable-15s (contact, cutting) to the same records as the shipped binaries."""
     from fmpy.build import build_platform_binary
 
-    from cosim import scenario
-    from cosim.master import run_system
-    from cosim.system import build_system
+    from cosim.formats import scenario
+    from cosim.engine.master import run_system
+    from cosim.engine.system import build_system
     rebuilt = tmp_path / "rebuilt"
     rebuilt.mkdir()
     for name in ("FlexibleManipulator", "HybridController", "DeformableEnvironment"):
@@ -804,9 +804,9 @@ def test_fmpy_compiles_the_sources_to_the_same_model(native_fmus, tmp_path):
 _RUN_SCENARIOS = r"""
 import json, os, sys
 import numpy as np
-from cosim import scenario
-from cosim.master import run_system
-from cosim.system import build_system
+from cosim.formats import scenario
+from cosim.engine.master import run_system
+from cosim.engine.system import build_system
 out = {}
 for name in sys.argv[3].split(","):
     for label, d in (("pythonfmu", sys.argv[1]), ("native", sys.argv[2])):
@@ -826,7 +826,7 @@ def scenario_runs(native_fmus, built_fmus, tmp_path_factory):
     """Every shipped scenario at full length, with the PythonFMU set and with the native
     set (one process for all runs).
     Returns (scenario names, run info, folder of the records)."""
-    from cosim import scenario
+    from cosim.formats import scenario
     out = tmp_path_factory.mktemp("scenario_runs")
     mixed = out / "mixed"
     mixed.mkdir()

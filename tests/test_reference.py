@@ -1,4 +1,4 @@
-"""The monolithic reference (cosim/reference.py, issue 6), without built FMUs.
+"""The monolithic reference (cosim/reference/model.py, issue 6), without built FMUs.
 
 Its right-hand side is the plant's continuous model with the environment's exact law; its
 Jacobian captures the stiff parts; its outputs are the plant FMU's output code applied to the
@@ -11,8 +11,8 @@ import dataclasses
 import numpy as np
 import pytest
 
-from cosim import scenario as S
-from cosim.reference import Reference, ReferenceError, SolverOptions, run_reference
+from cosim.formats import scenario as S
+from cosim.reference.model import Reference, ReferenceError, SolverOptions, run_reference
 from fmus.environment import contact as ct
 from fmus.plant import dynamics as dyn
 from fmus.plant.fpm_plant_slave import FlexibleManipulator

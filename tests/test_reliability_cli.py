@@ -14,10 +14,10 @@ import numpy as np
 import pytest
 
 from cosim import cli
-from cosim import scenario as S
-from cosim.master import Master
-from cosim.results import read_csv
-from cosim.system import build_system
+from cosim.formats import scenario as S
+from cosim.engine.master import Master
+from cosim.results.files import read_csv
+from cosim.engine.system import build_system
 from fixtures.master.standins import build_standins, scenario_file, scenario_text
 
 pytestmark = pytest.mark.fmu
@@ -185,7 +185,7 @@ def test_ctrl_c_is_an_interruption_not_an_fmu_failure_and_keeps_the_results(fmus
 
 # ---------------------------------------------------------------- case 7: two builds at once
 def test_two_builders_of_one_fmu_do_not_collide(tmp_path):
-    from cosim.build import _rewrite_zip
+    from cosim.builders.pyfmu import _rewrite_zip
     raw = tmp_path / "raw.fmu"
     with zipfile.ZipFile(raw, "w") as z:
         z.writestr("binaries/x.so", os.urandom(200_000))

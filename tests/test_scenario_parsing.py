@@ -1,8 +1,8 @@
 """Scenario files: the schema, its defaults and its one-line errors (no FMU needed)."""
 import pytest
 
-from cosim import scenario as S
-from cosim.scenario import ScenarioError
+from cosim.formats import scenario as S
+from cosim.formats.scenario import ScenarioError
 
 MINIMAL = """
 [fmus.plant]

@@ -20,11 +20,11 @@ from xml.etree import ElementTree as ET
 
 import pytest
 
-import cosim.system  # noqa: F401 - imported by collection, see above
+import cosim.engine.system  # noqa: F401 - imported by collection, see above
 import cosim.testing.pytest_plugin  # noqa: F401
 from cosim import cli
-from cosim.build import SLAVES
-from cosim.scenario import SCENARIO_DIR, shipped
+from cosim.builders.pyfmu import SLAVES
+from cosim.formats.scenario import SCENARIO_DIR, shipped
 
 pytest_plugins = ["pytester"]
 
@@ -174,7 +174,7 @@ def test_cosim_stop_is_a_smoke_pass_on_the_bounds_a_part_of_the_run_keeps(pytest
 
 
 def test_a_shortened_run_keeps_the_bounds_a_part_of_the_run_must_keep():
-    from cosim.scenario import Bound, load
+    from cosim.formats.scenario import Bound, load
     from cosim.testing import shortened
     full = load(SCENARIO_DIR / "rigid-30s.toml")
     sc, dropped = shortened(full, 1.5)

@@ -1,7 +1,7 @@
 """The whole system as one SSP 1.0 archive (issue 13): `cosim export`, the archive against the
 official SSP 1.0 schemas, the archive read back into the TOML's Scenario and run bit for bit
 equal, bad archives as one-line errors with exit status 2, and the archive run unchanged in
-libcosim and FMPy (each in a fresh interpreter, cosim.ssp.foreign) against cosim's master."""
+libcosim and FMPy (each in a fresh interpreter, cosim.interop.ssp_tools) against cosim's master."""
 from __future__ import annotations
 
 import dataclasses
@@ -15,9 +15,9 @@ import numpy as np
 import pytest
 
 from cosim import cli
-from cosim import scenario as scenario_mod
-from cosim.ssp import NS, SCENARIO_ENTRY, SSD_NAME, SspError, read
-from cosim.ssp.toml_text import dumps, scenario_doc
+from cosim.formats import scenario as scenario_mod
+from cosim.formats.ssp import NS, SCENARIO_ENTRY, SSD_NAME, SspError, read
+from cosim.formats.ssp.toml_text import dumps, scenario_doc
 
 SCHEMA_DIR = Path(__import__("fmpy.ssp", fromlist=["x"]).__file__).with_name("schema")
 
@@ -101,7 +101,7 @@ def test_every_export_validates_against_the_ssp_1_0_schemas(name, fmu_dir, tmp_p
 
 @pytest.mark.fmu
 def test_the_archive_holds_the_fmus_every_connection_typed_connectors_and_units(rigid, fmu_dir):
-    from cosim.system import build_system
+    from cosim.engine.system import build_system
     sc = scenario_mod.resolve("rigid-30s")
     system = build_system(sc, fmu_dir=fmu_dir)
     z = zipfile.ZipFile(rigid)
@@ -143,13 +143,13 @@ def test_the_archive_holds_the_fmus_every_connection_typed_connectors_and_units(
 
 @pytest.mark.fmu
 def test_reading_the_archive_gives_the_scenario_of_the_toml(fmu_dir, tmp_path):
-    from cosim.system import build_system
+    from cosim.engine.system import build_system
     sc = scenario_mod.resolve("rigid-30s").with_parameters(
         {"plant.n_s": 3, "controller.kp_f": 0.25})
     sc = dataclasses.replace(sc, instances=tuple(
         dataclasses.replace(i, inputs=(("cutting_force", 0.125),)) if i.name == "plant" else i
         for i in sc.instances))
-    from cosim.ssp import export
+    from cosim.formats.ssp import export
     back = read(export(sc, tmp_path, fmu_dir=fmu_dir))
     for f in ("name", "description", "simulation", "record", "metrics", "expect", "paper"):
         assert getattr(back, f) == getattr(sc, f), f
@@ -166,7 +166,7 @@ def test_reading_the_archive_gives_the_scenario_of_the_toml(fmu_dir, tmp_path):
 
 @pytest.mark.fmu
 def test_an_edited_ssd_runs_as_it_is_written(rigid, tmp_path):
-    from cosim.system import build_system
+    from cosim.engine.system import build_system
     # one connection by name removed: the input stays unconnected, not connected again
     cut = _variant(rigid, tmp_path / "cut.ssp", ssd=lambda t: re.sub(
         r'\s*<ssd:Connection startElement="environment" startConnector="damping"[^>]*/>', "", t))
@@ -305,8 +305,8 @@ SETS = ("plant.n_s=4", "environment.k_contact=50000.0", "controller.kp_f=0.8")
 def short_runs(fmu_dir, tmp_path_factory):
     """rigid-30s under Jacobi to 0.03 s, with SETS: exported, then run by cosim from the
     TOML (with and without SETS) and by libcosim and FMPy from the archive, each in a fresh
-    process (cosim.ssp.foreign)."""
-    from cosim.ssp.foreign import run_in_subprocess
+    process (cosim.interop.ssp_tools)."""
+    from cosim.interop.ssp_tools import run_in_subprocess
     out = tmp_path_factory.mktemp("short")
     args = ["rigid-30s", "--algorithm", "jacobi", "--stop", "0.03"]
     for a in SETS:
@@ -324,7 +324,7 @@ def short_runs(fmu_dir, tmp_path_factory):
 
 @pytest.mark.fmu
 def test_libcosim_runs_the_archive_unchanged_as_cosim_jacobi_does(short_runs):
-    from cosim.ssp.foreign import max_difference
+    from cosim.interop.ssp_tools import max_difference
     lc, cs = short_runs["libcosim"], short_runs["cosim"]
     assert bool(lc["_completed"]) and bool(cs["_completed"]), (lc["_error"], cs["_error"])
     assert len(lc["time"]) == len(cs["time"]) == 15
@@ -352,7 +352,7 @@ def test_fmpy_runs_the_archive_with_its_parameter_set_passed_explicitly(short_ru
 def full_runs(fmu_dir, tmp_path_factory):
     """The exported rigid-30s under Jacobi, 30 s, in libcosim and FMPy, and cosim's
     `run rigid-30s --algorithm jacobi` from the TOML, each in a fresh process."""
-    from cosim.ssp.foreign import run_in_subprocess
+    from cosim.interop.ssp_tools import run_in_subprocess
     out = tmp_path_factory.mktemp("full")
     _export(fmu_dir, out, "rigid-30s", "--algorithm", "jacobi")
     ssp = out / "rigid-30s.ssp"
@@ -366,8 +366,8 @@ def full_runs(fmu_dir, tmp_path_factory):
 @pytest.mark.fmu
 @pytest.mark.parametrize("tool", ["libcosim", "fmpy"])
 def test_the_other_tools_run_rigid_30s_within_its_bounds(full_runs, tool):
-    from cosim import metrics
-    from cosim.ssp.foreign import as_result, max_difference
+    from cosim.results import metrics
+    from cosim.interop.ssp_tools import as_result, max_difference
     sc = read(full_runs["archive"])
     cols, ref = full_runs[tool], full_runs["cosim"]
     assert bool(cols["_completed"]), cols["_error"]

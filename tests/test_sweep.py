@@ -19,8 +19,8 @@ import numpy as np
 import pytest
 
 from cosim import cli
-from cosim.sweep import study as S
-from cosim.sweep.study import StudyError
+from cosim.studies import study as S
+from cosim.studies.study import StudyError
 
 BASE = '''name = "{name}"
 scenario = "rigid-30s"
@@ -136,7 +136,7 @@ def test_bad_metric_and_scenario_and_cli_exit_status_2(tmp_path, capsys):
 # ---------------------------------------------------------------------------- on Dask
 @pytest.fixture(scope="module")
 def client():
-    from cosim.sweep.driver import local_client
+    from cosim.studies.driver import local_client
     c = local_client(2)
     yield c
     cluster = c.cluster
@@ -211,8 +211,8 @@ def test_local_study_rows_statuses_failures_kept_apart_and_resume(built_fmus, tm
 
 @pytest.mark.fmu
 def test_interrupted_study_keeps_finished_rows_and_resumes(built_fmus, client, tmp_path):
-    from cosim.sweep.driver import run_study
-    from cosim.sweep.point import cached_fmus
+    from cosim.studies.driver import run_study
+    from cosim.studies.point import cached_fmus
     fmus = built_fmus.path("FlexibleManipulator").parent
     f = _write(tmp_path, "ctrlc", '''
 [parameters]
@@ -246,7 +246,7 @@ def test_interrupted_study_keeps_finished_rows_and_resumes(built_fmus, client, t
 
 @pytest.mark.fmu
 def test_seeded_sampled_study_reproduces_on_the_workers(built_fmus, client, tmp_path):
-    from cosim.sweep.driver import run_study
+    from cosim.studies.driver import run_study
     fmus = built_fmus.path("FlexibleManipulator").parent
     head = BASE.replace('"t_end"]', '"t_end", "max:environment.force_normal", '
                         '"min:controller.cond23"]')
@@ -345,7 +345,7 @@ def test_study_on_an_external_scheduler_and_workers_in_other_folders(built_fmus,
 @pytest.mark.fmu
 def test_compare_mode_points_run_the_monolithic_reference_on_the_workers(built_fmus, client,
                                                                         tmp_path):
-    from cosim.sweep.driver import run_study
+    from cosim.studies.driver import run_study
     fmus = built_fmus.path("FlexibleManipulator").parent
     head = '''name = "cmp"
 scenario = "rigid-30s"

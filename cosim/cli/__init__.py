@@ -1,8 +1,8 @@
 """The ``cosim`` command: build, run, check, list, bench.
 
-Only argument parsing and printing live here; the work is in cosim.scenario (files),
-cosim.system (checks), cosim.master (stepping), cosim.metrics (scores), cosim.results and
-cosim.plots (files). A problem with the inputs (scenario, FMU, variable, unit, parameter)
+Only argument parsing and printing live here; the work is in cosim.formats.scenario (files),
+cosim.engine.system (checks), cosim.engine.master (stepping), cosim.results.metrics (scores), cosim.results.files and
+cosim.results.plots (files). A problem with the inputs (scenario, FMU, variable, unit, parameter)
 is one line on stderr naming the file and the variable, exit status 2, no traceback; a run
 that fails (an FMU error, a non-finite output) writes what it has, shows the FMU's message
 and exits 1; `cosim check` exits 1 when a bound of [expect] fails.
@@ -17,10 +17,10 @@ import time
 from pathlib import Path
 from typing import List, Optional, Sequence
 
-from .. import scenario as scenario_mod
-from ..fmi import FmuError
-from ..results import OutDirError
-from ..scenario import ScenarioError
+from cosim.formats import scenario as scenario_mod
+from cosim.engine.fmi import FmuError
+from cosim.results.files import OutDirError
+from cosim.formats.scenario import ScenarioError
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
 EXIT_INTERRUPTED = 130  # 128 + SIGINT, as a shell reports Ctrl-C
@@ -51,11 +51,11 @@ def _load(args, name: str):
 
 
 def _native(sc, fmu_dir):
-    """--native: the project FMUs that have a native build swapped in (cosim.native_build),
+    """--native: the project FMUs that have a native build swapped in (cosim.builders.native),
     the others named on stderr. Raise ScenarioError."""
     if fmu_dir:
         raise ScenarioError("--native and --fmus DIR both choose the FMUs: give one")
-    from ..native_build import use_native
+    from cosim.builders.native import use_native
     try:
         sc, python = use_native(sc)
     except _build_error() as exc:
@@ -75,7 +75,7 @@ def vary(sc, *, environment=None, sets=(), assignments=None, stop=None, algorith
     stop clips the error window to it. Raise ScenarioError."""
     env = environment
     if env:
-        from ..system import ENVIRONMENTS
+        from cosim.engine.system import ENVIRONMENTS
         if env in ENVIRONMENTS:
             sc = sc.with_fmu("environment", ENVIRONMENTS[env], f"--environment {env}")
         elif env.endswith(".fmu") or "/" in env:
@@ -117,10 +117,10 @@ def execute(sc, out: Optional[Path], *, plot=True, progress=True, profile=False,
     already). Returns (result, metrics, failed, paths). The results folder is checked
     before the run; the record is streamed to NAME.csv as the run goes; a file that cannot
     be written at the end goes to a fallback folder instead, named in result.notes."""
-    from .. import metrics as metrics_mod
-    from ..master import run_system
-    from ..results import check_out_dir, fallback_dir, write_csv, write_json
-    from ..system import build_system
+    from cosim.results import metrics as metrics_mod
+    from cosim.engine.master import run_system
+    from cosim.results.files import check_out_dir, fallback_dir, write_csv, write_json
+    from cosim.engine.system import build_system
 
     if system is None:
         system = build_system(sc, fmu_dir=Path(fmu_dir) if fmu_dir else None)
@@ -157,7 +157,7 @@ def execute(sc, out: Optional[Path], *, plot=True, progress=True, profile=False,
         paths.append(write(lambda p: write_csv(result, p), csv.name, result.record_error))
     paths.append(write(lambda p: write_json(result, m, p, failed), f"{sc.name}.json"))
     if plot:
-        from ..plots import plot_run
+        from cosim.results.plots import plot_run
         paths.append(write(lambda p: plot_run(result, p, m), f"{sc.name}.png"))
     return result, m, failed, paths
 
@@ -178,7 +178,7 @@ def _table(result, m) -> str:
 
 def run_table(sc, m) -> str:
     """The run's errors beside the paper's and the scenario's bounds (`m`: its metrics)."""
-    from ..metrics import UNITS
+    from cosim.results.metrics import UNITS
     paper = sc.paper_dict
     bounds = {b.metric: b for b in sc.expect.bounds}
     rows = [("", "this run", "paper", "expected")]
@@ -231,9 +231,9 @@ def headline(doc) -> str:
 
 # ---------------------------------------------------------------------------- commands
 def cmd_build(args) -> int:
-    from .. import build
+    from cosim.builders import pyfmu as build
     if args.native:
-        from .. import native_build
+        from cosim.builders import native as native_build
         argv = list(args.names) + (["--force"] if args.force else []) + (["--out", args.out] if args.out else [])
         return native_build.main(argv)
     argv = list(args.names) + (["--force"] if args.force else []) + (["--out", args.out] if args.out else [])
@@ -264,7 +264,7 @@ def cmd_run(args) -> int:
 
 
 def cmd_check(args) -> int:
-    from .. import testing
+    from cosim import testing
     files = args.scenarios or [str(p) for p in scenario_mod.shipped().values()]
     out = Path(args.out)
     status = EXIT_OK
@@ -290,7 +290,7 @@ def cmd_check(args) -> int:
     n = len(files)
     print(f"{n} scenario{'s' * (n != 1)} checked; results in {out}")
     if args.junit:
-        from ..testing import junit
+        from cosim.testing import junit
         try:
             print(f"JUnit report: {junit.write(outcomes, args.junit)}")
         except OSError as exc:
@@ -312,7 +312,7 @@ def _slave_description(script: Path) -> str:
 
 
 def cmd_list(args) -> int:
-    from .. import build
+    from cosim.builders import pyfmu as build
     print("scenarios:")
     for name, path in scenario_mod.shipped().items():
         try:
@@ -322,7 +322,7 @@ def cmd_list(args) -> int:
         except ScenarioError as exc:
             print(f"  {name:18s} (invalid: {_one_line(exc)})")
     try:
-        from ..sweep import study as study_mod
+        from cosim.studies import study as study_mod
         studies = study_mod.shipped()
     except ImportError:   # cosim sweep needs dask; the rest does not
         studies = {}
@@ -348,7 +348,7 @@ def cmd_list(args) -> int:
 
 
 def bench_report(doc) -> str:
-    """What `cosim bench` prints, from the run's JSON document (cosim.results.summary of a
+    """What `cosim bench` prints, from the run's JSON document (cosim.results.files.summary of a
     profiled run): benchmarks/bench_master.py and the README use the same lines."""
     sim, m, p = doc["simulation"], doc["metrics"], doc["profile"]
     rtf = m.get("real_time_factor")
@@ -368,7 +368,7 @@ def bench_report(doc) -> str:
 
 
 def cmd_bench(args) -> int:
-    from ..results import summary
+    from cosim.results.files import summary
     sc = _load(args, args.scenario)
     result, m, _, paths = execute(sc, Path(args.out) if args.out else None, plot=False,
                                   progress=False, profile=True, fmu_dir=args.fmu_dir)
@@ -382,7 +382,7 @@ def cmd_bench(args) -> int:
 
 def _build_error():
     try:
-        from ..build import BuildError
+        from cosim.builders.pyfmu import BuildError
         return BuildError
     except Exception:  # noqa: BLE001
         class _Never(Exception):
@@ -401,7 +401,7 @@ def _scenario_options(p, out_default=DEFAULT_OUT):
                    help="master algorithm instead of the scenario's")
     p.add_argument("--coupling", metavar="NAME",
                    help="coupling scheme instead of the scenario's: local-impedance, iterative "
-                        "(or one registered by cosim.master.register_coupling)")
+                        "(or one registered by cosim.engine.master.register_coupling)")
     p.add_argument("--out", "-o", default=out_default, metavar="DIR",
                    help="results folder (default: %(default)s)")
     p.add_argument("--fmus", metavar="DIR", dest="fmu_dir",
@@ -420,14 +420,14 @@ def parser() -> argparse.ArgumentParser:
     sub = ap.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     sub.required = True
 
-    from ..build import DEFAULT_OUT as FMU_OUT
+    from cosim.builders.pyfmu import DEFAULT_OUT as FMU_OUT
     p = sub.add_parser("build", help=f"build the FMUs into {FMU_OUT}")
     p.add_argument("names", nargs="*", help="model identifiers (default: all)")
     p.add_argument("--force", action="store_true", help="rebuild even when up to date")
     p.add_argument("--out", default=None, help=f"output folder (default: {FMU_OUT}, with "
                    "--native build/fmus-native/)")
     p.add_argument("--native", action="store_true", help="build plain C FMUs that need no "
-                   "Python at run time (cosim/native_build.py)")
+                   "Python at run time (cosim/builders/native.py)")
     p.set_defaults(func=cmd_build)
 
     p = sub.add_parser("run", help="run a scenario, write DIR/NAME.csv, .json, .png")

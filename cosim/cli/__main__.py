@@ -1,6 +1,6 @@
 """``python -m cosim.cli``: the ``cosim`` command."""
 import sys
 
-from . import main
+from cosim.cli import main
 
 sys.exit(main())

@@ -5,11 +5,11 @@
                   [--method LSODA] [--rtol 1e-6] [--atol 1e-9] [--no-plot] [--quiet]
 
 Runs the scenario as the co-simulation of its FMUs and as one simulation of the same model
-code (cosim.reference), and writes DIR/NAME.compare.json (max_force_difference [N],
+code (cosim.reference.model), and writes DIR/NAME.compare.json (max_force_difference [N],
 max_position_difference [m], max_deflection_difference [rad] over the scenario's error
 window, the same over the whole run, the bounds and the run facts) and DIR/NAME.compare.png
 (both runs and their difference). The sensors are exact in both runs unless --quantised
-(see cosim.fidelity for why). Exit status: 0 within the bounds, 1 outside them or a run
+(see cosim.reference.fidelity for why). Exit status: 0 within the bounds, 1 outside them or a run
 failed, 2 a problem with the inputs.
 """
 from __future__ import annotations
@@ -21,7 +21,7 @@ __all__ = ["add_parser", "run"]
 
 
 def add_parser(subparsers):
-    from . import _scenario_options
+    from cosim.cli import _scenario_options
     p = subparsers.add_parser(
         "compare", help="co-simulation against the monolithic reference: "
                         "DIR/NAME.compare.json and .png", description=__doc__.split("\n\n")[1])
@@ -52,9 +52,9 @@ def _n(v):
 
 
 def run(args) -> int:
-    from .. import fidelity
-    from . import EXIT_FAILED, EXIT_OK, EXIT_USAGE, _load
-    from ..reference import SolverOptions
+    from cosim.reference import fidelity
+    from cosim.cli import EXIT_FAILED, EXIT_OK, EXIT_USAGE, _load
+    from cosim.reference.model import SolverOptions
     try:
         options = SolverOptions(args.method, args.rtol, args.atol)
     except ValueError as exc:

@@ -3,7 +3,7 @@
     cosim design [--region x=X0:X1,y=Y0:Y1,zeta=Z0:Z1] [--grid NXxNYxNZ] [--out DIR]
                  [--seed N] [--quick] [--no-figure] [--figure PATH]
 
-Runs ``fmus.design.optimise`` (seeded: the same settings give the same geometry), prints the
+Runs ``cosim.design.optimise`` (seeded: the same settings give the same geometry), prints the
 geometry, its index and the worst points of the region, writes the parameter file (default:
 ``fmus/common/default_geometry.json``, the plant's and controller's defaults; with ``--out``:
 ``DIR/geometry.json``) and a figure of the conditioning over the workspace with the region
@@ -25,8 +25,8 @@ from dataclasses import replace
 from pathlib import Path
 
 from fmus.common.geometry import DEFAULT_GEOMETRY_FILE, Task
-from fmus.design.gii import PARAMS, DesignError, Region
-from fmus.design.optimise import Settings, optimise
+from cosim.design.gii import PARAMS, DesignError, Region
+from cosim.design.optimise import Settings, optimise
 
 #: The reduced settings of ``--quick`` (tests, a first look): coarse grid, small population.
 QUICK = dict(grid=(4, 3, 2), popsize=10, maxiter=120)
@@ -112,7 +112,7 @@ def run(args) -> int:
     except DesignError as e:
         print(f"cosim design: error: {e}", file=sys.stderr)
         return 2
-    from fmus.design import parameter_file
+    from cosim.design import parameter_file
     g, ev = result.geometry, result.evaluation
     print(f"GII design over {settings.region.n_x}x{settings.region.n_y}x{settings.region.n_zeta} region "
           f"poses (x_T {settings.region.x_min:.4f}..{settings.region.x_max:.4f} m, y_T "
@@ -140,7 +140,7 @@ def run(args) -> int:
     parameter_file.write(result, out_file, task, command)
     print(f"wrote {out_file}")
     if not args.no_figure:
-        from fmus.design import figure
+        from cosim.design import figure
         print(f"wrote {figure.plot(result, fig_file, task)}")
     return 0
 

@@ -17,7 +17,7 @@ __all__ = ["add_parser", "run"]
 
 
 def add_parser(subparsers):
-    from . import _scenario_options
+    from cosim.cli import _scenario_options
     p = subparsers.add_parser(
         "export", help="the whole system as one SSP 1.0 file: DIR/NAME.ssp",
         description=__doc__.split("\n\n")[1])
@@ -29,8 +29,8 @@ def add_parser(subparsers):
 
 
 def run(args) -> int:
-    from . import EXIT_OK, _load
-    from ..ssp import export
+    from cosim.cli import EXIT_OK, _load
+    from cosim.formats.ssp import export
     sc = _load(args, args.scenario)
     path = export(sc, Path(args.out), fmu_dir=args.fmu_dir)
     print(f"{sc.name}: wrote {path}")

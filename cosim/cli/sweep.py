@@ -3,7 +3,7 @@
     cosim sweep STUDY.toml|NAME [--out DIR] [--workers N | --scheduler ADDRESS] [--stop T]
                 [--fmus DIR] [--points] [--fresh] [--no-plot] [--quiet]
 
-Runs every point of the study (cosim.sweep.study) on a LocalCluster of N worker processes
+Runs every point of the study (cosim.studies.study) on a LocalCluster of N worker processes
 (default: one per core) or on the cluster of a running `dask scheduler`, and writes
 DIR/NAME.csv (one row per point, as they finish), DIR/NAME.json and DIR/NAME.png. Running
 it again resumes: points whose inputs did not change keep their rows. Ctrl-C keeps every
@@ -24,7 +24,7 @@ def add_parser(subparsers):
         "sweep", help="run a parameter study on Dask workers: DIR/NAME.csv, .json, .png",
         description=__doc__.split("\n\n")[1])
     p.add_argument("study", metavar="STUDY", help="a study file (.toml) or a shipped study "
-                   "(cosim/studies/)")
+                   "(cosim/studies/shipped/)")
     p.add_argument("--out", "-o", default="results", metavar="DIR",
                    help="results folder (default: %(default)s)")
     where = p.add_mutually_exclusive_group()
@@ -47,9 +47,9 @@ def add_parser(subparsers):
 
 
 def run(args) -> int:
-    from . import EXIT_FAILED, EXIT_OK, EXIT_USAGE
-    from ..sweep import driver
-    from ..sweep.study import StudyError, resolve
+    from cosim.cli import EXIT_FAILED, EXIT_OK, EXIT_USAGE
+    from cosim.studies import driver
+    from cosim.studies.study import StudyError, resolve
     if args.workers is not None and args.workers < 1:
         print(f"cosim sweep: error: --workers {args.workers}: expected at least 1",
               file=sys.stderr)

@@ -1,1 +1,1 @@
-"""Other masters than cosim's own, run on the same checked systems (cosim.system.System)."""
+"""Other masters than cosim's own, run on the same checked systems (cosim.engine.system.System)."""

@@ -4,9 +4,9 @@ The FMUs are the product; ``cosim`` is one importer of many. libcosim (the Open 
 Platform's co-simulation library, through its Python binding ``libcosimpy``) steps with its
 fixed-step algorithm: every FMU steps, then the outputs are carried to the inputs (Jacobi),
 in whatever order its thread pool runs them. :func:`run_libcosim` hands libcosim exactly
-what a scenario's checked :class:`cosim.system.System` holds (the FMU files, the parameters
+what a scenario's checked :class:`cosim.engine.system.System` holds (the FMU files, the parameters
 and constant inputs as initial values, every connection) and records the same variables at
-every communication point, so its :class:`cosim.master.RunResult` is scored, written and
+every communication point, so its :class:`cosim.engine.master.RunResult` is scored, written and
 compared like a ``cosim`` run. Nothing here reaches into an FMU: libcosim loads them itself.
 
 Use it from the command line (results as ``cosim run`` writes them)::
@@ -55,7 +55,7 @@ def _ns(seconds: float) -> int:
 
 
 def run_libcosim(system, progress: bool = False):
-    """Run `system` (cosim.system.System) to its stop time in libcosim; a RunResult.
+    """Run `system` (cosim.engine.system.System) to its stop time in libcosim; a RunResult.
 
     A step libcosim reports as failed ends the run with status "failed", libcosim's last
     error message and the rows up to the last completed step (as a failed ``cosim`` run)."""
@@ -64,7 +64,7 @@ def run_libcosim(system, progress: bool = False):
     from libcosimpy.CosimObserver import CosimObserver
     from libcosimpy.CosimSlave import CosimLocalSlave
 
-    from ..master import RunResult
+    from cosim.engine.master import RunResult
 
     sc = system.scenario
     sim = sc.simulation
@@ -170,11 +170,11 @@ def main(argv=None) -> int:
     import sys
     from pathlib import Path
 
-    from .. import cli
-    from .. import metrics as metrics_mod
-    from ..results import write_csv, write_json
-    from ..scenario import ScenarioError
-    from ..system import build_system
+    from cosim import cli
+    from cosim.results import metrics as metrics_mod
+    from cosim.results.files import write_csv, write_json
+    from cosim.formats.scenario import ScenarioError
+    from cosim.engine.system import build_system
 
     p = cli._Parser(prog="python -m cosim.interop.libcosim",
                     description="run a scenario in libcosim and write its results")

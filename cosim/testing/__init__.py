@@ -1,9 +1,9 @@
 """Scenario tests: a scenario file with an ``[expect]`` table is one test.
 
 :func:`check` runs one scenario and scores it against its bounds (cosim.cli.execute,
-cosim.metrics.check_expectations) into an :class:`Outcome`, which words the verdict in
+cosim.results.metrics.check_expectations) into an :class:`Outcome`, which words the verdict in
 `cosim check`'s lines. `cosim check` prints those lines and, with ``--junit FILE``, writes
-them as a JUnit XML report (:mod:`cosim.testing.junit`); the pytest plugin
+them as a JUnit XML report (:mod:`cosim.results.junit`); the pytest plugin
 (:mod:`cosim.testing.pytest_plugin`, registered through the ``pytest11`` entry point) makes
 each scenario file a test item whose failure lists the same lines.
 """
@@ -33,17 +33,17 @@ def has_expect_table(text: str) -> bool:
 def input_errors() -> tuple:
     """The exceptions that mean bad input (a scenario, an FMU, a build): reported in one
     line, never with a traceback."""
-    from .. import build
-    from ..fmi import FmuError
-    from ..results import OutDirError
-    from ..scenario import ScenarioError
+    from cosim.builders import pyfmu as build
+    from cosim.engine.fmi import FmuError
+    from cosim.results.files import OutDirError
+    from cosim.formats.scenario import ScenarioError
     return ScenarioError, FmuError, build.BuildError, OutDirError
 
 
 def one_line(exc: BaseException) -> str:
     """An input error's message in one line, as `cosim check` prints it (of a build error,
     its first line: the build's log follows it)."""
-    from ..build import BuildError
+    from cosim.builders.pyfmu import BuildError
     text = str(exc).strip()
     if isinstance(exc, BuildError):
         text = text.splitlines()[0] if text else "build failed"
@@ -58,8 +58,8 @@ def shortened(sc, stop: float):
     and are dropped. Return (scenario, the dropped bounds in words)."""
     import dataclasses
 
-    from ..cli import vary
-    from ..scenario import Bound
+    from cosim.cli import vary
+    from cosim.formats.scenario import Bound
     if stop >= sc.simulation.stop:
         return sc, []
     short = vary(sc, stop=stop)
@@ -87,10 +87,10 @@ class Outcome:
     """One scenario checked: its run, metrics and failed bounds, or the input error that
     stopped it before it ran."""
     source: str                         # the file (or shipped name) as given
-    scenario: object = None             # cosim.scenario.Scenario, once loaded
-    result: object = None               # cosim.master.RunResult, once run
+    scenario: object = None             # cosim.formats.scenario.Scenario, once loaded
+    result: object = None               # cosim.engine.master.RunResult, once run
     metrics: Dict = field(default_factory=dict)
-    failed: List[str] = field(default_factory=list)   # cosim.metrics.check_expectations
+    failed: List[str] = field(default_factory=list)   # cosim.results.metrics.check_expectations
     error: Optional[str] = None         # bad input, one line
     paths: List[Path] = field(default_factory=list)   # CSV, JSON, PNG written
     time_s: float = 0.0                 # wall time of the check: load, build, run, write
@@ -107,7 +107,7 @@ class Outcome:
         """`cosim check`'s line: verdict, name, and the run's headline."""
         if self.error is not None:
             return f"ERROR {self.source}: {self.error}"
-        from ..cli import _headline
+        from cosim.cli import _headline
         if self.scenario.expect.empty and self.result.completed:
             head = f"PASS {self.name} (no expectations)"
         else:
@@ -123,7 +123,7 @@ class Outcome:
         failed, the errors against the paper's and the bounds, warnings, the files."""
         if self.result is None:
             return self.line()
-        from ..cli import _headline, _table
+        from cosim.cli import _headline, _table
         out = [_headline(self.result)]
         if not self.result.completed:
             out.append(f"error: {self.result.error}")
@@ -139,7 +139,7 @@ def check(sc, source: Optional[str] = None, *, out: Optional[Path] = None, fmu_d
     """Run the loaded scenario `sc` and check its bounds. Bad input found on the way (a
     variable or unit the model descriptions do not have, a missing or unbuildable FMU) is
     the outcome's `error`; a failed run is a failed bound (its FMU's message in the line)."""
-    from ..cli import execute
+    from cosim.cli import execute
     t0 = time.perf_counter()
     o = Outcome(source or str(sc.source or sc.name), scenario=sc)
     try:

@@ -121,8 +121,8 @@ class _State:
         if self.fmu_dir is not None:
             return self.fmu_dir
         if self._built is None and self._build_error is None:
-            from .. import build
-            from . import one_line
+            from cosim.builders import pyfmu as build
+            from cosim.testing import one_line
             out = Path(self.config.rootpath) / "build" / "fmus"
             try:
                 with _lock(out / ".cosim-build.lock"):
@@ -191,7 +191,7 @@ def pytest_collect_file(file_path: Path, parent):
         text = file_path.read_text(encoding="utf-8")
     except (OSError, UnicodeDecodeError):
         return None
-    from . import has_expect_table
+    from cosim.testing import has_expect_table
     if not has_expect_table(text):
         return None
     return ScenarioFile.from_parent(parent, path=file_path)
@@ -201,8 +201,8 @@ class ScenarioFile(pytest.File):
     """A scenario file: one item, the scenario."""
 
     def collect(self):
-        from ..scenario import ScenarioError, load
-        from . import one_line, shortened
+        from cosim.formats.scenario import ScenarioError, load
+        from cosim.testing import one_line, shortened
         state = self.config.stash[_STATE]
         dropped = []
         try:
@@ -224,7 +224,7 @@ class ScenarioFile(pytest.File):
 def _environment(sc) -> Optional[str]:
     """The environment's short name: rigid, deformable, nonuniform, or the stem of an FMU
     file (lower case, letters, digits and _)."""
-    from ..system import ENVIRONMENTS
+    from cosim.engine.system import ENVIRONMENTS
     kinds = {v: k for k, v in ENVIRONMENTS.items()}
     insts = [i for i in sc.instances if i.name == "environment"] or \
         [i for i in sc.instances if i.fmu in kinds]
@@ -246,8 +246,8 @@ class ScenarioItem(pytest.Item):
         self._system = None
 
     def setup(self):
-        from ..system import build_system
-        from . import input_errors, one_line
+        from cosim.engine.system import build_system
+        from cosim.testing import input_errors, one_line
         state = self.config.stash[_STATE]
         own = any(not i.is_path for i in self.scenario.instances)
         fmu_dir = state.project_fmus() if own else state.fmu_dir
@@ -257,7 +257,7 @@ class ScenarioItem(pytest.Item):
             pytest.fail(one_line(exc), pytrace=False)
 
     def runtest(self):
-        from . import check
+        from cosim.testing import check
         state = self.config.stash[_STATE]
         system, self._system = self._system, None
         o = check(self.scenario, str(self.path), out=state.out, plot=state.out is not None,

@@ -131,7 +131,7 @@ class SlaveBase(Fmi2Slave):
     # it depends on directly (default: all inputs if direct_feedthrough(), else none)
     OUTPUT_DEPENDENCIES: ClassVar[Optional[Dict[str, List[str]]]] = None
     # name -> unit string, per concrete class (a fresh dict for each subclass, see
-    # __init_subclass__); written by add(), read by cosim/build.py's post-pass.
+    # __init_subclass__); written by add(), read by cosim/builders/pyfmu.py's post-pass.
     UNITS: ClassVar[Dict[str, Optional[str]]] = {}
     VARIABLES: ClassVar[Dict[str, VariableInfo]] = {}
 

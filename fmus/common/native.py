@@ -6,7 +6,7 @@ A model module keeps its C source in a ``csrc/`` folder of its package, e.g.
 this module imports nothing absolute from it). The library is found, in this order:
 
 1. a prebuilt library beside the source, ``<stem>-<key>.so`` (``.dylib``, ``.dll``), where
-   ``key`` hashes the source, the compile flags and the platform: cosim/build.py puts one
+   ``key`` hashes the source, the compile flags and the platform: cosim/builders/pyfmu.py puts one
    in every FMU (:func:`precompile`), so an FMU needs no compiler at run time, and a
    library built from an older source is never picked up;
 2. the per-user cache ``$FLEXPM_NATIVE_CACHE`` or ``~/.cache/flexpm-native/`` (XDG_CACHE_HOME

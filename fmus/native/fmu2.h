@@ -1,7 +1,7 @@
 /* The shared FMI 2.0 co-simulation layer of the native (no Python) FMUs.
  *
  * fmu2.c implements every fmi2 function once: the instance, the variable table by value
- * reference (from the generated model_config.h, which cosim/native_build.py writes from
+ * reference (from the generated model_config.h, which cosim/builders/native.py writes from
  * the PythonFMU model description and the slave's start values), the call-sequence
  * states, the logger, and the FMU state as one flat block. A model (environment.c, ...)
  * supplies the hooks below; it sees its variables as doubles in inst->v[vr] (Integer and

@@ -162,7 +162,7 @@ class Plant:
     # ---------------------------------------------------------------- outputs
     def outputs_at(self, q, qd, qdd, f_tip, terms) -> Dict[str, float]:
         """The outputs (encoders, tip, F/T sensor, ...) at an exact state given from outside,
-        by the same code as after a step: a monolithic model's (cosim/reference.py).
+        by the same code as after a step: a monolithic model's (cosim/reference/model.py).
 
         q, qd, qdd: coordinates, rates and accelerations (n,); f_tip = (fx, fy) [N], the
         environment's force on the tip; terms: dynamics.Terms at (q, qd), for the sensor's

@@ -1,6 +1,6 @@
 """A scenario back into TOML text, for the part of it that SSP has no place for.
 
-Only what cosim.scenario.loads reads is written (tables of numbers, booleans, strings and
+Only what cosim.formats.scenario.loads reads is written (tables of numbers, booleans, strings and
 arrays of them), so ``loads(dumps(doc))`` gives ``doc`` back; floats are written with
 ``repr``, which round-trips exactly.
 """
@@ -11,7 +11,7 @@ import math
 import re
 from typing import Any, Dict, Mapping
 
-from ..scenario import Scenario
+from cosim.formats.scenario import Scenario
 
 __all__ = ["dumps", "scenario_doc"]
 

@@ -3,9 +3,9 @@ default, or an existing cluster given by its scheduler address.
 
 The client side does what needs the project's files: it resolves each point's scenario
 (cosim.cli.vary), builds or finds the FMUs once, hashes them and the point's inputs
-(cosim.sweep.point.point_key), and checks the first point's system against the model
+(cosim.studies.point.point_key), and checks the first point's system against the model
 descriptions (a misspelled parameter is a usage error, not N failed rows). The FMUs are
-scattered to every worker once, as bytes; each point is one task (cosim.sweep.point).
+scattered to every worker once, as bytes; each point is one task (cosim.studies.point).
 Rows are written to DIR/NAME.csv as they come back, so an interrupted study keeps what it
 finished; a rerun keeps the rows whose inputs hash the same and runs the rest.
 
@@ -23,11 +23,11 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Dict, List, Optional, Tuple
 
-from .. import scenario as scenario_mod
-from ..scenario import ScenarioError
-from . import output
-from .point import FINISHED, Task, file_hash, point_key, run_point
-from .study import SIGNAL_METRIC, Point, Study, StudyError
+from cosim.formats import scenario as scenario_mod
+from cosim.formats.scenario import ScenarioError
+from cosim.studies import output
+from cosim.studies.point import FINISHED, Task, file_hash, point_key, run_point
+from cosim.studies.study import SIGNAL_METRIC, Point, Study, StudyError
 
 __all__ = ["Prepared", "prepare", "run_study", "SweepOutcome", "local_client"]
 
@@ -59,8 +59,8 @@ def prepare(study: Study, *, stop: Optional[float] = None, fmu_dir=None,
     """Resolve every point of `study` (see the module docstring). `stop` overrides every
     point's stop time (a shortened study). Raises StudyError when the first point cannot
     be set up."""
-    from ..cli import vary
-    from ..system import build_system, resolve_fmu
+    from cosim.cli import vary
+    from cosim.engine.system import build_system, resolve_fmu
     t0 = time.perf_counter()
     base = scenario_mod.resolve(study.scenario)
     points = study.points()

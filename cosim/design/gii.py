@@ -50,8 +50,8 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ..common import kinematics as kin
-from ..common.geometry import Geometry, Task
+from fmus.common import kinematics as kin
+from fmus.common.geometry import Geometry, Task
 
 #: Columns of a geometry array, in this order.
 PARAMS = ("L0", "L1", "L4", "L9", "psi")

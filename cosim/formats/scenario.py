@@ -3,7 +3,7 @@
 A scenario names the FMU instances and their parameters, the connections, the step size and
 stop time, what to record, how to score the run and what to expect of it. This module only
 reads and checks the file's own structure; names, causalities, types and units are checked
-against the model descriptions in ``cosim.system``. Every problem is a :class:`ScenarioError`
+against the model descriptions in ``cosim.engine.system``. Every problem is a :class:`ScenarioError`
 whose message starts with the file and the key: ``rigid-30s.toml: fmus.plant.fmu: ...``.
 
 Schema (every table but ``[fmus]`` is optional)::
@@ -75,11 +75,11 @@ __all__ = [
     "COUPLINGS", "METRIC_NAMES", "parse_assignment",
 ]
 
-SCENARIO_DIR = Path(__file__).with_name("scenarios")
+SCENARIO_DIR = Path(__file__).resolve().parents[1] / "scenarios"
 ALGORITHMS = ("gauss-seidel", "jacobi")
-# coupling schemes the master knows (cosim.master.COUPLINGS may register more)
+# coupling schemes the master knows (cosim.engine.master.COUPLINGS may register more)
 COUPLINGS = ("local-impedance", "iterative")
-# metrics that [expect] and [paper] may name (see cosim.metrics)
+# metrics that [expect] and [paper] may name (see cosim.results.metrics)
 METRIC_NAMES = (
     "max_force_error", "rms_force_error", "max_position_error", "rms_position_error",
     "max_deflection", "max_penetration", "max_force_actual", "max_force_desired",
@@ -176,7 +176,7 @@ class Scenario:
     instances: Tuple[Instance, ...] = ()
     connections: Tuple[Tuple[str, str], ...] = ()     # (target input, source output)
     auto_connect: bool = True
-    record: Optional[Tuple[str, ...]] = None          # None: the default set (cosim.system)
+    record: Optional[Tuple[str, ...]] = None          # None: the default set (cosim.engine.system)
     metrics: MetricsSpec = field(default_factory=MetricsSpec)
     expect: Expect = field(default_factory=Expect)
     paper: Tuple[Tuple[str, Any], ...] = ()
@@ -572,9 +572,9 @@ def shipped() -> Dict[str, Path]:
 
 def resolve(name_or_file: str) -> Scenario:
     """A shipped scenario by name, or a scenario file by path (.toml, or an SSP archive
-    .ssp read by cosim.ssp)."""
+    .ssp read by cosim.formats.ssp)."""
     if Path(name_or_file).suffix == ".ssp":
-        from .ssp import read
+        from cosim.formats.ssp import read
         return read(Path(name_or_file))
     return load(resolve_file(name_or_file, shipped(), ScenarioError, "scenario",
                              "scenarios"))

@@ -2,9 +2,9 @@
 
 :class:`Task` is what travels to a worker: the point's resolved scenario (variations
 applied, FMUs named as in the scenario), the content hash of each instance's FMU and the
-mode. The FMU files travel apart, once per worker, as bytes (cosim.sweep.driver scatters
+mode. The FMU files travel apart, once per worker, as bytes (cosim.studies.driver scatters
 them); :func:`local_fmu` writes each to a temporary folder of the worker process the first
-time its hash is seen, so each worker process unpacks and loads each FMU once (cosim.fmi
+time its hash is seen, so each worker process unpacks and loads each FMU once (cosim.engine.fmi
 extracts a file once per process, pythonfmu imports its modules once), however many points
 it runs. No shared filesystem and no build folder are needed on the worker.
 
@@ -40,12 +40,12 @@ FINISHED = ("completed", "failed", "outside-bounds")
 class Task:
     index: int
     key: str                               # hash of the point's inputs (point_key)
-    scenario: Any                          # cosim.scenario.Scenario, variations applied
+    scenario: Any                          # cosim.formats.scenario.Scenario, variations applied
     fmus: Tuple[Tuple[str, str, str], ...]  # (instance, FMU content hash, file name)
     mode: str = "run"                      # run, check, compare
     compare: Tuple[Tuple[str, Any], ...] = ()
     keep_record: bool = False              # return the run itself (per-point files)
-    signal_metrics: Tuple[str, ...] = ()   # "max:X", "min:X", "final:X" (cosim.sweep.study)
+    signal_metrics: Tuple[str, ...] = ()   # "max:X", "min:X", "final:X" (cosim.studies.study)
 
 
 def signal_statistics(result, names) -> Dict[str, Optional[float]]:
@@ -108,7 +108,7 @@ def _leave(worker: bool) -> None:
     interpreter would otherwise tear down the PythonFMU binaries it loaded, which can abort
     the process ('free(): corrupted unsorted chunks'; README, 'Using the FMUs') after all
     its work is done."""
-    from .. import fmi
+    from cosim.engine import fmi
     if _ROOT is not None:
         shutil.rmtree(_ROOT, ignore_errors=True)
     fmi._remove_unzipped()
@@ -158,7 +158,7 @@ def _localised(sc, task: Task, blobs: Mapping[str, Any]):
 
 
 def _run(task: Task, sc) -> Tuple[str, Optional[str], Dict, Any]:
-    from ..cli import execute
+    from cosim.cli import execute
     result, m, failed, _ = execute(sc, None, plot=False, progress=False)
     result.scenario = task.scenario           # the study's names, not the worker's paths
     m = dict(m, t_end=result.t_end, **signal_statistics(result, task.signal_metrics))
@@ -170,8 +170,9 @@ def _run(task: Task, sc) -> Tuple[str, Optional[str], Dict, Any]:
 
 
 def _compare(task: Task, sc) -> Tuple[str, Optional[str], Dict, Any]:
-    from .. import fidelity, metrics as metrics_mod
-    from ..reference import SolverOptions
+    from cosim.reference import fidelity
+    from cosim.results import metrics as metrics_mod
+    from cosim.reference.model import SolverOptions
     opts = dict(task.compare)
     options = SolverOptions(opts.get("method", "LSODA"), opts.get("rtol", 1e-6),
                             opts.get("atol", 1e-9))
@@ -210,9 +211,9 @@ def run_point(task: Task, blobs: Mapping[str, Any]) -> Dict:
         else:
             status, error, m, record = _run(task, sc)
     except Exception as exc:  # noqa: BLE001 - a point's failure is its row, never the study's
-        from ..build import BuildError
-        from ..fmi import FmuError
-        from ..scenario import ScenarioError
+        from cosim.builders.pyfmu import BuildError
+        from cosim.engine.fmi import FmuError
+        from cosim.formats.scenario import ScenarioError
         status, m = "error", {}
         if isinstance(exc, (ScenarioError, FmuError, BuildError, ValueError)):
             error = _one_line(exc)

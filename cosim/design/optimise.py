@@ -25,8 +25,8 @@ import numpy as np
 from scipy.optimize import differential_evolution, minimize
 from scipy.stats import qmc
 
-from ..common.geometry import Geometry, Task
-from .gii import (CONSTRAINTS, PARAMS, DesignError, Evaluation, Limits, Region, as_geometry, batch,
+from fmus.common.geometry import Geometry, Task
+from cosim.design.gii import (CONSTRAINTS, PARAMS, DesignError, Evaluation, Limits, Region, as_geometry, batch,
                   constraint_values, evaluate, indices, violation)
 
 

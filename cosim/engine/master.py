@@ -4,7 +4,7 @@ Roles as in libcosim: the :class:`Master` connects and steps (setup, initialise,
 that order); a :class:`Coupling` decides how one macro step exchanges values (Gauss-Seidel,
 Jacobi, or iterative with FMU state rollback); :class:`Observer` objects receive each
 completed step (the :class:`Recorder` records, :class:`Progress` draws a bar) and scoring is
-done on the record afterwards (``cosim.metrics``).
+done on the record afterwards (``cosim.results.metrics``).
 
 Data layout, for speed (the master's own cost must stay a few microseconds per FMU per
 step): every value the master needs from an FMU lives in ONE float64 buffer ``y``; each
@@ -36,9 +36,9 @@ from typing import Callable, Dict, List, Optional, Sequence
 
 import numpy as np
 
-from .fmi import Fmu, FmuError
-from .scenario import ScenarioError
-from .system import Port, System
+from cosim.engine.fmi import Fmu, FmuError
+from cosim.formats.scenario import ScenarioError
+from cosim.engine.system import Port, System
 
 __all__ = ["Master", "RunResult", "Observer", "Recorder", "Progress", "DivergenceGuard",
            "Coupling", "GaussSeidel", "Jacobi", "Iterative", "COUPLINGS", "register_coupling",
@@ -66,7 +66,7 @@ class Recorder(Observer):
 
     Rows gather in a buffer of CHUNK rows; each full buffer is appended to an unlinked
     binary spill file (float64, for the run's result: :meth:`arrays` maps it) and, when
-    `csv` is given, to that CSV file (cosim.results' format), flushed to the OS in one
+    `csv` is given, to that CSV file (cosim.results.files' format), flushed to the OS in one
     write: a process killed at any point leaves a valid CSV up to the last flushed chunk.
     A failed CSV write (disk full, folder gone) is kept in ``csv_error`` and the run goes
     on: the spill file still holds every row, and the caller writes them elsewhere.
@@ -94,7 +94,7 @@ class Recorder(Observer):
         self._csv = None
         self._spill = None
         if self.csv_path is not None:  # opened now: an unwritable folder fails before stepping
-            from .results import csv_header
+            from cosim.results.files import csv_header
             self._csv = self.csv_path.open("w", encoding="utf-8", newline="\n")
             self._csv.write(csv_header(self.names, self.units) + "\n")
             self._csv.flush()
@@ -356,7 +356,7 @@ class Iterative(Coupling):
     def loop_instances(system: System) -> List[str]:
         """Instance names in a direct-feedthrough exchange loop (class docstring), in
         stepping order; all instances if there is none."""
-        from .system import _dependencies
+        from cosim.engine.system import _dependencies
         feeds: Dict[str, set] = {n: set() for n in system.order}     # target -> sources
         for c in system.connections:
             feeds[c.target.instance].add(c.source.instance)
@@ -504,7 +504,7 @@ class _Unit:
 # ---------------------------------------------------------------------------- results
 @dataclass
 class RunResult:
-    scenario: object                   # cosim.scenario.Scenario
+    scenario: object                   # cosim.formats.scenario.Scenario
     names: List[str]                   # recorded 'instance.variable'
     units: List[Optional[str]]
     time: np.ndarray                   # [s], rows recorded

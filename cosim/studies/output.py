@@ -2,8 +2,8 @@
 
 DIR/NAME.csv has one row per point: ``point`` (its index), ``key`` (the hash of its inputs,
 which a rerun compares), the parameters (cases flattened into their assignments), ``status``
-(cosim.sweep.point.STATUSES), ``error``, the study's metrics (SI units, as cosim.metrics and
-cosim.fidelity name them; ``wall_time_s`` is the run's stepping), ``point_wall_s`` (the
+(cosim.studies.point.STATUSES), ``error``, the study's metrics (SI units, as cosim.results.metrics and
+cosim.reference.fidelity name them; ``wall_time_s`` is the run's stepping), ``point_wall_s`` (the
 whole point on its worker, set-up included) and ``worker``. Rows are appended as points finish and the file is rewritten in point order at
 the end. DIR/NAME.json holds the same rows with the study's facts (mode, sampling, counts,
 this run's elapsed time, points run and workers; points_wall_s, the points' own times
@@ -19,8 +19,8 @@ import math
 from pathlib import Path
 from typing import Any, Dict, Iterable, List, Optional, Sequence
 
-from ..results import _clean
-from .study import Point, Study
+from cosim.results.files import _clean
+from cosim.studies.study import Point, Study
 
 __all__ = ["Table", "error_row", "tally", "write_point", "plot_study", "read_rows"]
 
@@ -168,8 +168,8 @@ def read_rows(path, metrics: Sequence[str]) -> List[Dict]:
 
 def write_point(study: Study, out_dir, index: int, record) -> List[Path]:
     """DIR/NAME/points/NAME-NNNN.csv and .json (compare mode: also .compare.json)."""
-    from .. import fidelity
-    from ..results import write_csv, write_json
+    from cosim.reference import fidelity
+    from cosim.results.files import write_csv, write_json
     d = Path(out_dir) / study.name / "points"
     if isinstance(record, fidelity.Comparison):
         name = record.scenario.name
@@ -190,7 +190,7 @@ _UNIT_OF = {"max_force_difference": "N", "max_position_difference": "m",
 
 def _display(metric: str):
     """(label, scale) of a metric on the figure."""
-    from ..metrics import UNITS
+    from cosim.results.metrics import UNITS
     unit = UNITS.get(metric) or _UNIT_OF.get(metric.replace("whole_run_", ""), "")
     if unit == "m":
         return f"{metric} [mm]", 1e3

@@ -13,9 +13,9 @@ from pathlib import Path
 
 import numpy as np
 
-from ..common import kinematics as kin
-from .gii import as_params, batch, constraint_values, local_conditioning
-from .optimise import Result
+from fmus.common import kinematics as kin
+from cosim.design.gii import as_params, batch, constraint_values, local_conditioning
+from cosim.design.optimise import Result
 
 
 def conditioning_map(result: Result, n: int = 181):

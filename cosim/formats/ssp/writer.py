@@ -1,6 +1,6 @@
-"""Write a scenario's system as one SSP 1.0 archive (see cosim.ssp).
+"""Write a scenario's system as one SSP 1.0 archive (see cosim.formats.ssp).
 
-The system is built and checked first (cosim.system.build_system), so the archive holds
+The system is built and checked first (cosim.engine.system.build_system), so the archive holds
 exactly what ``cosim run`` would run: the resolved FMU files, every connection (automatic
 ones included) and the parameters and constant inputs after ``--set``.
 
@@ -18,10 +18,10 @@ from pathlib import Path
 from typing import Dict, List, Optional
 from xml.etree import ElementTree as ET
 
-from ..scenario import Scenario
-from ..system import System, build_system
-from . import BASE_UNITS, NS, OSP_ANNOTATION, SCENARIO_ENTRY, SSD_NAME, SspError
-from .toml_text import dumps, scenario_doc
+from cosim.formats.scenario import Scenario
+from cosim.engine.system import System, build_system
+from cosim.formats.ssp import BASE_UNITS, NS, OSP_ANNOTATION, SCENARIO_ENTRY, SSD_NAME, SspError
+from cosim.formats.ssp.toml_text import dumps, scenario_doc
 
 __all__ = ["export", "system_structure"]
 
@@ -48,7 +48,7 @@ def _number(x: float) -> str:
 
 def _base_unit(name: str, fmus) -> Dict[str, str]:
     """SI base-unit exponents (and factor, offset) of `name`: from the first model
-    description that defines it, else parsed (cosim.build.unit_base)."""
+    description that defines it, else parsed (cosim.builders.pyfmu.unit_base)."""
     for fmu in fmus:
         for u in fmu.md.unitDefinitions:
             if u.name == name and u.baseUnit is not None:
@@ -60,7 +60,7 @@ def _base_unit(name: str, fmus) -> Dict[str, str]:
                 if getattr(b, "offset", 0.0) not in (None, 0.0):
                     out["offset"] = _number(b.offset)
                 return out
-    from ..build import BuildError, unit_base
+    from cosim.builders.pyfmu import BuildError, unit_base
     try:
         factor, exps = unit_base(name)
     except BuildError as exc:

@@ -20,9 +20,9 @@ import math
 from dataclasses import asdict
 from pathlib import Path
 
-from ..common.geometry import DEFAULT_GEOMETRY_FILE, Geometry, Task
-from .gii import PARAMS, DesignError
-from .optimise import Result, Settings
+from fmus.common.geometry import DEFAULT_GEOMETRY_FILE, Geometry, Task
+from cosim.design.gii import PARAMS, DesignError
+from cosim.design.optimise import Result, Settings
 
 
 def to_dict(result: Result, task: Task, command: str) -> dict:

@@ -1,7 +1,7 @@
 """Run an SSP archive in another tool, unchanged: libcosim (libcosimpy) or FMPy's SSP runner.
 
-    python -m cosim.ssp.foreign libcosim|fmpy FILE.ssp OUT.npz [--stop T]
-    python -m cosim.ssp.foreign cosim NAME|FILE.toml|FILE.ssp OUT.npz [--stop T]
+    python -m cosim.interop.ssp_tools libcosim|fmpy FILE.ssp OUT.npz [--stop T]
+    python -m cosim.interop.ssp_tools cosim NAME|FILE.toml|FILE.ssp OUT.npz [--stop T]
                                 [--algorithm A] [--fmus DIR] [--set INSTANCE.PARAM=VALUE ...]
 
 Writes OUT.npz with `time` and one array per recorded `instance.variable` (every Real
@@ -33,7 +33,7 @@ from xml.etree import ElementTree as ET
 
 import numpy as np
 
-from . import NS, OSP_ANNOTATION, SSD_NAME
+from cosim.formats.ssp import NS, OSP_ANNOTATION, SSD_NAME
 
 __all__ = ["run_libcosim", "run_fmpy", "run_cosim", "max_difference", "as_result",
            "fmpy_parameter_set", "experiment", "run_in_subprocess"]
@@ -99,9 +99,9 @@ def run_cosim(scenario: str, stop: Optional[float] = None, algorithm: Optional[s
               fmu_dir: Optional[Path] = None, sets: Sequence[str] = ()) -> Dict[str, np.ndarray]:
     import dataclasses
 
-    from ..master import run_system
-    from ..scenario import parse_assignment, resolve
-    from ..system import build_system, default_record
+    from cosim.engine.master import run_system
+    from cosim.formats.scenario import parse_assignment, resolve
+    from cosim.engine.system import build_system, default_record
     sc = resolve(scenario)
     if sets:
         sc = sc.with_parameters(dict(parse_assignment(a) for a in sets))
@@ -162,7 +162,7 @@ def run_in_subprocess(tool: str, ssp, out: Path, stop: Optional[float] = None,
     """Run `tool` on `ssp` in a fresh interpreter (this module as a script) and load its
     results; raise RuntimeError with the driver's last output line if it wrote none."""
     import subprocess
-    cmd = [sys.executable, "-m", "cosim.ssp.foreign", tool, str(ssp), str(out)]
+    cmd = [sys.executable, "-m", "cosim.interop.ssp_tools", tool, str(ssp), str(out)]
     if stop is not None:
         cmd += ["--stop", repr(stop)]
     if algorithm is not None:
@@ -201,9 +201,9 @@ def max_difference(a: Dict[str, np.ndarray], b: Dict[str, np.ndarray],
 
 
 def as_result(sc, cols: Dict[str, np.ndarray]):
-    """A tool's columns as a cosim.master.RunResult of scenario `sc` (up to its last finite
-    row), so that cosim.metrics scores it as cosim scores its own runs."""
-    from ..master import RunResult
+    """A tool's columns as a cosim.engine.master.RunResult of scenario `sc` (up to its last finite
+    row), so that cosim.results.metrics scores it as cosim scores its own runs."""
+    from cosim.engine.master import RunResult
     names = [k for k in cols if not k.startswith("_") and k != "time"]
     t = cols["time"]
     data = np.column_stack([cols[k] for k in names]) if names else np.empty((len(t), 0))
@@ -219,7 +219,7 @@ def as_result(sc, cols: Dict[str, np.ndarray]):
 
 
 def main(argv: Optional[List[str]] = None) -> None:
-    ap = argparse.ArgumentParser(prog="python -m cosim.ssp.foreign")
+    ap = argparse.ArgumentParser(prog="python -m cosim.interop.ssp_tools")
     ap.add_argument("tool", choices=("libcosim", "fmpy", "cosim"))
     ap.add_argument("ssp", help="the .ssp (for cosim: also a scenario name or .toml)")
     ap.add_argument("out", type=Path)

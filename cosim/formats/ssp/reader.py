@@ -1,4 +1,4 @@
-"""Read an SSP 1.0 archive into the Scenario its TOML gives (see cosim.ssp).
+"""Read an SSP 1.0 archive into the Scenario its TOML gives (see cosim.formats.ssp).
 
 FMUs, connections, parameters and the experiment come from ``SystemStructure.ssd``; the
 FMUs are unpacked from the archive into a cache folder keyed by their content, so a
@@ -24,9 +24,9 @@ from pathlib import Path
 from typing import Any, Dict, List, Optional, Tuple, Union
 from xml.etree import ElementTree as ET
 
-from ..scenario import Scenario, ScenarioError, loads
-from . import BASE_UNITS, NS, OSP_ANNOTATION, SCENARIO_ENTRY, SSD_NAME, SspError
-from .toml_text import dumps
+from cosim.formats.scenario import Scenario, ScenarioError, loads
+from cosim.formats.ssp import BASE_UNITS, NS, OSP_ANNOTATION, SCENARIO_ENTRY, SSD_NAME, SspError
+from cosim.formats.ssp.toml_text import dumps
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -381,7 +381,7 @@ def read(path: Union[str, Path], cache: Optional[Path] = None) -> Scenario:
 
 def _by_name(models, fmus, conns: Dict[str, str]) -> Tuple[bool, Dict[str, str]]:
     """(auto_connect, the explicit connections) that give exactly the SSD's connections:
-    connection by name (cosim.system) with the connections it would not make as overrides,
+    connection by name (cosim.engine.system) with the connections it would not make as overrides,
     when the SSD holds every connection by name; else every connection explicit. So an
     export of a scenario reads back as the scenario, and an edited SSD as it is."""
     outputs: Dict[str, List[str]] = {}

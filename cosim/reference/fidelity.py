@@ -1,7 +1,7 @@
 """Co-simulation fidelity (issue 6): the co-simulation against the monolithic reference.
 
-:func:`compare` runs one scenario twice, as the co-simulation of the FMUs (cosim.master) and
-as the monolithic reference (cosim.reference), and measures how far apart they are:
+:func:`compare` runs one scenario twice, as the co-simulation of the FMUs (cosim.engine.master) and
+as the monolithic reference (cosim.reference.model), and measures how far apart they are:
 
 - ``max_force_difference`` [N]: the normal contact force the environment feels,
   ``[metrics] force_actual`` (``environment.force_normal``: the environment's exact law at the
@@ -38,8 +38,8 @@ from typing import Dict, Optional, Tuple
 
 import numpy as np
 
-from .results import _clean  # JSON-safe copy: non-finite floats to null, numpy scalars to Python
-from .scenario import Scenario
+from cosim.results.files import _clean  # JSON-safe copy: non-finite floats to null, numpy scalars to Python
+from cosim.formats.scenario import Scenario
 
 __all__ = ["POSITION_BOUND", "FORCE_BOUND_FRACTION", "SIGNALS", "Comparison", "exact_sensors",
            "differences", "compare", "write", "plot"]
@@ -56,7 +56,7 @@ _EXACT = {"encoder_ppr": 0, "noise_force": 0.0, "noise_moment": 0.0}
 
 def exact_sensors(sc: Scenario) -> Scenario:
     """`sc` with the plant's encoders exact and its F/T noise off (module docstring)."""
-    from .reference import ROLE_OF_MODEL
+    from cosim.reference.model import ROLE_OF_MODEL
     plant = next((i.name for i in sc.instances if ROLE_OF_MODEL.get(i.fmu) == "plant"), "plant")
     return sc.with_parameters({f"{plant}.{k}": v for k, v in _EXACT.items()})
 
@@ -114,8 +114,8 @@ class Comparison:
     """The outcome of :func:`compare` (RunResults of both runs and the measured figures)."""
 
     scenario: Scenario
-    cosim: object                  # cosim.master.RunResult
-    reference: object              # cosim.master.RunResult (coupling "monolithic")
+    cosim: object                  # cosim.engine.master.RunResult
+    reference: object              # cosim.engine.master.RunResult (coupling "monolithic")
     sensors: str                   # "exact" or "as shipped"
     window: Dict = field(default_factory=dict)
     whole_run: Dict = field(default_factory=dict)
@@ -220,14 +220,14 @@ def compare(sc: Scenario, *, exact: bool = True, options=None, fmu_dir=None,
     """Run `sc` as co-simulation and as reference and compare them (module docstring).
 
     exact: switch the plant's encoder quantisation and F/T noise off in both runs;
-    options: cosim.reference.SolverOptions; fmu_dir: prebuilt FMUs (else built on demand);
+    options: cosim.reference.model.SolverOptions; fmu_dir: prebuilt FMUs (else built on demand);
     cosim_result: a co-simulation already run for this scenario (it is not run again);
     reference: a Comparison whose reference run is reused (same scenario and sensors; e.g.
     another coupling of the same scenario against the same yardstick).
     Raises ScenarioError for a scenario either run cannot set up."""
-    from .master import run_system
-    from .reference import Reference
-    from .system import build_system
+    from cosim.engine.master import run_system
+    from cosim.reference.model import Reference
+    from cosim.engine.system import build_system
     run_sc = exact_sensors(sc) if exact else sc
     if cosim_result is None:
         system = build_system(run_sc, fmu_dir=Path(fmu_dir) if fmu_dir else None)

@@ -58,7 +58,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple, Union
 
-from ..scenario import read_text, resolve_file
+from cosim.formats.scenario import read_text, resolve_file
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -68,7 +68,7 @@ else:  # pragma: no cover
 __all__ = ["StudyError", "Axis", "Point", "Study", "load", "loads", "MODES", "METHODS",
            "OPTIONS", "metric_names", "SIGNAL_METRIC", "shipped", "STUDY_DIR"]
 
-STUDY_DIR = Path(__file__).resolve().parent.parent / "studies"
+STUDY_DIR = Path(__file__).resolve().parent / "shipped"
 MODES = ("run", "check", "compare")
 METHODS = ("grid", "random", "lhs")
 #: axis names that are options of `cosim run`, not --set names
@@ -76,7 +76,7 @@ OPTIONS = ("environment", "algorithm", "coupling", "stop")
 _TOP = ("name", "description", "scenario", "mode", "metrics", "stop", "parameters", "sampling",
         "compare", "output")
 _SCALES = ("linear", "log")
-#: metrics of every run (cosim.metrics.compute) and, in compare mode, of the comparison
+#: metrics of every run (cosim.results.metrics.compute) and, in compare mode, of the comparison
 _RUN_METRICS = ("max_force_error", "rms_force_error", "max_position_error",
                 "rms_position_error", "max_deflection", "max_penetration", "max_force_actual",
                 "max_force_desired", "wall_time_s", "real_time_factor", "contact_lost_at",
@@ -276,11 +276,11 @@ def _check_value(r: _Reader, name: str, v: Any, path: str, base_dir: Optional[Pa
     if name in ("algorithm", "coupling", "environment") and not isinstance(v, str):
         raise r.fail(path, f"{name}: expected a string, got {v!r}")
     if name == "algorithm":
-        from ..scenario import ALGORITHMS
+        from cosim.formats.scenario import ALGORITHMS
         if v not in ALGORITHMS:
             raise r.fail(path, f"{v!r} is not one of {', '.join(ALGORITHMS)}")
     if name == "environment":
-        from ..system import ENVIRONMENTS
+        from cosim.engine.system import ENVIRONMENTS
         if v not in ENVIRONMENTS:
             if not (v.endswith(".fmu") or "/" in v):
                 raise r.fail(path, f"{v!r}: expected one of {', '.join(ENVIRONMENTS)} or the "
@@ -365,7 +365,7 @@ def loads(text: str, source: Optional[Union[str, Path]] = None, name: Optional[s
     scen = doc.get("scenario")
     if not isinstance(scen, str) or not scen:
         raise r.fail("scenario", "missing: a shipped scenario name (cosim list) or a .toml path")
-    from ..scenario import shipped as shipped_scenarios
+    from cosim.formats.scenario import shipped as shipped_scenarios
     if scen not in shipped_scenarios():
         p = Path(scen).expanduser()
         if not p.is_absolute() and base_dir is not None:
@@ -427,7 +427,7 @@ def loads(text: str, source: Optional[Union[str, Path]] = None, name: Optional[s
         raise r.fail("compare", "only for mode = \"compare\"")
     r.unknown(ct, ("quantised", "method", "rtol", "atol"), "compare")
     if ct:
-        from ..reference import SolverOptions
+        from cosim.reference.model import SolverOptions
         try:
             SolverOptions(ct.get("method", "LSODA"), ct.get("rtol", 1e-6), ct.get("atol", 1e-9))
         except ValueError as exc:
@@ -465,7 +465,7 @@ def load(path: Union[str, Path]) -> Study:
 
 
 def shipped() -> Dict[str, Path]:
-    """Name -> file of the studies that ship with the package (cosim/studies/)."""
+    """Name -> file of the studies that ship with the package (cosim/studies/shipped/)."""
     return {p.stem: p for p in sorted(STUDY_DIR.glob("*.toml"))}
 
 

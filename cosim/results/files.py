@@ -27,7 +27,7 @@ def csv_header(names, units) -> str:
 
 
 def write_csv(result, path) -> Path:
-    """The whole record of `result` at once (a run streams its own: cosim.master.Recorder)."""
+    """The whole record of `result` at once (a run streams its own: cosim.engine.master.Recorder)."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     header = csv_header(result.names, result.units)

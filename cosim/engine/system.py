@@ -1,7 +1,7 @@
 """The system of a scenario: FMU instances and their connections, checked before any step.
 
 :func:`build_system` resolves each instance's FMU (a project FMU is built on demand through
-``cosim.build``; a path is taken as it is), reads the model descriptions, connects inputs
+``cosim.builders.pyfmu``; a path is taken as it is), reads the model descriptions, connects inputs
 to outputs (by name, plus the scenario's explicit connections) and checks everything the
 scenario names against those descriptions: variable names, causality, type and unit of both
 ends of every connection, parameters, recorded and scored variables. Problems are collected
@@ -22,8 +22,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable, Dict, List, Mapping, Optional, Sequence, Tuple
 
-from .fmi import Fmu, FmuError
-from .scenario import Scenario, ScenarioError
+from cosim.engine.fmi import Fmu, FmuError
+from cosim.formats.scenario import Scenario, ScenarioError
 
 __all__ = ["Port", "Connection", "System", "build_system", "resolve_fmu", "ENVIRONMENTS",
            "project_fmus"]
@@ -83,7 +83,7 @@ class System:
     connections: List[Connection]
     order: List[str]                             # Gauss-Seidel stepping order
     record: List[Port]
-    metric_ports: Dict[str, Port]                # role -> port (cosim.scenario.MetricsSpec)
+    metric_ports: Dict[str, Port]                # role -> port (cosim.formats.scenario.MetricsSpec)
     parameters: Dict[str, List[Tuple[Port, object]]]
     warnings: List[str] = field(default_factory=list)
     unconnected: List[str] = field(default_factory=list)   # inputs left at their start values
@@ -107,7 +107,7 @@ class System:
 # ---------------------------------------------------------------------------- FMU files
 def project_fmus() -> Dict[str, Path]:
     """Model identifier -> slave script of the project's FMUs that have a source."""
-    from . import build
+    from cosim.builders import pyfmu as build
     return build.available()
 
 
@@ -115,7 +115,7 @@ def resolve_fmu(scenario: Scenario, instance: str, builder: Optional[Callable] =
                 fmu_dir: Optional[Path] = None) -> Path:
     """The .fmu file of `instance`: a path (relative to the scenario file) or a project
     model identifier, taken from `fmu_dir` if given (prebuilt FMUs, no build) or else
-    built on demand (`builder(names) -> {name: path}`, default cosim.build.ensure_built)."""
+    built on demand (`builder(names) -> {name: path}`, default cosim.builders.pyfmu.ensure_built)."""
     inst = scenario.instance(instance)
     key = f"fmus.{instance}.fmu"
     if inst.is_path:
@@ -125,7 +125,7 @@ def resolve_fmu(scenario: Scenario, instance: str, builder: Optional[Callable] =
         if not p.is_file():
             raise scenario.error(key, f"FMU file {p} not found")
         return p.resolve()
-    from . import build
+    from cosim.builders import pyfmu as build
     if inst.fmu not in build.SLAVES:
         close = difflib.get_close_matches(inst.fmu, list(build.SLAVES), n=1)
         hint = f"did you mean {close[0]!r}? " if close else ""

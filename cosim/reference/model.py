@@ -48,8 +48,8 @@ desired force). A 30 s run is about 1.2 million evaluations, 110 s.
 
 Use::
 
-    from cosim.reference import run_reference
-    result = run_reference(scenario)       # a cosim.master.RunResult, names 'plant.tip_x', ...
+    from cosim.reference.model import run_reference
+    result = run_reference(scenario)       # a cosim.engine.master.RunResult, names 'plant.tip_x', ...
 """
 from __future__ import annotations
 
@@ -63,7 +63,7 @@ import numpy as np
 from scipy.integrate import solve_ivp
 from scipy.linalg.lapack import dposv
 
-from .scenario import Scenario, ScenarioError
+from cosim.formats.scenario import Scenario, ScenarioError
 
 __all__ = ["ReferenceError", "SolverOptions", "Reference", "run_reference", "ROLE_OF_MODEL",
            "METHODS"]
@@ -113,7 +113,7 @@ class SolverOptions:
 # ---------------------------------------------------------------------------- the slaves
 def _slave_class(model_identifier: str):
     """The project's slave class of a model identifier (imported from fmus/, in process)."""
-    from .build import SLAVES
+    from cosim.builders.pyfmu import SLAVES
     module = "fmus." + SLAVES[model_identifier][:-3].replace("/", ".")
     return getattr(importlib.import_module(module), model_identifier)
 
@@ -368,7 +368,7 @@ class Reference:
                                  f"instances {sorted(roles)}")
 
     def _default_order(self, roles: Dict[str, str]) -> List[str]:
-        # the master's rule (cosim.system.stepping_order) on the contract's topology: the
+        # the master's rule (cosim.engine.system.stepping_order) on the contract's topology: the
         # environments' outputs depend directly on their inputs (the plant's tip)
         names = [i.name for i in self.scenario.instances]
         feeds = {"plant": set(), "controller": set(), "environment": {"plant"}}
@@ -431,13 +431,13 @@ class Reference:
 
     # ------------------------------------------------------------------ run
     def run(self, progress: bool = False):
-        """Run to the scenario's stop time; a RunResult (cosim.master) with coupling
+        """Run to the scenario's stop time; a RunResult (cosim.engine.master) with coupling
         "monolithic". A failure (solver, model error) ends the run with status "failed" and
         the rows up to the last completed step."""
         from fmus.environment.contact import advance_state
         from fmus.plant import dynamics as dyn
 
-        from .master import RunResult
+        from cosim.engine.master import RunResult
         t_setup = time.perf_counter()
         self._build()
         sc = self.scenario

@@ -11,13 +11,13 @@ record, expectations, the paper's figures, master algorithm and coupling) travel
 scenario's own TOML in ``extra/cosim-scenario.toml``.
 
 :func:`read` turns an archive (this project's or another tool's, within what the master
-supports) back into the :class:`cosim.scenario.Scenario` the TOML gives. Bad archives
-raise :class:`SspError`, a :class:`cosim.scenario.ScenarioError`, with a one-line message
+supports) back into the :class:`cosim.formats.scenario.Scenario` the TOML gives. Bad archives
+raise :class:`SspError`, a :class:`cosim.formats.scenario.ScenarioError`, with a one-line message
 naming the file and the element.
 """
 from __future__ import annotations
 
-from ..scenario import ScenarioError
+from cosim.formats.scenario import ScenarioError
 
 __all__ = ["SspError", "export", "read", "SSD_NAME", "SCENARIO_ENTRY"]
 
@@ -42,10 +42,10 @@ class SspError(ScenarioError):
 
 
 def export(*args, **kwargs):
-    from .writer import export as _export
+    from cosim.formats.ssp.writer import export as _export
     return _export(*args, **kwargs)
 
 
 def read(*args, **kwargs):
-    from .reader import read as _read
+    from cosim.formats.ssp.reader import read as _read
     return _read(*args, **kwargs)

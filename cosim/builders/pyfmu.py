@@ -15,7 +15,7 @@ descriptions and the default experiment, so that `fmpy.validation.validate_fmu` 
 Each FMU is built in a fresh interpreter (this file run as a script, `--worker`): a build
 imports the slave module, and a module imported once stays imported.
 
-Use: `build_fmus()` / `ensure_built()` from Python, `python -m cosim.build [--force]
+Use: `build_fmus()` / `ensure_built()` from Python, `python -m cosim.builders.pyfmu [--force]
 [--out DIR] [NAME ...]` from a shell (the `cosim build` command delegates to `main`).
 """
 from __future__ import annotations
@@ -36,7 +36,7 @@ from pathlib import Path
 from typing import Dict, Iterable, List, Optional
 from xml.etree import ElementTree as ET
 
-REPO = Path(__file__).resolve().parent.parent
+REPO = Path(__file__).resolve().parents[2]
 FMUS_DIR = REPO / "fmus"
 
 
