@@ -5,7 +5,7 @@
     python benchmarks/bench_master.py --standins-only
     python benchmarks/bench_master.py --repeat 3 --out docs/bench   # + bench_master.json
 
-The README's "Benchmark" block is `cosim bench`'s report (cosim.cli.bench_report) of the
+The README's "Benchmark" block is `cosim bench`'s report (cosim.results.report.bench_report) of the
 fastest of the --repeat runs, and its table of medians is `speed_table` below, of this
 script's JSON beside bench_plant.py's and bench_controller.py's (docs/readme_tables.py).
 
@@ -94,7 +94,7 @@ def fastest(master) -> dict:
 
 def bench_block(plant, controller, master) -> str:
     """The README's `cosim bench` paragraph and block: the fastest of the runs."""
-    from cosim.cli import bench_report
+    from cosim.results.report import bench_report
     runs = master["runs"]
     best = fastest(master)
     rtfs = sorted(d["metrics"]["real_time_factor"] for d in runs)

@@ -6,7 +6,7 @@
 A study of `--points` full rigid-30s runs (controller.force_max from 0.25 to 0.32 N, so
 every point is its own run) is run
 
-- in one process, one point after the other (cosim.cli.execute, the FMUs loaded once):
+- in one process, one point after the other (cosim.run, the FMUs loaded once):
   the baseline;
 - on a LocalCluster of N worker processes (the default of `cosim sweep`);
 - on an external cluster: a `dask scheduler` and `dask worker --nworkers N` started here on
@@ -64,7 +64,7 @@ def _noop(task, blobs):
 
 def baseline(study, fmu_dir):
     """The points one after the other in this process."""
-    from cosim.cli import execute
+    import cosim
     from cosim.studies.driver import prepare
     prep = prepare(study, fmu_dir=fmu_dir)
     t0 = time.perf_counter()
@@ -72,7 +72,7 @@ def baseline(study, fmu_dir):
     for task in prep.tasks:
         a = time.perf_counter()
         sc = task.scenario
-        res, m, _, _ = execute(sc, None, plot=False, progress=False, fmu_dir=fmu_dir)
+        res = cosim.run(sc, plot=False, fmus=fmu_dir).result
         assert res.completed, res.error
         walls.append(time.perf_counter() - a)
     return time.perf_counter() - t0, walls
@@ -84,9 +84,9 @@ def _pool_init():
 
 
 def _bare_point(scenario, fmu_dir):
-    from cosim.cli import execute
+    import cosim
     a = time.perf_counter()
-    res, _, _, _ = execute(scenario, None, plot=False, progress=False, fmu_dir=fmu_dir)
+    res = cosim.run(scenario, plot=False, fmus=fmu_dir).result
     return res.completed, time.perf_counter() - a
 
 

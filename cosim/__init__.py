@@ -1,12 +1,32 @@
-"""Co-simulation master for the flexible parallel manipulator FMUs (Madani & Moallem 2011).
+"""Co-simulation of the flexible parallel manipulator FMUs (Madani & Moallem 2011): the
+public API.
 
-Layers (each usable alone): ``cosim.engine.fmi`` (the one wrapper around FMPy's FMI calls),
-``cosim.formats.scenario`` (TOML files -> dataclasses), ``cosim.engine.system`` (instances and connections
-checked against the model descriptions), ``cosim.engine.master`` (the stepping algorithm,
-couplings and observers), ``cosim.results.metrics`` (scores and [expect] checks),
-``cosim.results.files`` / ``cosim.results.plots`` (files), ``cosim.cli`` (the ``cosim`` command, one module
-per subcommand group) and ``cosim.builders.pyfmu`` (the FMUs). Packages by role: ``cosim.formats.ssp`` (SSP
-archives), ``cosim.studies`` (parameter studies on Dask), ``cosim.interop`` (other masters),
-``cosim.testing`` (scenario tests: the pytest plugin, JUnit). README.md, "The master as a
-library", maps every module to its role.
+    import cosim
+    run = cosim.run("rigid-30s", set=["controller.kp_f=0.3"], stop=2.0)
+    print(run.metrics["max_force_error"], run.column("plant.tip_x")[-1])
+
+:func:`load` reads a scenario (a shipped name, a TOML file or an SSP archive); :func:`run`
+runs it into a :class:`Run` (records as numpy arrays, metrics, failed bounds, files);
+:func:`check` scores it against its ``[expect]`` bounds; :func:`compare` holds it against
+the monolithic reference; :func:`export` writes it as one SSP archive; :func:`build` builds
+the FMUs; :func:`sweep` runs a parameter study on Dask workers. The errors are in
+:mod:`cosim.errors`. The packages by role: ``engine`` (the FMI wrapper, the system, the
+master and couplings), ``formats`` (TOML, SSP, units), ``results`` (metrics, files, plots,
+report, JUnit), ``builders`` (PythonFMU and native), ``reference`` (the monolithic
+reference and fidelity), ``interop`` (other masters), ``studies`` (sweeps), ``testing``
+(the pytest plugin), ``cli`` (the ``cosim`` command), ``design`` (the link-length tool).
 """
+from cosim.api import (ALGORITHMS, ENVIRONMENTS, INPUT_ERRORS, BuildError, Check, FmuError,
+                       OutDirError, Run, Scenario, ScenarioError, build, check, compare,
+                       export, fmus, load, one_line, prepare, run, shipped_scenarios, vary,
+                       write_junit)
+from cosim.errors import StudyError
+from cosim.studies import Study, load_study, shipped_studies, sweep
+
+__version__ = "0.1.0"
+
+__all__ = ["load", "vary", "prepare", "run", "check", "compare", "export", "build", "sweep",
+           "load_study", "shipped_scenarios", "shipped_studies", "fmus", "write_junit",
+           "one_line", "Run", "Check", "Scenario", "Study", "ALGORITHMS", "ENVIRONMENTS",
+           "ScenarioError", "FmuError", "BuildError", "OutDirError", "StudyError",
+           "INPUT_ERRORS"]

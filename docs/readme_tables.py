@@ -133,7 +133,7 @@ def check(results=None) -> str:
 def run_output() -> str:
     """What `cosim run rigid-30s` prints, for the rigid-30s run of docs/check/ (the
     scenario's bounds from its shipped file)."""
-    from cosim.cli import headline, run_table
+    from cosim.results.report import headline, run_table
     from cosim.formats.scenario import resolve
     doc = load("docs/check/rigid-30s.json")
     return ("```\n" + headline(doc) + "\n" + run_table(resolve(doc["scenario"]), doc["metrics"])

@@ -122,6 +122,7 @@ def test_native_option_swaps_in_the_native_builds(built_fmus, tmp_path, monkeypa
     replaced by it (its scenario parameters kept), the others stay PythonFMU and are named."""
     import argparse
 
+    import cosim
     from cosim.builders import pyfmu as pybuild
     from cosim import cli
     from cosim.formats.scenario import ScenarioError
@@ -135,7 +136,7 @@ def test_native_option_swaps_in_the_native_builds(built_fmus, tmp_path, monkeypa
     assert Path(env.fmu) == tmp_path / "build/fmus-native/NonuniformEnvironment.fmu"
     assert env.parameter_dict == {"mu": 0.3}
     assert Path(sc.instance("plant").fmu) == tmp_path / "build/fmus-native/FlexibleManipulator.fmu"
-    result, m, failed, _ = cli.execute(sc, None, plot=False, progress=False)
+    result = cosim.run(sc, plot=False).result
     assert result.completed and len(result.time) == 51
     with pytest.raises(ScenarioError, match="--native and --fmus"):
         cli._load(argparse.Namespace(native=True, fmu_dir="x"), "rigid-15s")

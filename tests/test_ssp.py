@@ -149,8 +149,8 @@ def test_reading_the_archive_gives_the_scenario_of_the_toml(fmu_dir, tmp_path):
     sc = dataclasses.replace(sc, instances=tuple(
         dataclasses.replace(i, inputs=(("cutting_force", 0.125),)) if i.name == "plant" else i
         for i in sc.instances))
-    from cosim.formats.ssp import export
-    back = read(export(sc, tmp_path, fmu_dir=fmu_dir))
+    import cosim
+    back = read(cosim.export(sc, tmp_path, fmus=fmu_dir))
     for f in ("name", "description", "simulation", "record", "metrics", "expect", "paper"):
         assert getattr(back, f) == getattr(sc, f), f
     for a, b in zip(back.instances, sc.instances):
@@ -185,11 +185,10 @@ def test_an_edited_ssd_runs_as_it_is_written(rigid, tmp_path):
 
 @pytest.mark.fmu
 def test_run_of_the_archive_equals_the_toml_run_bit_for_bit(rigid, fmu_dir, tmp_path, capsys):
-    from cosim.cli import execute
+    import cosim
     sc = scenario_mod.resolve("rigid-30s").with_simulation(stop=0.3)
-    toml, _, _, _ = execute(sc, None, plot=False, progress=False, fmu_dir=fmu_dir)
-    ssp, _, _, _ = execute(read(rigid).with_simulation(stop=0.3), None, plot=False,
-                           progress=False)
+    toml = cosim.run(sc, fmus=fmu_dir, plot=False).result
+    ssp = cosim.run(read(rigid).with_simulation(stop=0.3), plot=False).result
     assert toml.completed and ssp.completed and ssp.names == toml.names
     assert np.array_equal(ssp.time, toml.time) and np.array_equal(ssp.data, toml.data)
     # and through the commands that take a scenario

@@ -36,6 +36,9 @@ from pathlib import Path
 from typing import Dict, Iterable, List, Optional
 from xml.etree import ElementTree as ET
 
+from cosim.errors import BuildError  # noqa: F401 - re-exported
+from cosim.formats.units import _BASE, unit_base  # noqa: F401 - re-exported
+
 REPO = Path(__file__).resolve().parents[2]
 FMUS_DIR = REPO / "fmus"
 
@@ -72,74 +75,7 @@ FMU_OPTIONS = dict(
 )
 
 
-class BuildError(RuntimeError):
-    """An FMU could not be built; the message names the FMU and the cause."""
-
-
 # ---------------------------------------------------------------------------- units
-# symbol -> (factor, exponents of kg m s A K mol cd rad)
-_BASE = ("kg", "m", "s", "A", "K", "mol", "cd", "rad")
-_SYMBOLS = {
-    "1": (1.0, {}), "kg": (1.0, {"kg": 1}), "g": (1e-3, {"kg": 1}), "m": (1.0, {"m": 1}),
-    "mm": (1e-3, {"m": 1}), "s": (1.0, {"s": 1}), "ms": (1e-3, {"s": 1}),
-    "A": (1.0, {"A": 1}), "K": (1.0, {"K": 1}), "mol": (1.0, {"mol": 1}),
-    "cd": (1.0, {"cd": 1}), "rad": (1.0, {"rad": 1}), "deg": (math.pi / 180, {"rad": 1}),
-    "N": (1.0, {"kg": 1, "m": 1, "s": -2}), "J": (1.0, {"kg": 1, "m": 2, "s": -2}),
-    "W": (1.0, {"kg": 1, "m": 2, "s": -3}), "Pa": (1.0, {"kg": 1, "m": -1, "s": -2}),
-    "Hz": (1.0, {"s": -1}), "V": (1.0, {"kg": 1, "m": 2, "s": -3, "A": -1}),
-}
-_TOKEN = re.compile(r"^([A-Za-z]+|1)(-?\d+)?$")
-
-
-def unit_base(unit: str):
-    """Parse an FMI/Modelica unit string such as "N.m", "N.s/m", "m/s2", "kg.m2",
-    "N.m/(rad.s)" into (factor, {base: exponent}); raise BuildError if it is malformed or
-    uses an unknown symbol."""
-    tokens = re.findall(r"[A-Za-z]+-?\d*|1|[./()]|\S", unit)
-    pos = 0
-
-    def fail(why):
-        raise BuildError(f"unit {unit!r}: {why}; known symbols: {', '.join(sorted(_SYMBOLS))} "
-                         f"(joined with . and /, integer powers, parentheses)")
-
-    def factor():  # symbol with power, or a parenthesised expression
-        nonlocal pos
-        if pos >= len(tokens):
-            fail("unexpected end")
-        tok = tokens[pos]
-        pos += 1
-        if tok == "(":
-            f, e = expression()
-            if pos >= len(tokens) or tokens[pos] != ")":
-                fail("missing )")
-            pos += 1
-            return f, e
-        m = _TOKEN.match(tok)
-        if not m or m.group(1) not in _SYMBOLS:
-            fail(f"unknown symbol {tok!r}")
-        f, e = _SYMBOLS[m.group(1)]
-        p = int(m.group(2) or 1)
-        return f ** p, {b: x * p for b, x in e.items()}
-
-    def expression():  # factor { ("." | "/") factor }
-        nonlocal pos
-        f, e = factor()
-        e = dict(e)
-        while pos < len(tokens) and tokens[pos] in "./":
-            sign = 1 if tokens[pos] == "." else -1
-            pos += 1
-            f2, e2 = factor()
-            f *= f2 ** sign
-            for b, x in e2.items():
-                e[b] = e.get(b, 0) + sign * x
-        return f, e
-
-    f, e = expression()
-    if pos != len(tokens):
-        fail(f"unexpected {tokens[pos]!r}")
-    return f, {b: x for b, x in e.items() if x}
-
-
 def _unit_element(unit: str) -> ET.Element:
     factor, exps = unit_base(unit)
     u = ET.Element("Unit", name=unit)
@@ -390,6 +326,19 @@ def build_fmu(script: Path, out_dir: Path = DEFAULT_OUT, package_dir: Path = FMU
 def available(package_dir: Path = FMUS_DIR) -> Dict[str, Path]:
     """Model identifier -> slave script, for the slave scripts that exist."""
     return {n: package_dir / s for n, s in SLAVES.items() if (package_dir / s).is_file()}
+
+
+def slave_description(script: Path) -> str:
+    """The DESCRIPTION of a slave script, read without importing it ("" if it has none)."""
+    try:
+        tree = ast.parse(Path(script).read_text())
+        for node in ast.walk(tree):
+            if isinstance(node, ast.Assign) and any(getattr(t, "id", None) == "DESCRIPTION"
+                                                    for t in node.targets):
+                return ast.literal_eval(node.value)
+    except Exception:  # noqa: BLE001 - a listing must not fail on one bad file
+        pass
+    return ""
 
 
 def _newest_source(package_dir: Path) -> float:

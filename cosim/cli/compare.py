@@ -52,18 +52,13 @@ def _n(v):
 
 
 def run(args) -> int:
-    from cosim.reference import fidelity
-    from cosim.cli import EXIT_FAILED, EXIT_OK, EXIT_USAGE, _load
-    from cosim.reference.model import SolverOptions
-    try:
-        options = SolverOptions(args.method, args.rtol, args.atol)
-    except ValueError as exc:
-        print(f"cosim compare: error: {exc}", file=sys.stderr)
-        return EXIT_USAGE
+    from cosim import api
+    from cosim.cli import EXIT_FAILED, EXIT_OK, _load
     sc = _load(args, args.scenario)
-    cmp = fidelity.compare(sc, exact=not args.quantised, options=options,
-                           fmu_dir=args.fmu_dir, progress=not args.quiet)
-    paths = fidelity.write(cmp, Path(args.out), plot_figure=not args.no_plot)
+    cmp = api.compare(sc, exact=not args.quantised, method=args.method, rtol=args.rtol,
+                      atol=args.atol, fmus=args.fmu_dir, progress=not args.quiet,
+                      out=Path(args.out), plot=not args.no_plot)
+    paths = cmp.paths
     w, b, whole = cmp.window, cmp.bounds, cmp.whole_run
     win = w.get("window")
     span = f"t = {win[0]:g} .. {win[1]:g} s" if win else "-"

@@ -24,9 +24,12 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
-from fmus.common.geometry import DEFAULT_GEOMETRY_FILE, Task
-from cosim.design.gii import PARAMS, DesignError, Region
-from cosim.design.optimise import Settings, optimise
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:  # numpy and scipy: imported by the command, not by `cosim --help`
+    from fmus.common.geometry import Task
+    from cosim.design.gii import Region
+    from cosim.design.optimise import Settings
 
 #: The reduced settings of ``--quick`` (tests, a first look): coarse grid, small population.
 QUICK = dict(grid=(4, 3, 2), popsize=10, maxiter=120)
@@ -34,6 +37,7 @@ QUICK = dict(grid=(4, 3, 2), popsize=10, maxiter=120)
 
 def parse_region(text: str, base: Region) -> Region:
     """'x=0.24:0.32,y=0.13:0.175,zeta=-20:-10' (m, m, deg) -> Region; omitted keys keep ``base``."""
+    from cosim.design.gii import DesignError
     kw = {}
     for item in filter(None, (s.strip() for s in text.split(","))):
         key, sep, rng = item.partition("=")
@@ -52,6 +56,7 @@ def parse_region(text: str, base: Region) -> Region:
 
 
 def parse_grid(text: str) -> tuple[int, int, int]:
+    from cosim.design.gii import DesignError
     try:
         n = tuple(int(v) for v in text.lower().replace(",", "x").split("x"))
     except ValueError:
@@ -83,6 +88,7 @@ def _arguments(p: argparse.ArgumentParser) -> None:
 
 
 def settings_from_args(args, task: Task) -> Settings:
+    from cosim.design.optimise import Settings
     s = Settings.default(task)
     region = s.region
     if args.quick:
@@ -99,6 +105,9 @@ def settings_from_args(args, task: Task) -> Settings:
 
 
 def run(args) -> int:
+    from fmus.common.geometry import DEFAULT_GEOMETRY_FILE, Task
+    from cosim.design.gii import PARAMS, DesignError
+    from cosim.design.optimise import optimise
     if args.quick and args.out is None:
         print("cosim design: error: --quick results are not written over the shipped default "
               f"geometry ({DEFAULT_GEOMETRY_FILE}); give --out DIR", file=sys.stderr)

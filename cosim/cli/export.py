@@ -1,4 +1,4 @@
-"""`cosim export`: the whole system of a scenario as one SSP 1.0 archive (issue 13).
+"""`cosim export`: the whole system of a scenario as one SSP 1.0 archive.
 
     cosim export NAME|FILE [--out DIR] [--set INSTANCE.PARAM=VALUE ...] [--environment ENV]
                  [--stop T] [--algorithm A] [--coupling C] [--fmus DIR]
@@ -29,9 +29,9 @@ def add_parser(subparsers):
 
 
 def run(args) -> int:
+    from cosim import api
     from cosim.cli import EXIT_OK, _load
-    from cosim.formats.ssp import export
     sc = _load(args, args.scenario)
-    path = export(sc, Path(args.out), fmu_dir=args.fmu_dir)
+    path = api.export(sc, Path(args.out), fmus=args.fmu_dir)
     print(f"{sc.name}: wrote {path}")
     return EXIT_OK

@@ -1,4 +1,4 @@
-"""`cosim sweep`: a parameter study on Dask workers (issue 14).
+"""`cosim sweep`: a parameter study on Dask workers.
 
     cosim sweep STUDY.toml|NAME [--out DIR] [--workers N | --scheduler ADDRESS] [--stop T]
                 [--fmus DIR] [--points] [--fresh] [--no-plot] [--quiet]
@@ -47,9 +47,8 @@ def add_parser(subparsers):
 
 
 def run(args) -> int:
+    import cosim
     from cosim.cli import EXIT_FAILED, EXIT_OK, EXIT_USAGE
-    from cosim.studies import driver
-    from cosim.studies.study import StudyError, resolve
     if args.workers is not None and args.workers < 1:
         print(f"cosim sweep: error: --workers {args.workers}: expected at least 1",
               file=sys.stderr)
@@ -58,13 +57,12 @@ def run(args) -> int:
         print(f"cosim sweep: error: --stop {args.stop:g}: expected a time > 0 s", file=sys.stderr)
         return EXIT_USAGE
     try:
-        study = resolve(args.study)
-        outcome = driver.run_study(study, Path(args.out), workers=args.workers,
-                                   scheduler=args.scheduler, stop=args.stop,
-                                   fmu_dir=args.fmu_dir, fresh=args.fresh,
-                                   progress=not args.quiet, plot=not args.no_plot,
-                                   write_points=True if args.points else None)
-    except StudyError as exc:
+        study = cosim.load_study(args.study)
+        outcome = cosim.sweep(study, Path(args.out), workers=args.workers,
+                              scheduler=args.scheduler, stop=args.stop, fmus=args.fmu_dir,
+                              fresh=args.fresh, progress=not args.quiet,
+                              plot=not args.no_plot, points=True if args.points else None)
+    except cosim.StudyError as exc:
         print(f"cosim sweep: error: {' '.join(str(exc).split())}", file=sys.stderr)
         return EXIT_USAGE
     except OSError as exc:   # e.g. no scheduler at the address

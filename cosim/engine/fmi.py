@@ -52,9 +52,10 @@ from fmpy.fmi2 import (
 )
 from fmpy import calloc, free
 
+from cosim.errors import STATUS_LABELS, FmuError, _label  # noqa: E402,F401 - re-exported
+
 __all__ = ["FmuError", "Fmu", "STATUS_LABELS"]
 
-STATUS_LABELS = ("OK", "Warning", "Discard", "Error", "Fatal", "Pending")
 
 
 # FMU file -> its extraction folder, kept for the life of the process: pythonfmu imports an
@@ -114,31 +115,6 @@ def _raw(slave: FMU2Slave, function: str, keep_gil: bool = False):
                                                         c_void_p).value)
 
 
-def _label(status: int) -> str:
-    return STATUS_LABELS[status] if 0 <= status < len(STATUS_LABELS) else f"status {status}"
-
-
-class FmuError(RuntimeError):
-    """An FMI call returned Discard, Error or Fatal (or the FMU misbehaved otherwise).
-
-    ``instance``: the instance name; ``function``: the FMI function; ``status``: the FMI
-    status (None when the master itself detected the fault, e.g. a non-finite output);
-    ``messages``: the FMU's own log lines; ``time``: the communication point, if stepping.
-    """
-
-    def __init__(self, instance: str, function: str, status: Optional[int],
-                 messages: Sequence[str] = (), time: Optional[float] = None,
-                 detail: Optional[str] = None):
-        self.instance = instance
-        self.function = function
-        self.status = status
-        self.messages = list(messages)
-        self.time = time
-        where = f" at t = {time:.6g} s" if time is not None else ""
-        head = f"{instance}: {function} returned {_label(status)}{where}" if status is not None \
-            else f"{instance}: {function}{where}"
-        text = detail or "; ".join(self.messages) or "the FMU logged no message"
-        super().__init__(f"{head}: {text}")
 
 
 class Fmu:

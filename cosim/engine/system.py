@@ -23,17 +23,11 @@ from pathlib import Path
 from typing import Callable, Dict, List, Mapping, Optional, Sequence, Tuple
 
 from cosim.engine.fmi import Fmu, FmuError
-from cosim.formats.scenario import Scenario, ScenarioError
+from cosim.formats.scenario import ENVIRONMENTS, Scenario, ScenarioError  # noqa: F401
 
 __all__ = ["Port", "Connection", "System", "build_system", "resolve_fmu", "ENVIRONMENTS",
            "project_fmus"]
 
-# --environment short names -> model identifiers
-ENVIRONMENTS = {
-    "rigid": "RigidEnvironment",
-    "deformable": "DeformableEnvironment",
-    "nonuniform": "NonuniformEnvironment",
-}
 _TYPES_FOR_VALUES = {"Real": (int, float), "Integer": (int,), "Enumeration": (int,),
                      "Boolean": (bool,), "String": (str,)}
 

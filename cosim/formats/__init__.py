@@ -1,3 +1,23 @@
-"""The file formats of a scenario: TOML (:mod:`scenario`, the dataclasses and their
-checks) and SSP 1.0 archives (:mod:`ssp`).
+"""The file formats of a scenario: TOML (:mod:`~cosim.formats.scenario`, the dataclasses and
+their checks), SSP 1.0 archives (:mod:`~cosim.formats.ssp`) and unit strings
+(:mod:`~cosim.formats.units`). :func:`load` reads either format.
 """
+from __future__ import annotations
+
+from pathlib import Path
+from typing import TYPE_CHECKING, Union
+
+if TYPE_CHECKING:
+    from cosim.formats.scenario import Scenario
+
+__all__ = ["load"]
+
+
+def load(name_or_path: Union[str, Path]) -> "Scenario":
+    """A scenario from a shipped name, a ``.toml`` file or an ``.ssp`` archive. Raise
+    ScenarioError (an SspError for a bad archive) naming the file and the key."""
+    if Path(str(name_or_path)).suffix == ".ssp":
+        from cosim.formats.ssp import read
+        return read(Path(name_or_path))
+    from cosim.formats.scenario import resolve
+    return resolve(str(name_or_path))

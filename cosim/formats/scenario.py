@@ -64,6 +64,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Dict, Mapping, Optional, Sequence, Tuple, Union
 
+from cosim.errors import ScenarioError  # noqa: F401 - re-exported
+
 if sys.version_info >= (3, 11):
     import tomllib
 else:  # pragma: no cover
@@ -77,6 +79,15 @@ __all__ = [
 
 SCENARIO_DIR = Path(__file__).resolve().parents[1] / "scenarios"
 ALGORITHMS = ("gauss-seidel", "jacobi")
+# more communication steps than a double counts exactly (2**53) is a typing error, and an
+# infinite count (stop - start overflowing) would stop nothing
+MAX_STEPS = 2.0 ** 53
+# --environment short names -> model identifiers
+ENVIRONMENTS = {
+    "rigid": "RigidEnvironment",
+    "deformable": "DeformableEnvironment",
+    "nonuniform": "NonuniformEnvironment",
+}
 # coupling schemes the master knows (cosim.engine.master.COUPLINGS may register more)
 COUPLINGS = ("local-impedance", "iterative")
 # metrics that [expect] and [paper] may name (see cosim.results.metrics)
@@ -86,10 +97,6 @@ METRIC_NAMES = (
     "wall_time_s", "real_time_factor",
 )
 _NAME_RE = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
-
-
-class ScenarioError(ValueError):
-    """A scenario that cannot run; the message names the file and the key or variable."""
 
 
 # ---------------------------------------------------------------------------- dataclasses
@@ -343,6 +350,12 @@ def _check_simulation(sim: Simulation, where: str, option: bool = False) -> None
     if not sim.stop > sim.start:
         raise r.fail("simulation.stop", f"must be after start = {sim.start} s, got {sim.stop!r}")
     n = (sim.stop - sim.start) / sim.step
+    if not n <= MAX_STEPS:  # inf too: stop - start can overflow
+        raise r.fail("simulation.stop", f"stop - start = {sim.stop - sim.start:g} s is more "
+                     f"than 2**53 steps of {sim.step:g} s")
+    if round(n) < 1:
+        raise r.fail("simulation.step", f"step = {sim.step:g} s is longer than the run, "
+                     f"stop - start = {sim.stop - sim.start:g} s")
     if abs(n - round(n)) > 1e-6 * max(1.0, n):
         raise r.fail("simulation.stop", f"stop - start = {sim.stop - sim.start:g} s is not a "
                      f"whole number of steps of {sim.step:g} s")
@@ -571,11 +584,10 @@ def shipped() -> Dict[str, Path]:
 
 
 def resolve(name_or_file: str) -> Scenario:
-    """A shipped scenario by name, or a scenario file by path (.toml, or an SSP archive
-    .ssp read by cosim.formats.ssp)."""
+    """A shipped scenario by name, or a TOML scenario file by path."""
     if Path(name_or_file).suffix == ".ssp":
-        from cosim.formats.ssp import read
-        return read(Path(name_or_file))
+        raise ScenarioError(f"{name_or_file}: an SSP archive: load it with cosim.load "
+                            f"(cosim.formats.load), which reads both formats")
     return load(resolve_file(name_or_file, shipped(), ScenarioError, "scenario",
                              "scenarios"))
 

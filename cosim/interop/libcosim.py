@@ -167,17 +167,20 @@ def run_libcosim(system, progress: bool = False):
 def main(argv=None) -> int:
     """``python -m cosim.interop.libcosim SCENARIO [--out DIR] [--stop T] [--set ...]
     [--environment ...] [--fmus DIR]``: run in libcosim, write DIR/NAME.csv and .json."""
+    import argparse
     import sys
     from pathlib import Path
 
-    from cosim import cli
+    from cosim import api
     from cosim.results import metrics as metrics_mod
     from cosim.results.files import write_csv, write_json
-    from cosim.formats.scenario import ScenarioError
-    from cosim.engine.system import build_system
 
-    p = cli._Parser(prog="python -m cosim.interop.libcosim",
-                    description="run a scenario in libcosim and write its results")
+    class _Parser(argparse.ArgumentParser):
+        def error(self, message):  # one line, exit 2, as the cosim command
+            self.exit(2, f"{self.prog}: error: {message}\n")
+
+    p = _Parser(prog="python -m cosim.interop.libcosim",
+                description="run a scenario in libcosim and write its results")
     p.add_argument("scenario")
     p.add_argument("--out", default="results/libcosim")
     p.add_argument("--stop", type=float)
@@ -188,14 +191,15 @@ def main(argv=None) -> int:
     why = available()
     if why:
         print(f"{p.prog}: error: {why}", file=sys.stderr)
-        return cli.EXIT_USAGE
+        return 2
     try:
-        sc = cli._load(args, args.scenario)
-        system = build_system(sc, fmu_dir=args.fmus)
+        sc = api.vary(args.scenario, set=args.set, stop=args.stop,
+                      environment=args.environment)
+        system = api.prepare(sc, fmus=args.fmus)
         result = run_libcosim(system)
-    except (ScenarioError, LibcosimError) as exc:
-        print(f"{p.prog}: error: {cli._one_line(exc)}", file=sys.stderr)
-        return cli.EXIT_USAGE
+    except api.INPUT_ERRORS + (LibcosimError,) as exc:
+        print(f"{p.prog}: error: {api.one_line(exc)}", file=sys.stderr)
+        return 2
     m = metrics_mod.compute(result)
     failed = metrics_mod.check_expectations(result, m)
     out = Path(args.out)
@@ -209,7 +213,7 @@ def main(argv=None) -> int:
         print(f"  {line}")
     if result.error:
         print(f"error: {result.error}", file=sys.stderr)
-    return cli.EXIT_OK if result.completed and not failed else cli.EXIT_FAILED
+    return 0 if result.completed and not failed else 1
 
 
 if __name__ == "__main__":

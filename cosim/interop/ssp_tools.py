@@ -100,9 +100,10 @@ def run_cosim(scenario: str, stop: Optional[float] = None, algorithm: Optional[s
     import dataclasses
 
     from cosim.engine.master import run_system
-    from cosim.formats.scenario import parse_assignment, resolve
+    from cosim.api import load
+    from cosim.formats.scenario import parse_assignment
     from cosim.engine.system import build_system, default_record
-    sc = resolve(scenario)
+    sc = load(scenario)
     if sets:
         sc = sc.with_parameters(dict(parse_assignment(a) for a in sets))
     changes = {k: v for k, v in (("stop", stop), ("algorithm", algorithm)) if v is not None}

@@ -34,7 +34,7 @@ import json
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Dict, Optional, Tuple
+from typing import Dict, List, Optional, Tuple
 
 import numpy as np
 
@@ -121,6 +121,7 @@ class Comparison:
     whole_run: Dict = field(default_factory=dict)
     peak_desired_force: Optional[float] = None
     reference_stats: Dict = field(default_factory=dict)
+    paths: List[Path] = field(default_factory=list)   # the files written (cosim.api.compare)
 
     @property
     def bounds(self) -> Dict[str, Optional[float]]:

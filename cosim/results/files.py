@@ -14,6 +14,8 @@ from typing import Dict, Optional
 
 import numpy as np
 
+from cosim.errors import OutDirError  # noqa: F401 - re-exported
+
 __all__ = ["write_csv", "write_json", "read_csv", "summary", "csv_header", "check_out_dir",
            "fallback_dir"]
 
@@ -51,10 +53,6 @@ def read_csv(path):
     if table.size == 0:
         table = np.zeros((0, len(names)))
     return names[1:], units[1:], table[:, 0], table[:, 1:]
-
-
-class OutDirError(ValueError):
-    """The results folder cannot be used: the message names it and why."""
 
 
 def check_out_dir(out, option: str = "--out") -> Path:

@@ -35,7 +35,7 @@ def _t(seconds: float) -> str:
 
 
 def to_xml(outcomes: Sequence, suite: str = SUITE) -> ET.Element:
-    """The report of `outcomes` (cosim.testing.Outcome) as an element tree."""
+    """The report of `outcomes` (cosim.api.Check) as an element tree."""
     failures = sum(1 for o in outcomes if o.error is None and o.failed)
     errors = sum(1 for o in outcomes if o.error is not None)
     total = sum(o.time_s for o in outcomes)
@@ -52,7 +52,7 @@ def to_xml(outcomes: Sequence, suite: str = SUITE) -> ET.Element:
         for p in o.failed:
             ET.SubElement(tc, "failure", message=p, type="bound").text = p
         ET.SubElement(tc, "system-out").text = (
-            (o.table() + "\n" if o.result is not None else "") + "\n".join(o.lines()) + "\n")
+            (o.table() + "\n" if o.run is not None else "") + "\n".join(o.lines()) + "\n")
     return root
 
 

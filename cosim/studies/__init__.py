@@ -7,4 +7,44 @@
 - :mod:`cosim.studies.driver`: the client: resolve, hash, ship, submit, collect, resume;
 - :mod:`cosim.studies.output`: DIR/NAME.csv, .json, .png and the per-point files.
 """
-from cosim.studies.study import Study, StudyError, load, loads, resolve  # noqa: F401
+from __future__ import annotations
+
+from pathlib import Path
+from typing import TYPE_CHECKING, Callable, Dict, Optional, Union
+
+from cosim.studies.study import Study, StudyError, load, loads, resolve, shipped
+
+if TYPE_CHECKING:
+    from cosim.studies.driver import SweepOutcome
+
+__all__ = ["sweep", "load_study", "shipped_studies", "Study", "StudyError", "load", "loads",
+           "resolve", "shipped"]
+
+
+def load_study(name_or_path: Union[str, Path, Study]) -> Study:
+    """A study from a shipped name (``cosim list``) or a study file (TOML). Raise StudyError."""
+    return name_or_path if isinstance(name_or_path, Study) else resolve(str(name_or_path))
+
+
+def shipped_studies() -> Dict[str, Path]:
+    """Name -> file of the studies that ship with the package."""
+    return shipped()
+
+
+def sweep(study: Union[str, Path, Study], out: Union[str, Path] = "results", *,
+          workers: Optional[int] = None, scheduler: Optional[str] = None, client=None,
+          stop: Optional[float] = None, fmus: Union[str, Path, None] = None,
+          fresh: bool = False, progress: bool = False, plot: bool = True,
+          points: Optional[bool] = None,
+          on_row: Optional[Callable[[Dict], None]] = None) -> "SweepOutcome":
+    """Run every point of a study on Dask workers and write OUT/NAME.csv (a row per point,
+    as they finish), .json and .png. On a new local cluster of `workers` processes (default:
+    one per core), on the cluster of the scheduler at `scheduler`, or on `client`. A rerun
+    resumes: points whose inputs did not change keep their rows, unless `fresh`. `stop`:
+    every point's stop time (a shortened study); `points`: also write each point's CSV and
+    JSON. Ctrl-C keeps every finished row (``outcome.interrupted``). Raise StudyError, or
+    OSError when the scheduler cannot be reached."""
+    from cosim.studies import driver
+    return driver.run_study(load_study(study), Path(out), client=client, workers=workers,
+                            scheduler=scheduler, stop=stop, fmu_dir=fmus, fresh=fresh,
+                            progress=progress, plot=plot, write_points=points, on_row=on_row)

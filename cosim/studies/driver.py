@@ -2,7 +2,7 @@
 default, or an existing cluster given by its scheduler address.
 
 The client side does what needs the project's files: it resolves each point's scenario
-(cosim.cli.vary), builds or finds the FMUs once, hashes them and the point's inputs
+(cosim.api.vary), builds or finds the FMUs once, hashes them and the point's inputs
 (cosim.studies.point.point_key), and checks the first point's system against the model
 descriptions (a misspelled parameter is a usage error, not N failed rows). The FMUs are
 scattered to every worker once, as bytes; each point is one task (cosim.studies.point).
@@ -23,7 +23,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Dict, List, Optional, Tuple
 
-from cosim.formats import scenario as scenario_mod
 from cosim.formats.scenario import ScenarioError
 from cosim.studies import output
 from cosim.studies.point import FINISHED, Task, file_hash, point_key, run_point
@@ -59,10 +58,10 @@ def prepare(study: Study, *, stop: Optional[float] = None, fmu_dir=None,
     """Resolve every point of `study` (see the module docstring). `stop` overrides every
     point's stop time (a shortened study). Raises StudyError when the first point cannot
     be set up."""
-    from cosim.cli import vary
+    from cosim.api import load, vary
     from cosim.engine.system import build_system, resolve_fmu
     t0 = time.perf_counter()
-    base = scenario_mod.resolve(study.scenario)
+    base = load(study.scenario)
     points = study.points()
     keep = study.write_points if keep_records is None else keep_records
     files: Dict[str, Path] = {}              # the scenario's fmu value -> file (built once)
@@ -74,7 +73,7 @@ def prepare(study: Study, *, stop: Optional[float] = None, fmu_dir=None,
     for p in points:
         opts, params = _assignments(study, p, stop)
         try:
-            sc = vary(base, assignments=params, **opts)
+            sc = vary(base, set=params, **opts)
             missing = [v for v in study.signals if sc.record is not None and v not in sc.record]
             if missing:
                 sc = dataclasses.replace(sc, record=sc.record + tuple(missing))

@@ -158,8 +158,9 @@ def _localised(sc, task: Task, blobs: Mapping[str, Any]):
 
 
 def _run(task: Task, sc) -> Tuple[str, Optional[str], Dict, Any]:
-    from cosim.cli import execute
-    result, m, failed, _ = execute(sc, None, plot=False, progress=False)
+    from cosim import api
+    r = api.run(sc, plot=False)
+    result, m, failed = r.result, r.metrics, r.failed
     result.scenario = task.scenario           # the study's names, not the worker's paths
     m = dict(m, t_end=result.t_end, **signal_statistics(result, task.signal_metrics))
     if not result.completed:
@@ -170,13 +171,13 @@ def _run(task: Task, sc) -> Tuple[str, Optional[str], Dict, Any]:
 
 
 def _compare(task: Task, sc) -> Tuple[str, Optional[str], Dict, Any]:
+    from cosim import api
     from cosim.reference import fidelity
     from cosim.results import metrics as metrics_mod
-    from cosim.reference.model import SolverOptions
     opts = dict(task.compare)
-    options = SolverOptions(opts.get("method", "LSODA"), opts.get("rtol", 1e-6),
-                            opts.get("atol", 1e-9))
-    cmp = fidelity.compare(sc, exact=not opts.get("quantised", False), options=options)
+    cmp = api.compare(sc, exact=not opts.get("quantised", False),
+                      method=opts.get("method", "LSODA"), rtol=opts.get("rtol", 1e-6),
+                      atol=opts.get("atol", 1e-9))
     run_sc = fidelity.exact_sensors(task.scenario) if not opts.get("quantised", False) \
         else task.scenario
     cmp.scenario = cmp.cosim.scenario = cmp.reference.scenario = run_sc
@@ -211,9 +212,7 @@ def run_point(task: Task, blobs: Mapping[str, Any]) -> Dict:
         else:
             status, error, m, record = _run(task, sc)
     except Exception as exc:  # noqa: BLE001 - a point's failure is its row, never the study's
-        from cosim.builders.pyfmu import BuildError
-        from cosim.engine.fmi import FmuError
-        from cosim.formats.scenario import ScenarioError
+        from cosim.errors import BuildError, FmuError, ScenarioError
         status, m = "error", {}
         if isinstance(exc, (ScenarioError, FmuError, BuildError, ValueError)):
             error = _one_line(exc)

@@ -100,8 +100,7 @@ def metric_names(mode: str) -> Tuple[str, ...]:
     return _RUN_METRICS + (_COMPARE_METRICS if mode == "compare" else ())
 
 
-class StudyError(ValueError):
-    """A study that cannot run; the message names the file and the key."""
+from cosim.errors import StudyError  # noqa: E402,F401 - re-exported
 
 
 @dataclass(frozen=True)

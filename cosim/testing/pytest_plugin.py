@@ -121,14 +121,14 @@ class _State:
         if self.fmu_dir is not None:
             return self.fmu_dir
         if self._built is None and self._build_error is None:
-            from cosim.builders import pyfmu as build
+            from cosim import api
             from cosim.testing import one_line
             out = Path(self.config.rootpath) / "build" / "fmus"
             try:
                 with _lock(out / ".cosim-build.lock"):
-                    build.ensure_built(sorted(self.needed), out)
+                    api.build(sorted(self.needed), out=out)
                 self._built = out
-            except build.BuildError as exc:
+            except api.BuildError as exc:
                 self._build_error = f"cannot build the FMUs: {one_line(exc)}"
         if self._build_error is not None:
             pytest.fail(self._build_error, pytrace=False)
@@ -201,7 +201,7 @@ class ScenarioFile(pytest.File):
     """A scenario file: one item, the scenario."""
 
     def collect(self):
-        from cosim.formats.scenario import ScenarioError, load
+        from cosim.api import ScenarioError, load
         from cosim.testing import one_line, shortened
         state = self.config.stash[_STATE]
         dropped = []
@@ -224,7 +224,7 @@ class ScenarioFile(pytest.File):
 def _environment(sc) -> Optional[str]:
     """The environment's short name: rigid, deformable, nonuniform, or the stem of an FMU
     file (lower case, letters, digits and _)."""
-    from cosim.engine.system import ENVIRONMENTS
+    from cosim.api import ENVIRONMENTS
     kinds = {v: k for k, v in ENVIRONMENTS.items()}
     insts = [i for i in sc.instances if i.name == "environment"] or \
         [i for i in sc.instances if i.fmu in kinds]
@@ -246,13 +246,13 @@ class ScenarioItem(pytest.Item):
         self._system = None
 
     def setup(self):
-        from cosim.engine.system import build_system
+        from cosim.api import prepare
         from cosim.testing import input_errors, one_line
         state = self.config.stash[_STATE]
         own = any(not i.is_path for i in self.scenario.instances)
         fmu_dir = state.project_fmus() if own else state.fmu_dir
         try:
-            self._system = build_system(self.scenario, fmu_dir=fmu_dir)
+            self._system = prepare(self.scenario, fmus=fmu_dir)
         except input_errors() as exc:
             pytest.fail(one_line(exc), pytrace=False)
 
@@ -260,13 +260,13 @@ class ScenarioItem(pytest.Item):
         from cosim.testing import check
         state = self.config.stash[_STATE]
         system, self._system = self._system, None
-        o = check(self.scenario, str(self.path), out=state.out, plot=state.out is not None,
-                  system=system)
+        o = check(self.scenario, source=str(self.path), out=state.out,
+                  plot=state.out is not None, system=system)
         if o.error is not None:
             pytest.fail(o.error, pytrace=False)
-        for p in o.paths:
+        for p in o.run.paths:
             self.user_properties.append((f"cosim_{Path(p).suffix.lstrip('.')}", str(p)))
-        self.user_properties.append(("cosim_run_wall_time_s", f"{o.result.wall_time_s:.3f}"))
+        self.user_properties.append(("cosim_run_wall_time_s", f"{o.run.wall_time_s:.3f}"))
         text = o.table()
         if self.dropped:
             text += (f"\n  --cosim-stop {self.scenario.simulation.stop:g}: not judged on a "

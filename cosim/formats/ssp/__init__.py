@@ -1,7 +1,7 @@
 """The whole system as one SSP 1.0 archive (System Structure and Parameterization,
 Modelica Association, 1.0): export a scenario, read an archive back into a Scenario.
 
-:func:`export` writes ``NAME.ssp``: ``SystemStructure.ssd`` (SSP 1.0 namespaces under the
+:func:`cosim.api.export` writes (through :mod:`writer`) ``NAME.ssp``: ``SystemStructure.ssd`` (SSP 1.0 namespaces under the
 literal prefixes ``ssd:``, ``ssc:``, ``ssv:`` that libcosim's parser matches), every FMU
 under ``resources/``, one ``ssd:Component`` per instance with typed connectors, every
 connection (the automatic ones written out), the parameters and constant inputs as an
@@ -19,7 +19,7 @@ from __future__ import annotations
 
 from cosim.formats.scenario import ScenarioError
 
-__all__ = ["SspError", "export", "read", "SSD_NAME", "SCENARIO_ENTRY"]
+__all__ = ["SspError", "read", "SSD_NAME", "SCENARIO_ENTRY"]
 
 SSD_NAME = "SystemStructure.ssd"
 SCENARIO_ENTRY = "extra/cosim-scenario.toml"
@@ -39,11 +39,6 @@ class SspError(ScenarioError):
     """An archive that cannot be exported or run; the message names the file and the element.
 
     A ScenarioError (itself a ValueError), so every command reports it as bad input (exit 2)."""
-
-
-def export(*args, **kwargs):
-    from cosim.formats.ssp.writer import export as _export
-    return _export(*args, **kwargs)
 
 
 def read(*args, **kwargs):

@@ -15,13 +15,15 @@ from __future__ import annotations
 import io
 import zipfile
 from pathlib import Path
-from typing import Dict, List, Optional
+from typing import TYPE_CHECKING, Dict, List, Optional
 from xml.etree import ElementTree as ET
 
 from cosim.formats.scenario import Scenario
-from cosim.engine.system import System, build_system
 from cosim.formats.ssp import BASE_UNITS, NS, OSP_ANNOTATION, SCENARIO_ENTRY, SSD_NAME, SspError
 from cosim.formats.ssp.toml_text import dumps, scenario_doc
+
+if TYPE_CHECKING:  # the system is built by the caller (cosim.api.export)
+    from cosim.engine.system import System
 
 __all__ = ["export", "system_structure"]
 
@@ -60,7 +62,8 @@ def _base_unit(name: str, fmus) -> Dict[str, str]:
                 if getattr(b, "offset", 0.0) not in (None, 0.0):
                     out["offset"] = _number(b.offset)
                 return out
-    from cosim.builders.pyfmu import BuildError, unit_base
+    from cosim.errors import BuildError
+    from cosim.formats.units import unit_base
     try:
         factor, exps = unit_base(name)
     except BuildError as exc:
@@ -179,11 +182,9 @@ def scenario_text(scenario: Scenario) -> str:
             f"parameters and the experiment are in {SSD_NAME})\n" + note + dumps(doc))
 
 
-def export(scenario: Scenario, out_dir: Path, *, fmu_dir: Optional[Path] = None,
-           system: Optional[System] = None) -> Path:
-    """Write OUT_DIR/NAME.ssp for `scenario` (built and checked here unless `system` is
-    given) and return its path."""
-    system = system or build_system(scenario, fmu_dir=Path(fmu_dir) if fmu_dir else None)
+def export(scenario: Scenario, out_dir: Path, system: "System") -> Path:
+    """Write OUT_DIR/NAME.ssp for `scenario`, whose checked system (cosim.engine.system) is
+    `system`, and return its path."""
     sources: Dict[str, str] = {}
     files: Dict[str, Path] = {}   # archive path -> FMU file (one per distinct file)
     for inst in scenario.instances:

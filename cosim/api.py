@@ -1,0 +1,463 @@
+"""The public API of cosim: load a scenario, run it, check it, compare it with the reference,
+export it, build its FMUs. ``cosim`` re-exports every name here (and ``cosim.sweep`` from
+:mod:`cosim.studies`); the command line, the pytest plugin and the sweep's workers are built
+on these functions alone.
+
+Every function takes a scenario as a shipped name (``"rigid-30s"``), a path (``.toml`` or
+``.ssp``) or a loaded :class:`~cosim.formats.scenario.Scenario`, and the same variations as
+the command line: ``set`` (``["controller.kp_f=0.3"]`` or ``{"controller.kp_f": 0.3}``),
+``environment``, ``stop``, ``algorithm``, ``coupling``, ``record_interval``, ``fmus`` (a
+folder of prebuilt FMUs) and ``native`` (the C builds). Bad input raises one of
+:data:`cosim.errors.INPUT_ERRORS`, with a one-line message that names the file and the key;
+a run that fails does not raise: its :class:`Run` says why and keeps what it recorded.
+
+Nothing heavy (numpy, FMPy, scipy, matplotlib, dask) is imported until a function needs it.
+"""
+from __future__ import annotations
+
+import dataclasses
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING, Any, Dict, List, Mapping, Optional, Sequence, Tuple, Union
+
+from cosim import formats
+from cosim.errors import INPUT_ERRORS, BuildError, FmuError, OutDirError, ScenarioError
+from cosim.formats import scenario as scenario_mod
+from cosim.formats.scenario import ALGORITHMS, ENVIRONMENTS, Scenario
+
+if TYPE_CHECKING:
+    import numpy as np
+
+    from cosim.engine.master import RunResult
+    from cosim.engine.system import System
+    from cosim.reference.fidelity import Comparison
+
+__all__ = ["load", "vary", "prepare", "run", "check", "compare", "export", "build",
+           "shipped_scenarios", "fmus", "write_junit",
+           "Run", "Check", "Scenario", "ScenarioLike", "ALGORITHMS", "ENVIRONMENTS",
+           "ScenarioError", "FmuError", "BuildError", "OutDirError", "INPUT_ERRORS",
+           "one_line"]
+
+ScenarioLike = Union[str, Path, Scenario]
+Sets = Union[Sequence[str], Mapping[str, Any], None]
+
+
+
+def one_line(exc: BaseException) -> str:
+    """An input error's message in one line (of a build error, its first line: the build's
+    log follows it)."""
+    text = str(exc).strip()
+    if isinstance(exc, BuildError):
+        text = text.splitlines()[0] if text else "build failed"
+    return " ".join(text.split()) or type(exc).__name__
+
+
+# ---------------------------------------------------------------------------- scenarios
+def load(name_or_path: Union[str, Path]) -> Scenario:
+    """A scenario from a shipped name (``cosim list``), a ``.toml`` file or an ``.ssp``
+    archive. Raise ScenarioError naming the file and the key."""
+    return formats.load(name_or_path)
+
+
+def shipped_scenarios() -> Dict[str, Path]:
+    """Name -> file of the scenarios that ship with the package."""
+    return scenario_mod.shipped()
+
+
+def vary(sc: ScenarioLike, *, environment: Optional[str] = None, set: Sets = None,
+         stop: Optional[float] = None, algorithm: Optional[str] = None,
+         coupling: Optional[str] = None, record_interval: Optional[float] = None,
+         native: bool = False, fmus: Union[str, Path, None] = None) -> Scenario:
+    """The scenario with the command line's variations applied, in this order: the
+    environment (its parameters go with the FMU it replaces), the parameters of `set`
+    (``"instance.param=value"`` strings, or a mapping of typed values), the simulation
+    (a shorter stop clips the error window to it), the record interval, and the native
+    builds. Raise ScenarioError."""
+    sc = sc if isinstance(sc, Scenario) else load(sc)
+    if environment is not None:
+        env = str(environment)
+        if env in ENVIRONMENTS:
+            sc = sc.with_fmu("environment", ENVIRONMENTS[env], f"--environment {env}")
+        elif env.endswith(".fmu") or "/" in env:
+            p = Path(env).expanduser().resolve()
+            if not p.is_file():
+                raise ScenarioError(f"command line: --environment {env}: FMU file {p} not found")
+            sc = sc.with_fmu("environment", str(p), f"--environment {env}")
+        else:
+            raise ScenarioError(f"command line: --environment {env or repr(env)}: expected one of "
+                                f"{', '.join(ENVIRONMENTS)} or the path of a .fmu file")
+    if set:
+        if isinstance(set, Mapping):
+            sc = sc.with_parameters(dict(set))
+        else:
+            sc = sc.with_parameters(dict(scenario_mod.parse_assignment(s) for s in set))
+    changes: Dict[str, Any] = {}
+    if stop is not None:
+        changes["stop"] = stop
+    if algorithm:
+        changes["algorithm"] = algorithm
+    if coupling:
+        changes["coupling"] = coupling
+    if changes:
+        sc = sc.with_simulation(**changes)
+        if sc.metrics.window and sc.metrics.window[1] > sc.simulation.stop:
+            a = min(sc.metrics.window[0], sc.simulation.stop)
+            sc = dataclasses.replace(sc, metrics=dataclasses.replace(
+                sc.metrics, window=(a, sc.simulation.stop) if a < sc.simulation.stop else None))
+    if record_interval is not None:
+        sc = sc.with_record_interval(record_interval)
+    elif changes and sc.record_interval is not None:
+        sc = sc.with_record_interval(sc.record_interval)  # still a whole number of steps?
+    if native:
+        sc = _native(sc, fmus)
+    return sc
+
+
+def _native(sc: Scenario, fmu_dir) -> Scenario:
+    """The project FMUs that have a native build swapped in; the others stay on their
+    PythonFMU build (named in the scenario's notes)."""
+    if fmu_dir:
+        raise ScenarioError("--native and --fmus DIR both choose the FMUs: give one")
+    from cosim.builders.native import use_native
+    try:
+        sc, python = use_native(sc)
+    except BuildError as exc:
+        raise ScenarioError(f"--native: {one_line(exc)}") from None
+    if python:
+        import sys
+        print(f"note: --native: no native build yet for {', '.join(python)}; "
+              f"running its PythonFMU build", file=sys.stderr)
+    return sc
+
+
+# ---------------------------------------------------------------------------- runs
+@dataclass
+class Run:
+    """One run of a scenario: its record, scores, failed bounds and files.
+
+    ``records``: name -> numpy array of each recorded variable (``"plant.tip_x"``), with
+    ``time``; ``metrics``: the scores (cosim.results.metrics); ``failed``: the ``[expect]``
+    bounds the run broke, in words; ``paths``: the files written (CSV, JSON, PNG).
+    ``result`` is the engine's record (cosim.engine.master.RunResult)."""
+    scenario: Scenario
+    result: "RunResult"
+    metrics: Dict[str, Any]
+    failed: List[str] = field(default_factory=list)
+    paths: List[Path] = field(default_factory=list)
+
+    @property
+    def completed(self) -> bool:
+        return self.result.completed
+
+    @property
+    def passed(self) -> bool:
+        """Ran to the stop time and kept every bound of ``[expect]``."""
+        return self.completed and not self.failed
+
+    @property
+    def status(self) -> str:
+        return self.result.status
+
+    @property
+    def error(self) -> Optional[str]:
+        return self.result.error
+
+    @property
+    def interrupted(self) -> bool:
+        return self.result.interrupted
+
+    @property
+    def time(self) -> "np.ndarray":
+        return self.result.time
+
+    @property
+    def names(self) -> List[str]:
+        return list(self.result.names)
+
+    @property
+    def records(self) -> Dict[str, "np.ndarray"]:
+        return {n: self.result.data[:, i] for i, n in enumerate(self.result.names)}
+
+    def column(self, name: str) -> "np.ndarray":
+        """The record of one variable (``"instance.variable"``)."""
+        if name not in self.result.names:
+            import difflib
+            close = difflib.get_close_matches(name, self.result.names, n=1)
+            hint = f"; did you mean {close[0]}?" if close else ""
+            raise KeyError(f"{name!r} is not recorded{hint}")
+        return self.result.column(name)
+
+    @property
+    def warnings(self) -> List[str]:
+        return self.result.warnings
+
+    @property
+    def notes(self) -> List[str]:
+        """Where results went instead of the results folder, if they had to."""
+        return self.result.notes
+
+    @property
+    def wall_time_s(self) -> float:
+        return self.result.wall_time_s
+
+    @property
+    def real_time_factor(self) -> float:
+        return self.result.real_time_factor
+
+    def headline(self) -> str:
+        """The first line ``cosim run`` prints."""
+        from cosim.results.report import run_headline
+        return run_headline(self.result)
+
+    def table(self) -> str:
+        """The run's errors beside the paper's and the scenario's bounds."""
+        from cosim.results.report import run_table
+        return run_table(self.scenario, self.metrics)
+
+    def report(self) -> str:
+        """What ``cosim run`` prints to stdout."""
+        out = [self.headline(), self.table()]
+        out += [f"  warning: {w}" for w in self.warnings[:10]]
+        if self.failed and self.completed:
+            out.append("expectations not met:")
+            out += [f"  - {f}" for f in self.failed]
+        if self.paths:
+            out.append("results: " + ", ".join(str(p) for p in self.paths))
+        return "\n".join(out)
+
+    def bench_report(self) -> str:
+        """What ``cosim bench`` prints (a profiled run)."""
+        from cosim.results.files import summary
+        from cosim.results.report import bench_report
+        return bench_report(summary(self.result, self.metrics))
+
+
+def run(scenario: ScenarioLike, *, set: Sets = None, out: Union[str, Path, None] = None,
+        fmus: Union[str, Path, None] = None, native: bool = False,
+        algorithm: Optional[str] = None, environment: Optional[str] = None,
+        stop: Optional[float] = None, coupling: Optional[str] = None,
+        record_interval: Optional[float] = None, progress: bool = False,
+        plot: bool = True, profile: bool = False, system: Optional["System"] = None) -> Run:
+    """Check, run and score one scenario; with `out`, write OUT/NAME.csv (streamed as the
+    run goes), .json and, if `plot`, .png. A file that cannot be written at the end goes to
+    a fallback folder instead, named in ``run.notes``. `system`: the scenario's checked
+    system, if built already. Raise an input error before anything runs; a failed run is
+    a Run that is not ``completed``."""
+    sc = vary(scenario, set=set, environment=environment, stop=stop, algorithm=algorithm,
+              coupling=coupling, record_interval=record_interval, native=native, fmus=fmus)
+    from cosim.engine.master import run_system
+    from cosim.engine.system import build_system
+    from cosim.results import metrics as metrics_mod
+    from cosim.results.files import check_out_dir, fallback_dir, write_csv, write_json
+
+    out = Path(out) if out is not None else None
+    if system is None:
+        system = build_system(sc, fmu_dir=Path(fmus) if fmus else None)
+    if out is not None:  # after the scenario's checks (a bad scenario writes nothing)
+        check_out_dir(out)
+    csv = out / f"{sc.name}.csv" if out is not None else None
+    try:
+        result = run_system(system, progress=progress, profile=profile, csv=csv)
+    except OSError as exc:  # the CSV could not be created after all
+        raise ScenarioError(f"--out {out}: cannot write {csv}: {exc.strerror or exc}") from None
+    m = metrics_mod.compute(result)
+    failed = metrics_mod.check_expectations(result, m) \
+        if not sc.expect.empty or not result.completed else []
+    r = Run(sc, result, m, failed)
+    if out is None:
+        return r
+    fallback: List[Path] = []
+
+    def write(fn, name, error=None):
+        if error is None:
+            try:
+                return fn(out / name)
+            except OSError as exc:
+                error = exc
+        if not fallback:
+            fallback.append(fallback_dir())
+        p = fn(fallback[0] / name)
+        result.notes.append(f"could not write {out / name} ({error.strerror or error}); "
+                            f"wrote {p} instead")
+        return p
+
+    if result.record_error is None:
+        r.paths.append(csv)
+    else:
+        r.paths.append(write(lambda p: write_csv(result, p), csv.name, result.record_error))
+    r.paths.append(write(lambda p: write_json(result, m, p, failed), f"{sc.name}.json"))
+    if plot:
+        from cosim.results.plots import plot_run
+        r.paths.append(write(lambda p: plot_run(result, p, m), f"{sc.name}.png"))
+    return r
+
+
+@dataclass
+class Check:
+    """One scenario checked against its ``[expect]`` bounds: its run, or the input error
+    that stopped it before it ran (``error``, one line)."""
+    source: str                         # the file (or shipped name) as given
+    scenario: Optional[Scenario] = None
+    run: Optional[Run] = None
+    error: Optional[str] = None
+    time_s: float = 0.0                 # load, build, run and write
+
+    @property
+    def name(self) -> str:
+        return self.scenario.name if self.scenario is not None else Path(self.source).stem
+
+    @property
+    def failed(self) -> List[str]:
+        return self.run.failed if self.run is not None else []
+
+    @property
+    def passed(self) -> bool:
+        return self.error is None and self.run is not None and self.run.passed
+
+    @property
+    def verdict(self) -> str:
+        return "ERROR" if self.error is not None else "FAIL" if self.failed else "PASS"
+
+    def line(self) -> str:
+        """``cosim check``'s line: verdict, name, and the run's headline."""
+        if self.error is not None:
+            return f"ERROR {self.source}: {self.error}"
+        if self.scenario.expect.empty and self.run.completed:
+            head = f"PASS {self.name} (no expectations)"
+        else:
+            head = f"{self.verdict} {self.name}"
+        return f"{head}  [{self.run.headline().split(': ', 1)[1]}]"
+
+    def lines(self) -> List[str]:
+        """The line and each failed bound under it, as ``cosim check`` prints them."""
+        return [self.line()] + [f"  - {p}" for p in self.failed]
+
+    def table(self) -> str:
+        """What ``cosim run`` prints of the run (the error line if it did not run)."""
+        if self.run is None:
+            return self.line()
+        out = [self.run.headline()]
+        if not self.run.completed:
+            out.append(f"error: {self.run.error}")
+        out.append(self.run.table())
+        out += [f"  warning: {w}" for w in self.run.warnings[:10]]
+        if self.run.paths:
+            out.append("results: " + ", ".join(str(p) for p in self.run.paths))
+        return "\n".join(out)
+
+
+def check(scenario: ScenarioLike, *, set: Sets = None, out: Union[str, Path, None] = None,
+          fmus: Union[str, Path, None] = None, native: bool = False,
+          algorithm: Optional[str] = None, environment: Optional[str] = None,
+          stop: Optional[float] = None, coupling: Optional[str] = None,
+          record_interval: Optional[float] = None, progress: bool = False,
+          plot: bool = False, system: Optional["System"] = None,
+          source: Optional[str] = None) -> Check:
+    """Run a scenario and check its ``[expect]`` bounds. Never raises for bad input: a
+    scenario that cannot be loaded, a variable or unit the model descriptions lack, a
+    missing or unbuildable FMU is the Check's ``error``; a failed run is a failed bound."""
+    t0 = time.perf_counter()
+    src = source or (str(scenario) if not isinstance(scenario, Scenario)
+                     else str(scenario.source or scenario.name))
+    c = Check(src)
+    try:
+        sc = vary(scenario, set=set, environment=environment, stop=stop, algorithm=algorithm,
+                  coupling=coupling, record_interval=record_interval, native=native, fmus=fmus)
+        c.scenario = sc
+        c.run = run(sc, out=out, fmus=fmus, progress=progress, plot=plot, system=system)
+    except INPUT_ERRORS as exc:
+        c.error = one_line(exc)
+    c.time_s = time.perf_counter() - t0
+    return c
+
+
+def compare(scenario: ScenarioLike, *, exact: bool = True, method: str = "LSODA",
+            rtol: float = 1e-6, atol: float = 1e-9, set: Sets = None,
+            fmus: Union[str, Path, None] = None, native: bool = False,
+            algorithm: Optional[str] = None, environment: Optional[str] = None,
+            stop: Optional[float] = None, coupling: Optional[str] = None,
+            progress: bool = False, out: Union[str, Path, None] = None,
+            plot: bool = True) -> "Comparison":
+    """The co-simulation against the monolithic reference (cosim.reference.fidelity):
+    `exact` sensors in both runs unless False; the reference solved by `method` to
+    `rtol`, `atol`. With `out`, write OUT/NAME.compare.json (and .png if `plot`); the
+    Comparison's ``paths`` lists them."""
+    from cosim.reference import fidelity
+    from cosim.reference.model import SolverOptions
+    try:
+        options = SolverOptions(method, rtol, atol)
+    except ValueError as exc:
+        raise ScenarioError(f"reference solver: {exc}") from None
+    sc = vary(scenario, set=set, environment=environment, stop=stop, algorithm=algorithm,
+              coupling=coupling, native=native, fmus=fmus)
+    cmp = fidelity.compare(sc, exact=exact, options=options, fmu_dir=fmus, progress=progress)
+    cmp.paths = fidelity.write(cmp, Path(out), plot_figure=plot) if out is not None else []
+    return cmp
+
+
+def prepare(scenario: ScenarioLike, *, fmus: Union[str, Path, None] = None) -> "System":
+    """The scenario's checked system (cosim.engine.system.System): every FMU found or built,
+    every name, type, unit and connection checked against the model descriptions, nothing
+    run. Pass it to :func:`run` or :func:`check` as `system`. Raise an input error."""
+    from cosim.engine.system import build_system
+    sc = scenario if isinstance(scenario, Scenario) else load(scenario)
+    return build_system(sc, fmu_dir=Path(fmus) if fmus else None)
+
+
+# ---------------------------------------------------------------------------- files
+def write_junit(checks: Sequence[Check], path: Union[str, Path]) -> Path:
+    """The checks as a JUnit XML report: a testcase per scenario, a failure per failed
+    bound, an error per input error. Return its path; raise OSError."""
+    from cosim.results import junit
+    return junit.write(checks, path)
+
+
+def export(scenario: ScenarioLike, out: Union[str, Path] = "results", *, set: Sets = None,
+           fmus: Union[str, Path, None] = None, native: bool = False,
+           algorithm: Optional[str] = None, environment: Optional[str] = None,
+           stop: Optional[float] = None, coupling: Optional[str] = None) -> Path:
+    """The whole system of a scenario as one SSP 1.0 archive, OUT/NAME.ssp (its FMUs, every
+    connection, the parameters, units and default experiment, and the scenario's own TOML
+    for what SSP has no place for). Return its path."""
+    from cosim.engine.system import build_system
+    from cosim.formats.ssp.writer import export as write_ssp
+    sc = vary(scenario, set=set, environment=environment, stop=stop, algorithm=algorithm,
+              coupling=coupling, native=native, fmus=fmus)
+    system = build_system(sc, fmu_dir=Path(fmus) if fmus else None)
+    out = Path(out)
+    try:
+        return write_ssp(sc, out, system)
+    except OSError as exc:
+        raise OutDirError(f"--out {out}: cannot write {sc.name}.ssp: "
+                          f"{exc.strerror or exc}") from None
+
+
+def build(names: Optional[Sequence[str]] = None, *, native: bool = False,
+          out: Union[str, Path, None] = None, force: bool = False) -> Dict[str, Path]:
+    """Build the project's FMUs (default: all; `native`: the C builds, which need no Python
+    at run time) into `out` (default build/fmus/ or build/fmus-native/), reusing those that
+    are up to date unless `force`. Return identifier -> FMU path. Raise BuildError."""
+    if native:
+        from cosim.builders import native as nb
+        return nb.build_native(names or None, out or nb.DEFAULT_OUT, force=force)
+    from cosim.builders import pyfmu
+    return pyfmu.build_fmus(names or None, out or pyfmu.DEFAULT_OUT, force=force)
+
+
+def fmus() -> List[Tuple[str, str, str]]:
+    """The project's FMUs: (model identifier, description, state), state one of "built",
+    "not built" or "no source"."""
+    from cosim.builders import pyfmu
+    have = pyfmu.available()
+    out = Path(pyfmu.DEFAULT_OUT)
+    rows = []
+    for ident, rel in pyfmu.SLAVES.items():
+        if ident not in have:
+            rows.append((ident, f"fmus/{rel}", "no source"))
+            continue
+        fmu = out / f"{ident}.fmu"
+        state = "built" if fmu.is_file() and not pyfmu.is_stale(fmu) else "not built"
+        rows.append((ident, pyfmu.slave_description(pyfmu.FMUS_DIR / rel), state))
+    return rows
+
