@@ -215,7 +215,7 @@ class _Dynamics:
 
         The generalised forces are dynamics.generalised_forces written out on preallocated
         arrays (saturated torques minus joint friction, beam springs and damping, J^T f);
-        tests/test_reference.py holds the whole right-hand side to
+        tests/reference/test_reference.py holds the whole right-hand side to
         dynamics.state_derivative."""
         tm = self.dyn.terms(self.model, q, qd)
         J = tm.J_tip

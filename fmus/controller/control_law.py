@@ -73,7 +73,7 @@ Choices the paper leaves open, made here (and why):
 Default gains: tuned on the plant model of fmus/plant (aluminium linkage, 1024-pulse encoders
 decoded x4, Coulomb joint friction) on the rigid surface (1e5 N/m, mu = 0.2) in closed loop
 at 2 ms; on the true plant the rigid 30 s run tracks to about 0.2 mm and 0.02 N after the
-first 1.5 s (tests/test_controller_plant_loop.py). The position-loop stiffness is
+first 1.5 s (tests/fmus/controller/test_controller_plant_loop.py). The position-loop stiffness is
 kp_p / |t^T J|^2, about 150 N/m at the work point; the derivative gains are kept low because
 the encoder quantisation reaches the torques through them (observer noise gain).
 
@@ -89,7 +89,7 @@ erred by 0.030-0.040 N over small changes of the desired force that move the qua
 the delay). At 100 rad/s the same runs err by 0.027-0.029 N with the delay and
 0.015-0.020 N without it (tests/test_law_point_masters.py holds the delayed loop at rest).
 Lower is not better: the observer's lag is the position loop's, and at 75 rad/s the
-position loop of a plant without Coulomb friction oscillates (tests/test_controller_loops.py);
+position loop of a plant without Coulomb friction oscillates (tests/fmus/controller/test_controller_loops.py);
 at 100 rad/s a position loop stiffened by half (kp_p = 6, kd_p = 0.075) on the deformable
 body's 10 s cut bounces off the surface at 1.6 s, where at 150 rad/s it held: a stiffer
 position loop wants the observer back up. Lowering kd_f instead cuts the noise too
@@ -299,7 +299,7 @@ class HybridControlLaw:
 
     The C code (csrc/hybrid_law.c, through fmus.common.native) runs the sample when it is
     available and both profiles are ``Profile`` objects; ``native=False`` forces the Python
-    code, which is the reference (``_sample_python``; tests/test_controller_native.py holds
+    code, which is the reference (``_sample_python``; tests/fmus/controller/test_controller_native.py holds
     the two equal to round-off).
     """
 

@@ -30,7 +30,7 @@ the piecewise-rigid displacement field, so the rods' own m l^2 / 12 is included)
     the clamped-pinned mode (the beam with its tip on a rigid surface) within 2.2 %, and
     costs nine generalised coordinates.
 
-The figures quoted come from :func:`clamped_modes` (tests/test_plant_beam.py checks them).
+The figures quoted come from :func:`clamped_modes` (tests/fmus/plant/test_plant_beam.py checks them).
 """
 from __future__ import annotations
 

@@ -16,7 +16,7 @@ multiplier (Eq. 16):
 That lambda_ is Eq. 17 with the inverse the printed equation lacks (DESIGN.md Section 2):
 solving Eq. 14 for lambda_ after substituting qdd from Eq. 16 gives (A M^-1 A^T) lambda_ = ...,
 and the printed form multiplies by A M^-1 A^T instead of dividing by it (wrong by a factor
-(A M^-1 A^T)^2, and dimensionally inconsistent). tests/test_plant_dynamics.py checks
+(A M^-1 A^T)^2, and dimensionally inconsistent). tests/fmus/plant/test_plant_dynamics.py checks
 A qdd + Adot qd = 0 with it.
 
 Joint friction: viscous plus regularised Coulomb, tau_friction = b w + tau_c tanh(w / w_reg).

@@ -1,7 +1,7 @@
 """The plant's step in C (fmus/plant/csrc/plant_step.c) through ctypes: binding and state.
 
 The C code is a transcription of ``Integrator.step`` + ``Plant._update_outputs`` (same scheme,
-same operation order where cheap; tests/test_plant_native.py holds it to the numpy path to
+same operation order where cheap; tests/fmus/plant/test_plant_native.py holds it to the numpy path to
 ~1e-12). The numpy path stays the reference and the fallback when no library can be built
 (fmus/common/native.py).
 
@@ -38,7 +38,7 @@ E_STEP, E_TAU, E_LAW, E_LONG, E_SINGULAR, E_PROJECT, E_NONFINITE = 1, 2, 3, 4, 1
 
 #: the PlantParams fields the C step implements; a plant whose parameters set any OTHER field
 #: (one added later) to a non-default value steps with numpy, so a new option is never
-#: silently ignored (tests/test_plant_native.py holds the two paths equal for the rest)
+#: silently ignored (tests/fmus/plant/test_plant_native.py holds the two paths equal for the rest)
 IMPLEMENTED = frozenset((
     "geometry", "beam", "n_s", "layout", "damping_ratio", "link_density", "link_width",
     "joint_mass", "sensor_mass", "sensor_inertia", "rotor_inertia", "joint_viscous",

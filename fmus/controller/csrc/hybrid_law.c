@@ -4,7 +4,7 @@
  *
  * Same operations in the same order as the Python code, strict IEEE doubles (native.py
  * compiles without FMA contraction or fast-math), the same libm calls: the two agree to
- * round-off (tests/test_controller_native.py). Python's sum() of floats (3.11) is plain
+ * round-off (tests/fmus/controller/test_controller_native.py). Python's sum() of floats (3.11) is plain
  * left-to-right addition from 0.0, its float % is fmod with the divisor's sign, max/min keep
  * the first of equal values: all mirrored below.
  *

@@ -7,7 +7,7 @@
  * projection onto the closure, end-state outputs and the F/T sensor. This file changes no
  * formula; it only removes the Python and numpy call overhead (~150 small calls per step).
  * Expressions keep the reference's operation order where that is cheap, so that the two paths
- * agree to round-off (tests/test_plant_native.py).
+ * agree to round-off (tests/fmus/plant/test_plant_native.py).
  *
  * Memory: everything lives in three caller-owned double arrays, allocated once in
  * fmus/plant/fast.py from the sizes fpm_layout() reports:

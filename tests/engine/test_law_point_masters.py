@@ -25,7 +25,7 @@ from cosim.formats.scenario import load, resolve, shipped
 from cosim.engine.system import build_system
 from fixtures.master.standins import build_standins, scenario_text
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 pytestmark = pytest.mark.fmu
 
 

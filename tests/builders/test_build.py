@@ -2,6 +2,7 @@
 pythonfmu's C side makes of SlaveBase's error handling and state hooks (fixture FMUs)."""
 import math
 import os
+from pathlib import Path
 import shutil
 import time
 import zipfile
@@ -14,7 +15,7 @@ from cosim.builders.pyfmu import (FMUS_DIR, BuildError, build_fmu, complete_mode
                          is_stale, stage, unit_base)
 from fmus.common.fmi import SlaveBase
 
-FIXTURES = os.path.join(os.path.dirname(__file__), "fixtures")
+FIXTURES = str(Path(__file__).resolve().parents[1] / "fixtures")
 
 
 @pytest.fixture(scope="module")

@@ -29,8 +29,8 @@ from cosim.builders.native import NATIVE_MODELS, build_native, fmi_headers
 
 pytestmark = pytest.mark.fmu
 
-REPO = Path(__file__).resolve().parent.parent
-FIXTURES = Path(__file__).resolve().parent / "fixtures"
+REPO = Path(__file__).resolve().parents[2]
+FIXTURES = Path(__file__).resolve().parents[1] / "fixtures"
 NATIVE = list(NATIVE_MODELS)
 ENVS = [n for n in NATIVE if n.endswith("Environment")]
 RTOL = 1e-9

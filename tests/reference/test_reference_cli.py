@@ -1,7 +1,7 @@
 """`cosim compare` (cosim/cli/compare.py): the files it writes, its table and exit status.
 
 A 1.2 s run of rigid-30s (the reference's cost is seconds per simulated second): the point
-is the command, the physics is in tests/test_coupling_fidelity.py.
+is the command, the physics is in tests/reference/test_coupling_fidelity.py.
 """
 import json
 

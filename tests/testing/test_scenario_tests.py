@@ -28,7 +28,7 @@ from cosim.formats.scenario import SCENARIO_DIR, shipped
 
 pytest_plugins = ["pytester"]
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 EXAMPLE = REPO / "examples" / "ci-scenarios"
 NAIVE = SCENARIO_DIR / "contrast" / "rigid-naive.toml"
 # the contrast scenario, to 0.5 s: it diverges at the first touch, 0.072 s

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pytest
 
-REPO = Path(__file__).resolve().parent.parent
+REPO = Path(__file__).resolve().parents[2]
 spec = importlib.util.spec_from_file_location("readme_tables", REPO / "docs" / "readme_tables.py")
 rt = importlib.util.module_from_spec(spec)
 sys.modules["readme_tables"] = rt  # its dataclasses look their module up

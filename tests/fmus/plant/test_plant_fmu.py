@@ -1,4 +1,4 @@
-"""FlexibleManipulator.fmu specifics (the generic FMU checks are tests/test_fmu_validation.py):
+"""FlexibleManipulator.fmu specifics (the generic FMU checks are tests/builders/test_fmu_validation.py):
 bad parameters end in the FMU log with an error status while the host lives on, parameters
 reach the model, and a built FMU in contact reproduces the in-process model."""
 import pytest

@@ -261,7 +261,7 @@ def test_the_readme_port_table_is_the_port_definitions():
     from pathlib import Path
 
     from fmus.common.ports import markdown_table
-    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    readme = (Path(__file__).resolve().parents[3] / "README.md").read_text()
     m = re.search(r"<!-- port-table[^>]*-->\n(.*?)\n<!-- /port-table -->", readme, re.S)
     assert m, "README: no table between <!-- port-table ... --> and <!-- /port-table -->"
     assert m.group(1) == markdown_table(), "README port table: rerun python -m fmus.common.ports"
