@@ -1,0 +1,94 @@
+"""What the command line prints of a run, from its record or its JSON document: the
+headline, the errors beside the paper's and the bounds, and the benchmark's lines. One home
+for these words, so that ``cosim run``, ``cosim check``, the pytest plugin, the benchmarks and
+the docs say the same thing."""
+from __future__ import annotations
+
+import math
+
+from cosim.results.metrics import UNITS
+
+__all__ = ["headline", "run_headline", "run_table", "bench_report"]
+
+
+def _fmt(v, unit):
+    if v is None:
+        return "-"
+    if unit == "m":
+        return f"{v * 1e3:.3g} mm"
+    if unit == "1":
+        return f"{v:.3g}"
+    return f"{v:.3g} {unit}"
+
+
+def run_table(sc, m) -> str:
+    """The run's errors beside the paper's and the scenario's bounds (`m`: its metrics)."""
+    paper = sc.paper_dict
+    bounds = {b.metric: b for b in sc.expect.bounds}
+    rows = [("", "this run", "paper", "expected")]
+    for key in ("max_force_error", "rms_force_error", "max_position_error",
+                "rms_position_error", "max_deflection", "max_penetration"):
+        if m.get(key) is None and key not in paper and key not in bounds:
+            continue
+        unit = UNITS[key]
+        b = bounds.get(key)
+        exp = "-"
+        if b is not None:
+            parts = []
+            if b.min is not None:
+                parts.append(f">= {_fmt(b.min, unit)}")
+            if b.max is not None:
+                parts.append(f"<= {_fmt(b.max, unit)}")
+            exp = ", ".join(parts)
+        rows.append((key.replace("_", " "), _fmt(m.get(key), unit),
+                     _fmt(paper.get(key), unit), exp))
+    w = [max(len(r[i]) for r in rows) for i in range(4)]
+    lines = ["  " + "  ".join(c.ljust(w[i]) for i, c in enumerate(r)).rstrip() for r in rows]
+    win = m.get("window")
+    if win:
+        lines.append(f"  errors over t = {win[0]:g} .. {win[1]:g} s"
+                     + (f"; paper: {paper['source']}" if "source" in paper else ""))
+    return "\n".join(lines)
+
+
+def run_headline(result) -> str:
+    """The first line `cosim run` prints, from the engine's RunResult."""
+    sim = result.scenario.simulation
+    rtf = result.real_time_factor
+    return headline({"scenario": result.scenario.name, "status": result.status,
+                     "t_end": result.t_end, "order": result.order,
+                     "simulation": {"start": sim.start, "stop": sim.stop,
+                                    "algorithm": sim.algorithm},
+                     "metrics": {"wall_time_s": result.wall_time_s,
+                                 "real_time_factor": rtf if math.isfinite(rtf) else None}})
+
+
+def headline(doc) -> str:
+    """The first line `cosim run` prints, from the run's JSON document."""
+    sim, m = doc["simulation"], doc["metrics"]
+    rtf = m.get("real_time_factor")
+    speed = f"{rtf:.1f}x real time" if rtf is not None else "instant"
+    state = "completed" if doc["status"] == "completed" else "FAILED"
+    return (f"{doc['scenario']}: {state} {doc['t_end'] - sim['start']:.4g} of "
+            f"{sim['stop'] - sim['start']:.4g} s in {m['wall_time_s']:.2f} s ({speed}); "
+            f"{sim['algorithm']}, order {' -> '.join(doc['order'])}")
+
+
+def bench_report(doc) -> str:
+    """What `cosim bench` prints, from the run's JSON document (cosim.results.files.summary of a
+    profiled run): benchmarks/bench_master.py and the docs use the same lines."""
+    sim, m, p = doc["simulation"], doc["metrics"], doc["profile"]
+    rtf = m.get("real_time_factor")
+    n = len(doc["order"])
+    lines = [
+        headline(doc),
+        f"  wall time {m['wall_time_s']:.3f} s for {p['steps']} macro steps of "
+        f"{sim['step'] * 1e3:g} ms; real-time factor {rtf or math.inf:.1f}",
+        f"  per macro step (median): total {p['step_us']:.1f} us; master "
+        f"{p['master_us']:.1f} us = {p['master_per_fmu_us']:.2f} us per FMU "
+        f"({n} FMUs; 90th percentile {p['master_p90_us']:.1f} us)",
+        f"  {'FMU':14s} {'do_step':>10s} {'get+set':>10s} {'total':>10s}"]
+    for name, d in p["fmus"].items():
+        lines.append(f"  {name:14s} {d['do_step_us']:8.1f} us {d['get_set_us']:7.1f} us "
+                     f"{d['total_us']:7.1f} us")
+    return "\n".join(lines) + "\n"
