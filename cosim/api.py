@@ -165,7 +165,12 @@ class Run:
 
     @property
     def interrupted(self) -> bool:
+        """Stopped by Ctrl-C (SIGINT) or SIGTERM (``signal`` says which)."""
         return self.result.interrupted
+
+    @property
+    def signal(self) -> Optional[int]:
+        return self.result.signal
 
     @property
     def time(self) -> "np.ndarray":
@@ -240,57 +245,72 @@ def run(scenario: ScenarioLike, *, set: Sets = None, out: Union[str, Path, None]
         record_interval: Optional[float] = None, progress: bool = False,
         plot: bool = True, profile: bool = False, system: Optional["System"] = None) -> Run:
     """Check, run and score one scenario; with `out`, write OUT/NAME.csv (streamed as the
-    run goes), .json and, if `plot`, .png. A file that cannot be written at the end goes to
-    a fallback folder instead, named in ``run.notes``. `system`: the scenario's checked
-    system, if built already. Raise an input error before anything runs; a failed run is
-    a Run that is not ``completed``."""
+    run goes, to NAME.part.csv until it is whole), .json and, if `plot`, .png, each renamed
+    into place when complete. The run holds OUT's lock on NAME from before its first step
+    to its last file: a second run of NAME into OUT meanwhile is an OutDirError before it
+    steps. A write that fails during the run (disk full, folder deleted) ends it: the Run
+    is not ``completed`` and says why; a file that cannot be written where asked goes to
+    a fallback folder instead, named in ``run.notes``, and ``paths`` lists only files
+    that were written. `system`: the scenario's checked system, if built already. Raise
+    an input error before anything runs; a failed run is a Run that is not
+    ``completed``."""
     sc = vary(scenario, set=set, environment=environment, stop=stop, algorithm=algorithm,
               coupling=coupling, record_interval=record_interval, native=native, fmus=fmus)
     from cosim.engine.master import run_system
     from cosim.engine.system import build_system
-    from cosim.results import metrics as metrics_mod
-    from cosim.results.files import check_out_dir, fallback_dir, write_csv, write_json
+    from cosim.results.files import check_out_dir, claim, fallback_dir, write_csv, write_json
 
     out = Path(out) if out is not None else None
     if system is None:
         system = build_system(sc, fmu_dir=Path(fmus) if fmus else None)
-    if out is not None:  # after the scenario's checks (a bad scenario writes nothing)
-        check_out_dir(out)
-    csv = out / f"{sc.name}.csv" if out is not None else None
-    try:
-        result = run_system(system, progress=progress, profile=profile, csv=csv)
-    except OSError as exc:  # the CSV could not be created after all
-        raise ScenarioError(f"--out {out}: cannot write {csv}: {exc.strerror or exc}") from None
+    if out is None:
+        return _score(sc, run_system(system, progress=progress, profile=profile))
+    check_out_dir(out)  # after the scenario's checks (a bad scenario writes nothing)
+    with claim(out, sc.name):
+        csv = out / f"{sc.name}.csv"
+        try:
+            result = run_system(system, progress=progress, profile=profile, csv=csv)
+        except OSError as exc:  # the CSV could not be created after all
+            raise OutDirError(f"--out {out}: cannot write {csv}: "
+                              f"{exc.strerror or exc}") from None
+        r = _score(sc, result)
+        fallback: List[Path] = []
+
+        def write(fn, name, error=None):
+            if error is None:
+                try:
+                    return fn(out / name)
+                except OSError as exc:
+                    error = exc
+            if not fallback:
+                fallback.append(fallback_dir())
+            p = fn(fallback[0] / name)
+            result.notes.append(f"could not write {out / name} ({error.strerror or error}); "
+                                f"wrote {p} instead")
+            return p
+
+        if result.record_error is None:
+            r.paths.append(csv)
+        else:
+            r.paths.append(write(lambda p: write_csv(result, p), csv.name,
+                                 result.record_error))
+        r.paths.append(write(lambda p: write_json(result, r.metrics, p, r.failed),
+                             f"{sc.name}.json"))
+        if plot:
+            from cosim.results.files import write_whole
+            from cosim.results.plots import plot_run
+            r.paths.append(write(lambda p: write_whole(p, lambda q: plot_run(result, q,
+                                                                           r.metrics)),
+                                 f"{sc.name}.png"))
+    return r
+
+
+def _score(sc: Scenario, result: "RunResult") -> Run:
+    from cosim.results import metrics as metrics_mod
     m = metrics_mod.compute(result)
     failed = metrics_mod.check_expectations(result, m) \
         if not sc.expect.empty or not result.completed else []
-    r = Run(sc, result, m, failed)
-    if out is None:
-        return r
-    fallback: List[Path] = []
-
-    def write(fn, name, error=None):
-        if error is None:
-            try:
-                return fn(out / name)
-            except OSError as exc:
-                error = exc
-        if not fallback:
-            fallback.append(fallback_dir())
-        p = fn(fallback[0] / name)
-        result.notes.append(f"could not write {out / name} ({error.strerror or error}); "
-                            f"wrote {p} instead")
-        return p
-
-    if result.record_error is None:
-        r.paths.append(csv)
-    else:
-        r.paths.append(write(lambda p: write_csv(result, p), csv.name, result.record_error))
-    r.paths.append(write(lambda p: write_json(result, m, p, failed), f"{sc.name}.json"))
-    if plot:
-        from cosim.results.plots import plot_run
-        r.paths.append(write(lambda p: plot_run(result, p, m), f"{sc.name}.png"))
-    return r
+    return Run(sc, result, m, failed)
 
 
 @dataclass

@@ -10,7 +10,7 @@ from __future__ import annotations
 from typing import Optional, Sequence
 
 __all__ = ["ScenarioError", "FmuError", "BuildError", "OutDirError", "StudyError", "INPUT_ERRORS",
-           "STATUS_LABELS"]
+           "STATUS_LABELS", "Terminated"]
 
 STATUS_LABELS = ("OK", "Warning", "Discard", "Error", "Fatal", "Pending")
 
@@ -29,6 +29,12 @@ class OutDirError(ValueError):
 
 class StudyError(ValueError):
     """A study that cannot run; the message names the file and the key."""
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM (a CI runner, systemd or a batch scheduler stopping the process), raised
+    like Ctrl-C's KeyboardInterrupt so that the same clean-up runs; the command line
+    exits 143 (128 + SIGTERM) on it, 130 on KeyboardInterrupt itself."""
 
 
 def _label(status: int) -> str:

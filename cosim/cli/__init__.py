@@ -5,7 +5,10 @@ Only argument parsing and printing live here; the work is the public API's (cosi
 nothing heavy is imported before a command needs it, so that ``cosim --help`` starts fast. A problem with the inputs (scenario, FMU, variable, unit, parameter)
 is one line on stderr naming the file and the variable, exit status 2, no traceback; a run
 that fails (an FMU error, a non-finite output) writes what it has, shows the FMU's message
-and exits 1; `cosim check` exits 1 when a bound of [expect] fails.
+and exits 1 (so does a run whose results could not be written where asked: disk full, folder
+deleted; they are in a fallback folder); `cosim check` exits 1 when a bound of [expect]
+fails. Ctrl-C exits 130 and SIGTERM 143, at any moment, with one line and no traceback; a
+run stops after the step in progress and writes its results first.
 """
 from __future__ import annotations
 
@@ -19,6 +22,7 @@ from cosim.formats.scenario import ALGORITHMS
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
 EXIT_INTERRUPTED = 130  # 128 + SIGINT, as a shell reports Ctrl-C
+EXIT_TERMINATED = 143   # 128 + SIGTERM
 DEFAULT_OUT = "results"
 # optional command modules: add_parser(subparsers) registers a subcommand with func=run(args)
 EXTENSIONS = ("cosim.cli.design", "cosim.cli.compare", "cosim.cli.export", "cosim.cli.sweep")
@@ -79,8 +83,13 @@ def cmd_run(args) -> int:
         print(text[1])
     for n in r.notes:
         print(f"warning: {n}", file=sys.stderr)
+    return _run_status(r)
+
+
+def _run_status(r) -> int:
+    """0 for a completed run, 1 for a failed one, 128 + the signal for an interrupted one."""
     if r.interrupted:
-        return EXIT_INTERRUPTED
+        return 128 + int(r.signal or 2)
     return EXIT_OK if r.completed else EXIT_FAILED
 
 
@@ -101,6 +110,10 @@ def cmd_check(args) -> int:
                           progress=not args.quiet)
             c.time_s = time.perf_counter() - t0  # the load counts too
         checks.append(c)
+        if c.run is not None and c.run.interrupted:  # Ctrl-C or SIGTERM: no more scenarios
+            print("\n".join(c.lines()))
+            print(f"error: {c.run.error}", file=sys.stderr)
+            return _run_status(c.run)
         if c.error is not None:
             print(c.line(), file=sys.stderr)
             status = max(status, EXIT_USAGE)
@@ -156,7 +169,9 @@ def cmd_bench(args) -> int:
         print(f"error: {r.error}", file=sys.stderr)
     if r.paths:
         print("results: " + ", ".join(str(x) for x in r.paths))
-    return EXIT_OK if r.completed else EXIT_FAILED
+    for n in r.notes:
+        print(f"warning: {n}", file=sys.stderr)
+    return _run_status(r)
 
 
 # ---------------------------------------------------------------------------- parser
@@ -238,16 +253,35 @@ def parser() -> argparse.ArgumentParser:
     return ap
 
 
+def _terminate(signum, frame):
+    from cosim.errors import Terminated
+    raise Terminated()
+
+
 def main(argv: Optional[Sequence[str]] = None) -> int:
-    args = parser().parse_args(argv)
-    prog = f"cosim {args.command}"
-    from cosim.errors import INPUT_ERRORS
+    import signal
+    from cosim.errors import Terminated
+    prog = "cosim"
+    # SIGTERM as Ctrl-C: an exception in the main thread, so that files are closed and
+    # temporary folders removed on the way out (a run notes either signal itself, and
+    # stops after its step in progress)
     try:
-        return args.func(args)
-    except INPUT_ERRORS as exc:  # a scenario, FMU set-up, build or results folder: bad input
-        lines = str(exc).strip().splitlines() or [type(exc).__name__]
-        print(f"{prog}: error: {_one_line(lines[0])}", file=sys.stderr)
-        return EXIT_USAGE
+        old_term = signal.signal(signal.SIGTERM, _terminate)
+    except ValueError:  # not the main thread
+        old_term = None
+    try:
+        args = parser().parse_args(argv)
+        prog = f"cosim {args.command}"
+        from cosim.errors import INPUT_ERRORS
+        try:
+            return args.func(args)
+        except INPUT_ERRORS as exc:  # a scenario, FMU set-up, build or results folder
+            lines = str(exc).strip().splitlines() or [type(exc).__name__]
+            print(f"{prog}: error: {_one_line(lines[0])}", file=sys.stderr)
+            return EXIT_USAGE
+    except Terminated:
+        print(f"{prog}: terminated (SIGTERM)", file=sys.stderr)
+        return EXIT_TERMINATED
     except KeyboardInterrupt:
         print(f"{prog}: interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED
@@ -255,3 +289,6 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         import os
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return EXIT_FAILED
+    finally:
+        if old_term is not None:
+            signal.signal(signal.SIGTERM, old_term)

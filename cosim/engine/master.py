@@ -37,10 +37,11 @@ from typing import Callable, Dict, List, Optional, Sequence
 import numpy as np
 
 from cosim.engine.fmi import Fmu, FmuError
+from cosim.errors import Terminated
 from cosim.formats.scenario import ScenarioError
 from cosim.engine.system import Port, System
 
-__all__ = ["Master", "RunResult", "Observer", "Recorder", "Progress", "DivergenceGuard",
+__all__ = ["Master", "RunResult", "Observer", "Recorder", "RecordError", "Progress", "DivergenceGuard",
            "Coupling", "GaussSeidel", "Jacobi", "Iterative", "COUPLINGS", "register_coupling",
            "run_system"]
 
@@ -59,6 +60,19 @@ class Observer:
         """After the last step, or after a failure (error set)."""
 
 
+class RecordError(Exception):
+    """Writing the record failed (disk full, results folder gone, any OSError): raised by
+    the Recorder out of the step that filled its buffer, which ends the run there; the
+    rows reached so far are kept (in memory if the spill file failed too)."""
+
+    def __init__(self, path, exc: OSError, t: Optional[float] = None):
+        self.path, self.os_error, self.time = path, exc, t
+        where = f"; the run stopped at t = {t:.6g} s" if t is not None else \
+            " at the end of the run"
+        super().__init__(f"could not write the record {path}: {exc.strerror or exc}{where} "
+                         f"(the rows reached are kept)")
+
+
 class Recorder(Observer):
     """Records the system's recorded ports at every `every`-th communication point (row 0:
     the initial exchange; the last point reached is always recorded) and streams them to
@@ -66,12 +80,16 @@ class Recorder(Observer):
 
     Rows gather in a buffer of CHUNK rows; each full buffer is appended to an unlinked
     binary spill file (float64, for the run's result: :meth:`arrays` maps it) and, when
-    `csv` is given, to that CSV file (cosim.results.files' format), flushed to the OS in one
-    write: a process killed at any point leaves a valid CSV up to the last flushed chunk.
-    A failed CSV write (disk full, folder gone) is kept in ``csv_error`` and the run goes
-    on: the spill file still holds every row, and the caller writes them elsewhere.
-    The rows of a buffer are the steps k0, k0 + every, ...: a row's time is computed at
-    the flush (start + k h, as the master's t), nothing but the values is stored per step."""
+    `csv` is given, to that CSV's part file (NAME.part.csv, cosim.results.files' format),
+    flushed to the OS in one write: a process killed at any point leaves a valid CSV up to
+    the last flushed chunk there. At the end the part file is renamed to `csv`. A failed
+    write (disk full, folder or file deleted: the file's link count drops to 0) keeps the
+    error in ``csv_error``, removes the part file and raises RecordError out of the step,
+    so the run ends there; a spill write that fails keeps its rows in memory instead, so
+    :meth:`arrays` still returns every row and the caller writes them elsewhere.
+    All of this is per flush, never per step. The rows of a buffer are the steps k0,
+    k0 + every, ...: a row's time is computed at the flush (start + k h, as the master's
+    t), nothing but the values is stored per step."""
 
     CHUNK = 512
 
@@ -93,9 +111,14 @@ class Recorder(Observer):
         self.csv_error: Optional[OSError] = None
         self._csv = None
         self._spill = None
+        self._spilled = 0                     # rows in the spill file
+        self._spill_error: Optional[OSError] = None
+        self._held: List[np.ndarray] = []     # rows the spill file could not take
+        self._raised = False
         if self.csv_path is not None:  # opened now: an unwritable folder fails before stepping
-            from cosim.results.files import csv_header
-            self._csv = self.csv_path.open("w", encoding="utf-8", newline="\n")
+            from cosim.results.files import csv_header, part_path
+            self._part = part_path(self.csv_path)
+            self._csv = self._part.open("w", encoding="utf-8", newline="\n")
             self._csv.write(csv_header(self.names, self.units) + "\n")
             self._csv.flush()
 
@@ -104,10 +127,16 @@ class Recorder(Observer):
         """Rows recorded so far."""
         return self.flushed + self.n
 
+    @property
+    def error(self) -> Optional[OSError]:
+        """The first write that failed, of the CSV or of the spill file."""
+        return self.csv_error or self._spill_error
+
     def started(self, master):
         import tempfile
-        self._spill = tempfile.TemporaryFile(
-            prefix="cosim-record-", dir=self.csv_path.parent if self.csv_path else None)
+        self._spill = tempfile.TemporaryFile(  # unbuffered: a failed write leaves nothing
+            prefix="cosim-record-", buffering=0,  # pending, and the rows are counted exactly
+            dir=self.csv_path.parent if self.csv_path else None)
         self.k0 = 0
         self.stepped(master, 0)
 
@@ -118,14 +147,14 @@ class Recorder(Observer):
         master.y.take(self.index, out=self._rows[n], mode="clip")
         self.n = n + 1
         if n + 1 == self.CHUNK:
-            self.flush()
+            self.flush(master)
 
     def _stepped_each(self, master, k):  # stepped() for every = 1: this runs every step
         n = self.n
         master.y.take(self.index, out=self._rows[n], mode="clip")
         self.n = n + 1
         if n + 1 == self.CHUNK:
-            self.flush()
+            self.flush(master)
 
     def finished(self, master, error):
         self.flush()
@@ -137,39 +166,84 @@ class Recorder(Observer):
         if self._csv is not None:
             try:
                 self._csv.close()
+                if self.csv_error is None:
+                    import os
+                    os.replace(self._part, self.csv_path)  # whole: now under its name
             except OSError as exc:
-                self.csv_error = self.csv_error or exc
+                self._csv_failed(exc)
             self._csv = None
 
-    def flush(self, stride=None):
+    def _csv_failed(self, exc: OSError) -> None:
+        self.csv_error = self.csv_error or exc
+        try:
+            self._csv.close()
+        except OSError:
+            pass
+        try:  # a cut file must not pass for the results: they go to a fallback folder
+            self._part.unlink()
+        except OSError:
+            pass
+
+    def _keep(self, table: np.ndarray) -> None:
+        """Append rows to the spill file, or hold them in memory if it cannot take them."""
+        if self._spill_error is None:
+            data = memoryview(np.ascontiguousarray(table)).cast("B")
+            try:
+                while data:
+                    data = data[self._spill.write(data):]
+                self._spilled += len(table)
+                return
+            except OSError as exc:
+                self._spill_error = exc
+                try:  # drop the cut row: the file holds whole rows only
+                    self._spill.truncate(self._spilled * table.shape[1] * 8)
+                except OSError:
+                    pass
+        self._held.append(table)
+
+    def flush(self, master: Optional["Master"] = None, stride=None):
+        """Write out the buffer; from a step (`master` given), raise RecordError on the
+        first failed write, which ends the run."""
         n = self.n
         if not n or self._spill is None:
             return
         k = self.k0 + (self.every if stride is None else stride) * np.arange(n)
         table = np.column_stack([self.start + k * self.h, self.buf[:n]])
-        self._spill.write(table.tobytes())
+        self._keep(table)
         self.last_k = int(k[-1])
         self.k0 = self.last_k + self.every
         self.flushed += n
         self.n = 0
         if self._csv is not None and self.csv_error is None:
             import io
+            import os
             text = io.StringIO()
             np.savetxt(text, table, delimiter=",", fmt="%.10g")
             try:  # one write of whole rows, then to the OS: a kill leaves whole lines
                 self._csv.write(text.getvalue())
                 self._csv.flush()
+                if os.fstat(self._csv.fileno()).st_nlink == 0:
+                    import errno
+                    raise FileNotFoundError(errno.ENOENT, "deleted during the run (its "
+                                            "folder removed?)")
             except OSError as exc:
-                self.csv_error = exc
+                self._csv_failed(exc)
+        if master is not None and self.error is not None and not self._raised:
+            self._raised = True
+            raise RecordError(self.csv_path if self.csv_error else "spill file", self.error,
+                              self.start + self.last_k * self.h)
 
     def arrays(self):
         """(time, data) of every row recorded, mapped from the spill file (copy on write:
-        pages are read from disk as they are used, not held in memory)."""
+        pages are read from disk as they are used, not held in memory), with the rows it
+        could not take after them."""
         width = 1 + len(self.index)
         if self._spill is None or not self.rows:
             return np.zeros(0), np.zeros((0, len(self.index)))
-        self._spill.flush()
-        table = np.memmap(self._spill, dtype=float, mode="c", shape=(self.rows, width))
+        table = np.memmap(self._spill, dtype=float, mode="c", shape=(self._spilled, width)) \
+            if self._spilled else np.zeros((0, width))
+        if self._held:
+            table = np.concatenate([table, *self._held])
         return table[:, 0], table[:, 1:]
 
 
@@ -521,7 +595,8 @@ class RunResult:
     unconnected: List[str] = field(default_factory=list)
     profile: Optional[dict] = None
     iterations: Optional[List[int]] = None
-    interrupted: bool = False          # stopped by Ctrl-C (SIGINT)
+    interrupted: bool = False          # stopped by Ctrl-C (SIGINT) or SIGTERM
+    signal: Optional[int] = None       # which one (signal.SIGINT or signal.SIGTERM)
     csv: Optional[Path] = None         # the file the record was streamed to
     record_error: Optional[OSError] = None   # writing the CSV failed (the record is whole)
     notes: List[str] = field(default_factory=list)   # where results went instead
@@ -780,57 +855,70 @@ class Master:
     def run(self) -> RunResult:
         """Initialise, step to the stop time (or the first failure), close; never raises
         an FmuError from stepping: a failure is the result's status and error (the record
-        holds every completed step). Failures at initialisation raise."""
+        holds every completed step), and so is a record that could not be written
+        (RecordError) and an interruption (SIGINT or SIGTERM). Failures at initialisation
+        raise."""
         error: Optional[BaseException] = None
         timing = None
+        # Ctrl-C and SIGTERM land wherever Python happens to be, often inside an FMU's own
+        # Python code (pythonfmu: instantiation imports the slave, which then reports
+        # fmi2Fatal "[ctor] findClass KeyboardInterrupt"): from instantiation on, the
+        # signal is only noted, and the run stops after the step in progress is recorded
+        old_handlers = self._catch_interrupt()
         try:
-            self.initialize()
-        except BaseException as exc:
-            self.recorder.finished(self, exc)  # closes the CSV (its header only)
-            self.close()
-            raise
-        t0 = time.perf_counter()
-        # Ctrl-C lands wherever Python happens to be, often inside an FMU's own Python code,
-        # which then reports fmi2Fatal: remember the signal, so the run reads "interrupted"
-        old_handler = self._catch_interrupt()
-        try:
-            if self.profile:
-                if self.coupling_name != "local-impedance" or any(u.slow_in or u.slow_out
-                                                                   for u in self.units):
-                    raise ScenarioError("profiling (cosim bench) supports the explicit "
-                                        "coupling of Real variables only")
-                timing = self._profiled_loop(self.n_steps)
-            else:
-                step = self.step
-                for _ in range(self.n_steps):
-                    step()
-                    if self.interrupted:
-                        raise KeyboardInterrupt
-        except FmuError as exc:
-            error = KeyboardInterrupt() if self.interrupted else exc
-        except KeyboardInterrupt as exc:
-            error = exc
+            try:
+                self.initialize()
+            except BaseException as exc:
+                self.recorder.finished(self, exc)  # closes the CSV (its header only)
+                self.close()
+                raise
+            t0 = time.perf_counter()
+            try:
+                if self.interrupted:  # during initialisation: the initial point is recorded
+                    raise KeyboardInterrupt
+                if self.profile:
+                    if self.coupling_name != "local-impedance" or any(
+                            u.slow_in or u.slow_out for u in self.units):
+                        raise ScenarioError("profiling (cosim bench) supports the explicit "
+                                            "coupling of Real variables only")
+                    timing = self._profiled_loop(self.n_steps)
+                else:
+                    step = self.step
+                    for _ in range(self.n_steps):
+                        step()
+                        if self.interrupted:
+                            raise KeyboardInterrupt
+            except FmuError as exc:
+                error = KeyboardInterrupt() if self.interrupted else exc
+            except (KeyboardInterrupt, RecordError) as exc:
+                error = exc
+            finally:
+                self.wall_time_s = time.perf_counter() - t0
+                if hasattr(self.coupling, "finish"):
+                    self.coupling.finish(self)
+                for ob in self.observers:
+                    try:
+                        ob.finished(self, error)
+                    except Exception:  # noqa: BLE001 - an observer must not hide the result
+                        pass
+                self.close()
         finally:
-            self.wall_time_s = time.perf_counter() - t0
-            if old_handler is not None:
-                import signal
-                signal.signal(signal.SIGINT, old_handler)
-            if hasattr(self.coupling, "finish"):
-                self.coupling.finish(self)
-            for ob in self.observers:
-                try:
-                    ob.finished(self, error)
-                except Exception:  # noqa: BLE001 - an observer must not hide the result
-                    pass
-            self.close()
+            self._restore_interrupt(old_handlers)
         rec = self.recorder
+        if error is None and rec.error is not None:  # the CSV's close or rename failed
+            error = RecordError(rec.csv_path, rec.error)
         r_time, r_data = rec.arrays()
         warnings = list(self.system.warnings)
         for u in self.units:
             warnings.extend(u.fmu.warnings[:20])
         msg = None
+        signum = None
         if isinstance(error, KeyboardInterrupt):
-            msg = f"interrupted at t = {self.t:.6g} s"
+            import signal
+            signum = signal.SIGTERM if self.interrupted == signal.SIGTERM or \
+                isinstance(error, Terminated) else signal.SIGINT
+            msg = (f"terminated (SIGTERM) at t = {self.t:.6g} s" if signum == signal.SIGTERM
+                   else f"interrupted at t = {self.t:.6g} s")
         elif error is not None:
             msg = str(error)
         profile = None
@@ -845,32 +933,43 @@ class Master:
             coupling=self.coupling_name, warnings=warnings,
             unconnected=list(self.system.unconnected), profile=profile,
             iterations=getattr(self.coupling, "iterations", None),
-            interrupted=isinstance(error, KeyboardInterrupt), csv=rec.csv_path,
+            interrupted=isinstance(error, KeyboardInterrupt), signal=signum,
+            csv=rec.csv_path if rec.csv_error is None else None,
             record_error=rec.csv_error)
 
     def _catch_interrupt(self):
-        """Install a SIGINT handler that notes the interrupt (self.interrupted), on which the
-        loop stops after the step in progress; a second one raises KeyboardInterrupt at
-        once. Return the previous handler (None when not in the main thread, where signals
-        cannot be handled)."""
+        """Install handlers for SIGINT and SIGTERM that note the signal (self.interrupted =
+        its number), on which the loop stops after the step in progress; a second one
+        raises at once (KeyboardInterrupt, or errors.Terminated for SIGTERM). Return the
+        previous handlers (empty when not in the main thread, where signals cannot be
+        handled)."""
         import signal
         import threading
-        self.interrupted = False
+        self.interrupted = 0
         if threading.current_thread() is not threading.main_thread():
-            return None
+            return {}
 
-        def on_interrupt(signum, frame):
-            if self.interrupted:  # a second Ctrl-C: now, wherever the run is
-                raise KeyboardInterrupt
+        def on_signal(signum, frame):
+            if self.interrupted:  # a second signal: now, wherever the run is
+                raise Terminated() if signum == signal.SIGTERM else KeyboardInterrupt
             # the first: noted, and the run stops after the step in progress, once that
             # step is recorded (raising here could land inside an FMU's own Python code,
             # which reports fmi2Fatal, or between a step and its record)
-            self.interrupted = True
+            self.interrupted = signum
 
-        try:
-            return signal.signal(signal.SIGINT, on_interrupt)
-        except (ValueError, TypeError):  # not in a Python-managed main thread
-            return None
+        old = {}
+        for signum in (signal.SIGINT, signal.SIGTERM):
+            try:
+                old[signum] = signal.signal(signum, on_signal)
+            except (ValueError, TypeError):  # not in a Python-managed main thread
+                pass
+        return old
+
+    @staticmethod
+    def _restore_interrupt(old) -> None:
+        import signal
+        for signum, handler in old.items():
+            signal.signal(signum, handler if handler is not None else signal.SIG_DFL)
 
 
 def _profile_summary(master: Master, calls: np.ndarray, total: np.ndarray) -> dict:

@@ -17,7 +17,7 @@ import numpy as np
 from cosim.errors import OutDirError  # noqa: F401 - re-exported
 
 __all__ = ["write_csv", "write_json", "read_csv", "summary", "csv_header", "check_out_dir",
-           "fallback_dir"]
+           "fallback_dir", "part_path", "write_whole", "claim"]
 
 
 def _header(name: str, unit: Optional[str]) -> str:
@@ -28,15 +28,40 @@ def csv_header(names, units) -> str:
     return ",".join([_header("time", "s")] + [_header(n, u) for n, u in zip(names, units)])
 
 
-def write_csv(result, path) -> Path:
-    """The whole record of `result` at once (a run streams its own: cosim.engine.master.Recorder)."""
+def part_path(path) -> Path:
+    """Where `path` is written until it is whole: NAME.part.SUFFIX beside it (the suffix
+    kept, so that a reader, or matplotlib choosing a format, still knows what it is)."""
+    path = Path(path)
+    return path.with_name(f"{path.stem}.part{path.suffix}")
+
+
+def write_whole(path, write) -> Path:
+    """Call ``write(part)`` on :func:`part_path` of `path`, then rename it to `path`: a
+    reader never sees half a file, and a failed write (OSError, raised) leaves no file
+    of that name behind."""
+    import os
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
+    part = part_path(path)
+    try:
+        write(part)
+        os.replace(part, path)
+    except BaseException:
+        try:
+            part.unlink()
+        except OSError:
+            pass
+        raise
+    return path
+
+
+def write_csv(result, path) -> Path:
+    """The whole record of `result` at once (a run streams its own: cosim.engine.master.Recorder)."""
     header = csv_header(result.names, result.units)
     table = np.column_stack([result.time, result.data]) if len(result.time) else \
         np.zeros((0, 1 + len(result.names)))
-    np.savetxt(path, table, delimiter=",", header=header, comments="", fmt="%.10g")
-    return path
+    return write_whole(path, lambda p: np.savetxt(p, table, delimiter=",", header=header,
+                                                  comments="", fmt="%.10g"))
 
 
 def read_csv(path):
@@ -76,6 +101,45 @@ def check_out_dir(out, option: str = "--out") -> Path:
         raise OutDirError(f"{option} {out}: cannot write in the results folder: "
                           f"{exc.strerror or exc}") from None
     return out
+
+
+class claim:
+    """The results folder `out`'s lock on the scenario `name` (a hidden ``.NAME.lock``,
+    flock'ed), held until :meth:`release` or the end of the ``with`` block; the kernel drops
+    it when the process dies, however it dies. A second run of that name into that folder
+    gets an OutDirError at once (the bad-input exit status), before it steps."""
+
+    def __init__(self, out, name: str, option: str = "--out"):
+        import fcntl
+        import os
+        self.path = Path(out) / f".{name}.lock"
+        try:
+            self.fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
+        except OSError as exc:
+            raise OutDirError(f"{option} {out}: cannot create {self.path.name}: "
+                              f"{exc.strerror or exc}") from None
+        try:
+            fcntl.flock(self.fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            holder = os.pread(self.fd, 32, 0).decode("ascii", "replace").strip()
+            os.close(self.fd)
+            raise OutDirError(f"{option} {out}: another run (process {holder or '?'}) is "
+                              f"writing {name}'s results there; wait for it to end or give "
+                              f"another {option}") from None
+        os.ftruncate(self.fd, 0)
+        os.pwrite(self.fd, f"{os.getpid()}\n".encode(), 0)
+
+    def release(self) -> None:
+        import os
+        if self.fd is not None:
+            os.close(self.fd)  # closing drops the lock; the file stays (unlinking races)
+            self.fd = None
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.release()
 
 
 def fallback_dir() -> Path:
@@ -126,7 +190,5 @@ def summary(result, metrics: Dict, failed_bounds=None) -> Dict:
 
 
 def write_json(result, metrics: Dict, path, failed_bounds=None) -> Path:
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps(summary(result, metrics, failed_bounds), indent=2) + "\n")
-    return path
+    text = json.dumps(summary(result, metrics, failed_bounds), indent=2) + "\n"
+    return write_whole(path, lambda p: p.write_text(text))

@@ -85,12 +85,13 @@ def test_a_killed_run_leaves_a_valid_csv_up_to_the_last_flushed_step(fmus, tmp_p
     f = scenario_file(tmp_path, fmus, stop=1e9, metrics="")
     out = tmp_path / "out"
     proc = _start("run", f, "--out", out, "--quiet", "--no-plot")
-    _wait_for_rows(out / "s.csv", 1500, proc)
+    _wait_for_rows(out / "s.part.csv", 1500, proc)  # s.csv once whole
     proc.send_signal(signal.SIGKILL)
     proc.communicate()
-    text = (out / "s.csv").read_text()
+    assert not (out / "s.csv").exists()  # a cut record never passes for a whole one
+    text = (out / "s.part.csv").read_text()
     assert text.endswith("\n")  # whole rows only
-    names, units, t, data = read_csv(out / "s.csv")
+    names, units, t, data = read_csv(out / "s.part.csv")
     assert len(t) >= 1500 and len(t) % 512 == 0  # whole chunks
     np.testing.assert_allclose(np.diff(t), 0.002, rtol=1e-6)
     assert np.all(np.isfinite(data)) and "plant.tip_x" in names
@@ -172,7 +173,7 @@ def test_ctrl_c_is_an_interruption_not_an_fmu_failure_and_keeps_the_results(fmus
     for i in range(2):
         out = tmp_path / f"out{i}"
         proc = _start("run", f, "--out", out, "--quiet", "--no-plot")
-        _wait_for_rows(out / "s.csv", 600 + 300 * i, proc)
+        _wait_for_rows(out / "s.part.csv", 600 + 300 * i, proc)
         proc.send_signal(signal.SIGINT)
         _, err = proc.communicate(timeout=60)
         assert proc.returncode == 130, err
