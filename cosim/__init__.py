@@ -16,12 +16,44 @@ report, JUnit), ``builders`` (PythonFMU and native), ``reference`` (the monolith
 reference and fidelity), ``interop`` (other masters), ``studies`` (sweeps), ``testing``
 (the pytest plugin), ``cli`` (the ``cosim`` command), ``design`` (the link-length tool).
 """
-from cosim.api import (ALGORITHMS, ENVIRONMENTS, INPUT_ERRORS, BuildError, Check, FmuError,
-                       OutDirError, Run, Scenario, ScenarioError, build, check, compare,
-                       export, fmus, load, one_line, prepare, run, shipped_scenarios, vary,
-                       write_junit)
-from cosim.errors import StudyError
-from cosim.studies import Study, load_study, shipped_studies, sweep
+from typing import TYPE_CHECKING
+
+# The names below are imported on first use (PEP 562), not at ``import cosim``: the
+# command line must reach its own signal handling within milliseconds of start-up (a
+# Ctrl-C or SIGTERM during half a second of imports was a traceback), and a script that
+# needs only cosim.errors or cosim.formats pays for nothing else.
+_FROM = {
+    "cosim.api": ("ALGORITHMS", "ENVIRONMENTS", "INPUT_ERRORS", "BuildError", "Check",
+                  "FmuError", "OutDirError", "Run", "Scenario", "ScenarioError", "build",
+                  "check", "compare", "export", "fmus", "load", "one_line", "prepare", "run",
+                  "shipped_scenarios", "vary", "write_junit"),
+    "cosim.errors": ("StudyError",),
+    "cosim.studies": ("Study", "load_study", "shipped_studies", "sweep"),
+}
+_WHERE = {name: module for module, names in _FROM.items() for name in names}
+
+if TYPE_CHECKING:
+    from cosim.api import (ALGORITHMS, ENVIRONMENTS, INPUT_ERRORS, BuildError, Check,
+                           FmuError, OutDirError, Run, Scenario, ScenarioError, build, check,
+                           compare, export, fmus, load, one_line, prepare, run,
+                           shipped_scenarios, vary, write_junit)
+    from cosim.errors import StudyError
+    from cosim.studies import Study, load_study, shipped_studies, sweep
+
+
+def __getattr__(name: str):
+    module = _WHERE.get(name)
+    if module is None:
+        raise AttributeError(f"module 'cosim' has no attribute {name!r}")
+    import importlib
+    value = getattr(importlib.import_module(module), name)
+    globals()[name] = value  # once: later look-ups are plain attribute reads
+    return value
+
+
+def __dir__():
+    return sorted(set(globals()) | set(_WHERE))
+
 
 __version__ = "0.1.0"
 

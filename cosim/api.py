@@ -37,7 +37,7 @@ __all__ = ["load", "vary", "prepare", "run", "check", "compare", "export", "buil
            "shipped_scenarios", "fmus", "write_junit",
            "Run", "Check", "Scenario", "ScenarioLike", "ALGORITHMS", "ENVIRONMENTS",
            "ScenarioError", "FmuError", "BuildError", "OutDirError", "INPUT_ERRORS",
-           "one_line"]
+           "one_line", "check_out_dir"]
 
 ScenarioLike = Union[str, Path, Scenario]
 Sets = Union[Sequence[str], Mapping[str, Any], None]
@@ -277,6 +277,9 @@ def run(scenario: ScenarioLike, *, set: Sets = None, out: Union[str, Path, None]
         fallback: List[Path] = []
 
         def write(fn, name, error=None):
+            if error is None and not out.is_dir():  # deleted: not made again behind one's back
+                import errno
+                error = FileNotFoundError(errno.ENOENT, "the results folder is gone")
             if error is None:
                 try:
                     return fn(out / name)
@@ -411,9 +414,27 @@ def compare(scenario: ScenarioLike, *, exact: bool = True, method: str = "LSODA"
         raise ScenarioError(f"reference solver: {exc}") from None
     sc = vary(scenario, set=set, environment=environment, stop=stop, algorithm=algorithm,
               coupling=coupling, native=native, fmus=fmus)
+    if out is not None:  # before two runs' worth of time is spent
+        check_out_dir(out)
     cmp = fidelity.compare(sc, exact=exact, options=options, fmu_dir=fmus, progress=progress)
-    cmp.paths = fidelity.write(cmp, Path(out), plot_figure=plot) if out is not None else []
+    cmp.paths = []
+    if out is not None:
+        try:
+            cmp.paths = fidelity.write(cmp, Path(out), plot_figure=plot)
+        except OSError as exc:  # the folder went bad during the runs: keep their results
+            from cosim.results.files import fallback_dir
+            where = fallback_dir()
+            cmp.paths = fidelity.write(cmp, where, plot_figure=plot)
+            cmp.notes = [f"could not write in {out} ({exc.strerror or exc}); wrote "
+                         f"{', '.join(str(p) for p in cmp.paths)} instead"]
     return cmp
+
+
+def check_out_dir(out: Union[str, Path], option: str = "--out") -> Path:
+    """Create the results folder `out` if needed and make sure files can be written in
+    it, before any work that would write there (OutDirError naming `option`)."""
+    from cosim.results.files import check_out_dir as check
+    return check(out, option)
 
 
 def prepare(scenario: ScenarioLike, *, fmus: Union[str, Path, None] = None) -> "System":
@@ -445,7 +466,7 @@ def export(scenario: ScenarioLike, out: Union[str, Path] = "results", *, set: Se
     sc = vary(scenario, set=set, environment=environment, stop=stop, algorithm=algorithm,
               coupling=coupling, native=native, fmus=fmus)
     system = build_system(sc, fmu_dir=Path(fmus) if fmus else None)
-    out = Path(out)
+    out = check_out_dir(out)
     try:
         return write_ssp(sc, out, system)
     except OSError as exc:

@@ -18,7 +18,6 @@ import time
 from pathlib import Path
 from typing import Optional, Sequence
 
-from cosim.formats.scenario import ALGORITHMS
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
 EXIT_INTERRUPTED = 130  # 128 + SIGINT, as a shell reports Ctrl-C
@@ -176,6 +175,7 @@ def cmd_bench(args) -> int:
 
 # ---------------------------------------------------------------------------- parser
 def _scenario_options(p, out_default=DEFAULT_OUT):
+    from cosim.formats.scenario import ALGORITHMS
     p.add_argument("--environment", "-e", metavar="ENV",
                    help="swap the environment: rigid, deformable, nonuniform or PATH.fmu")
     p.add_argument("--set", "-s", action="append", metavar="INSTANCE.PARAM=VALUE",

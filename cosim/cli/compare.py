@@ -82,6 +82,8 @@ def run(args) -> int:
     for f in failures:
         print(f"  - {f}")
     print("results: " + ", ".join(str(p) for p in paths))
+    for n in cmp.notes:
+        print(f"warning: {n}", file=sys.stderr)
     if not cmp.cosim.completed or not cmp.reference.completed:
         bad = cmp.cosim if not cmp.cosim.completed else cmp.reference
         print(f"error: {bad.error}", file=sys.stderr)

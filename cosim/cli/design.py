@@ -112,6 +112,13 @@ def run(args) -> int:
         print("cosim design: error: --quick results are not written over the shipped default "
               f"geometry ({DEFAULT_GEOMETRY_FILE}); give --out DIR", file=sys.stderr)
         return 2
+    if args.out is not None:  # before the optimisation's minutes, not after them
+        from cosim import api
+        try:
+            api.check_out_dir(args.out)
+        except api.OutDirError as e:
+            print(f"cosim design: error: {e}", file=sys.stderr)
+            return 2
     try:
         task = Task.default()
         settings = settings_from_args(args, task)
@@ -146,11 +153,16 @@ def run(args) -> int:
     if argv is None and sys.argv[1:2] == ["design"]:  # run through the `cosim` command
         argv = sys.argv[2:]
     command = "cosim design" + ("" if not argv else " " + " ".join(shlex.quote(a) for a in argv))
-    parameter_file.write(result, out_file, task, command)
-    print(f"wrote {out_file}")
-    if not args.no_figure:
-        from cosim.design import figure
-        print(f"wrote {figure.plot(result, fig_file, task)}")
+    try:
+        parameter_file.write(result, out_file, task, command)
+        print(f"wrote {out_file}")
+        if not args.no_figure:
+            from cosim.design import figure
+            print(f"wrote {figure.plot(result, fig_file, task)}")
+    except OSError as e:
+        print(f"cosim design: error: cannot write {e.filename or out_file}: "
+              f"{e.strerror or e}", file=sys.stderr)
+        return 2
     return 0
 
 

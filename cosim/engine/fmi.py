@@ -28,12 +28,13 @@ import math
 import shutil
 import weakref
 import tempfile
+import zipfile
 from ctypes import CFUNCTYPE, PYFUNCTYPE, byref, c_double, c_int, c_size_t, c_void_p
 from pathlib import Path
 from typing import Deque, List, Optional, Sequence, Tuple
 
 import numpy as np
-from fmpy import extract, read_model_description
+from fmpy import read_model_description
 from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import (
     FMU2Slave,
@@ -53,6 +54,7 @@ from fmpy.fmi2 import (
 from fmpy import calloc, free
 
 from cosim.errors import STATUS_LABELS, FmuError, _label  # noqa: E402,F401 - re-exported
+from cosim.formats import archives
 
 __all__ = ["FmuError", "Fmu", "STATUS_LABELS"]
 
@@ -65,12 +67,38 @@ __all__ = ["FmuError", "Fmu", "STATUS_LABELS"]
 _UNZIPPED: dict = {}
 
 
-def _unzip_dir(path: Path) -> str:
+def _check_archive(path: Path, name: str) -> None:
+    """Refuse an FMU whose zip could not be extracted safely (a member name outside the
+    folder, a member or the whole beyond cosim.formats.archives' limit): FmuError."""
+    def fail(member, message):
+        return FmuError(name, "load", None, detail=f"{path}: {member}: {message}")
+
+    try:
+        with zipfile.ZipFile(path) as zf:
+            archives.check(zf, fail)
+            for info in zf.infolist():
+                problem = archives.member_name_problem(info.filename)
+                if problem:
+                    raise fail(info.filename, f"the member name {problem}")
+    except (zipfile.BadZipFile, OSError) as exc:
+        raise FmuError(name, "load", None, detail=f"{path}: not an FMU (a zip file): "
+                       f"{exc}") from None
+
+
+def _unzip_dir(path: Path, name: str = "fmu") -> str:
     st = path.stat()
     key = (str(path.resolve()), st.st_mtime_ns, st.st_size)
     d = _UNZIPPED.get(key)
     if d is None or not Path(d).is_dir():
-        d = extract(str(path), unzipdir=tempfile.mkdtemp(prefix=f"cosim_{path.stem}_"))
+        _check_archive(path, name)
+        d = tempfile.mkdtemp(prefix=f"cosim_{path.stem}_")
+        try:
+            with zipfile.ZipFile(path) as zf:
+                archives.extract_all(zf, Path(d), lambda member, message: FmuError(
+                    name, "load", None, detail=f"{path}: {member}: {message}"))
+        except BaseException:
+            shutil.rmtree(d, ignore_errors=True)
+            raise
         _UNZIPPED[key] = d
     return d
 
@@ -131,6 +159,7 @@ class Fmu:
     def __init__(self, path, name: str):
         self.path = Path(path)
         self.name = name
+        _check_archive(self.path, name)  # before FMPy reads any member whole
         self.md = read_model_description(str(self.path), validate=False)
         if self.md.coSimulation is None:
             raise FmuError(name, "load", None,
@@ -200,7 +229,7 @@ class Fmu:
 
     # ------------------------------------------------------------------ life cycle
     def instantiate(self, logging_on: bool = True) -> None:
-        self._unzip = self._unzip_dir = _unzip_dir(self.path)
+        self._unzip = self._unzip_dir = _unzip_dir(self.path, self.name)
         try:  # loads the binary: missing, or not a library for this platform
             self._slave = FMU2Slave(guid=self.md.guid, unzipDirectory=self._unzip,
                                     modelIdentifier=self.model_identifier,

@@ -30,6 +30,20 @@ __all__ = ["Port", "Connection", "System", "build_system", "resolve_fmu", "ENVIR
 
 _TYPES_FOR_VALUES = {"Real": (int, float), "Integer": (int,), "Enumeration": (int,),
                      "Boolean": (bool,), "String": (str,)}
+# fmi2Integer is a C int: a value outside it would wrap silently in fmi2SetInteger
+# (4294967300 -> 4) while the results recorded the value asked for
+INT32 = (-2 ** 31, 2 ** 31 - 1)
+
+
+def _type_problem(key: str, typ: str, value) -> Optional[str]:
+    """Why `value` cannot be set on the variable `key` of type `typ` (None if it can)."""
+    ok = _TYPES_FOR_VALUES.get(typ, ())
+    if isinstance(value, bool) and typ != "Boolean" or not isinstance(value, ok):
+        return f"{key} is {typ}, got {value!r}"
+    if typ in ("Integer", "Enumeration") and not INT32[0] <= value <= INT32[1]:
+        return (f"{key} = {value}: outside the range of an FMI {typ} (a 32-bit integer, "
+                f"{INT32[0]} to {INT32[1]})")
+    return None
 
 
 @dataclass(frozen=True)
@@ -278,9 +292,9 @@ def build_system(scenario: Scenario, builder: Optional[Callable] = None,
             p = port(f"{inst.name}.{cname}", where, ("input",))
             if p is None:
                 continue
-            ok = _TYPES_FOR_VALUES.get(p.type, ())
-            if isinstance(value, bool) and p.type != "Boolean" or not isinstance(value, ok):
-                problems.append((where, f"{p.key} is {p.type}, got {value!r}"))
+            problem = _type_problem(p.key, p.type, value)
+            if problem:
+                problems.append((where, problem))
                 continue
             constants[inst.name].append((p, value))
     constant_keys = {p.key for ps in constants.values() for p, _ in ps}
@@ -343,9 +357,9 @@ def build_system(scenario: Scenario, builder: Optional[Callable] = None,
                 problems.append((where, f"{inst.name}.{pname} is a {v.variability} "
                                  f"{v.causality}, not a parameter that can be set"))
                 continue
-            ok = _TYPES_FOR_VALUES.get(v.type, ())
-            if isinstance(value, bool) and v.type != "Boolean" or not isinstance(value, ok):
-                problems.append((where, f"{inst.name}.{pname} is {v.type}, got {value!r}"))
+            problem = _type_problem(f"{inst.name}.{pname}", v.type, value)
+            if problem:
+                problems.append((where, problem))
                 continue
             params[inst.name].append((Port(inst.name, pname, v), value))
 

@@ -392,6 +392,14 @@ _EXPECT_SPECIAL = ("contact_after", "stable", "stable_force_factor", "stable_for
 def loads(text: str, source: Optional[Union[str, Path]] = None, name: Optional[str] = None) -> Scenario:
     """Parse scenario TOML text; `source` (a path) is used in messages and to resolve
     relative FMU paths."""
+    try:
+        return _loads(text, source, name)
+    except RecursionError:  # tables or arrays nested a thousand deep: tomllib recurses
+        where = str(source) if source is not None else f"<scenario {name or 'text'}>"
+        raise ScenarioError(f"{where}: malformed TOML: nested too deeply") from None
+
+
+def _loads(text: str, source, name) -> Scenario:
     src = Path(source) if source is not None else None
     where = str(src) if src is not None else f"<scenario {name or 'text'}>"
     r = _Reader(where)
@@ -603,4 +611,6 @@ def parse_assignment(text: str) -> Tuple[str, Any]:
         parsed = tomllib.loads(f"v = {value.strip()}")["v"]
     except tomllib.TOMLDecodeError:
         parsed = value.strip()
+    except RecursionError:
+        raise ScenarioError(f"--set {key}: the value is nested too deeply") from None
     return key, parsed

@@ -122,6 +122,7 @@ class Comparison:
     peak_desired_force: Optional[float] = None
     reference_stats: Dict = field(default_factory=dict)
     paths: List[Path] = field(default_factory=list)   # the files written (cosim.api.compare)
+    notes: List[str] = field(default_factory=list)    # where they went instead, if they had to
 
     @property
     def bounds(self) -> Dict[str, Optional[float]]:

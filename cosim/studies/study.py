@@ -351,6 +351,8 @@ def loads(text: str, source: Optional[Union[str, Path]] = None, name: Optional[s
         doc = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise StudyError(f"{where}: malformed TOML: {exc}") from None
+    except RecursionError:  # tables or arrays nested a thousand deep: tomllib recurses
+        raise StudyError(f"{where}: malformed TOML: nested too deeply") from None
     r.unknown(doc, _TOP, "")
     base_dir = src.parent if src else None
 

@@ -51,7 +51,7 @@ _REAL = (
      "taken as several equal steps of at most this length (each of `substeps` substeps)"),
 )
 _INT = (
-    ("n_s", "number of virtual torsion springs of the beam (>= 1)"),
+    ("n_s", "number of virtual torsion springs of the beam (1 to 200)"),
     ("encoder_ppr", "encoder pulses per revolution (0: exact angles)"),
     ("counts_per_pulse", "encoder counts per pulse (4: quadrature decoding)"),
     ("noise_seed", "seed of the F/T sensor noise"),

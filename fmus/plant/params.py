@@ -17,6 +17,9 @@ from .beam import LAYOUTS
 
 #: how the plant applies the reported contact law (PlantParams.contact_coupling)
 CONTACT_COUPLINGS = ("impedance", "force_hold")
+# The most virtual springs the beam takes, as the native build (fmus/native/plant.c): the
+# state and the matrices grow as n_s and n_s^2, and n_s = 20000 asked for 10 GB
+N_S_MAX = 200
 
 #: aluminium 6061, 2700 kg/m^3, as a 20 mm x 6 mm bar: 0.324 kg/m
 ALUMINIUM_BAR_DENSITY = 2700.0 * 0.020 * 0.006
@@ -36,7 +39,7 @@ class PlantParams:
     Geometry and beam
       geometry        link lengths L0, L1, L4, L9 [m], clamp angle psi [rad], L10 [m]
       beam            the flexible link's data (L, E, thickness, width, mass)
-      n_s             number of virtual torsion springs in the beam (>= 1)
+      n_s             number of virtual torsion springs in the beam (1 to N_S_MAX = 200)
       layout          "hencky" (default) or "equal": see fmus/plant/beam.py
       damping_ratio   structural damping ratio of the first bending mode [1]; the damping
                       matrix is stiffness-proportional, D = (2 damping_ratio / omega_1) K,
@@ -138,6 +141,8 @@ class PlantParams:
             v = getattr(self, name)
             need(name, isinstance(v, (int, float)) and math.isfinite(v), "must be finite")
         need("n_s", isinstance(self.n_s, int) and self.n_s >= 1, "must be an integer >= 1")
+        if isinstance(self.n_s, int) and self.n_s > N_S_MAX:  # before any array is sized by it
+            problems.append(f"n_s = {self.n_s}: the plant takes 1 to {N_S_MAX}")
         need("layout", self.layout in LAYOUTS, f"must be one of {LAYOUTS}")
         need("contact_coupling", self.contact_coupling in CONTACT_COUPLINGS,
              f"must be one of {CONTACT_COUPLINGS}")

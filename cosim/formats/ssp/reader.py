@@ -15,6 +15,7 @@ connection, parameter mappings, SSP 2.0) is an SspError that names the element.
 from __future__ import annotations
 
 import hashlib
+import math
 import os
 import posixpath
 import re
@@ -24,6 +25,7 @@ from pathlib import Path
 from typing import Any, Dict, List, Optional, Tuple, Union
 from xml.etree import ElementTree as ET
 
+from cosim.formats import archives
 from cosim.formats.scenario import Scenario, ScenarioError, loads
 from cosim.formats.ssp import BASE_UNITS, NS, OSP_ANNOTATION, SCENARIO_ENTRY, SSD_NAME, SspError
 from cosim.formats.ssp.toml_text import dumps
@@ -69,6 +71,8 @@ class _Archive:
             raise SspError(f"{path}: no such SSP file") from None
         except (zipfile.BadZipFile, OSError) as exc:
             raise SspError(f"{path}: not an SSP archive (a zip file): {exc}") from None
+        # untrusted: every member's size, and the whole, before anything is read
+        archives.check(self.zip, self.fail)
         self.names = set(self.zip.namelist())
 
     def fail(self, element: str, message: str) -> SspError:
@@ -78,21 +82,37 @@ class _Archive:
         if entry not in self.names:
             raise self.fail(entry, "missing from the archive")
         try:
-            return ET.fromstring(self.zip.read(entry))
+            with self.zip.open(entry) as f:  # parsed as it is read, not read whole first
+                return ET.parse(f).getroot()
         except ET.ParseError as exc:
             line, col = exc.position
             raise self.fail(entry, f"malformed XML at line {line}, column {col + 1}: "
                             f"{str(exc).split(':')[0]}") from None
+        except (zipfile.BadZipFile, OSError, EOFError) as exc:
+            raise self.fail(entry, f"cannot read it: {exc}") from None
 
     def extract(self, entry: str, into: Path) -> Path:
-        data = self.zip.read(entry)
-        digest = hashlib.sha256(data).hexdigest()[:20]
-        target = into / digest / posixpath.basename(entry)
-        if not (target.is_file() and target.stat().st_size == len(data)):
-            target.parent.mkdir(parents=True, exist_ok=True)
-            tmp = target.with_name(f".{target.name}.{os.getpid()}.part")
-            tmp.write_bytes(data)
-            tmp.replace(target)
+        """The member `entry` in the cache folder `into`, under its content's digest,
+        streamed (a partly written file never takes the final name)."""
+        info = self.zip.getinfo(entry)
+        into.mkdir(parents=True, exist_ok=True)
+        tmp = into / f".{posixpath.basename(entry)}.{os.getpid()}.{id(self)}.part"
+        digest = hashlib.sha256()
+        try:
+            archives.stream(self.zip, info, tmp, digest)
+            target = into / digest.hexdigest()[:20] / posixpath.basename(entry)
+            if target.is_file() and target.stat().st_size == info.file_size:
+                tmp.unlink()
+            else:
+                target.parent.mkdir(parents=True, exist_ok=True)
+                tmp.replace(target)
+        except (OSError, ValueError, zipfile.BadZipFile, EOFError) as exc:
+            try:
+                tmp.unlink()
+            except OSError:
+                pass
+            text = exc.strerror if isinstance(exc, OSError) and exc.strerror else str(exc)
+            raise self.fail(entry, f"cannot extract it into {into}: {text}") from None
         return target
 
 
@@ -137,19 +157,46 @@ def _value(text: Optional[str], typ: str, a: _Archive, what: str) -> Any:
         raise a.fail(what, f"{text!r} is not a valid {typ} value") from None
 
 
-def _units(root: ET.Element) -> Dict[str, Tuple]:
+def _units(root: ET.Element, a: "_Archive") -> Dict[str, Tuple]:
     out = {}
     units = root.find(_t("ssd", "Units"))
     for u in ([] if units is None else units.findall(_t("ssc", "Unit"))):
         b = u.find(_t("ssc", "BaseUnit"))
         b = {} if b is None else b.attrib
-        out[u.get("name")] = tuple(int(b.get(k, 0)) for k in BASE_UNITS) + (
-            float(b.get("factor", 1.0)), float(b.get("offset", 0.0)))
+        try:
+            exps = tuple(int(b.get(k, 0)) for k in BASE_UNITS)
+            scale = (float(b.get("factor", 1.0)), float(b.get("offset", 0.0)))
+        except ValueError:
+            bad = next(f"{k}={b[k]!r}" for k in (*BASE_UNITS, "factor", "offset")
+                       if k in b and not _number(b[k], k in BASE_UNITS))
+            raise a.fail(f"ssc:Unit name={u.get('name')!r}: ssc:BaseUnit {bad}",
+                         f"expected an integer exponent ({', '.join(BASE_UNITS)}) or a "
+                         f"finite number (factor, offset)") from None
+        if not all(math.isfinite(x) for x in scale) or scale[0] == 0.0:
+            raise a.fail(f"ssc:Unit name={u.get('name')!r}: ssc:BaseUnit",
+                         f"factor={scale[0]!r}, offset={scale[1]!r}: expected finite numbers, "
+                         f"a factor other than 0")
+        out[u.get("name")] = exps + scale
     return out
+
+
+def _number(text: str, integer: bool) -> bool:
+    try:
+        int(text) if integer else float(text)
+        return True
+    except ValueError:
+        return False
 
 
 def read(path: Union[str, Path], cache: Optional[Path] = None) -> Scenario:
     """The Scenario of the SSP archive at `path` (raise SspError)."""
+    try:
+        return _read(path, cache)
+    except RecursionError:  # the carried TOML or the SSD nested a thousand deep
+        raise SspError(f"{path}: nested too deeply (its XML or its {SCENARIO_ENTRY})") from None
+
+
+def _read(path: Union[str, Path], cache: Optional[Path] = None) -> Scenario:
     from fmpy import read_model_description
 
     path = Path(path)
@@ -167,7 +214,7 @@ def read(path: Union[str, Path], cache: Optional[Path] = None) -> Scenario:
         raise a.fail("ssd:System", "missing")
     sysname = system.get("name", "")
     ssd_dir = posixpath.dirname(SSD_NAME)
-    units = _units(root)
+    units = _units(root, a)
     where_cache = Path(cache) if cache is not None else cache_dir()
 
     if system.find(_t("ssd", "Connectors")) is not None and \
@@ -209,6 +256,16 @@ def read(path: Union[str, Path], cache: Optional[Path] = None) -> Scenario:
         if entry not in a.names:
             raise a.fail(f"{what} source={source!r}", "the FMU is missing from the archive")
         fmu_path = a.extract(entry, where_cache)
+        try:  # the FMU is an archive of its own, as untrusted as the SSP
+            with zipfile.ZipFile(fmu_path) as fz:
+                archives.check(fz, lambda member, message: a.fail(
+                    f"{what} source={source!r}", f"{member}: {message}"))
+        except SspError:
+            import shutil
+            shutil.rmtree(fmu_path.parent, ignore_errors=True)  # nothing refused is kept
+            raise
+        except (zipfile.BadZipFile, OSError):
+            pass  # read_model_description says what is wrong with it, below
         try:
             md = read_model_description(str(fmu_path), validate=False)
         except Exception as exc:  # noqa: BLE001 - FMPy raises plain exceptions on bad files
@@ -349,6 +406,8 @@ def read(path: Union[str, Path], cache: Optional[Path] = None) -> Scenario:
             doc = tomllib.loads(a.zip.read(SCENARIO_ENTRY).decode("utf-8"))
         except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
             raise a.fail(SCENARIO_ENTRY, f"malformed TOML: {exc}") from None
+        except RecursionError:
+            raise a.fail(SCENARIO_ENTRY, "malformed TOML: nested too deeply") from None
     for key in ("fmus", "connections", "auto_connect"):
         doc.pop(key, None)
     if "name" not in doc:

@@ -1,0 +1,213 @@
+"""A run owns its results (stand-in FMUs, real processes): two runs into one folder never
+interleave, a write that fails during a run (a full disk, a deleted folder) ends it with
+its rows kept and one line, SIGTERM is Ctrl-C with exit 143, and no temporary folder is
+left behind."""
+import csv
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+
+from cosim.results.files import read_csv
+from fixtures.master.standins import build_standins, scenario_file
+
+pytestmark = pytest.mark.fmu
+
+
+@pytest.fixture(scope="module")
+def fmus():
+    return build_standins()
+
+
+def _start(*args, env=None):
+    return subprocess.Popen([sys.executable, "-m", "cosim.cli", *map(str, args)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            env={**os.environ, **(env or {})})
+
+
+def _wait_for_rows(path, rows, proc, timeout=60):
+    t0 = time.time()
+    while time.time() - t0 < timeout:
+        if path.is_file() and path.read_text().count("\n") > rows:
+            return
+        assert proc.poll() is None, proc.communicate()
+        time.sleep(0.05)
+    raise AssertionError(f"{path} did not grow to {rows} rows")
+
+
+def _error_lines(err):
+    assert "Traceback" not in err and "Fatal" not in err, err
+    return [ln for ln in err.strip().splitlines() if ln.strip()]
+
+
+def _results(out_text):
+    line = next(ln for ln in out_text.splitlines() if ln.startswith("results: "))
+    return [p for p in line[len("results: "):].split(", ")]
+
+
+def _readable_csv(path):
+    """Every row through the csv module (NUL bytes or a cut row fail here), and read_csv."""
+    text = open(path).read()
+    assert "\0" not in text and text.endswith("\n")
+    rows = list(csv.reader(text.splitlines()))
+    assert len({len(r) for r in rows}) == 1
+    return read_csv(path)
+
+
+# ---------------------------------------------------------------- two runs into one folder
+def test_a_second_run_into_the_same_folder_is_refused_before_it_steps(fmus, tmp_path):
+    f = scenario_file(tmp_path, fmus, stop=1e9, metrics="")
+    (tmp_path / "b").mkdir()
+    short = scenario_file(tmp_path / "b", fmus, stop=0.2)  # the same name, s
+    out = tmp_path / "out"
+    first = _start("run", f, "--out", out, "-q", "--no-plot")
+    _wait_for_rows(out / "s.part.csv", 600, first)
+    second = _start("run", short, "--out", out, "-q", "--no-plot")
+    _, err = second.communicate(timeout=120)
+    lines = _error_lines(err)
+    assert second.returncode == 2 and len(lines) == 1, err
+    assert f"--out {out}: another run (process {first.pid}) is writing s's results" in lines[0]
+    first.send_signal(signal.SIGINT)
+    _, err = first.communicate(timeout=60)
+    assert first.returncode == 130, err
+    _, _, t, _ = _readable_csv(out / "s.csv")
+    doc = json.loads((out / "s.json").read_text())
+    assert t[0] == 0.0 and doc["t_end"] == pytest.approx(t[-1]) and len(t) > 600
+    assert abs(t[1] - t[0] - 0.002) < 1e-9 and len(t) == round(t[-1] / 0.002) + 1  # one run
+    assert sorted(p.name for p in out.iterdir()) == [".s.lock", "s.csv", "s.json"]
+    # the lock went with the first run: the short one now runs, and replaces both files
+    done = _start("run", short, "--out", out, "-q", "--no-plot")
+    _, err = done.communicate(timeout=120)
+    assert done.returncode == 0, err
+    assert _readable_csv(out / "s.csv")[2][-1] == pytest.approx(0.2)
+
+
+def test_runs_of_different_scenarios_share_a_folder(fmus, tmp_path):
+    out = tmp_path / "out"
+    procs = [_start("run", scenario_file(tmp_path, fmus, name=n, stop=0.4), "--out", out,
+                    "-q", "--no-plot") for n in ("a", "b")]
+    for p in procs:
+        _, err = p.communicate(timeout=120)
+        assert p.returncode == 0, err
+    for n in ("a", "b"):
+        assert _readable_csv(out / f"{n}.csv")[2][-1] == pytest.approx(0.4)
+
+
+# ---------------------------------------------------------------- a full disk
+@pytest.fixture
+def tmpfs(tmp_path):
+    """A real 2 MB tmpfs (root in this sandbox may mount one)."""
+    d = tmp_path / "tmpfs"
+    d.mkdir()
+    r = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=2m", "tmpfs", str(d)],
+                       capture_output=True, text=True)
+    if r.returncode:
+        pytest.skip(f"cannot mount a tmpfs here: {r.stderr.strip()}")
+    yield d
+    subprocess.run(["umount", "-l", str(d)])
+
+
+def test_a_full_disk_ends_the_run_and_keeps_its_rows_in_a_fallback(fmus, tmp_path, tmpfs):
+    f = scenario_file(tmp_path, fmus, stop=1e9, metrics="")
+    fallback_root = tmp_path / "tmp"
+    fallback_root.mkdir()
+    p = _start("run", f, "--out", tmpfs, "-q", env={"TMPDIR": str(fallback_root)})
+    out_text, err = p.communicate(timeout=300)
+    lines = _error_lines(err)
+    assert p.returncode == 1, err
+    assert lines[0].startswith(f"error: could not write the record {tmpfs}/s.csv: "
+                               "No space left on device; the run stopped at t = "), err
+    assert all(ln.startswith("warning: could not write") for ln in lines[1:]), err
+    # the cut record is removed (which frees its space: the JSON and figure may fit after
+    # it); every file reported exists, and the record is in the fallback folder
+    assert not (tmpfs / "s.csv").exists() and not (tmpfs / "s.part.csv").exists()
+    assert not [x for x in tmpfs.iterdir() if ".part." in x.name]
+    paths = _results(out_text)
+    assert [os.path.basename(x) for x in paths] == ["s.csv", "s.json", "s.png"]
+    assert all(os.path.isfile(x) for x in paths) and paths[0].startswith(str(fallback_root))
+    doc = json.loads(open(paths[1]).read())
+    assert doc["status"] == "failed" and "No space left on device" in doc["error"]
+    _, _, t, data = _readable_csv(paths[0])
+    assert doc["t_end"] == pytest.approx(t[-1]) and len(t) > 2000  # every row reached
+    assert len(t) == round(t[-1] / 0.002) + 1
+
+
+# ---------------------------------------------------------------- the folder deleted
+def test_a_deleted_results_folder_ends_the_run_and_reports_only_written_files(fmus, tmp_path):
+    f = scenario_file(tmp_path, fmus, stop=1e9, metrics="")
+    out = tmp_path / "G"
+    fallback_root = tmp_path / "tmp"
+    fallback_root.mkdir()
+    p = _start("run", f, "--out", out, "-q", "--no-plot", env={"TMPDIR": str(fallback_root)})
+    _wait_for_rows(out / "s.part.csv", 600, p)
+    subprocess.run(["rm", "-rf", str(out)], check=True)
+    out_text, err = p.communicate(timeout=120)
+    lines = _error_lines(err)
+    assert p.returncode == 1, err
+    assert lines[0].startswith(f"error: could not write the record {out}/s.csv: deleted "
+                               "during the run"), err
+    paths = _results(out_text)
+    assert all(os.path.isfile(x) and not x.startswith(str(out)) for x in paths), out_text
+    doc = json.loads(open(paths[1]).read())
+    assert doc["status"] == "failed" and "deleted during the run" in doc["error"]
+    assert _readable_csv(paths[0])[2][-1] == pytest.approx(doc["t_end"])
+
+
+# ---------------------------------------------------------------- SIGTERM
+def test_sigterm_stops_after_the_recorded_step_writes_the_results_and_exits_143(fmus,
+                                                                                 tmp_path):
+    f = scenario_file(tmp_path, fmus, stop=1e9, metrics="")
+    out = tmp_path / "out"
+    tmp = tmp_path / "tmp"
+    tmp.mkdir()
+    p = _start("run", f, "--out", out, "-q", env={"TMPDIR": str(tmp)})
+    _wait_for_rows(out / "s.part.csv", 700, p)
+    p.send_signal(signal.SIGTERM)
+    out_text, err = p.communicate(timeout=60)
+    assert p.returncode == 143, err
+    assert _error_lines(err) == [next(ln for ln in err.splitlines() if ln.strip())]
+    assert err.startswith("error: terminated (SIGTERM) at t = ")
+    doc = json.loads((out / "s.json").read_text())
+    assert doc["status"] == "failed" and doc["error"].startswith("terminated (SIGTERM)")
+    _, _, t, _ = _readable_csv(out / "s.csv")
+    assert doc["t_end"] == pytest.approx(t[-1]) and len(t) > 700  # no row lost
+    assert (out / "s.png").is_file()
+    assert list(tmp.iterdir()) == []  # the FMUs' /tmp/cosim_<Model>_* folders are gone
+
+
+@pytest.fixture(scope="module")
+def boot_s():
+    """How long this machine's interpreter takes to start and import the command line (the
+    moment main() installs its handlers): a signal before that is the interpreter's own."""
+    times = []
+    for _ in range(3):
+        t0 = time.perf_counter()
+        subprocess.run([sys.executable, "-c", "import cosim.cli"], check=True)
+        times.append(time.perf_counter() - t0)
+    return sorted(times)[1]
+
+
+@pytest.mark.parametrize("sig, status", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
+@pytest.mark.parametrize("delay", [0.0, 0.1, 0.25, 0.4, 0.55, 0.7, 0.9, 1.2])
+def test_a_signal_during_start_up_is_one_line_and_its_exit_status(fmus, tmp_path, sig,
+                                                                   status, delay, boot_s):
+    """Imports, the scenario, FMU loading and instantiation (where pythonfmu's Python
+    code must not see the interrupt: it reported fmi2Fatal "[ctor] findClass
+    KeyboardInterrupt"): whenever the signal lands, one line and 128 + the signal (an
+    interrupted run if it lands after the start: the same status)."""
+    f = scenario_file(tmp_path, fmus, stop=1e9, metrics="")
+    tmp = tmp_path / "tmp"
+    tmp.mkdir()
+    p = _start("run", f, "--out", tmp_path / "out", "-q", "--no-plot",
+               env={"TMPDIR": str(tmp)})
+    time.sleep(boot_s + delay)
+    p.send_signal(sig)
+    _, err = p.communicate(timeout=60)
+    assert p.returncode == status, err
+    lines = _error_lines(err)
+    assert len(lines) == 1 and ("interrupted" in lines[0] or "terminated" in lines[0]), err
+    assert not [d for d in tmp.iterdir() if d.name.startswith("cosim_")]
