@@ -163,7 +163,10 @@ def cmd_bench(args) -> int:
     sc = _load(args, args.scenario)
     r = api.run(sc, out=Path(args.out) if args.out else None, plot=False, progress=False,
                 profile=True, fmus=args.fmu_dir)
-    print(r.bench_report(), end="")
+    if r.result.profile is not None:
+        print(r.bench_report(), end="")
+    else:  # failed before the first step was timed
+        print(r.headline())
     if not r.completed:
         print(f"error: {r.error}", file=sys.stderr)
     if r.paths:

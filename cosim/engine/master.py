@@ -788,6 +788,7 @@ class Master:
         take = y.take
         jacobi = self.algorithm == "jacobi"
         observers = self.observers
+        k0 = self.k
         for _ in range(n):
             t = self.t
             mark(clock())
@@ -838,8 +839,9 @@ class Master:
             for ob in observers:
                 ob.stepped(self, self.k)
             mark(clock())
-            if self.interrupted:
-                raise KeyboardInterrupt
+            if self.interrupted:  # the steps so far are timed: run() raises after
+                break
+        n = self.k - k0
         m = np.frombuffer(marks, dtype=np.int64).reshape(n, -1)
         calls = np.zeros((n, nu, 2), dtype=np.int64)
         if jacobi:
@@ -882,6 +884,8 @@ class Master:
                         raise ScenarioError("profiling (cosim bench) supports the explicit "
                                             "coupling of Real variables only")
                     timing = self._profiled_loop(self.n_steps)
+                    if self.interrupted:
+                        raise KeyboardInterrupt
                 else:
                     step = self.step
                     for _ in range(self.n_steps):

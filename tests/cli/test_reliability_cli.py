@@ -3,10 +3,7 @@ error (exit 2), a failed run exit 1, never a traceback, and nothing finished is 
 import json
 import os
 import signal
-import subprocess
-import sys
 import threading
-import time
 import tracemalloc
 import zipfile
 
@@ -19,6 +16,7 @@ from cosim.engine.master import Master
 from cosim.results.files import read_csv
 from cosim.engine.system import build_system
 from fixtures.master.standins import build_standins, scenario_file, scenario_text
+from fixtures.processes import start, wait_for_rows
 
 pytestmark = pytest.mark.fmu
 
@@ -28,37 +26,11 @@ def fmus():
     return build_standins()
 
 
-@pytest.fixture
-def cosim(capsys):
-    """cosim(*args) -> (exit status, stdout, stderr) of the command run in this process:
-    a Python exception escaping main() would fail the test (no traceback can hide)."""
-    def run(*args):
-        code = cli.main([str(a) for a in args])
-        captured = capsys.readouterr()
-        return code, captured.out, captured.err
-    return run
-
-
 def _one_line(err):
     assert "Traceback" not in err, err
     lines = [ln for ln in err.strip().splitlines() if ln.strip()]
     assert len(lines) == 1, err
     return lines[0]
-
-
-def _start(*args):
-    return subprocess.Popen([sys.executable, "-m", "cosim.cli", *map(str, args)],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-
-
-def _wait_for_rows(csv, rows, proc, timeout=60):
-    t0 = time.time()
-    while time.time() - t0 < timeout:
-        if csv.is_file() and csv.read_text().count("\n") > rows:
-            return
-        assert proc.poll() is None, proc.communicate()
-        time.sleep(0.05)
-    raise AssertionError(f"{csv} did not grow to {rows} rows")
 
 
 # ---------------------------------------------------------------- case 1: a huge stop time
@@ -84,8 +56,8 @@ def test_a_huge_stop_time_allocates_nothing_per_step(fmus, tmp_path):
 def test_a_killed_run_leaves_a_valid_csv_up_to_the_last_flushed_step(fmus, tmp_path):
     f = scenario_file(tmp_path, fmus, stop=1e9, metrics="")
     out = tmp_path / "out"
-    proc = _start("run", f, "--out", out, "--quiet", "--no-plot")
-    _wait_for_rows(out / "s.part.csv", 1500, proc)  # s.csv once whole
+    proc = start("run", f, "--out", out, "--quiet", "--no-plot")
+    wait_for_rows(out / "s.part.csv", 1500, proc)  # s.csv once whole
     proc.send_signal(signal.SIGKILL)
     proc.communicate()
     assert not (out / "s.csv").exists()  # a cut record never passes for a whole one
@@ -112,22 +84,6 @@ def test_out_naming_a_file_is_refused_before_the_run(fmus, tmp_path, cosim):
     code, out, err = cosim("run", scenario_file(tmp_path, fmus), "--out", tmp_path / "taken")
     assert code == 2 and "exists and is not a folder" in _one_line(err)
     assert out == "" and (tmp_path / "taken").read_text() == "mine"
-
-
-@pytest.fixture
-def locked_dir(tmp_path):
-    """A folder nobody may write in (chattr +i for root, who ignores permissions)."""
-    d = tmp_path / "locked"
-    d.mkdir()
-    if os.geteuid() == 0:
-        if subprocess.run(["chattr", "+i", str(d)], capture_output=True).returncode:
-            pytest.skip("chattr +i is not available here")
-        yield d
-        subprocess.run(["chattr", "-i", str(d)])
-    else:
-        d.chmod(0o555)
-        yield d
-        d.chmod(0o755)
 
 
 def test_out_in_an_unwritable_folder_is_refused_before_the_run(fmus, tmp_path, locked_dir, cosim):
@@ -172,8 +128,8 @@ def test_ctrl_c_is_an_interruption_not_an_fmu_failure_and_keeps_the_results(fmus
     f = scenario_file(tmp_path, fmus, stop=1e9, metrics="")
     for i in range(2):
         out = tmp_path / f"out{i}"
-        proc = _start("run", f, "--out", out, "--quiet", "--no-plot")
-        _wait_for_rows(out / "s.part.csv", 600 + 300 * i, proc)
+        proc = start("run", f, "--out", out, "--quiet", "--no-plot")
+        wait_for_rows(out / "s.part.csv", 600 + 300 * i, proc)
         proc.send_signal(signal.SIGINT)
         _, err = proc.communicate(timeout=60)
         assert proc.returncode == 130, err

@@ -14,6 +14,7 @@ import pytest
 
 from cosim.results.files import read_csv
 from fixtures.master.standins import build_standins, scenario_file
+from fixtures.processes import start, wait_for_rows
 
 pytestmark = pytest.mark.fmu
 
@@ -21,22 +22,6 @@ pytestmark = pytest.mark.fmu
 @pytest.fixture(scope="module")
 def fmus():
     return build_standins()
-
-
-def _start(*args, env=None):
-    return subprocess.Popen([sys.executable, "-m", "cosim.cli", *map(str, args)],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            env={**os.environ, **(env or {})})
-
-
-def _wait_for_rows(path, rows, proc, timeout=60):
-    t0 = time.time()
-    while time.time() - t0 < timeout:
-        if path.is_file() and path.read_text().count("\n") > rows:
-            return
-        assert proc.poll() is None, proc.communicate()
-        time.sleep(0.05)
-    raise AssertionError(f"{path} did not grow to {rows} rows")
 
 
 def _error_lines(err):
@@ -64,9 +49,9 @@ def test_a_second_run_into_the_same_folder_is_refused_before_it_steps(fmus, tmp_
     (tmp_path / "b").mkdir()
     short = scenario_file(tmp_path / "b", fmus, stop=0.2)  # the same name, s
     out = tmp_path / "out"
-    first = _start("run", f, "--out", out, "-q", "--no-plot")
-    _wait_for_rows(out / "s.part.csv", 600, first)
-    second = _start("run", short, "--out", out, "-q", "--no-plot")
+    first = start("run", f, "--out", out, "-q", "--no-plot")
+    wait_for_rows(out / "s.part.csv", 600, first)
+    second = start("run", short, "--out", out, "-q", "--no-plot")
     _, err = second.communicate(timeout=120)
     lines = _error_lines(err)
     assert second.returncode == 2 and len(lines) == 1, err
@@ -80,7 +65,7 @@ def test_a_second_run_into_the_same_folder_is_refused_before_it_steps(fmus, tmp_
     assert abs(t[1] - t[0] - 0.002) < 1e-9 and len(t) == round(t[-1] / 0.002) + 1  # one run
     assert sorted(p.name for p in out.iterdir()) == [".s.lock", "s.csv", "s.json"]
     # the lock went with the first run: the short one now runs, and replaces both files
-    done = _start("run", short, "--out", out, "-q", "--no-plot")
+    done = start("run", short, "--out", out, "-q", "--no-plot")
     _, err = done.communicate(timeout=120)
     assert done.returncode == 0, err
     assert _readable_csv(out / "s.csv")[2][-1] == pytest.approx(0.2)
@@ -88,7 +73,7 @@ def test_a_second_run_into_the_same_folder_is_refused_before_it_steps(fmus, tmp_
 
 def test_runs_of_different_scenarios_share_a_folder(fmus, tmp_path):
     out = tmp_path / "out"
-    procs = [_start("run", scenario_file(tmp_path, fmus, name=n, stop=0.4), "--out", out,
+    procs = [start("run", scenario_file(tmp_path, fmus, name=n, stop=0.4), "--out", out,
                     "-q", "--no-plot") for n in ("a", "b")]
     for p in procs:
         _, err = p.communicate(timeout=120)
@@ -115,7 +100,7 @@ def test_a_full_disk_ends_the_run_and_keeps_its_rows_in_a_fallback(fmus, tmp_pat
     f = scenario_file(tmp_path, fmus, stop=1e9, metrics="")
     fallback_root = tmp_path / "tmp"
     fallback_root.mkdir()
-    p = _start("run", f, "--out", tmpfs, "-q", env={"TMPDIR": str(fallback_root)})
+    p = start("run", f, "--out", tmpfs, "-q", env={"TMPDIR": str(fallback_root)})
     out_text, err = p.communicate(timeout=300)
     lines = _error_lines(err)
     assert p.returncode == 1, err
@@ -142,8 +127,8 @@ def test_a_deleted_results_folder_ends_the_run_and_reports_only_written_files(fm
     out = tmp_path / "G"
     fallback_root = tmp_path / "tmp"
     fallback_root.mkdir()
-    p = _start("run", f, "--out", out, "-q", "--no-plot", env={"TMPDIR": str(fallback_root)})
-    _wait_for_rows(out / "s.part.csv", 600, p)
+    p = start("run", f, "--out", out, "-q", "--no-plot", env={"TMPDIR": str(fallback_root)})
+    wait_for_rows(out / "s.part.csv", 600, p)
     subprocess.run(["rm", "-rf", str(out)], check=True)
     out_text, err = p.communicate(timeout=120)
     lines = _error_lines(err)
@@ -164,8 +149,8 @@ def test_sigterm_stops_after_the_recorded_step_writes_the_results_and_exits_143(
     out = tmp_path / "out"
     tmp = tmp_path / "tmp"
     tmp.mkdir()
-    p = _start("run", f, "--out", out, "-q", env={"TMPDIR": str(tmp)})
-    _wait_for_rows(out / "s.part.csv", 700, p)
+    p = start("run", f, "--out", out, "-q", env={"TMPDIR": str(tmp)})
+    wait_for_rows(out / "s.part.csv", 700, p)
     p.send_signal(signal.SIGTERM)
     out_text, err = p.communicate(timeout=60)
     assert p.returncode == 143, err
@@ -202,7 +187,7 @@ def test_a_signal_during_start_up_is_one_line_and_its_exit_status(fmus, tmp_path
     f = scenario_file(tmp_path, fmus, stop=1e9, metrics="")
     tmp = tmp_path / "tmp"
     tmp.mkdir()
-    p = _start("run", f, "--out", tmp_path / "out", "-q", "--no-plot",
+    p = start("run", f, "--out", tmp_path / "out", "-q", "--no-plot",
                env={"TMPDIR": str(tmp)})
     time.sleep(boot_s + delay)
     p.send_signal(sig)
@@ -211,3 +196,19 @@ def test_a_signal_during_start_up_is_one_line_and_its_exit_status(fmus, tmp_path
     lines = _error_lines(err)
     assert len(lines) == 1 and ("interrupted" in lines[0] or "terminated" in lines[0]), err
     assert not [d for d in tmp.iterdir() if d.name.startswith("cosim_")]
+
+
+@pytest.mark.parametrize("command", ["check", "bench"])
+def test_sigterm_stops_check_and_bench_with_143(fmus, tmp_path, command):
+    f = scenario_file(tmp_path, fmus, stop=1e9, metrics="")
+    g = scenario_file(tmp_path, fmus, name="g", stop=0.2)  # never reached
+    out = tmp_path / "out"
+    args = [f, g] if command == "check" else [f]
+    p = start(command, *args, "--out", out, *(["-q"] if command == "check" else []))
+    wait_for_rows(out / "s.part.csv", 700, p)
+    p.send_signal(signal.SIGTERM)
+    _, err = p.communicate(timeout=60)
+    assert p.returncode == 143, err
+    assert _error_lines(err) == [f"error: {json.loads((out / 's.json').read_text())['error']}"]
+    assert not (out / "g.csv").exists()
+    assert _readable_csv(out / "s.csv")[2][-1] > 1.0

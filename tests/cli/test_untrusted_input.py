@@ -10,7 +10,6 @@ import zipfile
 
 import pytest
 
-from cosim import cli
 from cosim.formats import archives
 from cosim.formats.ssp import SCENARIO_ENTRY, SSD_NAME
 from fixtures.master.standins import build_standins, scenario_file
@@ -21,16 +20,6 @@ pytestmark = pytest.mark.fmu
 @pytest.fixture(scope="module")
 def fmus():
     return build_standins()
-
-
-@pytest.fixture
-def cosim(capsys):
-    """cosim(*args) -> (exit status, stdout, stderr), run in this process."""
-    def run(*args):
-        code = cli.main([str(a) for a in args])
-        captured = capsys.readouterr()
-        return code, captured.out, captured.err
-    return run
 
 
 def _one_line(err):
@@ -246,22 +235,6 @@ def test_a_study_nested_a_thousand_deep_is_a_one_line_error(tmp_path, cosim):
 
 
 # ---------------------------------------------------------------- --out of other commands
-@pytest.fixture
-def locked_dir(tmp_path):
-    """A folder nobody may write in (chattr +i for root, who ignores permissions)."""
-    d = tmp_path / "locked"
-    d.mkdir()
-    if os.geteuid() == 0:
-        if subprocess.run(["chattr", "+i", str(d)], capture_output=True).returncode:
-            pytest.skip("chattr +i is not available here")
-        yield d
-        subprocess.run(["chattr", "-i", str(d)])
-    else:
-        d.chmod(0o555)
-        yield d
-        d.chmod(0o755)
-
-
 @pytest.mark.parametrize("command", ["export", "compare", "design"])
 @pytest.mark.parametrize("kind, words", [("file", "exists and is not a folder"),
                                          ("locked", "cannot write in the results folder"),
