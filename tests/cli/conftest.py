@@ -5,6 +5,13 @@ import subprocess
 import pytest
 
 from cosim import cli
+from fixtures.master.standins import build_standins
+
+
+@pytest.fixture(scope="module")
+def fmus():
+    """The stand-in FMUs (built once per process)."""
+    return build_standins()
 
 
 @pytest.fixture

@@ -15,22 +15,10 @@ from cosim.formats import scenario as S
 from cosim.engine.master import Master
 from cosim.results.files import read_csv
 from cosim.engine.system import build_system
-from fixtures.master.standins import build_standins, scenario_file, scenario_text
-from fixtures.processes import start, wait_for_rows
+from fixtures.master.standins import scenario_file
+from fixtures.processes import one_line, start, wait_for_rows
 
 pytestmark = pytest.mark.fmu
-
-
-@pytest.fixture(scope="module")
-def fmus():
-    return build_standins()
-
-
-def _one_line(err):
-    assert "Traceback" not in err, err
-    lines = [ln for ln in err.strip().splitlines() if ln.strip()]
-    assert len(lines) == 1, err
-    return lines[0]
 
 
 # ---------------------------------------------------------------- case 1: a huge stop time
@@ -74,7 +62,7 @@ def test_a_killed_run_leaves_a_valid_csv_up_to_the_last_flushed_step(fmus, tmp_p
 def test_a_non_finite_stop_on_the_command_line_is_a_one_line_error(fmus, tmp_path, stop, cosim):
     code, _, err = cosim("run", scenario_file(tmp_path, fmus), f"--stop={stop}", "--out", tmp_path / "o")
     assert code == 2
-    assert "command line: --stop: expected a finite number of seconds" in _one_line(err)
+    assert "command line: --stop: expected a finite number of seconds" in one_line(err)
     assert not (tmp_path / "o").exists()
 
 
@@ -82,16 +70,16 @@ def test_a_non_finite_stop_on_the_command_line_is_a_one_line_error(fmus, tmp_pat
 def test_out_naming_a_file_is_refused_before_the_run(fmus, tmp_path, cosim):
     (tmp_path / "taken").write_text("mine")
     code, out, err = cosim("run", scenario_file(tmp_path, fmus), "--out", tmp_path / "taken")
-    assert code == 2 and "exists and is not a folder" in _one_line(err)
+    assert code == 2 and "exists and is not a folder" in one_line(err)
     assert out == "" and (tmp_path / "taken").read_text() == "mine"
 
 
 def test_out_in_an_unwritable_folder_is_refused_before_the_run(fmus, tmp_path, locked_dir, cosim):
     f = scenario_file(tmp_path, fmus)
     code, out, err = cosim("run", f, "--out", locked_dir)
-    assert code == 2 and f"--out {locked_dir}: cannot write in the results folder" in _one_line(err)
+    assert code == 2 and f"--out {locked_dir}: cannot write in the results folder" in one_line(err)
     code, out, err = cosim("run", f, "--out", locked_dir / "sub")
-    assert code == 2 and "cannot create the results folder" in _one_line(err)
+    assert code == 2 and "cannot create the results folder" in one_line(err)
 
 
 def test_a_result_that_cannot_be_written_at_the_end_goes_to_a_fallback(fmus, tmp_path, capsys):
@@ -119,7 +107,7 @@ def test_an_fmu_with_a_broken_binary_is_a_one_line_error(fmus, tmp_path, kind, c
                 zo.writestr(item, zi.read(item.filename))
     code, _, err = cosim("run", scenario_file(tmp_path, fmus), "--environment", bad, "--out",
                           tmp_path / "o")
-    line = _one_line(err)
+    line = one_line(err)
     assert code == 2 and f"cannot load the binary of {bad}" in line
 
 
@@ -177,7 +165,7 @@ def test_record_interval_decimates_and_keeps_the_last_point(fmus, tmp_path, cosi
     np.testing.assert_allclose(t, np.r_[np.arange(0, 0.41, 0.02), 0.41], atol=1e-12)
     code, _, err = cosim("run", scenario_file(tmp_path, fmus, stop=0.4), "--out", out,
                           "--record-interval", "0.003")
-    assert code == 2 and "--record-interval: 0.003 s is not a whole number" in _one_line(err)
+    assert code == 2 and "--record-interval: 0.003 s is not a whole number" in one_line(err)
     f = scenario_file(tmp_path, fmus, stop=0.4, name="t")
     f.write_text(f.read_text().replace("[metrics]", "[record]\ninterval = 0.1\n[metrics]"))
     assert cosim("run", f, "--out", out, "-q", "--no-plot")[0] == 0
@@ -203,5 +191,5 @@ def test_a_command_line_value_is_blamed_on_the_option_not_the_file(fmus, tmp_pat
             (["--environment", fmus["StandInWall"], "--set", "environment.nope=2"],
              "command line: --set environment.nope=2: ")):
         code, _, err = cosim("run", f, *args, "--out", tmp_path / "o")
-        line = _one_line(err)
+        line = one_line(err)
         assert code == 2 and expect in line and str(f) not in line, line

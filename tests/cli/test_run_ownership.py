@@ -13,15 +13,10 @@ import time
 import pytest
 
 from cosim.results.files import read_csv
-from fixtures.master.standins import build_standins, scenario_file
+from fixtures.master.standins import scenario_file
 from fixtures.processes import start, wait_for_rows
 
 pytestmark = pytest.mark.fmu
-
-
-@pytest.fixture(scope="module")
-def fmus():
-    return build_standins()
 
 
 def _error_lines(err):

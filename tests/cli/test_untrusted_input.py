@@ -12,21 +12,10 @@ import pytest
 
 from cosim.formats import archives
 from cosim.formats.ssp import SCENARIO_ENTRY, SSD_NAME
-from fixtures.master.standins import build_standins, scenario_file
+from fixtures.master.standins import scenario_file
+from fixtures.processes import one_line
 
 pytestmark = pytest.mark.fmu
-
-
-@pytest.fixture(scope="module")
-def fmus():
-    return build_standins()
-
-
-def _one_line(err):
-    assert "Traceback" not in err, err
-    lines = [ln for ln in err.strip().splitlines() if ln.strip()]
-    assert len(lines) == 1, err
-    return lines[0]
 
 
 @pytest.fixture
@@ -51,7 +40,7 @@ def test_an_integer_outside_32_bits_is_an_error_naming_it_not_a_wrap(fmus, tmp_p
                                                                        value):
     code, out, err = cosim("run", scenario_file(tmp_path, fmus), "--set",
                            f"plant.substeps={value}", "--out", tmp_path / "o")
-    line = _one_line(err)
+    line = one_line(err)
     assert code == 2 and out == "" and not (tmp_path / "o").exists()
     assert f"plant.substeps = {value}: outside the range of an FMI Integer (a 32-bit " \
            "integer, -2147483648 to 2147483647)" in line
@@ -71,7 +60,7 @@ def test_an_ssp_integer_outside_32_bits_is_an_error(fmus, tmp_path, cosim, cache
     bad = _variant(ssp, tmp_path / "big.ssp", ssd=lambda t: _replace(
         t, '<ssv:Integer value="3"', '<ssv:Integer value="4294967300"'))
     code, _, err = cosim("run", bad, "--out", tmp_path / "o", "-q")
-    assert code == 2 and "plant.substeps = 4294967300: outside the range" in _one_line(err)
+    assert code == 2 and "plant.substeps = 4294967300: outside the range" in one_line(err)
 
 
 # ---------------------------------------------------------------- FMU archives
@@ -95,7 +84,7 @@ def test_an_fmu_member_named_outside_its_folder_is_a_one_line_error(fmus, tmp_pa
     bad = _copy_fmu(fmus["StandInWall"], tmp_path / "wall.fmu", extra=[(name, b"x")])
     code, _, err = cosim("run", scenario_file(tmp_path, fmus), "--environment", bad, "--out",
                          tmp_path / "o")
-    line = _one_line(err)
+    line = one_line(err)
     assert code == 2 and f"{bad}: {name}: the member name {problem}" in line
     assert not os.path.exists("/tmp/cosim-escape.txt")
 
@@ -108,7 +97,7 @@ def test_an_fmu_member_beyond_the_limit_is_refused_before_reading(fmus, tmp_path
     code, _, err = cosim("run", scenario_file(tmp_path, fmus), "--environment", bad, "--out",
                          tmp_path / "o")
     assert code == 2 and (f"{bad}: resources/zeros.bin: 2 MiB uncompressed, beyond the limit "
-                          "of 1.5 MiB per member (COSIM_ARCHIVE_LIMIT)") in _one_line(err)
+                          "of 1.5 MiB per member (COSIM_ARCHIVE_LIMIT)") in one_line(err)
 
 
 def test_a_whole_archive_beyond_the_limit_is_refused(fmus, tmp_path, cosim, monkeypatch):
@@ -117,7 +106,7 @@ def test_a_whole_archive_beyond_the_limit_is_refused(fmus, tmp_path, cosim, monk
                     extra=[(f"resources/z{i}.bin", bytes(500_000)) for i in range(2)])
     code, _, err = cosim("run", scenario_file(tmp_path, fmus), "--environment", bad, "--out",
                          tmp_path / "o")
-    assert code == 2 and "the archive: " in _one_line(err) and "in all, beyond the limit" in err
+    assert code == 2 and "the archive: " in one_line(err) and "in all, beyond the limit" in err
 
 
 def test_the_limit_is_512_mib_unless_configured(monkeypatch):
@@ -166,7 +155,7 @@ def test_an_ssp_member_beyond_the_limit_is_refused_and_nothing_is_cached(
     entry = {"fmu": "resources/StandInWall.fmu", "ssd": SSD_NAME, "toml": SCENARIO_ENTRY}[member]
     bad = _variant(ssp, tmp_path / f"{member}.ssp", replace={entry: zeros})
     code, _, err = cosim("run", bad, "--out", tmp_path / "o", "-q")
-    line = _one_line(err)
+    line = one_line(err)
     assert code == 2 and f"{bad}: {entry}: 3 MiB uncompressed, beyond the limit" in line
     assert _files(cache) == []
 
@@ -181,7 +170,7 @@ def test_an_fmu_inside_an_ssp_is_checked_as_an_archive_too(fmus, tmp_path, cosim
     monkeypatch.setattr(archives, "LIMIT", 4 * 2 ** 20)  # the SSP fits, the FMU's member not
     code, _, err = cosim("run", bad, "--out", tmp_path / "o", "-q")
     assert code == 2 and "resources/zeros.bin: 8 MiB uncompressed, beyond the limit" in \
-        _one_line(err)
+        one_line(err)
     assert _files(cache) == [] or all("StandInWall" not in str(p) for p in _files(cache))
 
 
@@ -198,7 +187,7 @@ def test_a_bad_ssp_base_unit_is_a_one_line_error(fmus, tmp_path, cosim, cache, a
     edited = ssd[:start] + tag.replace("<ssc:BaseUnit ", f"<ssc:BaseUnit {attrs} ") + ssd[end:]
     broken = _variant(ssp, tmp_path / "unit.ssp", ssd=lambda t: edited)
     code, _, err = cosim("run", broken, "--out", tmp_path / "o", "-q")
-    line = _one_line(err)
+    line = one_line(err)
     assert code == 2 and "ssc:BaseUnit" in line and bad in line, line
 
 
@@ -208,7 +197,7 @@ def test_a_carried_toml_nested_a_thousand_deep_is_a_one_line_error(fmus, tmp_pat
     deep = ("description = " + "[" * 1000 + "]" * 1000 + "\n").encode()
     bad = _variant(ssp, tmp_path / "deep.ssp", replace={SCENARIO_ENTRY: deep})
     code, _, err = cosim("run", bad, "--out", tmp_path / "o", "-q")
-    assert code == 2 and "nested too deeply" in _one_line(err)
+    assert code == 2 and "nested too deeply" in one_line(err)
 
 
 # ---------------------------------------------------------------- TOML nested deep
@@ -223,7 +212,7 @@ def test_a_scenario_nested_a_thousand_deep_is_a_one_line_error(fmus, tmp_path, c
     f = tmp_path / "deep.toml"
     f.write_text(text + "\n" + deep + "\n" if nest == "dotted" else deep + "\n" + text)
     code, _, err = cosim(command, f, "--out", tmp_path / "o", "-q")
-    line = _one_line(err)
+    line = one_line(err)
     assert code == 2 and str(f) in line and "nested too deeply" in line
 
 
@@ -231,7 +220,7 @@ def test_a_study_nested_a_thousand_deep_is_a_one_line_error(tmp_path, cosim):
     f = tmp_path / "deep.toml"
     f.write_text("x = " + "[" * 1000 + "]" * 1000 + "\n")
     code, _, err = cosim("sweep", f, "--out", tmp_path / "o")
-    assert code == 2 and f"{f}: malformed TOML: nested too deeply" in _one_line(err)
+    assert code == 2 and f"{f}: malformed TOML: nested too deeply" in one_line(err)
 
 
 # ---------------------------------------------------------------- --out of other commands
@@ -247,7 +236,7 @@ def test_a_bad_out_is_a_one_line_error_before_any_work(fmus, tmp_path, cosim, lo
     args = ["design", "--quick"] if command == "design" else [command, scenario_file(tmp_path,
                                                                                     fmus)]
     code, stdout, err = cosim(*args, "--out", out)
-    line = _one_line(err)
+    line = one_line(err)
     assert code == 2 and f"cosim {command}: error: --out {out}: {words}" in line
     assert stdout == "" and (tmp_path / "taken").read_text() == "mine"
 
@@ -256,7 +245,7 @@ def test_a_bad_out_is_a_one_line_error_before_any_work(fmus, tmp_path, cosim, lo
 def test_an_empty_environment_is_an_error_not_ignored(fmus, tmp_path, cosim):
     code, _, err = cosim("run", scenario_file(tmp_path, fmus), "--environment", "", "--out",
                          tmp_path / "o")
-    assert code == 2 and "--environment '': expected one of rigid" in _one_line(err)
+    assert code == 2 and "--environment '': expected one of rigid" in one_line(err)
 
 
 # ---------------------------------------------------------------- the real plant's n_s
@@ -271,7 +260,7 @@ def test_the_pythonfmu_plant_refuses_n_s_outside_1_to_200_before_allocating(buil
             f"{str(tmp_path / 'o')!r}, '-q']))")
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                        timeout=300)
-    line = _one_line(r.stderr)
+    line = one_line(r.stderr)
     assert r.returncode == 2, r.stderr
     rule = "must be an integer >= 1" if n_s < 1 else "the plant takes 1 to 200"
     assert f"n_s = {n_s}: {rule}" in line and "MemoryError" not in line
