@@ -43,6 +43,8 @@ def _type_problem(key: str, typ: str, value) -> Optional[str]:
     if typ in ("Integer", "Enumeration") and not INT32[0] <= value <= INT32[1]:
         return (f"{key} = {value}: outside the range of an FMI {typ} (a 32-bit integer, "
                 f"{INT32[0]} to {INT32[1]})")
+    if typ == "Real" and isinstance(value, int) and abs(value) > 1.7976931348623157e308:
+        return f"{key} = {value}: beyond the range of an FMI Real (a 64-bit float)"
     return None
 
 

@@ -47,6 +47,13 @@ def test_an_integer_outside_32_bits_is_an_error_naming_it_not_a_wrap(fmus, tmp_p
     assert "--set plant.substeps" in line  # blamed on the option that set it
 
 
+def test_a_real_given_an_integer_beyond_a_double_is_an_error(fmus, tmp_path, cosim):
+    big = "1" + "0" * 400
+    code, _, err = cosim("run", scenario_file(tmp_path, fmus), "--set",
+                         f"controller.duration={big}", "--out", tmp_path / "o")
+    assert code == 2 and "beyond the range of an FMI Real (a 64-bit float)" in one_line(err)
+
+
 def test_the_32_bit_limits_themselves_pass_the_check(fmus, tmp_path, cosim):
     from cosim.engine.system import build_system
     from cosim.formats import scenario as S
