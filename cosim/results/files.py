@@ -107,32 +107,52 @@ class claim:
     """The results folder `out`'s lock on the scenario `name` (a hidden ``.NAME.lock``,
     flock'ed), held until :meth:`release` or the end of the ``with`` block; the kernel drops
     it when the process dies, however it dies. A second run of that name into that folder
-    gets an OutDirError at once (the bad-input exit status), before it steps."""
+    gets an OutDirError at once (the bad-input exit status), before it steps.
+
+    The lock file is removed on release, while still locked; so a claimant that opened it
+    just before checks, once it holds the lock, that the file it locked is still the one
+    of that name (else it was released meanwhile, and it tries again on the new one)."""
 
     def __init__(self, out, name: str, option: str = "--out"):
         import fcntl
         import os
         self.path = Path(out) / f".{name}.lock"
-        try:
-            self.fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
-        except OSError as exc:
-            raise OutDirError(f"{option} {out}: cannot create {self.path.name}: "
-                              f"{exc.strerror or exc}") from None
-        try:
-            fcntl.flock(self.fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError:
-            holder = os.pread(self.fd, 32, 0).decode("ascii", "replace").strip()
-            os.close(self.fd)
-            raise OutDirError(f"{option} {out}: another run (process {holder or '?'}) is "
-                              f"writing {name}'s results there; wait for it to end or give "
-                              f"another {option}") from None
+        self.fd = None
+        for _ in range(100):
+            try:
+                fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
+            except OSError as exc:
+                raise OutDirError(f"{option} {out}: cannot create {self.path.name}: "
+                                  f"{exc.strerror or exc}") from None
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except OSError:
+                holder = os.pread(fd, 32, 0).decode("ascii", "replace").strip()
+                os.close(fd)
+                raise OutDirError(f"{option} {out}: another run (process {holder or '?'}) "
+                                  f"is writing {name}'s results there; wait for it to end or "
+                                  f"give another {option}") from None
+            try:
+                same = os.stat(self.path).st_ino == os.fstat(fd).st_ino
+            except FileNotFoundError:
+                same = False
+            if same:
+                self.fd = fd
+                break
+            os.close(fd)  # released and removed between our open and our lock: again
+        else:
+            raise OutDirError(f"{option} {out}: cannot take the lock {self.path.name}")
         os.ftruncate(self.fd, 0)
         os.pwrite(self.fd, f"{os.getpid()}\n".encode(), 0)
 
     def release(self) -> None:
         import os
         if self.fd is not None:
-            os.close(self.fd)  # closing drops the lock; the file stays (unlinking races)
+            try:
+                os.unlink(self.path)  # still locked: see the class docstring
+            except OSError:
+                pass  # the folder is gone: nothing to tidy
+            os.close(self.fd)
             self.fd = None
 
     def __enter__(self):

@@ -58,7 +58,7 @@ def test_a_second_run_into_the_same_folder_is_refused_before_it_steps(fmus, tmp_
     doc = json.loads((out / "s.json").read_text())
     assert t[0] == 0.0 and doc["t_end"] == pytest.approx(t[-1]) and len(t) > 600
     assert abs(t[1] - t[0] - 0.002) < 1e-9 and len(t) == round(t[-1] / 0.002) + 1  # one run
-    assert sorted(p.name for p in out.iterdir()) == [".s.lock", "s.csv", "s.json"]
+    assert sorted(p.name for p in out.iterdir()) == ["s.csv", "s.json"]  # no lock left
     # the lock went with the first run: the short one now runs, and replaces both files
     done = start("run", short, "--out", out, "-q", "--no-plot")
     _, err = done.communicate(timeout=120)

@@ -50,5 +50,6 @@ def test_two_runs_of_one_name_into_one_folder_in_one_process_are_refused(fmus, t
         with pytest.raises(api.OutDirError, match=r"another run \(process \d+\) is writing "
                                                   r"s's results there"):
             api.run(scenario_file(tmp_path, fmus, stop=0.1), out=tmp_path, plot=False)
+    assert not (tmp_path / ".s.lock").exists()  # removed on release
     r = api.run(scenario_file(tmp_path, fmus, stop=0.1), out=tmp_path, plot=False)
-    assert r.completed and (tmp_path / "s.csv").is_file()
+    assert r.completed and (tmp_path / "s.csv").is_file() and not (tmp_path / ".s.lock").exists()
