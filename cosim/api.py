@@ -277,34 +277,39 @@ def run(scenario: ScenarioLike, *, set: Sets = None, out: Union[str, Path, None]
         fallback: List[Path] = []
 
         def write(fn, name, error=None):
+            """Write a file where asked, else in the fallback folder; list it in
+            r.paths only if it was written somewhere (a note says why and where)."""
             if error is None and not out.is_dir():  # deleted: not made again behind one's back
                 import errno
                 error = FileNotFoundError(errno.ENOENT, "the results folder is gone")
             if error is None:
                 try:
-                    return fn(out / name)
+                    r.paths.append(fn(out / name))
+                    return
                 except OSError as exc:
                     error = exc
-            if not fallback:
-                fallback.append(fallback_dir())
-            p = fn(fallback[0] / name)
-            result.notes.append(f"could not write {out / name} ({error.strerror or error}); "
-                                f"wrote {p} instead")
-            return p
+            why = error.strerror or error
+            try:
+                if not fallback:
+                    fallback.append(fallback_dir())
+                p = fn(fallback[0] / name)
+            except OSError as exc:  # the temporary directory too: say so, and go on
+                result.notes.append(f"could not write {out / name} ({why}), nor in a "
+                                    f"fallback folder ({exc.strerror or exc})")
+                return
+            result.notes.append(f"could not write {out / name} ({why}); wrote {p} instead")
+            r.paths.append(p)
 
         if result.record_error is None:
             r.paths.append(csv)
         else:
-            r.paths.append(write(lambda p: write_csv(result, p), csv.name,
-                                 result.record_error))
-        r.paths.append(write(lambda p: write_json(result, r.metrics, p, r.failed),
-                             f"{sc.name}.json"))
+            write(lambda p: write_csv(result, p), csv.name, result.record_error)
+        write(lambda p: write_json(result, r.metrics, p, r.failed), f"{sc.name}.json")
         if plot:
             from cosim.results.files import write_whole
             from cosim.results.plots import plot_run
-            r.paths.append(write(lambda p: write_whole(p, lambda q: plot_run(result, q,
-                                                                           r.metrics)),
-                                 f"{sc.name}.png"))
+            write(lambda p: write_whole(p, lambda q: plot_run(result, q, r.metrics)),
+                  f"{sc.name}.png")
     return r
 
 

@@ -78,17 +78,29 @@ def test_runs_of_different_scenarios_share_a_folder(fmus, tmp_path):
 
 
 # ---------------------------------------------------------------- a full disk
-@pytest.fixture
-def tmpfs(tmp_path):
-    """A real 2 MB tmpfs (root in this sandbox may mount one)."""
-    d = tmp_path / "tmpfs"
+def _mount_tmpfs(d, size):
+    """A real tmpfs of `size` at `d` (root in this sandbox may mount one), or skip."""
     d.mkdir()
-    r = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=2m", "tmpfs", str(d)],
+    r = subprocess.run(["mount", "-t", "tmpfs", "-o", f"size={size}", "tmpfs", str(d)],
                        capture_output=True, text=True)
     if r.returncode:
         pytest.skip(f"cannot mount a tmpfs here: {r.stderr.strip()}")
-    yield d
-    subprocess.run(["umount", "-l", str(d)])
+    return d
+
+
+@pytest.fixture
+def tmpfs(tmp_path):
+    """A 2 MB tmpfs, as the results folder that fills up."""
+    yield _mount_tmpfs(tmp_path / "tmpfs", "2m")
+    subprocess.run(["umount", "-l", str(tmp_path / "tmpfs")])
+
+
+@pytest.fixture
+def tmpfs_tmp(tmp_path):
+    """A 5 MB tmpfs as the temporary directory: room for the FMUs' extraction (3.4 MB),
+    not for a whole record as well."""
+    yield _mount_tmpfs(tmp_path / "tmpfs_tmp", "5m")
+    subprocess.run(["umount", "-l", str(tmp_path / "tmpfs_tmp")])
 
 
 def test_a_full_disk_ends_the_run_and_keeps_its_rows_in_a_fallback(fmus, tmp_path, tmpfs):
@@ -114,6 +126,20 @@ def test_a_full_disk_ends_the_run_and_keeps_its_rows_in_a_fallback(fmus, tmp_pat
     _, _, t, data = _readable_csv(paths[0])
     assert doc["t_end"] == pytest.approx(t[-1]) and len(t) > 2000  # every row reached
     assert len(t) == round(t[-1] / 0.002) + 1
+
+
+def test_a_full_disk_with_no_room_for_a_fallback_either_is_still_one_error(fmus, tmp_path,
+                                                                          tmpfs_tmp):
+    """The results and the fallback folder on one full disk: the record cannot be kept
+    anywhere; the run still ends cleanly, says so, and reports only files that exist."""
+    f = scenario_file(tmp_path, fmus, stop=1e9, metrics="")
+    p = start("run", f, "--out", tmpfs_tmp / "out", "-q", env={"TMPDIR": str(tmpfs_tmp)})
+    out_text, err = p.communicate(timeout=300)
+    lines = _error_lines(err)
+    assert p.returncode == 1, err
+    assert lines[0].startswith("error: could not write the record "), err
+    assert any("nor in a fallback folder (No space left on device)" in ln for ln in lines[1:])
+    assert all(os.path.isfile(x) for x in _results(out_text))
 
 
 # ---------------------------------------------------------------- the folder deleted
