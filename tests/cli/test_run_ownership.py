@@ -142,6 +142,16 @@ def test_a_full_disk_with_no_room_for_a_fallback_either_is_still_one_error(fmus,
     assert all(os.path.isfile(x) for x in _results(out_text))
 
 
+def test_fmus_that_cannot_be_extracted_are_one_error_and_leave_nothing(fmus, tmp_path, tmpfs):
+    f = scenario_file(tmp_path, fmus, stop=0.2)
+    p = start("run", f, "--out", tmp_path / "out", "-q", env={"TMPDIR": str(tmpfs)})
+    _, err = p.communicate(timeout=120)
+    lines = _error_lines(err)
+    assert p.returncode == 2 and len(lines) == 1, err
+    assert "the archive: cannot extract: No space left on device" in lines[0]
+    assert list(tmpfs.iterdir()) == []  # the partial extraction folders are gone
+
+
 # ---------------------------------------------------------------- the folder deleted
 def test_a_deleted_results_folder_ends_the_run_and_reports_only_written_files(fmus, tmp_path):
     f = scenario_file(tmp_path, fmus, stop=1e9, metrics="")
