@@ -28,6 +28,30 @@ class _Parser(argparse.ArgumentParser):
     def error(self, message):  # argparse's usage errors: one line, exit 2
         self.exit(EXIT_USAGE, f"{self.prog}: error: {message}\n")
 
+    def parse_args(self, args=None, namespace=None):
+        """As argparse's, with the closest option named for an unknown one (`--sett`:
+        did you mean --set?), from the chosen command's options."""
+        ns, extras = self.parse_known_args(args, namespace)
+        if extras:
+            self.error(f"unrecognized arguments: {' '.join(extras)}"
+                       + _option_hint(self, ns, extras))
+        return ns
+
+
+def _option_hint(ap: argparse.ArgumentParser, ns, extras) -> str:
+    import difflib
+    options = set(ap._option_string_actions)
+    for action in ap._subparsers._group_actions if ap._subparsers else ():
+        sub = action.choices.get(getattr(ns, "command", None) or "")
+        if sub is not None:
+            options |= set(sub._option_string_actions)
+    for word in extras:
+        if word.startswith("--"):
+            close = difflib.get_close_matches(word.split("=")[0], sorted(options), n=1)
+            if close:
+                return f" (did you mean {close[0]}?)"
+    return ""
+
 
 def _one_line(text: str) -> str:
     return " ".join(str(text).split())

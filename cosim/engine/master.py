@@ -213,7 +213,7 @@ class DivergenceGuard(Observer):
                                   f"{self.factor:g} x the peak desired force so far "
                                   f"({self.peak:.4g} N) ([expect] stable): the signature of "
                                   f"an unstable coupling (a contact force held over the "
-                                  f"step needs k H^2 / m < 4, DESIGN.md Section 3); the "
+                                  f"step needs k H^2 / m < 4, docs/fidelity.md); the "
                                   f"record ends here")
 
 

@@ -223,7 +223,7 @@ def _law_point_fallback(names, fmus, conns: Dict[str, Connection], constant_keys
         warnings.append(f"{src} reports no law point (law_x, law_y): {n}.law_x, law_y are "
                         f"connected from {n}.tip_x, tip_y, right under Gauss-Seidel with {src} "
                         f"stepped after {n}; under Jacobi its law is one step stale "
-                        "(DESIGN.md Section 3)")
+                        "(docs/fidelity.md)")
     return warnings
 
 

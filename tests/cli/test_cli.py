@@ -159,3 +159,15 @@ def test_list_and_bench(fmus, tmp_path, capsys):
     assert "real-time factor" in text and "us per FMU" in text
     for name in ("plant", "controller", "environment"):
         assert any(ln.strip().startswith(name) for ln in text.splitlines())
+
+
+@pytest.mark.parametrize("argv, hint", [
+    (["run", "rigid-30s", "--sett", "controller.kp_f=1"], "(did you mean --set?)"),
+    (["check", "--junitt", "x.xml"], "(did you mean --junit?)"),
+    (["sweep", "force-elasticity", "--wokers", "2"], "(did you mean --workers?)"),
+])
+def test_an_unknown_option_names_the_closest_one(argv, hint, capsys):
+    with pytest.raises(SystemExit) as e:
+        cli.main(argv)
+    err = capsys.readouterr().err
+    assert e.value.code == 2 and hint in err and len(err.strip().splitlines()) == 1, err
