@@ -184,7 +184,7 @@ class Run:
         if name not in self.result.names:
             import difflib
             close = difflib.get_close_matches(name, self.result.names, n=1)
-            hint = f"; did you mean {close[0]}?" if close else ""
+            hint = f"; did you mean {close[0]!r}?" if close else ""
             raise KeyError(f"{name!r} is not recorded{hint}")
         return self.result.column(name)
 
