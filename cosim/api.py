@@ -215,11 +215,16 @@ class Run:
         from cosim.results.report import run_table
         return run_table(self.scenario, self.metrics)
 
-    def report(self) -> str:
-        """What ``cosim run`` prints to stdout."""
-        out = [self.headline(), self.table()]
+    def report(self, *, error: bool = False, expectations: bool = True) -> str:
+        """What ``cosim run`` prints to stdout: the headline, the table, the warnings, the
+        bounds not met and the files (with `error`, the FMU's message after the headline,
+        which ``cosim run`` prints to stderr instead)."""
+        out = [self.headline()]
+        if error and not self.completed:
+            out.append(f"error: {self.error}")
+        out.append(self.table())
         out += [f"  warning: {w}" for w in self.warnings[:10]]
-        if self.failed and self.completed:
+        if expectations and self.failed and self.completed:
             out.append("expectations not met:")
             out += [f"  - {f}" for f in self.failed]
         if self.paths:
@@ -337,14 +342,7 @@ class Check:
         """What ``cosim run`` prints of the run (the error line if it did not run)."""
         if self.run is None:
             return self.line()
-        out = [self.run.headline()]
-        if not self.run.completed:
-            out.append(f"error: {self.run.error}")
-        out.append(self.run.table())
-        out += [f"  warning: {w}" for w in self.run.warnings[:10]]
-        if self.run.paths:
-            out.append("results: " + ", ".join(str(p) for p in self.run.paths))
-        return "\n".join(out)
+        return self.run.report(error=True, expectations=False)
 
 
 def check(scenario: ScenarioLike, *, set: Sets = None, out: Union[str, Path, None] = None,
