@@ -9,8 +9,10 @@ source-FMU support). Variables, value references, units, descriptions, model str
 default experiment and GUID stay as they are.
 
 The C code: ``fmus/native/fmu2.c`` (every fmi2 function, shared) and a model file per kind
-(``fmus/native/environment.c``, ``controller.c``, which includes the controller's sample
-``fmus/controller/csrc/hybrid_law.c``); ``model_config.h``, generated here, gives them the
+(``fmus/native/environment.c``, which includes the contact laws
+``fmus/environment/csrc/contact.c``; ``controller.c``, which includes the controller's sample
+``fmus/controller/csrc/hybrid_law.c``; ``plant.c``, which includes the plant's step
+``fmus/plant/csrc/plant_step.c``); ``model_config.h``, generated here, gives them the
 variable table by value reference and the start values. The start values come from the
 slave class itself (instantiated in a fresh interpreter), not from the XML, which rounds
 them to 15 digits: the native FMU starts from exactly the PythonFMU's defaults. The FMI
@@ -43,9 +45,12 @@ DEFAULT_OUT = Path("build/fmus-native")
 # model identifier -> (model source in fmus/native/, sources it #includes (relative to
 # fmus/; shipped in sources/ beside it), preprocessor definitions for model_config.h)
 NATIVE_MODELS: Dict[str, tuple] = {
-    "RigidEnvironment": ("environment.c", (), {"ENV_LAW": 0}),
-    "DeformableEnvironment": ("environment.c", (), {"ENV_LAW": 1}),
-    "NonuniformEnvironment": ("environment.c", (), {"ENV_LAW": 2}),
+    # the contact laws are the C twin the PythonFMU build runs through ctypes
+    "RigidEnvironment": ("environment.c", ("environment/csrc/contact.c",), {"ENV_LAW": 0}),
+    "DeformableEnvironment": ("environment.c", ("environment/csrc/contact.c",),
+                              {"ENV_LAW": 1}),
+    "NonuniformEnvironment": ("environment.c", ("environment/csrc/contact.c",),
+                              {"ENV_LAW": 2}),
     # the sample itself is the C twin the PythonFMU build runs through ctypes
     "HybridController": ("controller.c", ("controller/csrc/hybrid_law.c",), {}),
     # the step is the C transcription the PythonFMU build runs through ctypes

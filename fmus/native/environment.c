@@ -1,11 +1,10 @@
-/* The three environments in C: the contact laws of fmus/environment/contact.py (rigid
- * Kelvin-Voigt, Hunt-Crossley, layered), friction, the blade's cutting force and the groove
- * it leaves, behind the FMU behaviour of fmus/environment/slave_base.py.
- *
- * contact.py is the reference: every expression here is written in the same order of
- * operations (compiled with -ffp-contract=off), so that the native FMU reproduces the
- * PythonFMU one to round-off; tests/test_native_fmus.py holds them together. ENV_LAW (from
- * model_config.h) picks the law: 0 rigid, 1 deformable (Hunt-Crossley), 2 nonuniform.
+/* The three environment FMUs in C: the FMU behaviour of fmus/environment/slave_base.py
+ * (variables, parameter checks with contact.py's messages, lazy direct-feedthrough outputs,
+ * the groove as FMU state) around the contact laws of fmus/environment/csrc/contact.c,
+ * which the PythonFMU build runs too (through ctypes). Included here, so the FMU's sources
+ * are this file, contact.c and fmu2.c; tests/builders/test_native_fmus.py holds the two
+ * builds together. ENV_LAW (from model_config.h) picks the variables and the law:
+ * 0 rigid (LinearLaw), 1 deformable (Hunt-Crossley), 2 nonuniform (layered).
  *
  * Outputs are direct feedthrough: they are computed lazily from the current inputs and the
  * groove when an importer reads them, cached per input set and state version.
@@ -18,34 +17,21 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "contact.c"
+
 #ifndef ENV_LAW
 #error "model_config.h must define ENV_LAW (0 rigid, 1 deformable, 2 nonuniform)"
 #endif
 #define HAS_BLADE (ENV_LAW != 0)
 
-typedef struct {
-    double x0, y0, tx, ty, nx, ny;
-    double k_lin, b_lin;                       /* LinearLaw */
-    double k, n, alpha;                        /* HuntCrossleyLaw (k: layer's for layered) */
-    double k_object, h_layer, H_body, crush;   /* LayeredLaw */
-    double amp, wavelength, phase;             /* StiffnessProfile */
-    double mu, v_reg;
-    double toughness, cut_ratio, blade_h, blade_L;
-    double s_min, s_max, ds;
-    int nodes;
-} Params;
-
-typedef struct {
-    double gap, normal_x, normal_y, stiffness, damping, friction_coefficient, cutting_force;
-    double force_x, force_y, force_normal;
-    int in_contact;
-    double penetration, force_tangential, surface_position, groove_depth, gap_slope;
-} Report;
+typedef ContactParams Params;
+typedef ContactReport Report;
 
 /* the part of the model saved in the FMU state, besides the groove arrays */
 typedef struct {
     int32_t setup_done, nodes;
-    double s_last, area, r_last[2];
+    ContactCut cut;             /* s_last, area */
+    double r_last[2];
 } Core;
 
 struct Model {
@@ -83,7 +69,7 @@ static int hertz(char *err, size_t en, const char *name, double E, double R, dou
     if (POSITIVE(name, E, "Pa") || POSITIVE("indenter_radius", R, "m") ||
         check(err, en, "poisson_ratio", nu, "", "in [0, 0.5]", 0.0 <= nu && nu <= 0.5))
         return 1;
-    *k = 4.0 / 3.0 * E / (1.0 - nu * nu) * sqrt(R);
+    *k = contact_hertz(E, R, nu);
     return 0;
 }
 
@@ -114,7 +100,7 @@ static int blade_grid(const Instance *inst, Params *p, char *err, size_t en) {
         return 1;
     }
     p->nodes = (int)nodes;
-    p->ds = (p->s_max - p->s_min) / (p->nodes - 1);
+    p->ds = contact_grid_spacing(p->s_min, p->s_max, p->nodes);
     return 0;
 }
 #endif
@@ -146,9 +132,11 @@ static int build_params(const Instance *inst, Params *p, char *err, size_t en) {
             POSITIVE("contact_mass", m, "kg"))
             return 1;
         p->k_lin = k;
-        p->b_lin = 2.0 * z * sqrt(k * m);
+        p->law = CONTACT_LINEAR;
+        p->b_lin = contact_critical_damping(k, z, m);
     }
 #elif ENV_LAW == 1
+    p->law = CONTACT_HUNT_CROSSLEY;
     if (hertz(err, en, "youngs_modulus", V(youngs_modulus), V(indenter_radius),
               V(poisson_ratio), &p->k) ||
         blade_grid(inst, p, err, en))
@@ -186,6 +174,7 @@ static int build_params(const Instance *inst, Params *p, char *err, size_t en) {
         if (check(err, en, "crush_strain", p->crush, "", "in (0, 1]",
                   0.0 < p->crush && p->crush <= 1.0))
             return 1;
+        p->law = CONTACT_LAYERED;
         p->k = k1;
         p->k_object = k2;
         p->h_layer = h;
@@ -225,259 +214,8 @@ static int build_params(const Instance *inst, Params *p, char *err, size_t en) {
     return 0;
 }
 
-/* ------------------------------------------------------------------ laws */
-/* Python's min/max builtins: the first argument unless the second is strictly better */
-static double py_min(double a, double b) { return b < a ? b : a; }
-static double py_max(double a, double b) { return b > a ? b : a; }
-/* numpy's minimum/maximum: NaN propagates */
-static double np_min(double a, double b) { return (a != a || b != b) ? NAN : (a < b ? a : b); }
-static double np_max(double a, double b) { return (a != a || b != b) ? NAN : (a > b ? a : b); }
-
-static void elastic(const Params *p, double delta, double s, double groove, double *f,
-                    double *k) {
-#if ENV_LAW == 0
-    (void)s; (void)groove;
-    *f = p->k_lin * delta;
-    *k = p->k_lin;
-#elif ENV_LAW == 1
-    double q;
-    (void)s; (void)groove;
-    if (delta <= 0.0) {
-        *f = 0.0;
-        *k = p->n == 1.0 ? p->k : 0.0;
-        return;
-    }
-    q = p->k * pow(delta, p->n - 1.0);
-    *f = q * delta;
-    *k = p->n * q;
-#else
-    double n = p->n, k2, H, g, H_loc, h_loc, w1, w2, eps_h, c, delta_crush, q, d2;
-    k2 = p->k_object * (p->amp == 0.0 ? 1.0
-                        : 1.0 + p->amp * sin(2.0 * M_PI * s / p->wavelength + p->phase));
-    H = p->H_body;
-    g = py_min(py_max(groove, 0.0), 0.9 * H);
-    H_loc = H - g;
-    h_loc = py_max(p->h_layer - g, 0.0);
-    if (delta <= 0.0) {
-        *f = 0.0;
-        if (n == 1.0) {
-            double w = h_loc / H_loc;
-            *k = pow(w * pow(p->k, -1.0 / n) + (1.0 - w) * pow(k2, -1.0 / n), -n);
-        } else {
-            *k = 0.0;
-        }
-        return;
-    }
-    w1 = h_loc / H_loc;
-    if (w1 == 0.0) {
-        q = k2 * pow(delta, n - 1.0);
-        *f = q * delta;
-        *k = n * q;
-        return;
-    }
-    w2 = 1.0 - w1;
-    eps_h = p->crush * h_loc;
-    c = w1 * pow(p->k, -1.0 / n) + w2 * pow(k2, -1.0 / n);
-    delta_crush = c * pow(p->k, 1.0 / n) * p->crush * H_loc;
-    if (delta <= delta_crush) {
-        double ks = pow(c, -n);
-        q = ks * pow(delta, n - 1.0);
-        *f = q * delta;
-        *k = n * q;
-        return;
-    }
-    d2 = (delta - eps_h) / w2;
-    q = k2 * pow(d2, n - 1.0);
-    *f = q * d2;
-    *k = n * q / w2;
-#endif
-}
-
-static double damping_of(const Params *p, double f_el) {
-#if ENV_LAW == 0
-    (void)f_el;
-    return p->b_lin;
-#else
-    return 1.5 * p->alpha * f_el;
-#endif
-}
-
-static double groove_at(const Params *p, const double *groove, double s) {
-    double u, f;
-    int i;
-    if (!HAS_BLADE || !groove) return 0.0;
-    u = (s - p->s_min) / p->ds;
-    if (!(0.0 <= u && u <= p->nodes - 1)) return 0.0;
-    i = (int)u;
-    if (i > p->nodes - 2) i = p->nodes - 2;
-    f = u - i;
-    return groove[i] * (1.0 - f) + groove[i + 1] * f;
-}
-
-/* contact.py's _gap_slope(): d gap / d s at the fixed height h, by a central difference */
-#define GAP_SLOPE_STEP 1e-6
-static double gap_slope(const Params *p, const double *groove, double h, double s, double k) {
-#if ENV_LAW == 0
-    (void)p; (void)groove; (void)h; (void)s; (void)k;
-    return 0.0;  /* no blade, a uniform law: exactly 0 */
-#else
-    double e = GAP_SLOPE_STEP, ga, gb, fa, fb, dk;
-    ga = groove_at(p, groove, s - e);
-    gb = groove_at(p, groove, s + e);
-    if (!(k > 0.0)) return (gb - ga) / (2.0 * e);
-    elastic(p, -(h + ga), s - e, ga, &fa, &dk);
-    elastic(p, -(h + gb), s + e, gb, &fb, &dk);
-    return -(fb - fa) / (2.0 * e * k);
-#endif
-}
-
-/* contact.py's evaluate() */
-static void evaluate(const Params *p, const double *groove, double x, double y, double vx,
-                     double vy, Report *r) {
-    double dx = x - p->x0, dy = y - p->y0, s, g, h_loc, mu = p->mu;
-    double delta, f_el, k, b, delta_dot, fn, vt, ft, f_cut = 0.0;
-    s = p->tx * dx + p->ty * dy;
-    g = groove_at(p, groove, s);
-    h_loc = p->nx * dx + p->ny * dy + g;
-    memset(r, 0, sizeof *r);
-    r->normal_x = p->nx;
-    r->normal_y = p->ny;
-    r->friction_coefficient = mu;
-    r->surface_position = s;
-    r->groove_depth = g;
-    if (h_loc > 0.0) {
-        double f0;
-        elastic(p, 0.0, s, g, &f0, &r->stiffness);
-        r->gap = h_loc;
-        r->damping = damping_of(p, 0.0);
-        r->gap_slope = gap_slope(p, groove, h_loc - g, s, 0.0);
-        return;
-    }
-    delta = -h_loc;
-    elastic(p, delta, s, g, &f_el, &k);
-    b = damping_of(p, f_el);
-    delta_dot = -(p->nx * vx + p->ny * vy);
-    fn = f_el + b * delta_dot;
-    if (fn <= 0.0) fn = 0.0;
-#if HAS_BLADE
-    if (delta > 0.0)
-        f_cut = p->toughness * py_min(p->cut_ratio * delta, py_max(p->blade_h - g, 0.0));
-#endif
-    vt = p->tx * vx + p->ty * vy;
-    ft = 0.0 - (mu * fn + f_cut) * tanh(vt / p->v_reg);
-    r->gap = k > 0.0 ? -f_el / k : h_loc;
-    r->stiffness = k;
-    r->damping = b;
-    r->cutting_force = f_cut;
-    r->force_x = p->nx * fn + p->tx * ft;
-    r->force_y = p->ny * fn + p->ty * ft;
-    r->force_normal = fn;
-    r->in_contact = 1;
-    r->penetration = delta;
-    r->force_tangential = ft;
-    r->gap_slope = gap_slope(p, groove, h_loc - g, s, k);
-}
-
-#if HAS_BLADE
-/* numpy's pairwise summation (what gain.sum() does) */
-static double pairwise_sum(const double *a, long n) {
-    long i;
-    if (n < 8) {
-        double res = -0.0;
-        for (i = 0; i < n; i++) res += a[i];
-        return res;
-    } else if (n <= 128) {
-        double r[8], res;
-        int j;
-        for (j = 0; j < 8; j++) r[j] = a[j];
-        for (i = 8; i < n - (n % 8); i += 8)
-            for (j = 0; j < 8; j++) r[j] += a[i + j];
-        res = ((r[0] + r[1]) + (r[2] + r[3])) + ((r[4] + r[5]) + (r[6] + r[7]));
-        for (; i < n; i++) res += a[i];
-        return res;
-    } else {
-        long n2 = n / 2;
-        n2 -= n2 % 8;
-        return pairwise_sum(a, n2) + pairwise_sum(a + n2, n - n2);
-    }
-}
-
-/* a double index clamped into [lo, hi] before the conversion (huge inputs stay defined) */
-static long clamp_index(double u, long lo, long hi) {
-    if (!(u >= (double)lo)) return lo;
-    if (u > (double)hi) return hi;
-    return (long)u;
-}
-
-/* contact.py's advance_state() */
-static void advance_state(const Params *p, Core *st, double *groove, double *cut,
-                          const double r0[2], const double r1[2]) {
-    double s0, h0, s1, h1, lo, hi, ds = p->ds, L = p->blade_L, phi = p->cut_ratio;
-    long N = p->nodes, i0, i1, j0, j1, i;
-    s0 = p->tx * (r0[0] - p->x0) + p->ty * (r0[1] - p->y0);
-    h0 = p->nx * (r0[0] - p->x0) + p->ny * (r0[1] - p->y0);
-    s1 = p->tx * (r1[0] - p->x0) + p->ty * (r1[1] - p->y0);
-    h1 = p->nx * (r1[0] - p->x0) + p->ny * (r1[1] - p->y0);
-    if (s0 < s1) { lo = s0; hi = s1; } else { lo = s1; hi = s0; }
-    if (s1 != s0 && phi > 0.0) {
-        i0 = clamp_index(ceil((lo - p->s_min) / ds - 1e-9), 0, N);
-        i1 = clamp_index(floor((hi - p->s_min) / ds + 1e-9), -1, N - 1);
-        if (i1 - i0 < 4) {
-            double H = p->blade_h, rate = (h1 - h0) / (s1 - s0);
-            for (i = i0; i <= i1; i++) {
-                double g = groove[i];
-                double delta = -(h0 + rate * (p->s_min + i * ds - s0) + g);
-                if (delta > 0.0) {
-                    double nw = g + py_min(phi * delta, py_max(H - g, 0.0));
-                    double old = cut[i];
-                    if (nw > old) {
-                        double cell = (i == 0 || i == N - 1) ? 0.5 * ds : ds;
-                        cut[i] = nw;
-                        st->area += cell * (nw - old);
-                    }
-                }
-            }
-        } else {
-            long m = i1 - i0 + 1;
-            double *gain = (double *)malloc((size_t)m * sizeof *gain);
-            if (gain) {
-                for (i = i0; i <= i1; i++) {
-                    double si = p->s_min + i * ds;
-                    double hp = h0 + (h1 - h0) * (si - s0) / (s1 - s0);
-                    double g = groove[i];
-                    double delta = np_max(-(hp + g), 0.0);
-                    double nw = g + np_min(phi * delta, np_max(p->blade_h - g, 0.0));
-                    double old = cut[i];
-                    nw = np_max(old, nw);
-                    gain[i - i0] = nw - old;
-                    if (i == 0 || i == N - 1) gain[i - i0] *= 0.5;
-                    cut[i] = nw;
-                }
-                st->area += ds * pairwise_sum(gain, m);
-                free(gain);
-            }
-        }
-    }
-    if (st->s_last == st->s_last) {
-        lo = py_min(lo, st->s_last);
-        hi = py_max(hi, st->s_last);
-    }
-    j0 = clamp_index(floor((lo - L - p->s_min) / ds), 0, N);
-    j1 = clamp_index(ceil((hi + L - p->s_min) / ds), -1, N - 1) + 1;
-    for (i = j0; i < j1; i++) {
-        /* np.linspace(s_min, s_max, nodes) / L: i * step + s_min, the last node s_max */
-        double pos = (i == N - 1) ? p->s_max : (double)i * ds + p->s_min;
-        double w = fabs(pos / L - s1 / L);
-        w = np_min(w, 1.0);
-        w *= cut[i];
-        groove[i] = np_max(groove[i], w);
-    }
-    st->s_last = s1;
-}
-#endif
-
 /* ------------------------------------------------------------------ outputs */
-static void write_report(const Report *r, double *v, double cut_area, double x, double y) {
+static void write_report(const Report *r, double *v, double cut_area) {
     v[VR_gap] = r->gap;
     v[VR_normal_x] = r->normal_x;
     v[VR_normal_y] = r->normal_y;
@@ -488,17 +226,15 @@ static void write_report(const Report *r, double *v, double cut_area, double x, 
     v[VR_force_x] = r->force_x;
     v[VR_force_y] = r->force_y;
     v[VR_force_normal] = r->force_normal;
-    v[VR_in_contact] = r->in_contact ? 1.0 : 0.0;
+    v[VR_in_contact] = r->in_contact;
     v[VR_penetration] = r->penetration;
     v[VR_force_tangential] = r->force_tangential;
     v[VR_surface_position] = r->surface_position;
     v[VR_groove_depth] = r->groove_depth;
     v[VR_cut_area] = cut_area;
 #ifdef VR_law_x
-    v[VR_law_x] = x;  /* the tip the law refers to (port contract: law_x, law_y) */
-    v[VR_law_y] = y;
-#else
-    (void)x; (void)y;
+    v[VR_law_x] = r->law_x;  /* the tip the law refers to (port contract: law_x, law_y) */
+    v[VR_law_y] = r->law_y;
 #endif
 #ifdef VR_gap_slope
     v[VR_gap_slope] = r->gap_slope;
@@ -531,8 +267,8 @@ static int compute(Instance *inst, double *out) {
         return 1;
     }
     if (m->core.setup_done) {
-        evaluate(&m->p, m->groove, u[0], u[1], u[2], u[3], &r);
-        write_report(&r, out, m->core.area, u[0], u[1]);
+        contact_evaluate(&m->p, m->groove, u[0], u[1], u[2], u[3], &r);
+        write_report(&r, out, m->core.cut.area);
     } else {  /* initialisation mode: the parameters may still change */
         Params p;
         char err[400];
@@ -547,8 +283,8 @@ static int compute(Instance *inst, double *out) {
             }
             return 1;
         }
-        evaluate(&p, NULL, u[0], u[1], u[2], u[3], &r);
-        write_report(&r, out, 0.0, u[0], u[1]);
+        contact_evaluate(&p, NULL, u[0], u[1], u[2], u[3], &r);
+        write_report(&r, out, 0.0);
     }
     m->have_bad = 0;  /* a bad input set seen again later is logged again */
     return 0;
@@ -591,7 +327,7 @@ static int refresh(Instance *inst) {
 int model_new(Instance *inst) {
     Model *m = (Model *)calloc(1, sizeof *m);
     if (!m) return 1;
-    m->core.s_last = NAN;
+    m->core.cut.s_last = NAN;
     inst->model = m;
     /* SlaveBase's report before any valid one: apart, normal +y, no force */
     inst->v[VR_normal_y] = 1.0;
@@ -628,8 +364,8 @@ int model_setup(Instance *inst, char *err, size_t n) {
     }
     m->core.nodes = m->p.nodes;
 #endif
-    m->core.s_last = NAN;
-    m->core.area = 0.0;
+    m->core.cut.s_last = NAN;
+    m->core.cut.area = 0.0;
     m->core.r_last[0] = V(tip_x);
     m->core.r_last[1] = V(tip_y);
     m->core.setup_done = 1;
@@ -646,9 +382,12 @@ fmi2Status model_step(Instance *inst, double t, double h) {
     double r_now[2] = {V(tip_x), V(tip_y)};
     int bad;
     (void)t; (void)h;
-#if HAS_BLADE
-    advance_state(&m->p, &m->core, m->groove, m->cut, m->core.r_last, r_now);
-#endif
+    /* a failed allocation on a long path leaves that path uncut, as numpy would raise */
+    if (contact_advance(&m->p, &m->core.cut, m->groove, m->cut, m->core.r_last[0],
+                        m->core.r_last[1], r_now[0], r_now[1]) != 0) {
+        fmu_error(inst, "out of memory cutting the groove over a long path");
+        return fmi2Error;
+    }
     m->core.r_last[0] = r_now[0];
     m->core.r_last[1] = r_now[1];
     m->version++;
