@@ -11,6 +11,10 @@ importer reads them after setting inputs, with no do_step in between. ``do_step`
 the groove over the motion since the previous step (the straight path from the tip
 position at the last do_step to the current one) and so never lags the outputs.
 
+The law runs in C (fmus/environment/csrc/contact.c through fast.py, the same code as the
+native FMUs), with contact.py's numpy model as the fallback where no library can be loaded
+(logged once per process as a warning); the two agree bit for bit.
+
 Errors never leave a getter (pythonfmu would turn an exception there into fmi2Fatal): a
 non-finite input makes the getters keep their last valid values and log an error naming the
 input; the following do_step refuses the input (SlaveBase: error status). A bad parameter
@@ -27,8 +31,8 @@ from pythonfmu.enums import Fmi2Status
 from ..common.fmi import ModelError
 from ..common.geometry import Task
 from ..common.ports import ports_for
-from .contact import (ContactModelError, ContactReport, EnvironmentParams, advance_state,
-                      cut_area, evaluate, new_state)
+from . import fast
+from .contact import ContactModelError, ContactReport, EnvironmentParams, cut_area, new_state
 
 __all__ = ["EnvironmentSlave", "EXTRA_OUTPUTS", "COMMON_PARAMETERS", "blade_parameters"]
 
@@ -74,6 +78,7 @@ def blade_parameters(d: dict) -> tuple:
 
 
 _INPUTS = ("tip_x", "tip_y", "tip_vx", "tip_vy")
+_WARNED = False  # the warning that the C law is unavailable was logged
 
 
 class EnvironmentSlave:
@@ -89,6 +94,7 @@ class EnvironmentSlave:
     def __init__(self, **kw):
         super().__init__(**kw)
         self._params: Optional[EnvironmentParams] = None
+        self._law = None           # fast.law(self._params): C, or the numpy fallback
         self._state = None
         self._r_last: Tuple[float, float] = (0.0, 0.0)
         self._version = 0          # bumped whenever the state changes
@@ -156,7 +162,14 @@ class EnvironmentSlave:
 
     def setup(self):
         self._params = self._make_params()
+        self._law = fast.law(self._params)
         self._state = new_state(self._params)
+        global _WARNED
+        if not self._law.native and not _WARNED:
+            _WARNED = True  # once per process: the numpy path is correct, only slower
+            self.log(f"{self.instance_name}: the C contact law is unavailable "
+                     f"({fast.unavailable_reason()}); evaluating the numpy reference",
+                     Fmi2Status.warning)
         self._r_last = (self.tip_x, self.tip_y)
         self._version += 1
 
@@ -171,7 +184,7 @@ class EnvironmentSlave:
                              f"is beyond {self.INPUT_LIMIT:g} m or m/s; outputs keep their "
                              f"last valid values")
         r_now = (self.tip_x, self.tip_y)
-        advance_state(self._params, self._state, self._r_last, r_now)
+        self._law.advance_state(self._state, self._r_last, r_now)
         self._r_last = r_now
         self._version += 1
         self.report()  # the outputs after the step (cached: fmi2GetReal reads this one)
@@ -195,11 +208,11 @@ class EnvironmentSlave:
                              f"their last valid values", Fmi2Status.error)
                     self._bad_key = u
                 return self._last_report()
-            params, state = self._params, self._state
-            if params is None:  # initialisation mode: parameters may still change
+            model, state = self._law, self._state
+            if model is None:  # initialisation mode: parameters may still change
                 params = self._make_params()
-                state = new_state(params)
-            report = evaluate(params, state, *u)
+                model, state = fast.law(params), new_state(params)
+            report = model.evaluate(state, *u)
             if not math.isfinite(sum(report)):  # finite but absurd inputs (1e300 m)
                 if u != self._bad_key:
                     bad = ", ".join(f"{n} = {v!r}" for n, v in zip(report._fields, report)
