@@ -110,7 +110,7 @@ d = extract(path)
 if law == "numpy":
     sys.path.insert(0, str(Path(d) / "resources"))
     fast = __import__(f"fmus_{ident.lower()}.environment.fast", fromlist=["x"])
-    fast._lib, fast._lib_tried = None, True
+    fast.library = lambda: None
 vr = {v.name: v.valueReference for v in md.modelVariables}
 ins = [vr[n] for n in ("tip_x", "tip_y", "tip_vx", "tip_vy")]
 outs = [v.valueReference for v in md.modelVariables
@@ -137,7 +137,7 @@ for _ in range(repeat):
     times.sort()
     medians.append(times[len(times) // 2] * 1e6)
 fast = sys.modules[f"fmus_{ident.lower()}.environment.fast"]
-print(json.dumps(dict(medians=medians, native=bool(fast._lib))))
+print(json.dumps(dict(medians=medians, native=fast.library() is not None)))
 fmu.terminate()
 fmu.freeInstance()
 sys.stdout.flush()

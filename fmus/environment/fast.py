@@ -23,6 +23,7 @@ as arguments.
 from __future__ import annotations
 
 import ctypes
+import functools
 import struct
 from typing import Optional, Union
 
@@ -61,37 +62,30 @@ _REPORT = struct.Struct(f"{_N_REPORT}d")        # after the tip
 _CUT = struct.Struct("2d")                      # s_last, area
 _PATH = struct.Struct("4d")                     # x0, y0, x1, y1 after the cut
 
-_lib = None
-_lib_tried = False
 _refused = ""  # why the last law() call gave the numpy model
 
 
+@functools.lru_cache(maxsize=None)
 def library():
-    """(evaluate, advance) C functions, or None (native.reason(SOURCE) says why). Called
-    through PYFUNCTYPE prototypes: the GIL is kept (a call is well under a microsecond of
-    work; releasing and taking it back would cost more)."""
-    global _lib, _lib_tried
-    if not _lib_tried:
-        _lib_tried = True
-        lib = native.load(SOURCE)
-        if lib is not None:
-            try:
-                size = lib.contact_sizeof
-                size.restype, size.argtypes = ctypes.c_size_t, [ctypes.c_int]
-                if (size(0), size(1), size(2)) != (ctypes.sizeof(_Params), _REPORT_SIZE,
-                                                   _CUT_SIZE):
-                    lib = None  # a library of another layout: never guess
-                else:
-                    vp = ctypes.c_void_p
-                    ev = ctypes.PYFUNCTYPE(None, vp, vp, vp)(
-                        ctypes.cast(lib.contact_evaluate_io, vp).value)
-                    adv = ctypes.PYFUNCTYPE(ctypes.c_int, vp, vp, vp, vp)(
-                        ctypes.cast(lib.contact_advance_io, vp).value)
-                    lib = (ev, adv)
-            except AttributeError:  # a library without the expected symbols
-                lib = None
-        _lib = lib
-    return _lib
+    """(evaluate, advance) C functions, or None (native.reason(SOURCE) says why); bound once
+    per process. Called through PYFUNCTYPE prototypes: the GIL is kept (a call is well under
+    a microsecond of work; releasing and taking it back would cost more)."""
+    lib = native.load(SOURCE)
+    if lib is None:
+        return None
+    try:
+        size = lib.contact_sizeof
+        size.restype, size.argtypes = ctypes.c_size_t, [ctypes.c_int]
+        if (size(0), size(1), size(2)) != (ctypes.sizeof(_Params), _REPORT_SIZE, _CUT_SIZE):
+            return None  # a library of another layout: never guess
+        vp = ctypes.c_void_p
+        evaluate = ctypes.PYFUNCTYPE(None, vp, vp, vp)(
+            ctypes.cast(lib.contact_evaluate_io, vp).value)
+        advance = ctypes.PYFUNCTYPE(ctypes.c_int, vp, vp, vp, vp)(
+            ctypes.cast(lib.contact_advance_io, vp).value)
+    except AttributeError:  # a library without the expected symbols
+        return None
+    return evaluate, advance
 
 
 def unavailable_reason() -> str:

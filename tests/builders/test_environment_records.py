@@ -38,7 +38,7 @@ if law == "numpy":  # the environments' contact law on contact.py's numpy path
     for ident in ("RigidEnvironment", "DeformableEnvironment", "NonuniformEnvironment"):
         sys.path.insert(0, str(Path(extract(str(fmu_dir / f"{ident}.fmu"))) / "resources"))
         fast = __import__(f"fmus_{ident.lower()}.environment.fast", fromlist=["x"])
-        fast._lib, fast._lib_tried = None, True
+        fast.library = lambda: None
 info = {}
 for name in names:
     sc = scenario.resolve(name)
@@ -47,7 +47,7 @@ for name in names:
     np.save(out / f"{name}.npy", r.data)
     env = [m for m in sys.modules if m.endswith("environment.fast")]
     info[name] = dict(status=r.status, rows=len(r.time), names=list(r.names),
-                      native=[bool(sys.modules[m]._lib) for m in env])
+                      native=[sys.modules[m].library() is not None for m in env])
 print(json.dumps(info))
 sys.stdout.flush()
 os._exit(0)
