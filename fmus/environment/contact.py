@@ -1,7 +1,11 @@
 """Contact laws of the three environments: rigid, deformable (cut by a blade), nonuniform.
 
 One model layer, plain floats and numpy over frozen parameter dataclasses, shared by the
-three environment FMUs and by the monolithic reference (issue 6). No FMI in here.
+three environment FMUs and by the monolithic reference (issue 6). No FMI in here. This is
+the readable reference and the test oracle of csrc/contact.c, its C twin, which both FMU
+builds run (the PythonFMU slaves through fast.py, with this module as their fallback; the
+native FMUs by inclusion): a change here is a change there, held equal bit for bit by
+tests/fmus/environment/test_environment_native.py.
 
 Frame. The surface is the straight line through ``(x0, y0)`` with tangent
 ``t = (cos angle, sin angle)`` and outward normal ``n = (-sin angle, cos angle)`` (angle 0:
