@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import math
 import struct
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -83,7 +84,7 @@ def _assert_same_state(a, b, where):
     assert _bits([a.area, a.s_last]) == _bits([b.area, b.s_last]), where
 
 
-@settings(max_examples=40, deadline=None)
+@settings(max_examples=100, deadline=None)
 @given(name=st.sampled_from(sorted(VARIANTS)), seed=st.integers(0, 2**32 - 1),
        probes=st.lists(st.tuples(st.floats(-0.075, 0.075), st.floats(-5e-3, 1.5e-3),
                                  st.floats(-0.3, 0.3), st.floats(-0.3, 0.3)),
@@ -268,27 +269,16 @@ def test_fmu_state_saved_on_one_path_restores_on_the_other(monkeypatch):
 
 _FMU_PROBE = r"""
 import os, sys
-from fmpy import extract, read_model_description
-from fmpy.fmi2 import FMU2Slave
-path = sys.argv[1]
-md = read_model_description(path)
-vr = {v.name: v.valueReference for v in md.modelVariables}
-fmu = FMU2Slave(guid=md.guid, unzipDirectory=extract(path),
-                modelIdentifier=md.coSimulation.modelIdentifier, instanceName="probe")
-fmu.instantiate()
-fmu.setupExperiment(startTime=0.0)
-fmu.enterInitializationMode()
-fmu.exitInitializationMode()
-y0 = fmu.getReal([vr["tip_y"]])[0]
-fmu.setReal([vr["tip_y"], vr["tip_vx"]], [y0 - 1e-3, 0.01])
+sys.path.insert(0, sys.argv[2])
+from conftest import Slave  # the tests' FMPy driver
+s = Slave(sys.argv[1], "probe").init()
+s.set(tip_y=s.get("tip_y") - 1e-3, tip_vx=0.01)
 for i in range(10):
-    fmu.doStep(currentCommunicationPoint=i * 0.002, communicationStepSize=0.002)
-pkg = md.coSimulation.modelIdentifier.lower()
-native = sys.modules[f"fmus_{pkg}.common.native"]
-print("REASON", native.reason("environment/csrc/contact.c"))
-print("FORCE", fmu.getReal([vr["force_normal"]])[0])
-fmu.terminate()
-fmu.freeInstance()
+    assert s.step(i * 0.002, 0.002) == 0, s.messages
+ident = s.md.coSimulation.modelIdentifier.lower()
+print("REASON", sys.modules[f"fmus_{ident}.common.native"].reason("environment/csrc/contact.c"))
+print("FORCE", s.get("force_normal"))
+s.close()
 sys.stdout.flush()
 os._exit(0)  # never unload a pythonfmu library at interpreter exit
 """
@@ -304,8 +294,10 @@ def test_built_fmu_evaluates_in_c_from_its_prebuilt_library_without_a_compiler(
     env = dict(os.environ, CC=str(tmp_path / "no-compiler"),
                FLEXPM_NATIVE_CACHE=str(tmp_path / "empty-cache"))
     env.pop("FLEXPM_NATIVE", None)
-    r = subprocess.run([sys.executable, "-c", _FMU_PROBE, str(built_fmus.path(name))],
-                       capture_output=True, text=True, timeout=120, env=env, cwd=str(tmp_path))
+    tests = Path(__file__).resolve().parents[2]
+    r = subprocess.run([sys.executable, "-c", _FMU_PROBE, str(built_fmus.path(name)),
+                        str(tests)], capture_output=True, text=True, timeout=120, env=env,
+                       cwd=str(tmp_path))
     assert r.returncode == 0, r.stderr[-2000:]
     reason = next(ln for ln in r.stdout.splitlines() if ln.startswith("REASON"))
     assert "prebuilt" in reason and "contact-" in reason, reason
