@@ -13,7 +13,10 @@ The process then leaves with os._exit: a process that loaded PythonFMU binaries 
 in dlclose at exit, and the results file is what the caller reads.
 
 libcosim reads everything from the archive (FMUs, connections, parameter set, start and
-stop, the step from the osp:FixedStepAlgorithm annotation). FMPy's ``simulate_ssp``
+stop, the step from the osp:FixedStepAlgorithm annotation), from the archive's libcosim
+variant of the SSD when it has one (``SystemStructure-libcosim.ssd``: libcosim's parser
+takes no connection to the system's own connectors, see cosim.formats.ssp.writer): the
+archive is unpacked into a temporary folder and libcosim given that file. FMPy's ``simulate_ssp``
 ignores the parameter bindings and the default experiment (a limitation of FMPy 0.3): the
 parameter set is read from the archive here and passed, with the times, explicitly
 (:func:`fmpy_parameter_set`). FMPy's runner also starts every connector at 0.0 and labels
@@ -33,7 +36,7 @@ from xml.etree import ElementTree as ET
 
 import numpy as np
 
-from cosim.formats.ssp import NS, OSP_ANNOTATION, SSD_NAME
+from cosim.formats.ssp import LIBCOSIM_SSD, NS, OSP_ANNOTATION, SSD_NAME
 
 __all__ = ["run_libcosim", "run_fmpy", "run_cosim", "max_difference", "as_result",
            "fmpy_parameter_set", "experiment", "run_in_subprocess"]
@@ -65,7 +68,14 @@ def run_libcosim(ssp: Path, stop: Optional[float] = None) -> Dict[str, np.ndarra
     start, stop_ssd, step = experiment(ssp)
     stop = stop_ssd if stop is None else stop
     n = int(round((stop - start) / step))
-    ex = CosimExecution.from_ssp_file(str(ssp))    # the step from the archive's annotation
+    import tempfile
+    with zipfile.ZipFile(ssp) as z:
+        variant = LIBCOSIM_SSD in z.namelist()
+        if variant:
+            unpacked = tempfile.mkdtemp(prefix="cosim-libcosim-")
+            z.extractall(unpacked)
+    source = os.path.join(unpacked, LIBCOSIM_SSD) if variant else str(ssp)
+    ex = CosimExecution.from_ssp_file(source)     # the step from the archive's annotation
     obs = CosimObserver.create_last_value()
     ex.add_observer(obs)
     real = CosimVariableType.REAL.value
@@ -92,6 +102,9 @@ def run_libcosim(ssp: Path, stop: Optional[float] = None) -> Dict[str, np.ndarra
     cols["time"] = start + step * np.arange(1, n + 1)
     cols["_completed"] = np.array(done == n)
     cols["_error"] = np.array(error)
+    if variant:
+        import shutil
+        shutil.rmtree(unpacked, ignore_errors=True)
     return cols
 
 

@@ -114,7 +114,8 @@ def test_the_archive_holds_the_fmus_every_connection_typed_connectors_and_units(
     q = lambda p, t: f"{{{NS[p]}}}{t}"  # noqa: E731
     conns = {(c.get("startElement") + "." + c.get("startConnector"),
               c.get("endElement") + "." + c.get("endConnector"))
-             for c in root.iter(q("ssd", "Connection"))}
+             for c in root.iter(q("ssd", "Connection"))
+             if c.get("startElement") and c.get("endElement")}
     # auto-connected ones included: every input of the port contract is driven
     assert conns == {(c.source.key, c.target.key) for c in system.connections}
     assert len(conns) == len(system.connections) >= 21
@@ -139,6 +140,96 @@ def test_the_archive_holds_the_fmus_every_connection_typed_connectors_and_units(
     de = root.find(q("ssd", "DefaultExperiment"))
     assert (de.get("startTime"), de.get("stopTime")) == ("0.0", "30.0")
     assert SCENARIO_ENTRY in z.namelist()
+
+
+@pytest.mark.fmu
+def test_the_system_has_connectors_for_the_record_and_the_inputs_nothing_drives(rigid,
+                                                                                  fmu_dir):
+    from cosim.engine.system import build_system
+    system = build_system(scenario_mod.resolve("rigid-30s"), fmu_dir=fmu_dir)
+    root, _ = _validate(rigid)
+    q = lambda p, t: f"{{{NS[p]}}}{t}"  # noqa: E731
+    own = {c.get("name"): (c.get("kind"), c[0].tag.rpartition("}")[2], c[0].get("unit"))
+           for c in root.find(f"{q('ssd', 'System')}/{q('ssd', 'Connectors')}")}
+    record = [p for p in system.record if p.causality == "output"]
+    assert len(record) == 21 and system.unconnected == ["controller.x_ref",
+                                                        "controller.force_ref"]
+    assert own == {**{k.replace(".", "_"): ("input", "Real", system.port(k).unit)
+                      for k in system.unconnected},
+                   **{p.key.replace(".", "_"): ("output", "Real", p.unit) for p in record}}
+    assert own["plant_tip_x"] == ("output", "Real", "m")
+    assert own["controller_force_ref"] == ("input", "Real", "N")
+    # each connected to its component: outward from an output, inward to an input
+    links = {(c.get("startElement"), c.get("startConnector"), c.get("endElement"),
+              c.get("endConnector")) for c in root.iter(q("ssd", "Connection"))
+             if not (c.get("startElement") and c.get("endElement"))}
+    assert links == {*((p.instance, p.name, None, p.key.replace(".", "_")) for p in record),
+                     (None, "controller_x_ref", "controller", "x_ref"),
+                     (None, "controller_force_ref", "controller", "force_ref")}
+    # the controller shows the inputs it is driven through
+    ctrl = next(c for c in root.iter(q("ssd", "Component")) if c.get("name") == "controller")
+    kinds = {c.get("name"): c.get("kind") for c in ctrl.iter(q("ssd", "Connector"))}
+    assert kinds["x_ref"] == kinds["force_ref"] == "input"
+
+
+@pytest.mark.fmu
+def test_the_libcosim_variant_is_the_ssd_without_the_systems_own_connectors(rigid, tmp_path):
+    from lxml import etree
+    from cosim.formats.ssp import LIBCOSIM_SSD
+    z = zipfile.ZipFile(rigid)
+    full, variant = (etree.fromstring(z.read(n)) for n in (SSD_NAME, LIBCOSIM_SSD))
+    schema = etree.XMLSchema(file=str(SCHEMA_DIR / "SystemStructureDescription.xsd"))
+    assert schema.validate(variant), schema.error_log
+    ns = {"ssd": NS["ssd"]}
+    assert full.find("ssd:System/ssd:Connectors", ns) is not None
+    assert variant.find("ssd:System/ssd:Connectors", ns) is None
+    assert all(c.get("startElement") and c.get("endElement")
+               for c in variant.iterfind(".//ssd:Connection", ns))
+    assert len(variant.findall(".//ssd:Connection", ns)) == \
+        len(full.findall(".//ssd:Connection", ns)) - 23
+    # x_ref and force_ref: no connector where nothing connects them, as before
+    names = {c.get("name") for c in variant.iterfind(
+        ".//ssd:Component[@name='controller']/ssd:Connectors/ssd:Connector", ns)}
+    assert "x_ref" not in names and "tip_x" not in names and "tau1" in names
+    # why the variant: libcosim refuses a connection with no element at one end
+    probe = (
+        "import os, sys\n"
+        "from libcosimpy.CosimLogging import CosimLogLevel, log_output_level\n"
+        "log_output_level(CosimLogLevel.ERROR)\n"
+        "from libcosimpy.CosimExecution import CosimExecution\n"
+        "from libcosimpy._internal import get_last_error_message\n"
+        "try:\n    CosimExecution.from_ssp_file(sys.argv[1]); print('read')\n"
+        "except AssertionError:\n    print(get_last_error_message())\n"
+        "sys.stdout.flush(); os._exit(0)\n")
+    r = subprocess.run([sys.executable, "-c", probe, str(rigid)], capture_output=True,
+                       text=True, timeout=120)
+    assert "startElement" in r.stdout, (r.stdout, r.stderr[-500:])
+
+
+@pytest.mark.fmu
+def test_fmu_manipulation_toolbox_makes_one_fmu_of_the_archive_alone(rigid, tmp_path):
+    """No outputs listed by hand, no unconnected input, no description of the links."""
+    import logging
+    import shutil
+    from fmpy import read_model_description
+    from fmu_manipulation_toolbox.assembly import Assembly
+    shutil.copyfile(rigid, tmp_path / "rigid-30s.ssp")
+    errors = []
+    handler = logging.Handler(logging.ERROR)
+    handler.emit = lambda record: errors.append(record.getMessage())
+    logger = logging.getLogger("fmu_manipulation_toolbox")
+    logger.addHandler(handler)
+    try:
+        Assembly("rigid-30s.ssp", fmu_directory=tmp_path, default_step_size=0.002).make_fmu()
+    finally:
+        logger.removeHandler(handler)
+    assert errors == []
+    md = read_model_description(str(tmp_path / "rigid-30s.fmu"))
+    by = {c: [v.name for v in md.modelVariables if v.causality == c]
+          for c in ("input", "output")}
+    assert by["input"] == ["controller_x_ref", "controller_force_ref"]
+    assert len(by["output"]) == 21 and by["output"][0] == "plant_tip_x"
+    assert "environment_force_normal" in by["output"]
 
 
 @pytest.mark.fmu
@@ -264,6 +355,20 @@ BAD = {
                       "SystemStructure.ssd: malformed XML at line"),
     "nested-system": (dict(ssd=_sub(_COMPONENT, '<ssd:System name="inner" />' + _COMPONENT)),
                       "ssd:System 'inner': nested systems are not supported"),
+    "own-connector-unknown": (dict(ssd=_sub('endConnector="plant_tip_x"',
+                                            'endConnector="plant_tip_xx"')),
+                              "ssd:Connection plant.tip_x -> rigid-30s.plant_tip_xx: the "
+                              "system has no connector 'plant_tip_xx'; did you mean "
+                              "'plant_tip_x'?"),
+    "own-connector-kind": (dict(ssd=_sub('<ssd:Connector name="plant_tip_x" kind="output">',
+                                         '<ssd:Connector name="plant_tip_x" kind="input">')),
+                           "ssd:Connection plant.tip_x -> rigid-30s.plant_tip_x: the system's "
+                           "'plant_tip_x' is an input and plant.tip_x an output"),
+    "own-connector-both": (dict(ssd=_sub('startElement="plant" startConnector="tip_x" '
+                                         'endConnector="plant_tip_x"',
+                                         'startConnector="controller_x_ref" '
+                                         'endConnector="plant_tip_x"')),
+                           "connects two connectors of the system itself"),
     "ssp-2": (dict(ssd=_sub('version="1.0" name="rigid-30s"', 'version="2.0" name="rigid-30s"')),
               "ssd:SystemStructureDescription version='2.0': only SSP 1.0 archives are "
               "supported"),

@@ -19,9 +19,11 @@ from __future__ import annotations
 
 from cosim.formats.scenario import ScenarioError
 
-__all__ = ["SspError", "read", "SSD_NAME", "SCENARIO_ENTRY"]
+__all__ = ["SspError", "read", "SSD_NAME", "LIBCOSIM_SSD", "SCENARIO_ENTRY"]
 
 SSD_NAME = "SystemStructure.ssd"
+# the same system without the system's own connectors, for libcosim (see writer)
+LIBCOSIM_SSD = "SystemStructure-libcosim.ssd"
 SCENARIO_ENTRY = "extra/cosim-scenario.toml"
 
 NS = {

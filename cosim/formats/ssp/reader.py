@@ -8,9 +8,13 @@ when the archive carries one (``cosim export`` writes it), else from the default
 
 Supported: one flat system of FMI 2.0 co-simulation components with typed connectors
 (ssc:Real, ssc:Integer, ssc:Boolean, ssc:String) connected output to input, parameter
-sets inline or as .ssv files in the archive. Everything else (a nested system, signal
-dictionaries, connections through the system's own connectors, transformations on a
-connection, parameter mappings, SSP 2.0) is an SspError that names the element.
+sets inline or as .ssv files in the archive, and the system's own connectors (``cosim
+export`` writes them): an output connected from a component's output is what the system
+shows (cosim records what the scenario says), an input connected to a component's input
+drives it from outside (cosim leaves it at its start value, as an unconnected input).
+Everything else (a nested system, signal dictionaries, a system connector that feeds
+another, transformations on a connection, parameter mappings, SSP 2.0) is an SspError
+that names the element.
 """
 from __future__ import annotations
 
@@ -170,11 +174,19 @@ def read(path: Union[str, Path], cache: Optional[Path] = None) -> Scenario:
     units = _units(root)
     where_cache = Path(cache) if cache is not None else cache_dir()
 
-    if system.find(_t("ssd", "Connectors")) is not None and \
-            len(system.find(_t("ssd", "Connectors"))):
-        raise a.fail(f"ssd:System {sysname!r}: ssd:Connectors",
-                     "connectors of the system itself are not supported (a flat system of "
-                     "components only)")
+    # the system's own connectors: name -> (kind, type, unit)
+    own: Dict[str, Tuple[str, str, Optional[str]]] = {}
+    se_ = system.find(_t("ssd", "Connectors"))
+    for c in ([] if se_ is None else se_.findall(_t("ssd", "Connector"))):
+        cname, ckind = c.get("name", ""), c.get("kind", "")
+        cwhat = f"ssd:System {sysname!r}: ssd:Connector {cname!r}"
+        if ckind not in ("input", "output"):
+            raise a.fail(cwhat, f"kind {ckind!r}: the system's own connectors are inputs or "
+                         "outputs")
+        if cname in own:
+            raise a.fail(cwhat, "a second connector of that name")
+        typ, unit = _type_of(c, a, cwhat)
+        own[cname] = (ckind, typ, unit)
     elements = system.find(_t("ssd", "Elements"))
     if elements is None or not len(elements):
         raise a.fail(f"ssd:System {sysname!r}", "no ssd:Elements")
@@ -313,9 +325,12 @@ def read(path: Union[str, Path], cache: Optional[Path] = None) -> Scenario:
     for c in ([] if ce is None else ce.findall(_t("ssd", "Connection"))):
         se, sc_, ee, ec = (c.get("startElement"), c.get("startConnector"),
                            c.get("endElement"), c.get("endConnector"))
-        cwhat = f"ssd:Connection {se}.{sc_} -> {ee}.{ec}"
-        if not se or not ee:
-            raise a.fail(cwhat, "connections to the system's own connectors are not supported")
+        cwhat = f"ssd:Connection {se or sysname}.{sc_} -> {ee or sysname}.{ec}"
+        if not se and not ee:
+            raise a.fail(cwhat, "connects two connectors of the system itself")
+        if not se or not ee:   # to or from a connector of the system itself
+            _own_connection(a, c, cwhat, own, connectors, units)
+            continue
         for child in c:
             if _local(child.tag) != "ssd:Annotations" and \
                     not _local(child.tag).endswith("ConnectionGeometry"):
@@ -377,6 +392,37 @@ def read(path: Union[str, Path], cache: Optional[Path] = None) -> Scenario:
         raise
     except ScenarioError as exc:  # the carried scenario's own keys: same message, typed
         raise SspError(str(exc)) from None
+
+
+def _own_connection(a: "_Archive", c: ET.Element, cwhat: str, own, connectors, units) -> None:
+    """Check a connection between a component and a connector of the system itself: a
+    system input to a component input, or a component output to a system output."""
+    se, sc_, ee, ec = (c.get("startElement"), c.get("startConnector"),
+                       c.get("endElement"), c.get("endConnector"))
+    outward = bool(se)   # component -> system
+    name, (elem, con) = (ec, (se, sc_)) if outward else (sc_, (ee, ec))
+    if name not in own:
+        import difflib
+        close = difflib.get_close_matches(name or "", list(own), n=1)
+        raise a.fail(cwhat, f"the system has no connector {name!r}"
+                     + (f"; did you mean {close[0]!r}?" if close else ""))
+    if elem not in connectors:
+        raise a.fail(cwhat, f"no component {elem!r}; components: " + ", ".join(connectors))
+    if con not in connectors[elem]:
+        import difflib
+        close = difflib.get_close_matches(con or "", list(connectors[elem]), n=1)
+        raise a.fail(cwhat, f"component {elem!r} has no connector {con!r}"
+                     + (f"; did you mean {close[0]!r}?" if close else ""))
+    (ok, ot, ou), (ck, ct, cu) = own[name], connectors[elem][con]
+    want = ("output", "output") if outward else ("input", "input")
+    if (ok, ck) != want:
+        raise a.fail(cwhat, f"the system's {name!r} is an {ok} and {elem}.{con} an {ck}: a "
+                     f"system output takes a component's output, a system input feeds a "
+                     f"component's input")
+    if ot and ot != ct:
+        raise a.fail(cwhat, f"type mismatch: the system's {name!r} is {ot}, {elem}.{con} is {ct}")
+    if ou and cu and not _same(ou, cu, units):
+        raise a.fail(cwhat, f"unit mismatch: the system's {name!r} [{ou}], {elem}.{con} [{cu}]")
 
 
 def _by_name(models, fmus, conns: Dict[str, str]) -> Tuple[bool, Dict[str, str]]:

@@ -5,10 +5,25 @@ exactly what ``cosim run`` would run: the resolved FMU files, every connection (
 ones included) and the parameters and constant inputs after ``--set``.
 
 Which connectors are written: every output, and every input that is connected. A constant
-input or an input left at its start value has no connector: FMPy's SSP runner drives every
-input connector from a connection (an input connector without one breaks it, and FMPy would
-overwrite a constant input with its own initial 0.0 at every step); constant inputs travel
-in the parameter set instead, which libcosim applies to inputs too.
+input has no connector: FMPy's SSP runner drives every input connector from a connection (an
+input connector without one breaks it, and FMPy would overwrite a constant input with its own
+initial 0.0 at every step); constant inputs travel in the parameter set instead, which
+libcosim applies to inputs too.
+
+The system's own connectors: an output per recorded variable and an input per input that
+nothing drives (the controller's external references ``x_ref``, ``force_ref``), named
+``plant_tip_x``, ``controller_x_ref`` (FMPy's SSP runner names a component's connectors
+``plant.tip_x`` in the same table as the system's, so these must differ) and connected to
+their components, so that a tool that treats the archive as one block (or builds one FMU
+from it, as fmu-manipulation-toolbox's ``fmucontainer``) has the scenario's signals as its
+outputs and the references as its inputs.
+
+Those connections have no element at the system's end (SSP 1.0: the system itself), which
+libcosim's parser cannot take: it requires ``startElement`` and ``endElement`` on every
+child of ``ssd:Connections``. So the archive also carries a variant, ``LIBCOSIM_SSD``
+(``SystemStructure-libcosim.ssd``, beside the default as SSP 1.0 allows): the same system
+without the system's own connectors and their connections, which libcosim runs as it ran
+the archive before them (cosim.interop.ssp_tools points it there).
 """
 from __future__ import annotations
 
@@ -19,7 +34,8 @@ from typing import TYPE_CHECKING, Dict, List, Optional
 from xml.etree import ElementTree as ET
 
 from cosim.formats.scenario import Scenario
-from cosim.formats.ssp import BASE_UNITS, NS, OSP_ANNOTATION, SCENARIO_ENTRY, SSD_NAME, SspError
+from cosim.formats.ssp import (BASE_UNITS, LIBCOSIM_SSD, NS, OSP_ANNOTATION, SCENARIO_ENTRY,
+                               SSD_NAME, SspError)
 from cosim.formats.ssp.toml_text import dumps, scenario_doc
 
 if TYPE_CHECKING:  # the system is built by the caller (cosim.api.export)
@@ -90,15 +106,32 @@ def _value_element(parent, variable, value):
     ET.SubElement(parent, _q("ssv", t), attrs)
 
 
-def system_structure(system: System, sources: Dict[str, str]) -> bytes:
-    """SystemStructure.ssd of `system`; `sources`: instance -> archive path of its FMU."""
+def _recorded_outputs(system: System) -> list:
+    """The recorded variables that are outputs of their components: the system's outputs
+    (a recorded input or parameter has no component connector to connect one to)."""
+    return [p for p in system.record if p.causality == "output"]
+
+
+def system_connector(key: str) -> str:
+    """The name of the system's own connector for the variable `key` (``plant.tip_x`` ->
+    ``plant_tip_x``)."""
+    return key.replace(".", "_", 1)
+
+
+def system_structure(system: System, sources: Dict[str, str],
+                     own_connectors: bool = True) -> bytes:
+    """SystemStructure.ssd of `system`; `sources`: instance -> archive path of its FMU;
+    without `own_connectors`, the libcosim variant (no connectors of the system itself)."""
     sc = system.scenario
     root = ET.Element(_q("ssd", "SystemStructureDescription"),
                       {"version": "1.0", "name": sc.name})
     sysel = ET.SubElement(root, _q("ssd", "System"), {"name": sc.name, **(
         {"description": sc.description} if sc.description else {})})
+    # the system's connectors come first (the schema's order: Connectors, then Elements)
+    sys_conns = ET.SubElement(sysel, _q("ssd", "Connectors"))
     elements = ET.SubElement(sysel, _q("ssd", "Elements"))
     connected = {c.target.key for c in system.connections}
+    external = list(system.unconnected)          # inputs nothing drives: the system's inputs
     units: List[str] = []
 
     def use(unit):
@@ -112,8 +145,10 @@ def system_structure(system: System, sources: Dict[str, str]) -> bytes:
             "source": sources[inst.name]})
         conns = ET.SubElement(comp, _q("ssd", "Connectors"))
         for v in fmu.md.modelVariables:
+            key = f"{inst.name}.{v.name}"
             if v.causality == "output" or (v.causality == "input"
-                                           and f"{inst.name}.{v.name}" in connected):
+                                           and (key in connected
+                                                or own_connectors and key in external)):
                 if v.type not in _TYPE_TAG:
                     raise SspError(f"{sc.where}: ssd:Connector {inst.name}.{v.name}: "
                                    f"{v.type} connectors are not supported")
@@ -138,11 +173,41 @@ def system_structure(system: System, sources: Dict[str, str]) -> bytes:
                 _value_element(p, port.variable, value)
                 if port.type == "Real":
                     use(_unit(port.variable))
+    own_names: Dict[str, str] = {}
+    for kind, ports in (("input", [system.port(k) for k in external]),
+                        ("output", _recorded_outputs(system))):
+        for port in ports:
+            if port.type not in _TYPE_TAG:
+                raise SspError(f"{sc.where}: ssd:Connector {port.key}: {port.type} "
+                               "connectors are not supported")
+            name = system_connector(port.key)
+            if name in own_names:
+                raise SspError(f"{sc.where}: ssd:Connector {name!r}: the system connector of "
+                               f"both {own_names[name]} and {port.key}")
+            own_names[name] = port.key
+            c = ET.SubElement(sys_conns, _q("ssd", "Connector"), {"name": name,
+                                                                   "kind": kind})
+            attrs = {}
+            if port.type == "Real" and port.unit:
+                attrs["unit"] = port.unit
+                use(port.unit)
+            ET.SubElement(c, _q("ssc", _TYPE_TAG[port.type]), attrs)
+    if not len(sys_conns) or not own_connectors:
+        sysel.remove(sys_conns)
     cons = ET.SubElement(sysel, _q("ssd", "Connections"))
     for c in system.connections:
         ET.SubElement(cons, _q("ssd", "Connection"), {
             "startElement": c.source.instance, "startConnector": c.source.name,
             "endElement": c.target.instance, "endConnector": c.target.name})
+    # the system's connectors to and from their components (no element: the system's own)
+    own = _q("ssd", "Connection")
+    for key in (external if own_connectors else ()):
+        inst, _, var = key.partition(".")
+        ET.SubElement(cons, own, {"startConnector": system_connector(key),
+                                  "endElement": inst, "endConnector": var})
+    for port in (_recorded_outputs(system) if own_connectors else ()):
+        ET.SubElement(cons, own, {"startElement": port.instance, "startConnector": port.name,
+                                  "endConnector": system_connector(port.key)})
     if units:
         ue = ET.SubElement(root, _q("ssd", "Units"))
         fmus = list(system.fmus.values())
@@ -204,6 +269,7 @@ def export(scenario: Scenario, out_dir: Path, system: "System") -> Path:
     tmp = target.with_name(target.name + ".part")
     with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as z:
         z.writestr(SSD_NAME, ssd)
+        z.writestr(LIBCOSIM_SSD, system_structure(system, sources, own_connectors=False))
         for entry, path in files.items():
             # an FMU is already compressed: store it as it is
             z.write(path, entry, compress_type=zipfile.ZIP_STORED)
