@@ -416,20 +416,41 @@ def write_junit(checks: Sequence[Check], path: Union[str, Path]) -> Path:
 def export(scenario: ScenarioLike, out: Union[str, Path] = "results", *, set: Sets = None,
            fmus: Union[str, Path, None] = None, native: bool = False,
            algorithm: Optional[str] = None, environment: Optional[str] = None,
-           stop: Optional[float] = None, coupling: Optional[str] = None) -> Path:
+           stop: Optional[float] = None, coupling: Optional[str] = None,
+           fmu: bool = False, pythonfmu: bool = False) -> Path:
     """The whole system of a scenario as one SSP 1.0 archive, OUT/NAME.ssp (its FMUs, every
-    connection, the parameters, units and default experiment, and the scenario's own TOML
-    for what SSP has no place for). Return its path."""
+    connection, the parameters, units and default experiment, system connectors for the
+    recorded variables and the inputs nothing drives, and the scenario's own TOML for what
+    SSP has no place for). Return its path.
+
+    With `fmu`, also OUT/NAME.fmu beside it: the same system as one FMI 2.0 co-simulation
+    FMU (cosim.builders.container), and return that path. It embeds the native FMUs
+    (``native``, the default with `fmu`), or the PythonFMU builds with `pythonfmu` (the host
+    then needs Python with pythonfmu's runtime), or those of the folder `fmus`. Raise an
+    input error."""
     from cosim.engine.system import build_system
     from cosim.formats.ssp.writer import export as write_ssp
+    if pythonfmu and not fmu:
+        raise ScenarioError("--pythonfmu: it chooses the FMUs inside the one FMU: give --fmu too")
+    if pythonfmu and native:
+        raise ScenarioError("--pythonfmu and --native both choose the FMUs inside: give one")
+    native = native or (fmu and not pythonfmu and not fmus)
     sc = vary(scenario, set=set, environment=environment, stop=stop, algorithm=algorithm,
               coupling=coupling, native=native, fmus=fmus)
     system = build_system(sc, fmu_dir=Path(fmus) if fmus else None)
     out = Path(out)
     try:
-        return write_ssp(sc, out, system)
+        ssp = write_ssp(sc, out, system)
     except OSError as exc:
         raise OutDirError(f"--out {out}: cannot write {sc.name}.ssp: "
+                          f"{exc.strerror or exc}") from None
+    if not fmu:
+        return ssp
+    from cosim.builders.container import build_container
+    try:
+        return build_container(system, out)
+    except OSError as exc:
+        raise OutDirError(f"--out {out}: cannot write {sc.name}.fmu: "
                           f"{exc.strerror or exc}") from None
 
 

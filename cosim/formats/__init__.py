@@ -1,6 +1,7 @@
 """The file formats of a scenario: TOML (:mod:`~cosim.formats.scenario`, the dataclasses and
-their checks), SSP 1.0 archives (:mod:`~cosim.formats.ssp`) and unit strings
-(:mod:`~cosim.formats.units`). :func:`load` reads either format.
+their checks), SSP 1.0 archives (:mod:`~cosim.formats.ssp`), the one-FMU export
+(:mod:`~cosim.formats.one_fmu`) and unit strings (:mod:`~cosim.formats.units`). :func:`load`
+reads each of them, by the file's suffix.
 """
 from __future__ import annotations
 
@@ -14,8 +15,12 @@ __all__ = ["load"]
 
 
 def load(name_or_path: Union[str, Path]) -> "Scenario":
-    """A scenario from a shipped name, a ``.toml`` file or an ``.ssp`` archive. Raise
-    ScenarioError (an SspError for a bad archive) naming the file and the key."""
+    """A scenario from a shipped name, a ``.toml`` file, an ``.ssp`` archive or a ``.fmu``
+    written by ``cosim export --fmu`` (a scenario of one instance). Raise ScenarioError (an
+    SspError for a bad archive) naming the file and the key."""
+    if Path(str(name_or_path)).suffix == ".fmu":
+        from cosim.formats.one_fmu import read as read_fmu
+        return read_fmu(Path(name_or_path))
     if Path(str(name_or_path)).suffix == ".ssp":
         from cosim.formats.ssp import read
         return read(Path(name_or_path))

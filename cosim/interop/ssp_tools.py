@@ -1,6 +1,8 @@
-"""Run an SSP archive in another tool, unchanged: libcosim (libcosimpy) or FMPy's SSP runner.
+"""Run an SSP archive in another tool, unchanged: libcosim (libcosimpy) or FMPy's SSP runner;
+or the one-FMU export (``cosim export --fmu``) in libcosim or FMPy's ``simulate_fmu``.
 
     python -m cosim.interop.ssp_tools libcosim|fmpy FILE.ssp OUT.npz [--stop T]
+    python -m cosim.interop.ssp_tools libcosim-fmu|fmpy-fmu FILE.fmu OUT.npz [--stop T]
     python -m cosim.interop.ssp_tools cosim NAME|FILE.toml|FILE.ssp OUT.npz [--stop T]
                                 [--algorithm A] [--fmus DIR] [--set INSTANCE.PARAM=VALUE ...]
 
@@ -9,6 +11,10 @@ output), the values at the end of each step, t = h, 2h, ... (neither tool expose
 initial exchange the way cosim's row 0 does), and `_completed`, `_error`, `_wall_time_s`.
 The `cosim` tool writes the same from this project's master (every Real output recorded),
 at full precision, as the yardstick for the other two.
+The one FMU's columns are its outputs under their own names (``plant.tip_x``): libcosim's
+at every step of the FMU's default experiment (t = h, 2h, ...), FMPy's as ``simulate_fmu``
+gives them with no option but the stop time (its output interval, which FMPy coarsens to at
+most about 1000 rows, from t = 0).
 The process then leaves with os._exit: a process that loaded PythonFMU binaries can abort
 in dlclose at exit, and the results file is what the caller reads.
 
@@ -38,7 +44,8 @@ import numpy as np
 
 from cosim.formats.ssp import LIBCOSIM_SSD, NS, OSP_ANNOTATION, SSD_NAME
 
-__all__ = ["run_libcosim", "run_fmpy", "run_cosim", "max_difference", "as_result",
+__all__ = ["run_libcosim", "run_fmpy", "run_cosim", "run_fmu_libcosim", "run_fmu_fmpy",
+           "fmu_experiment", "max_difference", "as_result",
            "fmpy_parameter_set", "experiment", "run_in_subprocess"]
 
 
@@ -105,6 +112,66 @@ def run_libcosim(ssp: Path, stop: Optional[float] = None) -> Dict[str, np.ndarra
     if variant:
         import shutil
         shutil.rmtree(unpacked, ignore_errors=True)
+    return cols
+
+
+def fmu_experiment(fmu: Path) -> Tuple[float, float, float]:
+    """(start, stop, step) of the FMU's DefaultExperiment."""
+    from fmpy import read_model_description
+    de = read_model_description(str(fmu)).defaultExperiment
+    return (float(de.startTime or 0.0), float(de.stopTime or 1.0),
+            float(de.stepSize or 0.002))
+
+
+def run_fmu_libcosim(fmu: Path, stop: Optional[float] = None) -> Dict[str, np.ndarray]:
+    """The one FMU alone in libcosim, stepped at its default experiment's step."""
+    from libcosimpy.CosimEnums import CosimVariableCausality, CosimVariableType
+    from libcosimpy.CosimExecution import CosimExecution
+    from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
+    from libcosimpy.CosimObserver import CosimObserver
+    from libcosimpy.CosimSlave import CosimLocalSlave
+
+    log_output_level(CosimLogLevel.ERROR)
+    start, stop_md, step = fmu_experiment(fmu)
+    stop = stop_md if stop is None else stop
+    n = int(round((stop - start) / step))
+    ex = CosimExecution.from_step_size(int(round(step * 1e9)))
+    index = ex.add_local_slave(CosimLocalSlave(str(Path(fmu).resolve()), "system"))
+    obs = CosimObserver.create_last_value()
+    ex.add_observer(obs)
+    real, out_c = CosimVariableType.REAL.value, CosimVariableCausality.OUTPUT.value
+    vrs, keys = [], []
+    for v in ex.slave_variables(index):
+        if v.type == real and v.causality == out_c:
+            vrs.append(v.reference)
+            keys.append(v.name.decode())
+    cols = {k: np.full(n, np.nan) for k in keys}
+    done, error = 0, ""
+    for k in range(n):
+        if not ex.step(1):
+            from libcosimpy._internal import get_last_error_message
+            error = f"step {k + 1} failed: {get_last_error_message()}"
+            break
+        for key, value in zip(keys, obs.last_real_values(index, vrs)):
+            cols[key][k] = value
+        done = k + 1
+    cols["time"] = start + step * np.arange(1, n + 1)
+    cols["_completed"] = np.array(done == n)
+    cols["_error"] = np.array(error)
+    return cols
+
+
+def run_fmu_fmpy(fmu: Path, stop: Optional[float] = None) -> Dict[str, np.ndarray]:
+    """The one FMU in FMPy's simulate_fmu with no option but the stop time."""
+    from fmpy import simulate_fmu
+    stop = fmu_experiment(fmu)[1] if stop is None else stop
+    res = simulate_fmu(str(fmu), stop_time=stop)
+    cols = {name: np.asarray(res[name], dtype=float) for name in res.dtype.names
+            if name != "time"}
+    cols["time"] = np.asarray(res["time"], dtype=float)
+    done = len(res) > 0 and abs(res["time"][-1] - stop) < 1e-9 * max(1.0, abs(stop))
+    cols["_completed"] = np.array(bool(done))
+    cols["_error"] = np.array("" if done else f"stopped at {res['time'][-1] if len(res) else 0}")
     return cols
 
 
@@ -234,8 +301,9 @@ def as_result(sc, cols: Dict[str, np.ndarray]):
 
 def main(argv: Optional[List[str]] = None) -> None:
     ap = argparse.ArgumentParser(prog="python -m cosim.interop.ssp_tools")
-    ap.add_argument("tool", choices=("libcosim", "fmpy", "cosim"))
-    ap.add_argument("ssp", help="the .ssp (for cosim: also a scenario name or .toml)")
+    ap.add_argument("tool", choices=("libcosim", "fmpy", "cosim", "libcosim-fmu", "fmpy-fmu"))
+    ap.add_argument("ssp", help="the .ssp (for cosim: also a scenario name or .toml; for "
+                                "*-fmu: the one-FMU export)")
     ap.add_argument("out", type=Path)
     ap.add_argument("--stop", type=float)
     ap.add_argument("--algorithm", help="cosim only: the master algorithm")
@@ -248,6 +316,9 @@ def main(argv: Optional[List[str]] = None) -> None:
         t0 = time.perf_counter()
         if args.tool == "cosim":
             cols = run_cosim(args.ssp, args.stop, args.algorithm, args.fmus, args.set)
+        elif args.tool.endswith("-fmu"):
+            run = run_fmu_libcosim if args.tool == "libcosim-fmu" else run_fmu_fmpy
+            cols = run(Path(args.ssp), args.stop)
         else:
             cols = (run_libcosim if args.tool == "libcosim" else run_fmpy)(Path(args.ssp),
                                                                            args.stop)
