@@ -225,3 +225,56 @@ def test_pythonfmu_builds_inside_need_python_in_the_host(built_fmus, tmp_path):
     cols = _runs("fmpy-fmu", fmu, tmp_path / "fmpy.npz")
     assert bool(cols["_completed"]), cols["_error"]
     assert cols["time"][-1] == pytest.approx(0.1) and np.isfinite(cols["plant.tip_x"]).all()
+
+
+# ---------------------------------------------------------------------------- the docs
+PAGE = Path(__file__).resolve().parents[2] / "docs" / "_incoming" / "one-fmu.md"
+
+
+def _example(name):
+    """(the code block before the marker `name`, the output block after it)."""
+    import re
+    text = PAGE.read_text()
+    head, _, tail = text.partition(f"<!-- example: {name} -->")
+    code = re.findall(r"```(?:sh|python)\n(.*?)```", head, re.S)[-1]
+    out = re.match(r"\s*```\n(.*?)```", tail, re.S).group(1)
+    return code, out
+
+
+def test_the_pages_fmpy_example_prints_what_it_states(exports, tmp_path):
+    """The Python part of the example, run on the one FMU of the export (the same native
+    FMUs as `cosim export rigid-30s --fmu` builds), prints the lines the page states."""
+    import re
+    import shutil
+    import subprocess
+    import sys
+    code, out = _example("one-fmu-fmpy")
+    lines = code.strip().splitlines()
+    assert lines[1] == ".venv/bin/cosim export rigid-30s --fmu --out results"
+    py = re.search(r'python -c "\n(.*)"\s*$', code, re.S).group(1)
+    (tmp_path / "results").mkdir()
+    shutil.copyfile(exports["rigid-30s"], tmp_path / "results" / "rigid-30s.fmu")
+    r = subprocess.run([sys.executable, "-c", py], cwd=tmp_path, capture_output=True,
+                       text=True, timeout=300)
+    stated = out.splitlines()
+    assert stated[:2] == ["rigid-30s: wrote results/rigid-30s.ssp",
+                          "rigid-30s: wrote results/rigid-30s.fmu"]
+    assert r.stdout.splitlines() == stated[2:], r.stderr[-2000:]
+
+
+def test_the_pages_cosim_run_example_prints_what_it_states(exports, tmp_path):
+    import re
+    import shutil
+    import subprocess
+    import sys
+    code, out = _example("one-fmu-run")
+    assert code.strip() == ".venv/bin/cosim run results/rigid-30s.fmu --out results -q --no-plot"
+    (tmp_path / "results").mkdir()
+    shutil.copyfile(exports["rigid-30s"], tmp_path / "results" / "rigid-30s.fmu")
+    r = subprocess.run([sys.executable, "-m", "cosim.cli", "run", "results/rigid-30s.fmu",
+                        "--out", "results", "-q", "--no-plot"], cwd=tmp_path,
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    timing = re.compile(r"in [0-9.]+ s \([0-9.]+x real time\)")   # varies, as the page says
+    assert [timing.sub("", ln) for ln in r.stdout.splitlines()] == \
+        [timing.sub("", ln) for ln in out.splitlines()]
