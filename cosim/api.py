@@ -391,6 +391,10 @@ def compare(scenario: ScenarioLike, *, exact: bool = True, method: str = "LSODA"
         raise ScenarioError(f"reference solver: {exc}") from None
     sc = vary(scenario, set=set, environment=environment, stop=stop, algorithm=algorithm,
               coupling=coupling, native=native, fmus=fmus)
+    if sc.source is not None and sc.source.suffix == ".fmu":
+        raise ScenarioError(f"{sc.source}: cosim compare sets the plant, controller and "
+                            f"environment of a scenario, which the one FMU holds inside: "
+                            f"compare the scenario it was exported from ({sc.name})")
     cmp = fidelity.compare(sc, exact=exact, options=options, fmu_dir=fmus, progress=progress)
     cmp.paths = fidelity.write(cmp, Path(out), plot_figure=plot) if out is not None else []
     return cmp

@@ -165,6 +165,9 @@ def test_cosim_run_of_the_fmu_records_scores_and_checks_it(exports, native_dir, 
     assert one.names == [f"system.{n}" for n in ref.names]
     assert np.array_equal(one.result.data, ref.result.data)
     assert one.metrics["max_force_error"] == ref.metrics["max_force_error"]
+    # the reference model needs the scenario's instances, which are inside
+    assert cli.main(["compare", str(exports["rigid-30s"]), "--out", str(out), "-q"]) == 2
+    assert "which the one FMU holds inside" in capsys.readouterr().err
     # a shorter stop clips the window and drops contact_after, as for a scenario
     assert cli.main(["check", str(exports["rigid-30s"]), "--stop", "2", "--out",
                      str(out), "-q"]) in (0, 1)
