@@ -95,6 +95,16 @@ def run_libcosim(ssp: Path, stop: Optional[float] = None) -> Dict[str, np.ndarra
                 vrs.append(v.reference)
                 keys.append(f"{info.name.decode()}.{v.name.decode()}")
         slaves.append((info.index, vrs, keys))
+    cols = _step_libcosim(ex, obs, slaves, start, step, n)
+    if variant:
+        import shutil
+        shutil.rmtree(unpacked, ignore_errors=True)
+    return cols
+
+
+def _step_libcosim(ex, obs, slaves, start: float, step: float, n: int) -> Dict[str, np.ndarray]:
+    """Step libcosim's execution `ex` n times, recording `slaves` ((index, [vr], [key]))
+    through its last-value observer `obs` after each step."""
     cols = {k: np.full(n, np.nan) for _, _, ks in slaves for k in ks}
     done, error = 0, ""
     for k in range(n):
@@ -109,9 +119,6 @@ def run_libcosim(ssp: Path, stop: Optional[float] = None) -> Dict[str, np.ndarra
     cols["time"] = start + step * np.arange(1, n + 1)
     cols["_completed"] = np.array(done == n)
     cols["_error"] = np.array(error)
-    if variant:
-        import shutil
-        shutil.rmtree(unpacked, ignore_errors=True)
     return cols
 
 
@@ -145,20 +152,7 @@ def run_fmu_libcosim(fmu: Path, stop: Optional[float] = None) -> Dict[str, np.nd
         if v.type == real and v.causality == out_c:
             vrs.append(v.reference)
             keys.append(v.name.decode())
-    cols = {k: np.full(n, np.nan) for k in keys}
-    done, error = 0, ""
-    for k in range(n):
-        if not ex.step(1):
-            from libcosimpy._internal import get_last_error_message
-            error = f"step {k + 1} failed: {get_last_error_message()}"
-            break
-        for key, value in zip(keys, obs.last_real_values(index, vrs)):
-            cols[key][k] = value
-        done = k + 1
-    cols["time"] = start + step * np.arange(1, n + 1)
-    cols["_completed"] = np.array(done == n)
-    cols["_error"] = np.array(error)
-    return cols
+    return _step_libcosim(ex, obs, [(index, vrs, keys)], start, step, n)
 
 
 def run_fmu_fmpy(fmu: Path, stop: Optional[float] = None) -> Dict[str, np.ndarray]:
