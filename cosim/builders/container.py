@@ -224,23 +224,23 @@ def build_container(system: "System", out_dir: Path) -> Path:
             for conn in system.connections:
                 c.add_link(names[conn.source.instance], conn.source.name,
                            names[conn.target.instance], conn.target.name)
-            exposed = set()
+            exposed: Dict[str, None] = {}   # in order: the inputs, then the parameters
             for key in system.unconnected:
                 inst, _, var = key.partition(".")
                 c.add_input(key, names[inst], var)
-                exposed.add(key)
+                exposed[key] = None
             for inst, values in system.parameters.items():
                 for port, value in values:
                     c.add_input(port.key, names[inst], port.name)
                     c.add_start_value(names[inst], port.name, _start(port.variable, value))
-                    exposed.add(port.key)
-            for key in list(exposed):   # the switch that makes an exposed input count
+                    exposed[port.key] = None
+            for key in system.unconnected:   # the switch that makes an exposed input count
                 inst, _, var = key.partition(".")
                 switch = system.fmus[inst].variables.get(f"use_external_{var}")
                 if switch is not None and switch.causality == "parameter" \
                         and f"{inst}.{switch.name}" not in exposed:
                     c.add_input(f"{inst}.{switch.name}", names[inst], switch.name)
-                    exposed.add(f"{inst}.{switch.name}")
+                    exposed[f"{inst}.{switch.name}"] = None
             for inst, values in system.constants.items():
                 for port, value in values:
                     c.add_start_value(names[inst], port.name, _start(port.variable, value))

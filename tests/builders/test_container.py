@@ -80,6 +80,7 @@ def test_the_one_fmu_validates_and_shows_record_references_and_parameters(export
                 "controller.use_external_force_ref": "false"}
     assert params == ({**switches, "controller.duration": "15.0"} if name == "deformable-15s"
                       else switches)
+    assert list(params)[-2:] == list(switches)   # in the order of the inputs they switch
     de = md.defaultExperiment
     sim = system.scenario.simulation
     assert (float(de.startTime), float(de.stopTime), float(de.stepSize)) == \
