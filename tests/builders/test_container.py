@@ -133,6 +133,19 @@ def test_libcosim_runs_the_one_fmu_as_cosim_runs_the_scenario_bit_for_bit(export
     assert max_difference(cs, lc)[0] == 0.0
 
 
+def test_the_importers_step_does_not_change_the_2_ms_steps_inside(exports):
+    """FMPy steps the FMU at its output interval; 1, 3 and 10 ms end at one state at 30 ms."""
+    from fmpy import simulate_fmu
+    ends = []
+    for h in (0.001, 0.003, 0.010):
+        r = simulate_fmu(str(exports["rigid-30s"]), stop_time=0.03, output_interval=h,
+                         logger=lambda *a: None)
+        assert r["time"][-1] == pytest.approx(0.03)
+        ends.append([float(r[k][-1]) for k in ("plant.tip_x", "controller.tau1",
+                                                "environment.gap")])
+    assert ends[0] == ends[1] == ends[2]
+
+
 def test_a_jacobi_export_steps_in_parallel_as_cosim_jacobi(exports, native_dir, tmp_path):
     from cosim.interop.ssp_tools import max_difference
     fmu = exports["rigid-30s-jacobi"]
