@@ -362,6 +362,26 @@ class Fmu:
         self._get_bound = functools.partial(self._raw_get_real, self._comp, self._out_vr,
                                             c_size_t(len(vrs)), c_void_p(values.ctypes.data))
 
+    def kernel_binding(self) -> dict:
+        """What the C stepping kernel (cosim/engine/kernel.py) calls instead of the bound
+        hot path: the component, the addresses of the FMU's own fmi2SetReal, fmi2GetReal,
+        fmi2DoStep, fmi2GetFMUstate and fmi2SetFMUstate, and the bound value references
+        and buffers (bind_real_inputs/outputs first). The kernel reports a non-OK status
+        back here (:meth:`_status`), so the check stays in this class."""
+        def address(function):
+            return ctypes.cast(getattr(self._slave.dll, function), c_void_p).value
+        return {
+            "component": self._c,
+            "set_real": address("fmi2SetReal"), "get_real": address("fmi2GetReal"),
+            "do_step": address("fmi2DoStep"),
+            "get_state": address("fmi2GetFMUstate") if self.can_get_set_state else None,
+            "set_state": address("fmi2SetFMUstate") if self.can_get_set_state else None,
+            "in_vr": ctypes.addressof(self._in_vr) if self._in_n else None,
+            "n_in": self._in_n, "in_buf": self._in_buf if self._in_n else None,
+            "out_vr": ctypes.addressof(self._out_vr) if self._out_n else None,
+            "n_out": self._out_n, "out_buf": self._out_buf if self._out_n else None,
+        }
+
     def set_inputs(self) -> None:
         """fmi2SetReal of all bound inputs at once."""
         if self._in_n:

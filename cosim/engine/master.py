@@ -525,6 +525,7 @@ class RunResult:
     csv: Optional[Path] = None         # the file the record was streamed to
     record_error: Optional[OSError] = None   # writing the CSV failed (the record is whole)
     notes: List[str] = field(default_factory=list)   # where results went instead
+    loop: str = "python"               # what stepped: "kernel" (C) or "python (why)"
 
     @property
     def completed(self) -> bool:
@@ -548,8 +549,13 @@ class Master:
     """Steps the system of a scenario. Use :meth:`run`, or initialize/step/close."""
 
     def __init__(self, system: System, observers: Sequence[Observer] = (),
-                 profile: bool = False, csv: Optional[Path] = None):
+                 profile: bool = False, csv: Optional[Path] = None,
+                 kernel: Optional[bool] = None):
         self.system = system
+        # kernel: None steps in C where the kernel covers the run (cosim/engine/kernel.py),
+        # False always in Python (the reference); self.loop says which ran and why
+        self.use_kernel = kernel
+        self.loop = "python"
         sim = system.scenario.simulation
         self.start, self.stop, self.h = sim.start, sim.stop, sim.step
         self.n_steps = sim.n_steps
@@ -765,17 +771,21 @@ class Master:
             mark(clock())
             if self.interrupted:
                 raise KeyboardInterrupt
-        m = np.frombuffer(marks, dtype=np.int64).reshape(n, -1)
-        calls = np.zeros((n, nu, 2), dtype=np.int64)
-        if jacobi:
-            a, b, c = m[:, 1:1 + 3 * nu:3], m[:, 2:2 + 3 * nu:3], m[:, 3:3 + 3 * nu:3]
-            ga, gd = m[:, 1 + 3 * nu:-1:2], m[:, 2 + 3 * nu:-1:2]
-            calls[:, :, 0] = (b - a) + (gd - ga)
-        else:
-            a, b, c, d = (m[:, i:i + 4 * nu:4] for i in (1, 2, 3, 4))
-            calls[:, :, 0] = (b - a) + (d - c)
-        calls[:, :, 1] = c - b
-        return calls, m[:, -1] - m[:, 0]
+        return _profile_calls(np.frombuffer(marks, dtype=np.int64), n, nu, jacobi)
+
+    def _stepper(self):
+        """The C kernel for this run (cosim/engine/kernel.py), or None: then the Python
+        loop steps, and ``self.loop`` says why."""
+        if self.use_kernel is False:
+            self.loop = "python (kernel not asked for)"
+            return None
+        from cosim.engine.kernel import Kernel
+        why = Kernel.unsupported(self)
+        if why:
+            self.loop = f"python ({why})"
+            return None
+        self.loop = "kernel"
+        return Kernel(self)
 
     def run(self) -> RunResult:
         """Initialise, step to the stop time (or the first failure), close; never raises
@@ -789,6 +799,7 @@ class Master:
             self.recorder.finished(self, exc)  # closes the CSV (its header only)
             self.close()
             raise
+        kernel = self._stepper()  # loaded (compiled on first use) before the clock starts
         t0 = time.perf_counter()
         # Ctrl-C lands wherever Python happens to be, often inside an FMU's own Python code,
         # which then reports fmi2Fatal: remember the signal, so the run reads "interrupted"
@@ -799,7 +810,13 @@ class Master:
                                                                    for u in self.units):
                     raise ScenarioError("profiling (cosim bench) supports the explicit "
                                         "coupling of Real variables only")
-                timing = self._profiled_loop(self.n_steps)
+                if kernel is not None:
+                    timing = _profile_calls(kernel.run(self.n_steps, profile=True),
+                                            self.k, len(self.units), kernel.jacobi)
+                else:
+                    timing = self._profiled_loop(self.n_steps)
+            elif kernel is not None:
+                kernel.run(self.n_steps)
             else:
                 step = self.step
                 for _ in range(self.n_steps):
@@ -846,7 +863,7 @@ class Master:
             unconnected=list(self.system.unconnected), profile=profile,
             iterations=getattr(self.coupling, "iterations", None),
             interrupted=isinstance(error, KeyboardInterrupt), csv=rec.csv_path,
-            record_error=rec.csv_error)
+            record_error=rec.csv_error, loop=self.loop)
 
     def _catch_interrupt(self):
         """Install a SIGINT handler that notes the interrupt (self.interrupted), on which the
@@ -871,6 +888,24 @@ class Master:
             return signal.signal(signal.SIGINT, on_interrupt)
         except (ValueError, TypeError):  # not in a Python-managed main thread
             return None
+
+
+def _profile_calls(marks: np.ndarray, n: int, nu: int, jacobi: bool):
+    """(calls, total) of n profiled steps from their clock marks (ns; per step: start,
+    (a, b, c) per unit at set/step and (a, d) per unit at get under Jacobi, (a, b, c, d)
+    per unit under Gauss-Seidel, end): calls (steps, units, 2) ns in [exchange calls
+    (set+get), do_step], total (steps,) ns."""
+    m = marks.reshape(n, -1)
+    calls = np.zeros((n, nu, 2), dtype=np.int64)
+    if jacobi:
+        a, b, c = m[:, 1:1 + 3 * nu:3], m[:, 2:2 + 3 * nu:3], m[:, 3:3 + 3 * nu:3]
+        ga, gd = m[:, 1 + 3 * nu:-1:2], m[:, 2 + 3 * nu:-1:2]
+        calls[:, :, 0] = (b - a) + (gd - ga)
+    else:
+        a, b, c, d = (m[:, i:i + 4 * nu:4] for i in (1, 2, 3, 4))
+        calls[:, :, 0] = (b - a) + (d - c)
+    calls[:, :, 1] = c - b
+    return calls, m[:, -1] - m[:, 0]
 
 
 def _profile_summary(master: Master, calls: np.ndarray, total: np.ndarray) -> dict:
@@ -898,10 +933,11 @@ def _profile_summary(master: Master, calls: np.ndarray, total: np.ndarray) -> di
 
 
 def run_system(system: System, observers: Sequence[Observer] = (), progress: bool = False,
-               profile: bool = False, csv: Optional[Path] = None) -> RunResult:
+               profile: bool = False, csv: Optional[Path] = None,
+               kernel: Optional[bool] = None) -> RunResult:
     """Run a checked system to its stop time (or first failure); `csv`: the file the
-    record is streamed to as the run goes (see Recorder)."""
-    master = Master(system, profile=profile, csv=csv)
+    record is streamed to as the run goes (see Recorder); `kernel`: see Master."""
+    master = Master(system, profile=profile, csv=csv, kernel=kernel)
     if progress:
         master.observers.append(Progress(master))
     master.observers.extend(observers)

@@ -1,0 +1,163 @@
+/* The master's stepping loop in C: many macro steps per call from Python.
+ *
+ * cosim/engine/kernel.py fills one kernel_t with the FMUs' own fmi2 function pointers
+ * (those FMPy loaded), the master's buffers (y, each FMU's input buffer, the recorder's
+ * rows) and the resolved index arrays, and calls cosim_kernel_run for a batch of steps.
+ * A macro step is a fixed program of operations (Gauss-Seidel: take, set, step, get per
+ * FMU; Jacobi: every take, then set + step per FMU, then every get), the same calls with
+ * the same arguments in the same order as the Python loop in master.py, so the records are
+ * the same bit for bit. After each step: the recorder's row (y at the recorded indices,
+ * every `every`-th step) and the divergence check. The call returns to Python at the end
+ * of the batch, when the recorder's buffer is full, and at once at any non-OK status, a
+ * non-finite output or a divergence, with the operation it stopped at: Python reports it
+ * exactly as its own loop would, and resumes after a warning at the next operation.
+ *
+ * Plain C99, no allocation: every buffer belongs to Python (numpy arrays, ctypes arrays).
+ */
+#include <math.h>
+#include <stddef.h>
+#include <stdint.h>
+#include <time.h>
+
+typedef int (*set_real_t)(void *, const unsigned int *, size_t, const double *);
+typedef int (*get_real_t)(void *, const unsigned int *, size_t, double *);
+typedef int (*do_step_t)(void *, double, double, int);
+typedef int (*get_state_t)(void *, void **);
+typedef int (*set_state_t)(void *, void *);
+
+typedef struct {
+    void *component;
+    set_real_t set_real;
+    get_real_t get_real;
+    do_step_t do_step;
+    get_state_t get_state;
+    set_state_t set_state;
+    const unsigned int *in_vr;
+    int64_t n_in;
+    double *u;                 /* the FMU's input buffer, read by fmi2SetReal */
+    const int64_t *src;        /* u[i] = y[src[i]] */
+    const unsigned int *out_vr;
+    int64_t n_out;
+    double *yview;             /* the FMU's slice of y, written by fmi2GetReal */
+    void **state;              /* fmi2FMUstate slot (iterative coupling) */
+    double last_t;             /* communication point of its last fmi2DoStep */
+} unit_t;
+
+/* operations of a step; op = code | unit << 8 */
+enum { OP_TAKE = 0, OP_SET = 1, OP_STEP = 2, OP_GET = 3 };
+#define OP_MARK_BEFORE 0x10    /* profiling: a clock mark before the call */
+#define OP_MARK_AFTER 0x20     /* and after it */
+
+/* why cosim_kernel_run returned */
+enum { R_DONE = 0, R_STATUS = 1, R_NONFINITE = 2, R_DIVERGED = 3, R_FULL = 4 };
+
+typedef struct {
+    double *y;
+    unit_t *units;
+    const int32_t *ops;
+    int64_t n_ops;
+    double start, h;
+    int64_t k;                 /* completed macro steps */
+    int64_t pos;               /* next operation of step k + 1 (0: its start) */
+    /* the recorder: rows of n_rec values, every `every`-th step */
+    const int64_t *rec_index;
+    int64_t n_rec;
+    double *rec_buf;
+    int64_t rec_cap, rec_n, every;
+    /* the divergence guard (guard = 0: none; i_desired < 0: no desired force) */
+    int64_t guard, i_actual, i_desired;
+    double factor, limit, peak;
+    /* profiling: clock marks (ns), as master.py's _profiled_loop lays them out */
+    int64_t *marks;
+    int64_t n_marks;
+    /* where it stopped: operation index, its status */
+    int64_t stop_op, status;
+} kernel_t;
+
+static int64_t now_ns(void) {
+    struct timespec ts;
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    return (int64_t)ts.tv_sec * 1000000000 + ts.tv_nsec;
+}
+
+#define MARK(K) ((K)->marks[(K)->n_marks++] = now_ns())
+
+/* Run up to n_steps macro steps (counting a step resumed at pos > 0). */
+int cosim_kernel_run(kernel_t *K, int64_t n_steps) {
+    double *y = K->y;
+    const double h = K->h;
+    int64_t end = K->k + n_steps;
+    while (K->k < end) {
+        const double t = K->start + (double)K->k * h;
+        int64_t p;
+        if (K->pos == 0 && K->marks) MARK(K);
+        for (p = K->pos; p < K->n_ops; p++) {
+            const int32_t op = K->ops[p];
+            unit_t *u = &K->units[op >> 8];
+            int status = 0;
+            int64_t i;
+            if ((op & OP_MARK_BEFORE) && K->marks) MARK(K);
+            switch (op & 0xf) {
+            case OP_TAKE:
+                for (i = 0; i < u->n_in; i++) u->u[i] = y[u->src[i]];
+                break;
+            case OP_SET:
+                if (u->n_in) status = u->set_real(u->component, u->in_vr, (size_t)u->n_in, u->u);
+                break;
+            case OP_STEP:
+                u->last_t = t;
+                status = u->do_step(u->component, t, h, 1);
+                break;
+            case OP_GET:
+                if (u->n_out) status = u->get_real(u->component, u->out_vr, (size_t)u->n_out,
+                                                   u->yview);
+                break;
+            }
+            if ((op & OP_MARK_AFTER) && K->marks) MARK(K);
+            if (status != 0) {
+                K->pos = p + 1;  /* a warning resumes after the call */
+                K->stop_op = p;
+                K->status = status;
+                return R_STATUS;
+            }
+            if ((op & 0xf) == OP_GET) {
+                /* the finite check: NaN or inf in, NaN or inf out (master.py) */
+                double s = 0.0;
+                for (i = 0; i < u->n_out; i++) s += u->yview[i];
+                if (s - s != 0.0) {
+                    K->pos = p + 1;
+                    K->stop_op = p;
+                    return R_NONFINITE;
+                }
+            }
+        }
+        K->pos = 0;
+        K->k++;
+        if (K->rec_buf && K->k % K->every == 0) {
+            double *row = K->rec_buf + K->rec_n * K->n_rec;
+            int64_t j;
+            for (j = 0; j < K->n_rec; j++) row[j] = y[K->rec_index[j]];
+            K->rec_n++;
+        }
+        if (K->guard) {
+            double f;
+            if (K->i_desired >= 0) {
+                double d = fabs(y[K->i_desired]);
+                if (d > K->peak) K->peak = d;
+            }
+            f = fabs(y[K->i_actual]);
+            if (f > K->limit || f > K->factor * K->peak) {
+                if (K->marks) MARK(K);
+                return R_DIVERGED;
+            }
+        }
+        if (K->marks) MARK(K);
+        if (K->rec_buf && K->rec_n == K->rec_cap) return R_FULL;
+    }
+    return R_DONE;
+}
+
+/* The layout version: kernel.py refuses a library whose structs differ from its own. */
+int64_t cosim_kernel_abi(void) {
+    return (int64_t)(sizeof(kernel_t) * 1000 + sizeof(unit_t));
+}

@@ -1,0 +1,220 @@
+"""The C stepping kernel: the master's Gauss-Seidel and Jacobi loop, many steps per call.
+
+Profiled (callgrind and py-spy on rigid-30s with the native FMUs), the Python loop spends
+most of a macro step outside the FMUs: per FMU and step, three ctypes calls (each about
+1 us of argument conversion and dispatch), a ``take``, a dot product, the observers'
+method calls and the loop's own bytecode. ``csrc/master_kernel.c`` runs the same calls on
+the same buffers from C: :class:`Kernel` hands it each FMU's own fmi2 function pointers
+(:meth:`cosim.engine.fmi.Fmu.kernel_binding`), the master's buffer ``y`` and index
+arrays, the recorder's row buffer and the divergence guard's bounds, and calls it for a
+batch of steps. It comes back to Python at the end of a batch (``BATCH`` steps: Ctrl-C,
+the progress bar), when the recorder's buffer is full (its flush), and at once at a
+non-OK status, a non-finite output or a divergence, which are then reported by the same
+Python code as the Python loop's (Fmu._status, Master.non_finite, DivergenceGuard), so a
+failure reads the same and the record ends at the same step.
+
+The library is compiled on first use into the per-user cache, as the FMUs' C hot paths
+are (fmus/common/native.py: ``FLEXPM_NATIVE=0`` disables both); ``COSIM_KERNEL=0``
+disables only this one. Without it, or for what it does not cover (Integer or Boolean
+connections, observers other than the recorder, the divergence guard and the progress
+bar, the iterative coupling), the master steps in Python (master.py), the reference.
+"""
+from __future__ import annotations
+
+import ctypes
+import os
+from ctypes import POINTER, Structure, byref, c_double, c_int, c_int32, c_int64, c_void_p
+from pathlib import Path
+from typing import Optional
+
+import numpy as np
+
+__all__ = ["Kernel", "available", "reason", "BATCH"]
+
+SOURCE = "engine/csrc/master_kernel.c"  # relative to the cosim package
+BATCH = 512  # steps per call at most: about 5 ms with the native FMUs, 50 ms with PythonFMU
+
+OP_TAKE, OP_SET, OP_STEP, OP_GET = 0, 1, 2, 3
+MARK_BEFORE, MARK_AFTER = 0x10, 0x20
+R_DONE, R_STATUS, R_NONFINITE, R_DIVERGED, R_FULL = range(5)
+FUNCTION = {OP_SET: "fmi2SetReal", OP_STEP: "fmi2DoStep", OP_GET: "fmi2GetReal"}
+
+
+class _Unit(Structure):
+    _fields_ = [("component", c_void_p), ("set_real", c_void_p), ("get_real", c_void_p),
+                ("do_step", c_void_p), ("get_state", c_void_p), ("set_state", c_void_p),
+                ("in_vr", c_void_p), ("n_in", c_int64), ("u", c_void_p), ("src", c_void_p),
+                ("out_vr", c_void_p), ("n_out", c_int64), ("yview", c_void_p),
+                ("state", c_void_p), ("last_t", c_double)]
+
+
+class _Kernel(Structure):
+    _fields_ = [("y", c_void_p), ("units", POINTER(_Unit)), ("ops", c_void_p),
+                ("n_ops", c_int64), ("start", c_double), ("h", c_double), ("k", c_int64),
+                ("pos", c_int64), ("rec_index", c_void_p), ("n_rec", c_int64),
+                ("rec_buf", c_void_p), ("rec_cap", c_int64), ("rec_n", c_int64),
+                ("every", c_int64), ("guard", c_int64), ("i_actual", c_int64),
+                ("i_desired", c_int64), ("factor", c_double), ("limit", c_double),
+                ("peak", c_double), ("marks", c_void_p), ("n_marks", c_int64),
+                ("stop_op", c_int64), ("status", c_int64)]
+
+
+_lib = None
+_why = ""
+
+
+def _load():
+    global _lib, _why
+    if _lib is not None or _why:
+        return _lib
+    if os.environ.get("COSIM_KERNEL", "1").strip().lower() in ("0", "no", "off", "false"):
+        _why = "disabled by COSIM_KERNEL=0"
+        return None
+    from fmus.common import native
+    lib = native.load(SOURCE, package_dir=Path(__file__).resolve().parent.parent)
+    if lib is None:
+        _why = native.reason(SOURCE) or "not built"
+        return None
+    lib.cosim_kernel_run.argtypes = [POINTER(_Kernel), c_int64]
+    lib.cosim_kernel_run.restype = c_int
+    lib.cosim_kernel_abi.restype = c_int64
+    abi = ctypes.sizeof(_Kernel) * 1000 + ctypes.sizeof(_Unit)
+    if lib.cosim_kernel_abi() != abi:
+        _why = f"{SOURCE} was built with other structures (abi {lib.cosim_kernel_abi()})"
+        return None
+    _lib = lib
+    return lib
+
+
+def available() -> bool:
+    """True when the kernel library is built and loaded."""
+    return _load() is not None
+
+
+def reason() -> str:
+    """Why the kernel is unavailable ('' when it is available)."""
+    _load()
+    return _why
+
+
+def _address(a: Optional[np.ndarray]) -> Optional[int]:
+    return a.ctypes.data if a is not None and a.size else None
+
+
+class Kernel:
+    """The C loop over one initialised :class:`cosim.engine.master.Master` (see the module
+    docstring); :meth:`unsupported` says why a master cannot use it."""
+
+    @staticmethod
+    def unsupported(master) -> Optional[str]:
+        from cosim.engine.master import DivergenceGuard, GaussSeidel, Jacobi, Progress
+        if type(master.coupling) not in (GaussSeidel, Jacobi):
+            return f"the {master.coupling_name} coupling steps in Python"
+        if any(u.slow_in or u.slow_out for u in master.units):
+            return "Integer or Boolean connections step in Python"
+        if master.recorder not in master.observers:
+            return "no recorder"
+        guards = [ob for ob in master.observers if isinstance(ob, DivergenceGuard)]
+        if len(guards) > 1 or any(type(ob) not in (type(master.recorder), DivergenceGuard,
+                                                   Progress) for ob in master.observers):
+            return "an observer that must see every step"
+        if not available():
+            return reason()
+        return None
+
+    def __init__(self, master):
+        from cosim.engine.master import DivergenceGuard, Jacobi, Progress
+        self.master = master
+        self.lib = _load()
+        self.jacobi = isinstance(master.coupling, Jacobi)
+        units = master.units
+        self._keep = []  # every buffer the C side points into
+        self.c_units = (_Unit * len(units))()
+        for cu, u in zip(self.c_units, units):
+            b = u.fmu.kernel_binding()
+            cu.component, cu.set_real, cu.get_real = b["component"], b["set_real"], b["get_real"]
+            cu.do_step, cu.get_state, cu.set_state = b["do_step"], b["get_state"], b["set_state"]
+            src = np.ascontiguousarray(u.src, dtype=np.int64)
+            self._keep.append(src)
+            cu.in_vr, cu.n_in, cu.u, cu.src = b["in_vr"], b["n_in"], _address(b["in_buf"]), \
+                _address(src)
+            cu.out_vr, cu.n_out, cu.yview = b["out_vr"], b["n_out"], _address(b["out_buf"])
+            cu.last_t = float("nan")
+        # the step's program, with the profiling marks where _profiled_loop takes them
+        ops = []
+        if self.jacobi:
+            ops += [OP_TAKE | i << 8 for i in range(len(units))]
+            for i in range(len(units)):
+                ops += [OP_SET | MARK_BEFORE | MARK_AFTER | i << 8, OP_STEP | MARK_AFTER | i << 8]
+            ops += [OP_GET | MARK_BEFORE | MARK_AFTER | i << 8 for i in range(len(units))]
+        else:
+            for i in range(len(units)):
+                ops += [OP_TAKE | i << 8, OP_SET | MARK_BEFORE | MARK_AFTER | i << 8,
+                        OP_STEP | MARK_AFTER | i << 8, OP_GET | MARK_AFTER | i << 8]
+        self.ops = np.array(ops, dtype=np.int32)
+        self.marks_per_step = 2 + (5 if self.jacobi else 4) * len(units)
+        rec = master.recorder
+        self.rec_index = np.ascontiguousarray(rec.index, dtype=np.int64)
+        K = self.K = _Kernel()
+        K.y, K.units = master.y.ctypes.data, self.c_units
+        K.ops, K.n_ops = self.ops.ctypes.data, len(ops)
+        K.start, K.h, K.k, K.pos = master.start, master.h, master.k, 0
+        K.rec_index, K.n_rec = _address(self.rec_index), len(self.rec_index)
+        K.rec_buf, K.rec_cap = rec.buf.ctypes.data, rec.CHUNK
+        K.every = rec.every
+        self.guard = next((ob for ob in master.observers if isinstance(ob, DivergenceGuard)),
+                          None)
+        if self.guard is not None:
+            g = self.guard
+            K.guard, K.i_actual = 1, g.i_actual
+            K.i_desired = -1 if g.i_desired is None else g.i_desired
+            K.factor, K.limit, K.peak = g.factor, g.limit, g.peak
+        self.progress = [ob for ob in master.observers if isinstance(ob, Progress)]
+
+    def run(self, n_steps: int, profile: bool = False):
+        """Step the master n_steps macro steps, as its Python loop would (same records,
+        same errors raised, KeyboardInterrupt after a batch once master.interrupted).
+        profile: return _profiled_loop's (calls, total) instead of None."""
+        m, K, lib = self.master, self.K, self.lib
+        rec = m.recorder
+        marks = None
+        if profile:
+            marks = np.zeros(n_steps * self.marks_per_step + 2, dtype=np.int64)
+            K.marks, K.n_marks = marks.ctypes.data, 0
+        K.k, K.pos, K.rec_n = m.k, 0, rec.n
+        end = m.k + n_steps
+        run = lib.cosim_kernel_run
+        ref = byref(K)
+        while K.k < end or K.pos:
+            r = run(ref, min(BATCH, end - K.k))
+            m.k = K.k
+            m.t = m.start + m.k * m.h
+            rec.n = K.rec_n
+            for cu, u in zip(self.c_units, m.units):
+                if cu.last_t == cu.last_t:
+                    u.fmu.time = cu.last_t
+            if rec.n == rec.CHUNK:
+                rec.flush()
+                K.rec_n = rec.n
+            if self.guard is not None:
+                self.guard.peak = K.peak
+            if r == R_STATUS:
+                op = int(self.ops[K.stop_op])
+                u = m.units[op >> 8]
+                function = FUNCTION[op & 0xf]
+                if K.status == 1:  # a warning: kept, and the step goes on
+                    u.fmu._warned(function)
+                    continue
+                raise u.fmu._fail(function, int(K.status))
+            if r == R_NONFINITE:
+                t = m.start + K.k * m.h
+                m.non_finite(m.units[int(self.ops[K.stop_op]) >> 8], t + m.h)
+            if r == R_DIVERGED:
+                self.guard.stepped(m, m.k)  # raises, with the guard's own message
+            for ob in self.progress:
+                ob.stepped(m, m.k)
+            if m.interrupted:
+                raise KeyboardInterrupt
+        if profile:
+            return marks[:K.n_marks]
+        return None
