@@ -14,6 +14,7 @@
  *
  * Plain C99, no allocation: every buffer belongs to Python (numpy arrays, ctypes arrays).
  */
+#define _POSIX_C_SOURCE 200809L  /* clock_gettime */
 #include <math.h>
 #include <stddef.h>
 #include <stdint.h>
