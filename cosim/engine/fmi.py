@@ -150,6 +150,8 @@ class Fmu:
         self._n_errors = 0  # log lines at Error or Fatal so far
         self._n_warnings = 0  # log lines at Warning so far
         self._n_lines = 0
+        # the same counts (lines, error lines, warning lines) where C can read them
+        self._log_counts = (ctypes.c_int64 * 3)()
         self._fatal = False
 
     # ------------------------------------------------------------------ the one check
@@ -173,6 +175,16 @@ class Fmu:
             status = getattr(self._slave, function)(self._c, *args)
         except FMICallException as exc:
             raise self._fail(function, exc.status) from None
+        return self._checked_after(function, status, errors, warned, lines)
+
+    def _checked_after(self, function: str, status: int, errors: int, warned: int,
+                       lines: int) -> int:
+        """The rest of :meth:`_checked`, once the call returned `status` (OK or Warning)
+        with the log counts (error lines, warning lines, all lines) it had before. The C
+        kernel calls fmi2GetFMUstate and fmi2SetFMUstate itself and comes here when one
+        returned non-OK or logged (``_log_counts``)."""
+        if status > 1:
+            raise self._fail(function, status)
         if self._n_errors != errors:
             raise FmuError(self.name, function, None,
                            [m for (s, _c, m) in self.log if s >= 3], self.time)
@@ -193,10 +205,14 @@ class Fmu:
             text, cat = repr(message), ""
         self.log.append((int(status), cat, text))
         self._n_lines += 1
+        counts = self._log_counts
+        counts[0] += 1
         if status >= 3:
             self._n_errors += 1
+            counts[1] += 1
         elif status == 1:
             self._n_warnings += 1
+            counts[2] += 1
 
     # ------------------------------------------------------------------ life cycle
     def instantiate(self, logging_on: bool = True) -> None:
@@ -380,6 +396,7 @@ class Fmu:
             "n_in": self._in_n, "in_buf": self._in_buf if self._in_n else None,
             "out_vr": ctypes.addressof(self._out_vr) if self._out_n else None,
             "n_out": self._out_n, "out_buf": self._out_buf if self._out_n else None,
+            "log_counts": ctypes.addressof(self._log_counts),
         }
 
     def set_inputs(self) -> None:

@@ -1,4 +1,4 @@
-"""The C stepping kernel: the master's Gauss-Seidel and Jacobi loop, many steps per call.
+"""The C stepping kernel: the master's stepping loop, many steps per call.
 
 Profiled (callgrind and py-spy on rigid-30s with the native FMUs), the Python loop spends
 most of a macro step outside the FMUs: per FMU and step, three ctypes calls (each about
@@ -15,9 +15,11 @@ failure reads the same and the record ends at the same step.
 
 The library is compiled on first use into the per-user cache, as the FMUs' C hot paths
 are (fmus/common/native.py: ``FLEXPM_NATIVE=0`` disables both); ``COSIM_KERNEL=0``
-disables only this one. Without it, or for what it does not cover (Integer or Boolean
+disables only this one. It covers Gauss-Seidel and Jacobi, explicit and iterative (with
+FMU state rollback). Without it, or for what it does not cover (Integer or Boolean
 connections, observers other than the recorder, the divergence guard and the progress
-bar, the iterative coupling), the master steps in Python (master.py), the reference.
+bar, a coupling registered elsewhere), the master steps in Python (master.py), the
+reference.
 """
 from __future__ import annotations
 
@@ -34,10 +36,11 @@ __all__ = ["Kernel", "available", "reason", "BATCH"]
 SOURCE = "engine/csrc/master_kernel.c"  # relative to the cosim package
 BATCH = 512  # steps per call at most: about 5 ms with the native FMUs, 50 ms with PythonFMU
 
-OP_TAKE, OP_SET, OP_STEP, OP_GET = 0, 1, 2, 3
+OP_TAKE, OP_SET, OP_STEP, OP_GET, OP_GETSTATE, OP_SETSTATE, OP_SAVE, OP_TEST, OP_JUMP = range(9)
 MARK_BEFORE, MARK_AFTER = 0x10, 0x20
-R_DONE, R_STATUS, R_NONFINITE, R_DIVERGED, R_FULL = range(5)
-FUNCTION = {OP_SET: "fmi2SetReal", OP_STEP: "fmi2DoStep", OP_GET: "fmi2GetReal"}
+R_DONE, R_STATUS, R_NONFINITE, R_DIVERGED, R_FULL, R_STATE = range(6)
+FUNCTION = {OP_SET: "fmi2SetReal", OP_STEP: "fmi2DoStep", OP_GET: "fmi2GetReal",
+            OP_GETSTATE: "fmi2GetFMUstate", OP_SETSTATE: "fmi2SetFMUstate"}
 
 
 class _Unit(Structure):
@@ -45,7 +48,7 @@ class _Unit(Structure):
                 ("do_step", c_void_p), ("get_state", c_void_p), ("set_state", c_void_p),
                 ("in_vr", c_void_p), ("n_in", c_int64), ("u", c_void_p), ("src", c_void_p),
                 ("out_vr", c_void_p), ("n_out", c_int64), ("yview", c_void_p),
-                ("state", c_void_p), ("last_t", c_double)]
+                ("state", c_void_p), ("log_counts", c_void_p), ("last_t", c_double)]
 
 
 class _Kernel(Structure):
@@ -56,7 +59,10 @@ class _Kernel(Structure):
                 ("every", c_int64), ("guard", c_int64), ("i_actual", c_int64),
                 ("i_desired", c_int64), ("factor", c_double), ("limit", c_double),
                 ("peak", c_double), ("marks", c_void_p), ("n_marks", c_int64),
-                ("stop_op", c_int64), ("status", c_int64)]
+                ("stop_op", c_int64), ("status", c_int64), ("counts_before", c_int64 * 3),
+                ("it", c_int64), ("max_iter", c_int64), ("tol", c_double),
+                ("exchanged", c_void_p), ("n_exch", c_int64), ("previous", c_void_p),
+                ("iterations", c_void_p), ("n_iter", c_int64), ("unconverged", c_int64)]
 
 
 _lib = None
@@ -107,8 +113,10 @@ class Kernel:
 
     @staticmethod
     def unsupported(master) -> Optional[str]:
-        from cosim.engine.master import DivergenceGuard, GaussSeidel, Jacobi, Progress
-        if type(master.coupling) not in (GaussSeidel, Jacobi):
+        from cosim.engine.master import DivergenceGuard, GaussSeidel, Iterative, Jacobi, Progress
+        c = master.coupling
+        if not (type(c) in (GaussSeidel, Jacobi)
+                or type(c) is Iterative and type(c.sweep) in (GaussSeidel, Jacobi)):
             return f"the {master.coupling_name} coupling steps in Python"
         if any(u.slow_in or u.slow_out for u in master.units):
             return "Integer or Boolean connections step in Python"
@@ -123,10 +131,12 @@ class Kernel:
         return None
 
     def __init__(self, master):
-        from cosim.engine.master import DivergenceGuard, Jacobi, Progress
+        from cosim.engine.master import DivergenceGuard, Iterative, Jacobi, Progress
         self.master = master
         self.lib = _load()
-        self.jacobi = isinstance(master.coupling, Jacobi)
+        c = master.coupling
+        self.iterative = c if isinstance(c, Iterative) else None
+        self.jacobi = isinstance(c.sweep if self.iterative else c, Jacobi)
         units = master.units
         self._keep = []  # every buffer the C side points into
         self.c_units = (_Unit * len(units))()
@@ -139,10 +149,13 @@ class Kernel:
             cu.in_vr, cu.n_in, cu.u, cu.src = b["in_vr"], b["n_in"], _address(b["in_buf"]), \
                 _address(src)
             cu.out_vr, cu.n_out, cu.yview = b["out_vr"], b["n_out"], _address(b["out_buf"])
+            cu.log_counts = b["log_counts"]
             cu.last_t = float("nan")
         # the step's program, with the profiling marks where _profiled_loop takes them
         ops = []
-        if self.jacobi:
+        if self.iterative:
+            ops = self._iterative_program()
+        elif self.jacobi:
             ops += [OP_TAKE | i << 8 for i in range(len(units))]
             for i in range(len(units)):
                 ops += [OP_SET | MARK_BEFORE | MARK_AFTER | i << 8, OP_STEP | MARK_AFTER | i << 8]
@@ -170,6 +183,47 @@ class Kernel:
             K.i_desired = -1 if g.i_desired is None else g.i_desired
             K.factor, K.limit, K.peak = g.factor, g.limit, g.peak
         self.progress = [ob for ob in master.observers if isinstance(ob, Progress)]
+        if self.iterative:
+            it = self.iterative
+            from fmpy.fmi2 import fmi2FMUstate
+            for i, u in enumerate(it.group):  # the coupling's own slots: it frees them
+                if it.states[i] is None:
+                    it.states[i] = fmi2FMUstate()
+                self.c_units[units.index(u)].state = ctypes.addressof(it.states[i])
+            self.exchanged = np.ascontiguousarray(it.exchanged, dtype=np.int64)
+            self.iterations = np.zeros(BATCH + 1, dtype=np.int32)
+            K.max_iter, K.tol = it.max_iterations, it.tolerance
+            K.exchanged, K.n_exch = _address(self.exchanged), len(self.exchanged)
+            K.previous = it.previous.ctypes.data
+            K.iterations, K.unconverged = self.iterations.ctypes.data, it.unconverged
+
+    def _iterative_program(self):
+        """Iterative.step as operations: the units before the loop, the group's states
+        saved, the sweeps (save, step, test: jump past the loop or restore and jump
+        back), the units after it."""
+        it, units = self.iterative, self.master.units
+
+        def explicit(u):
+            i = units.index(u)
+            return [OP_TAKE | i << 8, OP_SET | i << 8, OP_STEP | i << 8, OP_GET | i << 8]
+        group = [units.index(u) for u in it.group]
+        ops = [op for u in it.before for op in explicit(u)]
+        ops += [OP_GETSTATE | i << 8 for i in group]
+        loop = len(ops)
+        ops.append(OP_SAVE)
+        if self.jacobi:  # every input first, then each unit stepped (Iterative.step)
+            ops += [OP_TAKE | i << 8 for i in group]
+            ops += [op for i in group for op in (OP_SET | i << 8, OP_STEP | i << 8,
+                                                 OP_GET | i << 8)]
+        else:
+            ops += [op for u in it.group for op in explicit(u)]
+        test = len(ops)
+        ops.append(OP_TEST)
+        ops += [OP_SETSTATE | i << 8 for i in group]
+        ops.append(OP_JUMP | loop << 8)
+        ops[test] = OP_TEST | len(ops) << 8
+        ops += [op for u in it.after for op in explicit(u)]
+        return ops
 
     def run(self, n_steps: int, profile: bool = False):
         """Step the master n_steps macro steps, as its Python loop would (same records,
@@ -198,6 +252,16 @@ class Kernel:
                 K.rec_n = rec.n
             if self.guard is not None:
                 self.guard.peak = K.peak
+            if self.iterative:
+                self.iterative.iterations.extend(self.iterations[:K.n_iter].tolist())
+                self.iterative.unconverged = K.unconverged
+                K.n_iter = 0
+            if r == R_STATE:  # as Fmu._checked: raises, or keeps a warning and goes on
+                op = int(self.ops[K.stop_op])
+                before = K.counts_before
+                m.units[op >> 8].fmu._checked_after(FUNCTION[op & 0xf], int(K.status),
+                                                    before[1], before[2], before[0])
+                continue
             if r == R_STATUS:
                 op = int(self.ops[K.stop_op])
                 u = m.units[op >> 8]

@@ -47,11 +47,6 @@ def _same(a, b):
     assert a.warnings == b.warnings and a.iterations == b.iterations
 
 
-def _expected_loop(coupling):
-    return "kernel" if coupling == "local-impedance" else \
-        "python (the iterative coupling steps in Python)"
-
-
 def test_the_kernel_is_built_and_loaded():
     assert K.available(), K.reason()
 
@@ -65,7 +60,7 @@ def test_native_set_records_are_the_python_loops_bit_for_bit(name, algorithm, co
         native_dir)
     assert not python
     a, b = _both(sc)
-    assert a.loop == _expected_loop(coupling) and b.loop.startswith("python")
+    assert a.loop == "kernel" and b.loop.startswith("python")
     _same(a, b)
     assert len(a.time) > 1
 
@@ -89,7 +84,7 @@ def test_pythonfmu_set_records_are_the_python_loops_bit_for_bit(name, algorithm,
     sc = sc.with_simulation(stop=sc.simulation.start + 0.3, algorithm=algorithm,
                             coupling=coupling)
     a, b = _both(sc, fmu_dir=python_dir)
-    assert a.loop == _expected_loop(coupling)
+    assert a.loop == "kernel"
     _same(a, b)
 
 
@@ -227,3 +222,45 @@ def test_cosim_kernel_0_disables_the_kernel(monkeypatch):
     monkeypatch.setattr(K, "_why", "")
     monkeypatch.setenv("COSIM_KERNEL", "0")
     assert not K.available() and K.reason() == "disabled by COSIM_KERNEL=0"
+
+
+def test_a_failing_state_call_in_an_iterative_batch_reads_as_the_python_loops(native_dir):
+    """fmi2SetFMUstate fails at its 40th call, in the kernel (the function pointer) and in
+    the Python loop (FMPy's call) alike."""
+    from fmpy.fmi1 import FMICallException
+    sc, _ = use_native(S.resolve("rigid-15s").with_simulation(stop=1.0, coupling="iterative"),
+                       native_dir)
+    proto = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.c_void_p, ctypes.c_void_p)
+    results = []
+    for kernel in (None, False):
+        m = Master(build_system(sc), kernel=kernel)
+        init = m.initialize
+        calls = [0]
+
+        def initialize(m=m, init=init, calls=calls):
+            init()
+            fmu = m.coupling.group[0].fmu
+            real = proto(fmu.kernel_binding()["set_state"])
+
+            def set_state(c, state):
+                calls[0] += 1
+                return 3 if calls[0] == 40 else real(c, state)
+            hook = proto(set_state)
+            m._hooks = (real, hook)
+            binding = fmu.kernel_binding
+            fmu.kernel_binding = lambda: {**binding(),
+                                          "set_state": ctypes.cast(hook, ctypes.c_void_p).value}
+            slave_set = fmu._slave.fmi2SetFMUstate
+
+            def python_set_state(c, state):
+                calls[0] += 1
+                if calls[0] == 40:
+                    raise FMICallException(function="fmi2SetFMUstate", status=3)
+                return slave_set(c, state)
+            fmu._slave.fmi2SetFMUstate = python_set_state
+        m.initialize = initialize
+        results.append(m.run())
+    a, b = results
+    assert a.loop == "kernel" and not a.completed
+    _same(a, b)
+    assert "fmi2SetFMUstate returned Error" in a.error

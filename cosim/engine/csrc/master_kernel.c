@@ -12,6 +12,14 @@
  * non-finite output or a divergence, with the operation it stopped at: Python reports it
  * exactly as its own loop would, and resumes after a warning at the next operation.
  *
+ * The iterative coupling is a program too: the FMU states of the repeated group are
+ * saved (fmi2GetFMUstate), each sweep saves the exchanged values, steps the group and
+ * tests convergence (|now - previous| <= tol max(1, |now|) for all, from the second
+ * sweep on, at most max_iter sweeps) as master.py's Iterative does, and either jumps
+ * past the loop or restores the states (fmi2SetFMUstate) and jumps back. A state call
+ * that returns non-OK or logs anything returns to Python (Fmu._checked_after) with the
+ * log counts it had before.
+ *
  * Plain C99, no allocation: every buffer belongs to Python (numpy arrays, ctypes arrays).
  */
 #define _POSIX_C_SOURCE 200809L  /* clock_gettime */
@@ -41,16 +49,18 @@ typedef struct {
     int64_t n_out;
     double *yview;             /* the FMU's slice of y, written by fmi2GetReal */
     void **state;              /* fmi2FMUstate slot (iterative coupling) */
+    const int64_t *log_counts; /* the Fmu's log lines, error lines, warning lines */
     double last_t;             /* communication point of its last fmi2DoStep */
 } unit_t;
 
-/* operations of a step; op = code | unit << 8 */
-enum { OP_TAKE = 0, OP_SET = 1, OP_STEP = 2, OP_GET = 3 };
+/* operations of a step; op = code | unit << 8 (TEST, JUMP: | target operation << 8) */
+enum { OP_TAKE = 0, OP_SET = 1, OP_STEP = 2, OP_GET = 3, OP_GETSTATE = 4, OP_SETSTATE = 5,
+       OP_SAVE = 6, OP_TEST = 7, OP_JUMP = 8 };
 #define OP_MARK_BEFORE 0x10    /* profiling: a clock mark before the call */
 #define OP_MARK_AFTER 0x20     /* and after it */
 
 /* why cosim_kernel_run returned */
-enum { R_DONE = 0, R_STATUS = 1, R_NONFINITE = 2, R_DIVERGED = 3, R_FULL = 4 };
+enum { R_DONE = 0, R_STATUS = 1, R_NONFINITE = 2, R_DIVERGED = 3, R_FULL = 4, R_STATE = 5 };
 
 typedef struct {
     double *y;
@@ -71,8 +81,18 @@ typedef struct {
     /* profiling: clock marks (ns), as master.py's _profiled_loop lays them out */
     int64_t *marks;
     int64_t n_marks;
-    /* where it stopped: operation index, its status */
+    /* where it stopped: operation index, its status, the log counts before a state call */
     int64_t stop_op, status;
+    int64_t counts_before[3];
+    /* the iterative coupling: sweep count of the step in progress, exchanged indices,
+     * their values before the sweep, sweeps per completed step (n_iter of them) */
+    int64_t it, max_iter;
+    double tol;
+    const int64_t *exchanged;
+    int64_t n_exch;
+    double *previous;
+    int32_t *iterations;
+    int64_t n_iter, unconverged;
 } kernel_t;
 
 static int64_t now_ns(void) {
@@ -94,7 +114,7 @@ int cosim_kernel_run(kernel_t *K, int64_t n_steps) {
         if (K->pos == 0 && K->marks) MARK(K);
         for (p = K->pos; p < K->n_ops; p++) {
             const int32_t op = K->ops[p];
-            unit_t *u = &K->units[op >> 8];
+            unit_t *u = &K->units[(op & 0xf) < OP_SAVE ? op >> 8 : 0];
             int status = 0;
             int64_t i;
             if ((op & OP_MARK_BEFORE) && K->marks) MARK(K);
@@ -113,6 +133,45 @@ int cosim_kernel_run(kernel_t *K, int64_t n_steps) {
                 if (u->n_out) status = u->get_real(u->component, u->out_vr, (size_t)u->n_out,
                                                    u->yview);
                 break;
+            case OP_GETSTATE:
+            case OP_SETSTATE: {
+                const int64_t *c = u->log_counts;
+                int64_t b0 = c[0], b1 = c[1], b2 = c[2];
+                status = (op & 0xf) == OP_GETSTATE ? u->get_state(u->component, u->state)
+                                                   : u->set_state(u->component, *u->state);
+                if (status != 0 || c[0] != b0) {
+                    K->counts_before[0] = b0;
+                    K->counts_before[1] = b1;
+                    K->counts_before[2] = b2;
+                    K->pos = p + 1;
+                    K->stop_op = p;
+                    K->status = status;
+                    return R_STATE;
+                }
+                continue;
+            }
+            case OP_SAVE:
+                K->it++;
+                for (i = 0; i < K->n_exch; i++) K->previous[i] = y[K->exchanged[i]];
+                continue;
+            case OP_TEST: {
+                int converged = K->it > 1;
+                for (i = 0; converged && i < K->n_exch; i++) {
+                    double now = y[K->exchanged[i]], m = fabs(now);
+                    if (m < 1.0) m = 1.0;  /* numpy.maximum(1.0, |now|); NaN stays NaN */
+                    if (!(fabs(now - K->previous[i]) <= K->tol * m)) converged = 0;
+                }
+                if (converged || K->it == K->max_iter) {
+                    if (!converged) K->unconverged++;
+                    K->iterations[K->n_iter++] = (int32_t)K->it;
+                    K->it = 0;
+                    p = (op >> 8) - 1;
+                }
+                continue;
+            }
+            case OP_JUMP:
+                p = (op >> 8) - 1;
+                continue;
             }
             if ((op & OP_MARK_AFTER) && K->marks) MARK(K);
             if (status != 0) {
