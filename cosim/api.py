@@ -261,6 +261,9 @@ def run(scenario: ScenarioLike, *, set: Sets = None, out: Union[str, Path, None]
         result = run_system(system, progress=progress, profile=profile, csv=csv)
     except OSError as exc:  # the CSV could not be created after all
         raise ScenarioError(f"--out {out}: cannot write {csv}: {exc.strerror or exc}") from None
+    if profile and result.profile is not None:  # cosim bench: beside the bare C loop
+        from cosim.engine.baseline import beside
+        result.profile.update(beside(system, result))
     m = metrics_mod.compute(result)
     failed = metrics_mod.check_expectations(result, m) \
         if not sc.expect.empty or not result.completed else []

@@ -132,3 +132,37 @@ def run_bare_loop(master, timeout: Optional[float] = 600.0) -> BareLoopResult:
                           min_step_us=float(fig["min_step_us"]),
                           y=np.array([float(v) for v in ys.split()[1:]]),
                           simulated_s=int(fig["steps"]) * master.h)
+
+
+def beside(system, result) -> dict:
+    """The bare C loop on `system`'s FMUs, right after `result` (a profiled run of it):
+    {"bare_loop": {...}} with its real-time factor and median step, this run's ratio to
+    it, the master's share of the step, and the limit: the real-time factor of a run that
+    spent nothing outside the FMUs' own calls. With a PythonFMU in the system the loop is
+    skipped (it loads no Python), and the reason given."""
+    from cosim.engine.master import Master
+    p = result.profile or {}
+    fmus_us = sum(d["total_us"] for d in p.get("fmus", {}).values())
+    out: dict = {"loop": result.loop}
+    if p.get("step_us"):
+        out["master_share"] = p["master_us"] / p["step_us"]
+        out["fmus_us"] = fmus_us
+        if fmus_us > 0:
+            out["limit_real_time_factor"] = result.scenario.simulation.step * 1e6 / fmus_us
+    python = [n for n, f in system.fmus.items()
+              if f.md.coSimulation.needsExecutionTool is True]
+    if python:
+        out["skipped"] = (f"{', '.join(python)} run Python (PythonFMU): the bare C loop "
+                          f"steps native FMUs only (--native)")
+        return {"bare_loop": out}
+    try:
+        b = run_bare_loop(Master(system))
+    except (RuntimeError, ValueError, OSError, subprocess.SubprocessError) as exc:
+        out["skipped"] = str(exc)
+        return {"bare_loop": out}
+    out.update(real_time_factor=b.real_time_factor, median_step_us=b.median_step_us,
+               wall_time_s=b.wall_time_s)
+    if result.completed and result.wall_time_s > 0:
+        out["ratio"] = result.real_time_factor / b.real_time_factor
+        out["median_step_ratio"] = b.median_step_us / p["step_us"] if p.get("step_us") else None
+    return {"bare_loop": out}

@@ -91,4 +91,25 @@ def bench_report(doc) -> str:
     for name, d in p["fmus"].items():
         lines.append(f"  {name:14s} {d['do_step_us']:8.1f} us {d['get_set_us']:7.1f} us "
                      f"{d['total_us']:7.1f} us")
+    lines += _bare_loop_lines(p.get("bare_loop"), p, rtf)
     return "\n".join(lines) + "\n"
+
+
+def _bare_loop_lines(b, p, rtf) -> list:
+    """cosim bench's comparison with the bare C loop on the same FMUs (engine/baseline)."""
+    if not b:
+        return []
+    lines = [f"  stepped by: {b['loop']}"]
+    if "master_share" in b:
+        lines.append(f"  the master's share of the step: {p['master_us']:.2f} of "
+                     f"{p['step_us']:.1f} us ({100 * b['master_share']:.1f} %); the FMUs' "
+                     f"calls {b['fmus_us']:.1f} us: at most "
+                     f"{b.get('limit_real_time_factor', math.inf):.0f}x real time")
+    if "skipped" in b:
+        lines.append(f"  bare C loop: skipped ({b['skipped']})")
+    else:
+        lines.append(f"  bare C loop, same FMUs, same sitting: real-time factor "
+                     f"{b['real_time_factor']:.1f} (median step {b['median_step_us']:.1f} us)"
+                     + (f"; this run {b['ratio']:.2f} of it (median step "
+                        f"{b['median_step_ratio']:.2f})" if b.get("ratio") else ""))
+    return lines
