@@ -1,7 +1,7 @@
 """`cosim sweep`: a parameter study on Dask workers.
 
     cosim sweep STUDY.toml|NAME [--out DIR] [--workers N | --scheduler ADDRESS] [--stop T]
-                [--fmus DIR] [--points] [--fresh] [--no-plot] [--quiet]
+                [--fmus DIR | --native] [--points] [--fresh] [--no-plot] [--quiet]
 
 Runs every point of the study (cosim.studies.study) on a LocalCluster of N worker processes
 (default: one per core) or on the cluster of a running `dask scheduler`, and writes
@@ -36,6 +36,9 @@ def add_parser(subparsers):
                    help="every point's stop time [s] instead of the study's (a shortened study)")
     p.add_argument("--fmus", metavar="DIR", dest="fmu_dir",
                    help="take the project FMUs from DIR/<model>.fmu instead of building them")
+    p.add_argument("--native", action="store_true",
+                   help="run the native (C, no Python) builds of the project FMUs, built into "
+                        "build/fmus-native/ on demand (as cosim run --native)")
     p.add_argument("--points", action="store_true",
                    help="also write each point's CSV and JSON (DIR/NAME/points/)")
     p.add_argument("--fresh", action="store_true",
@@ -61,7 +64,8 @@ def run(args) -> int:
         outcome = cosim.sweep(study, Path(args.out), workers=args.workers,
                               scheduler=args.scheduler, stop=args.stop, fmus=args.fmu_dir,
                               fresh=args.fresh, progress=not args.quiet,
-                              plot=not args.no_plot, points=True if args.points else None)
+                              plot=not args.no_plot, points=True if args.points else None,
+                              native=args.native)
     except cosim.StudyError as exc:
         print(f"cosim sweep: error: {' '.join(str(exc).split())}", file=sys.stderr)
         return EXIT_USAGE

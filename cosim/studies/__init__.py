@@ -36,15 +36,18 @@ def sweep(study: Union[str, Path, Study], out: Union[str, Path] = "results", *,
           stop: Optional[float] = None, fmus: Union[str, Path, None] = None,
           fresh: bool = False, progress: bool = False, plot: bool = True,
           points: Optional[bool] = None,
-          on_row: Optional[Callable[[Dict], None]] = None) -> "SweepOutcome":
+          on_row: Optional[Callable[[Dict], None]] = None,
+          native: bool = False) -> "SweepOutcome":
     """Run every point of a study on Dask workers and write OUT/NAME.csv (a row per point,
     as they finish), .json and .png. On a new local cluster of `workers` processes (default:
     one per core), on the cluster of the scheduler at `scheduler`, or on `client`. A rerun
     resumes: points whose inputs did not change keep their rows, unless `fresh`. `stop`:
     every point's stop time (a shortened study); `points`: also write each point's CSV and
-    JSON. Ctrl-C keeps every finished row (``outcome.interrupted``). Raise StudyError, or
+    JSON; `native`: run the native builds of the project FMUs (``cosim run --native``).
+    Ctrl-C keeps every finished row (``outcome.interrupted``). Raise StudyError, or
     OSError when the scheduler cannot be reached."""
     from cosim.studies import driver
     return driver.run_study(load_study(study), Path(out), client=client, workers=workers,
                             scheduler=scheduler, stop=stop, fmu_dir=fmus, fresh=fresh,
-                            progress=progress, plot=plot, write_points=points, on_row=on_row)
+                            progress=progress, plot=plot, write_points=points, on_row=on_row,
+                            native=native)

@@ -54,10 +54,11 @@ def _assignments(study: Study, point: Point, stop: Optional[float]):
 
 
 def prepare(study: Study, *, stop: Optional[float] = None, fmu_dir=None,
-            keep_records: Optional[bool] = None) -> Prepared:
+            keep_records: Optional[bool] = None, native: bool = False) -> Prepared:
     """Resolve every point of `study` (see the module docstring). `stop` overrides every
-    point's stop time (a shortened study). Raises StudyError when the first point cannot
-    be set up."""
+    point's stop time (a shortened study); `native`: the native builds of the project FMUs
+    (as ``cosim run --native``). Raises StudyError when the first point cannot be set
+    up."""
     from cosim.api import load, vary
     from cosim.engine.system import build_system, resolve_fmu
     t0 = time.perf_counter()
@@ -73,7 +74,8 @@ def prepare(study: Study, *, stop: Optional[float] = None, fmu_dir=None,
     for p in points:
         opts, params = _assignments(study, p, stop)
         try:
-            sc = vary(base, set=params, **opts)
+            sc = vary(base, set=params, native=native,
+                      fmus=fmu_dir if native else None, **opts)
             missing = [v for v in study.signals if sc.record is not None and v not in sc.record]
             if missing:
                 sc = dataclasses.replace(sc, record=sc.record + tuple(missing))
@@ -171,7 +173,8 @@ def run_study(study: Study, out_dir, *, client=None, workers: Optional[int] = No
               scheduler: Optional[str] = None, stop: Optional[float] = None, fmu_dir=None,
               fresh: bool = False, progress: bool = True, plot: bool = True,
               write_points: Optional[bool] = None,
-              on_row: Optional[Callable[[Dict], None]] = None) -> SweepOutcome:
+              on_row: Optional[Callable[[Dict], None]] = None,
+              native: bool = False) -> SweepOutcome:
     """Run `study`, writing DIR/NAME.csv row by row, then DIR/NAME.json and DIR/NAME.png.
 
     client: an existing dask Client (kept open); else one on `scheduler` (an address) or on
@@ -180,7 +183,8 @@ def run_study(study: Study, out_dir, *, client=None, workers: Optional[int] = No
     (outcome.interrupted)."""
     from dask.distributed import Client, as_completed
     out = Path(out_dir)
-    prep = prepare(study, stop=stop, fmu_dir=fmu_dir, keep_records=write_points)
+    prep = prepare(study, stop=stop, fmu_dir=fmu_dir, keep_records=write_points,
+                   native=native)
     table = output.Table(study, out)
     old = {} if fresh else table.read_previous()
     rows: Dict[int, Dict] = {}
