@@ -109,34 +109,14 @@ def _address(a: Optional[np.ndarray]) -> Optional[int]:
 
 class Kernel:
     """The C loop over one initialised :class:`cosim.engine.master.Master` (see the module
-    docstring); :meth:`unsupported` says why a master cannot use it."""
+    docstring), which chooses it (Master._stepper) and names its parts: ``jacobi`` (the
+    sweep's order), ``iterative`` (the Iterative coupling, or None), ``guard`` (its
+    DivergenceGuard, or None), ``progress`` (observers told after each batch)."""
 
-    @staticmethod
-    def unsupported(master) -> Optional[str]:
-        from cosim.engine.master import DivergenceGuard, GaussSeidel, Iterative, Jacobi, Progress
-        c = master.coupling
-        if not (type(c) in (GaussSeidel, Jacobi)
-                or type(c) is Iterative and type(c.sweep) in (GaussSeidel, Jacobi)):
-            return f"the {master.coupling_name} coupling steps in Python"
-        if any(u.slow_in or u.slow_out for u in master.units):
-            return "Integer or Boolean connections step in Python"
-        if master.recorder not in master.observers:
-            return "no recorder"
-        guards = [ob for ob in master.observers if isinstance(ob, DivergenceGuard)]
-        if len(guards) > 1 or any(type(ob) not in (type(master.recorder), DivergenceGuard,
-                                                   Progress) for ob in master.observers):
-            return "an observer that must see every step"
-        if not available():
-            return reason()
-        return None
-
-    def __init__(self, master):
-        from cosim.engine.master import DivergenceGuard, Iterative, Jacobi, Progress
+    def __init__(self, master, jacobi: bool, iterative=None, guard=None, progress=()):
         self.master = master
         self.lib = _load()
-        c = master.coupling
-        self.iterative = c if isinstance(c, Iterative) else None
-        self.jacobi = isinstance(c.sweep if self.iterative else c, Jacobi)
+        self.iterative, self.jacobi = iterative, jacobi
         units = master.units
         self._keep = []  # every buffer the C side points into
         self.c_units = (_Unit * len(units))()
@@ -175,14 +155,13 @@ class Kernel:
         K.rec_index, K.n_rec = _address(self.rec_index), len(self.rec_index)
         K.rec_buf, K.rec_cap = rec.buf.ctypes.data, rec.CHUNK
         K.every = rec.every
-        self.guard = next((ob for ob in master.observers if isinstance(ob, DivergenceGuard)),
-                          None)
+        self.guard = guard
         if self.guard is not None:
             g = self.guard
             K.guard, K.i_actual = 1, g.i_actual
             K.i_desired = -1 if g.i_desired is None else g.i_desired
             K.factor, K.limit, K.peak = g.factor, g.limit, g.peak
-        self.progress = [ob for ob in master.observers if isinstance(ob, Progress)]
+        self.progress = list(progress)
         if self.iterative:
             it = self.iterative
             from fmpy.fmi2 import fmi2FMUstate

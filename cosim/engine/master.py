@@ -779,13 +779,30 @@ class Master:
         if self.use_kernel is False:
             self.loop = "python (kernel not asked for)"
             return None
-        from cosim.engine.kernel import Kernel
-        why = Kernel.unsupported(self)
+        from cosim.engine import kernel
+        c = self.coupling
+        iterative = c if type(c) is Iterative else None
+        sweep = iterative.sweep if iterative else c
+        guards = [ob for ob in self.observers if isinstance(ob, DivergenceGuard)]
+        why = None
+        if type(sweep) not in (GaussSeidel, Jacobi):
+            why = f"the {self.coupling_name} coupling steps in Python"
+        elif any(u.slow_in or u.slow_out for u in self.units):
+            why = "Integer or Boolean connections step in Python"
+        elif self.recorder not in self.observers:
+            why = "no recorder"
+        elif len(guards) > 1 or any(type(ob) not in (Recorder, DivergenceGuard, Progress)
+                                    for ob in self.observers):
+            why = "an observer that must see every step"
+        elif not kernel.available():
+            why = kernel.reason()
         if why:
             self.loop = f"python ({why})"
             return None
         self.loop = "kernel"
-        return Kernel(self)
+        return kernel.Kernel(self, jacobi=type(sweep) is Jacobi, iterative=iterative,
+                             guard=guards[0] if guards else None,
+                             progress=[ob for ob in self.observers if isinstance(ob, Progress)])
 
     def run(self) -> RunResult:
         """Initialise, step to the stop time (or the first failure), close; never raises
