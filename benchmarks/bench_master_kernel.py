@@ -196,6 +196,12 @@ def rounds(sc_name: str, stop, n_rounds: int, pythonfmu: bool, libcosim: bool) -
             "per_slave_method": slaves}
     a = out["kernel_real_time_factor"]
     out["kernel_over_bare"] = round(a / out["bare_real_time_factor"], 3)
+    # the same ratio within each round (both runs a second apart): robust to a load change
+    out["kernel_over_bare_rounds"] = [round(k["rtf"] / b["rtf"], 3)
+                                      for k, b in zip(runs["kernel"], runs["bare"])]
+    if runs["libcosim"]:
+        out["kernel_over_libcosim_rounds"] = [round(k["rtf"] / c["rtf"], 3)
+                                              for k, c in zip(runs["kernel"], runs["libcosim"])]
     out["python_over_bare"] = round(out["python_real_time_factor"]
                                     / out["bare_real_time_factor"], 3)
     out["kernel_over_python"] = round(a / out["python_real_time_factor"], 3)
@@ -244,7 +250,8 @@ def table(doc: dict) -> str:
     lines += [f"| {a} | {b} | {c:.1f}x | {d} |" for a, b, c, d in rows]
     p = r["native_profile"]
     lines += ["", f"The kernel is {r['kernel_over_bare']:.2f} of the bare C loop (goal "
-              f"{GOAL_BARE:g})"
+              f"{GOAL_BARE:g}; within each round "
+              + ", ".join(f"{x:.2f}" for x in r.get("kernel_over_bare_rounds", [])) + ")"
               + (f" and {r['kernel_over_libcosim']:.2f} times libcosim (goal "
                  f"{GOAL_LIBCOSIM:g})" if "kernel_over_libcosim" in r else "")
               + f". Per native macro step (profiled): {p['step_us']:.1f} us, of which "

@@ -2,6 +2,7 @@
 
     python benchmarks/bench_sweep.py                  # 8 rigid-30s points, 2 workers, 3 repeats
     python benchmarks/bench_sweep.py --points 12 --workers 2 --repeats 5 --out results/bench
+    python benchmarks/bench_sweep.py --native         # the native FMUs (cosim sweep --native)
 
 A study of `--points` full rigid-30s runs (controller.force_max from 0.25 to 0.32 N, so
 every point is its own run) is run
@@ -25,6 +26,11 @@ and the last row's way back to the client); each row's way back; the CPU seconds
 engine's processes and of the workers per point (robust to the machine's load), the tasks
 moved by work stealing and the points per worker. The machine's load average is printed
 before and after: on a shared machine the ratio is depressed by whatever else runs.
+
+Every configuration's throughput is also printed in points per second. With ``--native`` the
+points run the native builds of the FMUs (built into build/fmus-native/, whose files have
+the PythonFMU builds' names, so the study takes them as ``--fmus``), and the JSON is
+bench_sweep_native.json: the two files give the two sets' points per second.
 
 The local and the external cluster live side by side in this process, each idle while the
 other runs, as two clients of one process: the case that made `cosim sweep`'s rows come
@@ -261,6 +267,17 @@ def table(summary) -> str:
     return "\n".join(out) + "\n"
 
 
+def points_per_second(summary) -> str:
+    """Each configuration's throughput in points per second, naming the FMU set."""
+    pts, n = summary["points"], summary["workers"]
+    walls = [("one process", summary["baseline_s"]),
+             (f"{n} plain processes", summary["ceiling"]["elapsed_s"]),
+             (f"local ({n} workers)", summary["local"]["elapsed_s"]),
+             (f"external ({n} workers)", summary["external"]["elapsed_s"])]
+    return (f"points per second ({summary.get('fmus', 'pythonfmu')} FMUs): "
+            + ", ".join(f"{name} {pts / wall:.2f}" for name, wall in walls))
+
+
 def costs(summary) -> str:
     """The README's cost-per-point breakdown from a bench_sweep.json document (medians over
     the repeats, each against the median run in one process)."""
@@ -325,14 +342,21 @@ def main(argv=None) -> int:
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--stop", type=float, help="shorten the runs (default: rigid-30s, 30 s)")
     ap.add_argument("--fmus", help="prebuilt FMUs (default: build/fmus, built on demand)")
-    ap.add_argument("--out", help="write DIR/bench_sweep.json")
+    ap.add_argument("--native", action="store_true",
+                    help="the native FMUs (build/fmus-native, built on demand)")
+    ap.add_argument("--out", help="write DIR/bench_sweep.json (--native: bench_sweep_native.json)")
     args = ap.parse_args(argv)
     from cosim.builders import pyfmu as build
     from cosim.studies.driver import local_client
     from dask.distributed import Client
-    fmu_dir = Path(args.fmus) if args.fmus else Path(build.DEFAULT_OUT)
-    if not args.fmus:
-        build.ensure_built(out_dir=fmu_dir)
+    if args.native:
+        from cosim.builders.native import DEFAULT_OUT, NATIVE_MODELS, build_native
+        fmu_dir = Path(args.fmus) if args.fmus else Path(DEFAULT_OUT)
+        build_native(list(NATIVE_MODELS), fmu_dir)
+    else:
+        fmu_dir = Path(args.fmus) if args.fmus else Path(build.DEFAULT_OUT)
+        if not args.fmus:
+            build.ensure_built(out_dir=fmu_dir)
     study = _study(args.points, args.stop)
     tmp = Path(tempfile.mkdtemp(prefix="bench_sweep_out_"))
     load0 = os.getloadavg()
@@ -379,7 +403,8 @@ def main(argv=None) -> int:
     run_s = med(w for r in res["baseline"] for w in r["point_walls"])
     print(f"\nload average after {load1[0]:.2f} {load1[1]:.2f} {load1[2]:.2f}; "
           f"cluster start-up: local {local_start:.1f} s, external {ext_start:.1f} s (apart)")
-    summary = {"points": args.points, "workers": args.workers, "repeats": args.repeats,
+    summary = {"fmus": "native" if args.native else "pythonfmu",
+               "points": args.points, "workers": args.workers, "repeats": args.repeats,
                "cores": os.cpu_count(), "load_before": load0, "load_after": load1,
                "baseline_s": base, "run_s": run_s, "local_startup_s": local_start,
                "external_startup_s": ext_start, "runs": res}
@@ -401,6 +426,7 @@ def main(argv=None) -> int:
         m["scheduling_per_point_s"] = m["head_per_point_s"] + m["gaps_per_point_s"]
         m["points_per_worker"] = [r["points_per_worker"] for r in res[name]]
     print("\n" + table(summary))
+    print(points_per_second(summary) + "\n")
     print(costs(summary))
     print(prose(summary))
     print(f"\nDask against the plain processes: local {summary['ceiling']['elapsed_s'] / summary['local']['elapsed_s']:.2f}, "
@@ -409,8 +435,9 @@ def main(argv=None) -> int:
     if args.out:
         out = Path(args.out)
         out.mkdir(parents=True, exist_ok=True)
-        (out / "bench_sweep.json").write_text(json.dumps(summary, indent=2) + "\n")
-        print(f"wrote {out / 'bench_sweep.json'}")
+        name = "bench_sweep_native.json" if args.native else "bench_sweep.json"
+        (out / name).write_text(json.dumps(summary, indent=2) + "\n")
+        print(f"wrote {out / name}")
     sys.stdout.flush()
     sys.stderr.flush()
     # this process ran PythonFMU binaries (the baseline): leave without tearing them down
