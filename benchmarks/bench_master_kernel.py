@@ -32,7 +32,6 @@ import datetime
 import json
 import os
 import statistics
-import subprocess
 import sys
 import time
 from pathlib import Path
@@ -49,19 +48,10 @@ from cosim.engine.master import Master  # noqa: E402
 from cosim.engine.system import build_system  # noqa: E402
 from cosim.formats import scenario as S  # noqa: E402
 
+sys.path.insert(0, str(REPO / "benchmarks"))
+from bench_native import _commit, _load  # noqa: E402  (the load average, the commit)
+
 GOAL_BARE, GOAL_LIBCOSIM = 0.8, 2.0
-
-
-def _load() -> list:
-    return [round(x, 2) for x in os.getloadavg()]
-
-
-def _commit() -> str:
-    try:
-        return subprocess.run(["git", "-C", str(REPO), "rev-parse", "--short", "HEAD"],
-                              capture_output=True, text=True, timeout=10).stdout.strip()
-    except (OSError, subprocess.SubprocessError):
-        return ""
 
 
 def master_run(sc, kernel, profile=False, before_step=None):
@@ -211,6 +201,9 @@ def rounds(sc_name: str, stop, n_rounds: int, pythonfmu: bool, libcosim: bool) -
         out["py_kernel_over_py_libcosim"] = round(out["py_kernel_real_time_factor"]
                                                   / out["py_libcosim_real_time_factor"], 3)
     pp = out["native_profile"]
+    # the median macro step, bare loop over kernel (profiled): less sensitive to the load
+    # than the wall time, which a preemption of a fraction of a second moves
+    out["kernel_over_bare_median_step"] = round(out["bare_median_step_us"] / pp["step_us"], 3)
     plant = pp["fmus"].get("plant", {}).get("do_step_us")
     out["native_plant_do_step_us"] = plant
     # the limit: a run that spent nothing outside the FMUs' own calls
@@ -251,7 +244,8 @@ def table(doc: dict) -> str:
     p = r["native_profile"]
     lines += ["", f"The kernel is {r['kernel_over_bare']:.2f} of the bare C loop (goal "
               f"{GOAL_BARE:g}; within each round "
-              + ", ".join(f"{x:.2f}" for x in r.get("kernel_over_bare_rounds", [])) + ")"
+              + ", ".join(f"{x:.2f}" for x in r.get("kernel_over_bare_rounds", []))
+              + f"; by the median macro step {r['kernel_over_bare_median_step']:.2f})"
               + (f" and {r['kernel_over_libcosim']:.2f} times libcosim (goal "
                  f"{GOAL_LIBCOSIM:g})" if "kernel_over_libcosim" in r else "")
               + f". Per native macro step (profiled): {p['step_us']:.1f} us, of which "
@@ -293,10 +287,10 @@ def main(argv=None) -> int:
     print()
     print(table(doc))
     if args.out:
-        d = Path(args.out)
-        d.mkdir(parents=True, exist_ok=True)
-        (d / "bench_master_kernel.json").write_text(json.dumps(doc, indent=2) + "\n")
-        print(f"wrote {d / 'bench_master_kernel.json'}")
+        path = Path(args.out) / "bench_master_kernel.json"
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(json.dumps(doc, indent=2) + "\n")
+        print(f"wrote {path}")
     sys.stdout.flush()
     os._exit(0)  # no interpreter teardown with PythonFMU binaries loaded
 

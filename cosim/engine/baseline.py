@@ -8,7 +8,8 @@ be faster than that loop on the same FMUs, so its speed is stated as a ratio to 
 measured in the same sitting (:func:`run_bare_loop`), not as a figure from another machine.
 
 The executable is compiled on first use into the per-user cache of fmus/common/native.py
-(``$CC``, default ``cc``), under a name that hashes its source.
+(``$CC``, default ``cc``; the FMI headers are FMPy's, as for the native FMUs), under a name
+that hashes its source.
 """
 from __future__ import annotations
 
@@ -53,7 +54,9 @@ def bare_loop_executable() -> Path:
     fd, tmp = tempfile.mkstemp(prefix=".bare_loop-", dir=str(exe.parent))
     os.close(fd)
     try:
-        cmd = [*native._compiler(), *CFLAGS, "-o", tmp, str(SOURCE), "-ldl", "-lm"]
+        from cosim.builders.native import fmi_headers
+        cmd = [*native._compiler(), *CFLAGS, "-I", str(fmi_headers()), "-o", tmp, str(SOURCE),
+               "-ldl", "-lm"]
         r = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
         if r.returncode:
             raise RuntimeError(f"{cmd[0]} failed on {SOURCE.name}: "

@@ -22,40 +22,23 @@
 #include <time.h>
 #include <unistd.h>
 
-typedef void *fmi2Component;
-typedef unsigned int vr_t;
-typedef void (*logger_t)(void *, const char *, int, const char *, const char *, ...);
-typedef struct {
-    logger_t logger;
-    void *(*allocateMemory)(size_t, size_t);
-    void (*freeMemory)(void *);
-    void (*stepFinished)(void *, int);
-    void *componentEnvironment;
-} callbacks_t;
-typedef fmi2Component (*instantiate_t)(const char *, int, const char *, const char *,
-                                       const callbacks_t *, int, int);
-typedef int (*setup_t)(fmi2Component, int, double, double, int, double);
-typedef int (*component_fn_t)(fmi2Component);
-typedef int (*do_step_t)(fmi2Component, double, double, int);
-typedef int (*real_t)(fmi2Component, const vr_t *, size_t, double *);
-typedef int (*set_real_t)(fmi2Component, const vr_t *, size_t, const double *);
-typedef int (*set_int_t)(fmi2Component, const vr_t *, size_t, const int *);
+#include "fmi2FunctionTypes.h"  /* FMPy's copy of the FMI 2.0 headers (-I at the build) */
 
 typedef struct {
     fmi2Component c;
-    set_real_t set_real;
-    real_t get_real;
-    do_step_t do_step;
+    fmi2SetRealTYPE *set_real;
+    fmi2GetRealTYPE *get_real;
+    fmi2DoStepTYPE *do_step;
     size_t n_in, n_out;
-    vr_t *in_vr, *out_vr;
+    fmi2ValueReference *in_vr, *out_vr;
     long *src;          /* u[i] = y[src[i]] */
     double *u;
     long lo;            /* its outputs: y[lo .. lo + n_out) */
     void *lib;
 } unit_t;
 
-static void quiet(void *env, const char *name, int status, const char *category,
-                  const char *message, ...) {
+static void quiet(fmi2ComponentEnvironment env, fmi2String name, fmi2Status status,
+                  fmi2String category, fmi2String message, ...) {
     (void)env; (void)category;
     if (status >= 2) {  /* errors only: a bare host has no log to keep */
         va_list a;
@@ -100,7 +83,7 @@ int main(int argc, char **argv) {
     double start, stop, h;
     unit_t *U;
     double *y, *dt;
-    callbacks_t cb = {quiet, calloc, free, NULL, NULL};
+    fmi2CallbackFunctions cb = {quiet, calloc, free, NULL, NULL};
     if (argc != 2 || !(f = fopen(argv[1], "r"))) {
         fprintf(stderr, "usage: bare_loop SPEC\n");
         return 2;
@@ -113,34 +96,34 @@ int main(int argc, char **argv) {
     for (i = 0; i < nu; i++) {
         char lib_path[4096], ident[256], guid[256], uri[4096], name[256];
         void *lib;
-        instantiate_t inst;
-        setup_t setup;
+        fmi2InstantiateTYPE *inst;
+        fmi2SetupExperimentTYPE *setup;
         int n_par, j;
         unit_t *u = &U[i];
         if (fscanf(f, "%4095s %255s %255s %4095s %255s", lib_path, ident, guid, uri, name) != 5)
             BAD();
         if (!(lib = dlopen(lib_path, RTLD_NOW | RTLD_LOCAL))) FAIL("dlopen: %s", dlerror());
-        inst = (instantiate_t)dlsym(lib, "fmi2Instantiate");
-        setup = (setup_t)dlsym(lib, "fmi2SetupExperiment");
-        u->set_real = (set_real_t)dlsym(lib, "fmi2SetReal");
-        u->get_real = (real_t)dlsym(lib, "fmi2GetReal");
-        u->do_step = (do_step_t)dlsym(lib, "fmi2DoStep");
+        inst = (fmi2InstantiateTYPE *)dlsym(lib, "fmi2Instantiate");
+        setup = (fmi2SetupExperimentTYPE *)dlsym(lib, "fmi2SetupExperiment");
+        u->set_real = (fmi2SetRealTYPE *)dlsym(lib, "fmi2SetReal");
+        u->get_real = (fmi2GetRealTYPE *)dlsym(lib, "fmi2GetReal");
+        u->do_step = (fmi2DoStepTYPE *)dlsym(lib, "fmi2DoStep");
         if (!inst || !setup || !u->set_real || !u->get_real || !u->do_step)
             FAIL("%s: missing fmi2 functions", lib_path);
-        if (!(u->c = inst(name, 1, guid, uri, &cb, 0, 0))) FAIL("%s: fmi2Instantiate failed", name);
+        if (!(u->c = inst(name, fmi2CoSimulation, guid, uri, &cb, fmi2False, fmi2False))) FAIL("%s: fmi2Instantiate failed", name);
         CHECK(setup(u->c, 0, 0.0, start, 1, stop), "fmi2SetupExperiment", start);
         if (fscanf(f, "%d", &n_par) != 1) BAD();
         for (j = 0; j < n_par; j++) {  /* parameters and constant inputs: R|I|B vr value */
             char type[4];
-            vr_t vr;
+            fmi2ValueReference vr;
             double v;
             if (fscanf(f, "%3s %u %lf", type, &vr, &v) != 3) BAD();
             if (type[0] == 'R') {
                 CHECK(u->set_real(u->c, &vr, 1, &v), "fmi2SetReal", start);
             } else {
-                int iv = (int)v;
-                set_int_t set = (set_int_t)dlsym(lib, type[0] == 'B' ? "fmi2SetBoolean"
-                                                                     : "fmi2SetInteger");
+                fmi2Integer iv = (fmi2Integer)v;  /* fmi2Boolean is an int too */
+                fmi2SetIntegerTYPE *set = (fmi2SetIntegerTYPE *)dlsym(
+                    lib, type[0] == 'B' ? "fmi2SetBoolean" : "fmi2SetInteger");
                 CHECK(set(u->c, &vr, 1, &iv), "fmi2SetInteger/Boolean", start);
             }
         }
@@ -161,12 +144,12 @@ int main(int argc, char **argv) {
     {
         double t = start;
         for (i = 0; i < nu; i++) {
-            component_fn_t enter = (component_fn_t)dlsym(U[i].lib, "fmi2EnterInitializationMode");
+            fmi2EnterInitializationModeTYPE *enter = (fmi2EnterInitializationModeTYPE *)dlsym(U[i].lib, "fmi2EnterInitializationMode");
             CHECK(enter(U[i].c), "fmi2EnterInitializationMode", t);
         }
         for (i = 0; i < nu; i++) read_outputs(&U[i], y, t);
         for (i = 0; i < nu; i++) {
-            component_fn_t exit_ = (component_fn_t)dlsym(U[i].lib, "fmi2ExitInitializationMode");
+            fmi2ExitInitializationModeTYPE *exit_ = (fmi2ExitInitializationModeTYPE *)dlsym(U[i].lib, "fmi2ExitInitializationMode");
             write_inputs(&U[i], y, t);
             CHECK(exit_(U[i].c), "fmi2ExitInitializationMode", t);
             read_outputs(&U[i], y, t);
