@@ -556,6 +556,7 @@ class Master:
         # False always in Python (the reference); self.loop says which ran and why
         self.use_kernel = kernel
         self.loop = "python"
+        self._kernel = None
         sim = system.scenario.simulation
         self.start, self.stop, self.h = sim.start, sim.stop, sim.step
         self.n_steps = sim.n_steps
@@ -677,6 +678,7 @@ class Master:
             self._write(u)
         self.coupling.prepare(self)
         self.t, self.k = self.start, 0
+        self._kernel = self._stepper()  # run()'s C loop, or None (compiled on first use)
         self.setup_time_s = time.perf_counter() - t0
         for ob in self.observers:
             ob.started(self)
@@ -816,7 +818,6 @@ class Master:
             self.recorder.finished(self, exc)  # closes the CSV (its header only)
             self.close()
             raise
-        kernel = self._stepper()  # loaded (compiled on first use) before the clock starts
         t0 = time.perf_counter()
         # Ctrl-C lands wherever Python happens to be, often inside an FMU's own Python code,
         # which then reports fmi2Fatal: remember the signal, so the run reads "interrupted"
@@ -827,13 +828,13 @@ class Master:
                                                                    for u in self.units):
                     raise ScenarioError("profiling (cosim bench) supports the explicit "
                                         "coupling of Real variables only")
-                if kernel is not None:
-                    timing = _profile_calls(kernel.run(self.n_steps, profile=True),
-                                            self.k, len(self.units), kernel.jacobi)
+                if self._kernel is not None:  # the same clock marks, taken in C
+                    timing = _profile_calls(self._kernel.run(self.n_steps, profile=True),
+                                            self.k, len(self.units), self._kernel.jacobi)
                 else:
                     timing = self._profiled_loop(self.n_steps)
-            elif kernel is not None:
-                kernel.run(self.n_steps)
+            elif self._kernel is not None:
+                self._kernel.run(self.n_steps)
             else:
                 step = self.step
                 for _ in range(self.n_steps):

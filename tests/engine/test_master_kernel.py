@@ -124,12 +124,11 @@ def _hook_do_step(master, name, status_at):
     communication points, for the kernel and the Python loop alike."""
     u = next(u for u in master.units if u.name == name)
     fmu = u.fmu
-    init = master.initialize
+    stepper = master._stepper  # called once initialised, before the kernel is made
     proto = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.c_void_p, ctypes.c_double, ctypes.c_double,
                              ctypes.c_int)
 
-    def initialize():
-        init()
+    def hooked_stepper():
         real = proto(fmu.kernel_binding()["do_step"])
 
         def do_step(c, t, h, flag):
@@ -142,7 +141,8 @@ def _hook_do_step(master, name, status_at):
                                       .value}
         import functools
         fmu._raw_do_step = functools.partial(hook, fmu._comp)
-    master.initialize = initialize
+        return stepper()
+    master._stepper = hooked_stepper
 
 
 @pytest.mark.parametrize("status,completed", [(1, True), (3, False), (2, False)])
@@ -234,11 +234,10 @@ def test_a_failing_state_call_in_an_iterative_batch_reads_as_the_python_loops(na
     results = []
     for kernel in (None, False):
         m = Master(build_system(sc), kernel=kernel)
-        init = m.initialize
+        stepper = m._stepper  # called once initialised, before the kernel is made
         calls = [0]
 
-        def initialize(m=m, init=init, calls=calls):
-            init()
+        def hooked_stepper(m=m, stepper=stepper, calls=calls):
             fmu = m.coupling.group[0].fmu
             real = proto(fmu.kernel_binding()["set_state"])
 
@@ -258,7 +257,8 @@ def test_a_failing_state_call_in_an_iterative_batch_reads_as_the_python_loops(na
                     raise FMICallException(function="fmi2SetFMUstate", status=3)
                 return slave_set(c, state)
             fmu._slave.fmi2SetFMUstate = python_set_state
-        m.initialize = initialize
+            return stepper()
+        m._stepper = hooked_stepper
         results.append(m.run())
     a, b = results
     assert a.loop == "kernel" and not a.completed
