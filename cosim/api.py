@@ -269,12 +269,14 @@ def run(scenario: ScenarioLike, *, set: Sets = None, out: Union[str, Path, None]
     if system is None:
         system = build_system(sc, fmu_dir=Path(fmus) if fmus else None)
     if out is None:
-        return _score(sc, run_system(system, progress=progress, profile=profile))
+        return _score(sc, _beside(system, run_system(system, progress=progress,
+                                                     profile=profile)))
     check_out_dir(out)  # after the scenario's checks (a bad scenario writes nothing)
     with claim(out, sc.name):
         csv = out / f"{sc.name}.csv"
         try:
-            result = run_system(system, progress=progress, profile=profile, csv=csv)
+            result = _beside(system, run_system(system, progress=progress, profile=profile,
+                                                csv=csv))
         except OSError as exc:  # the CSV could not be created after all
             raise OutDirError(f"--out {out}: cannot write {csv}: "
                               f"{exc.strerror or exc}") from None
@@ -316,6 +318,14 @@ def run(scenario: ScenarioLike, *, set: Sets = None, out: Union[str, Path, None]
             write(lambda p: write_whole(p, lambda q: plot_run(result, q, r.metrics)),
                   f"{sc.name}.png")
     return r
+
+
+def _beside(system: "System", result: "RunResult") -> "RunResult":
+    """A profiled run (cosim bench) with the same FMUs stepped by the bare C loop beside it."""
+    if result.profile is not None:
+        from cosim.engine.baseline import beside
+        result.profile.update(beside(system, result))
+    return result
 
 
 def _score(sc: Scenario, result: "RunResult") -> Run:

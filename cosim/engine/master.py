@@ -600,6 +600,7 @@ class RunResult:
     csv: Optional[Path] = None         # the file the record was streamed to
     record_error: Optional[OSError] = None   # writing the CSV failed (the record is whole)
     notes: List[str] = field(default_factory=list)   # where results went instead
+    loop: str = "python"               # what stepped: "kernel" (C) or "python (why)"
 
     @property
     def completed(self) -> bool:
@@ -623,8 +624,14 @@ class Master:
     """Steps the system of a scenario. Use :meth:`run`, or initialize/step/close."""
 
     def __init__(self, system: System, observers: Sequence[Observer] = (),
-                 profile: bool = False, csv: Optional[Path] = None):
+                 profile: bool = False, csv: Optional[Path] = None,
+                 kernel: Optional[bool] = None):
         self.system = system
+        # kernel: None steps in C where the kernel covers the run (cosim/engine/kernel.py),
+        # False always in Python (the reference); self.loop says which ran and why
+        self.use_kernel = kernel
+        self.loop = "python"
+        self._kernel = None
         sim = system.scenario.simulation
         self.start, self.stop, self.h = sim.start, sim.stop, sim.step
         self.n_steps = sim.n_steps
@@ -746,6 +753,7 @@ class Master:
             self._write(u)
         self.coupling.prepare(self)
         self.t, self.k = self.start, 0
+        self._kernel = self._stepper()  # run()'s C loop, or None (compiled on first use)
         self.setup_time_s = time.perf_counter() - t0
         for ob in self.observers:
             ob.started(self)
@@ -841,18 +849,38 @@ class Master:
             mark(clock())
             if self.interrupted:  # the steps so far are timed: run() raises after
                 break
-        n = self.k - k0
-        m = np.frombuffer(marks, dtype=np.int64).reshape(n, -1)
-        calls = np.zeros((n, nu, 2), dtype=np.int64)
-        if jacobi:
-            a, b, c = m[:, 1:1 + 3 * nu:3], m[:, 2:2 + 3 * nu:3], m[:, 3:3 + 3 * nu:3]
-            ga, gd = m[:, 1 + 3 * nu:-1:2], m[:, 2 + 3 * nu:-1:2]
-            calls[:, :, 0] = (b - a) + (gd - ga)
-        else:
-            a, b, c, d = (m[:, i:i + 4 * nu:4] for i in (1, 2, 3, 4))
-            calls[:, :, 0] = (b - a) + (d - c)
-        calls[:, :, 1] = c - b
-        return calls, m[:, -1] - m[:, 0]
+        return _profile_calls(np.frombuffer(marks, dtype=np.int64), self.k - k0, nu, jacobi)
+
+    def _stepper(self):
+        """The C kernel for this run (cosim/engine/kernel.py), or None: then the Python
+        loop steps, and ``self.loop`` says why."""
+        if self.use_kernel is False:
+            self.loop = "python (kernel not asked for)"
+            return None
+        from cosim.engine import kernel
+        c = self.coupling
+        iterative = c if type(c) is Iterative else None
+        sweep = iterative.sweep if iterative else c
+        guards = [ob for ob in self.observers if isinstance(ob, DivergenceGuard)]
+        why = None
+        if type(sweep) not in (GaussSeidel, Jacobi):
+            why = f"the {self.coupling_name} coupling steps in Python"
+        elif any(u.slow_in or u.slow_out for u in self.units):
+            why = "Integer or Boolean connections step in Python"
+        elif self.recorder not in self.observers:
+            why = "no recorder"
+        elif len(guards) > 1 or any(type(ob) not in (Recorder, DivergenceGuard, Progress)
+                                    for ob in self.observers):
+            why = "an observer that must see every step"
+        elif not kernel.available():
+            why = kernel.reason()
+        if why:
+            self.loop = f"python ({why})"
+            return None
+        self.loop = "kernel"
+        return kernel.Kernel(self, jacobi=type(sweep) is Jacobi, iterative=iterative,
+                             guard=guards[0] if guards else None,
+                             progress=[ob for ob in self.observers if isinstance(ob, Progress)])
 
     def run(self) -> RunResult:
         """Initialise, step to the stop time (or the first failure), close; never raises
@@ -883,9 +911,15 @@ class Master:
                             u.slow_in or u.slow_out for u in self.units):
                         raise ScenarioError("profiling (cosim bench) supports the explicit "
                                             "coupling of Real variables only")
-                    timing = self._profiled_loop(self.n_steps)
-                    if self.interrupted:
+                    if self._kernel is not None:  # the same clock marks, taken in C
+                        timing = _profile_calls(self._kernel.run(self.n_steps, profile=True),
+                                                self.k, len(self.units), self._kernel.jacobi)
+                    else:
+                        timing = self._profiled_loop(self.n_steps)
+                    if self.interrupted:  # the steps so far are timed
                         raise KeyboardInterrupt
+                elif self._kernel is not None:
+                    self._kernel.run(self.n_steps)
                 else:
                     step = self.step
                     for _ in range(self.n_steps):
@@ -939,7 +973,7 @@ class Master:
             iterations=getattr(self.coupling, "iterations", None),
             interrupted=isinstance(error, KeyboardInterrupt), signal=signum,
             csv=rec.csv_path if rec.csv_error is None else None,
-            record_error=rec.csv_error)
+            record_error=rec.csv_error, loop=self.loop)
 
     def _catch_interrupt(self):
         """Install handlers for SIGINT and SIGTERM that note the signal (self.interrupted =
@@ -976,6 +1010,24 @@ class Master:
             signal.signal(signum, handler if handler is not None else signal.SIG_DFL)
 
 
+def _profile_calls(marks: np.ndarray, n: int, nu: int, jacobi: bool):
+    """(calls, total) of n profiled steps from their clock marks (ns; per step: start,
+    (a, b, c) per unit at set/step and (a, d) per unit at get under Jacobi, (a, b, c, d)
+    per unit under Gauss-Seidel, end): calls (steps, units, 2) ns in [exchange calls
+    (set+get), do_step], total (steps,) ns."""
+    m = marks.reshape(n, -1)
+    calls = np.zeros((n, nu, 2), dtype=np.int64)
+    if jacobi:
+        a, b, c = m[:, 1:1 + 3 * nu:3], m[:, 2:2 + 3 * nu:3], m[:, 3:3 + 3 * nu:3]
+        ga, gd = m[:, 1 + 3 * nu:-1:2], m[:, 2 + 3 * nu:-1:2]
+        calls[:, :, 0] = (b - a) + (gd - ga)
+    else:
+        a, b, c, d = (m[:, i:i + 4 * nu:4] for i in (1, 2, 3, 4))
+        calls[:, :, 0] = (b - a) + (d - c)
+    calls[:, :, 1] = c - b
+    return calls, m[:, -1] - m[:, 0]
+
+
 def _profile_summary(master: Master, calls: np.ndarray, total: np.ndarray) -> dict:
     """Medians over the completed steps, in microseconds."""
     n = master.k
@@ -1001,10 +1053,11 @@ def _profile_summary(master: Master, calls: np.ndarray, total: np.ndarray) -> di
 
 
 def run_system(system: System, observers: Sequence[Observer] = (), progress: bool = False,
-               profile: bool = False, csv: Optional[Path] = None) -> RunResult:
+               profile: bool = False, csv: Optional[Path] = None,
+               kernel: Optional[bool] = None) -> RunResult:
     """Run a checked system to its stop time (or first failure); `csv`: the file the
-    record is streamed to as the run goes (see Recorder)."""
-    master = Master(system, profile=profile, csv=csv)
+    record is streamed to as the run goes (see Recorder); `kernel`: see Master."""
+    master = Master(system, profile=profile, csv=csv, kernel=kernel)
     if progress:
         master.observers.append(Progress(master))
     master.observers.extend(observers)
