@@ -1,15 +1,17 @@
 """`cosim sweep`: a parameter study on Dask workers.
 
-    cosim sweep STUDY.toml|NAME [--out DIR] [--workers N | --scheduler ADDRESS] [--stop T]
-                [--fmus DIR] [--points] [--fresh] [--no-plot] [--quiet]
+    cosim sweep STUDY.toml|NAME [--out DIR] [--workers N | --scheduler ADDRESS [--timeout S]]
+                [--stop T] [--fmus DIR | --native] [--points] [--fresh] [--max-points N]
+                [--no-plot] [--quiet]
 
 Runs every point of the study (cosim.studies.study) on a LocalCluster of N worker processes
 (default: one per core) or on the cluster of a running `dask scheduler`, and writes
 DIR/NAME.csv (one row per point, as they finish), DIR/NAME.json and DIR/NAME.png. Running
 it again resumes: points whose inputs did not change keep their rows. Ctrl-C keeps every
-finished row. Exit status: 0 every point completed; 1 some point failed, broke its bounds
-or could not be set up (its row says why); 2 a problem with the study or its inputs;
-130 interrupted.
+finished row, so does SIGTERM and a lost scheduler. Exit status: 0 every point completed;
+1 some point failed, broke its bounds or could not be set up (its row says why), or the
+scheduler was lost; 2 a problem with the study, its inputs or the scheduler address;
+130 interrupted (143 by SIGTERM).
 """
 from __future__ import annotations
 
@@ -32,6 +34,12 @@ def add_parser(subparsers):
                        help="local worker processes (default: one per core)")
     where.add_argument("--scheduler", metavar="ADDRESS",
                        help="run on an existing cluster: its scheduler, e.g. tcp://host:8786")
+    p.add_argument("--timeout", type=float, default=20.0, metavar="S",
+                   help="seconds to wait for the scheduler to answer (default: %(default)g)")
+    p.add_argument("--max-points", type=int, default=None, metavar="N",
+                   help="refuse a study of more than N points (default: 100000)")
+    p.add_argument("--native", action="store_true",
+                   help="run the FMUs' native (C) builds where they exist")
     p.add_argument("--stop", type=float, metavar="T",
                    help="every point's stop time [s] instead of the study's (a shortened study)")
     p.add_argument("--fmus", metavar="DIR", dest="fmu_dir",
@@ -56,18 +64,38 @@ def run(args) -> int:
     if args.stop is not None and not args.stop > 0:
         print(f"cosim sweep: error: --stop {args.stop:g}: expected a time > 0 s", file=sys.stderr)
         return EXIT_USAGE
+    if not args.timeout > 0:
+        print(f"cosim sweep: error: --timeout {args.timeout:g}: expected seconds > 0",
+              file=sys.stderr)
+        return EXIT_USAGE
+    if args.max_points is not None and args.max_points < 1:
+        print(f"cosim sweep: error: --max-points {args.max_points}: expected at least 1",
+              file=sys.stderr)
+        return EXIT_USAGE
+    limit = {} if args.max_points is None else {"max_points": args.max_points}
     try:
         study = cosim.load_study(args.study)
         outcome = cosim.sweep(study, Path(args.out), workers=args.workers,
                               scheduler=args.scheduler, stop=args.stop, fmus=args.fmu_dir,
                               fresh=args.fresh, progress=not args.quiet,
-                              plot=not args.no_plot, points=True if args.points else None)
-    except cosim.StudyError as exc:
+                              plot=not args.no_plot, points=True if args.points else None,
+                              timeout=args.timeout, native=args.native, **limit)
+    except (cosim.StudyError, cosim.ScenarioError) as exc:
         print(f"cosim sweep: error: {' '.join(str(exc).split())}", file=sys.stderr)
         return EXIT_USAGE
     except OSError as exc:   # e.g. no scheduler at the address
         print(f"cosim sweep: error: {' '.join(str(exc).split())}", file=sys.stderr)
         return EXIT_USAGE
+    except KeyboardInterrupt:    # before the first row: nothing written
+        print("cosim sweep: interrupted before any point ran; nothing written",
+              file=sys.stderr)
+        return 130
+    if outcome.scheduler_lost:
+        kept = len(outcome.rows)
+        where = f" in {outcome.paths[0]}" if outcome.paths else ""
+        print(f"cosim sweep: error: lost the scheduler at {outcome.scheduler_lost}: {kept} of "
+              f"{outcome.total} points kept{where}; rerun to resume", file=sys.stderr)
+        return EXIT_FAILED
     n = len(outcome.rows)
     counts = {s: outcome.count(s) for s in ("completed", "failed", "outside-bounds", "error")}
     text = ", ".join(f"{v} {k}" for k, v in counts.items() if v)
@@ -81,7 +109,8 @@ def run(args) -> int:
             print(f"  point {r['index']}: {r['status']}: {r['error'][:300]}")
     print("results: " + ", ".join(str(p) for p in outcome.paths))
     if outcome.interrupted:
-        print(f"cosim sweep: interrupted; {n} finished rows kept in {outcome.paths[0]}; run "
-              f"it again to resume", file=sys.stderr)
-        return 130
+        by = " by SIGTERM" if outcome.interrupted_by == "SIGTERM" else ""
+        print(f"cosim sweep: interrupted{by}; {n} finished rows kept in {outcome.paths[0]}; "
+              f"run it again to resume", file=sys.stderr)
+        return 143 if by else 130
     return EXIT_OK if counts["completed"] == n else EXIT_FAILED

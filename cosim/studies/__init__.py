@@ -12,7 +12,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import TYPE_CHECKING, Callable, Dict, Optional, Union
 
-from cosim.studies.study import Study, StudyError, load, loads, resolve, shipped
+from cosim.studies.study import MAX_POINTS, Study, StudyError, load, loads, resolve, shipped
 
 if TYPE_CHECKING:
     from cosim.studies.driver import SweepOutcome
@@ -35,16 +35,25 @@ def sweep(study: Union[str, Path, Study], out: Union[str, Path] = "results", *,
           workers: Optional[int] = None, scheduler: Optional[str] = None, client=None,
           stop: Optional[float] = None, fmus: Union[str, Path, None] = None,
           fresh: bool = False, progress: bool = False, plot: bool = True,
-          points: Optional[bool] = None,
+          points: Optional[bool] = None, timeout: float = 20.0,
+          max_points: Optional[int] = MAX_POINTS, native: bool = False,
           on_row: Optional[Callable[[Dict], None]] = None) -> "SweepOutcome":
     """Run every point of a study on Dask workers and write OUT/NAME.csv (a row per point,
     as they finish), .json and .png. On a new local cluster of `workers` processes (default:
     one per core), on the cluster of the scheduler at `scheduler`, or on `client`. A rerun
     resumes: points whose inputs did not change keep their rows, unless `fresh`. `stop`:
     every point's stop time (a shortened study); `points`: also write each point's CSV and
-    JSON. Ctrl-C keeps every finished row (``outcome.interrupted``). Raise StudyError, or
-    OSError when the scheduler cannot be reached."""
+    JSON (a kept point without them runs again); `native`: the FMUs' C builds.
+
+    The scheduler address is checked first: an error (OSError) within `timeout` seconds
+    if no Dask scheduler answers there, at once if the connection is refused. A study of
+    more than `max_points` points (None: no limit) is refused with its count. A point
+    whose worker dies runs again on another or a restarted worker, a bounded number of
+    times, before it is an error row. Ctrl-C and SIGTERM keep every finished row
+    (``outcome.interrupted``), so does a lost scheduler (``outcome.scheduler_lost``, its
+    address). Raise StudyError, or OSError for the scheduler."""
     from cosim.studies import driver
     return driver.run_study(load_study(study), Path(out), client=client, workers=workers,
                             scheduler=scheduler, stop=stop, fmu_dir=fmus, fresh=fresh,
-                            progress=progress, plot=plot, write_points=points, on_row=on_row)
+                            progress=progress, plot=plot, write_points=points, on_row=on_row,
+                            timeout=timeout, max_points=max_points, native=native)

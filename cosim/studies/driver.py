@@ -4,39 +4,51 @@ default, or an existing cluster given by its scheduler address.
 The client side does what needs the project's files: it resolves each point's scenario
 (cosim.api.vary), builds or finds the FMUs once, hashes them and the point's inputs
 (cosim.studies.point.point_key), and checks the first point's system against the model
-descriptions (a misspelled parameter is a usage error, not N failed rows). The FMUs are
-scattered to every worker once, as bytes; each point is one task (cosim.studies.point).
-Rows are written to DIR/NAME.csv as they come back, so an interrupted study keeps what it
-finished; a rerun keeps the rows whose inputs hash the same and runs the rest.
+descriptions (a misspelled parameter is a usage error, not N failed rows). It does so one
+point at a time, submitting a few points per worker ahead, so its memory does not grow
+with the study; the study's size is known, and checked, before any point is made. The
+FMUs go to the cluster once, as worker plugins the scheduler keeps and hands to every
+worker that joins (cosim.studies.point.FmuFile): a worker that dies and is restarted gets
+them again, and its points are run again (the scheduler's allowed-failures bounds how
+often) before they are error rows. Each point is one task (cosim.studies.point). Rows are
+written to DIR/NAME.csv as they come back, so an interrupted study keeps what it
+finished; a rerun keeps the rows whose inputs hash the same and runs the rest. A scheduler
+address is checked before anything is touched (probe_scheduler), and a scheduler lost
+mid-study ends the study at once, its rows kept (SweepOutcome.scheduler_lost).
 
 Workers are processes with one thread each: the FMUs embed Python (pythonfmu), whose
 interpreter state and imported model modules are per process.
 """
 from __future__ import annotations
 
+import asyncio
+import contextlib
 import dataclasses
+import itertools
 import logging
 import os
 import time
 import uuid
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable, Dict, List, Optional, Tuple
+from typing import Any, Callable, Dict, Iterator, List, Optional, Sequence, Tuple
 
 from cosim.formats.scenario import ScenarioError
 from cosim.studies import output
-from cosim.studies.point import FINISHED, Task, file_hash, point_key, run_point
-from cosim.studies.study import SIGNAL_METRIC, Point, Study, StudyError
+from cosim.studies.point import FINISHED, FmuFile, Task, file_hash, point_key, run_point
+from cosim.studies.study import MAX_POINTS, SIGNAL_METRIC, Point, Study, StudyError
 
-__all__ = ["Prepared", "prepare", "run_study", "SweepOutcome", "local_client"]
+__all__ = ["Prepared", "Preparer", "prepare", "run_study", "SweepOutcome", "local_client",
+           "check_address", "probe_scheduler", "SchedulerError", "Terminated"]
 
 
 @dataclass
 class Prepared:
-    """A study ready to submit: one Task per point (None where the point could not be set
-    up on the client, with its error row), and the FMU bytes by content hash."""
+    """A study ready to submit (:func:`prepare`, for a study small enough to hold): one
+    Task per point (None where the point could not be set up on the client, with its error
+    row), and the FMU bytes by content hash."""
     study: Study
-    points: List[Point]
+    points: Sequence[Point]
     tasks: List[Optional[Task]]
     errors: Dict[int, str]
     blobs: Dict[str, Tuple[str, bytes]]       # hash -> (file name, bytes)
@@ -53,59 +65,175 @@ def _assignments(study: Study, point: Point, stop: Optional[float]):
     return opts, a
 
 
-def prepare(study: Study, *, stop: Optional[float] = None, fmu_dir=None,
-            keep_records: Optional[bool] = None) -> Prepared:
-    """Resolve every point of `study` (see the module docstring). `stop` overrides every
-    point's stop time (a shortened study). Raises StudyError when the first point cannot
-    be set up."""
-    from cosim.api import load, vary
-    from cosim.engine.system import build_system, resolve_fmu
-    t0 = time.perf_counter()
-    base = load(study.scenario)
-    points = study.points()
-    keep = study.write_points if keep_records is None else keep_records
-    files: Dict[str, Path] = {}              # the scenario's fmu value -> file (built once)
-    hashes: Dict[Path, str] = {}
-    blobs: Dict[str, Tuple[str, bytes]] = {}
-    tasks: List[Optional[Task]] = []
-    errors: Dict[int, str] = {}
-    checked = False
-    for p in points:
-        opts, params = _assignments(study, p, stop)
+class Preparer:
+    """Resolves a study's points one at a time (see the module docstring), so a study's
+    memory does not grow with its points: `tasks()` yields (point, Task or None, error),
+    and `blobs` gathers the bytes of each FMU file the first time a point names it."""
+
+    def __init__(self, study: Study, *, stop: Optional[float] = None, fmu_dir=None,
+                 keep_records: Optional[bool] = None, native: bool = False):
+        from cosim.api import load, vary
+        self.study, self.stop = study, stop
+        self.fmu_dir = Path(fmu_dir) if fmu_dir else None
+        self.keep = study.write_points if keep_records is None else keep_records
+        base = load(study.scenario)
         try:
-            sc = vary(base, set=params, **opts)
+            # the native builds once, for the base (an environment axis still swaps in
+            # the PythonFMU environment it names)
+            self.base = vary(base, native=True) if native else base
+        except ScenarioError as exc:
+            raise StudyError(f"{study.where}: scenario: {' '.join(str(exc).split())}") from None
+        self.points = study.points()
+        self.files: Dict[str, Path] = {}     # the scenario's fmu value -> file (built once)
+        self.hashes: Dict[Path, str] = {}
+        self.blobs: Dict[str, Tuple[str, bytes]] = {}
+        self.seconds = 0.0
+        self._checked = False
+
+    def tasks(self) -> Iterator[Tuple[Point, Optional[Task], Optional[str]]]:
+        for p in self.points:
+            t0 = time.perf_counter()
+            out = self._one(p)
+            self.seconds += time.perf_counter() - t0
+            yield out
+
+    def _one(self, p: Point) -> Tuple[Point, Optional[Task], Optional[str]]:
+        from cosim.api import vary
+        from cosim.engine.system import build_system, resolve_fmu
+        study = self.study
+        opts, params = _assignments(study, p, self.stop)
+        try:
+            sc = vary(self.base, set=params, **opts)
             missing = [v for v in study.signals if sc.record is not None and v not in sc.record]
             if missing:
                 sc = dataclasses.replace(sc, record=sc.record + tuple(missing))
             fmus = []
             for inst in sc.instances:
-                f = files.get(inst.fmu)
+                f = self.files.get(inst.fmu)
                 if f is None:
-                    f = files[inst.fmu] = resolve_fmu(sc, inst.name,
-                                                      fmu_dir=Path(fmu_dir) if fmu_dir else None)
-                if f not in hashes:
-                    hashes[f] = file_hash(f)
-                    blobs[hashes[f]] = (f.name, f.read_bytes())
-                fmus.append((inst.name, hashes[f], f.name))
-            if not checked:
+                    f = self.files[inst.fmu] = resolve_fmu(sc, inst.name, fmu_dir=self.fmu_dir)
+                if f not in self.hashes:
+                    self.hashes[f] = file_hash(f)
+                    self.blobs[self.hashes[f]] = (f.name, f.read_bytes())
+                fmus.append((inst.name, self.hashes[f], f.name))
+            if not self._checked:
                 local = dataclasses.replace(sc, instances=tuple(
-                    dataclasses.replace(i, fmu=str(files[i.fmu])) for i in sc.instances))
+                    dataclasses.replace(i, fmu=str(self.files[i.fmu])) for i in sc.instances))
                 build_system(local)          # names, types, units: no binary loaded
-                checked = True
+                self._checked = True
         except ScenarioError as exc:
             msg = " ".join(str(exc).split())
-            if not checked:
+            if not self._checked:
                 where = ", ".join(f"{k} = {v!r}" for k, v in p.values)
                 raise StudyError(f"{study.where}: parameters: the first point ({where}) "
                                  f"cannot be set up: {msg}") from None
-            errors[p.index] = msg
-            tasks.append(None)
-            continue
+            return p, None, msg
         key = point_key(sc, study.mode, dict(study.compare), {i: h for i, h, _ in fmus})
         sc = dataclasses.replace(sc, name=f"{study.name}-{p.index:04d}")
-        tasks.append(Task(p.index, key, sc, tuple(fmus), study.mode, study.compare, keep,
-                          tuple(m for m in study.metrics if SIGNAL_METRIC.match(m))))
-    return Prepared(study, points, tasks, errors, blobs, time.perf_counter() - t0)
+        return p, Task(p.index, key, sc, tuple(fmus), study.mode, study.compare, self.keep,
+                       tuple(m for m in study.metrics if SIGNAL_METRIC.match(m))), None
+
+
+def prepare(study: Study, *, stop: Optional[float] = None, fmu_dir=None,
+            keep_records: Optional[bool] = None, native: bool = False,
+            max_points: Optional[int] = MAX_POINTS) -> Prepared:
+    """Every point of `study` resolved and held (see Preparer, which streams them). `stop`
+    overrides every point's stop time (a shortened study). Raises StudyError when the
+    first point cannot be set up, or the study has more than `max_points` points."""
+    study.check_size(max_points)
+    prep = Preparer(study, stop=stop, fmu_dir=fmu_dir, keep_records=keep_records,
+                    native=native)
+    tasks: List[Optional[Task]] = []
+    errors: Dict[int, str] = {}
+    for p, task, error in prep.tasks():
+        tasks.append(task)
+        if task is None:
+            errors[p.index] = error
+    return Prepared(study, prep.points, tasks, errors, prep.blobs, prep.seconds)
+
+
+# ---------------------------------------------------------------------------- the cluster
+class SchedulerError(OSError):
+    """The scheduler address is not one, or what answers there is not a Dask scheduler."""
+
+
+def check_address(address: str) -> Tuple[str, str, int]:
+    """(address as Dask writes it, host, port) of a scheduler address (tcp://HOST:PORT,
+    HOST:PORT, tls://...); SchedulerError, at once, if it is not one or its host has no
+    address."""
+    import socket
+    from distributed.comm.addressing import parse_address, parse_host_port
+    text = str(address).strip()
+    try:
+        scheme, loc = parse_address(text if "://" in text else f"tcp://{text}")
+        host, port = parse_host_port(loc)
+        port = int(port)
+        if scheme not in ("tcp", "tls") or not host or not 0 < port < 65536:
+            raise ValueError
+    except (ValueError, TypeError):
+        raise SchedulerError(f"scheduler {address!r}: not an address; expected "
+                             f"tcp://HOST:PORT, e.g. tcp://127.0.0.1:8786") from None
+    try:
+        socket.getaddrinfo(host, port, type=socket.SOCK_STREAM)
+    except socket.gaierror as exc:
+        raise SchedulerError(f"scheduler {address!r}: unknown host {host!r} "
+                             f"({exc.strerror})") from None
+    return f"{scheme}://{loc}", host, port
+
+
+def probe_scheduler(address: str, timeout: float = 20.0) -> str:
+    """Check that a Dask scheduler answers at `address` within `timeout` seconds: a TCP
+    connection (refused: an error at once), Dask's handshake and its identity call, each
+    bounded, in a thread of its own (a peer that never answers cannot hold this one).
+    Return the normalised address; raise SchedulerError saying what answered instead."""
+    import asyncio
+    import socket
+    import threading
+    addr, host, port = check_address(address)
+    t0 = time.monotonic()
+    try:
+        socket.create_connection((host, port), timeout=timeout).close()
+    except ConnectionRefusedError:
+        raise SchedulerError(f"scheduler {addr}: connection refused (nothing listens "
+                             f"there)") from None
+    except socket.timeout:
+        raise SchedulerError(f"scheduler {addr}: no connection within {timeout:g} s") from None
+    except OSError as exc:
+        raise SchedulerError(f"scheduler {addr}: {exc.strerror or exc}") from None
+    left = max(0.5, timeout - (time.monotonic() - t0))
+    found: Dict[str, Any] = {}
+
+    async def identity():
+        from distributed.comm import connect
+        comm = await connect(addr, timeout=left)
+        try:
+            await comm.write({"op": "identity", "reply": True})
+            return await comm.read()
+        finally:
+            comm.abort()
+
+    def ask():
+        try:
+            found["reply"] = asyncio.run(asyncio.wait_for(identity(), left))
+        except BaseException as exc:  # noqa: BLE001 - any failure is 'not a scheduler'
+            found["error"] = exc
+
+    th = threading.Thread(target=ask, name="cosim-probe-scheduler", daemon=True)
+    th.start()
+    th.join(left + 1.0)
+    reply, exc = found.get("reply"), found.get("error")
+    if isinstance(reply, dict) and reply.get("type") == "Scheduler":
+        return addr
+    if th.is_alive() or isinstance(exc, (asyncio.TimeoutError, TimeoutError)):
+        what = f"no Dask answer within {timeout:g} s (is it a Dask scheduler's port?)"
+    elif isinstance(reply, dict) and reply.get("type"):
+        what = f"a Dask {reply['type']}, not a scheduler"
+    elif exc is not None:
+        what = (f"not a Dask scheduler: it does not speak Dask's protocol "
+                f"({type(exc).__name__})")
+    else:
+        what = f"not a Dask scheduler (it answered {str(reply)[:60]!r})"
+    raise SchedulerError(f"scheduler {addr}: {what}")
 
 
 #: The local cluster's housekeeping, which runs on the cores the points need. At dask's
@@ -160,116 +288,235 @@ class SweepOutcome:
     total: int = 0                       # points in the study
     paths: List[Path] = field(default_factory=list)
     prepare_s: float = 0.0
-    scatter_s: float = 0.0
-    started_at: float = 0.0              # time.time() when the run began (after prepare)
+    scatter_s: float = 0.0               # time spent handing the FMUs to the cluster
+    started_at: float = 0.0              # time.time() when the run began
+    interrupted_by: Optional[str] = None  # "SIGINT" (Ctrl-C) or "SIGTERM"
+    scheduler_lost: Optional[str] = None  # the address of a scheduler lost mid-study
 
     def count(self, status: str) -> int:
         return sum(1 for r in self.rows if r.get("status") == status)
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, taken as Ctrl-C: the study stops the same way, its rows kept and its
+    cluster (and the workers' temporary folders) closed."""
+
+
+@contextlib.contextmanager
+def _sigterm_as_interrupt():
+    import signal
+    import threading
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def raise_terminated(signum, frame):
+        raise Terminated()
+
+    previous = signal.signal(signal.SIGTERM, raise_terminated)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+@contextlib.contextmanager
+def _quiet_dask(quiet: bool):
+    """Dask's own logging off while this process's client runs the study: a lost
+    scheduler or worker is said once, by the study, not in tracebacks of the client's."""
+    if not quiet:
+        yield
+        return
+    log = logging.getLogger("distributed")
+    level = log.level
+    log.setLevel(logging.CRITICAL + 1)
+    try:
+        yield
+    finally:
+        log.setLevel(level)
+
+
+def _connect(address: str, timeout: float):
+    from dask.distributed import Client
+    try:
+        return Client(address, timeout=f"{timeout}s")
+    except (OSError, TimeoutError) as exc:
+        raise SchedulerError(f"scheduler {address}: {' '.join(str(exc).split())}") from None
+
+
+def _worker_count(client) -> int:
+    try:
+        return len(client.scheduler_info(n_workers=-1).get("workers", {}))
+    except Exception:  # noqa: BLE001 - a count for the window only
+        return 0
+
+
+def _error_of(exc: BaseException) -> str:
+    from distributed.scheduler import KilledWorker
+    if isinstance(exc, KilledWorker):
+        return (f"worker lost: the point's worker died while running it, "
+                f"{exc.allowed_failures + 1} times (the scheduler's allowed-failures, "
+                f"{exc.allowed_failures}, retries on other or restarted workers)")
+    return f"{type(exc).__name__}: {' '.join(str(exc).split())}"
 
 
 def run_study(study: Study, out_dir, *, client=None, workers: Optional[int] = None,
               scheduler: Optional[str] = None, stop: Optional[float] = None, fmu_dir=None,
               fresh: bool = False, progress: bool = True, plot: bool = True,
               write_points: Optional[bool] = None,
-              on_row: Optional[Callable[[Dict], None]] = None) -> SweepOutcome:
+              on_row: Optional[Callable[[Dict], None]] = None, timeout: float = 20.0,
+              max_points: Optional[int] = MAX_POINTS, native: bool = False) -> SweepOutcome:
     """Run `study`, writing DIR/NAME.csv row by row, then DIR/NAME.json and DIR/NAME.png.
 
-    client: an existing dask Client (kept open); else one on `scheduler` (an address) or on
-    a new LocalCluster of `workers` processes (closed at the end). fresh: ignore the rows
-    of an earlier run. A KeyboardInterrupt stops the study with every finished row kept
-    (outcome.interrupted)."""
-    from dask.distributed import Client, as_completed
+    client: an existing dask Client (kept open); else one on `scheduler` (an address,
+    checked first: SchedulerError within `timeout` seconds if no Dask scheduler answers)
+    or on a new LocalCluster of `workers` processes (closed at the end). fresh: ignore the
+    rows of an earlier run (cleared once the cluster is reached). A study of more than
+    `max_points` points is refused (StudyError) before anything is made. The points are
+    prepared one at a time and at most a few per worker are submitted ahead, so memory
+    does not grow with the study. Ctrl-C or SIGTERM stops the study with every finished
+    row kept (outcome.interrupted); a lost scheduler too (outcome.scheduler_lost)."""
+    from dask.distributed import wait
+    total = study.check_size(max_points)
+    own = client is None
+    address = probe_scheduler(scheduler, timeout) if own and scheduler else None
     out = Path(out_dir)
-    prep = prepare(study, stop=stop, fmu_dir=fmu_dir, keep_records=write_points)
+    keep = study.write_points if write_points is None else write_points
+    prep = Preparer(study, stop=stop, fmu_dir=fmu_dir, keep_records=keep, native=native)
+    todo = prep.tasks()
+    first = next(todo)                        # StudyError: nothing touched yet
     table = output.Table(study, out)
     old = {} if fresh else table.read_previous()
     rows: Dict[int, Dict] = {}
-    todo: List[Task] = []
-    for p, task in zip(prep.points, prep.tasks):
-        if task is None:
-            rows[p.index] = output.error_row(p, prep.errors[p.index])
-            continue
-        prev = old.get(task.key)
-        if prev is not None and prev.get("status") in FINISHED:
-            rows[p.index] = dict(prev, index=p.index, key=task.key, reused=True)
-        else:
-            todo.append(task)
-    table.start([rows[i] for i in sorted(rows)], prep.points)
-    reused = sum(1 for r in rows.values() if r.get("reused"))
-
-    own = client is None
+    reused = ran = 0
+    interrupted_by = lost = None
     started_at = time.time()
     t0 = time.perf_counter()
-    scatter_s = 0.0
+    ship_s = 0.0
     n_workers = 0
-    interrupted = False
-    ran = 0
     bar = None
-    try:
-        if todo:
-            if own:
-                client = Client(scheduler, timeout="20s") if scheduler else local_client(workers)
-            n_workers = len(client.scheduler_info().get("workers", {})) or 1
-            ts = time.perf_counter()
-            needed = {h for t in todo for _, h, _ in t.fmus}
-            futures_of = {h: client.scatter(prep.blobs[h][1], broadcast=True, hash=False)
-                          for h in needed}
-            scatter_s = time.perf_counter() - ts
+    started = False
+    pending: Dict[str, Task] = {}             # future key -> its task
+    futures: Dict[str, Any] = {}
+    plugins: set = set()
+
+    def record(row: Dict, point: Point, rec=None) -> None:
+        row["metrics"] = {k: (row.get("metrics") or {}).get(k) for k in study.metrics}
+        rows[point.index] = row
+        table.append(row, point)
+        if rec is not None:
+            output.write_point(study, out, point.index, rec)
+        if bar is not None:
+            bar.set_postfix_str(output.tally(rows.values()), refresh=False)
+            bar.update(1)
+        if on_row is not None:
+            on_row(row)
+
+    def collect(fut) -> None:
+        nonlocal ran
+        t = pending.pop(fut.key)
+        futures.pop(fut.key)
+        try:
+            row = fut.result()
+        except Exception as exc:  # noqa: BLE001 - e.g. KilledWorker: the point's row
+            row = {"index": t.index, "key": t.key, "status": "error",
+                   "error": _error_of(exc), "metrics": {}, "wall_time_s": None}
+        rec = row.pop("record", None)
+        ran += 1
+        record(row, prep.points[t.index], rec)
+
+    def lost_scheduler() -> bool:
+        return own and address is not None and client.status != "running"
+
+    def wait_some(block: bool) -> None:
+        nonlocal lost
+        try:
+            done, _ = wait(list(futures.values()), timeout=0.5 if block else 0,
+                           return_when="FIRST_COMPLETED")
+        except (TimeoutError, asyncio.TimeoutError):
+            done = []
+        if lost_scheduler():
+            lost = address
+            return
+        for fut in done:
+            collect(fut)
+
+    run = uuid.uuid4().hex[:8]
+    with _quiet_dask(own), _sigterm_as_interrupt():
+        try:
+            if address is not None:
+                client = _connect(address, timeout)
+            elif own and fresh:
+                client = local_client(workers)
+            table.start([], prep.points)          # the cluster is reached: the CSV starts
+            started = True
             if progress:
                 from tqdm import tqdm
-                bar = tqdm(total=len(prep.points), initial=len(rows), unit="pt",
-                           desc=study.name, dynamic_ncols=True)
-                bar.set_postfix_str(output.tally(rows.values()))
-            # a key of its own per submission: a point submitted again (a rerun with
-            # --fresh on the same cluster) runs again instead of taking a held result
-            run = uuid.uuid4().hex[:8]
-            futs = [client.submit(run_point, t, {h: futures_of[h] for _, h, _ in t.fmus},
-                                  key=f"point-{study.name}-{t.index}-{run}", pure=False)
-                    for t in todo]
-            task_of = {f.key: t for f, t in zip(futs, todo)}
-            # on this client's loop: as_completed otherwise waits on the loop of the
-            # process's default client, the last one made; when that is another client
-            # (a second cluster in the same process), a finished point is only seen when
-            # that loop next wakes for its own timers, up to seconds later (dask/distributed
-            # issue 4357): the local cluster's rows came 0.1-3.8 s late, its last row
-            # ending the study that much after its last point
-            for fut in as_completed(futs, loop=client.loop):
-                t = task_of[fut.key]
-                try:
-                    row = fut.result()
-                except Exception as exc:  # noqa: BLE001 - e.g. KilledWorker: the point's row
-                    row = {"index": t.index, "key": t.key, "status": "error",
-                           "error": f"{type(exc).__name__}: {' '.join(str(exc).split())}",
-                           "metrics": {}, "wall_time_s": None}
-                record = row.pop("record", None)
-                rows[t.index] = row
-                ran += 1
-                table.append(row, prep.points[t.index])
-                if record is not None:
-                    output.write_point(study, out, t.index, record)
-                if bar is not None:
-                    bar.set_postfix_str(output.tally(rows.values()), refresh=False)
-                    bar.update(1)
-                if on_row is not None:
-                    on_row(row)
-    except KeyboardInterrupt:
-        interrupted = True
-    finally:
-        if bar is not None:
-            bar.close()
-        if own and client is not None:
-            cluster = getattr(client, "cluster", None)
-            try:
-                client.close()
-                if cluster is not None and not scheduler:
-                    cluster.close()
-            except BaseException:  # noqa: BLE001 - closing after Ctrl-C may be interrupted
-                pass
+                bar = tqdm(total=total, unit="pt", desc=study.name, dynamic_ncols=True)
+            for p, task, error in itertools.chain([first], todo):
+                if task is None:
+                    record(output.error_row(p, error), p)
+                    continue
+                prev = old.get(task.key)
+                if prev is not None and prev.get("status") in FINISHED and (
+                        not keep or output.has_point_files(study, out, p.index)):
+                    reused += 1
+                    record(dict(prev, index=p.index, key=task.key, reused=True), p)
+                    continue
+                if client is None:
+                    client = local_client(workers)
+                if not n_workers:
+                    n_workers = _worker_count(client) or 1
+                ts = time.perf_counter()
+                for _, h, name in task.fmus:
+                    if h not in plugins:
+                        client.register_plugin(FmuFile(h, name, prep.blobs[h][1]))
+                        plugins.add(h)
+                ship_s += time.perf_counter() - ts
+                # a key of its own per submission: a point submitted again (a rerun with
+                # --fresh on the same cluster) runs again instead of taking a held result
+                fut = client.submit(run_point, task, key=f"point-{study.name}-{p.index}-{run}",
+                                    pure=False)
+                pending[fut.key], futures[fut.key] = task, fut
+                # a few points per worker ahead of the workers, no more: the rest are not
+                # made yet
+                while len(futures) >= max(8, 3 * n_workers) and lost is None:
+                    wait_some(block=True)
+                    n_workers = max(n_workers, _worker_count(client))
+                if lost is not None:
+                    break
+            while futures and lost is None:
+                wait_some(block=True)
+        except KeyboardInterrupt as exc:
+            interrupted_by = "SIGTERM" if isinstance(exc, Terminated) else "SIGINT"
+        finally:
+            if bar is not None:
+                bar.close()
+            if futures and client is not None and lost is None and not own:
+                with contextlib.suppress(Exception):
+                    client.cancel(list(futures.values()))
+            if own and client is not None:
+                _close(client, own_cluster=address is None, lost=lost is not None)
+    if not started:
+        if interrupted_by is not None:          # nothing written: the caller's Ctrl-C
+            raise KeyboardInterrupt
+        return SweepOutcome([], 0, 0, False, 0.0, 0, total=total)  # pragma: no cover
     elapsed = time.perf_counter() - t0
     ordered = [rows[i] for i in sorted(rows)]
-    outcome = SweepOutcome(ordered, reused, ran, interrupted, elapsed, n_workers,
-                           total=len(prep.points), prepare_s=prep.seconds, scatter_s=scatter_s,
-                           started_at=started_at)
-    outcome.paths = table.finish(ordered, prep.points, outcome,
-                                 plot=plot and study.figure and not interrupted)
+    outcome = SweepOutcome(ordered, reused, ran, interrupted_by is not None, elapsed,
+                           n_workers, total=total, prepare_s=prep.seconds, scatter_s=ship_s,
+                           started_at=started_at, interrupted_by=interrupted_by,
+                           scheduler_lost=lost)
+    outcome.paths = table.finish(ordered, prep.points, outcome, plot=plot and study.figure
+                                 and interrupted_by is None and lost is None)
     return outcome
+
+
+def _close(client, own_cluster: bool, lost: bool) -> None:
+    cluster = getattr(client, "cluster", None)
+    try:
+        client.close(timeout=2 if lost else 10)
+        if own_cluster and cluster is not None:
+            cluster.close()
+    except BaseException:  # noqa: BLE001 - closing after Ctrl-C or a lost scheduler
+        pass

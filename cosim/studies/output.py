@@ -22,7 +22,8 @@ from typing import Any, Dict, Iterable, List, Optional, Sequence
 from cosim.results.files import _clean
 from cosim.studies.study import Point, Study
 
-__all__ = ["Table", "error_row", "tally", "write_point", "plot_study", "read_rows"]
+__all__ = ["Table", "error_row", "tally", "write_point", "has_point_files", "plot_study",
+           "read_rows"]
 
 _LEAD = ("point", "key")
 _TAIL = ("point_wall_s", "worker")
@@ -94,7 +95,10 @@ class Table:
                 + [_cell(row.get("wall_time_s")), row.get("worker") or ""])
 
     def start(self, rows: Sequence[Dict], points: Sequence[Point]) -> None:
+        """The CSV anew with `rows`; an earlier JSON goes (finish writes this run's), so
+        a JSON beside the CSV always tells of the same rows."""
         self.dir.mkdir(parents=True, exist_ok=True)
+        self.json.unlink(missing_ok=True)
         self._f = self.csv.open("w", newline="")
         self._w = csv.writer(self._f)
         self._w.writerow(self.columns)
@@ -166,11 +170,20 @@ def read_rows(path, metrics: Sequence[str]) -> List[Dict]:
         return out
 
 
+def point_dir(study: Study, out_dir) -> Path:
+    return Path(out_dir) / study.name / "points"
+
+
+def has_point_files(study: Study, out_dir, index: int) -> bool:
+    """Whether an earlier run wrote point `index`'s CSV (write_point)."""
+    return (point_dir(study, out_dir) / f"{study.name}-{index:04d}.csv").is_file()
+
+
 def write_point(study: Study, out_dir, index: int, record) -> List[Path]:
     """DIR/NAME/points/NAME-NNNN.csv and .json (compare mode: also .compare.json)."""
     from cosim.reference import fidelity
     from cosim.results.files import write_csv, write_json
-    d = Path(out_dir) / study.name / "points"
+    d = point_dir(study, out_dir)
     if isinstance(record, fidelity.Comparison):
         name = record.scenario.name
         paths = fidelity.write(record, d, plot_figure=False)

@@ -2,11 +2,14 @@
 
 :class:`Task` is what travels to a worker: the point's resolved scenario (variations
 applied, FMUs named as in the scenario), the content hash of each instance's FMU and the
-mode. The FMU files travel apart, once per worker, as bytes (cosim.studies.driver scatters
-them); :func:`local_fmu` writes each to a temporary folder of the worker process the first
-time its hash is seen, so each worker process unpacks and loads each FMU once (cosim.engine.fmi
-extracts a file once per process, pythonfmu imports its modules once), however many points
-it runs. No shared filesystem and no build folder are needed on the worker.
+mode. The FMU files travel apart, as bytes in worker plugins (:class:`FmuFile`) that the
+scheduler keeps and hands to every worker that joins, a restarted one too; each writes its
+FMU to a temporary folder of the worker process (:func:`local_fmu`, once per content hash),
+so each worker process unpacks and loads each FMU once (cosim.engine.fmi extracts a file
+once per process, pythonfmu imports its modules once), however many points it runs. No
+shared filesystem and no build folder are needed on the worker. The folder goes when the
+worker closes (the plugin's teardown) or its process exits; one left by a killed process is
+removed by the next that starts on the host.
 
 :func:`run_point` never raises: a point that cannot be set up, whose run fails or diverges,
 or that breaks its bounds is a row with its status and error, like any other.
@@ -25,7 +28,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Dict, Mapping, Optional, Tuple
 
-__all__ = ["Task", "run_point", "local_fmu", "point_key", "STATUSES", "FINISHED"]
+__all__ = ["Task", "run_point", "local_fmu", "point_key", "FmuFile", "plugin_name",
+           "STATUSES", "FINISHED"]
 
 #: completed: ran to the stop time (check: within [expect]; compare: within the bounds);
 #: failed: the run stopped early (an FMU error, a non-finite output, divergence);
@@ -84,14 +88,31 @@ def file_hash(path) -> str:
 # ---------------------------------------------------------------------------- worker cache
 _CACHE: Dict[str, Path] = {}     # FMU content hash -> its file in this process's folder
 _ROOT: Optional[Path] = None
+_PREFIX = "cosim-sweep-fmus-"
 
 
 def _root() -> Path:
     global _ROOT
     if _ROOT is None or not _ROOT.is_dir():
-        _ROOT = Path(tempfile.mkdtemp(prefix=f"cosim-sweep-fmus-{os.getpid()}-"))
+        _remove_stale()
+        _ROOT = Path(tempfile.mkdtemp(prefix=f"{_PREFIX}{os.getpid()}-"))
         atexit.register(_leave, _in_worker())
     return _ROOT
+
+
+def _remove_stale() -> None:
+    """Remove the folders of processes of this host that are gone (a worker killed with
+    SIGKILL leaves its folder behind: nothing of it runs to remove it)."""
+    for d in Path(tempfile.gettempdir()).glob(f"{_PREFIX}*-*"):
+        pid = d.name[len(_PREFIX):].split("-", 1)[0]
+        if not pid.isdigit() or int(pid) == os.getpid():
+            continue
+        try:
+            os.kill(int(pid), 0)
+        except ProcessLookupError:
+            shutil.rmtree(d, ignore_errors=True)
+        except OSError:               # alive, another user's
+            pass
 
 
 def _in_worker() -> bool:
@@ -103,15 +124,23 @@ def _in_worker() -> bool:
         return False
 
 
+def _remove_folders() -> None:
+    """This process's FMU files and their unpacked folders."""
+    global _ROOT
+    from cosim.engine import fmi
+    if _ROOT is not None:
+        shutil.rmtree(_ROOT, ignore_errors=True)
+        _ROOT = None
+    _CACHE.clear()
+    fmi._remove_unzipped()
+
+
 def _leave(worker: bool) -> None:
     """At exit: remove the unpacked FMUs; a worker process then leaves at once. Its
     interpreter would otherwise tear down the PythonFMU binaries it loaded, which can abort
     the process ('free(): corrupted unsorted chunks'; README, 'Using the FMUs') after all
     its work is done."""
-    from cosim.engine import fmi
-    if _ROOT is not None:
-        shutil.rmtree(_ROOT, ignore_errors=True)
-    fmi._remove_unzipped()
+    _remove_folders()
     if worker:
         import sys
         for stream in (sys.stdout, sys.stderr):
@@ -140,6 +169,38 @@ def local_fmu(digest: str, name: str, data) -> Path:
     return p
 
 
+def plugin_name(digest: str) -> str:
+    return f"cosim-fmu-{digest[:20]}"
+
+
+try:
+    from distributed import WorkerPlugin as _WorkerPlugin
+except ImportError:  # pragma: no cover - the sweep needs distributed; this module's
+    _WorkerPlugin = object   # point_key and run_point do not
+
+
+class FmuFile(_WorkerPlugin):
+    """One FMU of a study on every worker of the cluster, whenever it joins: a worker
+    plugin, which the scheduler keeps and hands to each worker that registers (a
+    restarted one too), so the FMU does not live only on the workers of the moment.
+    setup writes the file to the worker process's folder (once per process, by content
+    hash); teardown, when the worker closes (SIGTERM and Ctrl-C too), removes the folder.
+    Registered once per cluster (idempotent: a second study with the same FMU adds
+    nothing), so each worker process loads each FMU once, however many studies it runs."""
+
+    idempotent = True
+
+    def __init__(self, digest: str, file_name: str, data: bytes):
+        self.digest, self.file_name, self.data = digest, file_name, data
+        self.name = plugin_name(digest)
+
+    def setup(self, worker=None):
+        local_fmu(self.digest, self.file_name, self.data)
+
+    def teardown(self, worker=None):
+        _remove_folders()
+
+
 def cached_fmus() -> Dict[str, str]:
     """Hash -> file of the FMUs this process has unpacked (for tests and the benchmark)."""
     return {k: str(v) for k, v in _CACHE.items()}
@@ -150,9 +211,17 @@ def _one_line(text) -> str:
     return " ".join(str(text).split())
 
 
-def _localised(sc, task: Task, blobs: Mapping[str, Any]):
+def _fmu_path(digest: str, name: str) -> Path:
+    p = _CACHE.get(digest)
+    if p is None or not p.is_file():
+        raise RuntimeError(f"{name}: the FMU (hash {digest[:12]}) is not on this worker: "
+                           f"its plugin {plugin_name(digest)} is not registered")
+    return p
+
+
+def _localised(sc, task: Task):
     """The scenario with each instance's FMU the worker's own copy (parameters kept)."""
-    paths = {inst: str(local_fmu(h, name, blobs[h])) for inst, h, name in task.fmus}
+    paths = {inst: str(_fmu_path(h, name)) for inst, h, name in task.fmus}
     insts = tuple(dataclasses.replace(i, fmu=paths.get(i.name, i.fmu)) for i in sc.instances)
     return dataclasses.replace(sc, instances=insts)
 
@@ -198,7 +267,7 @@ def _compare(task: Task, sc) -> Tuple[str, Optional[str], Dict, Any]:
     return "completed", None, m, cmp
 
 
-def run_point(task: Task, blobs: Mapping[str, Any]) -> Dict:
+def run_point(task: Task) -> Dict:
     """Run one point; return its row: index, key, status, error, metrics, wall_time_s,
     worker, and `record` (the RunResult, or the Comparison, when task.keep_record)."""
     t0 = time.perf_counter()
@@ -206,7 +275,7 @@ def run_point(task: Task, blobs: Mapping[str, Any]) -> Dict:
                            "worker": f"{socket.gethostname()}:{os.getpid()}"}
     record = None
     try:
-        sc = _localised(task.scenario, task, blobs)
+        sc = _localised(task.scenario, task)
         if task.mode == "compare":
             status, error, m, record = _compare(task, sc)
         else:

@@ -50,10 +50,10 @@ the simulation options.
 from __future__ import annotations
 
 import difflib
-import itertools
 import math
 import re
 import sys
+from collections.abc import Sequence as _Seq
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple, Union
@@ -65,12 +65,14 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover
     import tomli as tomllib
 
-__all__ = ["StudyError", "Axis", "Point", "Study", "load", "loads", "MODES", "METHODS",
+__all__ = ["StudyError", "Axis", "Point", "Points", "Grid", "Study", "MAX_POINTS", "load", "loads", "MODES", "METHODS",
            "OPTIONS", "metric_names", "SIGNAL_METRIC", "shipped", "STUDY_DIR"]
 
 STUDY_DIR = Path(__file__).resolve().parent / "shipped"
 MODES = ("run", "check", "compare")
 METHODS = ("grid", "random", "lhs")
+#: the most points a study may have unless told otherwise (cosim sweep --max-points)
+MAX_POINTS = 100_000
 #: axis names that are options of `cosim run`, not --set names
 OPTIONS = ("environment", "algorithm", "coupling", "stop")
 _TOP = ("name", "description", "scenario", "mode", "metrics", "stop", "parameters", "sampling",
@@ -179,22 +181,27 @@ class Study:
                 out.append(hit.group(2))
         return tuple(out)
 
-    def points(self) -> List[Point]:
-        """Every point, in a fixed order (the same file and seed give the same points)."""
-        discrete = [a for a in self.axes if not a.is_range]
-        ranges = [a for a in self.axes if a.is_range]
-        combos = list(itertools.product(*[a.values for a in discrete])) or [()]
-        draws: List[Tuple[float, ...]] = [()]
-        if ranges:
-            u = _unit_samples(self.method, len(ranges), self.samples, self.seed)
-            draws = [tuple(a.draw(x) for a, x in zip(ranges, row)) for row in u]
-        out = []
-        for combo in combos:
-            for draw in draws:
-                by_name = dict(zip([a.name for a in discrete], combo))
-                by_name.update(zip([a.name for a in ranges], draw))
-                out.append(Point(len(out), tuple((a.name, by_name[a.name]) for a in self.axes)))
-        return out
+    def points(self) -> "Points":
+        """Every point, in a fixed order (the same file and seed give the same points): a
+        sequence that makes each point when it is asked for (its length is known at once)."""
+        return Points(self)
+
+    def size(self) -> int:
+        """The number of points, counted without making them."""
+        return len(Points(self))
+
+    def check_size(self, limit: Optional[int] = MAX_POINTS) -> int:
+        """The number of points; StudyError if it is over `limit` (None: no limit)."""
+        n = self.size()
+        if limit is not None and n > limit:
+            shape = [f"{a.name}: {len(a.values)}" for a in self.axes if not a.is_range]
+            if any(a.is_range for a in self.axes):
+                shape.append(f"sampling.samples: {self.samples}")
+            shape = " x ".join(shape)
+            raise StudyError(f"{self.where}: parameters: {n:,} points ({shape}) is over the "
+                             f"limit of {limit:,} points; raise it with max_points "
+                             f"(cosim sweep --max-points N) if that is meant")
+        return n
 
     def parameter_columns(self) -> List[str]:
         """The flattened parameter names, in axis order (cases give their assignments)."""
@@ -205,6 +212,90 @@ class Study:
                 if n not in cols:
                     cols.append(n)
         return cols
+
+
+class Grid(_Seq):
+    """`num` values from `start` to `stop` (both included), evenly spaced on a linear or
+    log scale, each made when asked for. A value is the shortest decimal within 12
+    significant digits of the exact one (of the span's magnitude, on a linear scale), so
+    a row's value pasted into --set is the value that ran, and 5e3 is 5000.0, not
+    4999.999999999999."""
+
+    def __init__(self, start: float, stop: float, num: int, scale: str = "linear"):
+        self.start, self.stop, self.num, self.scale = start, stop, num, scale
+        mag = max(abs(start), abs(stop))
+        self._digits = 11 - math.floor(math.log10(mag)) if mag > 0 else 0
+
+    def __len__(self) -> int:
+        return self.num
+
+    def __getitem__(self, i):
+        if isinstance(i, slice):
+            return [self[k] for k in range(*i.indices(self.num))]
+        if i < 0:
+            i += self.num
+        if not 0 <= i < self.num:
+            raise IndexError(i)
+        if i == 0 or self.num == 1:
+            return self.start
+        if i == self.num - 1:
+            return self.stop
+        u = i / (self.num - 1)
+        if self.scale == "log":
+            a, b = math.log(self.start), math.log(self.stop)
+            return float(f"{math.exp(a + u * (b - a)):.12g}")
+        return float(round(self.start + u * (self.stop - self.start), self._digits)) + 0.0
+
+    def __eq__(self, other):
+        return isinstance(other, Grid) and (self.start, self.stop, self.num, self.scale) == \
+            (other.start, other.stop, other.num, other.scale)
+
+    def __hash__(self):
+        return hash((self.start, self.stop, self.num, self.scale))
+
+    def __repr__(self):
+        return f"Grid({self.start!r}, {self.stop!r}, {self.num}, {self.scale!r})"
+
+
+class Points(_Seq):
+    """A study's points, in order, made one at a time: the discrete axes' combinations
+    (the last axis varies fastest), each crossed with every draw of the ranges. Its length
+    is arithmetic, so a study's size is known before anything is allocated; the draws of
+    the ranges (samples x ranges numbers) are made the first time a point needs them."""
+
+    def __init__(self, study: "Study"):
+        self.study = study
+        self._discrete = [a for a in study.axes if not a.is_range]
+        self._ranges = [a for a in study.axes if a.is_range]
+        self._sizes = [len(a.values) for a in self._discrete]
+        self._draws = study.samples if self._ranges else 1
+        self._n = math.prod(self._sizes) * self._draws
+        self._u = None
+
+    def __len__(self) -> int:
+        return self._n
+
+    def __getitem__(self, i):
+        if isinstance(i, slice):
+            return [self[k] for k in range(*i.indices(self._n))]
+        if i < 0:
+            i += self._n
+        if not 0 <= i < self._n:
+            raise IndexError(i)
+        combo, draw = divmod(i, self._draws)
+        by_name: Dict[str, Any] = {}
+        for a, n in zip(reversed(self._discrete), reversed(self._sizes)):
+            combo, k = divmod(combo, n)
+            by_name[a.name] = a.values[k]
+        if self._ranges:
+            if self._u is None:
+                self._u = _unit_samples(self.study.method, len(self._ranges),
+                                        self.study.samples, self.study.seed)
+            by_name.update((a.name, a.draw(x)) for a, x in zip(self._ranges, self._u[draw]))
+        return Point(i, tuple((a.name, by_name[a.name]) for a in self.study.axes))
+
+    def __iter__(self):
+        return (self[i] for i in range(self._n))
 
 
 def _unit_samples(method: str, d: int, n: int, seed: int):
@@ -329,9 +420,7 @@ def _axis(r: _Reader, name: str, spec: Any, base_dir: Optional[Path]) -> Axis:
                 raise r.fail(f"{path}.num", f"expected an integer >= 1, got {n!r}")
             if scale == "log" and not (a > 0 and b > 0):
                 raise r.fail(path, "a log grid needs start > 0 and stop > 0")
-            import numpy as np
-            vals = np.geomspace(a, b, n) if scale == "log" else np.linspace(a, b, n)
-            return Axis(name, tuple(float(x) for x in vals), scale=scale)
+            return Axis(name, Grid(float(a), float(b), n, scale), scale=scale)
         r.unknown(spec, ("min", "max", "scale"), path)
         lo, hi = r.number(spec, "min", f"{path}.min"), r.number(spec, "max", f"{path}.max")
         if lo is None or hi is None or not lo < hi:
