@@ -2,6 +2,13 @@
 
     python benchmarks/bench_sweep.py                  # 8 rigid-30s points, 2 workers, 3 repeats
     python benchmarks/bench_sweep.py --points 12 --workers 2 --repeats 5 --out results/bench
+    python benchmarks/bench_sweep.py --scale 10000 --out docs/studies/bench   # the scale case
+
+`--scale N`: one study of N short points (rigid-30s to 0.5 s, controller.force_max over a
+grid) on a new local cluster, as `cosim sweep` runs it, writing bench_sweep-scale.json:
+the throughput per worker, the client process's resident memory sampled through the run
+(this process: the client and the local cluster's scheduler; the workers apart) and the
+rows in the CSV as they came, against the rows reported.
 
 A study of `--points` full rigid-30s runs (controller.force_max from 0.25 to 0.32 N, so
 every point is its own run) is run
@@ -16,8 +23,9 @@ Per configuration (medians over the repeats): the wall time of the study from th
 submission to the last row (cluster start-up apart), the throughput ratio against the
 baseline (target >= 0.8 N), and the cost per point of scheduling and shipping, measured
 two ways: (a) the workers' time not spent inside a point, N x wall - sum of the points'
-own times, per point; (b) the round trip of a task that carries the same FMU futures and
-task data but runs no simulation (submit to result, one at a time). Both against the
+own times, per point; (b) the round trip of a task that carries the same task data but
+runs no simulation (submit to result, one at a time; the FMUs are on the workers already,
+as worker plugins). Both against the
 median time of a run. Then (a) taken apart from dask's task stream (each point's start and
 end on its worker): the workers' wait before their first point, the gaps between points
 (scheduling and shipping), and the tail after a worker's last point (the points' spread,
@@ -57,9 +65,10 @@ def _study(n: int, stop=None):
     return S.loads(text, name="bench-sweep")
 
 
-def _noop(task, blobs):
-    """What a point costs besides its run: the task and the FMU futures reach the worker."""
-    return {"index": task.index, "n": sum(len(b) for b in blobs.values())}
+def _noop(task):
+    """What a point costs besides its run: the task reaches the worker and its row comes
+    back (the FMUs are on the worker already: worker plugins, cosim.studies.point)."""
+    return {"index": task.index, "n": len(task.fmus)}
 
 
 def baseline(study, fmu_dir):
@@ -170,12 +179,10 @@ def on_dask(study, client, fmu_dir, out, engine_pids):
     where = breakdown(ts.data, res.started_at, arrived)
     # (b) round trips of tasks that carry what a point carries but run nothing
     prep = prepare(study, fmu_dir=fmu_dir)
-    futs = {h: client.scatter(prep.blobs[h][1], broadcast=True, hash=False)
-            for h in prep.blobs}
     trips = []
     for t in prep.tasks:
         a = time.perf_counter()
-        client.submit(_noop, t, {h: futs[h] for _, h, _ in t.fmus}, pure=False).result()
+        client.submit(_noop, t, pure=False).result()
         trips.append(time.perf_counter() - a)
     return {"elapsed_s": res.elapsed_s, "point_walls": walls, "idle_per_point_s": idle,
             "roundtrip_s": statistics.median(trips), "workers": n,
@@ -318,6 +325,111 @@ def prose(summary) -> str:
             + verdict("local", "local default") + ".\n")
 
 
+# ---------------------------------------------------------------------------- scale
+def scale_study(n: int, stop: float = 0.5):
+    from cosim.studies import study as S
+    text = (f'name = "bench-scale"\nscenario = "rigid-30s"\nmode = "run"\nstop = {stop}\n'
+            f'metrics = ["max_force_error", "max_position_error", "wall_time_s"]\n'
+            f'[parameters]\n"controller.force_max" = {{ start = 0.25, stop = 0.32, '
+            f'num = {n} }}\n[output]\nfigure = false\n')
+    return S.loads(text, name="bench-scale")
+
+
+def scale(n: int, workers: int, fmu_dir, out: Path, stop: float = 0.5) -> dict:
+    """The scale case: one study of `n` points on a new local cluster of `workers`."""
+    import threading
+    import psutil
+    from cosim.studies.driver import run_study
+    me = psutil.Process()
+    study = scale_study(n, stop)
+    csv = out / "bench-scale.csv"
+    seen = {"rows": 0}
+    samples = []                  # (seconds, rows reported, rows in the CSV, RSS bytes)
+    stop_sampling = threading.Event()
+    t0 = time.perf_counter()
+
+    def lines() -> int:
+        try:
+            with open(csv, "rb") as f:
+                return max(sum(1 for _ in f) - 1, 0)
+        except FileNotFoundError:
+            return 0
+
+    def sample():
+        while not stop_sampling.wait(1.0):
+            samples.append((time.perf_counter() - t0, seen["rows"], lines(),
+                            me.memory_info().rss))
+
+    rss0 = me.memory_info().rss
+    th = threading.Thread(target=sample, daemon=True)
+    th.start()
+    load0 = os.getloadavg()
+    try:
+        res = run_study(study, out, workers=workers, fmu_dir=fmu_dir, fresh=True,
+                        progress=False, plot=False,
+                        on_row=lambda row: seen.__setitem__("rows", seen["rows"] + 1))
+    finally:
+        stop_sampling.set()
+        th.join()
+    load1 = os.getloadavg()
+    assert res.count("completed") == n, [r.get("error") for r in res.rows if r.get("error")][:3]
+    walls = sorted(r["wall_time_s"] for r in res.rows)
+    per_worker = {}
+    for r in res.rows:
+        per_worker[r["worker"]] = per_worker.get(r["worker"], 0) + 1
+    run_s = res.elapsed_s      # the whole study: the cluster's start, preparing included
+    mib = 1 << 20
+    rss = [s[3] for s in samples] or [me.memory_info().rss]
+    tenth = [s for s in samples if s[1] >= n / 10]
+    return {"points": n, "workers": res.workers, "stop": stop, "cores": os.cpu_count(),
+            "load_before": load0, "load_after": load1, "elapsed_s": run_s,
+            "prepare_s": res.prepare_s, "points_per_s": n / run_s,
+            "points_per_s_per_worker": n / run_s / res.workers,
+            "point_wall_median_s": walls[len(walls) // 2],
+            "point_wall_p95_s": walls[int(0.95 * (len(walls) - 1))],
+            "points_by_worker": sorted(per_worker.values(), reverse=True),
+            "rss_start_mib": rss0 / mib, "rss_peak_mib": max(rss) / mib,
+            "rss_at_tenth_mib": (tenth[0][3] if tenth else rss[0]) / mib,
+            "rss_end_mib": rss[-1] / mib,
+            "samples": [[round(t, 1), a, b, round(m / mib, 1)] for t, a, b, m in samples]}
+
+
+def scale_table(doc) -> str:
+    """The README's row of the scale case (bench_sweep-scale.json)."""
+    return ("| study | workers | wall time | points/s | per worker | point (median / p95) | "
+            "client RSS: at 10 % / peak / end | rows in the CSV at mid-run |\n"
+            "|---|---|---|---|---|---|---|---|\n"
+            f"| {doc['points']:,} points of rigid-30s to {doc['stop']:g} s | {doc['workers']} | "
+            f"{doc['elapsed_s']:.0f} s | {doc['points_per_s']:.1f} | "
+            f"{doc['points_per_s_per_worker']:.1f} | {doc['point_wall_median_s'] * 1e3:.0f} / "
+            f"{doc['point_wall_p95_s'] * 1e3:.0f} ms | {doc['rss_at_tenth_mib']:.0f} / "
+            f"{doc['rss_peak_mib']:.0f} / {doc['rss_end_mib']:.0f} MiB | "
+            f"{_mid_rows(doc)} |\n")
+
+
+def _mid_rows(doc) -> str:
+    mid = [s for s in doc["samples"] if s[1] >= doc["points"] / 2]
+    if not mid:
+        return "-"
+    t, reported, in_csv, _ = mid[0]
+    return f"{in_csv:,} of {reported:,} reported (at {t:.0f} s)"
+
+
+def scale_prose(doc) -> str:
+    """The README's reading of the scale case."""
+    lb, la = doc["load_before"], doc["load_after"]
+    grow = doc["rss_peak_mib"] - doc["rss_at_tenth_mib"]
+    return (f"{doc['points']:,} points on {doc['workers']} local workers ({doc['cores']} "
+            f"cores; load average before {lb[0]:.2f} {lb[1]:.2f} {lb[2]:.2f}, after "
+            f"{la[0]:.2f} {la[1]:.2f} {la[2]:.2f}) took {doc['elapsed_s']:.0f} s, preparing "
+            f"the points one at a time among them ({doc['prepare_s']:.0f} s of this "
+            f"process): {doc['points_per_s_per_worker']:.1f} points per second per worker. "
+            f"The client's resident memory (with the local scheduler) went from "
+            f"{doc['rss_at_tenth_mib']:.0f} MiB at the tenth row to a peak of "
+            f"{doc['rss_peak_mib']:.0f} MiB ({grow:+.0f} MiB over the other "
+            f"{doc['points'] * 9 // 10:,} rows), and the rows reached the CSV as they came.\n")
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--points", type=int, default=8)
@@ -326,6 +438,9 @@ def main(argv=None) -> int:
     ap.add_argument("--stop", type=float, help="shorten the runs (default: rigid-30s, 30 s)")
     ap.add_argument("--fmus", help="prebuilt FMUs (default: build/fmus, built on demand)")
     ap.add_argument("--out", help="write DIR/bench_sweep.json")
+    ap.add_argument("--scale", type=int, metavar="N",
+                    help="instead: the scale case, one study of N short points "
+                         "(DIR/bench_sweep-scale.json)")
     args = ap.parse_args(argv)
     from cosim.builders import pyfmu as build
     from cosim.studies.driver import local_client
@@ -333,6 +448,8 @@ def main(argv=None) -> int:
     fmu_dir = Path(args.fmus) if args.fmus else Path(build.DEFAULT_OUT)
     if not args.fmus:
         build.ensure_built(out_dir=fmu_dir)
+    if args.scale:
+        return _main_scale(args, fmu_dir)
     study = _study(args.points, args.stop)
     tmp = Path(tempfile.mkdtemp(prefix="bench_sweep_out_"))
     load0 = os.getloadavg()
@@ -415,6 +532,20 @@ def main(argv=None) -> int:
     sys.stderr.flush()
     # this process ran PythonFMU binaries (the baseline): leave without tearing them down
     os._exit(0)
+
+
+def _main_scale(args, fmu_dir) -> int:
+    tmp = Path(tempfile.mkdtemp(prefix="bench_sweep_scale_"))
+    doc = scale(args.scale, args.workers, fmu_dir, tmp, stop=args.stop or 0.5)
+    print(scale_table(doc))
+    print(scale_prose(doc))
+    if args.out:
+        out = Path(args.out)
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "bench_sweep-scale.json").write_text(json.dumps(doc, indent=2) + "\n")
+        print(f"wrote {out / 'bench_sweep-scale.json'}")
+    sys.stdout.flush()
+    return 0
 
 
 if __name__ == "__main__":

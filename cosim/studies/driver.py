@@ -327,13 +327,16 @@ def _quiet_dask(quiet: bool):
     if not quiet:
         yield
         return
-    log = logging.getLogger("distributed")
-    level = log.level
-    log.setLevel(logging.CRITICAL + 1)
+    names = ["distributed"] + [n for n in logging.root.manager.loggerDict
+                               if n.startswith("distributed.")]
+    levels = {n: logging.getLogger(n).level for n in names}
+    for n in names:                  # each has its level of its own (dask's logging config)
+        logging.getLogger(n).setLevel(logging.CRITICAL + 1)
     try:
         yield
     finally:
-        log.setLevel(level)
+        for n, level in levels.items():
+            logging.getLogger(n).setLevel(level)
 
 
 def _connect(address: str, timeout: float):
@@ -377,6 +380,7 @@ def run_study(study: Study, out_dir, *, client=None, workers: Optional[int] = No
     does not grow with the study. Ctrl-C or SIGTERM stops the study with every finished
     row kept (outcome.interrupted); a lost scheduler too (outcome.scheduler_lost)."""
     from dask.distributed import wait
+    from distributed.client import FuturesCancelledError
     total = study.check_size(max_points)
     own = client is None
     address = probe_scheduler(scheduler, timeout) if own and scheduler else None
@@ -435,6 +439,8 @@ def run_study(study: Study, out_dir, *, client=None, workers: Optional[int] = No
                            return_when="FIRST_COMPLETED")
         except (TimeoutError, asyncio.TimeoutError):
             done = []
+        except FuturesCancelledError:         # a lost scheduler cancels them all
+            done = [f for f in futures.values() if f.done()]
         if lost_scheduler():
             lost = address
             return
@@ -442,6 +448,7 @@ def run_study(study: Study, out_dir, *, client=None, workers: Optional[int] = No
             collect(fut)
 
     run = uuid.uuid4().hex[:8]
+    recount = time.monotonic() + 10.0
     with _quiet_dask(own), _sigterm_as_interrupt():
         try:
             if address is not None:
@@ -482,7 +489,11 @@ def run_study(study: Study, out_dir, *, client=None, workers: Optional[int] = No
                 # made yet
                 while len(futures) >= max(8, 3 * n_workers) and lost is None:
                     wait_some(block=True)
-                    n_workers = max(n_workers, _worker_count(client))
+                    if time.monotonic() > recount and lost is None and \
+                            client.status == "running":
+                        # workers that joined since (an RPC: not at every row)
+                        n_workers = max(n_workers, _worker_count(client))
+                        recount = time.monotonic() + 10.0
                 if lost is not None:
                     break
             while futures and lost is None:

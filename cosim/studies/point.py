@@ -91,12 +91,14 @@ _ROOT: Optional[Path] = None
 _PREFIX = "cosim-sweep-fmus-"
 
 
-def _root() -> Path:
+def _root(worker: Optional[bool] = None) -> Path:
+    """This process's folder; `worker`: whether this process is a Dask worker (default:
+    whether it is running a task now; a plugin's setup is not)."""
     global _ROOT
     if _ROOT is None or not _ROOT.is_dir():
         _remove_stale()
         _ROOT = Path(tempfile.mkdtemp(prefix=f"{_PREFIX}{os.getpid()}-"))
-        atexit.register(_leave, _in_worker())
+        atexit.register(_leave, _in_worker() if worker is None else worker)
     return _ROOT
 
 
@@ -151,13 +153,13 @@ def _leave(worker: bool) -> None:
         os._exit(0)
 
 
-def local_fmu(digest: str, name: str, data) -> Path:
+def local_fmu(digest: str, name: str, data, worker: Optional[bool] = None) -> Path:
     """This process's copy of the FMU whose content hash is `digest` (written from `data`,
     its bytes, the first time). The file keeps its name, as the model's file name."""
     p = _CACHE.get(digest)
     if p is not None and p.is_file():
         return p
-    d = _root() / digest[:16]
+    d = _root(worker) / digest[:16]
     d.mkdir(parents=True, exist_ok=True)
     p = d / name
     tmp = d / f".{name}.part"
@@ -195,7 +197,7 @@ class FmuFile(_WorkerPlugin):
         self.name = plugin_name(digest)
 
     def setup(self, worker=None):
-        local_fmu(self.digest, self.file_name, self.data)
+        local_fmu(self.digest, self.file_name, self.data, worker=True)
 
     def teardown(self, worker=None):
         _remove_folders()

@@ -50,6 +50,7 @@ the simulation options.
 from __future__ import annotations
 
 import difflib
+import itertools
 import math
 import re
 import sys
@@ -295,7 +296,23 @@ class Points(_Seq):
         return Point(i, tuple((a.name, by_name[a.name]) for a in self.study.axes))
 
     def __iter__(self):
-        return (self[i] for i in range(self._n))
+        # in order, as __getitem__ makes them, at a fraction of its cost: the product is
+        # lazy (only the axes' values are held, not their combinations)
+        names = [a.name for a in self.study.axes]
+        discrete = [a.name for a in self._discrete]
+        ranges = [a.name for a in self._ranges]
+        i = 0
+        for combo in itertools.product(*[a.values for a in self._discrete]):
+            by_name = dict(zip(discrete, combo))
+            for d in range(self._draws):
+                if ranges:
+                    if self._u is None:
+                        self._u = _unit_samples(self.study.method, len(ranges),
+                                                self.study.samples, self.study.seed)
+                    by_name.update(zip(ranges, (a.draw(x) for a, x in
+                                                zip(self._ranges, self._u[d]))))
+                yield Point(i, tuple((n, by_name[n]) for n in names))
+                i += 1
 
 
 def _unit_samples(method: str, d: int, n: int, seed: int):

@@ -7,6 +7,7 @@ here in folders of their own (no build folder, no shared path with the FMUs).
 from __future__ import annotations
 
 import csv
+import itertools
 import json
 import os
 import signal
@@ -293,53 +294,80 @@ def _stop(proc):
             proc.wait(5)
 
 
-@pytest.mark.fmu
-def test_study_on_an_external_scheduler_and_workers_in_other_folders(built_fmus, tmp_path):
-    fmus = built_fmus.path("FlexibleManipulator").parent
-    sched_dir, work_dir, run_dir = (tmp_path / d for d in ("scheduler", "worker", "run"))
-    for d in (sched_dir, work_dir, run_dir):
-        d.mkdir()
-    sched_file = sched_dir / "scheduler.json"
-    log = open(tmp_path / "dask.log", "w")
-    procs = []
-    try:
+class External:
+    """A `dask scheduler` and `dask worker --nworkers N` (nannies: a killed worker is
+    restarted) on the loopback, each in a folder of its own under `root`."""
+
+    def __init__(self, root: Path, workers: int):
+        self.dirs = {d: root / d for d in ("scheduler", "worker", "run")}
+        for d in self.dirs.values():
+            d.mkdir()
+        sched_file = self.dirs["scheduler"] / "scheduler.json"
+        self.log = open(root / "dask.log", "w")
+        self.procs = []
         # port 0: the scheduler takes a free port and writes its address to the file
-        procs.append(_dask("scheduler", "--host", "127.0.0.1", "--port", "0",
-                           "--no-dashboard", "--scheduler-file", str(sched_file),
-                           cwd=sched_dir, log=log))
+        self.procs.append(_dask("scheduler", "--host", "127.0.0.1", "--port", "0",
+                                "--no-dashboard", "--scheduler-file", str(sched_file),
+                                cwd=self.dirs["scheduler"], log=self.log))
         for _ in range(300):
             if sched_file.is_file() and sched_file.stat().st_size:
                 break
             time.sleep(0.1)
-        address = json.loads(sched_file.read_text())["address"]
-        assert address.startswith("tcp://127.0.0.1:")
-        procs.append(_dask("worker", address, "--nworkers", "2", "--nthreads", "1",
-                           "--no-dashboard", "--local-directory", str(work_dir),
-                           cwd=work_dir, log=log))
+        self.address = json.loads(sched_file.read_text())["address"]
+        self.procs.append(_dask("worker", self.address, "--nworkers", str(workers),
+                                "--nthreads", "1", "--no-dashboard", "--local-directory",
+                                str(self.dirs["worker"]), cwd=self.dirs["worker"],
+                                log=self.log))
+        self.workers = workers
+
+    def run(self, fn):
+        """fn() on every worker: worker address -> result (waits for the workers)."""
         from dask.distributed import Client
-        with Client(address, timeout="30s") as c:
-            c.wait_for_workers(2, timeout=60)
-            worker_cwd = c.run(os.getcwd)
-        assert set(worker_cwd.values()) == {str(work_dir)}
-        assert not (work_dir / "build").exists()
-        f = _write(run_dir, "ext", '''
+        with Client(self.address, timeout="30s") as c:
+            c.wait_for_workers(self.workers, timeout=60)
+            return c.run(fn)
+
+    def close(self):
+        for p in reversed(self.procs):
+            _stop(p)
+        self.log.close()
+
+
+@pytest.fixture
+def external(tmp_path, request):
+    made = []
+
+    def start(workers):
+        made.append(External(tmp_path, workers))
+        return made[-1]
+    yield start
+    for e in made:
+        e.close()
+
+
+@pytest.mark.fmu
+def test_study_on_an_external_scheduler_and_workers_in_other_folders(built_fmus, external):
+    fmus = built_fmus.path("FlexibleManipulator").parent
+    ext = external(2)
+    work_dir, run_dir = ext.dirs["worker"], ext.dirs["run"]
+    assert ext.address.startswith("tcp://127.0.0.1:")
+    worker_cwd = ext.run(os.getcwd)
+    assert set(worker_cwd.values()) == {str(work_dir)}
+    assert not (work_dir / "build").exists()
+    f = _write(run_dir, "ext", '''
 [parameters]
 "controller.force_max" = [0.1, 0.2, 0.3, 0.4]
 ''')
-        r = subprocess.run([sys.executable, "-m", "cosim.cli", "sweep", str(f), "--out",
-                            str(run_dir / "out"), "--scheduler", address, "--fmus", str(fmus),
-                            "--quiet"], cwd=run_dir, capture_output=True, text=True, timeout=180)
-        assert r.returncode == 0, r.stdout + r.stderr
-        assert "ext: 4 points (4 completed)" in r.stdout and "4 run in" in r.stdout
-        assert "on 2 workers" in r.stdout
-        rows = _rows(run_dir / "out" / "ext.csv")
-        assert [r["status"] for r in rows] == ["completed"] * 4
-        assert len({r["worker"] for r in rows}) == 2
-        assert all(float(r["t_end"]) == pytest.approx(0.3) for r in rows)
-    finally:
-        for p in reversed(procs):
-            _stop(p)
-        log.close()
+    r = subprocess.run([sys.executable, "-m", "cosim.cli", "sweep", str(f), "--out",
+                        str(run_dir / "out"), "--scheduler", ext.address, "--fmus", str(fmus),
+                        "--quiet"], cwd=run_dir, capture_output=True, text=True, timeout=180)
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert "ext: 4 points (4 completed)" in r.stdout and "4 run in" in r.stdout
+    assert "on 2 workers" in r.stdout
+    rows = _rows(run_dir / "out" / "ext.csv")
+    assert [r["status"] for r in rows] == ["completed"] * 4
+    assert len({r["worker"] for r in rows}) == 2
+    assert all(float(r["t_end"]) == pytest.approx(0.3) for r in rows)
 
 
 @pytest.mark.fmu
@@ -384,3 +412,356 @@ def test_a_parameter_the_fmus_lack_is_a_usage_error_before_anything_runs(built_f
                           "(controller.force_maxx = 0.1) cannot be set up: ")
     assert "did you mean 'force_max'?" in err and "\n" not in err
     assert not (tmp_path / "out" / "typo.csv").exists()
+
+
+# ---------------------------------------------------------------------------- faults
+def _one_line_error(capsys) -> str:
+    err = capsys.readouterr().err.strip()
+    assert "\n" not in err and "Traceback" not in err, err
+    return err
+
+
+@pytest.mark.parametrize("body, count", [
+    ('"a.b" = { start = 1, stop = 2, num = 1000 }\n"a.c" = { start = 1, stop = 2, num = 1000 }\n',
+     "1,000,000 points (a.b: 1000 x a.c: 1000)"),
+    ("".join(f'"a.{k}" = {{ start = 1, stop = 2, num = 100000 }}\n' for k in "bcd"),
+     "1,000,000,000,000,000 points (a.b: 100000 x a.c: 100000 x a.d: 100000)"),
+    ('"a.b" = { min = 1, max = 2 }\n"a.c" = [1, 2]\n[sampling]\nmethod = "random"\n'
+     'samples = 1000000000\n', "2,000,000,000 points (a.c: 2 x sampling.samples: 1000000000)"),
+])
+def test_a_study_over_the_size_limit_is_refused_with_its_count_before_anything(
+        tmp_path, capsys, body, count):
+    import tracemalloc
+    f = _write(tmp_path, "huge", "[parameters]\n" + body)
+    out = tmp_path / "out"
+    cli.main(["sweep", str(f), "--out", str(out), "-q"])      # the modules imported
+    capsys.readouterr()
+    tracemalloc.start()
+    t0 = time.monotonic()
+    code = cli.main(["sweep", str(f), "--out", str(out), "-q"])
+    seconds = time.monotonic() - t0
+    peak = tracemalloc.get_traced_memory()[1]
+    tracemalloc.stop()
+    assert code == 2 and seconds < 1 and peak < 2e6
+    err = _one_line_error(capsys)
+    assert f"{f}: parameters: {count} is over the limit of 100,000 points" in err
+    assert "--max-points" in err and not out.exists()
+
+
+def test_max_points_sets_the_limit(tmp_path, capsys):
+    st = S.load(_write(tmp_path, "six", '[parameters]\n"a.b" = [1, 2]\n"a.c" = [1, 2, 3]\n'))
+    assert st.size() == 6 == st.check_size(6) == st.check_size(None)
+    f = st.source
+    assert cli.main(["sweep", str(f), "--out", str(tmp_path / "o"), "--max-points", "5"]) == 2
+    assert "6 points (a.b: 2 x a.c: 3) is over the limit of 5 points" in _one_line_error(capsys)
+    assert cli.main(["sweep", str(f), "--max-points", "0"]) == 2
+    assert "--max-points 0: expected at least 1" in _one_line_error(capsys)
+
+
+def test_points_are_made_one_at_a_time_so_memory_does_not_grow_with_the_grid(tmp_path):
+    import gc
+    import tracemalloc
+
+    def made(num, hold=False):
+        st = S.load(_write(tmp_path, f"g{num}", f'''[parameters]
+"a.b" = {{ start = 1, stop = 2, num = {num} }}
+"a.c" = {{ start = 1e3, stop = 1e5, num = {num}, scale = "log" }}
+'''))
+        gc.collect()
+        tracemalloc.start()
+        pts = list(st.points()) if hold else None
+        n = len(pts) if hold else sum(1 for _ in st.points())
+        peak = tracemalloc.get_traced_memory()[1]
+        tracemalloc.stop()
+        return n, peak, st.points()
+
+    n_small, held, _ = made(10, hold=True)   # 100 points held: their cost each
+    n_big, big, pts = made(317)
+    assert (n_small, n_big) == (100, 100_489)
+    # 100,489 points made one after the other take under 5 % of holding them (about
+    # 18 MB): the axes' values, not their combinations
+    assert big < 0.05 * held / n_small * n_big
+    # made in order, the same by index as by iteration
+    assert pts[100_488].values == (("a.b", 2.0), ("a.c", 1e5)) == list(pts)[-1].values
+
+
+@pytest.mark.fmu
+def test_preparing_points_streams_so_memory_does_not_grow_with_the_study(built_fmus, tmp_path):
+    import gc
+    import tracemalloc
+    from cosim.studies.driver import Preparer
+    fmus = built_fmus.path("FlexibleManipulator").parent
+    for m in ("HybridController", "RigidEnvironment"):
+        built_fmus.path(m)
+    st = S.load(_write(tmp_path, "many", '''[parameters]
+"controller.force_max" = { start = 0.1, stop = 0.3, num = 3000 }
+'''))
+
+    def peak(n, hold=False):
+        tasks = Preparer(st, fmu_dir=fmus).tasks()
+        next(tasks)                           # the FMU files read, the first point checked
+        gc.collect()
+        tracemalloc.start()
+        held = []
+        for _, task, _ in itertools.islice(tasks, n):
+            assert task is not None
+            if hold:
+                held.append(task)
+        top = tracemalloc.get_traced_memory()[1]
+        tracemalloc.stop()
+        return top
+
+    held, streamed = peak(300, hold=True), peak(2999)
+    # 2,999 points prepared one after the other take a small part of holding them (the
+    # garbage between two of Python's collections, whatever the number of points)
+    assert streamed < 0.1 * held / 300 * 2999
+
+
+def test_grid_values_are_the_shortest_decimals_and_paste_into_set_as_they_ran(tmp_path):
+    from cosim.formats.scenario import parse_assignment
+    from cosim.studies.output import _cell
+    st = S.load(_write(tmp_path, "log", '''[parameters]
+"environment.youngs_modulus" = { start = 500.0, stop = 5e4, num = 5, scale = "log" }
+"controller.force_max" = { start = 0.0, stop = 0.3, num = 4 }
+'''))
+    youngs, force = (list(a.values) for a in st.axes)
+    import numpy as np
+    assert repr(float(np.geomspace(500.0, 5e4, 5)[2])) == "4999.999999999999"   # numpy's
+    assert [_cell(v) for v in youngs] == ["500.0", "1581.13883008", "5000.0",
+                                          "15811.3883008", "50000.0"]
+    assert [_cell(v) for v in force] == ["0.0", "0.1", "0.2", "0.3"]
+    assert youngs == pytest.approx(np.geomspace(500.0, 5e4, 5), rel=1e-11)
+    for p in st.points():
+        for name, v in p.values:
+            # the CSV's cell, pasted into --set NAME=CELL, is the very float that ran
+            pasted = parse_assignment(f"{name}={_cell(v)}")[1]
+            assert pasted == v and type(pasted) is float
+
+
+# ---------------------------------------------------------------------------- scheduler peers
+class _Peers:
+    """Loopback peers that are not Dask schedulers: an HTTP server, a listener that
+    accepts and says nothing, one that answers HTTP 400 at once, and a closed port."""
+
+    def __init__(self):
+        import http.server
+        import socket
+        import threading
+        class Quiet(http.server.BaseHTTPRequestHandler):
+            def log_message(self, *args):
+                pass
+        self.http = http.server.ThreadingHTTPServer(("127.0.0.1", 0), Quiet)
+        threading.Thread(target=self.http.serve_forever, daemon=True).start()
+        self.socks, self.held = [], []
+        self.silent = self._listen(lambda c: self.held.append(c))
+        self.proxy = self._listen(lambda c: (c.sendall(
+            b"HTTP/1.1 400 Bad Request\r\nContent-Length: 0\r\n\r\n"), self.held.append(c)))
+        s = socket.socket()
+        s.bind(("127.0.0.1", 0))
+        self.closed = s.getsockname()[1]      # bound, never listening: refused
+        self.socks.append(s)
+
+    def _listen(self, on_accept):
+        import socket
+        import threading
+        s = socket.socket()
+        s.bind(("127.0.0.1", 0))
+        s.listen()
+        self.socks.append(s)
+
+        def serve():
+            while True:
+                try:
+                    on_accept(s.accept()[0])
+                except OSError:
+                    return
+        threading.Thread(target=serve, daemon=True).start()
+        return s.getsockname()[1]
+
+    def close(self):
+        self.http.shutdown()
+        self.http.server_close()
+        for s in self.held + self.socks:
+            s.close()
+
+
+@pytest.fixture
+def peers():
+    p = _Peers()
+    yield p
+    p.close()
+
+
+def test_a_scheduler_address_that_is_no_dask_scheduler_is_one_line_within_the_timeout(
+        tmp_path, capsys, peers):
+    import distributed.comm  # noqa: F401 - imported before the clock starts
+    import cosim.studies.driver  # noqa: F401
+    f = _write(tmp_path, "peer", '[parameters]\n"controller.force_max" = [0.1]\n')
+    out = tmp_path / "out"
+    http = f"tcp://127.0.0.1:{peers.http.server_address[1]}"
+    cases = [  # address, what the line says, the most seconds it may take
+        ("notanaddress", "scheduler 'notanaddress': not an address; expected tcp://HOST:PORT", 1),
+        ("tcp://127.0.0.1", "not an address", 1),
+        ("tcp://no-such-host.invalid:8786", "unknown host 'no-such-host.invalid'", 5),
+        (f"127.0.0.1:{peers.closed}", f"scheduler tcp://127.0.0.1:{peers.closed}: connection "
+         "refused", 1),
+        (http, f"scheduler {http}: no Dask answer within 2 s", 4),
+        (f"tcp://127.0.0.1:{peers.silent}", "no Dask answer within 2 s", 4),
+        (f"tcp://127.0.0.1:{peers.proxy}", "not a Dask scheduler: it does not speak Dask's "
+         "protocol", 4),
+    ]
+    for address, message, most in cases:
+        t0 = time.monotonic()
+        code = cli.main(["sweep", str(f), "--out", str(out), "--scheduler", address,
+                         "--timeout", "2", "-q"])
+        seconds = time.monotonic() - t0
+        err = _one_line_error(capsys)
+        assert code == 2 and err.startswith("cosim sweep: error: ") and message in err, err
+        assert seconds < most, (address, seconds)
+    assert not out.exists()                   # checked before anything was touched
+
+
+def test_fresh_with_an_unreachable_scheduler_keeps_the_earlier_rows(tmp_path, capsys, peers):
+    f = _write(tmp_path, "kept", '[parameters]\n"controller.force_max" = [0.1]\n')
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "kept.csv").write_text("point,key,status\n0,abc,completed\n")
+    (out / "kept.json").write_text('{"counts": {"completed": 1}}\n')
+    code = cli.main(["sweep", str(f), "--out", str(out), "--fresh", "-q", "--scheduler",
+                     f"tcp://127.0.0.1:{peers.closed}"])
+    assert code == 2 and "connection refused" in _one_line_error(capsys)
+    assert (out / "kept.csv").read_text() == "point,key,status\n0,abc,completed\n"
+    assert (out / "kept.json").read_text() == '{"counts": {"completed": 1}}\n'
+
+
+@pytest.mark.fmu
+def test_points_writes_the_point_files_of_a_resumed_study_too(built_fmus, client, tmp_path):
+    from cosim.studies.driver import run_study
+    fmus = built_fmus.path("FlexibleManipulator").parent
+    st = S.load(_write(tmp_path, "pts", '[parameters]\n"controller.force_max" = [0.1, 0.2]\n'))
+    out = tmp_path / "out"
+    a = run_study(st, out, client=client, fmu_dir=fmus, progress=False, plot=False)
+    assert a.ran == 2 and not (out / "pts" / "points").exists()
+    # kept rows without their files run again to write them ...
+    b = run_study(st, out, client=client, fmu_dir=fmus, progress=False, plot=False,
+                  write_points=True)
+    assert (b.ran, b.reused) == (2, 0)
+    assert sorted(p.name for p in (out / "pts" / "points").iterdir()) == [
+        "pts-0000.csv", "pts-0000.json", "pts-0001.csv", "pts-0001.json"]
+    # ... and once they are there, the rows are kept
+    c = run_study(st, out, client=client, fmu_dir=fmus, progress=False, plot=False,
+                  write_points=True)
+    assert (c.ran, c.reused) == (0, 2)
+    doc = json.loads((out / "pts.json").read_text())
+    assert doc["counts"]["completed"] == 2 and len(_rows(out / "pts.csv")) == 2
+
+
+# ---------------------------------------------------------------------------- lost processes
+FAULTY = '''
+[parameters]
+"controller.force_max" = [0.10, 0.11, 0.12, 0.13, 0.14, 0.15, 0.16, 0.17, 0.18, 0.19]
+'''
+SLOWER = BASE.replace("stop = 0.3", "stop = 3.0")     # about 0.2 s a point
+
+
+def _sweep(f, out, address, fmus, cwd, *more):
+    return subprocess.Popen([sys.executable, "-m", "cosim.cli", "sweep", str(f), "--out",
+                             str(out), "--scheduler", address, "--fmus", str(fmus), "--quiet",
+                             *more], cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True)
+
+
+def _wait_for_rows(path, n, proc, timeout=120):
+    """Until the CSV has `n` rows (the study still running)."""
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < timeout:
+        if path.is_file() and len(_rows(path)) >= n:
+            assert proc.poll() is None, "the study ended before the fault"
+            return
+        time.sleep(0.02)
+    raise AssertionError(f"no {n} rows in {path} after {timeout} s")
+
+
+def _folders(pid):
+    import tempfile
+    return list(Path(tempfile.gettempdir()).glob(f"cosim-sweep-fmus-{pid}-*"))
+
+
+@pytest.mark.fmu
+@pytest.mark.parametrize("workers", [1, 2])
+def test_no_point_is_lost_when_every_worker_is_killed_mid_study(built_fmus, external, workers):
+    fmus = built_fmus.path("FlexibleManipulator").parent
+    ext = external(workers)
+    pids = set(ext.run(os.getpid).values())
+    run_dir = ext.dirs["run"]
+    f = _write(run_dir, "kill", FAULTY, head=SLOWER)
+    out = run_dir / "out"
+    proc = _sweep(f, out, ext.address, fmus, run_dir)
+    _wait_for_rows(out / "kill.csv", 1, proc)
+    for pid in pids:                          # kill -9 every worker; the nannies restart them
+        os.kill(pid, signal.SIGKILL)
+    stdout, stderr = proc.communicate(timeout=240)
+    assert proc.returncode == 0, stdout + stderr
+    assert "kill: 10 points (10 completed)" in stdout
+    rows = _rows(out / "kill.csv")
+    assert [r["status"] for r in rows] == ["completed"] * 10
+    ran_on = {int(r["worker"].rsplit(":", 1)[1]) for r in rows}
+    assert ran_on & pids and ran_on - pids    # before the kill, and on the restarted workers
+    new = set(ext.run(os.getpid).values())
+    # the killed workers' folders are gone (removed by the workers that replaced them)
+    assert not any(_folders(p) for p in pids) and all(_folders(p) for p in new)
+
+
+@pytest.mark.fmu
+def test_a_lost_scheduler_ends_the_study_at_once_in_one_line_and_it_resumes(
+        built_fmus, external):
+    fmus = built_fmus.path("FlexibleManipulator").parent
+    ext = external(1)
+    ext.run(os.getpid)
+    run_dir = ext.dirs["run"]
+    f = _write(run_dir, "lost", FAULTY, head=SLOWER)
+    out = run_dir / "out"
+    proc = _sweep(f, out, ext.address, fmus, run_dir)
+    _wait_for_rows(out / "lost.csv", 2, proc)
+    t0 = time.monotonic()
+    os.kill(ext.procs[0].pid, signal.SIGKILL)
+    stdout, stderr = proc.communicate(timeout=60)
+    seconds = time.monotonic() - t0
+    rows = _rows(out / "lost.csv")
+    assert proc.returncode == 1 and seconds < 8, (seconds, stdout, stderr)
+    assert stderr.strip() == (f"cosim sweep: error: lost the scheduler at {ext.address}: "
+                              f"{len(rows)} of 10 points kept in {out / 'lost.csv'}; rerun "
+                              "to resume")
+    assert 2 <= len(rows) < 10 and all(r["status"] == "completed" for r in rows)
+    doc = json.loads((out / "lost.json").read_text())
+    assert doc["counts"]["completed"] == len(rows) and len(doc["rows"]) == len(rows)
+    # the rerun (here on a local cluster) keeps them and runs the rest
+    r = subprocess.run([sys.executable, "-m", "cosim.cli", "sweep", str(f), "--out", str(out),
+                        "--workers", "1", "--fmus", str(fmus), "-q", "--no-plot"], cwd=run_dir,
+                       capture_output=True, text=True, timeout=180)
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert f"{len(rows)} kept from an earlier run; {10 - len(rows)} run in" in r.stdout
+
+
+@pytest.mark.fmu
+def test_sigterm_stops_the_study_keeps_its_rows_and_removes_the_workers_folders(
+        built_fmus, tmp_path):
+    import tempfile
+    fmus = built_fmus.path("FlexibleManipulator").parent
+    f = _write(tmp_path, "term", FAULTY, head=SLOWER)
+    out = tmp_path / "out"
+    before = set(Path(tempfile.gettempdir()).glob("cosim-sweep-fmus-*"))
+    proc = subprocess.Popen([sys.executable, "-m", "cosim.cli", "sweep", str(f), "--out",
+                             str(out), "--workers", "1", "--fmus", str(fmus), "-q"],
+                            cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True)
+    _wait_for_rows(out / "term.csv", 1, proc)
+    made = set(Path(tempfile.gettempdir()).glob("cosim-sweep-fmus-*")) - before
+    assert made                               # the worker's folder, while it runs
+    proc.send_signal(signal.SIGTERM)
+    stdout, stderr = proc.communicate(timeout=60)
+    assert proc.returncode == 143, stdout + stderr
+    rows = _rows(out / "term.csv")
+    assert stderr.strip() == (f"cosim sweep: interrupted by SIGTERM; {len(rows)} finished "
+                              f"rows kept in {out / 'term.csv'}; run it again to resume")
+    assert 1 <= len(rows) < 10 and not any(d.exists() for d in made)
