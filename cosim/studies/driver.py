@@ -80,7 +80,7 @@ class Preparer:
         try:
             # the native builds once, for the base (an environment axis still swaps in
             # the PythonFMU environment it names)
-            self.base = vary(base, native=True) if native else base
+            self.base = vary(base, native=True, fmus=self.fmu_dir) if native else base
         except ScenarioError as exc:
             raise StudyError(f"{study.where}: scenario: {' '.join(str(exc).split())}") from None
         self.points = study.points()
@@ -432,11 +432,11 @@ def run_study(study: Study, out_dir, *, client=None, workers: Optional[int] = No
     def lost_scheduler() -> bool:
         return own and address is not None and client.status != "running"
 
-    def wait_some(block: bool) -> None:
+    def wait_some() -> None:
+        """Collect the points that finish within half a second; note a lost scheduler."""
         nonlocal lost
         try:
-            done, _ = wait(list(futures.values()), timeout=0.5 if block else 0,
-                           return_when="FIRST_COMPLETED")
+            done, _ = wait(list(futures.values()), timeout=0.5, return_when="FIRST_COMPLETED")
         except (TimeoutError, asyncio.TimeoutError):
             done = []
         except FuturesCancelledError:         # a lost scheduler cancels them all
@@ -488,7 +488,7 @@ def run_study(study: Study, out_dir, *, client=None, workers: Optional[int] = No
                 # a few points per worker ahead of the workers, no more: the rest are not
                 # made yet
                 while len(futures) >= max(8, 3 * n_workers) and lost is None:
-                    wait_some(block=True)
+                    wait_some()
                     if time.monotonic() > recount and lost is None and \
                             client.status == "running":
                         # workers that joined since (an RPC: not at every row)
@@ -497,7 +497,7 @@ def run_study(study: Study, out_dir, *, client=None, workers: Optional[int] = No
                 if lost is not None:
                     break
             while futures and lost is None:
-                wait_some(block=True)
+                wait_some()
         except KeyboardInterrupt as exc:
             interrupted_by = "SIGTERM" if isinstance(exc, Terminated) else "SIGINT"
         finally:
@@ -508,10 +508,8 @@ def run_study(study: Study, out_dir, *, client=None, workers: Optional[int] = No
                     client.cancel(list(futures.values()))
             if own and client is not None:
                 _close(client, own_cluster=address is None, lost=lost is not None)
-    if not started:
-        if interrupted_by is not None:          # nothing written: the caller's Ctrl-C
-            raise KeyboardInterrupt
-        return SweepOutcome([], 0, 0, False, 0.0, 0, total=total)  # pragma: no cover
+    if not started:           # Ctrl-C before the CSV started: nothing written, the caller's
+        raise KeyboardInterrupt
     elapsed = time.perf_counter() - t0
     ordered = [rows[i] for i in sorted(rows)]
     outcome = SweepOutcome(ordered, reused, ran, interrupted_by is not None, elapsed,

@@ -215,7 +215,21 @@ class Study:
         return cols
 
 
-class Grid(_Seq):
+class _Lazy(_Seq):
+    """A sequence whose items are made when asked for (`_item(i)`, 0 <= i < len)."""
+
+    def __getitem__(self, i):
+        n = len(self)
+        if isinstance(i, slice):
+            return [self._item(k) for k in range(*i.indices(n))]
+        if i < 0:
+            i += n
+        if not 0 <= i < n:
+            raise IndexError(i)
+        return self._item(i)
+
+
+class Grid(_Lazy):
     """`num` values from `start` to `stop` (both included), evenly spaced on a linear or
     log scale, each made when asked for. A value is the shortest decimal within 12
     significant digits of the exact one (of the span's magnitude, on a linear scale), so
@@ -230,13 +244,7 @@ class Grid(_Seq):
     def __len__(self) -> int:
         return self.num
 
-    def __getitem__(self, i):
-        if isinstance(i, slice):
-            return [self[k] for k in range(*i.indices(self.num))]
-        if i < 0:
-            i += self.num
-        if not 0 <= i < self.num:
-            raise IndexError(i)
+    def _item(self, i: int) -> float:
         if i == 0 or self.num == 1:
             return self.start
         if i == self.num - 1:
@@ -258,7 +266,7 @@ class Grid(_Seq):
         return f"Grid({self.start!r}, {self.stop!r}, {self.num}, {self.scale!r})"
 
 
-class Points(_Seq):
+class Points(_Lazy):
     """A study's points, in order, made one at a time: the discrete axes' combinations
     (the last axis varies fastest), each crossed with every draw of the ranges. Its length
     is arithmetic, so a study's size is known before anything is allocated; the draws of
@@ -276,13 +284,7 @@ class Points(_Seq):
     def __len__(self) -> int:
         return self._n
 
-    def __getitem__(self, i):
-        if isinstance(i, slice):
-            return [self[k] for k in range(*i.indices(self._n))]
-        if i < 0:
-            i += self._n
-        if not 0 <= i < self._n:
-            raise IndexError(i)
+    def _item(self, i: int) -> Point:
         combo, draw = divmod(i, self._draws)
         by_name: Dict[str, Any] = {}
         for a, n in zip(reversed(self._discrete), reversed(self._sizes)):

@@ -765,3 +765,15 @@ def test_sigterm_stops_the_study_keeps_its_rows_and_removes_the_workers_folders(
     assert stderr.strip() == (f"cosim sweep: interrupted by SIGTERM; {len(rows)} finished "
                               f"rows kept in {out / 'term.csv'}; run it again to resume")
     assert 1 <= len(rows) < 10 and not any(d.exists() for d in made)
+
+
+def test_native_reaches_the_scenario_of_every_point(tmp_path, capsys):
+    # --native goes through cosim.api.vary, which refuses it with --fmus DIR (both choose
+    # the FMUs): a usage error before anything is written
+    f = _write(tmp_path, "nat", '[parameters]\n"controller.force_max" = [0.1]\n')
+    out = tmp_path / "out"
+    assert cli.main(["sweep", str(f), "--out", str(out), "--native", "--fmus",
+                     str(tmp_path), "-q"]) == 2
+    assert _one_line_error(capsys) == (f"cosim sweep: error: {f}: scenario: --native and "
+                                       "--fmus DIR both choose the FMUs: give one")
+    assert not out.exists()
