@@ -422,7 +422,7 @@ def scale_prose(doc) -> str:
     return (f"{doc['points']:,} points on {doc['workers']} local workers ({doc['cores']} "
             f"cores; load average before {lb[0]:.2f} {lb[1]:.2f} {lb[2]:.2f}, after "
             f"{la[0]:.2f} {la[1]:.2f} {la[2]:.2f}) took {doc['elapsed_s']:.0f} s, preparing "
-            f"the points one at a time among them ({doc['prepare_s']:.0f} s of this "
+            f"the points one at a time among them ({doc['prepare_s']:.1f} s of this "
             f"process): {doc['points_per_s_per_worker']:.1f} points per second per worker. "
             f"The client's resident memory (with the local scheduler) went from "
             f"{doc['rss_at_tenth_mib']:.0f} MiB at the tenth row to a peak of "
@@ -523,15 +523,20 @@ def main(argv=None) -> int:
     print(f"\nDask against the plain processes: local {summary['ceiling']['elapsed_s'] / summary['local']['elapsed_s']:.2f}, "
           f"external {summary['ceiling']['elapsed_s'] / summary['external']['elapsed_s']:.2f} "
           f"of their throughput")
-    if args.out:
-        out = Path(args.out)
-        out.mkdir(parents=True, exist_ok=True)
-        (out / "bench_sweep.json").write_text(json.dumps(summary, indent=2) + "\n")
-        print(f"wrote {out / 'bench_sweep.json'}")
+    _write(args.out, "bench_sweep.json", summary)
     sys.stdout.flush()
     sys.stderr.flush()
     # this process ran PythonFMU binaries (the baseline): leave without tearing them down
     os._exit(0)
+
+
+def _write(out_dir, name: str, doc) -> None:
+    """DIR/NAME (JSON), if --out DIR was given."""
+    if out_dir:
+        out = Path(out_dir)
+        out.mkdir(parents=True, exist_ok=True)
+        (out / name).write_text(json.dumps(doc, indent=2) + "\n")
+        print(f"wrote {out / name}")
 
 
 def _main_scale(args, fmu_dir) -> int:
@@ -539,11 +544,7 @@ def _main_scale(args, fmu_dir) -> int:
     doc = scale(args.scale, args.workers, fmu_dir, tmp, stop=args.stop or 0.5)
     print(scale_table(doc))
     print(scale_prose(doc))
-    if args.out:
-        out = Path(args.out)
-        out.mkdir(parents=True, exist_ok=True)
-        (out / "bench_sweep-scale.json").write_text(json.dumps(doc, indent=2) + "\n")
-        print(f"wrote {out / 'bench_sweep-scale.json'}")
+    _write(args.out, "bench_sweep-scale.json", doc)
     sys.stdout.flush()
     return 0
 
