@@ -2,9 +2,11 @@
 
 - :mod:`cosim.studies.study`: the study file (TOML) and its points (grids, lists, cases,
   seeded random and Latin hypercube samples), :class:`~cosim.studies.study.StudyError`;
-- :mod:`cosim.studies.point`: one point on a worker (its FMUs from bytes, cached per process;
-  run, check or compare; one row, never an exception);
-- :mod:`cosim.studies.driver`: the client: resolve, hash, ship, submit, collect, resume;
+- :mod:`cosim.studies.point`: one point on a worker (its FMUs from worker plugins the
+  scheduler keeps, written once per process; run, check or compare; one row, never an
+  exception);
+- :mod:`cosim.studies.driver`: the client: check the scheduler, resolve points one at a
+  time, hash, ship, submit a few ahead, collect, resume;
 - :mod:`cosim.studies.output`: DIR/NAME.csv, .json, .png and the per-point files.
 """
 from __future__ import annotations

@@ -777,3 +777,11 @@ def test_native_reaches_the_scenario_of_every_point(tmp_path, capsys):
     assert _one_line_error(capsys) == (f"cosim sweep: error: {f}: scenario: --native and "
                                        "--fmus DIR both choose the FMUs: give one")
     assert not out.exists()
+
+
+def test_a_point_whose_workers_all_died_is_an_error_row_saying_so():
+    from distributed.scheduler import KilledWorker
+    from cosim.studies.driver import _error_of
+    text = _error_of(KilledWorker("point-x-3-abc", None, 3))
+    assert text.startswith("worker lost: the point's worker died while running it, 4 times")
+    assert _error_of(ValueError("a\n b")) == "ValueError: a b"
