@@ -1,27 +1,30 @@
-"""README.md's tables and measured figures, rendered from committed data, so that none is
-typed by hand and none can drift from the script that measured it.
+"""The tables and measured figures of README.md and of the pages under docs/, rendered from
+committed data, so that none is typed by hand and none can drift from the script that
+measured it.
 
     python docs/readme_tables.py all --write            # every table from the committed data
-    python docs/readme_tables.py all --check            # exit 1 if README.md differs from that
+    python docs/readme_tables.py all --check            # exit 1 if a page differs from that
     python docs/readme_tables.py all --rerun --write    # run every script first (see --list)
     python docs/readme_tables.py NAME [--rerun] [--write]   # one table (or its source's)
     python docs/readme_tables.py check --results results/check --write   # from a folder
     python docs/readme_tables.py --list                 # tables, their data and commands
 
-A table lives in README.md between two marker comments, with the command that makes it
-named beside it:
+A table lives in one markdown file (README.md or docs/*.md) between two marker comments,
+with the command that makes it named beside it:
 
     <!-- table: NAME (python docs/readme_tables.py NAME --write) -->
     | ... the generated markdown (a table, or a paragraph of figures) ... |
     <!-- /table -->
 
 ``rewrite(text, NAME, markdown)`` replaces what is between the markers of NAME and nothing
-else. Each table is rendered from one SOURCE: committed data under docs/ and the commands
-that make it again (``--rerun`` runs them; their output goes to results/ and the files the
-README needs are copied under docs/). The formatting functions live beside the scripts
-that measure (benchmarks/*.py ``table``, ``prose``), so a script's printed table and the
-README's are the same text. Every renderer reads its data through ``load`` (the test
-changes a datum there and expects the README check to fail).
+else; ``where(NAME)`` is the file that holds them. Each table is rendered from one SOURCE:
+committed data under docs/ and the commands that make it again (``--rerun`` runs them;
+their output goes to results/ and the files the pages need are copied under docs/). The
+formatting functions live beside the scripts that measure (benchmarks/*.py ``table``,
+``prose``), so a script's printed table and the page's are the same text. Every renderer
+reads its data through ``load`` (the test changes a datum there and expects the check to
+fail). The reference part of docs/api.md is rendered the same way, from the docstrings of
+``cosim.__all__`` (``api_reference``).
 """
 from __future__ import annotations
 
@@ -39,6 +42,18 @@ from typing import Callable, Dict, Tuple
 
 REPO = Path(__file__).resolve().parent.parent
 README = REPO / "README.md"
+
+
+def files() -> list:
+    """The markdown files that hold tables: README.md and every docs/*.md page."""
+    return [README, *sorted((REPO / "docs").glob("*.md"))]
+
+
+def _rel(path) -> str:
+    try:
+        return str(Path(path).relative_to(REPO))
+    except ValueError:
+        return str(path)
 ORDER = ("rigid-30s", "rigid-15s", "deformable-15s", "nonuniform-24s")  # the paper's
 
 
@@ -47,17 +62,35 @@ def rewrite(text: str, name: str, markdown: str) -> str:
     ``<!-- /table -->`` replaced by `markdown` (ValueError if the markers are missing)."""
     pattern = _pattern(name)
     if len(pattern.findall(text)) != 1:
-        raise ValueError(f"README.md needs exactly one '<!-- table: {name} ... -->' ... "
+        raise ValueError(f"needs exactly one '<!-- table: {name} ... -->' ... "
                          f"'<!-- /table -->' block")
     return pattern.sub(lambda m: m.group(1) + markdown.rstrip("\n") + "\n" + m.group(3), text)
 
 
 def block(text: str, name: str) -> str:
-    """What README `text` holds between the markers of `name` (ValueError if missing)."""
+    """What `text` holds between the markers of `name` (ValueError if missing)."""
     m = _pattern(name).search(text)
     if m is None:
-        raise ValueError(f"README.md has no '<!-- table: {name} ... -->' block")
+        raise ValueError(f"no '<!-- table: {name} ... -->' block")
     return m.group(2)
+
+
+def texts() -> Dict[Path, str]:
+    """Each markdown file of ``files()`` and its text."""
+    return {f: f.read_text() for f in files()}
+
+
+def where(name: str, docs: Dict[Path, str] = None) -> Path:
+    """The one file of `docs` (default: ``texts()``) that holds the block of `name`;
+    ValueError if none does or more than one."""
+    docs = texts() if docs is None else docs
+    found = [f for f, t in docs.items() if _pattern(name).search(t)]
+    if len(found) != 1:
+        held = ", ".join(_rel(f) for f in found) or "none of " + ", ".join(
+            _rel(f) for f in docs)
+        raise ValueError(f"table {name}: needs exactly one '<!-- table: {name} ... -->' ... "
+                         f"'<!-- /table -->' block in README.md and docs/*.md; found in {held}")
+    return found[0]
 
 
 def _pattern(name):
@@ -142,7 +175,7 @@ def run_output() -> str:
 
 # ---------------------------------------------------------------- the per-master table
 def masters(results=None) -> str:
-    """Issue 11's table: each shipped scenario in cosim's Gauss-Seidel and Jacobi masters and
+    """The per-master table: each shipped scenario in cosim's Gauss-Seidel and Jacobi masters and
     in libcosim (benchmarks/bench_masters.py)."""
     if results:
         docs = json.loads((Path(results) / "masters.json").read_text())
@@ -408,7 +441,7 @@ def _speed(fn_name):
     return render
 
 
-# bench_native.py (issue 15) writes one flat object of named figures; the README's tables
+# bench_native.py writes one flat object of named figures; the tables
 # of it are formatted here. Part 2's scenarios: the first unprefixed, the others "NAME_".
 SETS = (("pythonfmu", "PythonFMU"), ("native", "native"))
 
@@ -471,19 +504,29 @@ def native() -> str:
 
 
 def native_reading() -> str:
-    """The target of issue 15 against the measured real-time factor, and where a step goes."""
+    """The native set's target against the measured real-time factor, and where a step goes."""
     d = load("docs/bench/bench_native.json")
     per = _instances(d, "", "native")
     n = len(per)
     rtf, target = d["native_real_time_factor"], d["target_real_time_factor"]
     slowest = max(per, key=per.get)
     master = d["native_master_us_per_fmu"]
-    return (f"The issue's target for `{d['scenario']}` with the native set is {target:g}x real "
+    return (f"The target for `{d['scenario']}` with the native set is {target:g}x real "
             f"time; this gives {rtf:.0f}x: the {n} FMUs take {d['native_fmus_us_per_step']:.0f} "
             f"us per 2 ms step ({slowest} {per[slowest]:.1f} us) and the master "
             f"{master * n:.1f} us ({master:.1f} us per FMU), against "
             f"{d['pythonfmu_real_time_factor']:.0f}x with the PythonFMU set. The "
             f"{target:g}x is {'reached' if rtf >= target else 'not reached'}.\n")
+
+
+def _startup() -> str:
+    """benchmarks/bench_startup.py's ``table`` of docs/bench/startup.json; until both
+    exist, a line that says how to make them."""
+    if not SOURCES["startup"].present() or not (REPO / "benchmarks/bench_startup.py").is_file():
+        return ("Not measured yet: `python benchmarks/bench_startup.py --out docs/bench` "
+                "writes docs/bench/startup.json, then `python docs/readme_tables.py startup "
+                "--write` renders it here.\n")
+    return _bench("bench_startup").table(load("docs/bench/startup.json"))
 
 
 def _sweep_run(label, rel):
@@ -536,6 +579,93 @@ def shared_runs_reading() -> str:
         f"tail of the study and the spread of the points' times under this load.\n")
 
 
+# ---------------------------------------------------------------- the API reference
+def _signature(name: str, obj, method: bool = False) -> str:
+    """``name(params)`` without annotations (a method's without ``self``), wrapped at the
+    pages' width."""
+    import inspect
+    try:
+        sig = inspect.signature(obj)
+    except (TypeError, ValueError):
+        return name
+    params = list(sig.parameters.values())[1 if method else 0:]
+    parts, star = [], False
+    for p in params:
+        if p.kind is p.KEYWORD_ONLY and not star:
+            parts.append("*")
+            star = True
+        elif p.kind is p.VAR_POSITIONAL:
+            star = True
+        text = p.name if p.kind not in (p.VAR_POSITIONAL, p.VAR_KEYWORD) else (
+            ("*" if p.kind is p.VAR_POSITIONAL else "**") + p.name)
+        if p.default is not p.empty:
+            text += "=" + repr(p.default)
+        parts.append(text)
+    line = textwrap.fill(", ".join(parts), 91 - len(name) - 1,
+                         break_long_words=False, break_on_hyphens=False)
+    return name + "(" + line.replace("\n", "\n" + " " * (len(name) + 1)) + ")"
+
+
+def _doc(obj) -> str:
+    """The docstring, without the one a dataclass makes up from its fields."""
+    import inspect
+    doc = inspect.cleandoc(obj.__doc__ or "").strip()
+    return "" if doc.startswith(f"{getattr(obj, '__name__', '')}(") else doc
+
+
+def _item(head: str, doc: str) -> str:
+    """One member as a markdown list item, filled to the pages' width."""
+    return textwrap.fill(f"- `{head}`" + (f": {' '.join(doc.split())}" if doc else ""), 91,
+                         subsequent_indent="  ", break_long_words=False,
+                         break_on_hyphens=False)
+
+
+def _members(cls) -> list:
+    """(heading, doc) of a class's public properties and methods, in source order."""
+    out = []
+    fields = getattr(cls, "__dataclass_fields__", {})
+    for f in fields.values():
+        if not f.name.startswith("_"):
+            out.append((f".{f.name}", ""))
+    for k, v in vars(cls).items():
+        if k.startswith("_") or k in fields:
+            continue
+        if isinstance(v, property):
+            out.append((f".{k}", _doc(v.fget)))
+        elif callable(v):
+            out.append((_signature(f".{k}", v, method=True), _doc(v)))
+    return out
+
+
+def api_reference() -> str:
+    """Every name of ``cosim.__all__``, in its order: the signature and the docstring of
+    each function and class (a class's public fields, properties and methods under it),
+    the value of each constant."""
+    import inspect
+
+    import cosim
+    out = []
+    for name in cosim.__all__:
+        obj = getattr(cosim, name)
+        if inspect.isclass(obj) and issubclass(obj, BaseException):
+            bases = ", ".join(b.__name__ for b in obj.__bases__)
+            out += [f"#### `cosim.{name}({bases})`", "", _doc(obj), ""]
+        elif inspect.isclass(obj):
+            out += [f"#### `cosim.{name}`", "", "```python",
+                    _signature(f"cosim.{name}", obj), "```", "", _doc(obj), ""]
+            members = _members(obj)
+            if members:
+                out += ["\n".join(_item(head, doc) for head, doc in members), ""]
+        elif callable(obj):
+            out += [f"#### `cosim.{name}()`", "", "```python",
+                    _signature(f"cosim.{name}", obj), "```", "", _doc(obj), ""]
+        else:
+            value = (", ".join(e.__name__ for e in obj) if isinstance(obj, tuple)
+                     and all(inspect.isclass(e) for e in obj) else repr(obj))
+            out += [f"#### `cosim.{name}`", "", f"`{value}`", ""]
+    return "\n".join(out)
+
+
 # ---------------------------------------------------------------- sources and tables
 @dataclass(frozen=True)
 class Source:
@@ -546,6 +676,10 @@ class Source:
     minutes: float = 0.0                     # on a free 2-core machine, roughly
     ok: Tuple[int, ...] = (0,)               # exit statuses that count as a run done
     note: str = ""
+    optional: bool = False                   # rendered as "not measured yet" without data
+
+    def present(self) -> bool:
+        return all(glob.glob(str(REPO / d)) for d in self.data)
 
 
 SOURCES: Dict[str, Source] = {
@@ -557,7 +691,7 @@ SOURCES: Dict[str, Source] = {
         ("docs/figures/rigid-30s.png",),
         (("python", "-m", "cosim.cli", "run", "rigid-30s", "--quiet", "--out", "results/figures"),),
         (("results/figures/rigid-30s.png", "docs/figures"),), minutes=0.2, ok=(0, 1),
-        note="the figure of `cosim run rigid-30s` in README 'Results'"),
+        note="the figure of `cosim run rigid-30s` on the README's front page"),
     "coupling": Source(
         ("docs/coupling/bench_coupling.json", "docs/studies/coupling-stiffness.json",
          "docs/figures/rigid-30s.compare.png", "docs/figures/deformable-15s.compare.png"),
@@ -592,7 +726,7 @@ SOURCES: Dict[str, Source] = {
     "native-bench": Source(
         ("docs/bench/bench_native.json",),
         (("python", "benchmarks/bench_native.py", "--out", "docs/bench"),), minutes=4,
-        note="on an otherwise idle machine; --out comes with issue 15's bench_native.py"),
+        note="on an otherwise idle machine"),
     "speed-bench": Source(
         ("docs/bench/bench_plant.json", "docs/bench/bench_controller.json",
          "docs/bench/bench_master.json"),
@@ -601,6 +735,14 @@ SOURCES: Dict[str, Source] = {
          ("python", "benchmarks/bench_master.py", "--repeat", "3", "--out", "docs/bench")),
         minutes=3,
         note="on an otherwise idle machine"),
+    "startup": Source(
+        ("docs/bench/startup.json",),
+        (("python", "benchmarks/bench_startup.py", "--out", "docs/bench"),), minutes=1,
+        note="`cosim --help` start-up time; optional until its script and data exist",
+        optional=True),
+    "api": Source(
+        ("cosim/__init__.py", "cosim/api.py", "cosim/studies/__init__.py", "cosim/errors.py"),
+        (), note="the docstrings of cosim.__all__: nothing to rerun"),
 }
 
 
@@ -647,6 +789,8 @@ TABLES: Dict[str, Table] = {
     "throughput-shared-reading": Table("sweep-bench-shared", shared_runs_reading),
     "bench-rigid-30s": Table("speed-bench", _speed("bench_block")),
     "speed": Table("speed-bench", _speed("speed_table")),
+    "startup": Table("startup", _startup),
+    "api-reference": Table("api", api_reference),
 }
 
 
@@ -671,7 +815,9 @@ def rerun(source: str):
     """Run the source's commands and copy its files under docs/; None, or what failed (the
     committed data of a failed source is left as it was)."""
     s = SOURCES[source]
-    if not s.commands:
+    missing = [a for c in s.commands for a in c[1:2] if a.endswith(".py")
+               and not (REPO / a).is_file()]
+    if not s.commands or (s.optional and missing):
         print(f"readme_tables: {source}: {s.note}", file=sys.stderr)
         return None
     for argv in s.commands:
@@ -693,16 +839,16 @@ def rerun(source: str):
 
 
 def _wrap(md: str, width: int = 91) -> str:
-    """Paragraphs filled to the README's line length; tables and code blocks as they are."""
+    """Paragraphs filled to the pages' line length; tables and code blocks as they are."""
     blocks = md.rstrip("\n").split("\n\n")
-    out = [b if b.lstrip().startswith(("|", "```", "<", "!")) or "\n|" in b else
+    out = [b if b.lstrip().startswith(("|", "```", "<", "!", "- ", "#")) or "\n|" in b else
            textwrap.fill(" ".join(b.split()), width, break_long_words=False,
                          break_on_hyphens=False) for b in blocks]
     return "\n\n".join(out) + "\n"
 
 
 def rendered(name: str, results=None) -> str:
-    """Table `name` as README.md holds it: from the committed data (or from `results`)."""
+    """Table `name` as its page holds it: from the committed data (or from `results`)."""
     t = TABLES[name]
     return _wrap(t.render(results) if results else t.render())
 
@@ -711,10 +857,12 @@ def render_all(names=None) -> Dict[str, str]:
     return {n: rendered(n) for n in (names or TABLES)}
 
 
-def stale(text: str, names=None) -> list:
-    """The tables whose README block is not what their committed data renders."""
+def stale(docs: Dict[Path, str] = None, names=None) -> list:
+    """The tables whose block in `docs` (default: ``texts()``) is not what their committed
+    data renders."""
+    docs = texts() if docs is None else docs
     return [n for n, md in render_all(names).items()
-            if block(text, n).rstrip("\n") != md.rstrip("\n")]
+            if block(docs[where(n, docs)], n).rstrip("\n") != md.rstrip("\n")]
 
 
 def main(argv=None) -> int:
@@ -727,9 +875,10 @@ def main(argv=None) -> int:
     ap.add_argument("--results", metavar="DIR", help="check, masters: take the runs' JSON "
                     "from DIR (a `cosim check --out DIR` or `bench_masters.py --out DIR` "
                     "folder) instead of the committed data")
-    ap.add_argument("--write", action="store_true", help="rewrite the tables in README.md")
+    ap.add_argument("--write", action="store_true",
+                    help="rewrite the tables in README.md and docs/*.md")
     ap.add_argument("--check", action="store_true",
-                    help="exit 1 if README.md differs from the committed data's rendering")
+                    help="exit 1 if a page differs from the committed data's rendering")
     ap.add_argument("--list", action="store_true", help="print each source's data, commands "
                     "and run time, then the whole command list")
     args = ap.parse_args(argv)
@@ -762,20 +911,18 @@ def main(argv=None) -> int:
             if why:
                 print(f"readme_tables: {why}", file=sys.stderr)
                 failed.append(why)
-    text = README.read_text()
+    docs = texts()
     try:
         out = {n: rendered(n, args.results) for n in names}
+        home = {n: where(n, docs) for n in names}
     except (FileNotFoundError, ValueError, KeyError) as exc:
         print(f"readme_tables: {exc}", file=sys.stderr)
         return 2
     if args.check:
-        try:
-            bad = [n for n, md in out.items() if block(text, n).rstrip("\n") != md.rstrip("\n")]
-        except ValueError as exc:
-            print(f"readme_tables: {exc}", file=sys.stderr)
-            return 1
+        bad = [n for n, md in out.items()
+               if block(docs[home[n]], n).rstrip("\n") != md.rstrip("\n")]
         for n in bad:
-            print(f"README.md: table {n} differs from its data "
+            print(f"{_rel(home[n])}: table {n} differs from its data "
                   f"(python docs/readme_tables.py {n} --write)", file=sys.stderr)
         return 1 if bad else 0
     for n, md in out.items():
@@ -783,14 +930,14 @@ def main(argv=None) -> int:
             print(f"<!-- table: {n} -->")
         print(md, end="" if md.endswith("\n") else "\n")
     if args.write:
-        try:
-            for n, md in out.items():
-                text = rewrite(text, n, md)
-        except ValueError as exc:
-            print(f"readme_tables: {exc}", file=sys.stderr)
-            return 2
-        README.write_text(text)
-        print(f"(rewritten in {README})", file=sys.stderr)
+        changed = {}
+        for n, md in out.items():
+            f = home[n]
+            changed[f] = rewrite(changed.get(f, docs[f]), n, md)
+        for f, text in changed.items():
+            if text != docs[f]:
+                f.write_text(text)
+                print(f"(rewritten in {_rel(f)})", file=sys.stderr)
     if failed:
         print("readme_tables: not rerun, their tables from the committed data as before:\n  "
               + "\n  ".join(failed), file=sys.stderr)

@@ -176,6 +176,10 @@ class Expect:
 
 @dataclass(frozen=True)
 class Scenario:
+    """A scenario file as frozen data: ``simulation`` ([simulation]), ``instances`` (one per
+    [fmus.NAME] table: FMU, parameters, constant inputs), ``connections``, ``record``,
+    ``metrics``, ``expect`` and ``paper``. Change it with the ``with_*`` methods (or
+    :func:`cosim.vary`), which return a new Scenario."""
     name: str
     source: Optional[Path]
     description: str = ""

@@ -106,7 +106,7 @@ def _in_worker() -> bool:
 def _leave(worker: bool) -> None:
     """At exit: remove the unpacked FMUs; a worker process then leaves at once. Its
     interpreter would otherwise tear down the PythonFMU binaries it loaded, which can abort
-    the process ('free(): corrupted unsorted chunks'; README, 'Using the FMUs') after all
+    the process ('free(): corrupted unsorted chunks'; docs/other-tools.md) after all
     its work is done."""
     from cosim.engine import fmi
     if _ROOT is not None:

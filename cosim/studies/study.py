@@ -148,6 +148,9 @@ class Point:
 
 @dataclass(frozen=True)
 class Study:
+    """A study file as frozen data: the base ``scenario``, the ``mode`` each point runs, the
+    ``metrics`` to tabulate, the varied parameters (``axes``) and the sampling (``method``,
+    ``samples``, ``seed``). ``points()`` lists every point."""
     name: str
     source: Optional[Path]
     scenario: str                      # shipped name or resolved path

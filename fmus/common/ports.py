@@ -151,7 +151,7 @@ def units_of(kind: str) -> Dict[str, str | None]:
 
 
 def markdown_table() -> str:
-    """The port contract as the README's table (``python -m fmus.common.ports``): one row
+    """The port contract as docs/fmus.md's table (``python -m fmus.common.ports``): one row
     per FMU kind, its inputs and outputs with units; project extras marked with a star."""
     kinds = {"plant": "`FlexibleManipulator`", "controller": "`HybridController`",
              "environment": "`RigidEnvironment`, `DeformableEnvironment`, "

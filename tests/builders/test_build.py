@@ -208,7 +208,7 @@ def test_stale_detection(tmp_path):
 
 
 def python_host_env():
-    """The README's recipe for a non-Python importer: preload libpython, point the
+    """The recipe of docs/other-tools.md for a non-Python importer: preload libpython, point the
     embedded interpreter at this installation and at the packages of this environment."""
     import site
     import sys
@@ -224,7 +224,7 @@ def python_host_env():
 
 @pytest.mark.fmu
 def test_fmu_runs_in_a_host_without_python(fixture_fmus, tmp_path):
-    """A C importer (tests/fixtures/fmi2_host.c) runs the FMU with the README's recipe."""
+    """A C importer (tests/fixtures/fmi2_host.c) runs the FMU with that recipe."""
     import subprocess
     import sys
 

@@ -5,7 +5,8 @@
 - Jacobi runs every shipped scenario within its [expect] bounds, contact kept;
 - libcosim, a master we did not write, connected by the port contract alone with every
   parameter at its default, equals `cosim run rigid-30s --algorithm jacobi` at every
-  communication point and stays within rigid-30s's bounds; so does the README's example.
+  communication point and stays within rigid-30s's bounds; so does the example of
+  docs/other-tools.md.
 """
 import json
 import os
@@ -154,9 +155,9 @@ def test_libcosim_equals_cosim_jacobi_on_rigid_30s_bound_for_bound(fmu_dir, jaco
 
 def test_the_readme_libcosim_example_reproduces_rigid_30s(fmu_dir, jacobi_checks, tmp_path):
     pytest.importorskip("libcosimpy")
-    readme = (ROOT / "README.md").read_text()
+    readme = (ROOT / "docs" / "other-tools.md").read_text()
     m = re.search(r"<!-- libcosim-example[^>]*-->\s*```python\n(.*?)```", readme, re.S)
-    assert m, "README: no libcosim example after '<!-- libcosim-example -->'"
+    assert m, "docs/other-tools.md: no libcosim example after '<!-- libcosim-example -->'"
     code = m.group(1)
     (tmp_path / "build").mkdir()
     (tmp_path / "build" / "fmus").symlink_to(fmu_dir)
@@ -172,7 +173,7 @@ def test_the_readme_libcosim_example_reproduces_rigid_30s(fmu_dir, jacobi_checks
     printed = re.search(r"t = 8 s: ([0-9.]+) N", run.stdout)
     assert printed and printed.group(1) == f"{ref[3999]:.4f}", run.stdout
     claimed = re.search(r"It prints ([0-9.]+) N", readme)
-    assert claimed and claimed.group(1) == printed.group(1), "README: the printed force"
+    assert claimed and claimed.group(1) == printed.group(1), "docs/other-tools.md: the force"
 
 
 # ---------------------------------------------------------------------------- fidelity

@@ -282,8 +282,8 @@ def test_the_readme_example_folder_passes(pytester, fmus):
     r.stdout.fnmatch_lines([f"*scenarios/{n}.toml::{n} PASSED*" for n in names])
 
 
-def test_the_readme_shows_the_example_scenario_as_shipped():
-    readme = (REPO / "README.md").read_text()
+def test_the_ci_page_shows_the_example_scenario_as_shipped():
+    readme = (REPO / "docs" / "ci.md").read_text()
     marker = "<!-- example: examples/ci-scenarios/scenarios/rigid-soft-force-loop.toml"
     block = readme.split(marker, 1)[1].split("```toml\n", 1)[1].split("```", 1)[0]
     assert block == (EXAMPLE / "scenarios" / "rigid-soft-force-loop.toml").read_text()

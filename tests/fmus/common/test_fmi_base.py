@@ -256,12 +256,13 @@ def test_feedthrough_outputs_follow_inputs_without_a_step():
     assert d.get_real([_vr(d, "z")]) == [0.5]
 
 
-def test_the_readme_port_table_is_the_port_definitions():
+def test_the_documented_port_table_is_the_port_definitions():
     import re
     from pathlib import Path
 
     from fmus.common.ports import markdown_table
-    readme = (Path(__file__).resolve().parents[3] / "README.md").read_text()
-    m = re.search(r"<!-- port-table[^>]*-->\n(.*?)\n<!-- /port-table -->", readme, re.S)
-    assert m, "README: no table between <!-- port-table ... --> and <!-- /port-table -->"
-    assert m.group(1) == markdown_table(), "README port table: rerun python -m fmus.common.ports"
+    page = (Path(__file__).resolve().parents[3] / "docs" / "fmus.md").read_text()
+    m = re.search(r"<!-- port-table[^>]*-->\n(.*?)\n<!-- /port-table -->", page, re.S)
+    assert m, "docs/fmus.md: no table between <!-- port-table ... --> and <!-- /port-table -->"
+    assert m.group(1) == markdown_table(), \
+        "docs/fmus.md port table: rerun python -m fmus.common.ports"
