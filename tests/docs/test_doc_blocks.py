@@ -11,10 +11,11 @@ How a page tells this test about a block, in an HTML comment on the line(s) befo
     <!-- doc-test: fmu -->           it builds or runs FMUs (also found from its text)
 
 A block's printed output is the ```text block that follows it, when the prose in between
-says "prints". Its lines are matched in order against the block's stdout and stderr: `*`
-matches anything within a line, a line `...` any number of lines; without a leading `...`
-the first line must match the first line printed, without a trailing one the last the
-last. Wall times in a run's headline ("in 1.07 s (28.0x real time)") are left out of the
+says "prints" (or the plain block of a rendered table that follows it). Its lines are
+matched in order against the block's stdout and stderr: `*` matches anything within a
+line, a line `...` any number of lines; without a leading `...` the first line must match
+the first line printed. What is printed after the last line shown is not judged (the
+`results: ...` line, say). Wall times in a run's headline ("in 1.07 s (28.0x real time)") are left out of the
 comparison on both sides. Blocks inside a rendered block of docs/readme_tables.py (the API
 reference's signatures) are its output, not examples, and are not run.
 
@@ -71,12 +72,11 @@ def blocks(page: Path, text: Optional[str] = None) -> List[Block]:
     """The runnable blocks of a page, with their directives and expected output."""
     text = page.read_text() if text is None else text
     rendered = [(m.start(), m.end()) for m in RENDERED.finditer(text)]
-    fences = [m for m in FENCE.finditer(text)
-              if not any(a <= m.start() < b for a, b in rendered)]
+    fences = list(FENCE.finditer(text))
     out = []
     for i, m in enumerate(fences):
         lang = m.group(1)
-        if lang not in RUNNABLE:
+        if lang not in RUNNABLE or any(a <= m.start() < b for a, b in rendered):
             continue
         before = text[fences[i - 1].end() if i else 0:m.start()]
         # the directives on the comment lines right above the fence
@@ -98,7 +98,7 @@ def blocks(page: Path, text: Optional[str] = None) -> List[Block]:
             else:
                 raise ValueError(f"{b.where}: unknown doc-test directive {kind!r}")
         b.fmu = b.fmu or any(w in b.code for w in FMU_WORDS)
-        if i + 1 < len(fences) and fences[i + 1].group(1) == "text":
+        if i + 1 < len(fences) and fences[i + 1].group(1) in ("text", ""):
             between = text[m.end():fences[i + 1].start()]
             if "prints" in between and "```" not in between:
                 b.prints = fences[i + 1].group(2)
@@ -122,16 +122,12 @@ def matches(expected: str, printed: str) -> Optional[str]:
         else:
             current.append(ln)
     segments.append(current)
-    anchored_start, anchored_end = bool(segments[0]), bool(segments[-1])
     pos = 0
     for k, seg in enumerate(segments):
         if not seg:
             continue
         pats = [_pattern(ln) for ln in seg]
-        last = k == len(segments) - 1
-        starts = [0] if (k == 0 and anchored_start) else range(pos, len(got) - len(seg) + 1)
-        if last and anchored_end:
-            starts = [s for s in starts if s == len(got) - len(seg)]
+        starts = [0] if k == 0 else range(pos, len(got) - len(seg) + 1)
         for s in starts:
             if s >= 0 and all(p.fullmatch(g) for p, g in zip(pats, got[s:s + len(seg)])) \
                     and len(got[s:s + len(seg)]) == len(seg):
@@ -306,5 +302,6 @@ def test_output_matching_fails_on_a_different_output():
     assert matches("...\n  max force error     0.0* N\nresults: *\n", out) is None
     assert matches("...\n  max force error     0.0198 N\n...\n", out)          # a figure
     assert matches("  max force error     0.0197 N\n...\n", out)              # not the start
-    assert matches("rigid-30s: *\n  max force error *\n", out)                 # not the end
+    assert matches("rigid-30s: *\n  max force error *\n", out) is None         # a prefix
+    assert matches("rigid-30s: *\nresults: *\n", out)                         # in a row
     assert matches("[a]\n", "[a]\n") is None and matches("[a]\n", "a\n")      # no char classes
