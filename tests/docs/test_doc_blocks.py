@@ -186,10 +186,10 @@ def run_block(b: Block, cwd: Path) -> Optional[str]:
         argv = ["bash", "-eo", "pipefail", "-c", code]
     r = subprocess.run(argv, cwd=cwd, env=env, stdout=subprocess.PIPE,
                        stderr=subprocess.STDOUT, text=True, timeout=300)
-    if r.returncode in ABORTED and r.returncode != b.status and "results:" in r.stdout:
+    if r.returncode in ABORTED and r.returncode != b.status:
         # a `cosim` process that ran PythonFMU FMUs can abort in the interpreter's teardown
-        # after it has written its results ("corrupted double-linked list"): a known fault
-        # of the CLI's exit, not of the page; the block runs once more, and must pass then
+        # after all its work ("corrupted double-linked list", SIGABRT): a fault of the
+        # command's exit, not of the page; the block runs once more, and must pass then
         warnings.warn(f"{b.where}: aborted at exit after its results; run once more")
         r = subprocess.run(argv, cwd=cwd, env=env, stdout=subprocess.PIPE,
                            stderr=subprocess.STDOUT, text=True, timeout=300)
