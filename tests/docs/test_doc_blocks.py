@@ -49,6 +49,7 @@ SHORTENED = re.compile(r"(\.venv/bin/cosim (?:run|check|compare|bench|sweep|expo
 WALL = re.compile(r"in [0-9.*]+ s \([0-9.*]+x real time\)")
 FMU_WORDS = ("cosim", "fmpy", "libcosim", "build/fmus", "pytest")
 ABORTED = (134, 139, -6, -11)    # SIGABRT, SIGSEGV (bash's 128 + n, or the signal itself)
+RETRIES = 2                      # runs more of a block whose process aborted at exit
 
 
 @dataclass
@@ -186,11 +187,13 @@ def run_block(b: Block, cwd: Path) -> Optional[str]:
         argv = ["bash", "-eo", "pipefail", "-c", code]
     r = subprocess.run(argv, cwd=cwd, env=env, stdout=subprocess.PIPE,
                        stderr=subprocess.STDOUT, text=True, timeout=300)
-    if r.returncode in ABORTED and r.returncode != b.status:
+    for _ in range(RETRIES):
+        if r.returncode not in ABORTED or r.returncode == b.status:
+            break
         # a `cosim` process that ran PythonFMU FMUs can abort in the interpreter's teardown
-        # after all its work ("corrupted double-linked list", SIGABRT): a fault of the
-        # command's exit, not of the page; the block runs once more, and must pass then
-        warnings.warn(f"{b.where}: aborted at exit after its results; run once more")
+        # after all its work ("corrupted double-linked list", SIGABRT; a few runs in a
+        # hundred on a loaded machine): a fault of the command's exit, not of the page
+        warnings.warn(f"{b.where}: aborted at exit ({r.returncode}); run again")
         r = subprocess.run(argv, cwd=cwd, env=env, stdout=subprocess.PIPE,
                            stderr=subprocess.STDOUT, text=True, timeout=300)
     if r.returncode != b.status:
