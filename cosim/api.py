@@ -184,7 +184,7 @@ class Run:
         if name not in self.result.names:
             import difflib
             close = difflib.get_close_matches(name, self.result.names, n=1)
-            hint = f"; did you mean {close[0]}?" if close else ""
+            hint = f"; did you mean {close[0]!r}?" if close else ""
             raise KeyError(f"{name!r} is not recorded{hint}")
         return self.result.column(name)
 
@@ -215,11 +215,16 @@ class Run:
         from cosim.results.report import run_table
         return run_table(self.scenario, self.metrics)
 
-    def report(self) -> str:
-        """What ``cosim run`` prints to stdout."""
-        out = [self.headline(), self.table()]
+    def report(self, *, error: bool = False, expectations: bool = True) -> str:
+        """What ``cosim run`` prints to stdout: the headline, the table, the warnings, the
+        bounds not met and the files (with `error`, the FMU's message after the headline,
+        which ``cosim run`` prints to stderr instead)."""
+        out = [self.headline()]
+        if error and not self.completed:
+            out.append(f"error: {self.error}")
+        out.append(self.table())
         out += [f"  warning: {w}" for w in self.warnings[:10]]
-        if self.failed and self.completed:
+        if expectations and self.failed and self.completed:
             out.append("expectations not met:")
             out += [f"  - {f}" for f in self.failed]
         if self.paths:
@@ -337,14 +342,7 @@ class Check:
         """What ``cosim run`` prints of the run (the error line if it did not run)."""
         if self.run is None:
             return self.line()
-        out = [self.run.headline()]
-        if not self.run.completed:
-            out.append(f"error: {self.run.error}")
-        out.append(self.run.table())
-        out += [f"  warning: {w}" for w in self.run.warnings[:10]]
-        if self.run.paths:
-            out.append("results: " + ", ".join(str(p) for p in self.run.paths))
-        return "\n".join(out)
+        return self.run.report(error=True, expectations=False)
 
 
 def check(scenario: ScenarioLike, *, set: Sets = None, out: Union[str, Path, None] = None,
@@ -391,6 +389,10 @@ def compare(scenario: ScenarioLike, *, exact: bool = True, method: str = "LSODA"
         raise ScenarioError(f"reference solver: {exc}") from None
     sc = vary(scenario, set=set, environment=environment, stop=stop, algorithm=algorithm,
               coupling=coupling, native=native, fmus=fmus)
+    if sc.source is not None and sc.source.suffix == ".fmu":
+        raise ScenarioError(f"{sc.source}: cosim compare sets the plant, controller and "
+                            f"environment of a scenario, which the one FMU holds inside: "
+                            f"compare the scenario it was exported from ({sc.name})")
     cmp = fidelity.compare(sc, exact=exact, options=options, fmu_dir=fmus, progress=progress)
     cmp.paths = fidelity.write(cmp, Path(out), plot_figure=plot) if out is not None else []
     return cmp
@@ -416,20 +418,41 @@ def write_junit(checks: Sequence[Check], path: Union[str, Path]) -> Path:
 def export(scenario: ScenarioLike, out: Union[str, Path] = "results", *, set: Sets = None,
            fmus: Union[str, Path, None] = None, native: bool = False,
            algorithm: Optional[str] = None, environment: Optional[str] = None,
-           stop: Optional[float] = None, coupling: Optional[str] = None) -> Path:
+           stop: Optional[float] = None, coupling: Optional[str] = None,
+           fmu: bool = False, pythonfmu: bool = False) -> Path:
     """The whole system of a scenario as one SSP 1.0 archive, OUT/NAME.ssp (its FMUs, every
-    connection, the parameters, units and default experiment, and the scenario's own TOML
-    for what SSP has no place for). Return its path."""
+    connection, the parameters, units and default experiment, system connectors for the
+    recorded variables and the inputs nothing drives, and the scenario's own TOML for what
+    SSP has no place for). Return its path.
+
+    With `fmu`, also OUT/NAME.fmu beside it: the same system as one FMI 2.0 co-simulation
+    FMU (cosim.builders.container), and return that path. It embeds the native FMUs
+    (``native``, the default with `fmu`), or the PythonFMU builds with `pythonfmu` (the host
+    then needs Python with pythonfmu's runtime), or those of the folder `fmus`. Raise an
+    input error."""
     from cosim.engine.system import build_system
     from cosim.formats.ssp.writer import export as write_ssp
+    if pythonfmu and not fmu:
+        raise ScenarioError("--pythonfmu: it chooses the FMUs inside the one FMU: give --fmu too")
+    if pythonfmu and native:
+        raise ScenarioError("--pythonfmu and --native both choose the FMUs inside: give one")
+    native = native or (fmu and not pythonfmu and not fmus)
     sc = vary(scenario, set=set, environment=environment, stop=stop, algorithm=algorithm,
               coupling=coupling, native=native, fmus=fmus)
     system = build_system(sc, fmu_dir=Path(fmus) if fmus else None)
     out = Path(out)
     try:
-        return write_ssp(sc, out, system)
+        ssp = write_ssp(sc, out, system)
     except OSError as exc:
         raise OutDirError(f"--out {out}: cannot write {sc.name}.ssp: "
+                          f"{exc.strerror or exc}") from None
+    if not fmu:
+        return ssp
+    from cosim.builders.container import build_container
+    try:
+        return build_container(system, out)
+    except OSError as exc:
+        raise OutDirError(f"--out {out}: cannot write {sc.name}.fmu: "
                           f"{exc.strerror or exc}") from None
 
 

@@ -1,6 +1,8 @@
-"""Run an SSP archive in another tool, unchanged: libcosim (libcosimpy) or FMPy's SSP runner.
+"""Run an SSP archive in another tool, unchanged: libcosim (libcosimpy) or FMPy's SSP runner;
+or the one-FMU export (``cosim export --fmu``) in libcosim or FMPy's ``simulate_fmu``.
 
     python -m cosim.interop.ssp_tools libcosim|fmpy FILE.ssp OUT.npz [--stop T]
+    python -m cosim.interop.ssp_tools libcosim-fmu|fmpy-fmu FILE.fmu OUT.npz [--stop T]
     python -m cosim.interop.ssp_tools cosim NAME|FILE.toml|FILE.ssp OUT.npz [--stop T]
                                 [--algorithm A] [--fmus DIR] [--set INSTANCE.PARAM=VALUE ...]
 
@@ -9,11 +11,18 @@ output), the values at the end of each step, t = h, 2h, ... (neither tool expose
 initial exchange the way cosim's row 0 does), and `_completed`, `_error`, `_wall_time_s`.
 The `cosim` tool writes the same from this project's master (every Real output recorded),
 at full precision, as the yardstick for the other two.
+The one FMU's columns are its outputs under their own names (``plant.tip_x``): libcosim's
+at every step of the FMU's default experiment (t = h, 2h, ...), FMPy's as ``simulate_fmu``
+gives them with no option but the stop time (its output interval, which FMPy coarsens to at
+most about 1000 rows, from t = 0).
 The process then leaves with os._exit: a process that loaded PythonFMU binaries can abort
 in dlclose at exit, and the results file is what the caller reads.
 
 libcosim reads everything from the archive (FMUs, connections, parameter set, start and
-stop, the step from the osp:FixedStepAlgorithm annotation). FMPy's ``simulate_ssp``
+stop, the step from the osp:FixedStepAlgorithm annotation), from the archive's libcosim
+variant of the SSD when it has one (``SystemStructure-libcosim.ssd``: libcosim's parser
+takes no connection to the system's own connectors, see cosim.formats.ssp.writer): the
+archive is unpacked into a temporary folder and libcosim given that file. FMPy's ``simulate_ssp``
 ignores the parameter bindings and the default experiment (a limitation of FMPy 0.3): the
 parameter set is read from the archive here and passed, with the times, explicitly
 (:func:`fmpy_parameter_set`). FMPy's runner also starts every connector at 0.0 and labels
@@ -33,9 +42,10 @@ from xml.etree import ElementTree as ET
 
 import numpy as np
 
-from cosim.formats.ssp import NS, OSP_ANNOTATION, SSD_NAME
+from cosim.formats.ssp import LIBCOSIM_SSD, NS, OSP_ANNOTATION, SSD_NAME
 
-__all__ = ["run_libcosim", "run_fmpy", "run_cosim", "max_difference", "as_result",
+__all__ = ["run_libcosim", "run_fmpy", "run_cosim", "run_fmu_libcosim", "run_fmu_fmpy",
+           "fmu_experiment", "max_difference", "as_result",
            "fmpy_parameter_set", "experiment", "run_in_subprocess"]
 
 
@@ -65,7 +75,14 @@ def run_libcosim(ssp: Path, stop: Optional[float] = None) -> Dict[str, np.ndarra
     start, stop_ssd, step = experiment(ssp)
     stop = stop_ssd if stop is None else stop
     n = int(round((stop - start) / step))
-    ex = CosimExecution.from_ssp_file(str(ssp))    # the step from the archive's annotation
+    import tempfile
+    with zipfile.ZipFile(ssp) as z:
+        variant = LIBCOSIM_SSD in z.namelist()
+        if variant:
+            unpacked = tempfile.mkdtemp(prefix="cosim-libcosim-")
+            z.extractall(unpacked)
+    source = os.path.join(unpacked, LIBCOSIM_SSD) if variant else str(ssp)
+    ex = CosimExecution.from_ssp_file(source)     # the step from the archive's annotation
     obs = CosimObserver.create_last_value()
     ex.add_observer(obs)
     real = CosimVariableType.REAL.value
@@ -78,6 +95,16 @@ def run_libcosim(ssp: Path, stop: Optional[float] = None) -> Dict[str, np.ndarra
                 vrs.append(v.reference)
                 keys.append(f"{info.name.decode()}.{v.name.decode()}")
         slaves.append((info.index, vrs, keys))
+    cols = _step_libcosim(ex, obs, slaves, start, step, n)
+    if variant:
+        import shutil
+        shutil.rmtree(unpacked, ignore_errors=True)
+    return cols
+
+
+def _step_libcosim(ex, obs, slaves, start: float, step: float, n: int) -> Dict[str, np.ndarray]:
+    """Step libcosim's execution `ex` n times, recording `slaves` ((index, [vr], [key]))
+    through its last-value observer `obs` after each step."""
     cols = {k: np.full(n, np.nan) for _, _, ks in slaves for k in ks}
     done, error = 0, ""
     for k in range(n):
@@ -92,6 +119,53 @@ def run_libcosim(ssp: Path, stop: Optional[float] = None) -> Dict[str, np.ndarra
     cols["time"] = start + step * np.arange(1, n + 1)
     cols["_completed"] = np.array(done == n)
     cols["_error"] = np.array(error)
+    return cols
+
+
+def fmu_experiment(fmu: Path) -> Tuple[float, float, float]:
+    """(start, stop, step) of the FMU's DefaultExperiment."""
+    from fmpy import read_model_description
+    de = read_model_description(str(fmu)).defaultExperiment
+    return (float(de.startTime or 0.0), float(de.stopTime or 1.0),
+            float(de.stepSize or 0.002))
+
+
+def run_fmu_libcosim(fmu: Path, stop: Optional[float] = None) -> Dict[str, np.ndarray]:
+    """The one FMU alone in libcosim, stepped at its default experiment's step."""
+    from libcosimpy.CosimEnums import CosimVariableCausality, CosimVariableType
+    from libcosimpy.CosimExecution import CosimExecution
+    from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
+    from libcosimpy.CosimObserver import CosimObserver
+    from libcosimpy.CosimSlave import CosimLocalSlave
+
+    log_output_level(CosimLogLevel.ERROR)
+    start, stop_md, step = fmu_experiment(fmu)
+    stop = stop_md if stop is None else stop
+    n = int(round((stop - start) / step))
+    ex = CosimExecution.from_step_size(int(round(step * 1e9)))
+    index = ex.add_local_slave(CosimLocalSlave(str(Path(fmu).resolve()), "system"))
+    obs = CosimObserver.create_last_value()
+    ex.add_observer(obs)
+    real, out_c = CosimVariableType.REAL.value, CosimVariableCausality.OUTPUT.value
+    vrs, keys = [], []
+    for v in ex.slave_variables(index):
+        if v.type == real and v.causality == out_c:
+            vrs.append(v.reference)
+            keys.append(v.name.decode())
+    return _step_libcosim(ex, obs, [(index, vrs, keys)], start, step, n)
+
+
+def run_fmu_fmpy(fmu: Path, stop: Optional[float] = None) -> Dict[str, np.ndarray]:
+    """The one FMU in FMPy's simulate_fmu with no option but the stop time."""
+    from fmpy import simulate_fmu
+    stop = fmu_experiment(fmu)[1] if stop is None else stop
+    res = simulate_fmu(str(fmu), stop_time=stop)
+    cols = {name: np.asarray(res[name], dtype=float) for name in res.dtype.names
+            if name != "time"}
+    cols["time"] = np.asarray(res["time"], dtype=float)
+    done = len(res) > 0 and abs(res["time"][-1] - stop) < 1e-9 * max(1.0, abs(stop))
+    cols["_completed"] = np.array(bool(done))
+    cols["_error"] = np.array("" if done else f"stopped at {res['time'][-1] if len(res) else 0}")
     return cols
 
 
@@ -221,8 +295,9 @@ def as_result(sc, cols: Dict[str, np.ndarray]):
 
 def main(argv: Optional[List[str]] = None) -> None:
     ap = argparse.ArgumentParser(prog="python -m cosim.interop.ssp_tools")
-    ap.add_argument("tool", choices=("libcosim", "fmpy", "cosim"))
-    ap.add_argument("ssp", help="the .ssp (for cosim: also a scenario name or .toml)")
+    ap.add_argument("tool", choices=("libcosim", "fmpy", "cosim", "libcosim-fmu", "fmpy-fmu"))
+    ap.add_argument("ssp", help="the .ssp (for cosim: also a scenario name or .toml; for "
+                                "*-fmu: the one-FMU export)")
     ap.add_argument("out", type=Path)
     ap.add_argument("--stop", type=float)
     ap.add_argument("--algorithm", help="cosim only: the master algorithm")
@@ -235,6 +310,9 @@ def main(argv: Optional[List[str]] = None) -> None:
         t0 = time.perf_counter()
         if args.tool == "cosim":
             cols = run_cosim(args.ssp, args.stop, args.algorithm, args.fmus, args.set)
+        elif args.tool.endswith("-fmu"):
+            run = run_fmu_libcosim if args.tool == "libcosim-fmu" else run_fmu_fmpy
+            cols = run(Path(args.ssp), args.stop)
         else:
             cols = (run_libcosim if args.tool == "libcosim" else run_fmpy)(Path(args.ssp),
                                                                            args.stop)
