@@ -523,10 +523,22 @@ def _startup() -> str:
     """benchmarks/bench_startup.py's ``table`` of docs/bench/startup.json; until both
     exist, a line that says how to make them."""
     if not SOURCES["startup"].present() or not (REPO / "benchmarks/bench_startup.py").is_file():
-        return ("Not measured yet: `python benchmarks/bench_startup.py --out docs/bench` "
-                "writes docs/bench/startup.json, then `python docs/readme_tables.py startup "
+        return ("Not measured yet: `python benchmarks/bench_startup.py` writes "
+                "docs/bench/startup.json, then `python docs/readme_tables.py startup "
                 "--write` renders it here.\n")
     return _bench("bench_startup").table(load("docs/bench/startup.json"))
+
+
+def _startup_summary() -> str:
+    """The README's sentence of docs/bench/startup.json: `cosim --help` now and before."""
+    if not SOURCES["startup"].present():
+        return ("`cosim --help` start-up: not measured yet "
+                "([docs/benchmarks.md](docs/benchmarks.md)).\n")
+    rows = {r["command"]: r for r in load("docs/bench/startup.json")["rows"]}
+    r = rows["cosim --help"]
+    return (f"The command starts fast: `cosim --help` takes {r['head_s']:.2f} s, "
+            f"{r['ratio']:.0f} times faster than before the library's redesign "
+            f"({r['base_s']:.2f} s; [docs/benchmarks.md](docs/benchmarks.md)).\n")
 
 
 def _sweep_run(label, rel):
@@ -737,7 +749,7 @@ SOURCES: Dict[str, Source] = {
         note="on an otherwise idle machine"),
     "startup": Source(
         ("docs/bench/startup.json",),
-        (("python", "benchmarks/bench_startup.py", "--out", "docs/bench"),), minutes=1,
+        (("python", "benchmarks/bench_startup.py"),), minutes=1,
         note="`cosim --help` start-up time; optional until its script and data exist",
         optional=True),
     "api": Source(
@@ -790,6 +802,7 @@ TABLES: Dict[str, Table] = {
     "bench-rigid-30s": Table("speed-bench", _speed("bench_block")),
     "speed": Table("speed-bench", _speed("speed_table")),
     "startup": Table("startup", _startup),
+    "startup-summary": Table("startup", _startup_summary),
     "api-reference": Table("api", api_reference),
 }
 

@@ -62,13 +62,15 @@ def test_the_reference_is_the_rendering_of_the_docstrings():
 
 
 def test_run_and_check_members_are_documented():
-    for cls, members in ((cosim.Run, ("records", "metrics", "failed", "paths", "column(name)",
-                                      "report()", "completed", "passed", "status", "error")),
+    for cls, members in ((cosim.Run, ("records", "metrics", "failed", "paths", "column",
+                                      "report", "completed", "passed", "status", "error")),
                          (cosim.Check, ("verdict", "passed", "failed", "error", "run",
-                                        "line()"))):
+                                        "line"))):
         entry = REFERENCE.split(f"#### `cosim.{cls.__name__}`", 1)[1].split("\n#### ", 1)[0]
         for m in members:
-            assert f"- `.{m}`" in entry, (cls.__name__, m)
+            attr = inspect.getattr_static(cls, m, None)
+            shown = f"- `.{m}(" if inspect.isfunction(attr) else f"- `.{m}`"
+            assert shown in entry, (cls.__name__, m)
 
 
 def _used(text):
