@@ -28,12 +28,13 @@ import math
 import shutil
 import weakref
 import tempfile
+import zipfile
 from ctypes import CFUNCTYPE, PYFUNCTYPE, byref, c_double, c_int, c_size_t, c_void_p
 from pathlib import Path
 from typing import Deque, List, Optional, Sequence, Tuple
 
 import numpy as np
-from fmpy import extract, read_model_description
+from fmpy import read_model_description
 from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import (
     FMU2Slave,
@@ -53,6 +54,7 @@ from fmpy.fmi2 import (
 from fmpy import calloc, free
 
 from cosim.errors import STATUS_LABELS, FmuError, _label  # noqa: E402,F401 - re-exported
+from cosim.formats import archives
 
 __all__ = ["FmuError", "Fmu", "STATUS_LABELS"]
 
@@ -65,12 +67,38 @@ __all__ = ["FmuError", "Fmu", "STATUS_LABELS"]
 _UNZIPPED: dict = {}
 
 
-def _unzip_dir(path: Path) -> str:
+def _check_archive(path: Path, name: str) -> None:
+    """Refuse an FMU whose zip could not be extracted safely (a member name outside the
+    folder, a member or the whole beyond cosim.formats.archives' limit): FmuError."""
+    def fail(member, message):
+        return FmuError(name, "load", None, detail=f"{path}: {member}: {message}")
+
+    try:
+        with zipfile.ZipFile(path) as zf:
+            archives.check(zf, fail)
+            for info in zf.infolist():
+                problem = archives.member_name_problem(info.filename)
+                if problem:
+                    raise fail(info.filename, f"the member name {problem}")
+    except (zipfile.BadZipFile, OSError) as exc:
+        raise FmuError(name, "load", None, detail=f"{path}: not an FMU (a zip file): "
+                       f"{exc}") from None
+
+
+def _unzip_dir(path: Path, name: str = "fmu") -> str:
     st = path.stat()
     key = (str(path.resolve()), st.st_mtime_ns, st.st_size)
     d = _UNZIPPED.get(key)
     if d is None or not Path(d).is_dir():
-        d = extract(str(path), unzipdir=tempfile.mkdtemp(prefix=f"cosim_{path.stem}_"))
+        _check_archive(path, name)
+        d = tempfile.mkdtemp(prefix=f"cosim_{path.stem}_")
+        try:
+            with zipfile.ZipFile(path) as zf:
+                archives.extract_all(zf, Path(d), lambda member, message: FmuError(
+                    name, "load", None, detail=f"{path}: {member}: {message}"))
+        except BaseException:
+            shutil.rmtree(d, ignore_errors=True)
+            raise
         _UNZIPPED[key] = d
     return d
 
@@ -131,6 +159,7 @@ class Fmu:
     def __init__(self, path, name: str):
         self.path = Path(path)
         self.name = name
+        _check_archive(self.path, name)  # before FMPy reads any member whole
         self.md = read_model_description(str(self.path), validate=False)
         if self.md.coSimulation is None:
             raise FmuError(name, "load", None,
@@ -150,6 +179,8 @@ class Fmu:
         self._n_errors = 0  # log lines at Error or Fatal so far
         self._n_warnings = 0  # log lines at Warning so far
         self._n_lines = 0
+        # the same counts (lines, error lines, warning lines) where C can read them
+        self._log_counts = (ctypes.c_int64 * 3)()
         self._fatal = False
 
     # ------------------------------------------------------------------ the one check
@@ -173,6 +204,16 @@ class Fmu:
             status = getattr(self._slave, function)(self._c, *args)
         except FMICallException as exc:
             raise self._fail(function, exc.status) from None
+        return self._checked_after(function, status, errors, warned, lines)
+
+    def _checked_after(self, function: str, status: int, errors: int, warned: int,
+                       lines: int) -> int:
+        """The rest of :meth:`_checked`, once the call returned `status` (OK or Warning)
+        with the log counts (error lines, warning lines, all lines) it had before. The C
+        kernel calls fmi2GetFMUstate and fmi2SetFMUstate itself and comes here when one
+        returned non-OK or logged (``_log_counts``)."""
+        if status > 1:
+            raise self._fail(function, status)
         if self._n_errors != errors:
             raise FmuError(self.name, function, None,
                            [m for (s, _c, m) in self.log if s >= 3], self.time)
@@ -193,14 +234,18 @@ class Fmu:
             text, cat = repr(message), ""
         self.log.append((int(status), cat, text))
         self._n_lines += 1
+        counts = self._log_counts
+        counts[0] += 1
         if status >= 3:
             self._n_errors += 1
+            counts[1] += 1
         elif status == 1:
             self._n_warnings += 1
+            counts[2] += 1
 
     # ------------------------------------------------------------------ life cycle
     def instantiate(self, logging_on: bool = True) -> None:
-        self._unzip = self._unzip_dir = _unzip_dir(self.path)
+        self._unzip = self._unzip_dir = _unzip_dir(self.path, self.name)
         try:  # loads the binary: missing, or not a library for this platform
             self._slave = FMU2Slave(guid=self.md.guid, unzipDirectory=self._unzip,
                                     modelIdentifier=self.model_identifier,
@@ -361,6 +406,27 @@ class Fmu:
         self._out_buf = values
         self._get_bound = functools.partial(self._raw_get_real, self._comp, self._out_vr,
                                             c_size_t(len(vrs)), c_void_p(values.ctypes.data))
+
+    def kernel_binding(self) -> dict:
+        """What the C stepping kernel (cosim/engine/kernel.py) calls instead of the bound
+        hot path: the component, the addresses of the FMU's own fmi2SetReal, fmi2GetReal,
+        fmi2DoStep, fmi2GetFMUstate and fmi2SetFMUstate, and the bound value references
+        and buffers (bind_real_inputs/outputs first). The kernel reports a non-OK status
+        back here (:meth:`_status`), so the check stays in this class."""
+        def address(function):
+            return ctypes.cast(getattr(self._slave.dll, function), c_void_p).value
+        return {
+            "component": self._c,
+            "set_real": address("fmi2SetReal"), "get_real": address("fmi2GetReal"),
+            "do_step": address("fmi2DoStep"),
+            "get_state": address("fmi2GetFMUstate") if self.can_get_set_state else None,
+            "set_state": address("fmi2SetFMUstate") if self.can_get_set_state else None,
+            "in_vr": ctypes.addressof(self._in_vr) if self._in_n else None,
+            "n_in": self._in_n, "in_buf": self._in_buf if self._in_n else None,
+            "out_vr": ctypes.addressof(self._out_vr) if self._out_n else None,
+            "n_out": self._out_n, "out_buf": self._out_buf if self._out_n else None,
+            "log_counts": ctypes.addressof(self._log_counts),
+        }
 
     def set_inputs(self) -> None:
         """fmi2SetReal of all bound inputs at once."""
