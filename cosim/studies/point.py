@@ -140,7 +140,7 @@ def _remove_folders() -> None:
 def _leave(worker: bool) -> None:
     """At exit: remove the unpacked FMUs; a worker process then leaves at once. Its
     interpreter would otherwise tear down the PythonFMU binaries it loaded, which can abort
-    the process ('free(): corrupted unsorted chunks'; README, 'Using the FMUs') after all
+    the process ('free(): corrupted unsorted chunks'; docs/other-tools.md) after all
     its work is done."""
     _remove_folders()
     if worker:
