@@ -97,7 +97,12 @@ class Slave:
         self.fmu.setupExperiment(startTime=start)
         self.fmu.enterInitializationMode()
         self.set(**values)
-        self.fmu.exitInitializationMode()
+        from fmpy.fmi1 import FMICallException
+        try:  # a failed setup is fmi2Error here (init_status), logged in errors()
+            self.fmu.exitInitializationMode()
+            self.init_status = 0
+        except FMICallException as e:
+            self.init_status = e.status
         return self
 
     def set(self, **values) -> None:

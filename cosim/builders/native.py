@@ -24,7 +24,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import shlex
 import shutil
 import subprocess
 import sys
@@ -59,14 +58,8 @@ CFLAGS = ("-O2", "-shared", "-fPIC", "-ffp-contract=off", "-std=c99", "-D_DEFAUL
           "-Wall", "-Wextra")
 
 
-def fmi_headers() -> Path:
-    """FMPy's copy of the FMI 2.0 headers (fmi2Functions.h ...)."""
-    import fmpy
-    d = Path(fmpy.__file__).resolve().parent / "c-code"
-    if not (d / "fmi2Functions.h").is_file():
-        raise BuildError(f"FMPy at {d.parent} has no c-code/fmi2Functions.h; the native "
-                         f"build takes the FMI headers from there")
-    return d
+fmi_headers = pybuild.fmi_headers  # FMPy's copy of the FMI 2.0 headers
+compiler = pybuild.compiler
 
 
 # ---------------------------------------------------------------------------- description
@@ -197,10 +190,6 @@ def model_config(xml: bytes, values: Dict[int, tuple], defines: Dict[str, int]) 
 
 
 # ---------------------------------------------------------------------------- compile
-def compiler() -> List[str]:
-    return shlex.split(os.environ.get("CC") or "cc")
-
-
 def compile_binary(sources_dir: Path, c_files: Iterable[str], dest: Path,
                    extra_flags: Iterable[str] = ()) -> None:
     """cc the FMU's C sources into the shared library `dest`."""

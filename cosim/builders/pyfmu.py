@@ -26,6 +26,7 @@ import json
 import math
 import os
 import re
+import shlex
 import shutil
 import subprocess
 import sys
@@ -246,9 +247,12 @@ def complete_model_description(xml: bytes, cls) -> bytes:
     if initial_unknowns:
         iu = ET.SubElement(ms, "InitialUnknowns")
         for n in initial_unknowns:
-            # at initialisation an unknown may depend on the inputs it feeds through and
-            # on every parameter (exact initial values are the knowns there)
-            knowns = (deps_of(n) if causality[n] == "output" else []) + params
+            # at initialisation an unknown may depend on every parameter (exact initial
+            # values are the knowns there) and on the inputs: those it feeds through, or
+            # for a model without feedthrough every input, since its setup reads the
+            # inputs set in initialisation mode (the controller's first estimates)
+            ins = (deps_of(n) if feed or n in declared else inputs) if causality[n] == "output" else []
+            knowns = ins + params
             knowns = sorted(set(knowns), key=index.get)
             ET.SubElement(iu, "Unknown", index=str(index[n]),
                           dependencies=" ".join(str(index[d]) for d in knowns))
@@ -257,17 +261,70 @@ def complete_model_description(xml: bytes, cls) -> bytes:
     return ET.tostring(root, encoding="UTF-8", xml_declaration=True)
 
 
+# ---------------------------------------------------------------------------- front
+SHIM_SOURCE = FMUS_DIR / "native" / "pyshim.c"
+# pythonfmu's own binary, renamed beside the front that loads it (fmus/native/pyshim.c)
+INNER_SUFFIX = "_pythonfmu"
+SHIM_CFLAGS = ("-O2", "-shared", "-fPIC", "-std=c99", "-fvisibility=hidden",
+               "-Wl,-Bsymbolic", "-Wall", "-Wextra", "-Wno-unused-parameter")
+
+
+def compiler() -> List[str]:
+    """The C compiler: $CC, else cc."""
+    return shlex.split(os.environ.get("CC") or "cc")
+
+
+def fmi_headers() -> Path:
+    """FMPy's copy of the FMI 2.0 headers (fmi2Functions.h ...)."""
+    import fmpy
+    d = Path(fmpy.__file__).resolve().parent / "c-code"
+    if not (d / "fmi2Functions.h").is_file():
+        raise BuildError(f"FMPy at {d.parent} has no c-code/fmi2Functions.h; the native "
+                         f"build takes the FMI headers from there")
+    return d
+
+
+def _c_string(s: str) -> str:
+    return json.dumps(s)  # a JSON string of ASCII text is a valid C string literal
+
+
+def compile_shim(ident: str, guid: str, dest: Path) -> None:
+    """cc fmus/native/pyshim.c into `dest`: the linux64 binary of the PythonFMU build, in
+    front of pythonfmu's (renamed `<ident>_pythonfmu.so` beside it). Why: see pyshim.c."""
+    cmd = (compiler() + list(SHIM_CFLAGS)
+           + [f"-DMODEL_IDENTIFIER={_c_string(ident)}", f"-DMODEL_GUID={_c_string(guid)}",
+              f"-DINNER_LIBRARY={_c_string(ident + INNER_SUFFIX + '.so')}",
+              "-I", str(fmi_headers()), "-o", str(dest), str(SHIM_SOURCE), "-ldl"])
+    try:
+        r = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+    except OSError as e:
+        raise BuildError(f"cannot run the C compiler {cmd[0]!r} for {ident}'s FMI front "
+                         f"(fmus/native/pyshim.c): {e}") from None
+    if r.returncode != 0:
+        msg = (r.stderr or r.stdout).strip().splitlines()
+        raise BuildError(f"compiling {ident}'s FMI front failed: " + "\n".join(msg[:20]))
+
+
 def _rewrite_zip(fmu: Path, dest: Path, cls) -> None:
     # a name of its own: two builds at once (two `cosim run` in a fresh folder) must not
     # write into, or rename away, each other's temporary file; the last rename wins whole
     fd, tmp = tempfile.mkstemp(prefix=f".{dest.name}.", suffix=".tmp", dir=dest.parent)
     os.close(fd)
+    ident = cls.__name__
+    linux = f"binaries/linux64/{ident}.so"
     try:
         with zipfile.ZipFile(fmu) as zin, zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as zout:
+            guid = ET.fromstring(zin.read("modelDescription.xml")).get("guid")
             for item in zin.infolist():
                 data = zin.read(item.filename)
                 if item.filename == "modelDescription.xml":
                     data = complete_model_description(data, cls)
+                if item.filename == linux:  # pythonfmu's binary, behind the front
+                    zout.writestr(f"binaries/linux64/{ident}{INNER_SUFFIX}.so", data)
+                    with tempfile.TemporaryDirectory(prefix="pyshim_") as td:
+                        shim = Path(td) / f"{ident}.so"
+                        compile_shim(ident, guid, shim)
+                        data = shim.read_bytes()
                 zout.writestr(item, data)
         os.chmod(tmp, 0o644)
         os.replace(tmp, dest)

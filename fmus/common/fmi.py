@@ -176,7 +176,8 @@ class SlaveBase(Fmi2Slave):
         causality: "parameter", "input", "output", "local" or "calculatedParameter".
         Parameters default to variability "fixed" (pass "tunable" to allow changes between
         steps); Real inputs/outputs default to "continuous", other types to "discrete".
-        Outputs and locals get initial="exact" with the attribute's current value as start.
+        Outputs get initial="calculated" (no start value: see below); locals "exact" with
+        the attribute's current value as start.
         """
         if causality not in _CAUSALITIES:
             raise ValueError(f"variable {name!r}: causality {causality!r} is not one of "
@@ -203,10 +204,12 @@ class SlaveBase(Fmi2Slave):
         if type is not float and variability == "continuous":
             raise ValueError(f"variable {name!r}: only Real variables can be continuous")
         if initial is None and causality == "output":
-            # direct feedthrough: the output follows the inputs set in initialisation
-            # mode, so it is "calculated" (no start; an InitialUnknown); otherwise the
-            # attribute's value is the exact initial value
-            initial = "calculated" if self.direct_feedthrough() else "exact"
+            # "calculated" (no start; an InitialUnknown): every output is computed in
+            # fmi2ExitInitializationMode from the parameters and the inputs set in
+            # initialisation mode (the plant's pose from its geometry, the controller's
+            # references from x_start ...), so the attribute's value before it is no start
+            # value an importer could rely on
+            initial = "calculated"
         elif initial is None and causality == "local":
             initial = "exact" if variability in ("discrete", "continuous") else "calculated"
         elif initial is None and causality == "calculatedParameter":
@@ -427,9 +430,10 @@ class SlaveBase(Fmi2Slave):
             plan = self._plans[key]
         except KeyError:
             plan = self._plans[key] = self._plan_get(vrs, Real)
+        # x + 0.0: no output is reported as -0 (IEEE -0 + 0 = +0; fmu2.c does the same)
         if plan is None:
-            return Fmi2Slave.get_real(self, vrs)
-        return list(map(float, plan(self)))
+            return [float(x) + 0.0 for x in Fmi2Slave.get_real(self, vrs)]
+        return [float(x) + 0.0 for x in plan(self)]
 
     def get_integer(self, vrs):
         return self._get(vrs, 1, Integer, int, Fmi2Slave.get_integer)

@@ -4,9 +4,13 @@ Thin slave: registers the port contract's variables, the documented extras and t
 parameters, and calls fmus.controller.control_law.HybridControlLaw once per sample.
 
 Sampling: the controller samples its inputs and updates its outputs every ``sample_period``
-(2 ms). A master step h must divide the sample period (h = sample_period / k); the outputs are
-held between samples, so a master stepping at h < sample_period sees them as a zero-order
-hold. Any other step size is refused with a ModelError (FMU log + error status).
+(2 ms). A master step h may be a whole multiple of the sample period (h = k sample_period:
+the step takes its k samples with the inputs held, which is what a zero-order-hold master
+gives the controller, and reports the last one's outputs) or a divisor of it
+(h = sample_period / k: the outputs are held between samples). Importers pick such steps on
+their own (the FMI Compliance Checker stop time / 500 = 4 ms, FMPy's SSP runner 10 ms). Any
+other step size is refused with a ModelError naming the steps that work (FMU log + error
+status): retrying it cannot help.
 """
 from __future__ import annotations
 
@@ -37,14 +41,23 @@ _READINGS = operator.attrgetter("theta1", "theta2", "theta3", "theta4", "ft_fx",
 _SAMPLE_NAMES = ("tau1", "tau2", "tau3", "tau4") + SAMPLE_OUTPUTS
 
 
+def step_size_message(h: float, Ts: float) -> str:
+    """Why the communication step h [s] is refused, with the steps that work (the native
+    build's controller.c says the same)."""
+    return (f"communication step size h = {h!r} s is neither a whole multiple of the "
+            f"controller's sample_period = {Ts!r} s nor a whole fraction of it "
+            f"(h / sample_period = {h / Ts:.6g}); steps that work: k x {Ts!r} s "
+            f"(e.g. {Ts:g}, {2 * Ts:g}, {5 * Ts:g} s) or {Ts!r} s / k, for an integer k, "
+            f"or change sample_period")
+
+
 class HybridController(SlaveBase):
     DESCRIPTION = ("Modified hybrid position/force controller (Fisher & Mujtaba, Eqs. 24-25) "
                    "of the flexible parallel manipulator, sampled at 2 ms, with high-gain "
                    "velocity observer, sensor-based deflection/force estimation and a "
                    "built-in reference generator")
-    # A short stand-alone run at the sample period: importers such as fmpy.simulate_fmu
-    # coarsen the step to keep <= 1000 steps, and a step that is not a divisor of the sample
-    # period is refused. The paper's 30 s experiment is the reference generator's `duration`
+    # A short stand-alone run at the sample period (importers such as fmpy.simulate_fmu
+    # coarsen the step to keep <= 1000 steps: any multiple of the sample period works). The paper's 30 s experiment is the reference generator's `duration`
     # (30 s default), run by the master (scenario rigid-30s) with a 30 s stop time.
     DEFAULT_EXPERIMENT = dict(start=0.0, stop=2.0, step=0.002)
 
@@ -87,7 +100,8 @@ class HybridController(SlaveBase):
         # ---- parameters: sampling, task frame, scheme
         self.sample_period = _default("Ts")
         self.add("sample_period", "parameter", unit="s",
-                 description="controller sample period; the master step must divide it")
+                 description="controller sample period; the communication step must be a whole "
+                 "multiple of it (k samples per step, inputs held) or a whole fraction")
         self.surface_angle = _default("surface_angle")
         self.add("surface_angle", "parameter", unit="rad", description="angle of the "
                  "surface tangent (task-frame position axis) to the base x axis")
@@ -170,7 +184,7 @@ class HybridController(SlaveBase):
         self.law = None
         self._t_first = None   # time of the first sample
         self._k = 0            # samples taken
-        self._h_ok = None      # the last step size found to divide the sample period
+        self._h_ok = None      # the last step size found to be a multiple or divisor of Ts
 
     # ------------------------------------------------------------------ setup
     def _params(self) -> ControllerParams:
@@ -286,21 +300,25 @@ class HybridController(SlaveBase):
         return self.force_ref if self.use_external_force_ref else None
 
     # ------------------------------------------------------------------ step
+    # a step is a whole multiple of the sample period to this relative tolerance (the
+    # picosecond snapping of snapped_step leaves 1e-12 s at most); a divisor to 1e-6
+    # (sample_period / 3 snapped to a picosecond is 1.5e-7 relative off)
+    MULTIPLE_RTOL = 1e-9
+    DIVISOR_RTOL = 1e-6
+
     def _check_step_size(self, h):
         Ts = self.law.p.Ts
         if not (h > 0.0):
             raise ModelError(f"communication step size h = {h!r} s must be > 0")
-        ratio = Ts / h
-        if not math.isfinite(ratio):  # a subnormal h
-            raise ModelError(f"communication step size h = {h!r} s is too small to divide "
-                             f"the controller's sample_period = {Ts!r} s")
-        k = round(ratio)
-        if k < 1 or abs(ratio - k) > 1e-6 * ratio:
-            raise ModelError(
-                f"communication step size h = {h!r} s does not divide the controller's "
-                f"sample_period = {Ts!r} s (ratio {ratio:.6g}); use h = sample_period / k "
-                f"for an integer k >= 1 (e.g. {Ts!r} s or {Ts / 2!r} s), or change "
-                f"sample_period")
+        multiple, divisor = h / Ts, Ts / h
+        if multiple > 0.75:  # (h = Ts / 2 is a divisor)
+            k = round(multiple)
+            ok = k >= 1 and abs(multiple - k) <= self.MULTIPLE_RTOL * multiple
+        else:
+            k = round(divisor) if math.isfinite(divisor) else 0
+            ok = k >= 2 and abs(divisor - k) <= self.DIVISOR_RTOL * divisor
+        if not ok:
+            raise ModelError(step_size_message(h, Ts))
         self._h_ok = h
 
     def step(self, t, h):
@@ -308,9 +326,17 @@ class HybridController(SlaveBase):
             self._check_step_size(h)
         if self._t_first is None:
             self._t_first = t
-        t_sample = self._t_first + self._k * self.law.p.Ts
-        if t < t_sample - 0.5 * h:
-            return  # between samples: outputs held
+        Ts = self.law.p.Ts
+        # the samples that fall in [t, t + h), to half the shorter of h and Ts: one for
+        # h = Ts, k for h = k Ts (inputs held), one in k steps for h = Ts / k
+        end = t + h - 0.5 * min(h, Ts)
+        while True:
+            t_sample = self._t_first + self._k * Ts
+            if t_sample > end:
+                return  # between samples: outputs held
+            self._sample(t_sample)
+
+    def _sample(self, t_sample):
         readings = _READINGS(self)
         if self._k == 0 and not any(readings[:4]):
             # All four joint angles exactly 0.0 are no pose of the manipulator but an importer

@@ -35,7 +35,7 @@ struct Model {
     double *P;                  /* hybrid_law.c's parameter block with both profiles */
     size_t n_p;
     int setup_done;
-    double h_ok;                /* the last step size found to divide the sample period */
+    double h_ok;                /* the last step size found to be a multiple or divisor of Ts */
     Core core;
     double IO[IO_COUNT];
 };
@@ -418,16 +418,28 @@ int model_setup(Instance *inst, char *err, size_t n) {
     return 0;
 }
 
-/* the slave's _check_step_size: h must divide the sample period */
+/* the slave's _check_step_size: h is a whole multiple of the sample period (to 1e-9
+ * relative) or a whole fraction of it (to 1e-6), with its message (step_size_message) */
 static int step_size_ok(Instance *inst, double h) {
-    double Ts = inst->model->P[P_TS], ratio = Ts / h, k = nearbyint(ratio);
-    if (k < 1.0 || fabs(ratio - k) > 1e-6 * ratio) {
-        char bh[32], bt[32], bt2[32], br[32], bh2[32];
-        snprintf(br, sizeof br, "%.6g", ratio);
-        fmu_error(inst, "communication step size h = %s s does not divide the controller's "
-                  "sample_period = %s s (ratio %s); use h = sample_period / k for an integer "
-                  "k >= 1 (e.g. %s s or %s s), or change sample_period", py_repr(h, bh),
-                  py_repr(Ts, bt), br, py_repr(Ts, bt2), py_repr(Ts / 2, bh2));
+    double Ts = inst->model->P[P_TS], multiple = h / Ts, divisor = Ts / h, k;
+    int ok;
+    if (multiple > 0.75) {  /* (h = Ts / 2 is a divisor) */
+        k = nearbyint(multiple);
+        ok = k >= 1.0 && fabs(multiple - k) <= 1e-9 * multiple;
+    } else {
+        k = isfinite(divisor) ? nearbyint(divisor) : 0.0;
+        ok = k >= 2.0 && fabs(divisor - k) <= 1e-6 * divisor;
+    }
+    if (!ok) {
+        char bh[32], bt[32], br[32];
+        snprintf(br, sizeof br, "%.6g", multiple);
+        py_repr(h, bh);
+        py_repr(Ts, bt);
+        fmu_error(inst, "communication step size h = %s s is neither a whole multiple of the "
+                  "controller's sample_period = %s s nor a whole fraction of it "
+                  "(h / sample_period = %s); steps that work: k x %s s (e.g. %g, %g, %g s) "
+                  "or %s s / k, for an integer k, or change sample_period", bh, bt, br, bt,
+                  Ts, 2 * Ts, 5 * Ts, bt);
         return 0;
     }
     inst->model->h_ok = h;
@@ -439,20 +451,12 @@ static const int SAMPLE_VRS[15] = {
     VR_deflection_est, VR_chord_angle_est, VR_zeta_est, VR_normal_position_est, VR_cond22a,
     VR_cond22b, VR_cond23};
 
-fmi2Status model_step(Instance *inst, double t, double h) {
+/* one sample at t_sample with the current (held) inputs */
+static fmi2Status sample(Instance *inst, double t_sample) {
     Model *m = inst->model;
     Core before = m->core;
-    double *IO = m->IO, out_before[N_VARS], t_sample;
+    double *IO = m->IO, out_before[N_VARS];
     int i, bad;
-    if (h != m->h_ok && !step_size_ok(inst, h)) return fmi2Discard;
-    if (!m->core.started_sampling) {
-        m->core.started_sampling = 1;
-        m->core.t_first = t;
-    }
-    /* the sample's time from the controller's own clock, not the importer's t (as the
-     * Python slave: masters count time differently) */
-    t_sample = m->core.t_first + m->core.k * m->P[P_TS];
-    if (t < t_sample - 0.5 * h) return fmi2OK;  /* between samples: outputs held */
     IO[IO_T] = t_sample;
     IO[IO_TH + 0] = V(theta1); IO[IO_TH + 1] = V(theta2);
     IO[IO_TH + 2] = V(theta3); IO[IO_TH + 3] = V(theta4);
@@ -473,7 +477,7 @@ fmi2Status model_step(Instance *inst, double t, double h) {
     if (hc_sample(m->P, m->core.X, IO) != 0) {  /* the wrapper checked the inputs already */
         m->core = before;
         fmu_error(inst, "sample at t = %.6g s: controller inputs must be finite", t_sample);
-        return fmi2Discard;
+        return fmi2Error;
     }
     memcpy(out_before, inst->v, sizeof out_before);
     m->core.k += 1.0;
@@ -487,9 +491,31 @@ fmi2Status model_step(Instance *inst, double t, double h) {
         /* the sample did not happen: outputs and state as before it */
         memcpy(inst->v, out_before, sizeof out_before);
         m->core = before;
-        return fmi2Discard;
+        return fmi2Error;
     }
     return fmi2OK;
+}
+
+fmi2Status model_step(Instance *inst, double t, double h) {
+    Model *m = inst->model;
+    double Ts = m->P[P_TS], end;
+    if (h != m->h_ok && !step_size_ok(inst, h)) return fmi2Error;
+    if (!m->core.started_sampling) {
+        m->core.started_sampling = 1;
+        m->core.t_first = t;
+    }
+    /* the samples in [t, t + h), to half the shorter of h and Ts (as the Python slave):
+     * one for h = Ts, k for h = k Ts with the inputs held, one in k steps for h = Ts / k.
+     * The sample's time comes from the controller's own clock, not the importer's t
+     * (masters count time differently). */
+    end = t + h - 0.5 * (h < Ts ? h : Ts);
+    while (1) {
+        double t_sample = m->core.t_first + m->core.k * Ts;
+        fmi2Status status;
+        if (t_sample > end) return fmi2OK;  /* between samples: outputs held */
+        status = sample(inst, t_sample);
+        if (status != fmi2OK) return status;
+    }
 }
 
 size_t model_state_size(const Instance *inst) {

@@ -657,7 +657,7 @@ fmi2Status model_step(Instance *inst, double t, double h) {
         char b[32];
         fmu_error(inst, "output %s = %s is not finite; it must be a finite number",
                   VARS[bad].name, py_repr(m->bad_value, b));
-        return fmi2Discard;
+        return fmi2Error;
     }
     return fmi2OK;
 }

@@ -6,8 +6,10 @@
  * allow it is refused with fmi2Error and a message naming the call and the state; a
  * non-positive or non-finite communication step is refused the same way, without changing
  * anything. A non-finite input at fmi2DoStep, or a step whose outputs are not finite, is
- * an fmi2Discard and the outputs keep their last valid values (as the PythonFMU build's
- * SlaveBase does).
+ * an fmi2Error and the outputs keep their last valid values (as the PythonFMU build's
+ * SlaveBase does). No step returns fmi2Discard: it invites a retry of the same step, which
+ * cannot mend any of these, and some importers (fmusim) retry for ever.
+ * fmi2GetReal reports x + 0.0, so that no output is -0 (IEEE -0 + 0 = +0).
  */
 #include "fmu2.h"
 
@@ -361,7 +363,7 @@ static fmi2Status get_values(fmi2Component c, const char *fn, const fmi2ValueRef
     if (any_output) model_outputs(inst);
     for (i = 0; i < n; i++) {
         double x = inst->v[vr[i]];
-        if (type == T_REAL) ((fmi2Real *)out)[i] = x;
+        if (type == T_REAL) ((fmi2Real *)out)[i] = x + 0.0;  /* -0 -> +0 */
         else if (type == T_INTEGER) ((fmi2Integer *)out)[i] = (fmi2Integer)x;
         else ((fmi2Boolean *)out)[i] = x != 0.0 ? fmi2True : fmi2False;
     }
@@ -496,7 +498,7 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean noSet
     if (vr >= 0) {
         fmu_error(inst, "input %s = %s is not finite; it must be a finite number",
                   VARS[vr].name, py_repr(inst->v[vr], buf));
-        return fmi2Discard;
+        return fmi2Error;
     }
     status = model_step(inst, t, snapped_step(h));
     if (status == fmi2OK) inst->time = t + h;

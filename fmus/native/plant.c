@@ -346,7 +346,7 @@ fmi2Status model_step(Instance *inst, double t, double h) {
         if (i >= 0) {  /* cannot happen after a finite state, kept as the Python check */
             fmu_error(inst, "output %s = %s is not finite; it must be a finite number",
                       VARS[i].name, py_repr(inst->v[i], b[0]));
-            return fmi2Discard;
+            return fmi2Error;
         }
         return fmi2OK;
     }
@@ -359,11 +359,11 @@ fmi2Status model_step(Instance *inst, double t, double h) {
             if (vals[i] < 0.0) {
                 fmu_error(inst, "contact input %s = %s is negative; it must be >= 0", names[i],
                           py_repr(vals[i], b[0]));
-                return fmi2Discard;
+                return fmi2Error;
             }
         fmu_error(inst, "contact normal (%s, %s) has length %.3g; it must be a unit vector",
                   py_repr(nx, b[0]), py_repr(ny, b[1]), hypot(nx, ny));
-        return fmi2Discard;
+        return fmi2Error;
     }
     if (rc == E_LONG) {  /* integrator.inner_steps's messages */
         if (!(h > m->P[PR_MAXSTEP]))
@@ -374,7 +374,7 @@ fmi2Status model_step(Instance *inst, double t, double h) {
                       "one step: at most %d steps of max_step = %s s (%g s)", py_repr(h, b[0]),
                       MAX_INNER_STEPS, py_repr(m->P[PR_MAXSTEP], b[1]),
                       MAX_INNER_STEPS * m->P[PR_MAXSTEP]);
-        return fmi2Discard;
+        return fmi2Error;
     }
     if (rc == E_SINGULAR) {
         fmu_error(inst, "the plant's effective mass matrix is singular (a degenerate "
@@ -391,7 +391,7 @@ fmi2Status model_step(Instance *inst, double t, double h) {
                   py_repr(tau[2], b[2]), py_repr(tau[3], b[3]), py_repr(gap, b[4]),
                   py_repr(nx, b[5]), py_repr(ny, b[6]));
     }
-    return fmi2Discard;
+    return fmi2Error;
 }
 
 size_t model_state_size(const Instance *inst) {

@@ -66,12 +66,12 @@ def test_fixture_fmus_validate_and_carry_units(fixture_fmus):
 @pytest.mark.fmu
 def test_setup_error_is_logged_and_first_step_is_refused(fixture_fmus, fmu_slave):
     # pythonfmu ignores exit_initialization_mode's return value (an exception would be
-    # fmi2Fatal and kill the instance): the error reaches the importer's log at once,
-    # and the first doStep returns a non-OK status.
+    # fmi2Fatal and kill the instance); the FMI front (fmus/native/pyshim.c) sees the
+    # logged error: fmi2ExitInitializationMode and the first doStep are fmi2Error.
     s = fmu_slave(fixture_fmus["alpha"])
     s.init(gain=-1.0)
-    assert any("gain = -1.0 must be > 0" in m for m in s.errors())
-    assert s.step(0.0, 0.01) == 2  # fmi2Discard
+    assert s.init_status == 3 and any("gain = -1.0 must be > 0" in m for m in s.errors())
+    assert s.step(0.0, 0.01) == 3  # fmi2Error: retrying cannot mend it
     assert any("initialisation failed" in m for m in s.errors())
 
 
@@ -80,7 +80,7 @@ def test_setup_error_is_logged_and_first_step_is_refused(fixture_fmus, fmu_slave
 def test_nonfinite_input_gives_non_ok_status_and_names_the_input(fixture_fmus, fmu_slave, bad):
     s = fmu_slave(fixture_fmus["alpha"]).init()
     s.set(u=bad)
-    assert s.step(0.0, 0.01) == 2
+    assert s.step(0.0, 0.01) == 3  # fmi2Error
     assert any("input u" in m and "not finite" in m for m in s.errors())
     s.set(u=1.0)  # the instance is still alive and usable
     assert s.step(0.0, 0.01) == 0 and s.get("z") == pytest.approx(0.02)

@@ -337,7 +337,7 @@ def test_nonfinite_inputs_give_the_python_messages_and_keep_outputs(name, native
         py.set_real(ins, bad)
         assert nat.values() == last == _python_values(py, nat.outputs)
         assert nat.errors() == _python_errors(py)
-        assert nat.call(f.doStep, H, H) == 2  # fmi2Discard
+        assert nat.call(f.doStep, H, H) == 3  # fmi2Error: retrying cannot mend it
         assert not py.do_step(H, H)
         assert nat.errors() == _python_errors(py)
         assert nat.values() == last
@@ -505,14 +505,14 @@ def test_controller_step_size_and_inputs_give_the_python_messages(native_fmus):
     nat = _Native(native_fmus[name], name)
     f = nat.fmu
     assert _started(nat, py) == 0
-    for h in (0.003, 0.0015, 0.004):  # not a divisor of the 2 ms sample period
-        assert nat.call(f.doStep, 0.0, h) == 2
+    for h in (0.003, 0.0015, 0.0025):  # neither a multiple nor a divisor of 2 ms
+        assert nat.call(f.doStep, 0.0, h) == 3  # fmi2Error: retrying cannot mend it
         assert not py.do_step(0.0, h)
         assert nat.errors() == _python_errors(py) != []
     before = nat.values()
     f.setReal([nat.vr["theta2"]], [math.nan])
     py.set_real([nat.vr["theta2"]], [math.nan])
-    assert nat.call(f.doStep, 0.0, H) == 2
+    assert nat.call(f.doStep, 0.0, H) == 3
     assert not py.do_step(0.0, H)
     assert nat.errors() == _python_errors(py) != []
     assert nat.values() == before
@@ -644,6 +644,25 @@ def test_plant_refuses_what_the_native_build_lacks(native_fmus):
         nat.close()
 
 
+@pytest.mark.parametrize("k", [2, 5])
+def test_controller_steps_of_k_samples_equal_the_python_slave_bit_for_bit(native_fmus, k):
+    name = "HybridController"
+    py = _slave_class(name)(instance_name="env", resources=None)
+    nat = _Native(native_fmus[name], name)
+    f = nat.fmu
+    assert _started(nat, py) == 0
+    h = k * H
+    vr = [nat.vr["ft_fy"], nat.vr["ft_mx"]]
+    for i in range(10):  # inputs changed once per step, held over its k samples
+        u = [-0.02 - 0.002 * i, 0.005 + 0.0005 * i]
+        f.setReal(vr, u)
+        py.set_real(vr, u)
+        assert nat.call(f.doStep, i * h, h) == 0 and py.do_step(i * h, h)
+        assert nat.values() == _python_values(py, nat.outputs)
+    assert py._k == 10 * k
+    nat.close()
+
+
 def test_plant_bad_contact_inputs_give_the_python_messages(native_fmus):
     name = "FlexibleManipulator"
     for bad in (dict(stiffness=-1.0), dict(damping=-2.0), dict(stiffness=10.0, normal_y=3.0),
@@ -655,7 +674,7 @@ def test_plant_bad_contact_inputs_give_the_python_messages(native_fmus):
         nat.fmu.setReal(vrs, list(bad.values()))
         py.set_real(vrs, list(bad.values()))
         before = nat.values()
-        assert nat.call(nat.fmu.doStep, 0.0, H) == 2
+        assert nat.call(nat.fmu.doStep, 0.0, H) == 3  # fmi2Error
         assert not py.do_step(0.0, H)
         assert nat.errors() == _python_errors(py) != [], bad
         assert nat.values() == before

@@ -111,7 +111,7 @@ def test_fmu_failing_mid_run_shows_its_message_and_writes_what_it_has(fmus, tmp_
               record=["plant.tip_y", "environment.gap"])
     code, out, err = _cosim("run", f, "--out", tmp_path / "r")
     assert code == 1 and "Traceback" not in err
-    assert "surface torn at t = 0.102 s" in err and "environment: fmi2DoStep returned Discard" in err
+    assert "surface torn at t = 0.102 s" in err and "environment: fmi2DoStep returned Error" in err
     assert "torn: FAILED 0.1 of 0.4 s" in out
     names, _, t, data = read_csv(tmp_path / "r" / "torn.csv")
     assert len(t) == 51 and t[-1] == pytest.approx(0.1) and np.all(np.isfinite(data))

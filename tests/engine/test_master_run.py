@@ -78,7 +78,7 @@ def test_a_run_is_scored_over_its_window(fmus, tmp_path):
 def test_fmu_error_mid_run_stops_with_its_message_and_keeps_the_record(fmus, tmp_path):
     r = _run(fmus, tmp_path, stop=0.4, env_params="fail_at = 0.101")
     assert r.status == "failed"
-    assert "environment: fmi2DoStep returned Discard at t = 0.1 s" in r.error
+    assert "environment: fmi2DoStep returned Error at t = 0.1 s" in r.error
     assert "surface torn at t = 0.102 s (fail_at = 0.101 s)" in r.error
     # steps 1..50 completed (t = 0.1 reached), the failing step is not recorded
     assert r.t_end == pytest.approx(0.1) and len(r.time) == 51

@@ -76,13 +76,14 @@ def test_registration_defaults():
     assert v["n"].variability == Fmi2Variability.fixed
     assert v["x"].variability == Fmi2Variability.continuous
     assert v["flag"].variability == Fmi2Variability.discrete
-    assert v["z"].initial == Fmi2Initial.exact and v["z"].causality == Fmi2Causality.output
+    # an output is computed at exit of initialisation from the parameters: no start value
+    assert v["z"].initial == Fmi2Initial.calculated and v["z"].causality == Fmi2Causality.output
     assert Dummy.UNITS == {"gain": "1", "n": None, "x": "m/s", "z": "m", "y": "m", "flag": None}
     assert Dummy.VARIABLES["x"].description == "rate"
     assert SlaveBase.UNITS == {}  # each subclass has its own map
     xml = s.to_xml()
     starts = {sv.get("name"): sv[0].get("start") for sv in xml.iter("ScalarVariable")}
-    assert float(starts["z"]) == 0.5 and starts["flag"] == "false"
+    assert starts["z"] is None and starts["flag"] is None
     assert xml.get("description") == "dummy integrator"
     assert xml.find("DefaultExperiment").get("stepSize") == "0.01"
 

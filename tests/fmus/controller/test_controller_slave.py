@@ -65,13 +65,44 @@ def test_samples_every_period_and_holds_between():
     assert s._k == 3
 
 
-def test_a_step_that_does_not_divide_the_period_is_refused():
+@pytest.mark.parametrize("h", [0.0015, 0.003, 0.0025, 0.0021, 0.0007])
+def test_a_step_neither_a_multiple_nor_a_divisor_is_refused_naming_what_works(h):
     s = make()
-    assert not s.do_step(0.0, 0.0015)
+    assert not s.do_step(0.0, h)
     msg = " ".join(errors(s))
-    assert "does not divide" in msg and "sample_period" in msg and "0.0015" in msg
-    assert not s.do_step(0.0, 0.004)         # a multiple is not a divisor either
+    assert f"h = {h!r} s" in msg and "sample_period = 0.002 s" in msg
+    assert "steps that work: k x 0.002 s (e.g. 0.002, 0.004, 0.01 s)" in msg
+    assert "does not divide" not in msg      # 0.004 s was once called a non-divisor
     assert s.do_step(0.0, 0.002), errors(s)  # the instance is still alive
+
+
+def run_at(h, n_samples, press_from=0):
+    """tau2 and the sample count of a controller stepped at h over n_samples samples, the
+    inputs changed once per step (a zero-order-hold master)."""
+    s = make()
+    k = round(h / s.sample_period)
+    t, taus = 0.0, []
+    for i in range(n_samples // k):
+        press(s, 0.02 + 0.001 * i)
+        assert s.do_step(t, h), errors(s)
+        taus.append(s.tau2)
+        t = (i + 1) * h
+    return s, taus
+
+
+@pytest.mark.parametrize("k", [2, 5])
+def test_a_step_of_k_samples_takes_k_samples_with_the_inputs_held(k):
+    s, taus = run_at(k * 0.002, 20)
+    assert s._k == 20                        # every sample taken, none skipped
+    # the same as stepping at the sample period with the inputs held for k samples
+    ref = make()
+    t = 0.0
+    for i in range(20 // k):
+        press(ref, 0.02 + 0.001 * i)
+        for _ in range(k):
+            assert ref.do_step(t, 0.002)
+            t += 0.002
+        assert ref.tau2 == taus[i]           # bit for bit
 
 
 @pytest.mark.parametrize("name", ["theta2", "ft_mx", "ft_fy"])

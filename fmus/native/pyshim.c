@@ -1,0 +1,450 @@
+/* The FMI 2.0 front of a PythonFMU build: the call-sequence, GUID and status rules of the
+ * native builds (fmu2.c) around pythonfmu's own binary, which it loads beside itself.
+ *
+ * Why: pythonfmu's C++ side cannot say fmi2Error. A slave's do_step that returns False is
+ * fmi2Discard (an invitation to retry the same step, which fmusim takes for ever), any
+ * exception is fmi2Fatal (the instance is dead), the result of exit_initialization_mode
+ * is ignored (fmi2OK whatever happened), and it checks neither the GUID nor the order of
+ * calls. SlaveBase logs every failure with the error status; this front sees those
+ * messages (it instantiates the inner FMU with logging on and passes on only what the
+ * importer asked for, as fmu2.c filters its own) and turns a call that logged an error
+ * into fmi2Error. The states and their messages are fmu2.c's.
+ *
+ * Compiled by cosim/builders/pyfmu.py with MODEL_IDENTIFIER, MODEL_GUID and INNER_LIBRARY
+ * (the file name of pythonfmu's binary in the same folder) defined. Only the fmi2
+ * functions are visible; the inner library is opened RTLD_LOCAL, so its own fmi2 names
+ * never bind to another FMU's.
+ */
+#ifndef _GNU_SOURCE
+#define _GNU_SOURCE  /* dladdr */
+#endif
+#include <dlfcn.h>
+#include <stdarg.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "fmi2Functions.h"
+
+enum { PHASE_INSTANTIATED, PHASE_INITIALISATION, PHASE_STEP, PHASE_TERMINATED };
+
+static const char *const PHASE_NAMES[] = {
+    "the instantiated state (before fmi2EnterInitializationMode)",
+    "initialisation mode", "the step mode", "the terminated state"};
+static const char *const LOG_CATEGORIES[] = {
+    "logStatusWarning", "logStatusDiscard", "logStatusError", "logStatusFatal", "logAll"};
+#define N_LOG_CATEGORIES 5
+#define LOG_ALL_BIT (1u << 4)
+#define IN(p) (1u << (p))
+#define ANY_BUT_INSTANTIATED (IN(PHASE_INITIALISATION) | IN(PHASE_STEP) | IN(PHASE_TERMINATED))
+
+/* the inner library's functions */
+static struct {
+    int loaded;
+    fmi2InstantiateTYPE *Instantiate;
+    fmi2FreeInstanceTYPE *FreeInstance;
+    fmi2SetupExperimentTYPE *SetupExperiment;
+    fmi2EnterInitializationModeTYPE *EnterInitializationMode;
+    fmi2ExitInitializationModeTYPE *ExitInitializationMode;
+    fmi2TerminateTYPE *Terminate;
+    fmi2ResetTYPE *Reset;
+    fmi2GetRealTYPE *GetReal;
+    fmi2GetIntegerTYPE *GetInteger;
+    fmi2GetBooleanTYPE *GetBoolean;
+    fmi2GetStringTYPE *GetString;
+    fmi2SetRealTYPE *SetReal;
+    fmi2SetIntegerTYPE *SetInteger;
+    fmi2SetBooleanTYPE *SetBoolean;
+    fmi2SetStringTYPE *SetString;
+    fmi2GetFMUstateTYPE *GetFMUstate;
+    fmi2SetFMUstateTYPE *SetFMUstate;
+    fmi2FreeFMUstateTYPE *FreeFMUstate;
+    fmi2SerializedFMUstateSizeTYPE *SerializedFMUstateSize;
+    fmi2SerializeFMUstateTYPE *SerializeFMUstate;
+    fmi2DeSerializeFMUstateTYPE *DeSerializeFMUstate;
+    fmi2DoStepTYPE *DoStep;
+} F;
+
+typedef struct {
+    fmi2Component inner;
+    fmi2CallbackFunctions outer_cb;  /* the importer's */
+    fmi2CallbackFunctions inner_cb;  /* ours: shim_logger, this instance as environment */
+    char *name;
+    int phase, logging_on;
+    unsigned log_categories;
+    fmi2Status worst;                /* worst status logged by the inner FMU in this call */
+    char init_error[1024];           /* the message of a failed initialisation */
+} Shim;
+
+static int category_of(fmi2Status status) {
+    switch (status) {
+    case fmi2Warning: return 0;
+    case fmi2Discard: return 1;
+    case fmi2Error: return 2;
+    case fmi2Fatal: return 3;
+    default: return -1;
+    }
+}
+
+static void emit(Shim *s, fmi2Status status, const char *category, const char *msg) {
+    int cat = category_of(status);
+    if (!s->logging_on || !s->outer_cb.logger) return;
+    if (!(s->log_categories & LOG_ALL_BIT) && (cat < 0 || !(s->log_categories & (1u << cat))))
+        return;
+    /* the message as an argument, never as the format: it may contain '%' */
+    s->outer_cb.logger(s->outer_cb.componentEnvironment, s->name, status,
+                       category && *category ? category : (cat >= 0 ? LOG_CATEGORIES[cat]
+                                                           : "logAll"), "%s", msg);
+}
+
+static void shim_error(Shim *s, const char *fmt, ...) {
+    char msg[2048];
+    size_t used;
+    va_list ap;
+    snprintf(msg, sizeof msg, "%s: ", s->name);
+    used = strlen(msg);
+    va_start(ap, fmt);
+    vsnprintf(msg + used, sizeof msg - used, fmt, ap);
+    va_end(ap);
+    emit(s, fmi2Error, "logStatusError", msg);
+}
+
+/* the inner FMU's logger: remember the worst status, pass on what the importer asked for */
+static void shim_logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Status status,
+                        fmi2String category, fmi2String message, ...) {
+    Shim *s = (Shim *)env;
+    char msg[4096];
+    va_list ap;
+    (void)name;
+    if (!s) return;
+    va_start(ap, message);
+    vsnprintf(msg, sizeof msg, message ? message : "", ap);
+    va_end(ap);
+    if (status > s->worst) s->worst = status;
+    if (status >= fmi2Error && s->phase == PHASE_INITIALISATION && !s->init_error[0]) {
+        /* SlaveBase's message is "<instance>: <what>": keep <what> */
+        const char *what = msg;
+        size_t n = strlen(s->name);
+        if (strncmp(msg, s->name, n) == 0 && msg[n] == ':' && msg[n + 1] == ' ')
+            what = msg + n + 2;
+        snprintf(s->init_error, sizeof s->init_error, "%s", what);
+    }
+    emit(s, status, category, msg);
+}
+
+static int load_inner(Shim *s) {
+    static int anchor;
+    Dl_info info;
+    char path[4096];
+    const char *slash;
+    void *lib;
+    if (F.loaded) return 1;
+    if (!dladdr((void *)&anchor, &info) || !info.dli_fname) {
+        shim_error(s, "fmi2Instantiate: cannot find the folder of %s's binary",
+                   MODEL_IDENTIFIER);
+        return 0;
+    }
+    slash = strrchr(info.dli_fname, '/');
+    snprintf(path, sizeof path, "%.*s/%s", slash ? (int)(slash - info.dli_fname) : 1,
+             slash ? info.dli_fname : ".", INNER_LIBRARY);
+    lib = dlopen(path, RTLD_LAZY | RTLD_LOCAL);
+    if (!lib) {
+        shim_error(s, "fmi2Instantiate: cannot load %s: %s", path, dlerror());
+        return 0;
+    }
+#define LOAD(fn)                                                               \
+    do {                                                                       \
+        *(void **)(&F.fn) = dlsym(lib, "fmi2" #fn);                            \
+        if (!F.fn) {                                                           \
+            shim_error(s, "fmi2Instantiate: %s has no fmi2" #fn, path);        \
+            return 0;                                                          \
+        }                                                                      \
+    } while (0)
+    LOAD(Instantiate); LOAD(FreeInstance); LOAD(SetupExperiment);
+    LOAD(EnterInitializationMode); LOAD(ExitInitializationMode); LOAD(Terminate);
+    LOAD(Reset); LOAD(GetReal); LOAD(GetInteger); LOAD(GetBoolean); LOAD(GetString);
+    LOAD(SetReal); LOAD(SetInteger); LOAD(SetBoolean); LOAD(SetString); LOAD(GetFMUstate);
+    LOAD(SetFMUstate); LOAD(FreeFMUstate); LOAD(SerializedFMUstateSize);
+    LOAD(SerializeFMUstate); LOAD(DeSerializeFMUstate); LOAD(DoStep);
+#undef LOAD
+    F.loaded = 1;  /* the library stays loaded: pythonfmu keeps its interpreter state */
+    return 1;
+}
+
+static int allowed(Shim *s, const char *fn, unsigned phases) {
+    if (!s) return 0;
+    if (phases & IN(s->phase)) return 1;
+    shim_error(s, "%s is not allowed in %s", fn, PHASE_NAMES[s->phase]);
+    return 0;
+}
+
+/* the status of an inner call: fmi2Error if it logged an error (a Discard or an OK that
+ * SlaveBase gave for a failure), else what it returned */
+static fmi2Status outcome(Shim *s, fmi2Status st) {
+    if (st == fmi2Fatal || s->worst == fmi2Fatal) return fmi2Fatal;
+    if (s->worst >= fmi2Error || st == fmi2Error || st == fmi2Discard) return fmi2Error;
+    return st;
+}
+#define CALL(s, expr) ((s)->worst = fmi2OK, outcome((s), (expr)))
+
+/* ------------------------------------------------------------------ basics */
+FMI2_Export const char *fmi2GetTypesPlatform(void) { return fmi2TypesPlatform; }
+FMI2_Export const char *fmi2GetVersion(void) { return fmi2Version; }
+
+FMI2_Export fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingOn, size_t n,
+                                           const fmi2String categories[]) {
+    Shim *s = (Shim *)c;
+    size_t i;
+    int k;
+    unsigned mask = 0;
+    if (!s) return fmi2Error;
+    if (n == 0) {
+        mask = (1u << N_LOG_CATEGORIES) - 1u;
+    } else {
+        for (i = 0; i < n; i++) {
+            for (k = 0; k < N_LOG_CATEGORIES; k++)
+                if (categories[i] && strcmp(categories[i], LOG_CATEGORIES[k]) == 0) break;
+            if (k == N_LOG_CATEGORIES) {
+                shim_error(s, "fmi2SetDebugLogging: unknown log category '%s'",
+                           categories[i] ? categories[i] : "(null)");
+                return fmi2Error;
+            }
+            mask |= 1u << k;
+        }
+    }
+    s->logging_on = loggingOn ? 1 : 0;
+    s->log_categories = mask;
+    return fmi2OK;
+}
+
+FMI2_Export fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String guid,
+                                          fmi2String resources,
+                                          const fmi2CallbackFunctions *cb,
+                                          fmi2Boolean visible, fmi2Boolean loggingOn) {
+    Shim *s;
+    if (!cb || !cb->logger) return NULL;  /* FMI 2.0: the logger is mandatory */
+    s = (Shim *)calloc(1, sizeof *s);
+    if (!s) return NULL;
+    s->outer_cb = *cb;
+    s->logging_on = loggingOn ? 1 : 0;
+    s->log_categories = (1u << N_LOG_CATEGORIES) - 1u;
+    s->name = (char *)malloc(strlen(name ? name : "") + 1);
+    if (!s->name) { free(s); return NULL; }
+    strcpy(s->name, name ? name : "");
+    if (type != fmi2CoSimulation) {
+        shim_error(s, "fmi2Instantiate: %s is a co-simulation FMU (fmuType %d asked)",
+                   MODEL_IDENTIFIER, (int)type);
+        goto fail;
+    }
+    if (!guid || strcmp(guid, MODEL_GUID) != 0) {
+        shim_error(s, "fmi2Instantiate: GUID '%s' does not match the model description's "
+                   "'%s'", guid ? guid : "(null)", MODEL_GUID);
+        goto fail;
+    }
+    if (!load_inner(s)) goto fail;
+    s->inner_cb = *cb;
+    s->inner_cb.logger = shim_logger;
+    s->inner_cb.componentEnvironment = s;
+    s->inner = F.Instantiate(name, type, guid, resources, &s->inner_cb, visible, fmi2True);
+    if (!s->inner) goto fail;
+    return s;
+fail:
+    free(s->name);
+    free(s);
+    return NULL;
+}
+
+FMI2_Export void fmi2FreeInstance(fmi2Component c) {
+    Shim *s = (Shim *)c;
+    if (!s) return;
+    if (s->inner) F.FreeInstance(s->inner);
+    free(s->name);
+    free(s);
+}
+
+FMI2_Export fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefined,
+                                           fmi2Real tolerance, fmi2Real startTime,
+                                           fmi2Boolean stopTimeDefined, fmi2Real stopTime) {
+    Shim *s = (Shim *)c;
+    if (!allowed(s, "fmi2SetupExperiment", IN(PHASE_INSTANTIATED))) return fmi2Error;
+    return CALL(s, F.SetupExperiment(s->inner, toleranceDefined, tolerance, startTime,
+                                     stopTimeDefined, stopTime));
+}
+
+FMI2_Export fmi2Status fmi2EnterInitializationMode(fmi2Component c) {
+    Shim *s = (Shim *)c;
+    fmi2Status st;
+    if (!allowed(s, "fmi2EnterInitializationMode", IN(PHASE_INSTANTIATED))) return fmi2Error;
+    st = CALL(s, F.EnterInitializationMode(s->inner));
+    if (st <= fmi2Warning) s->phase = PHASE_INITIALISATION;
+    return st;
+}
+
+FMI2_Export fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
+    Shim *s = (Shim *)c;
+    fmi2Status st;
+    if (!allowed(s, "fmi2ExitInitializationMode", IN(PHASE_INITIALISATION))) return fmi2Error;
+    s->init_error[0] = 0;
+    st = CALL(s, F.ExitInitializationMode(s->inner));
+    if (st >= fmi2Error && !s->init_error[0])
+        snprintf(s->init_error, sizeof s->init_error, "setup failed");
+    if (st < fmi2Error) s->init_error[0] = 0;
+    s->phase = PHASE_STEP;  /* terminate and free stay possible whatever follows */
+    return st;
+}
+
+FMI2_Export fmi2Status fmi2Terminate(fmi2Component c) {
+    Shim *s = (Shim *)c;
+    fmi2Status st;
+    if (!allowed(s, "fmi2Terminate", IN(PHASE_STEP))) return fmi2Error;
+    st = CALL(s, F.Terminate(s->inner));
+    s->phase = PHASE_TERMINATED;
+    return st;
+}
+
+FMI2_Export fmi2Status fmi2Reset(fmi2Component c) {
+    Shim *s = (Shim *)c;
+    fmi2Status st;
+    if (!s) return fmi2Error;
+    st = CALL(s, F.Reset(s->inner));
+    if (st <= fmi2Warning) {
+        s->phase = PHASE_INSTANTIATED;
+        s->init_error[0] = 0;
+    }
+    return st;
+}
+
+/* ------------------------------------------------------------------ get / set */
+#define GETTER(Type, CType)                                                              \
+    FMI2_Export fmi2Status fmi2Get##Type(fmi2Component c, const fmi2ValueReference vr[], \
+                                         size_t n, CType value[]) {                      \
+        Shim *s = (Shim *)c;                                                             \
+        if (!allowed(s, "fmi2Get" #Type, ANY_BUT_INSTANTIATED)) return fmi2Error;        \
+        return CALL(s, F.Get##Type(s->inner, vr, n, value));                             \
+    }
+#define SETTER(Type, CType)                                                              \
+    FMI2_Export fmi2Status fmi2Set##Type(fmi2Component c, const fmi2ValueReference vr[], \
+                                         size_t n, const CType value[]) {                \
+        Shim *s = (Shim *)c;                                                             \
+        if (!allowed(s, "fmi2Set" #Type, IN(PHASE_INSTANTIATED) |                        \
+                     IN(PHASE_INITIALISATION) | IN(PHASE_STEP)))                         \
+            return fmi2Error;                                                            \
+        return CALL(s, F.Set##Type(s->inner, vr, n, value));                             \
+    }
+GETTER(Real, fmi2Real)
+GETTER(Integer, fmi2Integer)
+GETTER(Boolean, fmi2Boolean)
+GETTER(String, fmi2String)
+SETTER(Real, fmi2Real)
+SETTER(Integer, fmi2Integer)
+SETTER(Boolean, fmi2Boolean)
+SETTER(String, fmi2String)
+
+/* ------------------------------------------------------------------ step */
+FMI2_Export fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h,
+                                  fmi2Boolean noSetPrior) {
+    Shim *s = (Shim *)c;
+    if (!allowed(s, "fmi2DoStep", IN(PHASE_STEP))) return fmi2Error;
+    if (s->init_error[0]) {
+        shim_error(s, "cannot step, initialisation failed: %s", s->init_error);
+        return fmi2Error;
+    }
+    return CALL(s, F.DoStep(s->inner, t, h, noSetPrior));
+}
+
+FMI2_Export fmi2Status fmi2CancelStep(fmi2Component c) {
+    Shim *s = (Shim *)c;
+    if (s) shim_error(s, "fmi2CancelStep: %s steps synchronously; there is nothing to "
+                      "cancel", MODEL_IDENTIFIER);
+    return fmi2Error;
+}
+
+static fmi2Status no_status(fmi2Component c, const char *fn) {
+    Shim *s = (Shim *)c;
+    if (s) shim_error(s, "%s: not provided (steps are synchronous)", fn);
+    return fmi2Discard;  /* FMI 2.0: the status asked for is not available */
+}
+FMI2_Export fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind k, fmi2Status *v) {
+    (void)k; (void)v;
+    return no_status(c, "fmi2GetStatus");
+}
+FMI2_Export fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind k, fmi2Real *v) {
+    (void)k; (void)v;
+    return no_status(c, "fmi2GetRealStatus");
+}
+FMI2_Export fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind k,
+                                            fmi2Integer *v) {
+    (void)k; (void)v;
+    return no_status(c, "fmi2GetIntegerStatus");
+}
+FMI2_Export fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind k,
+                                            fmi2Boolean *v) {
+    (void)k; (void)v;
+    return no_status(c, "fmi2GetBooleanStatus");
+}
+FMI2_Export fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind k,
+                                           fmi2String *v) {
+    (void)k; (void)v;
+    return no_status(c, "fmi2GetStringStatus");
+}
+
+static fmi2Status not_provided(fmi2Component c, const char *fn) {
+    Shim *s = (Shim *)c;
+    if (s) shim_error(s, "%s: not provided (canInterpolateInputs, "
+                      "maxOutputDerivativeOrder and providesDirectionalDerivative are false)", fn);
+    return fmi2Error;
+}
+FMI2_Export fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference vr[],
+                                                   size_t n, const fmi2Integer order[],
+                                                   const fmi2Real value[]) {
+    (void)vr; (void)n; (void)order; (void)value;
+    return not_provided(c, "fmi2SetRealInputDerivatives");
+}
+FMI2_Export fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReference vr[],
+                                                    size_t n, const fmi2Integer order[],
+                                                    fmi2Real value[]) {
+    (void)vr; (void)n; (void)order; (void)value;
+    return not_provided(c, "fmi2GetRealOutputDerivatives");
+}
+FMI2_Export fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReference u[],
+                                                    size_t nu, const fmi2ValueReference z[],
+                                                    size_t nz, const fmi2Real du[],
+                                                    fmi2Real dz[]) {
+    (void)u; (void)nu; (void)z; (void)nz; (void)du; (void)dz;
+    return not_provided(c, "fmi2GetDirectionalDerivative");
+}
+
+/* ------------------------------------------------------------------ FMU state */
+FMI2_Export fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *state) {
+    Shim *s = (Shim *)c;
+    if (!s) return fmi2Error;
+    return CALL(s, F.GetFMUstate(s->inner, state));
+}
+FMI2_Export fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate state) {
+    Shim *s = (Shim *)c;
+    if (!s) return fmi2Error;
+    return CALL(s, F.SetFMUstate(s->inner, state));
+}
+FMI2_Export fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *state) {
+    Shim *s = (Shim *)c;
+    if (!s) return fmi2Error;
+    return CALL(s, F.FreeFMUstate(s->inner, state));
+}
+FMI2_Export fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate state,
+                                                  size_t *size) {
+    Shim *s = (Shim *)c;
+    if (!s) return fmi2Error;
+    return CALL(s, F.SerializedFMUstateSize(s->inner, state, size));
+}
+FMI2_Export fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate state,
+                                             fmi2Byte bytes[], size_t size) {
+    Shim *s = (Shim *)c;
+    if (!s) return fmi2Error;
+    return CALL(s, F.SerializeFMUstate(s->inner, state, bytes, size));
+}
+FMI2_Export fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte bytes[],
+                                               size_t size, fmi2FMUstate *state) {
+    Shim *s = (Shim *)c;
+    if (!s) return fmi2Error;
+    return CALL(s, F.DeSerializeFMUstate(s->inner, bytes, size, state));
+}
