@@ -324,8 +324,15 @@ class HybridController(SlaveBase):
     def step(self, t, h):
         if h != self._h_ok:
             self._check_step_size(h)
+        readings = _READINGS(self)  # held over the step's samples
         if self._t_first is None:
             self._t_first = t
+            if not any(readings[:4]):
+                # All four joint angles exactly 0.0 are no pose of the manipulator but an
+                # importer without an initial exchange (FMPy's SSP runner starts every
+                # connector at 0.0 and exchanges only after the first step): the first
+                # step's samples take the readings of the initialisation instead.
+                readings = self._readings0
         Ts = self.law.p.Ts
         # the samples that fall in [t, t + h), to half the shorter of h and Ts: one for
         # h = Ts, k for h = k Ts (inputs held), one in k steps for h = Ts / k
@@ -334,16 +341,9 @@ class HybridController(SlaveBase):
             t_sample = self._t_first + self._k * Ts
             if t_sample > end:
                 return  # between samples: outputs held
-            self._sample(t_sample)
+            self._sample(t_sample, readings)
 
-    def _sample(self, t_sample):
-        readings = _READINGS(self)
-        if self._k == 0 and not any(readings[:4]):
-            # All four joint angles exactly 0.0 are no pose of the manipulator but an importer
-            # without an initial exchange (FMPy's SSP runner starts every connector at 0.0
-            # and exchanges only after the first step): the first sample takes the readings
-            # of the initialisation instead.
-            readings = self._readings0
+    def _sample(self, t_sample, readings):
         try:
             # the sample's time from the controller's own clock, not the importer's t: masters
             # count time differently (libcosim in integer nanoseconds, cosim as start + k h),

@@ -451,8 +451,9 @@ static const int SAMPLE_VRS[15] = {
     VR_deflection_est, VR_chord_angle_est, VR_zeta_est, VR_normal_position_est, VR_cond22a,
     VR_cond22b, VR_cond23};
 
-/* one sample at t_sample with the current (held) inputs */
-static fmi2Status sample(Instance *inst, double t_sample) {
+/* one sample at t_sample with the current (held) inputs; first_step: the step that
+ * started sampling */
+static fmi2Status sample(Instance *inst, double t_sample, int first_step) {
     Model *m = inst->model;
     Core before = m->core;
     double *IO = m->IO, out_before[N_VARS];
@@ -462,11 +463,11 @@ static fmi2Status sample(Instance *inst, double t_sample) {
     IO[IO_TH + 2] = V(theta3); IO[IO_TH + 3] = V(theta4);
     IO[IO_FT + 0] = V(ft_fx); IO[IO_FT + 1] = V(ft_fy); IO[IO_FT + 2] = V(ft_fz);
     IO[IO_FT + 3] = V(ft_mx); IO[IO_FT + 4] = V(ft_my); IO[IO_FT + 5] = V(ft_mz);
-    if (m->core.k == 0.0 && IO[IO_TH] == 0.0 && IO[IO_TH + 1] == 0.0 && IO[IO_TH + 2] == 0.0
+    if (first_step && IO[IO_TH] == 0.0 && IO[IO_TH + 1] == 0.0 && IO[IO_TH + 2] == 0.0
         && IO[IO_TH + 3] == 0.0) {
         /* four joint angles exactly 0.0 are no pose but an importer without an initial
-         * exchange (FMPy's SSP runner starts every connector at 0.0): the first sample takes
-         * the readings of the initialisation, as the Python slave does */
+         * exchange (FMPy's SSP runner starts every connector at 0.0): the first step's
+         * samples take the readings of the initialisation, as the Python slave does */
         for (i = 0; i < 4; i++) IO[IO_TH + i] = m->core.readings0[i];
         for (i = 0; i < 6; i++) IO[IO_FT + i] = m->core.readings0[4 + i];
     }
@@ -499,10 +500,12 @@ static fmi2Status sample(Instance *inst, double t_sample) {
 fmi2Status model_step(Instance *inst, double t, double h) {
     Model *m = inst->model;
     double Ts = m->P[P_TS], end;
+    int first_step = 0;
     if (h != m->h_ok && !step_size_ok(inst, h)) return fmi2Error;
     if (!m->core.started_sampling) {
         m->core.started_sampling = 1;
         m->core.t_first = t;
+        first_step = 1;
     }
     /* the samples in [t, t + h), to half the shorter of h and Ts (as the Python slave):
      * one for h = Ts, k for h = k Ts with the inputs held, one in k steps for h = Ts / k.
@@ -513,7 +516,7 @@ fmi2Status model_step(Instance *inst, double t, double h) {
         double t_sample = m->core.t_first + m->core.k * Ts;
         fmi2Status status;
         if (t_sample > end) return fmi2OK;  /* between samples: outputs held */
-        status = sample(inst, t_sample);
+        status = sample(inst, t_sample, first_step);
         if (status != fmi2OK) return status;
     }
 }
