@@ -55,6 +55,16 @@ def built_fmus(tmp_path_factory) -> BuiltFMUs:
     return result
 
 
+@pytest.fixture(scope="session")
+def native_five(built_fmus, tmp_path_factory) -> Path:
+    """The folder of the five native FMUs, built once per session from built_fmus."""
+    from cosim.builders.native import NATIVE_MODELS, build_native
+    names = list(NATIVE_MODELS)
+    out = tmp_path_factory.mktemp("native_five")
+    build_native(names, out, force=True, pythonfmu_dir=built_fmus.path(names[0]).parent)
+    return out
+
+
 # ---------------------------------------------------------------------------- FMPy driver
 class Slave:
     """One FMI 2.0 co-simulation instance through FMPy, with its log captured.

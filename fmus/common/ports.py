@@ -58,8 +58,10 @@ _CONTACT_LAW = [
     _p("stiffness", None, "N/m", "local tangent contact stiffness dF/dx at the current penetration"),
     _p("damping", None, "N.s/m", "local contact damping dF/dxdot at the current penetration"),
     _p("friction_coefficient", None, "1", "Coulomb friction coefficient between tool and surface"),
-    _p("cutting_force", None, "N", "tangential cutting resistance while the tool penetrates "
-       "and slides (opposes sliding)"),
+    _p("cutting_force", None, "N", "magnitude F_cut of the cutting resistance the tool meets "
+       "if it slides at the current penetration (> 0 whenever it penetrates a cuttable "
+       "surface, sliding or not); the plant applies -F_cut tanh(v_t / v_reg) along the "
+       "tangent, so it acts only while sliding"),
     # the point the law refers to (DESIGN.md Section 3): the plant re-bases the law from it to
     # its own tip, so that a law one exchange old (any Jacobi master) costs second order only
     _p("law_x", None, "m", "x of the tip position at which the reported contact law was "

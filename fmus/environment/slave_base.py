@@ -186,6 +186,10 @@ class EnvironmentSlave:
         key = (u, self._version)
         if key == self._key:
             return self._report
+        if self._error is not None:
+            # the setup failed and said so at fmi2ExitInitializationMode (fmi2Error): the
+            # getters answer with the last valid values, without an error of their own
+            return self._last_report()
         try:
             if not all(math.isfinite(v) for v in u):
                 if u != self._bad_key:

@@ -7,7 +7,6 @@ from pathlib import Path
 
 import pytest
 
-from cosim.builders.native import build_native
 
 REPO = Path(__file__).resolve().parents[2]
 _spec = importlib.util.spec_from_file_location("third_party_hosts",
@@ -51,14 +50,6 @@ def test_an_absent_tool_is_skipped_with_its_reason(monkeypatch, tmp_path):
     monkeypatch.setenv("FMUCHECK", str(tmp_path / "nothing"))
     assert hosts.tool_path("fmuCheck") is None
     assert "set $FMUCHECK" in hosts.missing_reason("fmuCheck")
-
-
-@pytest.fixture(scope="module")
-def native_five(built_fmus, tmp_path_factory):
-    dirs = {built_fmus.path(n).parent for n in hosts.FMUS}
-    out = tmp_path_factory.mktemp("hosts")
-    build_native(hosts.FMUS, out, force=True, pythonfmu_dir=dirs.pop())
-    return out
 
 
 @pytest.mark.fmu

@@ -99,7 +99,8 @@ def test_non_finite_output_is_caught_by_the_master(fmus, tmp_path):
 def test_bad_parameter_fails_at_initialisation_with_the_fmus_message(fmus, tmp_path):
     f = tmp_path / "p.toml"
     f.write_text(scenario_text(fmus, env_params="wall_stiffness = -1.0"))
-    with pytest.raises(FmuError, match=r"environment: fmi2ExitInitializationMode: "
+    with pytest.raises(FmuError, match=r"environment: fmi2ExitInitializationMode returned "
+                                       r"Error: "
                                        r".*wall_stiffness = -1.0 must be > 0 N/m"):
         run_system(build_system(S.load(f)))
 
@@ -199,7 +200,8 @@ def test_each_fmus_log_reaches_that_fmu(fmus, tmp_path):
     # last instance created) must still get its own message, at initialisation
     f = tmp_path / "c.toml"
     f.write_text(scenario_text(fmus).replace("duration = 0.4", "duration = -1.0"))
-    with pytest.raises(FmuError, match=r"^controller: fmi2ExitInitializationMode: .*"
+    with pytest.raises(FmuError, match=r"^controller: fmi2ExitInitializationMode returned "
+                                       r"Error: .*"
                                        r"duration = -1.0 must be > 0 s"):
         run_system(build_system(S.load(f)))
 

@@ -36,8 +36,10 @@ def test_a_bad_layout_string_is_refused(plant_fmu, fmu_slave):
     s.fmu.setupExperiment(startTime=0.0)
     s.fmu.enterInitializationMode()
     s.fmu.setString([s.vars["layout"].valueReference], ["spline"])
-    s.fmu.exitInitializationMode()
-    assert s.step(0.0, H) >= 2
+    from fmpy.fmi1 import FMICallException
+    with pytest.raises(FMICallException, match="status 3"):  # fmi2Error, not a log line
+        s.fmu.exitInitializationMode()
+    assert s.step(0.0, H) == 3
     assert any("layout" in m and "hencky" in m for m in s.errors()), s.errors()
 
 
