@@ -52,7 +52,7 @@ NATIVE_MODELS: Dict[str, tuple] = {
 }
 # what is still PythonFMU only, and why (cosim build --native says so)
 NOT_NATIVE_YET: Dict[str, str] = {}
-SHARED_SOURCES = ("fmu2.c", "fmu2.h")
+SHARED_SOURCES = ("fmu2.c", "fmu2.h", "fmu_log.h")
 # strict IEEE arithmetic, as fmus/common/native.py: the C must agree with Python to round-off
 CFLAGS = ("-O2", "-shared", "-fPIC", "-ffp-contract=off", "-std=c99", "-D_DEFAULT_SOURCE",
           "-Wall", "-Wextra")

@@ -12,6 +12,12 @@ structure); the post-pass here adds UnitDefinitions and unit attributes, the mod
 structure (Outputs with their direct dependencies on inputs, InitialUnknowns) and checks
 descriptions and the default experiment, so that `fmpy.validation.validate_fmu` is clean.
 
+pythonfmu's own binary cannot return fmi2Error (a failed do_step is fmi2Discard, an
+exception fmi2Fatal) and checks neither the GUID nor the order of calls. The linux64 binary
+of each FMU is therefore a small C front (fmus/native/pyshim.c, compiled here with $CC or
+cc) with the native builds' rules, and pythonfmu's binary sits beside it as
+``<model>_pythonfmu.so``. The win64 binary stays pythonfmu's own.
+
 Each FMU is built in a fresh interpreter (this file run as a script, `--worker`): a build
 imports the slave module, and a module imported once stays imported.
 
@@ -294,7 +300,8 @@ def compile_shim(ident: str, guid: str, dest: Path) -> None:
     cmd = (compiler() + list(SHIM_CFLAGS)
            + [f"-DMODEL_IDENTIFIER={_c_string(ident)}", f"-DMODEL_GUID={_c_string(guid)}",
               f"-DINNER_LIBRARY={_c_string(ident + INNER_SUFFIX + '.so')}",
-              "-I", str(fmi_headers()), "-o", str(dest), str(SHIM_SOURCE), "-ldl"])
+              "-I", str(SHIM_SOURCE.parent), "-I", str(fmi_headers()), "-o", str(dest),
+              str(SHIM_SOURCE), "-ldl"])
     try:
         r = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
     except OSError as e:

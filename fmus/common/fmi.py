@@ -16,14 +16,16 @@ Facts about pythonfmu 0.7 (its C++ side, PySlaveInstance.cpp) that shape this cl
   (drops the Python instance) and throws ``cppfmu::FatalError``, so the importer gets
   fmi2Fatal and the instance is dead; later calls on it may crash the host. Hence nothing
   may propagate out of the wrappers below.
-- ``do_step`` returning False makes fmi2DoStep return a non-OK status (fmi2Discard on this
-  binary: see tests/test_fmi_base.py and tests/test_build.py); True gives fmi2OK.
+- ``do_step`` returning False makes pythonfmu's fmi2DoStep return fmi2Discard; True gives
+  fmi2OK. The FMI front of the built FMUs (fmus/native/pyshim.c) turns any call during
+  which an error was logged into fmi2Error, so a failure here must be logged with
+  Fmi2Status.error (``_fail`` does) to reach the importer as fmi2Error.
 - The return value of ``exit_initialization_mode`` is IGNORED by the C++ side (void
   ExitInitializationMode); the only non-OK status it can produce is fmi2Fatal by raising.
-  So a failing ``setup()`` is logged with Fmi2Status.error at exit of initialisation mode,
-  remembered, and every following do_step logs it again and returns False: the importer
-  gets the error in its log at once and a non-OK status at the first step, while the
-  instance stays alive for fmi2Terminate/fmi2FreeInstance.
+  So a failing ``setup()`` is logged with Fmi2Status.error at exit of initialisation mode
+  (the front makes that call fmi2Error) and remembered; every following do_step logs it
+  again and returns False, while the instance stays alive for
+  fmi2Terminate/fmi2FreeInstance.
 - Log messages are queued in ``self.log_queue`` and handed to the importer's logger after
   each call (``clearLogBuffer``), with the status given to ``self.log``; the category
   defaults to ``logStatus<Status>``. They reach the importer ONLY while logging is on

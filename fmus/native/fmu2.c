@@ -12,6 +12,7 @@
  * fmi2GetReal reports x + 0.0, so that no output is -0 (IEEE -0 + 0 = +0).
  */
 #include "fmu2.h"
+#include "fmu_log.h"
 
 #include <math.h>
 #include <stdarg.h>
@@ -20,36 +21,17 @@
 #include <stdlib.h>
 #include <string.h>
 
-static const char *const LOG_CATEGORIES[] = {
-    "logStatusWarning", "logStatusDiscard", "logStatusError", "logStatusFatal", "logAll"};
-#define N_LOG_CATEGORIES 5
-#define LOG_ALL_BIT (1u << 4)
-
 static const char *const PHASE_NAMES[] = {
     "the instantiated state (before fmi2EnterInitializationMode)",
     "initialisation mode", "the step mode", "the terminated state", "the error state"};
 
 /* ------------------------------------------------------------------ services */
-static int category_of(fmi2Status status) {
-    switch (status) {
-    case fmi2Warning: return 0;
-    case fmi2Discard: return 1;
-    case fmi2Error: return 2;
-    case fmi2Fatal: return 3;
-    default: return -1;
-    }
-}
-
 static void vlog(Instance *inst, fmi2Status status, const char *prefix, const char *fmt,
                  va_list ap) {
     char msg[2048];
-    int cat;
     size_t used = 0;
     if (!inst || !inst->logging_on || !inst->cb.logger) return;
-    cat = category_of(status);
-    if (!(inst->log_categories & LOG_ALL_BIT) &&
-        (cat < 0 || !(inst->log_categories & (1u << cat))))
-        return;
+    if (!log_wanted(inst->log_categories, status)) return;
     if (prefix) {
         snprintf(msg, sizeof msg, "%s: ", prefix);
         used = strlen(msg);
@@ -57,7 +39,7 @@ static void vlog(Instance *inst, fmi2Status status, const char *prefix, const ch
     vsnprintf(msg + used, sizeof msg - used, fmt, ap);
     /* the message as an argument, never as the format: it may contain '%' */
     inst->cb.logger(inst->cb.componentEnvironment, inst->name, status,
-                    cat >= 0 ? LOG_CATEGORIES[cat] : "logAll", "%s", msg);
+                    category_name(status), "%s", msg);
 }
 
 void fmu_log(Instance *inst, fmi2Status status, const char *fmt, ...) {
@@ -164,23 +146,14 @@ const char *fmi2GetVersion(void) { return fmi2Version; }
 fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingOn, size_t n,
                                const fmi2String categories[]) {
     Instance *inst = (Instance *)c;
-    size_t i;
-    int k;
-    unsigned mask = 0;
+    unsigned mask;
+    int bad;
     if (!inst) return fmi2Error;
-    if (n == 0) {
-        mask = (1u << N_LOG_CATEGORIES) - 1u;
-    } else {
-        for (i = 0; i < n; i++) {
-            for (k = 0; k < N_LOG_CATEGORIES; k++)
-                if (categories[i] && strcmp(categories[i], LOG_CATEGORIES[k]) == 0) break;
-            if (k == N_LOG_CATEGORIES) {
-                fmu_error(inst, "fmi2SetDebugLogging: unknown log category '%s'",
-                          categories[i] ? categories[i] : "(null)");
-                return fmi2Error;
-            }
-            mask |= 1u << k;
-        }
+    bad = log_mask(n, categories, &mask);
+    if (bad >= 0) {
+        fmu_error(inst, "fmi2SetDebugLogging: unknown log category '%s'",
+                  categories[bad] ? categories[bad] : "(null)");
+        return fmi2Error;
     }
     inst->logging_on = loggingOn ? 1 : 0;
     inst->log_categories = mask;
@@ -230,7 +203,7 @@ fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String guid,
     if (!inst) return NULL;
     inst->cb = *cb;
     inst->logging_on = loggingOn ? 1 : 0;
-    inst->log_categories = (1u << N_LOG_CATEGORIES) - 1u;
+    inst->log_categories = LOG_EVERY_CATEGORY;
     inst->name = (char *)malloc(strlen(name ? name : "") + 1);
     if (!inst->name) { free(inst); return NULL; }
     strcpy(inst->name, name ? name : "");

@@ -25,16 +25,13 @@
 #include <string.h>
 
 #include "fmi2Functions.h"
+#include "fmu_log.h"
 
 enum { PHASE_INSTANTIATED, PHASE_INITIALISATION, PHASE_STEP, PHASE_TERMINATED };
 
 static const char *const PHASE_NAMES[] = {
     "the instantiated state (before fmi2EnterInitializationMode)",
     "initialisation mode", "the step mode", "the terminated state"};
-static const char *const LOG_CATEGORIES[] = {
-    "logStatusWarning", "logStatusDiscard", "logStatusError", "logStatusFatal", "logAll"};
-#define N_LOG_CATEGORIES 5
-#define LOG_ALL_BIT (1u << 4)
 #define IN(p) (1u << (p))
 #define ANY_BUT_INSTANTIATED (IN(PHASE_INITIALISATION) | IN(PHASE_STEP) | IN(PHASE_TERMINATED))
 
@@ -76,25 +73,12 @@ typedef struct {
     char init_error[1024];           /* the message of a failed initialisation */
 } Shim;
 
-static int category_of(fmi2Status status) {
-    switch (status) {
-    case fmi2Warning: return 0;
-    case fmi2Discard: return 1;
-    case fmi2Error: return 2;
-    case fmi2Fatal: return 3;
-    default: return -1;
-    }
-}
-
 static void emit(Shim *s, fmi2Status status, const char *category, const char *msg) {
-    int cat = category_of(status);
-    if (!s->logging_on || !s->outer_cb.logger) return;
-    if (!(s->log_categories & LOG_ALL_BIT) && (cat < 0 || !(s->log_categories & (1u << cat))))
+    if (!s->logging_on || !s->outer_cb.logger || !log_wanted(s->log_categories, status))
         return;
     /* the message as an argument, never as the format: it may contain '%' */
     s->outer_cb.logger(s->outer_cb.componentEnvironment, s->name, status,
-                       category && *category ? category : (cat >= 0 ? LOG_CATEGORIES[cat]
-                                                           : "logAll"), "%s", msg);
+                       category && *category ? category : category_name(status), "%s", msg);
 }
 
 static void shim_error(Shim *s, const char *fmt, ...) {
@@ -194,23 +178,14 @@ FMI2_Export const char *fmi2GetVersion(void) { return fmi2Version; }
 FMI2_Export fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingOn, size_t n,
                                            const fmi2String categories[]) {
     Shim *s = (Shim *)c;
-    size_t i;
-    int k;
-    unsigned mask = 0;
+    unsigned mask;
+    int bad;
     if (!s) return fmi2Error;
-    if (n == 0) {
-        mask = (1u << N_LOG_CATEGORIES) - 1u;
-    } else {
-        for (i = 0; i < n; i++) {
-            for (k = 0; k < N_LOG_CATEGORIES; k++)
-                if (categories[i] && strcmp(categories[i], LOG_CATEGORIES[k]) == 0) break;
-            if (k == N_LOG_CATEGORIES) {
-                shim_error(s, "fmi2SetDebugLogging: unknown log category '%s'",
-                           categories[i] ? categories[i] : "(null)");
-                return fmi2Error;
-            }
-            mask |= 1u << k;
-        }
+    bad = log_mask(n, categories, &mask);
+    if (bad >= 0) {
+        shim_error(s, "fmi2SetDebugLogging: unknown log category '%s'",
+                   categories[bad] ? categories[bad] : "(null)");
+        return fmi2Error;
     }
     s->logging_on = loggingOn ? 1 : 0;
     s->log_categories = mask;
@@ -227,7 +202,7 @@ FMI2_Export fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2St
     if (!s) return NULL;
     s->outer_cb = *cb;
     s->logging_on = loggingOn ? 1 : 0;
-    s->log_categories = (1u << N_LOG_CATEGORIES) - 1u;
+    s->log_categories = LOG_EVERY_CATEGORY;
     s->name = (char *)malloc(strlen(name ? name : "") + 1);
     if (!s->name) { free(s); return NULL; }
     strcpy(s->name, name ? name : "");

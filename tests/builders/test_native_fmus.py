@@ -86,7 +86,8 @@ def test_model_description_is_the_pythonfmu_one(name, native_fmus, built_fmus):
     model_c, included, _ = NATIVE_MODELS[name]
     assert sources == ["fmu2.c", model_c]
     assert ({f"sources/{s}" for s in sources} | {f"sources/{Path(f).name}" for f in included}
-            | {"sources/fmu2.h", "sources/model_config.h", f"binaries/linux64/{name}.so",
+            | {"sources/fmu2.h", "sources/fmu_log.h", "sources/model_config.h",
+               f"binaries/linux64/{name}.so",
                "modelDescription.xml"}) == files
     assert not any(f.endswith(".py") or f.startswith("resources/") for f in files)
     # the FMI headers come from FMPy, not from a copy in the FMU or the repository
