@@ -317,11 +317,12 @@ def _rewrite_zip(fmu: Path, dest: Path, cls) -> None:
     # write into, or rename away, each other's temporary file; the last rename wins whole
     fd, tmp = tempfile.mkstemp(prefix=f".{dest.name}.", suffix=".tmp", dir=dest.parent)
     os.close(fd)
-    ident = cls.__name__
-    linux = f"binaries/linux64/{ident}.so"
+    ident = getattr(cls, "__name__", None)
+    linux = f"binaries/linux64/{ident}.so" if ident else None
     try:
         with zipfile.ZipFile(fmu) as zin, zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as zout:
-            guid = ET.fromstring(zin.read("modelDescription.xml")).get("guid")
+            guid = (ET.fromstring(zin.read("modelDescription.xml")).get("guid")
+                    if "modelDescription.xml" in zin.namelist() else None)
             for item in zin.infolist():
                 data = zin.read(item.filename)
                 if item.filename == "modelDescription.xml":
