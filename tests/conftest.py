@@ -55,6 +55,16 @@ def built_fmus(tmp_path_factory) -> BuiltFMUs:
     return result
 
 
+@pytest.fixture(scope="session")
+def native_five(built_fmus, tmp_path_factory) -> Path:
+    """The folder of the five native FMUs, built once per session from built_fmus."""
+    from cosim.builders.native import NATIVE_MODELS, build_native
+    names = list(NATIVE_MODELS)
+    out = tmp_path_factory.mktemp("native_five")
+    build_native(names, out, force=True, pythonfmu_dir=built_fmus.path(names[0]).parent)
+    return out
+
+
 # ---------------------------------------------------------------------------- FMPy driver
 class Slave:
     """One FMI 2.0 co-simulation instance through FMPy, with its log captured.
@@ -97,7 +107,12 @@ class Slave:
         self.fmu.setupExperiment(startTime=start)
         self.fmu.enterInitializationMode()
         self.set(**values)
-        self.fmu.exitInitializationMode()
+        from fmpy.fmi1 import FMICallException
+        try:  # a failed setup is fmi2Error here (init_status), logged in errors()
+            self.fmu.exitInitializationMode()
+            self.init_status = 0
+        except FMICallException as e:
+            self.init_status = e.status
         return self
 
     def set(self, **values) -> None:

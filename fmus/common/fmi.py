@@ -16,14 +16,16 @@ Facts about pythonfmu 0.7 (its C++ side, PySlaveInstance.cpp) that shape this cl
   (drops the Python instance) and throws ``cppfmu::FatalError``, so the importer gets
   fmi2Fatal and the instance is dead; later calls on it may crash the host. Hence nothing
   may propagate out of the wrappers below.
-- ``do_step`` returning False makes fmi2DoStep return a non-OK status (fmi2Discard on this
-  binary: see tests/test_fmi_base.py and tests/test_build.py); True gives fmi2OK.
+- ``do_step`` returning False makes pythonfmu's fmi2DoStep return fmi2Discard; True gives
+  fmi2OK. The FMI front of the built FMUs (fmus/native/pyshim.c) turns any call during
+  which an error was logged into fmi2Error, so a failure here must be logged with
+  Fmi2Status.error (``_fail`` does) to reach the importer as fmi2Error.
 - The return value of ``exit_initialization_mode`` is IGNORED by the C++ side (void
   ExitInitializationMode); the only non-OK status it can produce is fmi2Fatal by raising.
-  So a failing ``setup()`` is logged with Fmi2Status.error at exit of initialisation mode,
-  remembered, and every following do_step logs it again and returns False: the importer
-  gets the error in its log at once and a non-OK status at the first step, while the
-  instance stays alive for fmi2Terminate/fmi2FreeInstance.
+  So a failing ``setup()`` is logged with Fmi2Status.error at exit of initialisation mode
+  (the front makes that call fmi2Error) and remembered; every following do_step logs it
+  again and returns False, while the instance stays alive for
+  fmi2Terminate/fmi2FreeInstance.
 - Log messages are queued in ``self.log_queue`` and handed to the importer's logger after
   each call (``clearLogBuffer``), with the status given to ``self.log``; the category
   defaults to ``logStatus<Status>``. They reach the importer ONLY while logging is on
@@ -176,7 +178,8 @@ class SlaveBase(Fmi2Slave):
         causality: "parameter", "input", "output", "local" or "calculatedParameter".
         Parameters default to variability "fixed" (pass "tunable" to allow changes between
         steps); Real inputs/outputs default to "continuous", other types to "discrete".
-        Outputs and locals get initial="exact" with the attribute's current value as start.
+        Outputs get initial="calculated" (no start value: see below); locals "exact" with
+        the attribute's current value as start.
         """
         if causality not in _CAUSALITIES:
             raise ValueError(f"variable {name!r}: causality {causality!r} is not one of "
@@ -203,10 +206,12 @@ class SlaveBase(Fmi2Slave):
         if type is not float and variability == "continuous":
             raise ValueError(f"variable {name!r}: only Real variables can be continuous")
         if initial is None and causality == "output":
-            # direct feedthrough: the output follows the inputs set in initialisation
-            # mode, so it is "calculated" (no start; an InitialUnknown); otherwise the
-            # attribute's value is the exact initial value
-            initial = "calculated" if self.direct_feedthrough() else "exact"
+            # "calculated" (no start; an InitialUnknown): every output is computed in
+            # fmi2ExitInitializationMode from the parameters and the inputs set in
+            # initialisation mode (the plant's pose from its geometry, the controller's
+            # references from x_start ...), so the attribute's value before it is no start
+            # value an importer could rely on
+            initial = "calculated"
         elif initial is None and causality == "local":
             initial = "exact" if variability in ("discrete", "continuous") else "calculated"
         elif initial is None and causality == "calculatedParameter":
@@ -427,9 +432,10 @@ class SlaveBase(Fmi2Slave):
             plan = self._plans[key]
         except KeyError:
             plan = self._plans[key] = self._plan_get(vrs, Real)
+        # x + 0.0: no output is reported as -0 (IEEE -0 + 0 = +0; fmu2.c does the same)
         if plan is None:
-            return Fmi2Slave.get_real(self, vrs)
-        return list(map(float, plan(self)))
+            return [float(x) + 0.0 for x in Fmi2Slave.get_real(self, vrs)]
+        return [float(x) + 0.0 for x in plan(self)]
 
     def get_integer(self, vrs):
         return self._get(vrs, 1, Integer, int, Fmi2Slave.get_integer)
