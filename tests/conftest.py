@@ -24,6 +24,35 @@ import fmpy.fmi1 as _fmpy_fmi1  # noqa: E402
 _fmpy_fmi1._FMU.freeLibrary = lambda self: None
 _EXTRACTED: list[str] = []
 
+# Even with no library unloaded, the interpreter's teardown of the objects a PythonFMU left
+# behind can abort the process after the last test ("corrupted double-linked list", exit
+# 134), a green run reported as a crash: the test process leaves with the session's status
+# once its exit handlers have run (this one is registered first, so it runs last), as the
+# cosim command does (cosim.cli.entry).
+_SESSION: dict = {}
+
+
+def pytest_sessionfinish(session, exitstatus):
+    _SESSION["status"] = int(exitstatus)
+
+
+def _leave_without_teardown():
+    import os
+    import sys
+    if "status" not in _SESSION:
+        return
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except Exception:  # noqa: BLE001 - leaving anyway
+            pass
+    os._exit(_SESSION["status"])
+
+
+import atexit  # noqa: E402
+
+atexit.register(_leave_without_teardown)
+
 
 class BuiltFMUs(dict):
     """model identifier -> FMU path for the FMUs that built; `.errors` for those that did not."""

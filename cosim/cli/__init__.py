@@ -319,3 +319,27 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     finally:
         if old_term is not None:
             signal.signal(signal.SIGTERM, old_term)
+
+
+def entry() -> None:
+    """The ``cosim`` command's entry point: :func:`main`, then leave without the
+    interpreter's teardown. Once an FMU built with PythonFMU has been loaded, unloading its
+    binary at interpreter exit can abort the process after its work is done ("corrupted
+    double-linked list", exit 134), turning a finished run into a crash; so the exit
+    handlers (temporary folders) run here, the streams are flushed, and the process ends
+    with main's status."""
+    import atexit
+    import os
+    try:
+        code = main()
+    except SystemExit as exc:  # argparse's --help and usage errors
+        code = exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 2)
+        if not isinstance(exc.code, (int, type(None))):
+            print(exc.code, file=sys.stderr)
+    atexit._run_exitfuncs()
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except Exception:  # noqa: BLE001 - a closed pipe: nothing more to say
+            pass
+    os._exit(code if isinstance(code, int) else 1)

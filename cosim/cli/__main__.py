@@ -1,6 +1,4 @@
 """``python -m cosim.cli``: the ``cosim`` command."""
-import sys
+from cosim.cli import entry
 
-from cosim.cli import main
-
-sys.exit(main())
+entry()

@@ -112,8 +112,12 @@ static void elastic(const ContactParams *p, double delta, double s, double groov
         if (delta <= 0.0) {
             *f = 0.0;
             if (n == 1.0) {
+                /* volatile: inside this branch the compiler knows n = 1 and would fold
+                 * pow(x, -1.0) into 1.0 / x, which differs from pow in the last bit, and
+                 * so from the numpy model (contact.py) this code must equal bit for bit */
+                volatile double e_in = -1.0 / n, e_out = -n;
                 double w = h_loc / H_loc;
-                *k = pow(w * pow(p->k, -1.0 / n) + (1.0 - w) * pow(k2, -1.0 / n), -n);
+                *k = pow(w * pow(p->k, e_in) + (1.0 - w) * pow(k2, e_in), e_out);
             } else {
                 *k = 0.0;
             }

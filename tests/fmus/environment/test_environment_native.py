@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from hypothesis import given, settings, strategies as st
+from hypothesis import example, given, settings, strategies as st
 
 from fmus.common.fmi import ModelError
 from fmus.environment import contact, fast
@@ -85,6 +85,8 @@ def _assert_same_state(a, b, where):
 
 
 @settings(max_examples=100, deadline=None)
+# the stiffness while apart, n = 1: the compiler folded pow(x, -1) into 1 / x (one bit off)
+@example(name="layered-n1", seed=88, probes=[(0.0, 0.0, 0.0, 0.0)])
 @given(name=st.sampled_from(sorted(VARIANTS)), seed=st.integers(0, 2**32 - 1),
        probes=st.lists(st.tuples(st.floats(-0.075, 0.075), st.floats(-5e-3, 1.5e-3),
                                  st.floats(-0.3, 0.3), st.floats(-0.3, 0.3)),
