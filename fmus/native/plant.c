@@ -173,7 +173,7 @@ static int build(Instance *inst, char *err, size_t en) {
     }
     ns = (int)V(n_s);
     if (ns > 200 || fpm_layout(ns, lay) != 0) {
-        snprintf(err, en, "plant parameters: n_s = %d: the native build takes 1 to 200", ns);
+        snprintf(err, en, "plant parameters: n_s = %d: the plant takes 1 to 200", ns);
         return 1;
     }
     nsub = ns + 1;

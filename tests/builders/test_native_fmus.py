@@ -578,6 +578,7 @@ _BAD_PLANT = [
     dict(layout="cubic"), dict(contact_coupling="magic"), dict(encoder_ppr=-1),
     dict(counts_per_pulse=0), dict(substeps=0), dict(substeps=1001), dict(max_step=0.0),
     dict(max_step=2.0, substeps=0), dict(tip_x0=0.9), dict(tip_y0=-0.3, zeta0=1.0),
+    dict(n_s=201), dict(n_s=20000),
 ]
 
 
