@@ -157,6 +157,27 @@ def bench_fmu(path: Path, law: str, steps: int, repeat: int):
     return out["medians"]
 
 
+LABELS = {"RigidEnvironment": "rigid (Kelvin-Voigt)",
+          "DeformableEnvironment": "deformable (Hunt-Crossley)",
+          "NonuniformEnvironment": "non-uniform (layered)"}
+
+
+def table(doc: dict) -> str:
+    """The docs' table of one bench_environment.json: per environment, the step with the C
+    law and with the numpy law (the smallest of the repeats' medians) and their ratio."""
+    lines = [f"One {doc['step_s'] * 1e3:g} ms step, the smallest of {doc['repeat']} medians over "
+             f"{doc['steps']} steps each (`python benchmarks/bench_environment.py`):", "",
+             "| environment | slave step: C law | numpy law | ratio | FMU step through FMPy: "
+             "C law | numpy law | ratio |", "|---|---|---|---|---|---|---|"]
+    for name in NAMES:
+        s, f = doc["slave_us"][name], doc["fmu_us"].get(name)
+        fmu = (f"{f['C']:.1f} us | {f['numpy']:.1f} us | {doc['fmu_ratio'][name]:.2f}x"
+               if f else "- | - | -")
+        lines.append(f"| `{name}`, {LABELS[name]} | {s['C']:.2f} us | {s['numpy']:.2f} us | "
+                     f"{doc['slave_ratio'][name]:.2f}x | {fmu} |")
+    return "\n".join(lines) + "\n"
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--steps", type=int, default=2000)

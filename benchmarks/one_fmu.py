@@ -23,13 +23,14 @@ import re
 import statistics
 import sys
 import tempfile
+import textwrap
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
 DEFAULT_JSON = REPO / "docs" / "one-fmu" / "one_fmu.json"
-DOC = REPO / "docs" / "_incoming" / "one-fmu.md"
+DOC = REPO / "docs" / "other-tools.md"
 SCENARIOS = ("rigid-30s", "deformable-15s")
 ALGORITHMS = ("gauss-seidel", "jacobi")
 SCHEDULING = {"gauss-seidel": "sequential: plant, controller, environment",
@@ -153,12 +154,14 @@ def table(doc: dict) -> str:
                          f"{t['wall_time_s']:.1f} s |")
     v = doc["versions"]
     lines.append("")
-    lines.append(f"fmu-manipulation-toolbox {v['fmu-manipulation-toolbox']}, FMPy {v['fmpy']}, "
+    # filled to the pages' line length, as docs/readme_tables.py renders the block
+    lines.append(textwrap.fill(f"fmu-manipulation-toolbox {v['fmu-manipulation-toolbox']}, FMPy {v['fmpy']}, "
                  f"libcosimpy {v['libcosimpy']}; container runtime binaries: "
                  f"{', '.join(doc['runtime_platforms'])}; in the FMU (those of the native FMUs "
                  f"it holds): {', '.join(doc['platforms'])}. Wall times: median of "
                  f"{doc['repeats']} runs. Data: "
-                 f"docs/one-fmu/one_fmu.json (python benchmarks/one_fmu.py).")
+                 f"docs/one-fmu/one_fmu.json (python benchmarks/one_fmu.py).", 91,
+                               break_long_words=False, break_on_hyphens=False))
     return "\n".join(lines) + "\n"
 
 

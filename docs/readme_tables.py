@@ -747,6 +747,24 @@ SOURCES: Dict[str, Source] = {
          ("python", "benchmarks/bench_master.py", "--repeat", "3", "--out", "docs/bench")),
         minutes=3,
         note="on an otherwise idle machine"),
+    "environment-bench": Source(
+        ("docs/bench/bench_environment.json",),
+        (("python", "benchmarks/bench_environment.py", "--out", "docs/bench"),), minutes=0.5,
+        note="the environments' step with the C and the numpy contact law"),
+    "master-kernel-bench": Source(
+        ("docs/bench/bench_master_kernel.json",),
+        (("python", "benchmarks/bench_master_kernel.py", "--rounds", "7", "--out",
+          "docs/bench"),), minutes=7,
+        note="the master's C kernel against the bare C loop, in alternating rounds"),
+    "sweep-scale": Source(
+        ("docs/studies/bench/bench_sweep-scale.json",),
+        (("python", "benchmarks/bench_sweep.py", "--scale", "10000", "--out",
+          "docs/studies/bench"),), minutes=30,
+        note="one study of 10,000 short points on a local cluster"),
+    "one-fmu": Source(
+        ("docs/one-fmu/one_fmu.json",),
+        (("python", "benchmarks/one_fmu.py"),), minutes=3,
+        note="the whole system as one FMU in libcosim, FMPy and cosim"),
     "startup": Source(
         ("docs/bench/startup.json",),
         (("python", "benchmarks/bench_startup.py"),), minutes=1,
@@ -801,6 +819,16 @@ TABLES: Dict[str, Table] = {
     "throughput-shared-reading": Table("sweep-bench-shared", shared_runs_reading),
     "bench-rigid-30s": Table("speed-bench", _speed("bench_block")),
     "speed": Table("speed-bench", _speed("speed_table")),
+    "environment-step": Table("environment-bench", lambda: _bench("bench_environment").table(
+        load("docs/bench/bench_environment.json"))),
+    "master-kernel": Table("master-kernel-bench", lambda: _bench("bench_master_kernel").table(
+        load("docs/bench/bench_master_kernel.json"))),
+    "throughput-scale": Table("sweep-scale", _sweep(
+        "scale_table", "docs/studies/bench/bench_sweep-scale.json")),
+    "throughput-scale-reading": Table("sweep-scale", _sweep(
+        "scale_prose", "docs/studies/bench/bench_sweep-scale.json")),
+    "one-fmu": Table("one-fmu", lambda: _bench("one_fmu").table(
+        load("docs/one-fmu/one_fmu.json"))),
     "startup": Table("startup", _startup),
     "startup-summary": Table("startup", _startup_summary),
     "api-reference": Table("api", api_reference),
