@@ -245,7 +245,7 @@ def test_pythonfmu_builds_inside_need_python_in_the_host(built_fmus, tmp_path):
 
 
 # ---------------------------------------------------------------------------- the docs
-PAGE = Path(__file__).resolve().parents[2] / "docs" / "_incoming" / "one-fmu.md"
+PAGE = Path(__file__).resolve().parents[2] / "docs" / "other-tools.md"
 
 
 def _example(name):

@@ -1,4 +1,4 @@
-"""docs/_incoming/one-fmu.md: its table of differences is the rendering of the committed
+"""docs/other-tools.md: its table of differences is the rendering of the committed
 data (benchmarks/one_fmu.py writes docs/one-fmu/one_fmu.json), and the data says what the
 page says of it. The page's examples are run by tests/builders/test_container.py."""
 import copy
@@ -12,7 +12,7 @@ spec = importlib.util.spec_from_file_location("one_fmu_bench", REPO / "benchmark
 bench = importlib.util.module_from_spec(spec)
 sys.modules["one_fmu_bench"] = bench
 spec.loader.exec_module(bench)
-PAGE = (REPO / "docs" / "_incoming" / "one-fmu.md").read_text()
+PAGE = (REPO / "docs" / "other-tools.md").read_text()
 DATA = json.loads(bench.DEFAULT_JSON.read_text())
 
 
@@ -33,8 +33,9 @@ def test_the_data_shows_what_the_page_says():
             assert t["completed"] and t["expect_kept"] and t["max_difference"] == 0.0, tool
         assert r["tools"]["libcosim"]["max_force_error"] == r["reference"]["max_force_error"]
     rigid = runs[("rigid-30s", "gauss-seidel")]
-    assert f"{rigid['reference']['max_force_error']:.4f} N, as `cosim run rigid-30s`" in PAGE
-    assert f"{rigid['tools']['fmpy']['max_force_error']:.4f} N" in PAGE
+    # the examples' printed figures (run by tests/builders/test_container.py) are the data's
+    assert f"prints `True {rigid['reference']['max_force_error']:.4f}`" in PAGE
+    assert f"max force error {rigid['tools']['fmpy']['max_force_error']:.4f} N\n" in PAGE
     assert DATA["platforms"] == ["linux64"]
     assert DATA["runtime_platforms"] == ["linux64", "win64", "darwin64"]
 
