@@ -78,7 +78,7 @@ def test_a_run_is_scored_over_its_window(fmus, tmp_path):
 def test_fmu_error_mid_run_stops_with_its_message_and_keeps_the_record(fmus, tmp_path):
     r = _run(fmus, tmp_path, stop=0.4, env_params="fail_at = 0.101")
     assert r.status == "failed"
-    assert "environment: fmi2DoStep returned Discard at t = 0.1 s" in r.error
+    assert "environment: fmi2DoStep returned Error at t = 0.1 s" in r.error
     assert "surface torn at t = 0.102 s (fail_at = 0.101 s)" in r.error
     # steps 1..50 completed (t = 0.1 reached), the failing step is not recorded
     assert r.t_end == pytest.approx(0.1) and len(r.time) == 51
@@ -99,7 +99,8 @@ def test_non_finite_output_is_caught_by_the_master(fmus, tmp_path):
 def test_bad_parameter_fails_at_initialisation_with_the_fmus_message(fmus, tmp_path):
     f = tmp_path / "p.toml"
     f.write_text(scenario_text(fmus, env_params="wall_stiffness = -1.0"))
-    with pytest.raises(FmuError, match=r"environment: fmi2ExitInitializationMode: "
+    with pytest.raises(FmuError, match=r"environment: fmi2ExitInitializationMode returned "
+                                       r"Error: "
                                        r".*wall_stiffness = -1.0 must be > 0 N/m"):
         run_system(build_system(S.load(f)))
 
@@ -199,7 +200,8 @@ def test_each_fmus_log_reaches_that_fmu(fmus, tmp_path):
     # last instance created) must still get its own message, at initialisation
     f = tmp_path / "c.toml"
     f.write_text(scenario_text(fmus).replace("duration = 0.4", "duration = -1.0"))
-    with pytest.raises(FmuError, match=r"^controller: fmi2ExitInitializationMode: .*"
+    with pytest.raises(FmuError, match=r"^controller: fmi2ExitInitializationMode returned "
+                                       r"Error: .*"
                                        r"duration = -1.0 must be > 0 s"):
         run_system(build_system(S.load(f)))
 
