@@ -42,6 +42,29 @@ def measure(name: str, step: float) -> dict:
     return row
 
 
+def table(doc: dict) -> str:
+    """The docs' table of step_sizes.json: a row per scenario, a column per step, each cell
+    the verdict, the max force error and the max position error."""
+    steps = sorted({r["step"] for r in doc["rows"]})
+    at = {(r["scenario"], r["step"]): r for r in doc["rows"]}
+    names = list(dict.fromkeys(r["scenario"] for r in doc["rows"]))
+    lines = ["| scenario | " + " | ".join(f"{h * 1e3:g} ms" for h in steps) + " |",
+             "|---|" + "---|" * len(steps)]
+    for n in names:
+        cells = []
+        for h in steps:
+            r = at.get((n, h))
+            if r is None:
+                cells.append("-")
+            elif r.get("max_force_error") is None:
+                cells.append(r["verdict"])
+            else:
+                cells.append(f"{r['verdict']}, {r['max_force_error']:.4f} N, "
+                             f"{r['max_position_error'] * 1e3:.3f} mm")
+        lines.append(f"| {n} | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
 def main(argv: Optional[List[str]] = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--steps", default="0.002,0.004,0.01")

@@ -541,6 +541,18 @@ def _startup_summary() -> str:
             f"({r['base_s']:.2f} s; [docs/benchmarks.md](docs/benchmarks.md)).\n")
 
 
+def third_party_hosts() -> str:
+    """How many of the FMI tools' runs of the native FMUs ended at the stop time, clean."""
+    d = load("docs/bench/third_party_hosts.json")
+    runs = d["runs"]
+    ok = [r for r in runs if r["status"] == "ok"]
+    tools = ", ".join(dict.fromkeys(f"`{r['tool']}`" for r in runs))
+    skipped = "".join(f" {k}: skipped ({v})." for k, v in (d.get("skipped") or {}).items())
+    return (f"{len(ok)} of {len(runs)} runs ({tools}) ended at the stop time with no error in "
+            f"their logs (`docs/bench/third_party_hosts.json`, written by "
+            f"`benchmarks/third_party_hosts.py`).{skipped}\n")
+
+
 def _sweep_run(label, rel):
     """An earlier bench_sweep.json kept as a record: its load and its table."""
     def render():
@@ -765,6 +777,15 @@ SOURCES: Dict[str, Source] = {
         ("docs/one-fmu/one_fmu.json",),
         (("python", "benchmarks/one_fmu.py"),), minutes=3,
         note="the whole system as one FMU in libcosim, FMPy and cosim"),
+    "step-sizes": Source(
+        ("docs/bench/step_sizes.json",),
+        (("python", "benchmarks/step_sizes.py", "--out", "docs/bench/step_sizes.json"),),
+        minutes=1, note="every shipped scenario at 2, 4 and 10 ms, native builds"),
+    "third-party-hosts": Source(
+        ("docs/bench/third_party_hosts.json",),
+        (("python", "benchmarks/third_party_hosts.py", "--out",
+          "docs/bench/third_party_hosts.json"),), minutes=1,
+        note="fmuCheck and fmusim, built from source outside the repository"),
     "startup": Source(
         ("docs/bench/startup.json",),
         (("python", "benchmarks/bench_startup.py"),), minutes=1,
@@ -829,6 +850,9 @@ TABLES: Dict[str, Table] = {
         "scale_prose", "docs/studies/bench/bench_sweep-scale.json")),
     "one-fmu": Table("one-fmu", lambda: _bench("one_fmu").table(
         load("docs/one-fmu/one_fmu.json"))),
+    "step-sizes": Table("step-sizes", lambda: _bench("step_sizes").table(
+        load("docs/bench/step_sizes.json"))),
+    "third-party-hosts": Table("third-party-hosts", third_party_hosts),
     "startup": Table("startup", _startup),
     "startup-summary": Table("startup", _startup_summary),
     "api-reference": Table("api", api_reference),
