@@ -549,7 +549,8 @@ def third_party_hosts() -> str:
     tools = ", ".join(dict.fromkeys(f"`{r['tool']}`" for r in runs))
     skipped = "".join(f" {k}: skipped ({v})." for k, v in (d.get("skipped") or {}).items())
     return (f"{len(ok)} of {len(runs)} runs ({tools}) ended at the stop time with no error in "
-            f"their logs (`docs/bench/third_party_hosts.json`, written by "
+            f"their logs, the slowest in {max(r['seconds'] for r in runs):.2f} s "
+            f"(`docs/bench/third_party_hosts.json`, written by "
             f"`benchmarks/third_party_hosts.py`).{skipped}\n")
 
 
