@@ -541,6 +541,19 @@ def _startup_summary() -> str:
             f"({r['base_s']:.2f} s; [docs/benchmarks.md](docs/benchmarks.md)).\n")
 
 
+def third_party_hosts() -> str:
+    """How many of the FMI tools' runs of the native FMUs ended at the stop time, clean."""
+    d = load("docs/bench/third_party_hosts.json")
+    runs = d["runs"]
+    ok = [r for r in runs if r["status"] == "ok"]
+    tools = ", ".join(dict.fromkeys(f"`{r['tool']}`" for r in runs))
+    skipped = "".join(f" {k}: skipped ({v})." for k, v in (d.get("skipped") or {}).items())
+    return (f"{len(ok)} of {len(runs)} runs ({tools}) ended at the stop time with no error in "
+            f"their logs, the slowest in {max(r['seconds'] for r in runs):.2f} s "
+            f"(`docs/bench/third_party_hosts.json`, written by "
+            f"`benchmarks/third_party_hosts.py`).{skipped}\n")
+
+
 def _sweep_run(label, rel):
     """An earlier bench_sweep.json kept as a record: its load and its table."""
     def render():
@@ -747,6 +760,33 @@ SOURCES: Dict[str, Source] = {
          ("python", "benchmarks/bench_master.py", "--repeat", "3", "--out", "docs/bench")),
         minutes=3,
         note="on an otherwise idle machine"),
+    "environment-bench": Source(
+        ("docs/bench/bench_environment.json",),
+        (("python", "benchmarks/bench_environment.py", "--out", "docs/bench"),), minutes=0.5,
+        note="the environments' step with the C and the numpy contact law"),
+    "master-kernel-bench": Source(
+        ("docs/bench/bench_master_kernel.json",),
+        (("python", "benchmarks/bench_master_kernel.py", "--rounds", "7", "--out",
+          "docs/bench"),), minutes=7,
+        note="the master's C kernel against the bare C loop, in alternating rounds"),
+    "sweep-scale": Source(
+        ("docs/studies/bench/bench_sweep-scale.json",),
+        (("python", "benchmarks/bench_sweep.py", "--scale", "10000", "--out",
+          "docs/studies/bench"),), minutes=30,
+        note="one study of 10,000 short points on a local cluster"),
+    "one-fmu": Source(
+        ("docs/one-fmu/one_fmu.json",),
+        (("python", "benchmarks/one_fmu.py"),), minutes=3,
+        note="the whole system as one FMU in libcosim, FMPy and cosim"),
+    "step-sizes": Source(
+        ("docs/bench/step_sizes.json",),
+        (("python", "benchmarks/step_sizes.py", "--out", "docs/bench/step_sizes.json"),),
+        minutes=1, note="every shipped scenario at 2, 4 and 10 ms, native builds"),
+    "third-party-hosts": Source(
+        ("docs/bench/third_party_hosts.json",),
+        (("python", "benchmarks/third_party_hosts.py", "--out",
+          "docs/bench/third_party_hosts.json"),), minutes=1,
+        note="fmuCheck and fmusim, built from source outside the repository"),
     "startup": Source(
         ("docs/bench/startup.json",),
         (("python", "benchmarks/bench_startup.py"),), minutes=1,
@@ -801,6 +841,19 @@ TABLES: Dict[str, Table] = {
     "throughput-shared-reading": Table("sweep-bench-shared", shared_runs_reading),
     "bench-rigid-30s": Table("speed-bench", _speed("bench_block")),
     "speed": Table("speed-bench", _speed("speed_table")),
+    "environment-step": Table("environment-bench", lambda: _bench("bench_environment").table(
+        load("docs/bench/bench_environment.json"))),
+    "master-kernel": Table("master-kernel-bench", lambda: _bench("bench_master_kernel").table(
+        load("docs/bench/bench_master_kernel.json"))),
+    "throughput-scale": Table("sweep-scale", _sweep(
+        "scale_table", "docs/studies/bench/bench_sweep-scale.json")),
+    "throughput-scale-reading": Table("sweep-scale", _sweep(
+        "scale_prose", "docs/studies/bench/bench_sweep-scale.json")),
+    "one-fmu": Table("one-fmu", lambda: _bench("one_fmu").table(
+        load("docs/one-fmu/one_fmu.json"))),
+    "step-sizes": Table("step-sizes", lambda: _bench("step_sizes").table(
+        load("docs/bench/step_sizes.json"))),
+    "third-party-hosts": Table("third-party-hosts", third_party_hosts),
     "startup": Table("startup", _startup),
     "startup-summary": Table("startup", _startup_summary),
     "api-reference": Table("api", api_reference),
