@@ -165,6 +165,7 @@ def _build_fmus_once():
     """The PythonFMU set, built into the checkout's build/fmus/ under a lock (xdist workers
     take turns; the later ones find them built)."""
     import cosim
+    (REPO / "build").mkdir(exist_ok=True)  # a fresh clone has none yet
     with open(REPO / "build" / ".doc-test.lock", "w") as lock:
         fcntl.flock(lock, fcntl.LOCK_EX)
         cosim.build()
