@@ -6,6 +6,13 @@ import pytest
 
 from cosim import cli
 from fixtures.master.standins import build_standins
+from fixtures.processes import kill_started
+
+
+@pytest.fixture(autouse=True)
+def _no_run_outlives_its_test():
+    yield
+    kill_started()
 
 
 @pytest.fixture(scope="module")
