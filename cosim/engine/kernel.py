@@ -231,7 +231,10 @@ class Kernel:
         run = lib.cosim_kernel_run
         ref = byref(K)
         while K.k < end or K.pos:
+            k_before, pos_before = K.k, K.pos
             r = run(ref, min(BATCH, end - K.k))
+            if r == R_DONE and (K.k, K.pos) == (k_before, pos_before):
+                break  # no step left to take: never spin on a call that does nothing
             m.k = K.k
             m.t = m.start + m.k * m.h
             rec.n = K.rec_n

@@ -14,7 +14,7 @@ import math
 import string
 
 import pytest
-from hypothesis import HealthCheck, event, given, settings
+from hypothesis import assume, HealthCheck, event, given, settings
 from hypothesis import strategies as st
 from pythonfmu.enums import Fmi2Status
 
@@ -196,6 +196,12 @@ def test_a_mutated_scenario_run_exits_0_1_or_2_without_a_traceback(standins, tmp
         d = tmp_path_factory.mktemp("fuzz")
         f = d / "s.toml"
         f.write_text(toml(doc), encoding="utf-8")
+        step = doc.get("simulation", {}).get("step") if isinstance(doc.get("simulation"),
+                                                                  dict) else None
+        # a valid step far below 2 ms makes the 10 ms run millions of steps long: a run
+        # that works, but for minutes, not the exit status this test is about
+        assume(not (isinstance(step, (int, float)) and not isinstance(step, bool)
+                    and 0 < step < 1e-6))
         code = cli.main(["run", str(f), "--stop", "0.01", "--out", str(d / "out"), "-q",
                          "--no-plot"])
         err = capsys.readouterr().err
