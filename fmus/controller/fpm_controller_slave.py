@@ -41,6 +41,9 @@ _READINGS = operator.attrgetter("theta1", "theta2", "theta3", "theta4", "ft_fx",
 _SAMPLE_NAMES = ("tau1", "tau2", "tau3", "tau4") + SAMPLE_OUTPUTS
 
 
+# samples one communication step may take (2000 s at 2 ms): beyond, a typing error
+MAX_SAMPLES_PER_STEP = 1000000
+
 def step_size_message(h: float, Ts: float) -> str:
     """Why the communication step h [s] is refused, with the steps that work (the native
     build's controller.c says the same)."""
@@ -319,6 +322,9 @@ class HybridController(SlaveBase):
             ok = k >= 2 and abs(divisor - k) <= self.DIVISOR_RTOL * divisor
         if not ok:
             raise ModelError(step_size_message(h, Ts))
+        if multiple > MAX_SAMPLES_PER_STEP:  # a step of 1e300 s would sample for ever
+            raise ModelError(f"communication step size h = {h!r} s is more than "
+                             f"{MAX_SAMPLES_PER_STEP} sample periods")
         self._h_ok = h
 
     def step(self, t, h):

@@ -442,6 +442,13 @@ static int step_size_ok(Instance *inst, double h) {
                   Ts, 2 * Ts, 5 * Ts, bt);
         return 0;
     }
+    if (multiple > 1000000.0) {  /* a step of 1e300 s would sample for ever */
+        char bh[32];
+        py_repr(h, bh);
+        fmu_error(inst, "communication step size h = %s s is more than 1000000 sample periods",
+                  bh);
+        return 0;
+    }
     inst->model->h_ok = h;
     return 1;
 }
