@@ -513,13 +513,18 @@ def export(scenario: ScenarioLike, out: Union[str, Path] = "results", *, set: Se
 
 
 def build(names: Optional[Sequence[str]] = None, *, native: bool = False,
-          out: Union[str, Path, None] = None, force: bool = False) -> Dict[str, Path]:
+          out: Union[str, Path, None] = None, force: bool = False,
+          fmi: int = 2) -> Dict[str, Path]:
     """Build the project's FMUs (default: all; `native`: the C builds, which need no Python
-    at run time) into `out` (default build/fmus/ or build/fmus-native/), reusing those that
+    at run time) into `out` (default build/fmus/, build/fmus-native/, or with `fmi`=3
+    build/fmus-native-fmi3/: FMI 3.0 co-simulation FMUs, native only), reusing those that
     are up to date unless `force`. Return identifier -> FMU path. Raise BuildError."""
+    if fmi != 2 and not native:
+        raise BuildError(f"fmi={fmi!r}: the PythonFMU builds are FMI 2.0 only; FMI 3.0 "
+                         f"FMUs are native builds (native=True, cosim build --native --fmi 3)")
     if native:
         from cosim.builders import native as nb
-        return nb.build_native(names or None, out or nb.DEFAULT_OUT, force=force)
+        return nb.build_native(names or None, out or None, force=force, fmi=fmi)
     from cosim.builders import pyfmu
     return pyfmu.build_fmus(names or None, out or pyfmu.DEFAULT_OUT, force=force)
 

@@ -1,4 +1,5 @@
-"""Build the native FMUs: plain C FMI 2.0 co-simulation FMUs that need no Python at run time.
+"""Build the native FMUs: plain C FMI 2.0 (or 3.0) co-simulation FMUs that need no Python at
+run time.
 
 Each native FMU is the same model as its PythonFMU build, and its model description is
 that build's (after cosim/builders/pyfmu.py's post-pass: units, model structure, default
@@ -8,7 +9,8 @@ are shipped in ``sources/``, so that another platform can compile them, e.g. wit
 source-FMU support). Variables, value references, units, descriptions, model structure,
 default experiment and GUID stay as they are.
 
-The C code: ``fmus/native/fmu2.c`` (every fmi2 function, shared) and a model file per kind
+The C code: ``fmus/native/fmu2.c`` (every fmi2 function, shared; ``fmu3.c`` for FMI 3.0),
+``fmu_core.c`` (what both layers share, behind ``fmu_model.h``) and a model file per kind
 (``fmus/native/environment.c``, which includes the contact laws
 ``fmus/environment/csrc/contact.c``; ``controller.c``, which includes the controller's sample
 ``fmus/controller/csrc/hybrid_law.c``; ``plant.c``, which includes the plant's step
@@ -18,8 +20,13 @@ slave class itself (instantiated in a fresh interpreter), not from the XML, whic
 them to 15 digits: the native FMU starts from exactly the PythonFMU's defaults. The FMI
 headers are FMPy's (``fmpy/c-code/``), a dependency the project already has.
 
-Use: ``cosim build --native [--out DIR] [--force] [NAME ...]`` (default
-``build/fmus-native/``), or ``build_native()`` from Python.
+FMI 3.0 (``--fmi 3``, ``fmi=3``): the same model files over ``fmu3.c``; the model
+description is the FMI 2.0 one in FMI 3.0's schema (cosim/builders/fmi3.py), the sources
+are described by ``sources/buildDescription.xml``, the binaries sit in FMI 3.0's platform
+folders (``binaries/x86_64-linux/``) and every member of the archive is mode 0644.
+
+Use: ``cosim build --native [--fmi 3] [--out DIR] [--force] [NAME ...]`` (default
+``build/fmus-native/``, ``build/fmus-native-fmi3/`` for FMI 3.0), or ``build_native()``.
 """
 from __future__ import annotations
 
@@ -35,11 +42,14 @@ from pathlib import Path
 from typing import Dict, Iterable, List, Optional
 from xml.etree import ElementTree as ET
 
+from cosim.builders import fmi3 as fmi3_md
 from cosim.builders import pyfmu as pybuild
 from cosim.builders.pyfmu import BuildError
 
 NATIVE_DIR = pybuild.FMUS_DIR / "native"
 DEFAULT_OUT = Path("build/fmus-native")
+DEFAULT_OUT_FMI3 = Path("build/fmus-native-fmi3")
+FMI_VERSIONS = (2, 3)
 
 # model identifier -> (model source in fmus/native/, sources it #includes (relative to
 # fmus/; shipped in sources/ beside it), preprocessor definitions for model_config.h)
@@ -57,7 +67,12 @@ NATIVE_MODELS: Dict[str, tuple] = {
 }
 # what is still PythonFMU only, and why (cosim build --native says so)
 NOT_NATIVE_YET: Dict[str, str] = {}
-SHARED_SOURCES = ("fmu2.c", "fmu2.h", "fmu_log.h")
+# the FMI layer of each standard (its .c first), then what both share
+LAYER_SOURCES = {2: ("fmu2.c", "fmu2.h"), 3: ("fmu3.c",)}
+CORE_SOURCES = ("fmu_core.c", "fmu_model.h", "fmu_log.h")
+SHARED_SOURCES = LAYER_SOURCES[2] + CORE_SOURCES  # the FMI 2.0 build's
+# the host's binaries/ folder in each standard's naming
+HOST_FOLDER = {2: "linux64", 3: "x86_64-linux"}
 # strict IEEE arithmetic, as fmus/common/native.py: the C must agree with Python to round-off
 CFLAGS = ("-O2", "-shared", "-fPIC", "-ffp-contract=off", "-std=c99", "-D_DEFAULT_SOURCE",
           "-Wall", "-Wextra")
@@ -211,21 +226,47 @@ def compile_binary(sources_dir: Path, c_files: Iterable[str], dest: Path,
         raise BuildError(f"compiling {dest.name} failed: " + "\n".join(msg[:20]))
 
 
-def stage_sources(ident: str, xml: bytes, values: Dict[int, tuple], dest: Path) -> List[str]:
-    """Write the FMU's sources/ into `dest`; return the C files to compile."""
+def default_out(fmi: int = 2) -> Path:
+    """Where `cosim build --native` writes the FMI `fmi` build by default."""
+    return DEFAULT_OUT_FMI3 if fmi == 3 else DEFAULT_OUT
+
+
+def _check_fmi(fmi) -> int:
+    if fmi not in FMI_VERSIONS:
+        raise BuildError(f"FMI version {fmi!r} is not built here; use one of "
+                         f"{', '.join(map(str, FMI_VERSIONS))}")
+    return fmi
+
+
+def stage_sources(ident: str, xml: bytes, values: Dict[int, tuple], dest: Path,
+                  fmi: int = 2) -> List[str]:
+    """Write the FMU's sources/ into `dest` (FMI `fmi`'s layer); return the C files to
+    compile."""
     model_c, included, defines = NATIVE_MODELS[ident]
+    files = LAYER_SOURCES[_check_fmi(fmi)] + CORE_SOURCES + (model_c,)
     dest.mkdir(parents=True, exist_ok=True)
-    for f in SHARED_SOURCES + (model_c,):
+    for f in files:
         shutil.copyfile(NATIVE_DIR / f, dest / f)
     for f in included:
         shutil.copyfile(pybuild.FMUS_DIR / f, dest / Path(f).name)
     (dest / "model_config.h").write_text(model_config(xml, values, defines))
-    return [f for f in SHARED_SOURCES + (model_c,) if f.endswith(".c")]
+    return [f for f in files if f.endswith(".c")]
+
+
+def _member(name: str) -> zipfile.ZipInfo:
+    """A zip member of mode 0644, whatever the umask of the build."""
+    info = zipfile.ZipInfo(name, date_time=(1980, 1, 1, 0, 0, 0))
+    info.compress_type = zipfile.ZIP_DEFLATED
+    info.external_attr = 0o100644 << 16
+    return info
 
 
 def build_native_fmu(ident: str, pythonfmu: Path, out_dir: Path,
-                     extra_flags: Iterable[str] = ()) -> Path:
-    """The native FMU `ident` from the PythonFMU build `pythonfmu` (its model description)."""
+                     extra_flags: Iterable[str] = (), fmi: int = 2) -> Path:
+    """The native FMU `ident` from the PythonFMU build `pythonfmu` (its model description),
+    as an FMI `fmi` (2 or 3) co-simulation FMU."""
+    if _check_fmi(fmi) == 3:
+        return _build_fmi3(ident, pythonfmu, out_dir, extra_flags)
     if ident not in NATIVE_MODELS:
         why = NOT_NATIVE_YET.get(ident, "unknown FMU")
         raise BuildError(f"{ident}: no native build ({why})")
@@ -257,17 +298,58 @@ def build_native_fmu(ident: str, pythonfmu: Path, out_dir: Path,
 
 
 def _newest_source() -> float:
-    files = [Path(__file__), Path(pybuild.__file__)] + list(NATIVE_DIR.glob("*"))
+    files = [Path(__file__), Path(pybuild.__file__), Path(fmi3_md.__file__)]
+    files += list(NATIVE_DIR.glob("*"))
     files += [pybuild.FMUS_DIR / f for m in NATIVE_MODELS.values() for f in m[1]]
     return max(f.stat().st_mtime for f in files if f.is_file())
 
 
-def build_native(names: Optional[Iterable[str]] = None, out_dir: Path | str = DEFAULT_OUT,
-                 force: bool = False, pythonfmu_dir: Path | str | None = None
-                 ) -> Dict[str, Path]:
-    """Build the named native FMUs (default: every one with a native implementation) into
-    `out_dir`; their model descriptions from the PythonFMU builds in `pythonfmu_dir`
-    (default: built or reused in cosim/builders/pyfmu.py's default folder). Return identifier -> path."""
+def _build_fmi3(ident: str, pythonfmu: Path, out_dir: Path,
+                extra_flags: Iterable[str] = ()) -> Path:
+    """build_native_fmu's FMI 3.0 build (cosim/builders/fmi3.py's descriptions)."""
+    with zipfile.ZipFile(pythonfmu) as z:
+        py_xml = z.read("modelDescription.xml")
+    values = slave_values(ident)
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(prefix="nativefmu3_") as td:
+        td = Path(td)
+        c_files = stage_sources(ident, py_xml, values, td / "sources", fmi=3)
+        (td / "sources" / "buildDescription.xml").write_bytes(
+            fmi3_md.build_description(ident, c_files))
+        folder = HOST_FOLDER[3]
+        lib = td / "binaries" / folder / f"{ident}.so"
+        compile_binary(td / "sources", c_files, lib,
+                       ["-fvisibility=hidden"] + list(extra_flags))
+        # the FMI 2.0 description of the native build, then in FMI 3.0's schema
+        xml = fmi3_md.model_description(native_model_description(py_xml, c_files))
+        dest = out_dir / f"{ident}.fmu"
+        fd, tmp = tempfile.mkstemp(prefix=f".{ident}-", suffix=".fmu.tmp", dir=str(out_dir))
+        os.close(fd)
+        try:
+            with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as z:
+                z.writestr(_member("modelDescription.xml"), xml)
+                z.writestr(_member(f"binaries/{folder}/{ident}.so"), lib.read_bytes())
+                for f in sorted((td / "sources").iterdir()):
+                    z.writestr(_member(f"sources/{f.name}"), f.read_bytes())
+            os.chmod(tmp, 0o644)
+            os.replace(tmp, dest)
+        finally:
+            if os.path.exists(tmp):
+                os.unlink(tmp)
+    return dest.resolve()
+
+
+def build_native(names: Optional[Iterable[str]] = None, out_dir: Path | str | None = None,
+                 force: bool = False, pythonfmu_dir: Path | str | None = None,
+                 fmi: int = 2) -> Dict[str, Path]:
+    """Build the named native FMUs (default: every one with a native implementation) as
+    FMI `fmi` (2 or 3) FMUs into `out_dir` (default: default_out(fmi)); their model
+    descriptions from the PythonFMU builds in `pythonfmu_dir` (default: built or reused in
+    cosim/builders/pyfmu.py's default folder). Return identifier -> path."""
+    _check_fmi(fmi)
+    if out_dir is None:
+        out_dir = default_out(fmi)
     names = list(names) if names else list(NATIVE_MODELS)
     unknown = [n for n in names if n not in pybuild.SLAVES]
     if unknown:
@@ -288,7 +370,7 @@ def build_native(names: Optional[Iterable[str]] = None, out_dir: Path | str = DE
         if not force and dest.is_file() and dest.stat().st_mtime >= newest:
             result[n] = dest.resolve()
         else:
-            result[n] = build_native_fmu(n, py[n], out_dir)
+            result[n] = build_native_fmu(n, py[n], out_dir, fmi=fmi)
     return result
 
 
@@ -315,11 +397,14 @@ def main(argv: Optional[List[str]] = None) -> int:
                                  description="build the native (C, no Python) FMUs")
     ap.add_argument("names", nargs="*", help=f"FMUs (default all with a native build: "
                     f"{', '.join(NATIVE_MODELS)})")
-    ap.add_argument("--out", default=str(DEFAULT_OUT), help="output folder (default %(default)s)")
+    ap.add_argument("--out", default=None, help=f"output folder (default {DEFAULT_OUT}, "
+                    f"{DEFAULT_OUT_FMI3} with --fmi 3)")
+    ap.add_argument("--fmi", type=int, choices=FMI_VERSIONS, default=2,
+                    help="the FMI version of the FMUs (default %(default)s)")
     ap.add_argument("--force", action="store_true", help="rebuild even if up to date")
     args = ap.parse_args(argv)
     try:
-        built = build_native(args.names or None, args.out, force=args.force)
+        built = build_native(args.names or None, args.out, force=args.force, fmi=args.fmi)
     except BuildError as e:
         print(f"cosim build --native: {e}", file=sys.stderr)
         return 2

@@ -1,4 +1,14 @@
-"""The one wrapper around FMPy's low-level FMI 2.0 co-simulation calls.
+"""The one wrapper around FMPy's low-level FMI 2.0 and FMI 3.0 co-simulation calls.
+
+An FMI 3.0 FMU (fmiVersion 3.0 in its model description) is loaded with FMPy's FMU3Slave
+and driven through the same methods, with the same status handling (Discard, Error and
+Fatal are FmuErrors, Fatal ends every call; a Warning is kept): fmi3SetFloat64,
+fmi3DoStep and fmi3GetFloat64 on the hot path, fmi3EnterInitializationMode with the
+experiment that FMI 2.0 sets with fmi2SetupExperiment. The master speaks FMI 2.0's type
+names: an FMI 3.0 FMU's Float64 and Int32 variables are listed as Real and Integer. The
+FMU is instantiated without event mode and without early return; a step that still
+returns early, or asks to terminate the simulation, is an FmuError naming the time it
+reached.
 
 Every FMI call of the master goes through :class:`Fmu`; every status is checked here, in
 :meth:`Fmu._fail`, and an error, discard or fatal status becomes an :class:`FmuError` that
@@ -36,6 +46,7 @@ from typing import Deque, List, Optional, Sequence, Tuple
 import numpy as np
 from fmpy import read_model_description
 from fmpy.fmi1 import FMICallException
+from fmpy.fmi3 import FMU3Slave, fmi3LogMessageCallback
 from fmpy.fmi2 import (
     FMU2Slave,
     fmi2Boolean,
@@ -131,13 +142,52 @@ def _dispatch(env, instance, status, category, message):
 _DISPATCH = fmi2CallbackLoggerTYPE(_dispatch)
 
 
+def _dispatch3(env, status, category, message):
+    """FMI 3.0's logger: no instance name, the environment is the instance's number."""
+    ref = _INSTANCES.get(env or 0)
+    fmu = ref() if ref is not None else None
+    if fmu is not None:
+        fmu._logger(env, None, status, category, message)
+
+
+_DISPATCH3 = fmi3LogMessageCallback(_dispatch3)
+
+# each standard's functions for the wrapper's roles (messages name the standard's own)
+FUNCTIONS = {
+    2: {"set_real": "fmi2SetReal", "get_real": "fmi2GetReal", "do_step": "fmi2DoStep",
+        "get_state": "fmi2GetFMUstate", "set_state": "fmi2SetFMUstate",
+        "free_state": "fmi2FreeFMUstate", "instantiate": "fmi2Instantiate",
+        "set_integer": "fmi2SetInteger", "get_integer": "fmi2GetInteger",
+        "set_boolean": "fmi2SetBoolean", "get_boolean": "fmi2GetBoolean",
+        "set_string": "fmi2SetString", "terminate": "fmi2Terminate",
+        "free": "fmi2FreeInstance", "enter_init": "fmi2EnterInitializationMode",
+        "exit_init": "fmi2ExitInitializationMode"},
+    3: {"set_real": "fmi3SetFloat64", "get_real": "fmi3GetFloat64", "do_step": "fmi3DoStep",
+        "get_state": "fmi3GetFMUState", "set_state": "fmi3SetFMUState",
+        "free_state": "fmi3FreeFMUState", "instantiate": "fmi3InstantiateCoSimulation",
+        "set_integer": "fmi3SetInt32", "get_integer": "fmi3GetInt32",
+        "set_boolean": "fmi3SetBoolean", "get_boolean": "fmi3GetBoolean",
+        "set_string": "fmi3SetString", "terminate": "fmi3Terminate",
+        "free": "fmi3FreeInstance", "enter_init": "fmi3EnterInitializationMode",
+        "exit_init": "fmi3ExitInitializationMode"},
+}
+# FMI 3.0 type names as the master (FMI 2.0's names) knows them
+_FMI3_TYPES = {"Float64": "Real", "Int32": "Integer"}
+
+
+class _Step3(ctypes.Structure):
+    """fmi3DoStep's outputs, where the C kernel writes them too (master_kernel.c)."""
+    _fields_ = [("event", ctypes.c_bool), ("terminate", ctypes.c_bool),
+                ("early", ctypes.c_bool), ("last", c_double)]
+
+
 # An fmi2 function as a bare pointer: no argtypes, so ctypes passes the (preconverted) ctypes
 # arguments as they are; fmi2Status is an int. _RAW_GIL keeps the GIL over the call.
 _RAW = CFUNCTYPE(c_int)
 _RAW_GIL = PYFUNCTYPE(c_int)
 
 
-def _raw(slave: FMU2Slave, function: str, keep_gil: bool = False):
+def _raw(slave, function: str, keep_gil: bool = False):
     """The FMU's `function` from the library FMPy loaded for `slave`, with no argtypes."""
     return (_RAW_GIL if keep_gil else _RAW)(ctypes.cast(getattr(slave.dll, function),
                                                         c_void_p).value)
@@ -146,7 +196,8 @@ def _raw(slave: FMU2Slave, function: str, keep_gil: bool = False):
 
 
 class Fmu:
-    """One instance of an FMI 2.0 co-simulation FMU, loaded in this process through FMPy.
+    """One instance of an FMI 2.0 or 3.0 co-simulation FMU, loaded in this process through
+    FMPy.
 
     ``path``: the .fmu file; ``name``: the instance name (used in every message).
     The model description is available as ``md`` and ``variables`` (name -> ModelVariable)
@@ -165,7 +216,13 @@ class Fmu:
             raise FmuError(name, "load", None,
                            detail=f"{self.path} is not a co-simulation FMU")
         self.model_identifier = self.md.coSimulation.modelIdentifier
+        self.fmi = 3 if str(self.md.fmiVersion).startswith("3") else 2
+        self.functions = FUNCTIONS[self.fmi]
+        if self.fmi == 3:
+            for v in self.md.modelVariables:
+                v.type = _FMI3_TYPES.get(v.type, v.type)
         self.variables = {v.name: v for v in self.md.modelVariables}
+        self._experiment = (0.0, None, None)  # FMI 3.0: given at fmi3EnterInitializationMode
         self.log: Deque[Tuple[int, str, str]] = collections.deque(maxlen=self.LOG_LINES)
         self.warnings: List[str] = []
         self.time: Optional[float] = None  # current communication point (for messages)
@@ -246,10 +303,11 @@ class Fmu:
     # ------------------------------------------------------------------ life cycle
     def instantiate(self, logging_on: bool = True) -> None:
         self._unzip = self._unzip_dir = _unzip_dir(self.path, self.name)
+        slave_class = FMU3Slave if self.fmi == 3 else FMU2Slave
         try:  # loads the binary: missing, or not a library for this platform
-            self._slave = FMU2Slave(guid=self.md.guid, unzipDirectory=self._unzip,
-                                    modelIdentifier=self.model_identifier,
-                                    instanceName=self.name)
+            self._slave = slave_class(guid=self.md.guid, unzipDirectory=self._unzip,
+                                      modelIdentifier=self.model_identifier,
+                                      instanceName=self.name)
         except Exception as exc:  # noqa: BLE001 - FMPy raises OSError or a plain Exception
             why = " ".join(str(exc).replace(str(self._unzip), "").split())
             raise FmuError(self.name, "load", None,
@@ -257,6 +315,32 @@ class Fmu:
                                   f"({self.model_identifier}): {why}") from None
         self._id = next(_IDS)
         _INSTANCES[self._id] = weakref.ref(self)
+        if self.fmi == 3:
+            self._instantiate3(logging_on)
+        else:
+            self._instantiate2(logging_on)
+        self._c = self._slave.component
+        self._instantiated = True
+        # the hot path's raw functions (module docstring), and no bound values until
+        # bind_real_*()
+        f = self.functions
+        self._comp = c_void_p(self._c)
+        self._raw_do_step = functools.partial(_raw(self._slave, f["do_step"]), self._comp)
+        # a PythonFMU binary takes the GIL itself inside every call: let it
+        no_python = self.md.coSimulation.needsExecutionTool is not True
+        self._raw_set_real = _raw(self._slave, f["set_real"], keep_gil=no_python)
+        self._raw_get_real = _raw(self._slave, f["get_real"], keep_gil=no_python)
+        self._set_bound = self._get_bound = None
+        self._h, self._c_h = math.nan, None
+        self._in_n = self._out_n = 0
+        if self.fmi == 3:  # fmi3DoStep's four outputs, by reference, converted once
+            self._step3 = _Step3()
+            self._step3_refs = (ctypes.c_bool(True), byref(self._step3, _Step3.event.offset),
+                                byref(self._step3, _Step3.terminate.offset),
+                                byref(self._step3, _Step3.early.offset),
+                                byref(self._step3, _Step3.last.offset))
+
+    def _instantiate2(self, logging_on: bool) -> None:
         cb = fmi2CallbackFunctions()
         cb.logger = _DISPATCH
         cb.componentEnvironment = self._id
@@ -273,44 +357,52 @@ class Fmu:
         except Exception as exc:  # FMPy raises a plain Exception on a NULL instance
             raise FmuError(self.name, "fmi2Instantiate", None, self._messages(),
                            detail=f"{exc}; " + "; ".join(self._messages())) from None
-        self._c = self._slave.component
-        self._instantiated = True
-        # the hot path's raw functions (module docstring), and no bound values until
-        # bind_real_*()
-        self._comp = c_void_p(self._c)
-        self._raw_do_step = functools.partial(_raw(self._slave, "fmi2DoStep"), self._comp)
-        # a PythonFMU binary takes the GIL itself inside every call: let it
-        no_python = self.md.coSimulation.needsExecutionTool is not True
-        self._raw_set_real = _raw(self._slave, "fmi2SetReal", keep_gil=no_python)
-        self._raw_get_real = _raw(self._slave, "fmi2GetReal", keep_gil=no_python)
-        self._set_bound = self._get_bound = None
-        self._h, self._c_h = math.nan, None
-        self._in_n = self._out_n = 0
+
+    def _instantiate3(self, logging_on: bool) -> None:
+        """fmi3InstantiateCoSimulation, this instance's number as its environment (FMPy's
+        instantiate() passes none), no event mode, no early return."""
+        sl = self._slave
+        self._callbacks = _DISPATCH3
+        resources = str(Path(self._unzip) / "resources") + "/"
+        sl.component = sl.fmi3InstantiateCoSimulation(
+            self.name.encode("utf-8"), self.md.guid.encode("utf-8"), resources.encode("utf-8"),
+            False, bool(logging_on), False, False, None, 0, self._id, _DISPATCH3, None)
+        if not sl.component:
+            raise FmuError(self.name, "fmi3InstantiateCoSimulation", None, self._messages(),
+                           detail="the FMU returned no instance; " + "; ".join(self._messages()))
 
     def setup_experiment(self, start: float, stop: Optional[float] = None,
                          tolerance: Optional[float] = None) -> None:
+        if self.fmi == 3:  # FMI 3.0 takes the experiment at fmi3EnterInitializationMode
+            self._experiment = (start, stop, tolerance)
+            return
         self._checked("fmi2SetupExperiment", fmi2False if tolerance is None else fmi2True,
                       tolerance or 0.0, start, fmi2False if stop is None else fmi2True,
                       stop if stop is not None else 0.0)
 
     def enter_initialization_mode(self) -> None:
+        if self.fmi == 3:
+            start, stop, tol = self._experiment
+            self._checked("fmi3EnterInitializationMode", tol is not None, tol or 0.0, start,
+                          stop is not None, stop if stop is not None else 0.0)
+            return
         self._checked("fmi2EnterInitializationMode")
 
     def exit_initialization_mode(self) -> None:
-        self._checked("fmi2ExitInitializationMode")
+        self._checked(self.functions["exit_init"])
         self._initialised = True
 
     def terminate(self) -> None:
         if self._initialised:
             self._initialised = False
-            self._checked("fmi2Terminate")
+            self._checked(self.functions["terminate"])
 
     def free(self) -> None:
         """Free the instance (safe to call twice, never raises); its library stays loaded."""
         if self._instantiated:
             self._instantiated = False
             try:
-                self._slave.fmi2FreeInstance(self._c)
+                getattr(self._slave, self.functions["free"])(self._c)
             except Exception:  # noqa: BLE001 - a dying FMU must not mask the real error
                 pass
             # The library is NOT unloaded (no dlclose): a PythonFMU binary leaves objects
@@ -323,7 +415,7 @@ class Fmu:
 
     def close(self) -> None:
         """Terminate (if initialised) and free; errors at terminate are kept as warnings.
-        After fmi2Fatal nothing is called (FMI 2.0: the instance is beyond use)."""
+        After a Fatal status nothing is called (the instance is beyond use)."""
         if self._fatal:
             self._instantiated = self._initialised = False
             return
@@ -339,34 +431,42 @@ class Fmu:
     def _vrs(vrs: Sequence[int]):
         return (fmi2ValueReference * len(vrs))(*vrs)
 
+    def _values(self, role: str, vrs: Sequence[int], array) -> None:
+        """The standard's get or set of `role` over `vrs` (FMI 3.0 adds nValues)."""
+        extra = (len(vrs),) if self.fmi == 3 else ()
+        self._checked(self.functions[role], self._vrs(vrs), len(vrs), array, *extra)
+
     def set_real(self, vrs: Sequence[int], values: Sequence[float]) -> None:
-        self._checked("fmi2SetReal", self._vrs(vrs), len(vrs), (fmi2Real * len(vrs))(*values))
+        self._values("set_real", vrs, (fmi2Real * len(vrs))(*values))
 
     def set_integer(self, vrs: Sequence[int], values: Sequence[int]) -> None:
-        self._checked("fmi2SetInteger", self._vrs(vrs), len(vrs),
-                      (fmi2Integer * len(vrs))(*values))
+        self._values("set_integer", vrs, (fmi2Integer * len(vrs))(*values))
 
     def set_boolean(self, vrs: Sequence[int], values: Sequence[bool]) -> None:
-        self._checked("fmi2SetBoolean", self._vrs(vrs), len(vrs),
-                      (fmi2Boolean * len(vrs))(*[fmi2True if v else fmi2False for v in values]))
+        if self.fmi == 3:
+            self._values("set_boolean", vrs, (ctypes.c_bool * len(vrs))(*map(bool, values)))
+            return
+        self._values("set_boolean", vrs, (fmi2Boolean * len(vrs))(
+            *[fmi2True if v else fmi2False for v in values]))
 
     def set_string(self, vrs: Sequence[int], values: Sequence[str]) -> None:
-        self._checked("fmi2SetString", self._vrs(vrs), len(vrs),
-                      (fmi2String * len(vrs))(*[v.encode("utf-8") for v in values]))
+        self._values("set_string", vrs,
+                     (fmi2String * len(vrs))(*[v.encode("utf-8") for v in values]))
 
     def get_real(self, vrs: Sequence[int]) -> List[float]:
         out = (fmi2Real * len(vrs))()
-        self._checked("fmi2GetReal", self._vrs(vrs), len(vrs), out)
+        self._values("get_real", vrs, out)
         return list(out)
 
     def get_integer(self, vrs: Sequence[int]) -> List[int]:
         out = (fmi2Integer * len(vrs))()
-        self._checked("fmi2GetInteger", self._vrs(vrs), len(vrs), out)
+        self._values("get_integer", vrs, out)
         return list(out)
 
     def get_boolean(self, vrs: Sequence[int]) -> List[bool]:
-        out = (fmi2Boolean * len(vrs))()
-        self._checked("fmi2GetBoolean", self._vrs(vrs), len(vrs), out)
+        out = (ctypes.c_bool if self.fmi == 3 else fmi2Boolean) * len(vrs)
+        out = out()
+        self._values("get_boolean", vrs, out)
         return [bool(v) for v in out]
 
     def set_value(self, variable, value) -> None:
@@ -382,7 +482,7 @@ class Fmu:
         elif t == "String":
             self.set_string(vr, [str(value)])
         else:
-            raise FmuError(self.name, "fmi2Set", None,
+            raise FmuError(self.name, self.functions["set_real"][:7], None,
                            detail=f"variable {variable.name} has unsupported type {t}")
 
     # ------------------------------------------------------------------ hot path
@@ -393,9 +493,12 @@ class Fmu:
         self._in_vr = self._vrs(vrs)
         self._in_n = len(vrs)
         self._in_buf = values  # keep the memory alive
-        # fmi2SetReal(c, vr, n, value), every argument converted once
+        # fmi2SetReal(c, vr, n, value) (fmi3SetFloat64: and nValues), every argument
+        # converted once
+        extra = (c_size_t(len(vrs)),) if self.fmi == 3 else ()
         self._set_bound = functools.partial(self._raw_set_real, self._comp, self._in_vr,
-                                            c_size_t(len(vrs)), c_void_p(values.ctypes.data))
+                                            c_size_t(len(vrs)), c_void_p(values.ctypes.data),
+                                            *extra)
 
     def bind_real_outputs(self, vrs: Sequence[int], values: np.ndarray) -> None:
         """Bind the Real outputs read at each step: fmi2GetReal writes into ``values`` (a
@@ -404,23 +507,28 @@ class Fmu:
         self._out_vr = self._vrs(vrs)
         self._out_n = len(vrs)
         self._out_buf = values
+        extra = (c_size_t(len(vrs)),) if self.fmi == 3 else ()
         self._get_bound = functools.partial(self._raw_get_real, self._comp, self._out_vr,
-                                            c_size_t(len(vrs)), c_void_p(values.ctypes.data))
+                                            c_size_t(len(vrs)), c_void_p(values.ctypes.data),
+                                            *extra)
 
     def kernel_binding(self) -> dict:
         """What the C stepping kernel (cosim/engine/kernel.py) calls instead of the bound
         hot path: the component, the addresses of the FMU's own fmi2SetReal, fmi2GetReal,
-        fmi2DoStep, fmi2GetFMUstate and fmi2SetFMUstate, and the bound value references
-        and buffers (bind_real_inputs/outputs first). The kernel reports a non-OK status
-        back here (:meth:`_status`), so the check stays in this class."""
+        fmi2DoStep, fmi2GetFMUstate and fmi2SetFMUstate (FMI 3.0: their fmi3 twins, and
+        where fmi3DoStep writes its outputs), and the bound value references and buffers
+        (bind_real_inputs/outputs first). The kernel reports a non-OK status back here
+        (:meth:`_status`), so the check stays in this class."""
         def address(function):
             return ctypes.cast(getattr(self._slave.dll, function), c_void_p).value
+        f = self.functions
         return {
-            "component": self._c,
-            "set_real": address("fmi2SetReal"), "get_real": address("fmi2GetReal"),
-            "do_step": address("fmi2DoStep"),
-            "get_state": address("fmi2GetFMUstate") if self.can_get_set_state else None,
-            "set_state": address("fmi2SetFMUstate") if self.can_get_set_state else None,
+            "component": self._c, "fmi": self.fmi,
+            "step3": ctypes.addressof(self._step3) if self.fmi == 3 else None,
+            "set_real": address(f["set_real"]), "get_real": address(f["get_real"]),
+            "do_step": address(f["do_step"]),
+            "get_state": address(f["get_state"]) if self.can_get_set_state else None,
+            "set_state": address(f["set_state"]) if self.can_get_set_state else None,
             "in_vr": ctypes.addressof(self._in_vr) if self._in_n else None,
             "n_in": self._in_n, "in_buf": self._in_buf if self._in_n else None,
             "out_vr": ctypes.addressof(self._out_vr) if self._out_n else None,
@@ -429,27 +537,45 @@ class Fmu:
         }
 
     def set_inputs(self) -> None:
-        """fmi2SetReal of all bound inputs at once."""
+        """fmi2SetReal (fmi3SetFloat64) of all bound inputs at once."""
         if self._in_n:
             status = self._set_bound()
             if status:
-                self._status("fmi2SetReal", status)
+                self._status(self.functions["set_real"], status)
 
     def do_step(self, t: float, h: float) -> None:
-        """fmi2DoStep from communication point t over h."""
+        """fmi2DoStep (fmi3DoStep) from communication point t over h."""
         self.time = t
         if h != self._h:  # the step size is converted once per run, not per step
             self._h, self._c_h = h, c_double(h)
+        if self.fmi == 3:
+            status = self._raw_do_step(c_double(t), self._c_h, *self._step3_refs)
+            if status:
+                self._status("fmi3DoStep", status)
+            if self._step3.early or self._step3.terminate:
+                self.step_cut_short(t, h)
+            return
         status = self._raw_do_step(c_double(t), self._c_h, fmi2True)
         if status:
             self._status("fmi2DoStep", status)
 
+    def step_cut_short(self, t: float, h: float) -> None:
+        """An FMI 3.0 step that returned early or asked to terminate: an FmuError (the
+        master steps whole communication steps; early return was not allowed)."""
+        o = self._step3
+        what = ("returned early" if o.early else "asked to terminate the simulation")
+        raise FmuError(self.name, "fmi3DoStep", None, self._messages()[-3:], t,
+                       detail=f"the step from t = {t:.9g} s over {h:.9g} s {what} at "
+                              f"lastSuccessfulTime = {o.last:.9g} s; the master steps whole "
+                              f"communication steps")
+
     def get_outputs(self) -> None:
-        """fmi2GetReal of all bound outputs at once, into the bound buffer."""
+        """fmi2GetReal (fmi3GetFloat64) of all bound outputs at once, into the bound
+        buffer."""
         if self._out_n:
             status = self._get_bound()
             if status:
-                self._status("fmi2GetReal", status)
+                self._status(self.functions["get_real"], status)
 
     def _status(self, function: str, status: int) -> None:
         # as FMPy's check: a Warning is kept, anything worse is an FmuError
@@ -472,14 +598,15 @@ class Fmu:
         return bool(self.md.coSimulation.canGetAndSetFMUstate)
 
     def get_state(self, state=None):
-        """fmi2GetFMUstate; pass a previous state to overwrite it in place."""
+        """fmi2GetFMUstate (fmi3GetFMUState); pass a previous state to overwrite it in
+        place."""
         if state is None:
-            state = fmi2FMUstate()
-        self._checked("fmi2GetFMUstate", byref(state))
+            state = fmi2FMUstate()  # a void pointer, as fmi3FMUState
+        self._checked(self.functions["get_state"], byref(state))
         return state
 
     def set_state(self, state) -> None:
-        self._checked("fmi2SetFMUstate", state)
+        self._checked(self.functions["set_state"], state)
 
     def free_state(self, state) -> None:
-        self._checked("fmi2FreeFMUstate", byref(state))
+        self._checked(self.functions["free_state"], byref(state))

@@ -40,8 +40,9 @@ PROFILE_BLOCK = 1 << 16  # steps whose clock marks are allocated at once (cosim 
 OP_TAKE, OP_SET, OP_STEP, OP_GET, OP_GETSTATE, OP_SETSTATE, OP_SAVE, OP_TEST, OP_JUMP = range(9)
 MARK_BEFORE, MARK_AFTER = 0x10, 0x20
 R_DONE, R_STATUS, R_NONFINITE, R_DIVERGED, R_FULL, R_STATE = range(6)
-FUNCTION = {OP_SET: "fmi2SetReal", OP_STEP: "fmi2DoStep", OP_GET: "fmi2GetReal",
-            OP_GETSTATE: "fmi2GetFMUstate", OP_SETSTATE: "fmi2SetFMUstate"}
+# the role of each call (cosim.engine.fmi.FUNCTIONS names it in the FMU's standard)
+ROLE = {OP_SET: "set_real", OP_STEP: "do_step", OP_GET: "get_real",
+        OP_GETSTATE: "get_state", OP_SETSTATE: "set_state"}
 
 
 class _Unit(Structure):
@@ -49,7 +50,8 @@ class _Unit(Structure):
                 ("do_step", c_void_p), ("get_state", c_void_p), ("set_state", c_void_p),
                 ("in_vr", c_void_p), ("n_in", c_int64), ("u", c_void_p), ("src", c_void_p),
                 ("out_vr", c_void_p), ("n_out", c_int64), ("yview", c_void_p),
-                ("state", c_void_p), ("log_counts", c_void_p), ("last_t", c_double)]
+                ("state", c_void_p), ("log_counts", c_void_p), ("last_t", c_double),
+                ("fmi", c_int64), ("step3", c_void_p)]
 
 
 class _Kernel(Structure):
@@ -132,6 +134,7 @@ class Kernel:
             cu.out_vr, cu.n_out, cu.yview = b["out_vr"], b["n_out"], _address(b["out_buf"])
             cu.log_counts = b["log_counts"]
             cu.last_t = float("nan")
+            cu.fmi, cu.step3 = b["fmi"], b["step3"]  # FMI 3.0: the fmi3 signatures
         # the step's program, with the profiling marks where _profiled_loop takes them
         ops = []
         if self.iterative:
@@ -253,13 +256,16 @@ class Kernel:
             if r == R_STATE:  # as Fmu._checked: raises, or keeps a warning and goes on
                 op = int(self.ops[K.stop_op])
                 before = K.counts_before
-                m.units[op >> 8].fmu._checked_after(FUNCTION[op & 0xf], int(K.status),
-                                                    before[1], before[2], before[0])
+                fmu = m.units[op >> 8].fmu
+                fmu._checked_after(fmu.functions[ROLE[op & 0xf]], int(K.status),
+                                   before[1], before[2], before[0])
                 continue
             if r == R_STATUS:
                 op = int(self.ops[K.stop_op])
                 u = m.units[op >> 8]
-                function = FUNCTION[op & 0xf]
+                function = u.fmu.functions[ROLE[op & 0xf]]
+                if K.status == 0:  # an FMI 3.0 step cut short (early, or terminate)
+                    u.fmu.step_cut_short(m.start + K.k * m.h, m.h)
                 if K.status == 1:  # a warning: kept, and the step goes on
                     u.fmu._warned(function)
                     continue

@@ -2,12 +2,13 @@
  * fmus/controller/fpm_controller_slave.py (parameters, reference profiles, sampling, the
  * step-size rule, FMU state) around the sample of fmus/controller/csrc/hybrid_law.c, the
  * C twin of control_law.py that the PythonFMU build runs too (through ctypes). Included
- * here, so that the FMU's sources are this file, hybrid_law.c and fmu2.c.
+ * here, so that the FMU's sources are this file, hybrid_law.c and the FMI layer (fmu2.c
+ * or fmu3.c, with fmu_core.c).
  *
  * The Python code stays the reference: the parameter checks give its messages, in its
  * order (tests/test_native_fmus.py compares them).
  */
-#include "fmu2.h"
+#include "fmu_model.h"
 
 #include <ctype.h>
 #include <math.h>
@@ -460,7 +461,7 @@ static const int SAMPLE_VRS[15] = {
 
 /* one sample at t_sample with the current (held) inputs; first_step: the step that
  * started sampling */
-static fmi2Status sample(Instance *inst, double t_sample, int first_step) {
+static FmuStatus sample(Instance *inst, double t_sample, int first_step) {
     Model *m = inst->model;
     Core before = m->core;
     double *IO = m->IO, out_before[N_VARS];
@@ -485,7 +486,7 @@ static fmi2Status sample(Instance *inst, double t_sample, int first_step) {
     if (hc_sample(m->P, m->core.X, IO) != 0) {  /* the wrapper checked the inputs already */
         m->core = before;
         fmu_error(inst, "sample at t = %.6g s: controller inputs must be finite", t_sample);
-        return fmi2Error;
+        return FMU_ERROR;
     }
     memcpy(out_before, inst->v, sizeof out_before);
     m->core.k += 1.0;
@@ -499,16 +500,16 @@ static fmi2Status sample(Instance *inst, double t_sample, int first_step) {
         /* the sample did not happen: outputs and state as before it */
         memcpy(inst->v, out_before, sizeof out_before);
         m->core = before;
-        return fmi2Error;
+        return FMU_ERROR;
     }
-    return fmi2OK;
+    return FMU_OK;
 }
 
-fmi2Status model_step(Instance *inst, double t, double h) {
+FmuStatus model_step(Instance *inst, double t, double h) {
     Model *m = inst->model;
     double Ts = m->P[P_TS], end;
     int first_step = 0;
-    if (h != m->h_ok && !step_size_ok(inst, h)) return fmi2Error;
+    if (h != m->h_ok && !step_size_ok(inst, h)) return FMU_ERROR;
     if (!m->core.started_sampling) {
         m->core.started_sampling = 1;
         m->core.t_first = t;
@@ -521,10 +522,10 @@ fmi2Status model_step(Instance *inst, double t, double h) {
     end = t + h - 0.5 * (h < Ts ? h : Ts);
     while (1) {
         double t_sample = m->core.t_first + m->core.k * Ts;
-        fmi2Status status;
-        if (t_sample > end) return fmi2OK;  /* between samples: outputs held */
+        FmuStatus status;
+        if (t_sample > end) return FMU_OK;  /* between samples: outputs held */
         status = sample(inst, t_sample, first_step);
-        if (status != fmi2OK) return status;
+        if (status != FMU_OK) return status;
     }
 }
 

@@ -2,14 +2,14 @@
  * (variables, parameter checks with contact.py's messages, lazy direct-feedthrough outputs,
  * the groove as FMU state) around the contact laws of fmus/environment/csrc/contact.c,
  * which the PythonFMU build runs too (through ctypes). Included here, so the FMU's sources
- * are this file, contact.c and fmu2.c; tests/builders/test_native_fmus.py holds the two
- * builds together. ENV_LAW (from model_config.h) picks the variables and the law:
+ * are this file, contact.c and the FMI layer (fmu2.c or fmu3.c, with fmu_core.c);
+ * tests/builders/test_native_fmus.py holds the two builds together. ENV_LAW (from model_config.h) picks the variables and the law:
  * 0 rigid (LinearLaw), 1 deformable (Hunt-Crossley), 2 nonuniform (layered).
  *
  * Outputs are direct feedthrough: they are computed lazily from the current inputs and the
  * groove when an importer reads them, cached per input set and state version.
  */
-#include "fmu2.h"
+#include "fmu_model.h"
 
 #include <math.h>
 #include <stdint.h>
@@ -377,7 +377,7 @@ void model_outputs(Instance *inst) {
     refresh(inst);
 }
 
-fmi2Status model_step(Instance *inst, double t, double h) {
+FmuStatus model_step(Instance *inst, double t, double h) {
     Model *m = inst->model;
     double r_now[2] = {V(tip_x), V(tip_y)};
     int bad;
@@ -386,7 +386,7 @@ fmi2Status model_step(Instance *inst, double t, double h) {
     if (contact_advance(&m->p, &m->core.cut, m->groove, m->cut, m->core.r_last[0],
                         m->core.r_last[1], r_now[0], r_now[1]) != 0) {
         fmu_error(inst, "out of memory cutting the groove over a long path");
-        return fmi2Error;
+        return FMU_ERROR;
     }
     m->core.r_last[0] = r_now[0];
     m->core.r_last[1] = r_now[1];
@@ -396,9 +396,9 @@ fmi2Status model_step(Instance *inst, double t, double h) {
         char b[32];
         fmu_error(inst, "output %s = %s is not finite; it must be a finite number",
                   VARS[bad].name, py_repr(m->bad_value, b));
-        return fmi2Error;
+        return FMU_ERROR;
     }
-    return fmi2OK;
+    return FMU_OK;
 }
 
 size_t model_state_size(const Instance *inst) {
@@ -417,7 +417,7 @@ void model_state_save(const Instance *inst, unsigned char *out) {
 }
 
 int model_state_load(Instance *inst, const unsigned char *in, size_t n, char *err, size_t en) {
-    /* inst->v holds the saved instance's variables already (fmu2.c), its parameters too */
+    /* inst->v holds the saved instance's variables already (fmu_core.c), its parameters too */
     Model *m = inst->model;
     Core c;
     size_t a;

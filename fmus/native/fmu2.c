@@ -26,11 +26,11 @@ static const char *const PHASE_NAMES[] = {
     "initialisation mode", "the step mode", "the terminated state", "the error state"};
 
 /* ------------------------------------------------------------------ services */
-static void vlog(Instance *inst, fmi2Status status, const char *prefix, const char *fmt,
+static void vlog(Instance *inst, FmuStatus status, const char *prefix, const char *fmt,
                  va_list ap) {
     char msg[2048];
     size_t used = 0;
-    if (!inst || !inst->logging_on || !inst->cb.logger) return;
+    if (!inst || !inst->logging_on || !inst->log_fn) return;
     if (!log_wanted(inst->log_categories, status)) return;
     if (prefix) {
         snprintf(msg, sizeof msg, "%s: ", prefix);
@@ -38,11 +38,11 @@ static void vlog(Instance *inst, fmi2Status status, const char *prefix, const ch
     }
     vsnprintf(msg + used, sizeof msg - used, fmt, ap);
     /* the message as an argument, never as the format: it may contain '%' */
-    inst->cb.logger(inst->cb.componentEnvironment, inst->name, status,
-                    category_name(status), "%s", msg);
+    ((fmi2CallbackLogger)inst->log_fn)((fmi2ComponentEnvironment)inst->log_env, inst->name,
+                                       (fmi2Status)status, category_name(status), "%s", msg);
 }
 
-void fmu_log(Instance *inst, fmi2Status status, const char *fmt, ...) {
+void fmu_log(Instance *inst, FmuStatus status, const char *fmt, ...) {
     va_list ap;
     va_start(ap, fmt);
     vlog(inst, status, NULL, fmt, ap);
@@ -52,81 +52,8 @@ void fmu_log(Instance *inst, fmi2Status status, const char *fmt, ...) {
 void fmu_error(Instance *inst, const char *fmt, ...) {
     va_list ap;
     va_start(ap, fmt);
-    vlog(inst, fmi2Error, inst ? inst->name : NULL, fmt, ap);
+    vlog(inst, FMU_ERROR, inst ? inst->name : NULL, fmt, ap);
     va_end(ap);
-}
-
-const char *py_repr(double x, char *buf) {
-    char tmp[40], digits[24];
-    int p, exp10 = 0, nd = 0, i, pos = 0;
-    const char *e;
-    if (isnan(x)) { strcpy(buf, "nan"); return buf; }
-    if (isinf(x)) { strcpy(buf, x > 0 ? "inf" : "-inf"); return buf; }
-    /* shortest %e that reads back as x: the digits of Python's repr */
-    for (p = 1; p <= 17; p++) {
-        snprintf(tmp, sizeof tmp, "%.*e", p - 1, x);
-        if (strtod(tmp, NULL) == x) break;
-    }
-    e = strchr(tmp, 'e');
-    exp10 = atoi(e + 1);
-    for (i = 0; tmp + i < e; i++)
-        if (tmp[i] >= '0' && tmp[i] <= '9') digits[nd++] = tmp[i];
-    while (nd > 1 && digits[nd - 1] == '0') nd--;
-    digits[nd] = 0;
-    if (signbit(x)) buf[pos++] = '-';
-    if (exp10 >= -4 && exp10 < 16) {  /* fixed notation, as float_repr_style 'short' */
-        if (exp10 >= 0) {
-            for (i = 0; i <= exp10; i++) buf[pos++] = i < nd ? digits[i] : '0';
-            buf[pos++] = '.';
-            if (nd > exp10 + 1)
-                for (i = exp10 + 1; i < nd; i++) buf[pos++] = digits[i];
-            else
-                buf[pos++] = '0';
-        } else {
-            buf[pos++] = '0';
-            buf[pos++] = '.';
-            for (i = 0; i < -exp10 - 1; i++) buf[pos++] = '0';
-            for (i = 0; i < nd; i++) buf[pos++] = digits[i];
-        }
-        buf[pos] = 0;
-    } else {
-        buf[pos++] = digits[0];
-        if (nd > 1) {
-            buf[pos++] = '.';
-            for (i = 1; i < nd; i++) buf[pos++] = digits[i];
-        }
-        snprintf(buf + pos, (size_t)(32 - pos), "e%c%02d", exp10 < 0 ? '-' : '+', abs(exp10));
-    }
-    return buf;
-}
-
-/* repr() of a str (ASCII rules; other bytes as they are) */
-void py_str_repr(const char *s, char *out, size_t n) {
-    int has_single = strchr(s, '\'') != NULL, has_double = strchr(s, '"') != NULL;
-    char q = (has_single && !has_double) ? '"' : '\'';
-    size_t pos = 0;
-    if (n < 8) { if (n) out[0] = 0; return; }
-    out[pos++] = q;
-    for (; *s && pos + 6 < n; s++) {
-        unsigned char c = (unsigned char)*s;
-        if (c == (unsigned char)q || c == '\\') { out[pos++] = '\\'; out[pos++] = (char)c; }
-        else if (c == '\n') { out[pos++] = '\\'; out[pos++] = 'n'; }
-        else if (c == '\r') { out[pos++] = '\\'; out[pos++] = 'r'; }
-        else if (c == '\t') { out[pos++] = '\\'; out[pos++] = 't'; }
-        else if (c < 32 || c == 127) pos += (size_t)snprintf(out + pos, n - pos, "\\x%02x", c);
-        else out[pos++] = (char)c;
-    }
-    out[pos++] = q;
-    out[pos] = 0;
-}
-
-int first_nonfinite(const Instance *inst, int causality) {
-    int vr;
-    for (vr = 0; vr < N_VARS; vr++)
-        if (VARS[vr].type == T_REAL && VARS[vr].causality == causality &&
-            !isfinite(inst->v[vr]))
-            return vr;
-    return -1;
 }
 
 static int allowed(Instance *inst, const char *fn, unsigned phases) {
@@ -160,38 +87,6 @@ fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingOn, size_t n,
     return fmi2OK;
 }
 
-static char *dup_string(const char *x) {
-    char *d = (char *)malloc(strlen(x ? x : "") + 1);
-    if (d) strcpy(d, x ? x : "");
-    return d;
-}
-
-static void free_strings(Instance *inst) {
-    int vr;
-    for (vr = 0; vr < N_VARS; vr++) {
-        free(inst->s[vr]);
-        inst->s[vr] = NULL;
-    }
-}
-
-/* 0 ok, 1 out of memory */
-static int set_starts(Instance *inst) {
-    int vr;
-    free_strings(inst);
-    for (vr = 0; vr < N_VARS; vr++) {
-        inst->v[vr] = VARS[vr].start;
-        if (VARS[vr].type == T_STRING) {
-            inst->s[vr] = dup_string(VARS[vr].start_str);
-            if (!inst->s[vr]) return 1;
-        }
-    }
-    inst->time = 0.0;
-    inst->init_error[0] = 0;
-    inst->initialised = 0;
-    inst->phase = PHASE_INSTANTIATED;
-    return 0;
-}
-
 fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String guid,
                               fmi2String resources, const fmi2CallbackFunctions *cb,
                               fmi2Boolean visible, fmi2Boolean loggingOn) {
@@ -201,7 +96,8 @@ fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String guid,
     if (!cb || !cb->logger) return NULL;  /* FMI 2.0: the logger is mandatory */
     inst = (Instance *)calloc(1, sizeof *inst);
     if (!inst) return NULL;
-    inst->cb = *cb;
+    inst->log_env = cb->componentEnvironment;
+    inst->log_fn = (void (*)(void))cb->logger;
     inst->logging_on = loggingOn ? 1 : 0;
     inst->log_categories = LOG_EVERY_CATEGORY;
     inst->name = (char *)malloc(strlen(name ? name : "") + 1);
@@ -219,9 +115,9 @@ fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String guid,
         free(inst->name); free(inst);
         return NULL;
     }
-    if (set_starts(inst) != 0 || model_new(inst) != 0) {
+    if (fmu_set_starts(inst) != 0 || model_new(inst) != 0) {
         fmu_error(inst, "fmi2Instantiate: out of memory");
-        free_strings(inst);
+        fmu_free_strings(inst);
         free(inst->name); free(inst);
         return NULL;
     }
@@ -232,7 +128,7 @@ void fmi2FreeInstance(fmi2Component c) {
     Instance *inst = (Instance *)c;
     if (!inst) return;
     model_free(inst);
-    free_strings(inst);
+    fmu_free_strings(inst);
     free(inst->name);
     free(inst);
 }
@@ -294,7 +190,7 @@ fmi2Status fmi2Reset(fmi2Component c) {
     Instance *inst = (Instance *)c;
     if (!inst) return fmi2Error;
     model_free(inst);
-    if (set_starts(inst) != 0 || model_new(inst) != 0) {
+    if (fmu_set_starts(inst) != 0 || model_new(inst) != 0) {
         fmu_error(inst, "fmi2Reset: out of memory");
         inst->phase = PHASE_ERROR;
         return fmi2Error;
@@ -431,7 +327,7 @@ fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t 
         }
     }
     for (i = 0; i < n; i++) {
-        char *d = dup_string(value[i]);
+        char *d = fmu_dup_string(value[i]);
         if (!d) { fmu_error(inst, "fmi2SetString: out of memory"); return fmi2Error; }
         free(inst->s[vr[i]]);
         inst->s[vr[i]] = d;
@@ -441,16 +337,6 @@ fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t 
 }
 
 /* ------------------------------------------------------------------ step */
-/* fmus/common/fmi.py's snapped_step: the step size to the nearest picosecond, so that the
- * same step computed differently by two importers (libcosim's integer nanoseconds, cosim's
- * literal) is the same double for the model */
-static double snapped_step(double h) {
-    double snapped;
-    if (!(h > 0.0 && isfinite(h))) return h;
-    snapped = nearbyint(h * 1e12) / 1e12;  /* round half to even, as Python's round() */
-    return snapped > 0.0 ? snapped : h;
-}
-
 fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean noSetPrior) {
     Instance *inst = (Instance *)c;
     char buf[32];
@@ -473,7 +359,7 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean noSet
                   VARS[vr].name, py_repr(inst->v[vr], buf));
         return fmi2Error;
     }
-    status = model_step(inst, t, snapped_step(h));
+    status = (fmi2Status)model_step(inst, t, fmu_snapped_step(h));
     if (status == fmi2OK) inst->time = t + h;
     return status;
 }
@@ -532,130 +418,11 @@ fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReferenc
 }
 
 /* ------------------------------------------------------------------ FMU state */
-/* One flat block: header, the wrapper's part of the instance, the model's blob. */
-#define STATE_MAGIC 0x464c5850u /* "FLXP" */
-typedef struct {
-    uint32_t magic;
-    uint32_t n_vars;
-    uint64_t size;      /* of the whole block */
-    char identifier[32];
-    int32_t phase;
-    int32_t initialised;
-    double time;
-    char init_error[512];
-    double v[N_VARS];
-} StateHeader;
-
+/* one flat block (fmu_core.c) behind an opaque handle */
 typedef struct {
     size_t size;
     unsigned char *data;
 } State;
-
-/* the String variables after the header: for each, uint32 length and the bytes */
-static size_t strings_bytes(const Instance *inst) {
-    size_t n = 0;
-    int vr;
-    for (vr = 0; vr < N_VARS; vr++)
-        if (VARS[vr].type == T_STRING) n += sizeof(uint32_t) + strlen(inst->s[vr]);
-    return n;
-}
-
-static size_t state_bytes(const Instance *inst) {
-    return sizeof(StateHeader) + strings_bytes(inst) + model_state_size(inst);
-}
-
-static void save(const Instance *inst, unsigned char *out) {
-    StateHeader h;
-    size_t pos = sizeof h;
-    int vr;
-    memset(&h, 0, sizeof h);
-    h.magic = STATE_MAGIC;
-    h.n_vars = N_VARS;
-    h.size = state_bytes(inst);
-    strncpy(h.identifier, MODEL_IDENTIFIER, sizeof h.identifier - 1);
-    h.phase = (int32_t)inst->phase;
-    h.initialised = inst->initialised;
-    h.time = inst->time;
-    memcpy(h.init_error, inst->init_error, sizeof h.init_error);
-    memcpy(h.v, inst->v, sizeof h.v);
-    memcpy(out, &h, sizeof h);
-    for (vr = 0; vr < N_VARS; vr++) {
-        if (VARS[vr].type == T_STRING) {
-            uint32_t len = (uint32_t)strlen(inst->s[vr]);
-            memcpy(out + pos, &len, sizeof len);
-            memcpy(out + pos + sizeof len, inst->s[vr], len);
-            pos += sizeof len + len;
-        }
-    }
-    model_state_save(inst, out + pos);
-}
-
-static fmi2Status load(Instance *inst, const char *fn, const unsigned char *in, size_t n) {
-    StateHeader h;
-    char err[512];
-    char *strs[N_VARS];
-    size_t pos = sizeof h;
-    int vr;
-    if (!in || n < sizeof h) {
-        fmu_error(inst, "%s: the state is %zu bytes, too short for a %s state", fn, n,
-                  MODEL_IDENTIFIER);
-        return fmi2Error;
-    }
-    memcpy(&h, in, sizeof h);
-    if (h.magic != STATE_MAGIC || h.n_vars != N_VARS || h.size != n ||
-        strncmp(h.identifier, MODEL_IDENTIFIER, sizeof h.identifier) != 0) {
-        fmu_error(inst, "%s: the state was not saved by a %s FMU of this build", fn,
-                  MODEL_IDENTIFIER);
-        return fmi2Error;
-    }
-    if (h.phase < PHASE_INSTANTIATED || h.phase > PHASE_ERROR) {
-        fmu_error(inst, "%s: the state holds an unknown phase %d", fn, (int)h.phase);
-        return fmi2Error;
-    }
-    memset(strs, 0, sizeof strs);
-    for (vr = 0; vr < N_VARS; vr++) {
-        uint32_t len;
-        if (VARS[vr].type != T_STRING) continue;
-        if (pos + sizeof len > n) break;
-        memcpy(&len, in + pos, sizeof len);
-        pos += sizeof len;
-        if (len > n - pos || !(strs[vr] = (char *)malloc((size_t)len + 1))) break;
-        memcpy(strs[vr], in + pos, len);
-        strs[vr][len] = 0;
-        pos += len;
-    }
-    if (vr < N_VARS) {
-        for (vr = 0; vr < N_VARS; vr++) free(strs[vr]);
-        fmu_error(inst, "%s: the state's String values do not fit its size", fn);
-        return fmi2Error;
-    }
-    {
-        /* the model rebuilds itself from the saved variables: put them in first */
-        double old_v[N_VARS];
-        char *old_s[N_VARS];
-        memcpy(old_v, inst->v, sizeof old_v);
-        memcpy(old_s, inst->s, sizeof old_s);
-        memcpy(inst->v, h.v, sizeof h.v);
-        for (vr = 0; vr < N_VARS; vr++)
-            if (VARS[vr].type == T_STRING) inst->s[vr] = strs[vr];
-        err[0] = 0;
-        if (model_state_load(inst, in + pos, n - pos, err, sizeof err) != 0) {
-            memcpy(inst->v, old_v, sizeof old_v);
-            memcpy(inst->s, old_s, sizeof old_s);
-            for (vr = 0; vr < N_VARS; vr++) free(strs[vr]);
-            fmu_error(inst, "%s: %s", fn, err[0] ? err : "the model state does not fit");
-            return fmi2Error;
-        }
-        for (vr = 0; vr < N_VARS; vr++)
-            if (VARS[vr].type == T_STRING) free(old_s[vr]);
-    }
-    inst->phase = (Phase)h.phase;
-    inst->initialised = h.initialised;
-    inst->time = h.time;
-    memcpy(inst->init_error, h.init_error, sizeof h.init_error);
-    inst->init_error[sizeof inst->init_error - 1] = 0;
-    return fmi2OK;
-}
 
 fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *FMUstate) {
     Instance *inst = (Instance *)c;
@@ -664,7 +431,7 @@ fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *FMUstate) {
     if (!allowed(inst, "fmi2GetFMUstate", ANY_BUT_INSTANTIATED | IN(PHASE_INSTANTIATED)))
         return fmi2Error;
     if (!FMUstate) { fmu_error(inst, "fmi2GetFMUstate: no state pointer"); return fmi2Error; }
-    n = state_bytes(inst);
+    n = fmu_state_bytes(inst);
     s = (State *)*FMUstate;
     if (!s) {
         s = (State *)calloc(1, sizeof *s);
@@ -680,7 +447,7 @@ fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *FMUstate) {
         s->data = d;
         s->size = n;
     }
-    save(inst, s->data);
+    fmu_state_save(inst, s->data);
     *FMUstate = s;
     return fmi2OK;
 }
@@ -688,9 +455,14 @@ fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *FMUstate) {
 fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate FMUstate) {
     Instance *inst = (Instance *)c;
     State *s = (State *)FMUstate;
+    char err[512];
     if (!inst) return fmi2Error;
     if (!s) { fmu_error(inst, "fmi2SetFMUstate: no state"); return fmi2Error; }
-    return load(inst, "fmi2SetFMUstate", s->data, s->size);
+    if (fmu_state_load(inst, s->data, s->size, err, sizeof err) != 0) {
+        fmu_error(inst, "fmi2SetFMUstate: %s", err);
+        return fmi2Error;
+    }
+    return fmi2OK;
 }
 
 fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *FMUstate) {
@@ -729,18 +501,11 @@ fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate FMUstate, fmi2Byt
 fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte in[], size_t size,
                                    fmi2FMUstate *FMUstate) {
     Instance *inst = (Instance *)c;
-    StateHeader h;
     State *s;
+    char err[512];
     if (!inst || !FMUstate) return fmi2Error;
-    if (!in || size < sizeof h) {
-        fmu_error(inst, "fmi2DeSerializeFMUstate: %zu bytes are too few for a %s state", size,
-                  MODEL_IDENTIFIER);
-        return fmi2Error;
-    }
-    memcpy(&h, in, sizeof h);
-    if (h.magic != STATE_MAGIC || h.size != size) {
-        fmu_error(inst, "fmi2DeSerializeFMUstate: the bytes are not a serialised %s state",
-                  MODEL_IDENTIFIER);
+    if (fmu_state_check((const unsigned char *)in, size, err, sizeof err) != 0) {
+        fmu_error(inst, "fmi2DeSerializeFMUstate: %s", err);
         return fmi2Error;
     }
     s = (State *)*FMUstate;

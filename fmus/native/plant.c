@@ -4,13 +4,13 @@
  * kinematics of fmus/common/kinematics.py, the parameter block of fast.NativeStepper)
  * around the step of fmus/plant/csrc/plant_step.c, which the PythonFMU build runs too
  * (through ctypes). Included here, so the FMU's sources are this file, plant_step.c and
- * fmu2.c.
+ * the FMI layer (fmu2.c or fmu3.c, with fmu_core.c).
  *
  * Not in C: the F/T sensor noise (numpy's Generator; off by default, refused here when on)
  * and contact_coupling = "force_hold" (the naive scheme, numpy only in the PythonFMU build
  * too): both are refused at initialisation with a message naming them.
  */
-#include "fmu2.h"
+#include "fmu_model.h"
 
 #include <math.h>
 #include <stdint.h>
@@ -321,7 +321,7 @@ int model_setup(Instance *inst, char *err, size_t n) {
     return 0;
 }
 
-fmi2Status model_step(Instance *inst, double t, double h) {
+FmuStatus model_step(Instance *inst, double t, double h) {
     Model *m = inst->model;
     double gap = V(gap), nx = V(normal_x), ny = V(normal_y), k = V(stiffness);
     double tau[4] = {V(tau1), V(tau2), V(tau3), V(tau4)};
@@ -346,9 +346,9 @@ fmi2Status model_step(Instance *inst, double t, double h) {
         if (i >= 0) {  /* cannot happen after a finite state, kept as the Python check */
             fmu_error(inst, "output %s = %s is not finite; it must be a finite number",
                       VARS[i].name, py_repr(inst->v[i], b[0]));
-            return fmi2Error;
+            return FMU_ERROR;
         }
-        return fmi2OK;
+        return FMU_OK;
     }
     /* the reference's messages (ContactLaw.checked, fast.NativeStepper.error) */
     if (rc == E_LAW) {
@@ -359,11 +359,11 @@ fmi2Status model_step(Instance *inst, double t, double h) {
             if (vals[i] < 0.0) {
                 fmu_error(inst, "contact input %s = %s is negative; it must be >= 0", names[i],
                           py_repr(vals[i], b[0]));
-                return fmi2Error;
+                return FMU_ERROR;
             }
         fmu_error(inst, "contact normal (%s, %s) has length %.3g; it must be a unit vector",
                   py_repr(nx, b[0]), py_repr(ny, b[1]), hypot(nx, ny));
-        return fmi2Error;
+        return FMU_ERROR;
     }
     if (rc == E_LONG) {  /* integrator.inner_steps's messages */
         if (!(h > m->P[PR_MAXSTEP]))
@@ -374,7 +374,7 @@ fmi2Status model_step(Instance *inst, double t, double h) {
                       "one step: at most %d steps of max_step = %s s (%g s)", py_repr(h, b[0]),
                       MAX_INNER_STEPS, py_repr(m->P[PR_MAXSTEP], b[1]),
                       MAX_INNER_STEPS * m->P[PR_MAXSTEP]);
-        return fmi2Error;
+        return FMU_ERROR;
     }
     if (rc == E_SINGULAR) {
         fmu_error(inst, "the plant's effective mass matrix is singular (a degenerate "
@@ -391,7 +391,7 @@ fmi2Status model_step(Instance *inst, double t, double h) {
                   py_repr(tau[2], b[2]), py_repr(tau[3], b[3]), py_repr(gap, b[4]),
                   py_repr(nx, b[5]), py_repr(ny, b[6]));
     }
-    return fmi2Error;
+    return FMU_ERROR;
 }
 
 size_t model_state_size(const Instance *inst) {

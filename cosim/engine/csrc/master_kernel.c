@@ -1,7 +1,7 @@
 /* The master's stepping loop in C: many macro steps per call from Python.
  *
  * cosim/engine/kernel.py fills one kernel_t with the FMUs' own fmi2 function pointers
- * (those FMPy loaded), the master's buffers (y, each FMU's input buffer, the recorder's
+ * (those FMPy loaded; an FMI 3.0 FMU's fmi3 twins, called with FMI 3.0's arguments), the master's buffers (y, each FMU's input buffer, the recorder's
  * rows) and the resolved index arrays, and calls cosim_kernel_run for a batch of steps.
  * A macro step is a fixed program of operations (Gauss-Seidel: take, set, step, get per
  * FMU; Jacobi: every take, then set + step per FMU, then every get), the same calls with
@@ -20,6 +20,9 @@
  * that returns non-OK or logs anything returns to Python (Fmu._checked_after) with the
  * log counts it had before.
  *
+ * An FMI 3.0 step that returns OK but early, or asking to terminate, returns to Python
+ * as a status stop with status 0 (Fmu.step_cut_short reports it).
+ *
  * Plain C99, no allocation: every buffer belongs to Python (numpy arrays, ctypes arrays).
  */
 #define _POSIX_C_SOURCE 200809L  /* clock_gettime */
@@ -33,6 +36,11 @@ typedef int (*get_real_t)(void *, const unsigned int *, size_t, double *);
 typedef int (*do_step_t)(void *, double, double, int);
 typedef int (*get_state_t)(void *, void **);
 typedef int (*set_state_t)(void *, void *);
+/* FMI 3.0: fmi3SetFloat64 and fmi3GetFloat64 take nValues, fmi3DoStep four outputs */
+typedef int (*set_real3_t)(void *, const unsigned int *, size_t, const double *, size_t);
+typedef int (*get_real3_t)(void *, const unsigned int *, size_t, double *, size_t);
+typedef struct { _Bool event, terminate, early; double last; } step3_t;  /* fmi.py _Step3 */
+typedef int (*do_step3_t)(void *, double, double, _Bool, _Bool *, _Bool *, _Bool *, double *);
 
 typedef struct {
     void *component;
@@ -51,6 +59,8 @@ typedef struct {
     void **state;              /* fmi2FMUstate slot (iterative coupling) */
     const int64_t *log_counts; /* the Fmu's log lines, error lines, warning lines */
     double last_t;             /* communication point of its last fmi2DoStep */
+    int64_t fmi;               /* 2 or 3: which signatures the pointers above have */
+    step3_t *step3;            /* FMI 3.0: where fmi3DoStep writes its outputs */
 } unit_t;
 
 /* operations of a step; op = code | unit << 8 (TEST, JUMP: | target operation << 8) */
@@ -123,15 +133,36 @@ int cosim_kernel_run(kernel_t *K, int64_t n_steps) {
                 for (i = 0; i < u->n_in; i++) u->u[i] = y[u->src[i]];
                 break;
             case OP_SET:
-                if (u->n_in) status = u->set_real(u->component, u->in_vr, (size_t)u->n_in, u->u);
+                if (!u->n_in) break;
+                if (u->fmi == 3)
+                    status = ((set_real3_t)(void (*)(void))u->set_real)(
+                        u->component, u->in_vr, (size_t)u->n_in, u->u, (size_t)u->n_in);
+                else
+                    status = u->set_real(u->component, u->in_vr, (size_t)u->n_in, u->u);
                 break;
             case OP_STEP:
                 u->last_t = t;
-                status = u->do_step(u->component, t, h, 1);
+                if (u->fmi == 3) {
+                    step3_t *o = u->step3;
+                    status = ((do_step3_t)(void (*)(void))u->do_step)(
+                        u->component, t, h, 1, &o->event, &o->terminate, &o->early, &o->last);
+                    if (status == 0 && (o->early || o->terminate)) {
+                        K->pos = p + 1;
+                        K->stop_op = p;
+                        K->status = 0;
+                        return R_STATUS;
+                    }
+                } else {
+                    status = u->do_step(u->component, t, h, 1);
+                }
                 break;
             case OP_GET:
-                if (u->n_out) status = u->get_real(u->component, u->out_vr, (size_t)u->n_out,
-                                                   u->yview);
+                if (!u->n_out) break;
+                if (u->fmi == 3)
+                    status = ((get_real3_t)(void (*)(void))u->get_real)(
+                        u->component, u->out_vr, (size_t)u->n_out, u->yview, (size_t)u->n_out);
+                else
+                    status = u->get_real(u->component, u->out_vr, (size_t)u->n_out, u->yview);
                 break;
             case OP_GETSTATE:
             case OP_SETSTATE: {

@@ -1,0 +1,769 @@
+/* FMI 3.0 co-simulation functions of the native FMUs, over the model hooks of fmu_model.h
+ * (the same models as fmu2.c's FMI 2.0 layer, and the same rules, with FMI 3.0's names).
+ *
+ * Call sequence (FMI 3.0 section 4.2.6, co-simulation without event mode): instantiated
+ * -> (fmi3EnterInitializationMode) initialisation -> (fmi3ExitInitializationMode) step ->
+ * (fmi3Terminate) terminated; fmi3Reset returns to instantiated from anywhere. A call in a
+ * state where FMI does not allow it is refused with fmi3Error and a message naming the
+ * call and the state; a communication step that is not a finite number > 0, or whose end
+ * t + h is not finite or not after t, is refused the same way, without changing anything.
+ * A non-finite input at fmi3DoStep, or a step whose outputs are not finite, is an
+ * fmi3Error and the outputs keep their last valid values (as the PythonFMU build's
+ * SlaveBase does). No step returns fmi3Discard or returns early: the model steps the
+ * whole communication step or fails. fmi3GetFloat64 reports x + 0.0, so that no output
+ * is -0. Only the fmi3 functions are visible (FMI3_Export; the rest is compiled with
+ * -fvisibility=hidden). Event mode, model exchange, scheduled execution, clocks, binaries,
+ * derivatives and the configuration mode are not provided: those calls are refused with
+ * fmi3Error and a message saying so.
+ */
+#include "fmi3Functions.h"
+#include "fmu_model.h"
+#include "fmu_log.h"
+
+#include <math.h>
+#include <stdarg.h>
+#include <stdint.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+static const char *const PHASE_NAMES[] = {
+    "the instantiated state (before fmi3EnterInitializationMode)",
+    "initialisation mode", "the step mode", "the terminated state", "the error state"};
+
+/* ------------------------------------------------------------------ services */
+static void vlog(Instance *inst, FmuStatus status, const char *prefix, const char *fmt,
+                 va_list ap) {
+    char msg[2048];
+    size_t used = 0;
+    if (!inst || !inst->logging_on || !inst->log_fn) return;
+    if (!log_wanted(inst->log_categories, status)) return;
+    if (prefix) {
+        snprintf(msg, sizeof msg, "%s: ", prefix);
+        used = strlen(msg);
+    }
+    vsnprintf(msg + used, sizeof msg - used, fmt, ap);
+    ((fmi3LogMessageCallback)inst->log_fn)((fmi3InstanceEnvironment)inst->log_env,
+                                           (fmi3Status)status, category_name(status), msg);
+}
+
+void fmu_log(Instance *inst, FmuStatus status, const char *fmt, ...) {
+    va_list ap;
+    va_start(ap, fmt);
+    vlog(inst, status, NULL, fmt, ap);
+    va_end(ap);
+}
+
+void fmu_error(Instance *inst, const char *fmt, ...) {
+    va_list ap;
+    va_start(ap, fmt);
+    vlog(inst, FMU_ERROR, inst ? inst->name : NULL, fmt, ap);
+    va_end(ap);
+}
+
+static int allowed(Instance *inst, const char *fn, unsigned phases) {
+    if (!inst) return 0;
+    if (phases & (1u << inst->phase)) return 1;
+    fmu_error(inst, "%s is not allowed in %s", fn, PHASE_NAMES[inst->phase]);
+    return 0;
+}
+#define IN(p) (1u << (p))
+#define ANY_BUT_INSTANTIATED \
+    (IN(PHASE_INITIALISATION) | IN(PHASE_STEP) | IN(PHASE_TERMINATED) | IN(PHASE_ERROR))
+#define SETTABLE (IN(PHASE_INSTANTIATED) | IN(PHASE_INITIALISATION) | IN(PHASE_STEP))
+
+static fmi3Status not_provided(fmi3Instance c, const char *fn, const char *why) {
+    fmu_error((Instance *)c, "%s: not provided (%s)", fn, why);
+    return fmi3Error;
+}
+
+/* ------------------------------------------------------------------ basics */
+const char *fmi3GetVersion(void) { return fmi3Version; }
+
+fmi3Status fmi3SetDebugLogging(fmi3Instance c, fmi3Boolean loggingOn, size_t n,
+                               const fmi3String categories[]) {
+    Instance *inst = (Instance *)c;
+    unsigned mask;
+    int bad;
+    if (!inst) return fmi3Error;
+    if (n > 0 && !categories) {
+        fmu_error(inst, "fmi3SetDebugLogging: no categories given for %zu", n);
+        return fmi3Error;
+    }
+    bad = log_mask(n, categories, &mask);
+    if (bad >= 0) {
+        fmu_error(inst, "fmi3SetDebugLogging: unknown log category '%s'",
+                  categories[bad] ? categories[bad] : "(null)");
+        return fmi3Error;
+    }
+    inst->logging_on = loggingOn ? 1 : 0;
+    inst->log_categories = mask;
+    return fmi3OK;
+}
+
+/* an instance only to say why there is none (the importer's logger, if any) */
+static void refuse_instance(const char *name, fmi3InstanceEnvironment env,
+                            fmi3LogMessageCallback log, const char *fmt, ...) {
+    Instance tmp;
+    va_list ap;
+    memset(&tmp, 0, sizeof tmp);
+    tmp.name = (char *)(name ? name : "");
+    tmp.log_env = env;
+    tmp.log_fn = (void (*)(void))log;
+    tmp.logging_on = 1;
+    tmp.log_categories = LOG_EVERY_CATEGORY;
+    va_start(ap, fmt);
+    vlog(&tmp, FMU_ERROR, tmp.name, fmt, ap);
+    va_end(ap);
+}
+
+fmi3Instance fmi3InstantiateCoSimulation(
+    fmi3String name, fmi3String token, fmi3String resources, fmi3Boolean visible,
+    fmi3Boolean loggingOn, fmi3Boolean eventModeUsed, fmi3Boolean earlyReturnAllowed,
+    const fmi3ValueReference required[], size_t nRequired, fmi3InstanceEnvironment env,
+    fmi3LogMessageCallback log, fmi3IntermediateUpdateCallback intermediateUpdate) {
+    Instance *inst;
+    (void)resources; (void)visible; (void)earlyReturnAllowed; (void)required;
+    (void)intermediateUpdate;  /* providesIntermediateUpdate is false: never called */
+    if (eventModeUsed) {  /* hasEventMode is false */
+        refuse_instance(name, env, log, "fmi3InstantiateCoSimulation: %s has no event mode "
+                        "(hasEventMode=\"false\"); eventModeUsed must be false",
+                        MODEL_IDENTIFIER);
+        return NULL;
+    }
+    if (nRequired > 0) {
+        refuse_instance(name, env, log, "fmi3InstantiateCoSimulation: %s provides no "
+                        "intermediate update; %zu required intermediate variables asked",
+                        MODEL_IDENTIFIER, nRequired);
+        return NULL;
+    }
+    if (!token || strcmp(token, MODEL_GUID) != 0) {
+        refuse_instance(name, env, log, "fmi3InstantiateCoSimulation: instantiation token "
+                        "'%s' does not match the model description's '%s'",
+                        token ? token : "(null)", MODEL_GUID);
+        return NULL;
+    }
+    inst = (Instance *)calloc(1, sizeof *inst);
+    if (!inst) return NULL;
+    inst->log_env = env;
+    inst->log_fn = (void (*)(void))log;  /* may be NULL in FMI 3.0: then nothing is logged */
+    inst->logging_on = loggingOn ? 1 : 0;
+    inst->log_categories = LOG_EVERY_CATEGORY;
+    inst->name = fmu_dup_string(name);
+    if (!inst->name) { free(inst); return NULL; }
+    if (fmu_set_starts(inst) != 0 || model_new(inst) != 0) {
+        fmu_error(inst, "fmi3InstantiateCoSimulation: out of memory");
+        fmu_free_strings(inst);
+        free(inst->name); free(inst);
+        return NULL;
+    }
+    return inst;
+}
+
+fmi3Instance fmi3InstantiateModelExchange(fmi3String name, fmi3String token,
+                                          fmi3String resources, fmi3Boolean visible,
+                                          fmi3Boolean loggingOn, fmi3InstanceEnvironment env,
+                                          fmi3LogMessageCallback log) {
+    (void)token; (void)resources; (void)visible; (void)loggingOn;
+    refuse_instance(name, env, log, "fmi3InstantiateModelExchange: %s is a co-simulation "
+                    "FMU", MODEL_IDENTIFIER);
+    return NULL;
+}
+
+fmi3Instance fmi3InstantiateScheduledExecution(
+    fmi3String name, fmi3String token, fmi3String resources, fmi3Boolean visible,
+    fmi3Boolean loggingOn, fmi3InstanceEnvironment env, fmi3LogMessageCallback log,
+    fmi3ClockUpdateCallback clockUpdate, fmi3LockPreemptionCallback lockPreemption,
+    fmi3UnlockPreemptionCallback unlockPreemption) {
+    (void)token; (void)resources; (void)visible; (void)loggingOn; (void)clockUpdate;
+    (void)lockPreemption; (void)unlockPreemption;
+    refuse_instance(name, env, log, "fmi3InstantiateScheduledExecution: %s is a "
+                    "co-simulation FMU", MODEL_IDENTIFIER);
+    return NULL;
+}
+
+void fmi3FreeInstance(fmi3Instance c) {
+    Instance *inst = (Instance *)c;
+    if (!inst) return;
+    model_free(inst);
+    fmu_free_strings(inst);
+    free(inst->name);
+    free(inst);
+}
+
+fmi3Status fmi3EnterInitializationMode(fmi3Instance c, fmi3Boolean toleranceDefined,
+                                       fmi3Float64 tolerance, fmi3Float64 startTime,
+                                       fmi3Boolean stopTimeDefined, fmi3Float64 stopTime) {
+    Instance *inst = (Instance *)c;
+    char buf[32];
+    (void)toleranceDefined; (void)tolerance; (void)stopTimeDefined; (void)stopTime;
+    if (!allowed(inst, "fmi3EnterInitializationMode", IN(PHASE_INSTANTIATED))) return fmi3Error;
+    if (!isfinite(startTime)) {
+        fmu_error(inst, "fmi3EnterInitializationMode: startTime %s s is not a finite number",
+                  py_repr(startTime, buf));
+        return fmi3Error;
+    }
+    inst->time = startTime;
+    inst->phase = PHASE_INITIALISATION;
+    return fmi3OK;
+}
+
+fmi3Status fmi3ExitInitializationMode(fmi3Instance c) {
+    Instance *inst = (Instance *)c;
+    char buf[32], err[sizeof inst->init_error];
+    int vr;
+    if (!allowed(inst, "fmi3ExitInitializationMode", IN(PHASE_INITIALISATION))) return fmi3Error;
+    inst->phase = PHASE_STEP;  /* terminate and free stay possible whatever follows */
+    err[0] = 0;
+    vr = first_nonfinite(inst, C_PARAMETER);
+    if (vr >= 0) {
+        snprintf(err, sizeof err, "parameter %s = %s is not finite; it must be a finite number",
+                 VARS[vr].name, py_repr(inst->v[vr], buf));
+    } else if (model_setup(inst, err, sizeof err) == 0) {
+        model_outputs(inst);
+        vr = first_nonfinite(inst, C_OUTPUT);
+        if (vr >= 0)
+            snprintf(err, sizeof err, "initial output %s = %s is not finite; it must be a "
+                     "finite number", VARS[vr].name, py_repr(inst->v[vr], buf));
+    } else if (!err[0]) {
+        snprintf(err, sizeof err, "setup failed");
+    }
+    if (err[0]) {
+        fmu_error(inst, "%s", err);
+        strcpy(inst->init_error, err);
+        return fmi3Error;
+    }
+    inst->initialised = 1;
+    return fmi3OK;
+}
+
+fmi3Status fmi3EnterEventMode(fmi3Instance c) {
+    return not_provided(c, "fmi3EnterEventMode", "hasEventMode is false");
+}
+
+fmi3Status fmi3Terminate(fmi3Instance c) {
+    Instance *inst = (Instance *)c;
+    if (!allowed(inst, "fmi3Terminate", IN(PHASE_STEP) | IN(PHASE_ERROR))) return fmi3Error;
+    inst->phase = PHASE_TERMINATED;
+    return fmi3OK;
+}
+
+fmi3Status fmi3Reset(fmi3Instance c) {
+    Instance *inst = (Instance *)c;
+    if (!inst) return fmi3Error;
+    model_free(inst);
+    if (fmu_set_starts(inst) != 0 || model_new(inst) != 0) {
+        fmu_error(inst, "fmi3Reset: out of memory");
+        inst->phase = PHASE_ERROR;
+        return fmi3Error;
+    }
+    return fmi3OK;
+}
+
+/* ------------------------------------------------------------------ get / set */
+static const char *const TYPE_NAMES[] = {"Float64", "Int32", "Boolean", "String"};
+/* the independent variable time (cosim/builders/fmi3.py): the value reference after the
+ * model's, read only */
+#define TIME_VR ((fmi3ValueReference)N_VARS)
+
+/* vr[] of n, of `type`; values[] of nValues (one per scalar variable) */
+static int check_vrs(Instance *inst, const char *fn, const fmi3ValueReference vr[], size_t n,
+                     int type, const void *values, size_t nValues, int *any_output) {
+    size_t i;
+    if (n > 0 && !vr) {
+        fmu_error(inst, "%s: no value references given for %zu values", fn, n);
+        return 0;
+    }
+    if (nValues != n) {  /* every variable is a scalar: one value each */
+        fmu_error(inst, "%s: %zu values for %zu value references of scalar variables", fn,
+                  nValues, n);
+        return 0;
+    }
+    if (n > 0 && !values) { fmu_error(inst, "%s: no value array", fn); return 0; }
+    *any_output = 0;
+    for (i = 0; i < n; i++) {
+        if (vr[i] == TIME_VR && type == T_REAL) continue;  /* the caller checks its use */
+        if (vr[i] >= (fmi3ValueReference)N_VARS || VARS[vr[i]].type != type) {
+            fmu_error(inst, "%s: value reference %u is not a%s %s variable of %s", fn,
+                      (unsigned)vr[i], type == T_INTEGER ? "n" : "", TYPE_NAMES[type],
+                      MODEL_IDENTIFIER);
+            return 0;
+        }
+        if (VARS[vr[i]].causality == C_OUTPUT) *any_output = 1;
+    }
+    return 1;
+}
+
+static fmi3Status get_values(fmi3Instance c, const char *fn, const fmi3ValueReference vr[],
+                             size_t n, int type, void *out, size_t nValues) {
+    Instance *inst = (Instance *)c;
+    int any_output;
+    size_t i;
+    if (!allowed(inst, fn, ANY_BUT_INSTANTIATED)) return fmi3Error;
+    if (!check_vrs(inst, fn, vr, n, type, out, nValues, &any_output)) return fmi3Error;
+    if (any_output) model_outputs(inst);
+    for (i = 0; i < n; i++) {
+        double x = vr[i] == TIME_VR ? inst->time : inst->v[vr[i]];
+        if (type == T_REAL) ((fmi3Float64 *)out)[i] = x + 0.0;  /* -0 -> +0 */
+        else if (type == T_INTEGER) ((fmi3Int32 *)out)[i] = (fmi3Int32)x;
+        else if (type == T_BOOLEAN) ((fmi3Boolean *)out)[i] = x != 0.0;
+        else ((fmi3String *)out)[i] = inst->s[vr[i]];  /* valid until the next set */
+    }
+    return fmi3OK;
+}
+
+static fmi3Status set_values(fmi3Instance c, const char *fn, const fmi3ValueReference vr[],
+                             size_t n, int type, const void *in, size_t nValues) {
+    Instance *inst = (Instance *)c;
+    int any_output, changed[3] = {0, 0, 0};
+    size_t i;
+    if (!allowed(inst, fn, SETTABLE)) return fmi3Error;
+    if (!check_vrs(inst, fn, vr, n, type, in, nValues, &any_output)) return fmi3Error;
+    for (i = 0; i < n; i++) {  /* all checked before any is set */
+        const VarInfo *var = &VARS[vr[i] == TIME_VR ? 0 : vr[i]];
+        if (vr[i] == TIME_VR) {
+            fmu_error(inst, "%s: time is the independent variable; it cannot be set", fn);
+            return fmi3Error;
+        }
+        if (var->causality == C_OUTPUT) {
+            fmu_error(inst, "%s: %s is an output; it cannot be set", fn, var->name);
+            return fmi3Error;
+        }
+        if (var->causality == C_PARAMETER && inst->phase == PHASE_STEP) {
+            fmu_error(inst, "%s: parameter %s is fixed; it can be set only before "
+                      "fmi3ExitInitializationMode", fn, var->name);
+            return fmi3Error;
+        }
+    }
+    if (type == T_STRING) {
+        char *d[N_VARS > 0 ? N_VARS : 1];
+        for (i = 0; i < n; i++) {  /* copy all first: a failure changes nothing */
+            d[i] = fmu_dup_string(((const fmi3String *)in)[i]);
+            if (!d[i]) {
+                while (i > 0) free(d[--i]);
+                fmu_error(inst, "%s: out of memory", fn);
+                return fmi3Error;
+            }
+        }
+        for (i = 0; i < n; i++) {
+            free(inst->s[vr[i]]);
+            inst->s[vr[i]] = d[i];
+        }
+        if (n > 0) model_changed(inst, C_PARAMETER);
+        return fmi3OK;
+    }
+    for (i = 0; i < n; i++) {
+        double x;
+        if (type == T_REAL) x = ((const fmi3Float64 *)in)[i];
+        else if (type == T_INTEGER) x = (double)((const fmi3Int32 *)in)[i];
+        else x = ((const fmi3Boolean *)in)[i] ? 1.0 : 0.0;
+        inst->v[vr[i]] = x;
+        changed[VARS[vr[i]].causality] = 1;
+    }
+    if (changed[C_PARAMETER]) model_changed(inst, C_PARAMETER);
+    if (changed[C_INPUT]) model_changed(inst, C_INPUT);
+    return fmi3OK;
+}
+
+fmi3Status fmi3GetFloat64(fmi3Instance c, const fmi3ValueReference vr[], size_t n,
+                          fmi3Float64 values[], size_t nValues) {
+    return get_values(c, "fmi3GetFloat64", vr, n, T_REAL, values, nValues);
+}
+fmi3Status fmi3GetInt32(fmi3Instance c, const fmi3ValueReference vr[], size_t n,
+                        fmi3Int32 values[], size_t nValues) {
+    return get_values(c, "fmi3GetInt32", vr, n, T_INTEGER, values, nValues);
+}
+fmi3Status fmi3GetBoolean(fmi3Instance c, const fmi3ValueReference vr[], size_t n,
+                          fmi3Boolean values[], size_t nValues) {
+    return get_values(c, "fmi3GetBoolean", vr, n, T_BOOLEAN, values, nValues);
+}
+fmi3Status fmi3GetString(fmi3Instance c, const fmi3ValueReference vr[], size_t n,
+                         fmi3String values[], size_t nValues) {
+    return get_values(c, "fmi3GetString", vr, n, T_STRING, values, nValues);
+}
+fmi3Status fmi3SetFloat64(fmi3Instance c, const fmi3ValueReference vr[], size_t n,
+                          const fmi3Float64 values[], size_t nValues) {
+    return set_values(c, "fmi3SetFloat64", vr, n, T_REAL, values, nValues);
+}
+fmi3Status fmi3SetInt32(fmi3Instance c, const fmi3ValueReference vr[], size_t n,
+                        const fmi3Int32 values[], size_t nValues) {
+    return set_values(c, "fmi3SetInt32", vr, n, T_INTEGER, values, nValues);
+}
+fmi3Status fmi3SetBoolean(fmi3Instance c, const fmi3ValueReference vr[], size_t n,
+                          const fmi3Boolean values[], size_t nValues) {
+    return set_values(c, "fmi3SetBoolean", vr, n, T_BOOLEAN, values, nValues);
+}
+fmi3Status fmi3SetString(fmi3Instance c, const fmi3ValueReference vr[], size_t n,
+                         const fmi3String values[], size_t nValues) {
+    return set_values(c, "fmi3SetString", vr, n, T_STRING, values, nValues);
+}
+
+/* the types no variable of these FMUs has: any value reference is refused */
+static fmi3Status no_variable_of(fmi3Instance c, const char *fn, const char *type,
+                                 const fmi3ValueReference vr[], size_t n, int set) {
+    Instance *inst = (Instance *)c;
+    if (!allowed(inst, fn, set ? SETTABLE : ANY_BUT_INSTANTIATED)) return fmi3Error;
+    if (n == 0) return fmi3OK;
+    fmu_error(inst, "%s: value reference %u is not a%s %s variable of %s (it has none)", fn,
+              vr ? (unsigned)vr[0] : 0u, strchr("AEIOU", type[0]) ? "n" : "", type,
+              MODEL_IDENTIFIER);
+    return fmi3Error;
+}
+#define NO_VARIABLES_OF(TYPE, CTYPE)                                                      \
+    fmi3Status fmi3Get##TYPE(fmi3Instance c, const fmi3ValueReference vr[], size_t n,     \
+                             CTYPE values[], size_t nValues) {                            \
+        (void)values; (void)nValues;                                                      \
+        return no_variable_of(c, "fmi3Get" #TYPE, #TYPE, vr, n, 0);                       \
+    }                                                                                     \
+    fmi3Status fmi3Set##TYPE(fmi3Instance c, const fmi3ValueReference vr[], size_t n,     \
+                             const CTYPE values[], size_t nValues) {                      \
+        (void)values; (void)nValues;                                                      \
+        return no_variable_of(c, "fmi3Set" #TYPE, #TYPE, vr, n, 1);                       \
+    }
+NO_VARIABLES_OF(Float32, fmi3Float32)
+NO_VARIABLES_OF(Int8, fmi3Int8)
+NO_VARIABLES_OF(UInt8, fmi3UInt8)
+NO_VARIABLES_OF(Int16, fmi3Int16)
+NO_VARIABLES_OF(UInt16, fmi3UInt16)
+NO_VARIABLES_OF(UInt32, fmi3UInt32)
+NO_VARIABLES_OF(Int64, fmi3Int64)
+NO_VARIABLES_OF(UInt64, fmi3UInt64)
+
+fmi3Status fmi3GetBinary(fmi3Instance c, const fmi3ValueReference vr[], size_t n,
+                         size_t valueSizes[], fmi3Binary values[], size_t nValues) {
+    (void)valueSizes; (void)values; (void)nValues;
+    return no_variable_of(c, "fmi3GetBinary", "Binary", vr, n, 0);
+}
+fmi3Status fmi3SetBinary(fmi3Instance c, const fmi3ValueReference vr[], size_t n,
+                         const size_t valueSizes[], const fmi3Binary values[],
+                         size_t nValues) {
+    (void)valueSizes; (void)values; (void)nValues;
+    return no_variable_of(c, "fmi3SetBinary", "Binary", vr, n, 1);
+}
+fmi3Status fmi3GetClock(fmi3Instance c, const fmi3ValueReference vr[], size_t n,
+                        fmi3Clock values[]) {
+    (void)values;
+    return no_variable_of(c, "fmi3GetClock", "Clock", vr, n, 0);
+}
+fmi3Status fmi3SetClock(fmi3Instance c, const fmi3ValueReference vr[], size_t n,
+                        const fmi3Clock values[]) {
+    (void)values;
+    return no_variable_of(c, "fmi3SetClock", "Clock", vr, n, 1);
+}
+
+fmi3Status fmi3GetNumberOfVariableDependencies(fmi3Instance c, fmi3ValueReference vr,
+                                               size_t *n) {
+    (void)vr; (void)n;
+    return not_provided(c, "fmi3GetNumberOfVariableDependencies",
+                        "the model structure lists the dependencies");
+}
+fmi3Status fmi3GetVariableDependencies(fmi3Instance c, fmi3ValueReference dependent,
+                                       size_t elementIndicesOfDependent[],
+                                       fmi3ValueReference independents[],
+                                       size_t elementIndicesOfIndependents[],
+                                       fmi3DependencyKind dependencyKinds[], size_t n) {
+    (void)dependent; (void)elementIndicesOfDependent; (void)independents;
+    (void)elementIndicesOfIndependents; (void)dependencyKinds; (void)n;
+    return not_provided(c, "fmi3GetVariableDependencies",
+                        "the model structure lists the dependencies");
+}
+
+/* ------------------------------------------------------------------ step */
+fmi3Status fmi3EnterStepMode(fmi3Instance c) {
+    /* only after fmi3ExitInitializationMode with event mode, which is never used here */
+    Instance *inst = (Instance *)c;
+    if (inst) fmu_error(inst, "fmi3EnterStepMode is not allowed in %s (hasEventMode is "
+                        "false: fmi3ExitInitializationMode enters the step mode)",
+                        PHASE_NAMES[inst->phase]);
+    return fmi3Error;
+}
+
+fmi3Status fmi3DoStep(fmi3Instance c, fmi3Float64 t, fmi3Float64 h,
+                      fmi3Boolean noSetFMUStatePriorToCurrentPoint,
+                      fmi3Boolean *eventHandlingNeeded, fmi3Boolean *terminateSimulation,
+                      fmi3Boolean *earlyReturn, fmi3Float64 *lastSuccessfulTime) {
+    Instance *inst = (Instance *)c;
+    char buf[32];
+    int vr;
+    fmi3Status status;
+    (void)noSetFMUStatePriorToCurrentPoint;
+    if (!allowed(inst, "fmi3DoStep", IN(PHASE_STEP))) return fmi3Error;
+    if (!eventHandlingNeeded || !terminateSimulation || !earlyReturn || !lastSuccessfulTime) {
+        fmu_error(inst, "fmi3DoStep: eventHandlingNeeded, terminateSimulation, earlyReturn "
+                  "and lastSuccessfulTime must all point to storage");
+        return fmi3Error;
+    }
+    *eventHandlingNeeded = fmi3False;
+    *terminateSimulation = fmi3False;
+    *earlyReturn = fmi3False;
+    *lastSuccessfulTime = inst->time;
+    if (inst->init_error[0]) {
+        fmu_error(inst, "cannot step, initialisation failed: %s", inst->init_error);
+        return fmi3Error;
+    }
+    if (!(h > 0.0) || !isfinite(h) || !isfinite(t)) {
+        fmu_error(inst, "fmi3DoStep at t=%g s: the communication step size %s s is not a "
+                  "finite number > 0", t, py_repr(h, buf));
+        return fmi3Error;
+    }
+    if (!isfinite(t + h) || !(t + h > t)) {  /* overflows, or too small to advance t */
+        fmu_error(inst, "fmi3DoStep at t=%g s: the step end t + %s s is %s; it must be a "
+                  "finite time after t", t, py_repr(h, buf),
+                  isfinite(t + h) ? "t itself" : "not finite");
+        return fmi3Error;
+    }
+    vr = first_nonfinite(inst, C_INPUT);
+    if (vr >= 0) {
+        fmu_error(inst, "input %s = %s is not finite; it must be a finite number",
+                  VARS[vr].name, py_repr(inst->v[vr], buf));
+        return fmi3Error;
+    }
+    status = (fmi3Status)model_step(inst, t, fmu_snapped_step(h));
+    if (status == fmi3OK) inst->time = t + h;
+    *lastSuccessfulTime = inst->time;
+    return status;
+}
+
+fmi3Status fmi3GetOutputDerivatives(fmi3Instance c, const fmi3ValueReference vr[], size_t n,
+                                    const fmi3Int32 orders[], fmi3Float64 values[],
+                                    size_t nValues) {
+    (void)vr; (void)n; (void)orders; (void)values; (void)nValues;
+    return not_provided(c, "fmi3GetOutputDerivatives", "maxOutputDerivativeOrder is 0");
+}
+
+fmi3Status fmi3ActivateModelPartition(fmi3Instance c, fmi3ValueReference clockReference,
+                                      fmi3Float64 activationTime) {
+    (void)clockReference; (void)activationTime;
+    return not_provided(c, "fmi3ActivateModelPartition", "a co-simulation FMU");
+}
+
+/* ------------------------------------------------------------------ FMU state */
+/* one flat block (fmu_core.c) behind an opaque handle */
+typedef struct {
+    size_t size;
+    unsigned char *data;
+} State;
+
+/* *slot resized to n bytes (a new State when *slot is NULL); 0 when out of memory */
+static State *state_slot(fmi3FMUState *slot, size_t n) {
+    State *s = (State *)*slot;
+    if (!s) {
+        s = (State *)calloc(1, sizeof *s);
+        if (!s) return NULL;
+    }
+    if (s->size != n) {
+        unsigned char *d = (unsigned char *)realloc(s->data, n);
+        if (!d) {
+            if (!*slot) free(s);
+            return NULL;
+        }
+        s->data = d;
+        s->size = n;
+    }
+    *slot = s;
+    return s;
+}
+
+fmi3Status fmi3GetFMUState(fmi3Instance c, fmi3FMUState *FMUState) {
+    Instance *inst = (Instance *)c;
+    State *s;
+    if (!inst) return fmi3Error;
+    if (!FMUState) { fmu_error(inst, "fmi3GetFMUState: no state pointer"); return fmi3Error; }
+    s = state_slot(FMUState, fmu_state_bytes(inst));
+    if (!s) { fmu_error(inst, "fmi3GetFMUState: out of memory"); return fmi3Error; }
+    fmu_state_save(inst, s->data);
+    return fmi3OK;
+}
+
+fmi3Status fmi3SetFMUState(fmi3Instance c, fmi3FMUState FMUState) {
+    Instance *inst = (Instance *)c;
+    State *s = (State *)FMUState;
+    char err[512];
+    if (!inst) return fmi3Error;
+    if (!s) { fmu_error(inst, "fmi3SetFMUState: no state"); return fmi3Error; }
+    if (fmu_state_load(inst, s->data, s->size, err, sizeof err) != 0) {
+        fmu_error(inst, "fmi3SetFMUState: %s", err);
+        return fmi3Error;
+    }
+    return fmi3OK;
+}
+
+fmi3Status fmi3FreeFMUState(fmi3Instance c, fmi3FMUState *FMUState) {
+    (void)c;
+    if (FMUState && *FMUState) {
+        State *s = (State *)*FMUState;
+        free(s->data);
+        free(s);
+        *FMUState = NULL;
+    }
+    return fmi3OK;
+}
+
+fmi3Status fmi3SerializedFMUStateSize(fmi3Instance c, fmi3FMUState FMUState, size_t *size) {
+    State *s = (State *)FMUState;
+    if (!s || !size) {
+        fmu_error((Instance *)c, "fmi3SerializedFMUStateSize: no state");
+        return fmi3Error;
+    }
+    *size = s->size;
+    return fmi3OK;
+}
+
+fmi3Status fmi3SerializeFMUState(fmi3Instance c, fmi3FMUState FMUState, fmi3Byte out[],
+                                 size_t size) {
+    State *s = (State *)FMUState;
+    if (!s || !out || size < s->size) {
+        fmu_error((Instance *)c, "fmi3SerializeFMUState: no state, or a buffer of %zu bytes "
+                  "for %zu", size, s ? s->size : (size_t)0);
+        return fmi3Error;
+    }
+    memcpy(out, s->data, s->size);
+    return fmi3OK;
+}
+
+fmi3Status fmi3DeserializeFMUState(fmi3Instance c, const fmi3Byte in[], size_t size,
+                                   fmi3FMUState *FMUState) {
+    Instance *inst = (Instance *)c;
+    State *s;
+    char err[512];
+    if (!inst) return fmi3Error;
+    if (!FMUState) {
+        fmu_error(inst, "fmi3DeserializeFMUState: no state pointer");
+        return fmi3Error;
+    }
+    if (fmu_state_check(in, size, err, sizeof err) != 0) {  /* the whole block, first */
+        fmu_error(inst, "fmi3DeserializeFMUState: %s", err);
+        return fmi3Error;
+    }
+    s = state_slot(FMUState, size);
+    if (!s) { fmu_error(inst, "fmi3DeserializeFMUState: out of memory"); return fmi3Error; }
+    memcpy(s->data, in, size);
+    return fmi3OK;
+}
+
+/* ------------------------------------------------------------------ not provided */
+fmi3Status fmi3GetDirectionalDerivative(fmi3Instance c, const fmi3ValueReference unknowns[],
+                                        size_t nUnknowns, const fmi3ValueReference knowns[],
+                                        size_t nKnowns, const fmi3Float64 seed[], size_t nSeed,
+                                        fmi3Float64 sensitivity[], size_t nSensitivity) {
+    (void)unknowns; (void)nUnknowns; (void)knowns; (void)nKnowns; (void)seed; (void)nSeed;
+    (void)sensitivity; (void)nSensitivity;
+    return not_provided(c, "fmi3GetDirectionalDerivative",
+                        "providesDirectionalDerivatives is false");
+}
+fmi3Status fmi3GetAdjointDerivative(fmi3Instance c, const fmi3ValueReference unknowns[],
+                                    size_t nUnknowns, const fmi3ValueReference knowns[],
+                                    size_t nKnowns, const fmi3Float64 seed[], size_t nSeed,
+                                    fmi3Float64 sensitivity[], size_t nSensitivity) {
+    (void)unknowns; (void)nUnknowns; (void)knowns; (void)nKnowns; (void)seed; (void)nSeed;
+    (void)sensitivity; (void)nSensitivity;
+    return not_provided(c, "fmi3GetAdjointDerivative", "providesAdjointDerivatives is false");
+}
+fmi3Status fmi3EnterConfigurationMode(fmi3Instance c) {
+    return not_provided(c, "fmi3EnterConfigurationMode", "there are no structural parameters");
+}
+fmi3Status fmi3ExitConfigurationMode(fmi3Instance c) {
+    return not_provided(c, "fmi3ExitConfigurationMode", "there are no structural parameters");
+}
+#define NO_CLOCKS "there are no clocks"
+fmi3Status fmi3GetIntervalDecimal(fmi3Instance c, const fmi3ValueReference vr[], size_t n,
+                                  fmi3Float64 intervals[], fmi3IntervalQualifier q[]) {
+    (void)vr; (void)n; (void)intervals; (void)q;
+    return not_provided(c, "fmi3GetIntervalDecimal", NO_CLOCKS);
+}
+fmi3Status fmi3GetIntervalFraction(fmi3Instance c, const fmi3ValueReference vr[], size_t n,
+                                   fmi3UInt64 counters[], fmi3UInt64 resolutions[],
+                                   fmi3IntervalQualifier q[]) {
+    (void)vr; (void)n; (void)counters; (void)resolutions; (void)q;
+    return not_provided(c, "fmi3GetIntervalFraction", NO_CLOCKS);
+}
+fmi3Status fmi3GetShiftDecimal(fmi3Instance c, const fmi3ValueReference vr[], size_t n,
+                               fmi3Float64 shifts[]) {
+    (void)vr; (void)n; (void)shifts;
+    return not_provided(c, "fmi3GetShiftDecimal", NO_CLOCKS);
+}
+fmi3Status fmi3GetShiftFraction(fmi3Instance c, const fmi3ValueReference vr[], size_t n,
+                                fmi3UInt64 counters[], fmi3UInt64 resolutions[]) {
+    (void)vr; (void)n; (void)counters; (void)resolutions;
+    return not_provided(c, "fmi3GetShiftFraction", NO_CLOCKS);
+}
+fmi3Status fmi3SetIntervalDecimal(fmi3Instance c, const fmi3ValueReference vr[], size_t n,
+                                  const fmi3Float64 intervals[]) {
+    (void)vr; (void)n; (void)intervals;
+    return not_provided(c, "fmi3SetIntervalDecimal", NO_CLOCKS);
+}
+fmi3Status fmi3SetIntervalFraction(fmi3Instance c, const fmi3ValueReference vr[], size_t n,
+                                   const fmi3UInt64 counters[],
+                                   const fmi3UInt64 resolutions[]) {
+    (void)vr; (void)n; (void)counters; (void)resolutions;
+    return not_provided(c, "fmi3SetIntervalFraction", NO_CLOCKS);
+}
+fmi3Status fmi3SetShiftDecimal(fmi3Instance c, const fmi3ValueReference vr[], size_t n,
+                               const fmi3Float64 shifts[]) {
+    (void)vr; (void)n; (void)shifts;
+    return not_provided(c, "fmi3SetShiftDecimal", NO_CLOCKS);
+}
+fmi3Status fmi3SetShiftFraction(fmi3Instance c, const fmi3ValueReference vr[], size_t n,
+                                const fmi3UInt64 counters[], const fmi3UInt64 resolutions[]) {
+    (void)vr; (void)n; (void)counters; (void)resolutions;
+    return not_provided(c, "fmi3SetShiftFraction", NO_CLOCKS);
+}
+fmi3Status fmi3EvaluateDiscreteStates(fmi3Instance c) {
+    return not_provided(c, "fmi3EvaluateDiscreteStates", "hasEventMode is false");
+}
+fmi3Status fmi3UpdateDiscreteStates(fmi3Instance c, fmi3Boolean *discreteStatesNeedUpdate,
+                                    fmi3Boolean *terminateSimulation,
+                                    fmi3Boolean *nominalsOfContinuousStatesChanged,
+                                    fmi3Boolean *valuesOfContinuousStatesChanged,
+                                    fmi3Boolean *nextEventTimeDefined,
+                                    fmi3Float64 *nextEventTime) {
+    (void)discreteStatesNeedUpdate; (void)terminateSimulation;
+    (void)nominalsOfContinuousStatesChanged; (void)valuesOfContinuousStatesChanged;
+    (void)nextEventTimeDefined; (void)nextEventTime;
+    return not_provided(c, "fmi3UpdateDiscreteStates", "hasEventMode is false");
+}
+
+/* model exchange */
+#define NOT_ME "a co-simulation FMU"
+fmi3Status fmi3EnterContinuousTimeMode(fmi3Instance c) {
+    return not_provided(c, "fmi3EnterContinuousTimeMode", NOT_ME);
+}
+fmi3Status fmi3CompletedIntegratorStep(fmi3Instance c, fmi3Boolean noSetPrior,
+                                       fmi3Boolean *enterEventMode,
+                                       fmi3Boolean *terminateSimulation) {
+    (void)noSetPrior; (void)enterEventMode; (void)terminateSimulation;
+    return not_provided(c, "fmi3CompletedIntegratorStep", NOT_ME);
+}
+fmi3Status fmi3SetTime(fmi3Instance c, fmi3Float64 time) {
+    (void)time;
+    return not_provided(c, "fmi3SetTime", NOT_ME);
+}
+fmi3Status fmi3SetContinuousStates(fmi3Instance c, const fmi3Float64 x[], size_t n) {
+    (void)x; (void)n;
+    return not_provided(c, "fmi3SetContinuousStates", NOT_ME);
+}
+fmi3Status fmi3GetContinuousStateDerivatives(fmi3Instance c, fmi3Float64 dx[], size_t n) {
+    (void)dx; (void)n;
+    return not_provided(c, "fmi3GetContinuousStateDerivatives", NOT_ME);
+}
+fmi3Status fmi3GetEventIndicators(fmi3Instance c, fmi3Float64 z[], size_t n) {
+    (void)z; (void)n;
+    return not_provided(c, "fmi3GetEventIndicators", NOT_ME);
+}
+fmi3Status fmi3GetContinuousStates(fmi3Instance c, fmi3Float64 x[], size_t n) {
+    (void)x; (void)n;
+    return not_provided(c, "fmi3GetContinuousStates", NOT_ME);
+}
+fmi3Status fmi3GetNominalsOfContinuousStates(fmi3Instance c, fmi3Float64 nominals[],
+                                             size_t n) {
+    (void)nominals; (void)n;
+    return not_provided(c, "fmi3GetNominalsOfContinuousStates", NOT_ME);
+}
+fmi3Status fmi3GetNumberOfEventIndicators(fmi3Instance c, size_t *n) {
+    (void)n;
+    return not_provided(c, "fmi3GetNumberOfEventIndicators", NOT_ME);
+}
+fmi3Status fmi3GetNumberOfContinuousStates(fmi3Instance c, size_t *n) {
+    (void)n;
+    return not_provided(c, "fmi3GetNumberOfContinuousStates", NOT_ME);
+}

@@ -1,0 +1,293 @@
+/* What the FMI 2.0 layer (fmu2.c) and the FMI 3.0 layer (fmu3.c) share, standard-neutral:
+ * the start values, the communication step's snapping, the messages' number formatting
+ * (Python's repr, so that messages match the PythonFMU build's) and the FMU state as one
+ * flat block. A state block carries a checksum and its own size, and every length in it is
+ * checked before it is used: a block that was corrupted, truncated or saved by another
+ * model or build is refused with a reason, never read past its end.
+ */
+#include "fmu_model.h"
+
+#include <math.h>
+#include <stdint.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+/* ------------------------------------------------------------------ messages */
+const char *py_repr(double x, char *buf) {
+    char tmp[40], digits[24];
+    int p, exp10 = 0, nd = 0, i, pos = 0;
+    const char *e;
+    if (isnan(x)) { strcpy(buf, "nan"); return buf; }
+    if (isinf(x)) { strcpy(buf, x > 0 ? "inf" : "-inf"); return buf; }
+    /* shortest %e that reads back as x: the digits of Python's repr */
+    for (p = 1; p <= 17; p++) {
+        snprintf(tmp, sizeof tmp, "%.*e", p - 1, x);
+        if (strtod(tmp, NULL) == x) break;
+    }
+    e = strchr(tmp, 'e');
+    exp10 = atoi(e + 1);
+    for (i = 0; tmp + i < e; i++)
+        if (tmp[i] >= '0' && tmp[i] <= '9') digits[nd++] = tmp[i];
+    while (nd > 1 && digits[nd - 1] == '0') nd--;
+    digits[nd] = 0;
+    if (signbit(x)) buf[pos++] = '-';
+    if (exp10 >= -4 && exp10 < 16) {  /* fixed notation, as float_repr_style 'short' */
+        if (exp10 >= 0) {
+            for (i = 0; i <= exp10; i++) buf[pos++] = i < nd ? digits[i] : '0';
+            buf[pos++] = '.';
+            if (nd > exp10 + 1)
+                for (i = exp10 + 1; i < nd; i++) buf[pos++] = digits[i];
+            else
+                buf[pos++] = '0';
+        } else {
+            buf[pos++] = '0';
+            buf[pos++] = '.';
+            for (i = 0; i < -exp10 - 1; i++) buf[pos++] = '0';
+            for (i = 0; i < nd; i++) buf[pos++] = digits[i];
+        }
+        buf[pos] = 0;
+    } else {
+        buf[pos++] = digits[0];
+        if (nd > 1) {
+            buf[pos++] = '.';
+            for (i = 1; i < nd; i++) buf[pos++] = digits[i];
+        }
+        snprintf(buf + pos, (size_t)(32 - pos), "e%c%02d", exp10 < 0 ? '-' : '+', abs(exp10));
+    }
+    return buf;
+}
+
+/* repr() of a str (ASCII rules; other bytes as they are) */
+void py_str_repr(const char *s, char *out, size_t n) {
+    int has_single = strchr(s, '\'') != NULL, has_double = strchr(s, '"') != NULL;
+    char q = (has_single && !has_double) ? '"' : '\'';
+    size_t pos = 0;
+    if (n < 8) { if (n) out[0] = 0; return; }
+    out[pos++] = q;
+    for (; *s && pos + 6 < n; s++) {
+        unsigned char c = (unsigned char)*s;
+        if (c == (unsigned char)q || c == '\\') { out[pos++] = '\\'; out[pos++] = (char)c; }
+        else if (c == '\n') { out[pos++] = '\\'; out[pos++] = 'n'; }
+        else if (c == '\r') { out[pos++] = '\\'; out[pos++] = 'r'; }
+        else if (c == '\t') { out[pos++] = '\\'; out[pos++] = 't'; }
+        else if (c < 32 || c == 127) pos += (size_t)snprintf(out + pos, n - pos, "\\x%02x", c);
+        else out[pos++] = (char)c;
+    }
+    out[pos++] = q;
+    out[pos] = 0;
+}
+
+int first_nonfinite(const Instance *inst, int causality) {
+    int vr;
+    for (vr = 0; vr < N_VARS; vr++)
+        if (VARS[vr].type == T_REAL && VARS[vr].causality == causality &&
+            !isfinite(inst->v[vr]))
+            return vr;
+    return -1;
+}
+
+/* ------------------------------------------------------------------ start values */
+char *fmu_dup_string(const char *x) {
+    char *d = (char *)malloc(strlen(x ? x : "") + 1);
+    if (d) strcpy(d, x ? x : "");
+    return d;
+}
+
+void fmu_free_strings(Instance *inst) {
+    int vr;
+    for (vr = 0; vr < N_VARS; vr++) {
+        free(inst->s[vr]);
+        inst->s[vr] = NULL;
+    }
+}
+
+int fmu_set_starts(Instance *inst) {
+    int vr;
+    fmu_free_strings(inst);
+    for (vr = 0; vr < N_VARS; vr++) {
+        inst->v[vr] = VARS[vr].start;
+        if (VARS[vr].type == T_STRING) {
+            inst->s[vr] = fmu_dup_string(VARS[vr].start_str);
+            if (!inst->s[vr]) return 1;
+        }
+    }
+    inst->time = 0.0;
+    inst->init_error[0] = 0;
+    inst->initialised = 0;
+    inst->phase = PHASE_INSTANTIATED;
+    return 0;
+}
+
+/* fmus/common/fmi.py's snapped_step: the step size to the nearest picosecond, so that the
+ * same step computed differently by two importers (libcosim's integer nanoseconds, cosim's
+ * literal) is the same double for the model */
+double fmu_snapped_step(double h) {
+    double snapped;
+    if (!(h > 0.0 && isfinite(h))) return h;
+    snapped = nearbyint(h * 1e12) / 1e12;  /* round half to even, as Python's round() */
+    return snapped > 0.0 ? snapped : h;
+}
+
+/* ------------------------------------------------------------------ FMU state */
+/* One flat block: header, the String values (for each, uint32 length and the bytes), the
+ * model's blob. The checksum covers the whole block with its own field zero. */
+#define STATE_MAGIC 0x464c5850u /* "FLXP" */
+typedef struct {
+    uint32_t magic;
+    uint32_t n_vars;
+    uint64_t size;      /* of the whole block */
+    uint64_t checksum;  /* FNV-1a of the block, this field zero */
+    char identifier[32];
+    int32_t phase;
+    int32_t initialised;
+    double time;
+    char init_error[512];
+    double v[N_VARS];
+} StateHeader;
+
+static uint64_t fnv1a(const unsigned char *p, size_t n, size_t skip_at) {
+    uint64_t h = 1469598103934665603ull;
+    size_t i;
+    for (i = 0; i < n; i++) {
+        unsigned char b = (i >= skip_at && i < skip_at + sizeof(uint64_t)) ? 0 : p[i];
+        h = (h ^ b) * 1099511628211ull;
+    }
+    return h;
+}
+#define CHECKSUM_AT offsetof(StateHeader, checksum)
+
+static size_t strings_bytes(const Instance *inst) {
+    size_t n = 0;
+    int vr;
+    for (vr = 0; vr < N_VARS; vr++)
+        if (VARS[vr].type == T_STRING) n += sizeof(uint32_t) + strlen(inst->s[vr]);
+    return n;
+}
+
+size_t fmu_state_bytes(const Instance *inst) {
+    return sizeof(StateHeader) + strings_bytes(inst) + model_state_size(inst);
+}
+
+void fmu_state_save(const Instance *inst, unsigned char *out) {
+    StateHeader h;
+    size_t pos = sizeof h;
+    int vr;
+    memset(&h, 0, sizeof h);
+    h.magic = STATE_MAGIC;
+    h.n_vars = N_VARS;
+    h.size = fmu_state_bytes(inst);
+    strncpy(h.identifier, MODEL_IDENTIFIER, sizeof h.identifier - 1);
+    h.phase = (int32_t)inst->phase;
+    h.initialised = inst->initialised;
+    h.time = inst->time;
+    memcpy(h.init_error, inst->init_error, sizeof h.init_error);
+    memcpy(h.v, inst->v, sizeof h.v);
+    memcpy(out, &h, sizeof h);
+    for (vr = 0; vr < N_VARS; vr++) {
+        if (VARS[vr].type == T_STRING) {
+            uint32_t len = (uint32_t)strlen(inst->s[vr]);
+            memcpy(out + pos, &len, sizeof len);
+            memcpy(out + pos + sizeof len, inst->s[vr], len);
+            pos += sizeof len + len;
+        }
+    }
+    model_state_save(inst, out + pos);
+    h.checksum = fnv1a(out, (size_t)h.size, CHECKSUM_AT);
+    memcpy(out + CHECKSUM_AT, &h.checksum, sizeof h.checksum);
+}
+
+/* the offset of the model's blob, or 0 when the String values do not fit */
+static size_t strings_end(const unsigned char *in, size_t n) {
+    size_t pos = sizeof(StateHeader);
+    int vr;
+    for (vr = 0; vr < N_VARS; vr++) {
+        uint32_t len;
+        if (VARS[vr].type != T_STRING) continue;
+        if (pos + sizeof len > n) return 0;
+        memcpy(&len, in + pos, sizeof len);
+        pos += sizeof len;
+        if (len > n - pos) return 0;
+        pos += len;
+    }
+    return pos;
+}
+
+int fmu_state_check(const unsigned char *in, size_t n, char *err, size_t en) {
+    StateHeader h;
+    if (!in || n < sizeof h) {
+        snprintf(err, en, "the state is %zu bytes, too short for a %s state", in ? n : 0,
+                 MODEL_IDENTIFIER);
+        return 1;
+    }
+    memcpy(&h, in, sizeof h);
+    if (h.magic != STATE_MAGIC || h.n_vars != N_VARS || h.size != n ||
+        strncmp(h.identifier, MODEL_IDENTIFIER, sizeof h.identifier) != 0) {
+        snprintf(err, en, "the state was not saved by a %s FMU of this build",
+                 MODEL_IDENTIFIER);
+        return 1;
+    }
+    if (h.checksum != fnv1a(in, n, CHECKSUM_AT)) {
+        snprintf(err, en, "the state's checksum does not match its bytes (corrupted)");
+        return 1;
+    }
+    if (h.phase < PHASE_INSTANTIATED || h.phase > PHASE_ERROR) {
+        snprintf(err, en, "the state holds an unknown phase %d", (int)h.phase);
+        return 1;
+    }
+    if (!strings_end(in, n)) {
+        snprintf(err, en, "the state's String values do not fit its size");
+        return 1;
+    }
+    return 0;
+}
+
+int fmu_state_load(Instance *inst, const unsigned char *in, size_t n, char *err, size_t en) {
+    StateHeader h;
+    char *strs[N_VARS];
+    double old_v[N_VARS];
+    char *old_s[N_VARS];
+    size_t pos;
+    int vr, bad = 0;
+    if (fmu_state_check(in, n, err, en)) return 1;
+    memcpy(&h, in, sizeof h);
+    memset(strs, 0, sizeof strs);
+    pos = sizeof h;
+    for (vr = 0; vr < N_VARS; vr++) {
+        uint32_t len;
+        if (VARS[vr].type != T_STRING) continue;
+        memcpy(&len, in + pos, sizeof len);
+        pos += sizeof len;
+        if (!(strs[vr] = (char *)malloc((size_t)len + 1))) { bad = 1; break; }
+        memcpy(strs[vr], in + pos, len);
+        strs[vr][len] = 0;
+        pos += len;
+    }
+    if (bad) {
+        for (vr = 0; vr < N_VARS; vr++) free(strs[vr]);
+        snprintf(err, en, "out of memory for the state's String values");
+        return 1;
+    }
+    /* the model rebuilds itself from the saved variables: put them in first */
+    memcpy(old_v, inst->v, sizeof old_v);
+    memcpy(old_s, inst->s, sizeof old_s);
+    memcpy(inst->v, h.v, sizeof h.v);
+    for (vr = 0; vr < N_VARS; vr++)
+        if (VARS[vr].type == T_STRING) inst->s[vr] = strs[vr];
+    err[0] = 0;
+    if (model_state_load(inst, in + pos, n - pos, err, en) != 0) {
+        memcpy(inst->v, old_v, sizeof old_v);
+        memcpy(inst->s, old_s, sizeof old_s);
+        for (vr = 0; vr < N_VARS; vr++) free(strs[vr]);
+        if (!err[0]) snprintf(err, en, "the model state does not fit");
+        return 1;
+    }
+    for (vr = 0; vr < N_VARS; vr++)
+        if (VARS[vr].type == T_STRING) free(old_s[vr]);
+    inst->phase = (Phase)h.phase;
+    inst->initialised = h.initialised;
+    inst->time = h.time;
+    memcpy(inst->init_error, h.init_error, sizeof h.init_error);
+    inst->init_error[sizeof inst->init_error - 1] = 0;
+    return 0;
+}
