@@ -475,7 +475,7 @@ def export(scenario: ScenarioLike, out: Union[str, Path] = "results", *, set: Se
            fmus: Union[str, Path, None] = None, native: bool = False,
            algorithm: Optional[str] = None, environment: Optional[str] = None,
            stop: Optional[float] = None, coupling: Optional[str] = None,
-           fmu: bool = False, pythonfmu: bool = False) -> Path:
+           fmu: bool = False, pythonfmu: bool = False, fmi: int = 2) -> Path:
     """The whole system of a scenario as one SSP 1.0 archive, OUT/NAME.ssp (its FMUs, every
     connection, the parameters, units and default experiment, system connectors for the
     recorded variables and the inputs nothing drives, and the scenario's own TOML for what
@@ -484,14 +484,24 @@ def export(scenario: ScenarioLike, out: Union[str, Path] = "results", *, set: Se
     With `fmu`, also OUT/NAME.fmu beside it: the same system as one FMI 2.0 co-simulation
     FMU (cosim.builders.container), and return that path. It embeds the native FMUs
     (``native``, the default with `fmu`), or the PythonFMU builds with `pythonfmu` (the host
-    then needs Python with pythonfmu's runtime), or those of the folder `fmus`. Raise an
-    input error."""
+    then needs Python with pythonfmu's runtime), or those of the folder `fmus`.
+
+    With `fmi` = 3 the SSP's components are the FMI 3.0 native builds (built or reused in
+    build/fmus-native-fmi3/); the one FMU (`fmu`) is FMI 2.0 only. Raise an input error."""
     from cosim.engine.system import build_system
     from cosim.formats.ssp.writer import export as write_ssp
     if pythonfmu and not fmu:
         raise ScenarioError("--pythonfmu: it chooses the FMUs inside the one FMU: give --fmu too")
     if pythonfmu and native:
         raise ScenarioError("--pythonfmu and --native both choose the FMUs inside: give one")
+    if fmi not in (2, 3):
+        raise ScenarioError(f"--fmi {fmi!r}: the FMUs are FMI 2 or 3")
+    if fmi == 3:
+        if fmu or pythonfmu or fmus:
+            raise ScenarioError("--fmi 3 exports the FMI 3.0 native builds; it takes no "
+                                "--fmu, --pythonfmu or --fmus")
+        fmus = next(iter(build(native=True, fmi=3).values())).parent
+        native = False
     native = native or (fmu and not pythonfmu and not fmus)
     sc = vary(scenario, set=set, environment=environment, stop=stop, algorithm=algorithm,
               coupling=coupling, native=native, fmus=fmus)

@@ -23,7 +23,8 @@ headers are FMPy's (``fmpy/c-code/``), a dependency the project already has.
 FMI 3.0 (``--fmi 3``, ``fmi=3``): the same model files over ``fmu3.c``; the model
 description is the FMI 2.0 one in FMI 3.0's schema (cosim/builders/fmi3.py), the sources
 are described by ``sources/buildDescription.xml``, the binaries sit in FMI 3.0's platform
-folders (``binaries/x86_64-linux/``) and every member of the archive is mode 0644.
+folders (``binaries/x86_64-linux/``; compiled by cosim/builders/toolchain.py, which
+names every platform's folders) and every member of the archive is mode 0644.
 
 Use: ``cosim build --native [--fmi 3] [--out DIR] [--force] [NAME ...]`` (default
 ``build/fmus-native/``, ``build/fmus-native-fmi3/`` for FMI 3.0), or ``build_native()``.
@@ -44,6 +45,7 @@ from xml.etree import ElementTree as ET
 
 from cosim.builders import fmi3 as fmi3_md
 from cosim.builders import pyfmu as pybuild
+from cosim.builders import toolchain
 from cosim.builders.pyfmu import BuildError
 
 NATIVE_DIR = pybuild.FMUS_DIR / "native"
@@ -71,8 +73,6 @@ NOT_NATIVE_YET: Dict[str, str] = {}
 LAYER_SOURCES = {2: ("fmu2.c", "fmu2.h"), 3: ("fmu3.c",)}
 CORE_SOURCES = ("fmu_core.c", "fmu_model.h", "fmu_log.h")
 SHARED_SOURCES = LAYER_SOURCES[2] + CORE_SOURCES  # the FMI 2.0 build's
-# the host's binaries/ folder in each standard's naming
-HOST_FOLDER = {2: "linux64", 3: "x86_64-linux"}
 # strict IEEE arithmetic, as fmus/common/native.py: the C must agree with Python to round-off
 CFLAGS = ("-O2", "-shared", "-fPIC", "-ffp-contract=off", "-std=c99", "-D_DEFAULT_SOURCE",
           "-Wall", "-Wextra")
@@ -304,9 +304,11 @@ def _newest_source() -> float:
     return max(f.stat().st_mtime for f in files if f.is_file())
 
 
-def _build_fmi3(ident: str, pythonfmu: Path, out_dir: Path,
-                extra_flags: Iterable[str] = ()) -> Path:
-    """build_native_fmu's FMI 3.0 build (cosim/builders/fmi3.py's descriptions)."""
+def _build_fmi3(ident: str, pythonfmu: Path, out_dir: Path, extra_flags: Iterable[str] = (),
+                platforms: Optional[Iterable[str]] = None) -> Path:
+    """build_native_fmu's FMI 3.0 build (cosim/builders/fmi3.py's descriptions), with the
+    binaries of `platforms` (toolchain.PLATFORMS names; default: this machine's, as the
+    FMI 2.0 build) in FMI 3.0's folders (darwin64: x86_64-darwin and aarch64-darwin)."""
     with zipfile.ZipFile(pythonfmu) as z:
         py_xml = z.read("modelDescription.xml")
     values = slave_values(ident)
@@ -317,10 +319,11 @@ def _build_fmi3(ident: str, pythonfmu: Path, out_dir: Path,
         c_files = stage_sources(ident, py_xml, values, td / "sources", fmi=3)
         (td / "sources" / "buildDescription.xml").write_bytes(
             fmi3_md.build_description(ident, c_files))
-        folder = HOST_FOLDER[3]
-        lib = td / "binaries" / folder / f"{ident}.so"
-        compile_binary(td / "sources", c_files, lib,
-                       ["-fvisibility=hidden"] + list(extra_flags))
+        libs: Dict[str, Path] = {}  # FMI 3.0 binaries/ folder -> library
+        for plat in platforms or (toolchain.host_platform(),):
+            libs.update(toolchain.compile_binaries(
+                plat, [td / "sources" / f for f in c_files], [td / "sources", fmi_headers()],
+                None, td / "build", ident, fmi=3, extra_flags=extra_flags))
         # the FMI 2.0 description of the native build, then in FMI 3.0's schema
         xml = fmi3_md.model_description(native_model_description(py_xml, c_files))
         dest = out_dir / f"{ident}.fmu"
@@ -329,7 +332,8 @@ def _build_fmi3(ident: str, pythonfmu: Path, out_dir: Path,
         try:
             with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as z:
                 z.writestr(_member("modelDescription.xml"), xml)
-                z.writestr(_member(f"binaries/{folder}/{ident}.so"), lib.read_bytes())
+                for folder, lib in sorted(libs.items()):
+                    z.writestr(_member(f"binaries/{folder}/{lib.name}"), lib.read_bytes())
                 for f in sorted((td / "sources").iterdir()):
                     z.writestr(_member(f"sources/{f.name}"), f.read_bytes())
             os.chmod(tmp, 0o644)

@@ -34,6 +34,9 @@ def add_parser(subparsers):
     p.add_argument("--pythonfmu", action="store_true",
                    help="with --fmu: embed the PythonFMU builds instead of the native ones "
                         "(the host then needs Python with pythonfmu's runtime)")
+    p.add_argument("--fmi", type=int, choices=(2, 3), default=2,
+                   help="3: the SSP's components are the FMI 3.0 native FMUs (built on "
+                        "demand into build/fmus-native-fmi3/)")
     p.set_defaults(func=run)
     return p
 
@@ -45,7 +48,7 @@ def run(args) -> int:
         args.native = True   # the one FMU embeds the native FMUs (cosim.api.export)
     sc = _load(args, args.scenario)
     path = api.export(sc, Path(args.out), fmus=args.fmu_dir, native=args.native,
-                      fmu=args.fmu, pythonfmu=args.pythonfmu)
+                      fmu=args.fmu, pythonfmu=args.pythonfmu, fmi=args.fmi)
     if args.fmu:
         print(f"{sc.name}: wrote {path.with_suffix('.ssp')}")
     print(f"{sc.name}: wrote {path}")

@@ -46,7 +46,7 @@ from typing import Deque, List, Optional, Sequence, Tuple
 import numpy as np
 from fmpy import read_model_description
 from fmpy.fmi1 import FMICallException
-from fmpy.fmi3 import FMU3Slave, fmi3LogMessageCallback
+from fmpy.fmi3 import FMU3Slave, fmi3IntermediateUpdateCallback, fmi3LogMessageCallback
 from fmpy.fmi2 import (
     FMU2Slave,
     fmi2Boolean,
@@ -366,7 +366,8 @@ class Fmu:
         resources = str(Path(self._unzip) / "resources") + "/"
         sl.component = sl.fmi3InstantiateCoSimulation(
             self.name.encode("utf-8"), self.md.guid.encode("utf-8"), resources.encode("utf-8"),
-            False, bool(logging_on), False, False, None, 0, self._id, _DISPATCH3, None)
+            False, bool(logging_on), False, False, None, 0, self._id, _DISPATCH3,
+            fmi3IntermediateUpdateCallback())  # NULL: providesIntermediateUpdate is false
         if not sl.component:
             raise FmuError(self.name, "fmi3InstantiateCoSimulation", None, self._messages(),
                            detail="the FMU returned no instance; " + "; ".join(self._messages()))

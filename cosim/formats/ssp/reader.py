@@ -283,8 +283,9 @@ def _read(path: Union[str, Path], cache: Optional[Path] = None) -> Scenario:
         except Exception as exc:  # noqa: BLE001 - FMPy raises plain exceptions on bad files
             raise a.fail(f"{what} source={source!r}",
                          f"cannot read the FMU's model description: {exc}") from None
-        if md.fmiVersion != "2.0" or md.coSimulation is None:
-            raise a.fail(f"{what} source={source!r}", "not an FMI 2.0 co-simulation FMU")
+        if md.fmiVersion not in ("2.0", "3.0") or md.coSimulation is None:
+            raise a.fail(f"{what} source={source!r}",
+                         "not an FMI 2.0 or 3.0 co-simulation FMU")
         variables = {v.name: v for v in md.modelVariables}
         models[name] = variables
         ident = md.coSimulation.modelIdentifier
@@ -304,7 +305,9 @@ def _read(path: Union[str, Path], cache: Optional[Path] = None) -> Scenario:
             if ckind != v.causality and not (ckind == "parameter"
                                              and v.causality == "parameter"):
                 raise a.fail(cwhat, f"kind {ckind!r}, but {ident}.{cname} is {v.causality}")
-            vtype = "Integer" if v.type == "Enumeration" else v.type
+            # SSP 1.0's connector types: FMI 3.0's Float64 is Real, Int32 Integer
+            vtype = {"Enumeration": "Integer", "Float64": "Real",
+                     "Int32": "Integer"}.get(v.type, v.type)
             if typ and typ != vtype:
                 raise a.fail(cwhat, f"type mismatch: the connector is {typ}, "
                              f"{ident}.{cname} is {v.type}")
@@ -353,7 +356,9 @@ def _read(path: Union[str, Path], cache: Optional[Path] = None) -> Scenario:
                         close = difflib.get_close_matches(pname, list(variables), n=1)
                         raise a.fail(pwhat, f"{ident} has no variable {pname!r}"
                                      + (f"; did you mean {close[0]!r}?" if close else ""))
-                    vtype = "Integer" if v.type == "Enumeration" else v.type
+                    # SSP 1.0's connector types: FMI 3.0's Float64 is Real, Int32 Integer
+            vtype = {"Enumeration": "Integer", "Float64": "Real",
+                     "Int32": "Integer"}.get(v.type, v.type)
                     if typ != vtype:
                         raise a.fail(pwhat, f"type mismatch: the value is {typ}, "
                                      f"{ident}.{pname} is {v.type}")

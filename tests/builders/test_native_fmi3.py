@@ -1,0 +1,402 @@
+"""The FMI 3.0 builds of the native FMUs (`cosim build --native --fmi 3`): all five.
+
+Each FMI 3.0 FMU is its FMI 2.0 native build in FMI 3.0's clothes: the same variables
+(names, value references, units, descriptions, causalities) typed Float64, Int32, Boolean
+and String, the same model structure by value reference, FMPy's validation without a
+problem, FMPy's own simulate_fmu over its default experiment, the same records as the
+FMI 2.0 set in every shipped scenario (bit for bit), alone or mixed with FMI 2.0 FMUs in
+one system, and the FMI 2.0 build's rules for call sequences, bad input and the FMU state,
+with FMI 3.0's statuses and names.
+"""
+from __future__ import annotations
+
+import ctypes
+import json
+import math
+import os
+import shutil
+import stat
+import subprocess
+import sys
+import zipfile
+from pathlib import Path
+from xml.etree import ElementTree as ET
+
+import numpy as np
+import pytest
+
+from cosim.builders import fmi3 as fmi3_md
+from cosim.builders.native import NATIVE_MODELS, build_native
+
+pytestmark = pytest.mark.fmu
+
+REPO = Path(__file__).resolve().parents[2]
+NATIVE = list(NATIVE_MODELS)
+ENVS = [n for n in NATIVE if n.endswith("Environment")]
+H = 0.002
+
+
+@pytest.fixture(scope="module")
+def fmi3_fmus(built_fmus, tmp_path_factory):
+    out = tmp_path_factory.mktemp("native_fmi3")
+    return build_native(NATIVE, out, force=True,
+                        pythonfmu_dir=built_fmus.path(NATIVE[0]).parent, fmi=3)
+
+
+@pytest.fixture(scope="module")
+def fmi2_fmus(native_five):
+    return {n: native_five / f"{n}.fmu" for n in NATIVE}
+
+
+def _xml(path, member="modelDescription.xml"):
+    with zipfile.ZipFile(path) as z:
+        return ET.fromstring(z.read(member))
+
+
+# ---------------------------------------------------------------------------- build
+@pytest.mark.parametrize("name", NATIVE)
+def test_model_description_is_the_fmi2_one_in_fmi3_schema(name, fmi3_fmus, fmi2_fmus):
+    old, new = _xml(fmi2_fmus[name]), _xml(fmi3_fmus[name])
+    assert new.get("fmiVersion") == "3.0"
+    assert new.get("instantiationToken") == old.get("guid")
+    cs = new.find("CoSimulation")
+    assert cs.get("canGetAndSetFMUState") == cs.get("canSerializeFMUState") == "true"
+    assert cs.get("needsExecutionTool") == "false" and cs.get("hasEventMode") == "false"
+    assert cs.find("SourceFiles") is None  # FMI 3.0: sources/buildDescription.xml
+    types = {"Real": "Float64", "Integer": "Int32", "Boolean": "Boolean", "String": "String"}
+    olds = list(old.find("ModelVariables"))
+    news = list(new.find("ModelVariables"))
+    assert len(news) == len(olds) + 1
+    for sv, v in zip(olds, news):
+        assert v.tag == types[sv[0].tag]
+        for key in ("name", "valueReference", "description", "causality"):
+            assert v.get(key) == sv.get(key), (name, key)
+        assert v.get("unit") == sv[0].get("unit")
+        start = v.find("Start").get("value") if v.tag == "String" else v.get("start")
+        assert start == sv[0].get("start")
+    time = news[-1]
+    assert (time.get("name"), time.get("causality"), time.get("unit")) == \
+        ("time", "independent", "s")
+    vr_of_index = {str(i + 1): sv.get("valueReference") for i, sv in enumerate(olds)}
+    for tag2, tag3 in (("Outputs", "Output"), ("InitialUnknowns", "InitialUnknown")):
+        a = [(vr_of_index[u.get("index")],
+              " ".join(vr_of_index[i] for i in u.get("dependencies").split()))
+             for u in old.find("ModelStructure").findall(f"{tag2}/Unknown")]
+        b = [(u.get("valueReference"), u.get("dependencies"))
+             for u in new.find("ModelStructure").findall(tag3)]
+        assert a == b and a, (name, tag3)
+    assert ET.tostring(new.find("UnitDefinitions/Unit[@name='s']")) is not None
+
+
+@pytest.mark.parametrize("name", NATIVE)
+def test_archive_sources_binaries_and_modes(name, fmi3_fmus):
+    model_c, included, _ = NATIVE_MODELS[name]
+    with zipfile.ZipFile(fmi3_fmus[name]) as z:
+        infos = {i.filename: i for i in z.infolist()}
+        build = z.read("sources/buildDescription.xml")
+    assert fmi3_md.source_files(build) == ["fmu3.c", "fmu_core.c", model_c]
+    assert set(infos) == ({"modelDescription.xml", f"binaries/x86_64-linux/{name}.so",
+                           "sources/buildDescription.xml", "sources/model_config.h",
+                           "sources/fmu3.c", "sources/fmu_core.c", "sources/fmu_model.h",
+                           "sources/fmu_log.h", f"sources/{model_c}"}
+                          | {f"sources/{Path(f).name}" for f in included})
+    for i in infos.values():  # 0644 whatever the umask
+        assert stat.S_IMODE(i.external_attr >> 16) == 0o644, i.filename
+
+
+@pytest.mark.skipif(not shutil.which("nm"), reason="no nm")
+def test_only_fmi3_functions_are_visible(fmi3_fmus, tmp_path):
+    with zipfile.ZipFile(fmi3_fmus["HybridController"]) as z:
+        lib = tmp_path / "lib.so"
+        lib.write_bytes(z.read("binaries/x86_64-linux/HybridController.so"))
+    out = subprocess.run(["nm", "-D", "--defined-only", str(lib)], capture_output=True,
+                         text=True, check=True).stdout
+    names = [ln.split()[-1] for ln in out.splitlines() if ln.strip()]
+    assert names and all(n.startswith("fmi3") for n in names), names
+    assert {"fmi3DoStep", "fmi3InstantiateCoSimulation", "fmi3GetFloat64"} <= set(names)
+
+
+def test_cli_builds_fmi3_and_refuses_fmi3_pythonfmu(fmi3_fmus, tmp_path):
+    from cosim.cli import main
+    assert main(["build", "--fmi", "3"]) == 2  # PythonFMU builds are FMI 2.0 only
+    out = tmp_path / "one"
+    assert main(["build", "--native", "--fmi", "3", "--out", str(out),
+                 "RigidEnvironment"]) == 0
+    assert _xml(out / "RigidEnvironment.fmu").get("fmiVersion") == "3.0"
+
+
+@pytest.mark.parametrize("name", NATIVE)
+def test_fmpy_validates_and_simulates_the_default_experiment(name, fmi3_fmus):
+    from fmpy import simulate_fmu
+    from fmpy.validation import validate_fmu
+    assert validate_fmu(str(fmi3_fmus[name])) == []
+    r = simulate_fmu(str(fmi3_fmus[name]))
+    de = _xml(fmi3_fmus[name]).find("DefaultExperiment")
+    assert r["time"][-1] == pytest.approx(float(de.get("stopTime")))
+    for field in r.dtype.names:
+        assert np.all(np.isfinite(r[field].astype(float))), field
+
+
+# ---------------------------------------------------------------------------- FMPy driver
+class _Native3:
+    """One FMI 3.0 instance through FMPy's FMU3Slave, its log captured."""
+
+    def __init__(self, path, name, **instantiate):
+        from fmpy import extract, read_model_description
+        from fmpy.fmi3 import FMU3Slave
+        self.md = read_model_description(str(path))
+        self.vr = {v.name: v.valueReference for v in self.md.modelVariables}
+        self.outputs = [v for v in self.md.modelVariables if v.causality == "output"]
+        self.messages = []
+        self.dir = extract(str(path))
+        self.fmu = FMU3Slave(guid=self.md.guid, unzipDirectory=self.dir,
+                             modelIdentifier=name, instanceName="env")
+        self.fmu.instantiate(loggingOn=True, logMessage=self._log, **instantiate)
+
+    def _log(self, _env, status, _category, message):
+        self.messages.append((status, message.decode()))
+
+    def call(self, fn, *args):
+        from fmpy.fmi1 import FMICallException
+        try:
+            fn(*args)
+        except FMICallException as e:
+            return e.status
+        return 0
+
+    def values(self):
+        return [(self.fmu.getBoolean if v.type == "Boolean" else self.fmu.getFloat64)(
+            [v.valueReference])[0] for v in self.outputs]
+
+    def errors(self):
+        msgs = [m for s, m in self.messages if s >= 3]
+        self.messages.clear()
+        return msgs
+
+    def start(self):
+        self.fmu.enterInitializationMode(startTime=0.0)
+        self.fmu.exitInitializationMode()
+
+    def close(self):
+        self.fmu.freeInstance()
+        shutil.rmtree(self.dir, ignore_errors=True)
+
+
+@pytest.mark.parametrize("name", ENVS)
+def test_call_sequence_and_steps_are_checked(name, fmi3_fmus):
+    """The FMI 2.0 build's rules, FMI 3.0's names: a call in the wrong state, a step that
+    is not finite, not positive or overflows, a set of an output or a fixed parameter, a
+    count of values that does not match: fmi3Error with a message, nothing changed."""
+    nat = _Native3(fmi3_fmus[name], name)
+    f = nat.fmu
+    assert nat.call(f.doStep, 0.0, H) == 3
+    assert nat.errors() == ["env: fmi3DoStep is not allowed in the instantiated state "
+                            "(before fmi3EnterInitializationMode)"]
+    nat.start()
+    before = nat.values()
+    for h in (0.0, -0.002, math.nan, math.inf):
+        assert nat.call(f.doStep, 0.0, h) == 3
+        [msg] = nat.errors()
+        assert "communication step size" in msg and "is not a finite number > 0" in msg
+    assert nat.call(f.doStep, 1.7e308, 1.7e308) == 3  # t + h overflows
+    assert "it must be a finite time after t" in nat.errors()[0]
+    assert nat.call(f.doStep, 1e6, 1e-12) == 3  # t + h == t
+    assert "is t itself" in nat.errors()[0]
+    assert nat.values() == before
+    assert nat.call(f.setFloat64, [nat.vr["gap"]], [1.0]) == 3
+    assert nat.errors() == ["env: fmi3SetFloat64: gap is an output; it cannot be set"]
+    assert nat.call(f.setFloat64, [nat.vr["surface_y"]], [1.0]) == 3
+    assert "parameter surface_y is fixed" in nat.errors()[0]
+    assert nat.call(f.getFloat64, [10_000]) == 3
+    assert "value reference 10000 is not a Float64 variable" in nat.errors()[0]
+    vr = (ctypes.c_uint32 * 1)(nat.vr["tip_x"])
+    vals = (ctypes.c_double * 2)()
+    assert nat.call(f.fmi3GetFloat64, f.component, vr, 1, vals, 2) == 3
+    assert nat.errors() == ["env: fmi3GetFloat64: 2 values for 1 value references of "
+                            "scalar variables"]
+    assert nat.call(f.getInt8, [0]) == 3
+    assert "is not an Int8 variable" in nat.errors()[0]
+    assert nat.call(f.fmi3EnterEventMode, f.component) == 3
+    assert "not provided (hasEventMode is false)" in nat.errors()[0]
+    t_vr = nat.vr["time"]
+    assert f.getFloat64([t_vr]) == [0.0]
+    event, terminate, early, last = f.doStep(0.0, H)
+    assert (event, terminate, early, last) == (False, False, False, H)
+    assert f.getFloat64([t_vr]) == [H]
+    assert nat.call(f.setFloat64, [t_vr], [1.0]) == 3
+    assert "time is the independent variable" in nat.errors()[0]
+    f.terminate()
+    assert nat.call(f.doStep, H, H) == 3
+    assert nat.errors() == ["env: fmi3DoStep is not allowed in the terminated state"]
+    nat.close()
+
+
+def test_instantiation_refuses_what_it_does_not_provide(fmi3_fmus):
+    from fmpy import extract, read_model_description
+    from fmpy.fmi3 import FMU3Slave
+    path = fmi3_fmus["RigidEnvironment"]
+    md = read_model_description(str(path))
+    d = extract(str(path))
+    seen = []
+    log = lambda _e, s, _c, m: seen.append((s, m.decode()))  # noqa: E731
+    for kw, guid, expect in (
+            (dict(eventModeUsed=True), md.guid, "has no event mode"),
+            ({}, "not-the-token", "instantiation token 'not-the-token' does not match")):
+        fmu = FMU3Slave(guid=guid, unzipDirectory=d, modelIdentifier="RigidEnvironment",
+                        instanceName="x")
+        with pytest.raises(Exception, match="Failed to instantiate"):
+            fmu.instantiate(loggingOn=True, logMessage=log, **kw)
+        assert seen and seen[-1][0] == 3 and expect in seen[-1][1], seen
+    shutil.rmtree(d, ignore_errors=True)
+
+
+@pytest.mark.parametrize("name", NATIVE)
+def test_state_round_trips_and_refuses_corrupted_blobs(name, fmi3_fmus):
+    """get/set and serialize/deserialize give back the same trajectory; a blob with one
+    byte changed, or cut short, is refused at deserialisation with a reason."""
+    nat = _Native3(fmi3_fmus[name], name)
+    f = nat.fmu
+    nat.start()
+    for k in range(20):
+        f.doStep(k * H, H)
+    state = f.getFMUState()
+    blob = f.serializeFMUState(state)
+    ref = []
+    for k in range(20, 40):
+        f.doStep(k * H, H)
+        ref.append(nat.values())
+    for restore in ("set", "deserialize"):
+        if restore == "set":
+            f.setFMUState(state)
+        else:
+            s2 = f.deserializeFMUState(blob)
+            f.setFMUState(s2)
+            f.freeFMUState(s2)
+        again = []
+        for k in range(20, 40):
+            f.doStep(k * H, H)
+            again.append(nat.values())
+        assert again == ref, restore
+    nat.errors()
+    bad = bytearray(blob)
+    bad[len(bad) // 2] ^= 0x40
+    assert nat.call(f.deserializeFMUState, bytes(bad)) == 3
+    assert "checksum does not match" in nat.errors()[0]
+    assert nat.call(f.deserializeFMUState, bytes(blob[:-8])) == 3
+    assert "not saved by a" in nat.errors()[0]
+    f.freeFMUState(state)
+    f.terminate()
+    nat.close()
+
+
+# ---------------------------------------------------------------------------- the master
+_RUN = r"""
+import json, os, sys
+from pathlib import Path
+import numpy as np
+from cosim.formats import scenario
+from cosim.engine.master import run_system
+from cosim.engine.system import build_system
+out = {}
+for spec in sys.argv[2].split(","):
+    name, _, stop = spec.partition("@")
+    for label in sys.argv[3].split(","):
+        sc = scenario.resolve(name)
+        if stop:
+            sc = sc.with_simulation(stop=float(stop))
+        r = run_system(build_system(sc, fmu_dir=Path(sys.argv[1]) / label), progress=False)
+        np.save(os.path.join(sys.argv[1], f"{name}.{label}.npy"), r.data)
+        out[f"{name}.{label}"] = dict(status=r.status, rows=len(r.time), loop=r.loop)
+print(json.dumps(out))
+sys.stdout.flush()
+os._exit(0)
+"""
+
+
+def _runs(folders, specs, tmp_path, env=None):
+    """Run each scenario spec ("name" or "name@stop") with each FMU folder (label ->
+    {identifier: path}) in one fresh process; return (info, folder of the records)."""
+    for label, fmus in folders.items():
+        (tmp_path / label).mkdir(parents=True)
+        for n, p in fmus.items():
+            os.symlink(p, tmp_path / label / f"{n}.fmu")
+    r = subprocess.run([sys.executable, "-c", _RUN, str(tmp_path), ",".join(specs),
+                        ",".join(folders)], capture_output=True, text=True, timeout=900,
+                       cwd=REPO, env=env)
+    assert r.returncode == 0, r.stderr[-3000:]
+    return json.loads(r.stdout.strip().splitlines()[-1])
+
+
+def test_every_shipped_scenario_gives_the_fmi2_records_bit_for_bit(fmi2_fmus, fmi3_fmus,
+                                                                   tmp_path):
+    from cosim.formats import scenario
+    names = list(scenario.shipped())
+    info = _runs({"fmi2": fmi2_fmus, "fmi3": fmi3_fmus}, names, tmp_path)
+    for name in names:
+        a, b = info[f"{name}.fmi2"], info[f"{name}.fmi3"]
+        assert a["status"] == b["status"] == "completed", (name, a, b)
+        assert b["loop"] == "kernel"  # the C kernel calls the fmi3 functions too
+        da = np.load(tmp_path / f"{name}.fmi2.npy")
+        db = np.load(tmp_path / f"{name}.fmi3.npy")
+        assert da.shape == db.shape and da.shape[0] == a["rows"] > 1000
+        assert da.tobytes() == db.tobytes(), name
+
+
+def test_fmi2_and_fmi3_fmus_mix_in_one_system_with_either_loop(fmi2_fmus, fmi3_fmus,
+                                                                tmp_path):
+    mixed = dict(fmi2_fmus, HybridController=fmi3_fmus["HybridController"],
+                 DeformableEnvironment=fmi3_fmus["DeformableEnvironment"])
+    folders = {"fmi2": fmi2_fmus, "mixed": mixed}
+    info = _runs(folders, ["deformable-15s@1.0"], tmp_path / "k")
+    for label in folders:
+        assert info[f"deformable-15s.{label}"]["loop"] == "kernel"
+    py = _runs(folders, ["deformable-15s@1.0"], tmp_path / "p",
+               env=dict(os.environ, COSIM_KERNEL="0"))
+    assert py["deformable-15s.mixed"]["loop"].startswith("python")
+    ref = np.load(tmp_path / "k" / "deformable-15s.fmi2.npy")
+    assert ref.shape[0] == 501
+    for d in ("k", "p"):
+        got = np.load(tmp_path / d / "deformable-15s.mixed.npy")
+        assert got.tobytes() == ref.tobytes(), d
+
+
+def test_master_reports_fmi3_errors_with_the_fmus_message(fmi3_fmus, tmp_path):
+    """A bad parameter: the FmuError names the fmi3 call and carries the FMU's message."""
+    from cosim.errors import FmuError
+    from cosim.engine.fmi import Fmu
+    f = Fmu(fmi3_fmus["RigidEnvironment"], "env")
+    assert f.fmi == 3 and f.variables["gap"].type == "Real"
+    f.instantiate()
+    f.setup_experiment(0.0, 1.0)
+    f.enter_initialization_mode()
+    f.set_value(f.variables["k_contact"], -1.0)
+    with pytest.raises(FmuError) as e:
+        f.exit_initialization_mode()
+    assert "fmi3ExitInitializationMode" in str(e.value) and "k_contact" in str(e.value)
+    f.close()
+
+
+def test_a_step_cut_short_is_an_error_naming_the_time_reached(fmi3_fmus):
+    """Early return is not allowed at instantiation; a step that still reports one (or a
+    request to terminate) is an FmuError with lastSuccessfulTime, not a silent short
+    step. The native FMUs never do it, so the call's outputs are forged here."""
+    from cosim.errors import FmuError
+    from cosim.engine.fmi import Fmu
+    f = Fmu(fmi3_fmus["RigidEnvironment"], "env")
+    f.instantiate()
+    f.setup_experiment(0.0, 1.0)
+    f.enter_initialization_mode()
+    f.exit_initialization_mode()
+    f.do_step(0.0, H)  # the real call: whole step, no flag
+    assert not f._step3.early and f._step3.last == H
+    real = f._raw_do_step
+
+    def early(t, h, *refs):
+        status = real(t, h, *refs)
+        f._step3.early, f._step3.last = True, 0.003
+        return status
+
+    f._raw_do_step = early
+    with pytest.raises(FmuError, match=r"returned early at lastSuccessfulTime = 0.003 s"):
+        f.do_step(H, H)
+    f.close()
