@@ -486,8 +486,9 @@ def export(scenario: ScenarioLike, out: Union[str, Path] = "results", *, set: Se
     (``native``, the default with `fmu`), or the PythonFMU builds with `pythonfmu` (the host
     then needs Python with pythonfmu's runtime), or those of the folder `fmus`.
 
-    With `fmi` = 3 the SSP's components are the FMI 3.0 native builds (built or reused in
-    build/fmus-native-fmi3/); the one FMU (`fmu`) is FMI 2.0 only. Raise an input error."""
+    With `fmi` = 3 the SSP's components are the FMI 3.0 native builds (those of `fmus`, or
+    built or reused in build/fmus-native-fmi3/); the one FMU (`fmu`) is FMI 2.0 only.
+    Raise an input error."""
     from cosim.engine.system import build_system
     from cosim.formats.ssp.writer import export as write_ssp
     if pythonfmu and not fmu:
@@ -497,10 +498,11 @@ def export(scenario: ScenarioLike, out: Union[str, Path] = "results", *, set: Se
     if fmi not in (2, 3):
         raise ScenarioError(f"--fmi {fmi!r}: the FMUs are FMI 2 or 3")
     if fmi == 3:
-        if fmu or pythonfmu or fmus:
-            raise ScenarioError("--fmi 3 exports the FMI 3.0 native builds; it takes no "
-                                "--fmu, --pythonfmu or --fmus")
-        fmus = next(iter(build(native=True, fmi=3).values())).parent
+        if fmu or pythonfmu:
+            raise ScenarioError("--fmi 3 exports the FMI 3.0 native builds; the one FMU "
+                                "(--fmu, --pythonfmu) is FMI 2.0 only")
+        if not fmus:  # else a folder of FMI 3.0 builds
+            fmus = next(iter(build(native=True, fmi=3).values())).parent
         native = False
     native = native or (fmu and not pythonfmu and not fmus)
     sc = vary(scenario, set=set, environment=environment, stop=stop, algorithm=algorithm,

@@ -400,3 +400,36 @@ def test_a_step_cut_short_is_an_error_naming_the_time_reached(fmi3_fmus):
     with pytest.raises(FmuError, match=r"returned early at lastSuccessfulTime = 0.003 s"):
         f.do_step(H, H)
     f.close()
+
+
+# ---------------------------------------------------------------------------- SSP
+def test_an_fmi3_ssp_runs_in_cosim_as_the_fmi2_one(fmi2_fmus, fmi3_fmus, tmp_path):
+    """cosim export --fmi 3: the SSP's components are the FMI 3.0 FMUs, and cosim runs it
+    to the records of the FMI 2.0 SSP. FMPy's simulate_ssp (0.3) loads every component as
+    an FMI 2.0 FMU (FMU2Slave), so it cannot run this one: shown here, so that an FMPy that
+    can is noticed."""
+    from cosim import api
+    paths = {}
+    for label, fmus in (("fmi2", fmi2_fmus), ("fmi3", fmi3_fmus)):
+        d = tmp_path / label
+        d.mkdir()
+        for n, p in fmus.items():
+            os.symlink(p, d / f"{n}.fmu")
+        paths[label] = api.export("rigid-15s", tmp_path / f"out-{label}", fmus=d,
+                                  stop=0.5, fmi=3 if label == "fmi3" else 2)
+    with zipfile.ZipFile(paths["fmi3"]) as z:
+        members = [m for m in z.namelist() if m.endswith(".fmu")]
+        assert members
+        for m in members:
+            with z.open(m) as f, zipfile.ZipFile(f) as inner:
+                md = ET.fromstring(inner.read("modelDescription.xml"))
+                assert md.get("fmiVersion") == "3.0", m
+    runs = {k: api.run(str(p), out=tmp_path / f"run-{k}", plot=False, progress=False)
+            for k, p in paths.items()}
+    assert runs["fmi3"].completed and runs["fmi2"].completed
+    for key, col in runs["fmi2"].records.items():
+        assert np.asarray(runs["fmi3"].records[key]).tobytes() == \
+            np.asarray(col).tobytes(), key
+    from fmpy.ssp.simulation import simulate_ssp
+    with pytest.raises(Exception, match="binaries/linux64/"):  # FMI 2.0's folder
+        simulate_ssp(str(paths["fmi3"]), stop_time=0.01, step_size=H)

@@ -120,6 +120,12 @@ class _Archive:
         return target
 
 
+def _ssp_type(variable) -> str:
+    """SSP 1.0's type of an FMI 2.0 or 3.0 variable (Float64 is Real, Int32 Integer)."""
+    return {"Enumeration": "Integer", "Float64": "Real",
+            "Int32": "Integer"}.get(variable.type, variable.type)
+
+
 def _unit_of(variable) -> Optional[str]:
     u = getattr(variable, "unit", None)
     if u is None and getattr(variable, "declaredType", None) is not None:
@@ -305,9 +311,7 @@ def _read(path: Union[str, Path], cache: Optional[Path] = None) -> Scenario:
             if ckind != v.causality and not (ckind == "parameter"
                                              and v.causality == "parameter"):
                 raise a.fail(cwhat, f"kind {ckind!r}, but {ident}.{cname} is {v.causality}")
-            # SSP 1.0's connector types: FMI 3.0's Float64 is Real, Int32 Integer
-            vtype = {"Enumeration": "Integer", "Float64": "Real",
-                     "Int32": "Integer"}.get(v.type, v.type)
+            vtype = _ssp_type(v)
             if typ and typ != vtype:
                 raise a.fail(cwhat, f"type mismatch: the connector is {typ}, "
                              f"{ident}.{cname} is {v.type}")
@@ -356,9 +360,7 @@ def _read(path: Union[str, Path], cache: Optional[Path] = None) -> Scenario:
                         close = difflib.get_close_matches(pname, list(variables), n=1)
                         raise a.fail(pwhat, f"{ident} has no variable {pname!r}"
                                      + (f"; did you mean {close[0]!r}?" if close else ""))
-                    # SSP 1.0's connector types: FMI 3.0's Float64 is Real, Int32 Integer
-            vtype = {"Enumeration": "Integer", "Float64": "Real",
-                     "Int32": "Integer"}.get(v.type, v.type)
+                    vtype = _ssp_type(v)
                     if typ != vtype:
                         raise a.fail(pwhat, f"type mismatch: the value is {typ}, "
                                      f"{ident}.{pname} is {v.type}")
