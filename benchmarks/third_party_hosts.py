@@ -2,7 +2,9 @@
 (modelica-tools/FMUComplianceChecker on FMI Library) and the Reference FMUs' ``fmusim``
 (modelica/Reference-FMUs, v0.0.39, the last tag that has it), each with its own defaults
 (no step given: the checker takes stop time / 500, fmusim the default experiment's step)
-and with 2, 4 and 10 ms communication steps.
+and with 2, 4 and 10 ms communication steps. fmusim runs the FMI 3.0 builds too (``cosim
+build --native --fmi 3``); the checker reads FMI 1.0 and 2.0 only. Each row names the FMI
+version of the FMU it ran.
 
 Neither tool is part of the project: both are built from source outside the repository
 and found by their paths, ``$FMUCHECK`` and ``$FMUSIM`` (default
@@ -13,9 +15,10 @@ A run is ``ok`` when the tool exits 0 within ``--timeout`` seconds, simulated to
 time and its log (stdout and stderr, the FMU's messages included) has no error or fatal
 line. Each row names the tool, FMU, step, status, seconds and the first error lines.
 
-Run:  python benchmarks/third_party_hosts.py [--fmus DIR] [--timeout 120]
+Run:  python benchmarks/third_party_hosts.py [--fmus DIR] [--fmus3 DIR] [--timeout 120]
                                              [--out docs/bench/third_party_hosts.json]
-(the FMUs default to ``cosim build --native``'s folder, built first if stale)
+(the FMUs default to ``cosim build --native``'s folders, FMI 2.0 and 3.0, built first if
+stale)
 """
 from __future__ import annotations
 
@@ -47,6 +50,9 @@ SOURCES = {
               "SUNDIALS CVODE 6.4 from Debian 12)",
 }
 STEPS = (None, 0.002, 0.004, 0.01)   # None: the tool's own default
+# the FMI versions each tool imports (the checker: FMI 1.0 and 2.0 only)
+FMI_VERSIONS = {"fmuCheck": (2,), "fmusim": (2, 3)}
+NOT_RUN = {("fmuCheck", 3): "the FMI Compliance Checker reads FMI 1.0 and 2.0 only"}
 FMUS = ("FlexibleManipulator", "HybridController", "RigidEnvironment",
         "DeformableEnvironment", "NonuniformEnvironment")
 # a log line that reports an error: the checker's "[ERROR]"/"[FATAL]" and its summary,
@@ -114,6 +120,12 @@ def last_time(csv: Path) -> Optional[float]:
     return None
 
 
+def fmi_version(fmu: Path) -> int:
+    with zipfile.ZipFile(fmu) as z:
+        v = ET.fromstring(z.read("modelDescription.xml")).get("fmiVersion", "")
+    return int(v.split(".")[0]) if v[:1].isdigit() else 0
+
+
 def run_one(tool: str, exe: Path, fmu: Path, step: Optional[float],
             timeout: float = 120.0) -> dict:
     """One tool on one FMU at one step: a row of the table."""
@@ -140,32 +152,46 @@ def run_one(tool: str, exe: Path, fmu: Path, step: Optional[float],
     reached = end is not None and stop is not None and end >= stop - 1e-9 * max(1.0, stop)
     if rc == 0 and not reached and not errors:
         errors.append(f"stopped at t = {end} s before the stop time {stop} s")
-    return {"tool": tool, "fmu": fmu.stem, "step": step, "stop_time": stop,
+    return {"tool": tool, "fmu": fmu.stem, "fmi": fmi_version(fmu), "step": step,
+            "stop_time": stop,
             "status": "ok" if not errors else "failed", "exit_status": rc,
             "t_end": end, "seconds": round(seconds, 3), "errors": errors[:3]}
 
 
-def run_hosts(fmu_dir: Path, steps=STEPS, fmus=FMUS, timeout: float = 120.0) -> dict:
-    """Every available tool on every FMU at every step: {"skipped": {...}, "runs": [...]}."""
-    skipped, runs = {}, []
+def run_hosts(fmu_dir: Path, steps=STEPS, fmus=FMUS, timeout: float = 120.0,
+              fmu_dir3: Optional[Path] = None) -> dict:
+    """Every available tool on every FMU at every step, the FMI 2.0 FMUs of `fmu_dir` and
+    the FMI 3.0 ones of `fmu_dir3` (if given) where the tool reads them:
+    {"skipped": {...}, "not_run": [...], "runs": [...]}."""
+    skipped, runs, not_run = {}, [], []
+    dirs = {2: fmu_dir, 3: fmu_dir3}
     for tool in TOOLS:
         exe = tool_path(tool)
         if exe is None:
             skipped[tool] = missing_reason(tool)
             continue
-        for name in fmus:
-            for step in steps:
-                fmu = (Path(fmu_dir) / f"{name}.fmu").resolve()
-                runs.append(run_one(tool, exe, fmu, step, timeout))
-    return {"skipped": skipped, "runs": runs}
+        for fmi, d in dirs.items():
+            if d is None:
+                continue
+            if fmi not in FMI_VERSIONS[tool]:
+                not_run.append({"tool": tool, "fmi": fmi, "why": NOT_RUN[(tool, fmi)]})
+                continue
+            for name in fmus:
+                for step in steps:
+                    fmu = (Path(d) / f"{name}.fmu").resolve()
+                    runs.append(run_one(tool, exe, fmu, step, timeout))
+    return {"skipped": skipped, "not_run": not_run, "runs": runs}
 
 
 def _table(doc: dict) -> str:
-    lines = [f"{'tool':9s} {'FMU':22s} {'step':>8s} {'status':7s} {'s':>6s}  first error"]
+    lines = [f"{'tool':9s} {'FMU':22s} {'FMI':3s} {'step':>8s} {'status':7s} {'s':>6s}  "
+             f"first error"]
     for r in doc["runs"]:
         step = "default" if r["step"] is None else f"{r['step'] * 1e3:g} ms"
-        lines.append(f"{r['tool']:9s} {r['fmu']:22s} {step:>8s} {r['status']:7s} "
-                     f"{r['seconds']:6.2f}  {(r['errors'] or [''])[0][:80]}")
+        lines.append(f"{r['tool']:9s} {r['fmu']:22s} {r['fmi']:<3d} {step:>8s} "
+                     f"{r['status']:7s} {r['seconds']:6.2f}  {(r['errors'] or [''])[0][:80]}")
+    for r in doc.get("not_run", ()):
+        lines.append(f"{r['tool']}: FMI {r['fmi']} not run: {r['why']}")
     for tool, why in doc["skipped"].items():
         lines.append(f"{tool}: skipped: {why}")
     return "\n".join(lines)
@@ -175,20 +201,25 @@ def main(argv: Optional[List[str]] = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--fmus", help="folder of the native FMUs (default: cosim build "
                     "--native's, built first if stale)")
+    ap.add_argument("--fmus3", help="folder of the FMI 3.0 native FMUs (default: cosim "
+                    "build --native --fmi 3's, built first if stale)")
     ap.add_argument("--timeout", type=float, default=120.0, help="seconds per run")
     ap.add_argument("--out", default=str(REPO / "docs" / "bench" / "third_party_hosts.json"))
     args = ap.parse_args(argv)
-    if args.fmus:
-        fmu_dir = Path(args.fmus).resolve()
-    else:
-        from cosim.builders.native import DEFAULT_OUT, build_native
-        fmu_dir = REPO / DEFAULT_OUT
-        build_native(out_dir=fmu_dir)
-    missing = [n for n in FMUS if not (fmu_dir / f"{n}.fmu").is_file()]
-    if missing:
-        print(f"third_party_hosts: no {', '.join(missing)} in {fmu_dir}", file=sys.stderr)
-        return 2
-    doc = run_hosts(fmu_dir, timeout=args.timeout)
+    from cosim.builders.native import build_native, default_out
+    dirs = {}
+    for fmi, given in ((2, args.fmus), (3, args.fmus3)):
+        if given:
+            dirs[fmi] = Path(given).resolve()
+        else:
+            dirs[fmi] = REPO / default_out(fmi)
+            build_native(out_dir=dirs[fmi], fmi=fmi)
+        missing = [n for n in FMUS if not (dirs[fmi] / f"{n}.fmu").is_file()]
+        if missing:
+            print(f"third_party_hosts: no {', '.join(missing)} in {dirs[fmi]}",
+                  file=sys.stderr)
+            return 2
+    doc = run_hosts(dirs[2], timeout=args.timeout, fmu_dir3=dirs[3])
     doc["tools"] = {t: {"path": str(tool_path(t)), "source": SOURCES[t]}
                     for t in TOOLS if tool_path(t)}
     print(_table(doc))

@@ -542,14 +542,30 @@ def _startup_summary() -> str:
 
 
 def third_party_hosts() -> str:
-    """How many of the FMI tools' runs of the native FMUs ended at the stop time, clean."""
+    """The tools that ran the native FMUs, by FMI version: what was run, how many runs ended
+    at the stop time with no error in their logs, the slowest."""
     d = load("docs/bench/third_party_hosts.json")
     runs = d["runs"]
-    ok = [r for r in runs if r["status"] == "ok"]
-    tools = ", ".join(dict.fromkeys(f"`{r['tool']}`" for r in runs))
+    lines = ["| tool | FMI | what was run | clean runs to the stop time | slowest |",
+             "|---|---|---|---|---|"]
+    groups = {}
+    for r in runs:
+        groups.setdefault((r["tool"], r.get("fmi", 2)), []).append(r)
+    not_run = {(r["tool"], r["fmi"]): r["why"] for r in d.get("not_run") or ()}
+    for key in sorted(set(groups) | set(not_run)):
+        tool, fmi = key
+        if key in not_run:
+            lines.append(f"| `{tool}` | {fmi}.0 | not run: {not_run[key]} | | |")
+            continue
+        rs = groups[key]
+        steps = sorted({r["step"] for r in rs if r["step"] is not None})
+        what = (f"{len({r['fmu'] for r in rs})} native FMUs, its default step"
+                + (" and " + ", ".join(f"{x * 1e3:g}" for x in steps) + " ms" if steps else ""))
+        ok = sum(r["status"] == "ok" for r in rs)
+        lines.append(f"| `{tool}` | {fmi}.0 | {what} | {ok} of {len(rs)} | "
+                     f"{max(r['seconds'] for r in rs):.2f} s |")
     skipped = "".join(f" {k}: skipped ({v})." for k, v in (d.get("skipped") or {}).items())
-    return (f"{len(ok)} of {len(runs)} runs ({tools}) ended at the stop time with no error in "
-            f"their logs, the slowest in {max(r['seconds'] for r in runs):.2f} s "
+    return ("\n".join(lines) + "\n\n"
             f"(`docs/bench/third_party_hosts.json`, written by "
             f"`benchmarks/third_party_hosts.py`).{skipped}\n")
 
@@ -786,7 +802,8 @@ SOURCES: Dict[str, Source] = {
         ("docs/bench/third_party_hosts.json",),
         (("python", "benchmarks/third_party_hosts.py", "--out",
           "docs/bench/third_party_hosts.json"),), minutes=1,
-        note="fmuCheck and fmusim, built from source outside the repository"),
+        note="fmuCheck and fmusim (FMI 2.0 and 3.0 builds), built from source "
+             "outside the repository"),
     "startup": Source(
         ("docs/bench/startup.json",),
         (("python", "benchmarks/bench_startup.py"),), minutes=1,

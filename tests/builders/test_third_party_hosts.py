@@ -1,7 +1,8 @@
 """The five native FMUs under the FMI Compliance Checker and the Reference FMUs' fmusim,
 built from source outside the repository (benchmarks/third_party_hosts.py finds them by
 $FMUCHECK / $FMUSIM or under /work/tools): with each tool's own defaults and with 2, 4 and
-10 ms steps, no error in their logs. Skipped, with the reason, where a tool is absent."""
+10 ms steps, no error in their logs; fmusim the FMI 3.0 builds too. Skipped, with the
+reason, where a tool is absent."""
 import importlib.util
 from pathlib import Path
 
@@ -52,17 +53,38 @@ def test_an_absent_tool_is_skipped_with_its_reason(monkeypatch, tmp_path):
     assert "set $FMUCHECK" in hosts.missing_reason("fmuCheck")
 
 
+@pytest.fixture(scope="module")
+def native_five_fmi3(built_fmus, tmp_path_factory):
+    from cosim.builders.native import NATIVE_MODELS, build_native
+    out = tmp_path_factory.mktemp("native_five_fmi3")
+    build_native(list(NATIVE_MODELS), out, force=True,
+                 pythonfmu_dir=built_fmus.path("FlexibleManipulator").parent, fmi=3)
+    return out
+
+
+def test_each_tool_runs_the_fmi_versions_it_reads(tmp_path, monkeypatch):
+    assert hosts.FMI_VERSIONS == {"fmuCheck": (2,), "fmusim": (2, 3)}
+    monkeypatch.setattr(hosts, "tool_path", lambda t: tmp_path)  # both "present"
+    doc = hosts.run_hosts(tmp_path, steps=(), fmus=(), fmu_dir3=tmp_path)  # runs nothing
+    assert doc["runs"] == []
+    assert doc["not_run"] == [{"tool": "fmuCheck", "fmi": 3,
+                               "why": hosts.NOT_RUN[("fmuCheck", 3)]}]
+
+
 @pytest.mark.fmu
-@pytest.mark.parametrize("tool", list(hosts.TOOLS))
-def test_the_native_fmus_run_under_the_tool_with_its_defaults_and_2_4_10_ms(tool,
-                                                                           native_five):
+@pytest.mark.parametrize("tool, fmi", [(t, v) for t in hosts.TOOLS
+                                       for v in hosts.FMI_VERSIONS[t]])
+def test_the_native_fmus_run_under_the_tool_with_its_defaults_and_2_4_10_ms(tool, fmi,
+                                                                           request):
     exe = hosts.tool_path(tool)
     if exe is None:
         pytest.skip(hosts.missing_reason(tool))
+    folder = request.getfixturevalue("native_five" if fmi == 2 else "native_five_fmi3")
     failed = []
     for name in hosts.FMUS:
         for step in hosts.STEPS:
-            row = hosts.run_one(tool, exe, native_five / f"{name}.fmu", step, timeout=120)
+            row = hosts.run_one(tool, exe, folder / f"{name}.fmu", step, timeout=120)
+            assert row["fmi"] == fmi
             if row["status"] != "ok":
                 failed.append(f"{name} at {step or 'default'}: {row['errors']}")
             else:
