@@ -5,7 +5,7 @@
  * fmi2Reset returns to instantiated from anywhere. A call in a state where FMI does not
  * allow it is refused with fmi2Error and a message naming the call and the state; a
  * non-positive or non-finite communication step is refused the same way, without changing
- * anything. A non-finite input at fmi2DoStep, or a step whose outputs are not finite, is
+ * anything (fmu_core.c's fmu_step, shared with the FMI 3.0 layer fmu3.c). A non-finite input at fmi2DoStep, or a step whose outputs are not finite, is
  * an fmi2Error and the outputs keep their last valid values (as the PythonFMU build's
  * SlaveBase does). No step returns fmi2Discard: it invites a retry of the same step, which
  * cannot mend any of these, and some importers (fmusim) retry for ever.
@@ -152,31 +152,8 @@ fmi2Status fmi2EnterInitializationMode(fmi2Component c) {
 
 fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
     Instance *inst = (Instance *)c;
-    char buf[32], err[sizeof inst->init_error];
-    int vr;
     if (!allowed(inst, "fmi2ExitInitializationMode", IN(PHASE_INITIALISATION))) return fmi2Error;
-    inst->phase = PHASE_STEP;  /* terminate and free stay possible whatever follows */
-    err[0] = 0;
-    vr = first_nonfinite(inst, C_PARAMETER);
-    if (vr >= 0) {
-        snprintf(err, sizeof err, "parameter %s = %s is not finite; it must be a finite number",
-                 VARS[vr].name, py_repr(inst->v[vr], buf));
-    } else if (model_setup(inst, err, sizeof err) == 0) {
-        model_outputs(inst);
-        vr = first_nonfinite(inst, C_OUTPUT);
-        if (vr >= 0)
-            snprintf(err, sizeof err, "initial output %s = %s is not finite; it must be a "
-                     "finite number", VARS[vr].name, py_repr(inst->v[vr], buf));
-    } else if (!err[0]) {
-        snprintf(err, sizeof err, "setup failed");
-    }
-    if (err[0]) {
-        fmu_error(inst, "%s", err);
-        strcpy(inst->init_error, err);
-        return fmi2Error;
-    }
-    inst->initialised = 1;
-    return fmi2OK;
+    return (fmi2Status)fmu_exit_initialisation(inst);
 }
 
 fmi2Status fmi2Terminate(fmi2Component c) {
@@ -339,29 +316,9 @@ fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t 
 /* ------------------------------------------------------------------ step */
 fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean noSetPrior) {
     Instance *inst = (Instance *)c;
-    char buf[32];
-    int vr;
-    fmi2Status status;
     (void)noSetPrior;
     if (!allowed(inst, "fmi2DoStep", IN(PHASE_STEP))) return fmi2Error;
-    if (inst->init_error[0]) {
-        fmu_error(inst, "cannot step, initialisation failed: %s", inst->init_error);
-        return fmi2Error;
-    }
-    if (!(h > 0.0) || !isfinite(h) || !isfinite(t)) {
-        fmu_error(inst, "fmi2DoStep at t=%g s: the communication step size %s s is not a "
-                  "finite number > 0", t, py_repr(h, buf));
-        return fmi2Error;
-    }
-    vr = first_nonfinite(inst, C_INPUT);
-    if (vr >= 0) {
-        fmu_error(inst, "input %s = %s is not finite; it must be a finite number",
-                  VARS[vr].name, py_repr(inst->v[vr], buf));
-        return fmi2Error;
-    }
-    status = (fmi2Status)model_step(inst, t, fmu_snapped_step(h));
-    if (status == fmi2OK) inst->time = t + h;
-    return status;
+    return (fmi2Status)fmu_step(inst, "fmi2DoStep", t, h);
 }
 
 fmi2Status fmi2CancelStep(fmi2Component c) {
@@ -418,108 +375,38 @@ fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReferenc
 }
 
 /* ------------------------------------------------------------------ FMU state */
-/* one flat block (fmu_core.c) behind an opaque handle */
-typedef struct {
-    size_t size;
-    unsigned char *data;
-} State;
-
+/* one flat block behind an opaque handle (fmu_core.c) */
 fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *FMUstate) {
     Instance *inst = (Instance *)c;
-    State *s;
-    size_t n;
     if (!allowed(inst, "fmi2GetFMUstate", ANY_BUT_INSTANTIATED | IN(PHASE_INSTANTIATED)))
         return fmi2Error;
-    if (!FMUstate) { fmu_error(inst, "fmi2GetFMUstate: no state pointer"); return fmi2Error; }
-    n = fmu_state_bytes(inst);
-    s = (State *)*FMUstate;
-    if (!s) {
-        s = (State *)calloc(1, sizeof *s);
-        if (!s) { fmu_error(inst, "fmi2GetFMUstate: out of memory"); return fmi2Error; }
-    }
-    if (s->size != n) {
-        unsigned char *d = (unsigned char *)realloc(s->data, n);
-        if (!d) {
-            if (!*FMUstate) free(s);
-            fmu_error(inst, "fmi2GetFMUstate: out of memory");
-            return fmi2Error;
-        }
-        s->data = d;
-        s->size = n;
-    }
-    fmu_state_save(inst, s->data);
-    *FMUstate = s;
-    return fmi2OK;
+    return (fmi2Status)fmu_get_state(inst, "fmi2GetFMUstate", (void **)FMUstate);
 }
 
 fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate FMUstate) {
     Instance *inst = (Instance *)c;
-    State *s = (State *)FMUstate;
-    char err[512];
     if (!inst) return fmi2Error;
-    if (!s) { fmu_error(inst, "fmi2SetFMUstate: no state"); return fmi2Error; }
-    if (fmu_state_load(inst, s->data, s->size, err, sizeof err) != 0) {
-        fmu_error(inst, "fmi2SetFMUstate: %s", err);
-        return fmi2Error;
-    }
-    return fmi2OK;
+    return (fmi2Status)fmu_set_state(inst, "fmi2SetFMUstate", FMUstate);
 }
 
 fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *FMUstate) {
     (void)c;
-    if (FMUstate && *FMUstate) {
-        State *s = (State *)*FMUstate;
-        free(s->data);
-        free(s);
-        *FMUstate = NULL;
-    }
+    fmu_free_state((void **)FMUstate);
     return fmi2OK;
 }
 
 fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate FMUstate, size_t *size) {
-    State *s = (State *)FMUstate;
-    if (!s || !size) {
-        fmu_error((Instance *)c, "fmi2SerializedFMUstateSize: no state");
-        return fmi2Error;
-    }
-    *size = s->size;
-    return fmi2OK;
+    return (fmi2Status)fmu_serialized_size((Instance *)c, "fmi2SerializedFMUstateSize", FMUstate, size);
 }
 
-fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate FMUstate, fmi2Byte out[],
-                                 size_t size) {
-    State *s = (State *)FMUstate;
-    if (!s || !out || size < s->size) {
-        fmu_error((Instance *)c, "fmi2SerializeFMUstate: no state, or a buffer of %zu bytes "
-                  "for %zu", size, s ? s->size : (size_t)0);
-        return fmi2Error;
-    }
-    memcpy(out, s->data, s->size);
-    return fmi2OK;
+fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate FMUstate, fmi2Byte out[], size_t size) {
+    return (fmi2Status)fmu_serialize((Instance *)c, "fmi2SerializeFMUstate", FMUstate,
+                                    (unsigned char *)out, size);
 }
 
-fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte in[], size_t size,
-                                   fmi2FMUstate *FMUstate) {
+fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte in[], size_t size, fmi2FMUstate *FMUstate) {
     Instance *inst = (Instance *)c;
-    State *s;
-    char err[512];
-    if (!inst || !FMUstate) return fmi2Error;
-    if (fmu_state_check((const unsigned char *)in, size, err, sizeof err) != 0) {
-        fmu_error(inst, "fmi2DeSerializeFMUstate: %s", err);
-        return fmi2Error;
-    }
-    s = (State *)*FMUstate;
-    if (!s) {
-        s = (State *)calloc(1, sizeof *s);
-        if (!s) return fmi2Error;
-    }
-    if (s->size != size) {
-        unsigned char *d = (unsigned char *)realloc(s->data, size);
-        if (!d) { if (!*FMUstate) free(s); return fmi2Error; }
-        s->data = d;
-        s->size = size;
-    }
-    memcpy(s->data, in, size);
-    *FMUstate = s;
-    return fmi2OK;
+    if (!inst) return fmi2Error;
+    return (fmi2Status)fmu_deserialize(inst, "fmi2DeSerializeFMUstate", (const unsigned char *)in, size,
+                                      (void **)FMUstate);
 }

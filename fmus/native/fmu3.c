@@ -5,8 +5,9 @@
  * -> (fmi3EnterInitializationMode) initialisation -> (fmi3ExitInitializationMode) step ->
  * (fmi3Terminate) terminated; fmi3Reset returns to instantiated from anywhere. A call in a
  * state where FMI does not allow it is refused with fmi3Error and a message naming the
- * call and the state; a communication step that is not a finite number > 0, or whose end
- * t + h is not finite or not after t, is refused the same way, without changing anything.
+ * call and the state; a communication step that is not a finite number > 0 is refused the
+ * same way, without changing anything, and so is one too long for the model (the plant
+ * and the controller refuse a step of 1e300 s; an environment takes it).
  * A non-finite input at fmi3DoStep, or a step whose outputs are not finite, is an
  * fmi3Error and the outputs keep their last valid values (as the PythonFMU build's
  * SlaveBase does). No step returns fmi3Discard or returns early: the model steps the
@@ -210,31 +211,8 @@ fmi3Status fmi3EnterInitializationMode(fmi3Instance c, fmi3Boolean toleranceDefi
 
 fmi3Status fmi3ExitInitializationMode(fmi3Instance c) {
     Instance *inst = (Instance *)c;
-    char buf[32], err[sizeof inst->init_error];
-    int vr;
     if (!allowed(inst, "fmi3ExitInitializationMode", IN(PHASE_INITIALISATION))) return fmi3Error;
-    inst->phase = PHASE_STEP;  /* terminate and free stay possible whatever follows */
-    err[0] = 0;
-    vr = first_nonfinite(inst, C_PARAMETER);
-    if (vr >= 0) {
-        snprintf(err, sizeof err, "parameter %s = %s is not finite; it must be a finite number",
-                 VARS[vr].name, py_repr(inst->v[vr], buf));
-    } else if (model_setup(inst, err, sizeof err) == 0) {
-        model_outputs(inst);
-        vr = first_nonfinite(inst, C_OUTPUT);
-        if (vr >= 0)
-            snprintf(err, sizeof err, "initial output %s = %s is not finite; it must be a "
-                     "finite number", VARS[vr].name, py_repr(inst->v[vr], buf));
-    } else if (!err[0]) {
-        snprintf(err, sizeof err, "setup failed");
-    }
-    if (err[0]) {
-        fmu_error(inst, "%s", err);
-        strcpy(inst->init_error, err);
-        return fmi3Error;
-    }
-    inst->initialised = 1;
-    return fmi3OK;
+    return (fmi3Status)fmu_exit_initialisation(inst);
 }
 
 fmi3Status fmi3EnterEventMode(fmi3Instance c) {
@@ -483,8 +461,6 @@ fmi3Status fmi3DoStep(fmi3Instance c, fmi3Float64 t, fmi3Float64 h,
                       fmi3Boolean *eventHandlingNeeded, fmi3Boolean *terminateSimulation,
                       fmi3Boolean *earlyReturn, fmi3Float64 *lastSuccessfulTime) {
     Instance *inst = (Instance *)c;
-    char buf[32];
-    int vr;
     fmi3Status status;
     (void)noSetFMUStatePriorToCurrentPoint;
     if (!allowed(inst, "fmi3DoStep", IN(PHASE_STEP))) return fmi3Error;
@@ -495,31 +471,8 @@ fmi3Status fmi3DoStep(fmi3Instance c, fmi3Float64 t, fmi3Float64 h,
     }
     *eventHandlingNeeded = fmi3False;
     *terminateSimulation = fmi3False;
-    *earlyReturn = fmi3False;
-    *lastSuccessfulTime = inst->time;
-    if (inst->init_error[0]) {
-        fmu_error(inst, "cannot step, initialisation failed: %s", inst->init_error);
-        return fmi3Error;
-    }
-    if (!(h > 0.0) || !isfinite(h) || !isfinite(t)) {
-        fmu_error(inst, "fmi3DoStep at t=%g s: the communication step size %s s is not a "
-                  "finite number > 0", t, py_repr(h, buf));
-        return fmi3Error;
-    }
-    if (!isfinite(t + h) || !(t + h > t)) {  /* overflows, or too small to advance t */
-        fmu_error(inst, "fmi3DoStep at t=%g s: the step end t + %s s is %s; it must be a "
-                  "finite time after t", t, py_repr(h, buf),
-                  isfinite(t + h) ? "t itself" : "not finite");
-        return fmi3Error;
-    }
-    vr = first_nonfinite(inst, C_INPUT);
-    if (vr >= 0) {
-        fmu_error(inst, "input %s = %s is not finite; it must be a finite number",
-                  VARS[vr].name, py_repr(inst->v[vr], buf));
-        return fmi3Error;
-    }
-    status = (fmi3Status)model_step(inst, t, fmu_snapped_step(h));
-    if (status == fmi3OK) inst->time = t + h;
+    *earlyReturn = fmi3False;  /* the whole step, or an error: never early */
+    status = (fmi3Status)fmu_step(inst, "fmi3DoStep", t, h);
     *lastSuccessfulTime = inst->time;
     return status;
 }
@@ -538,107 +491,39 @@ fmi3Status fmi3ActivateModelPartition(fmi3Instance c, fmi3ValueReference clockRe
 }
 
 /* ------------------------------------------------------------------ FMU state */
-/* one flat block (fmu_core.c) behind an opaque handle */
-typedef struct {
-    size_t size;
-    unsigned char *data;
-} State;
-
-/* *slot resized to n bytes (a new State when *slot is NULL); 0 when out of memory */
-static State *state_slot(fmi3FMUState *slot, size_t n) {
-    State *s = (State *)*slot;
-    if (!s) {
-        s = (State *)calloc(1, sizeof *s);
-        if (!s) return NULL;
-    }
-    if (s->size != n) {
-        unsigned char *d = (unsigned char *)realloc(s->data, n);
-        if (!d) {
-            if (!*slot) free(s);
-            return NULL;
-        }
-        s->data = d;
-        s->size = n;
-    }
-    *slot = s;
-    return s;
-}
-
+/* one flat block behind an opaque handle (fmu_core.c) */
 fmi3Status fmi3GetFMUState(fmi3Instance c, fmi3FMUState *FMUState) {
     Instance *inst = (Instance *)c;
-    State *s;
     if (!inst) return fmi3Error;
-    if (!FMUState) { fmu_error(inst, "fmi3GetFMUState: no state pointer"); return fmi3Error; }
-    s = state_slot(FMUState, fmu_state_bytes(inst));
-    if (!s) { fmu_error(inst, "fmi3GetFMUState: out of memory"); return fmi3Error; }
-    fmu_state_save(inst, s->data);
-    return fmi3OK;
+    return (fmi3Status)fmu_get_state(inst, "fmi3GetFMUState", (void **)FMUState);
 }
 
 fmi3Status fmi3SetFMUState(fmi3Instance c, fmi3FMUState FMUState) {
     Instance *inst = (Instance *)c;
-    State *s = (State *)FMUState;
-    char err[512];
     if (!inst) return fmi3Error;
-    if (!s) { fmu_error(inst, "fmi3SetFMUState: no state"); return fmi3Error; }
-    if (fmu_state_load(inst, s->data, s->size, err, sizeof err) != 0) {
-        fmu_error(inst, "fmi3SetFMUState: %s", err);
-        return fmi3Error;
-    }
-    return fmi3OK;
+    return (fmi3Status)fmu_set_state(inst, "fmi3SetFMUState", FMUState);
 }
 
 fmi3Status fmi3FreeFMUState(fmi3Instance c, fmi3FMUState *FMUState) {
     (void)c;
-    if (FMUState && *FMUState) {
-        State *s = (State *)*FMUState;
-        free(s->data);
-        free(s);
-        *FMUState = NULL;
-    }
+    fmu_free_state((void **)FMUState);
     return fmi3OK;
 }
 
 fmi3Status fmi3SerializedFMUStateSize(fmi3Instance c, fmi3FMUState FMUState, size_t *size) {
-    State *s = (State *)FMUState;
-    if (!s || !size) {
-        fmu_error((Instance *)c, "fmi3SerializedFMUStateSize: no state");
-        return fmi3Error;
-    }
-    *size = s->size;
-    return fmi3OK;
+    return (fmi3Status)fmu_serialized_size((Instance *)c, "fmi3SerializedFMUStateSize", FMUState, size);
 }
 
-fmi3Status fmi3SerializeFMUState(fmi3Instance c, fmi3FMUState FMUState, fmi3Byte out[],
-                                 size_t size) {
-    State *s = (State *)FMUState;
-    if (!s || !out || size < s->size) {
-        fmu_error((Instance *)c, "fmi3SerializeFMUState: no state, or a buffer of %zu bytes "
-                  "for %zu", size, s ? s->size : (size_t)0);
-        return fmi3Error;
-    }
-    memcpy(out, s->data, s->size);
-    return fmi3OK;
+fmi3Status fmi3SerializeFMUState(fmi3Instance c, fmi3FMUState FMUState, fmi3Byte out[], size_t size) {
+    return (fmi3Status)fmu_serialize((Instance *)c, "fmi3SerializeFMUState", FMUState,
+                                    (unsigned char *)out, size);
 }
 
-fmi3Status fmi3DeserializeFMUState(fmi3Instance c, const fmi3Byte in[], size_t size,
-                                   fmi3FMUState *FMUState) {
+fmi3Status fmi3DeserializeFMUState(fmi3Instance c, const fmi3Byte in[], size_t size, fmi3FMUState *FMUState) {
     Instance *inst = (Instance *)c;
-    State *s;
-    char err[512];
     if (!inst) return fmi3Error;
-    if (!FMUState) {
-        fmu_error(inst, "fmi3DeserializeFMUState: no state pointer");
-        return fmi3Error;
-    }
-    if (fmu_state_check(in, size, err, sizeof err) != 0) {  /* the whole block, first */
-        fmu_error(inst, "fmi3DeserializeFMUState: %s", err);
-        return fmi3Error;
-    }
-    s = state_slot(FMUState, size);
-    if (!s) { fmu_error(inst, "fmi3DeserializeFMUState: out of memory"); return fmi3Error; }
-    memcpy(s->data, in, size);
-    return fmi3OK;
+    return (fmi3Status)fmu_deserialize(inst, "fmi3DeserializeFMUState", (const unsigned char *)in, size,
+                                      (void **)FMUState);
 }
 
 /* ------------------------------------------------------------------ not provided */

@@ -124,7 +124,7 @@ int fmu_set_starts(Instance *inst) {
  * literal) is the same double for the model */
 double fmu_snapped_step(double h) {
     double snapped;
-    if (!(h > 0.0 && isfinite(h))) return h;
+    if (!(h > 0.0 && isfinite(h * 1e12))) return h;  /* (1e300 s: no picosecond count) */
     snapped = nearbyint(h * 1e12) / 1e12;  /* round half to even, as Python's round() */
     return snapped > 0.0 ? snapped : h;
 }
@@ -290,4 +290,147 @@ int fmu_state_load(Instance *inst, const unsigned char *in, size_t n, char *err,
     memcpy(inst->init_error, h.init_error, sizeof h.init_error);
     inst->init_error[sizeof inst->init_error - 1] = 0;
     return 0;
+}
+
+/* ------------------------------------------------------------------ the layers' bodies */
+/* What fmi2/fmi3 ExitInitializationMode, DoStep and the FMU-state calls do once the layer
+ * has checked the call's state; `fn` is the standard's name of the call, for messages. */
+FmuStatus fmu_exit_initialisation(Instance *inst) {
+    char buf[32], err[sizeof inst->init_error];
+    int vr;
+    inst->phase = PHASE_STEP;  /* terminate and free stay possible whatever follows */
+    err[0] = 0;
+    vr = first_nonfinite(inst, C_PARAMETER);
+    if (vr >= 0) {
+        snprintf(err, sizeof err, "parameter %s = %s is not finite; it must be a finite number",
+                 VARS[vr].name, py_repr(inst->v[vr], buf));
+    } else if (model_setup(inst, err, sizeof err) == 0) {
+        model_outputs(inst);
+        vr = first_nonfinite(inst, C_OUTPUT);
+        if (vr >= 0)
+            snprintf(err, sizeof err, "initial output %s = %s is not finite; it must be a "
+                     "finite number", VARS[vr].name, py_repr(inst->v[vr], buf));
+    } else if (!err[0]) {
+        snprintf(err, sizeof err, "setup failed");
+    }
+    if (err[0]) {
+        fmu_error(inst, "%s", err);
+        strcpy(inst->init_error, err);
+        return FMU_ERROR;
+    }
+    inst->initialised = 1;
+    return FMU_OK;
+}
+
+FmuStatus fmu_step(Instance *inst, const char *fn, double t, double h) {
+    char buf[32];
+    int vr;
+    FmuStatus status;
+    if (inst->init_error[0]) {
+        fmu_error(inst, "cannot step, initialisation failed: %s", inst->init_error);
+        return FMU_ERROR;
+    }
+    if (!(h > 0.0) || !isfinite(h) || !isfinite(t)) {
+        fmu_error(inst, "%s at t=%g s: the communication step size %s s is not a finite "
+                  "number > 0", fn, t, py_repr(h, buf));
+        return FMU_ERROR;
+    }
+    vr = first_nonfinite(inst, C_INPUT);
+    if (vr >= 0) {
+        fmu_error(inst, "input %s = %s is not finite; it must be a finite number",
+                  VARS[vr].name, py_repr(inst->v[vr], buf));
+        return FMU_ERROR;
+    }
+    status = model_step(inst, t, fmu_snapped_step(h));
+    if (status == FMU_OK) inst->time = t + h;
+    return status;
+}
+
+/* an FMU state handle: one flat block behind the importer's opaque pointer */
+typedef struct {
+    size_t size;
+    unsigned char *data;
+} State;
+
+/* *slot resized to n bytes (a new State when *slot is NULL); NULL when out of memory */
+static State *state_slot(void **slot, size_t n) {
+    State *s = (State *)*slot;
+    if (!s) {
+        s = (State *)calloc(1, sizeof *s);
+        if (!s) return NULL;
+    }
+    if (s->size != n) {
+        unsigned char *d = (unsigned char *)realloc(s->data, n);
+        if (!d) {
+            if (!*slot) free(s);
+            return NULL;
+        }
+        s->data = d;
+        s->size = n;
+    }
+    *slot = s;
+    return s;
+}
+
+FmuStatus fmu_get_state(Instance *inst, const char *fn, void **slot) {
+    State *s;
+    if (!slot) { fmu_error(inst, "%s: no state pointer", fn); return FMU_ERROR; }
+    s = state_slot(slot, fmu_state_bytes(inst));
+    if (!s) { fmu_error(inst, "%s: out of memory", fn); return FMU_ERROR; }
+    fmu_state_save(inst, s->data);
+    return FMU_OK;
+}
+
+FmuStatus fmu_set_state(Instance *inst, const char *fn, void *handle) {
+    State *s = (State *)handle;
+    char err[512];
+    if (!s) { fmu_error(inst, "%s: no state", fn); return FMU_ERROR; }
+    if (fmu_state_load(inst, s->data, s->size, err, sizeof err) != 0) {
+        fmu_error(inst, "%s: %s", fn, err);
+        return FMU_ERROR;
+    }
+    return FMU_OK;
+}
+
+void fmu_free_state(void **slot) {
+    if (slot && *slot) {
+        State *s = (State *)*slot;
+        free(s->data);
+        free(s);
+        *slot = NULL;
+    }
+}
+
+FmuStatus fmu_serialized_size(Instance *inst, const char *fn, void *handle, size_t *size) {
+    State *s = (State *)handle;
+    if (!s || !size) { fmu_error(inst, "%s: no state", fn); return FMU_ERROR; }
+    *size = s->size;
+    return FMU_OK;
+}
+
+FmuStatus fmu_serialize(Instance *inst, const char *fn, void *handle, unsigned char *out,
+                        size_t size) {
+    State *s = (State *)handle;
+    if (!s || !out || size < s->size) {
+        fmu_error(inst, "%s: no state, or a buffer of %zu bytes for %zu", fn, size,
+                  s ? s->size : (size_t)0);
+        return FMU_ERROR;
+    }
+    memcpy(out, s->data, s->size);
+    return FMU_OK;
+}
+
+FmuStatus fmu_deserialize(Instance *inst, const char *fn, const unsigned char *in,
+                          size_t size, void **slot) {
+    State *s;
+    char err[512];
+    if (!slot) { fmu_error(inst, "%s: no state pointer", fn); return FMU_ERROR; }
+    if (fmu_state_check(in, size, err, sizeof err) != 0) {  /* the whole block, first */
+        fmu_error(inst, "%s: %s", fn, err);
+        return FMU_ERROR;
+    }
+    s = state_slot(slot, size);
+    if (!s) { fmu_error(inst, "%s: out of memory", fn); return FMU_ERROR; }
+    memcpy(s->data, in, size);
+    return FMU_OK;
 }

@@ -112,4 +112,21 @@ int fmu_state_check(const unsigned char *in, size_t n, char *err, size_t en);
  * the instance unchanged */
 int fmu_state_load(Instance *inst, const unsigned char *in, size_t n, char *err, size_t en);
 
+/* the bodies of the layers' calls, once the layer has checked the call's state; `fn` is
+ * the standard's name of the call (messages name it) */
+FmuStatus fmu_exit_initialisation(Instance *inst);  /* parameters, setup, initial outputs */
+/* the step's checks (not after a failed initialisation; h finite > 0; inputs finite),
+ * then the model's step (which refuses a step too long for it); time advances on FMU_OK */
+FmuStatus fmu_step(Instance *inst, const char *fn, double t, double h);
+/* the FMU state behind an opaque handle (*slot: NULL for a new one) */
+FmuStatus fmu_get_state(Instance *inst, const char *fn, void **slot);
+FmuStatus fmu_set_state(Instance *inst, const char *fn, void *handle);
+void fmu_free_state(void **slot);
+FmuStatus fmu_serialized_size(Instance *inst, const char *fn, void *handle, size_t *size);
+FmuStatus fmu_serialize(Instance *inst, const char *fn, void *handle, unsigned char *out,
+                        size_t size);
+/* the bytes checked whole (fmu_state_check) before they become a state */
+FmuStatus fmu_deserialize(Instance *inst, const char *fn, const unsigned char *in,
+                          size_t size, void **slot);
+
 #endif

@@ -185,8 +185,8 @@ class _Native3:
 @pytest.mark.parametrize("name", ENVS)
 def test_call_sequence_and_steps_are_checked(name, fmi3_fmus):
     """The FMI 2.0 build's rules, FMI 3.0's names: a call in the wrong state, a step that
-    is not finite, not positive or overflows, a set of an output or a fixed parameter, a
-    count of values that does not match: fmi3Error with a message, nothing changed."""
+    is not finite or not positive, a set of an output or a fixed parameter, a count of
+    values that does not match: fmi3Error with a message, nothing changed."""
     nat = _Native3(fmi3_fmus[name], name)
     f = nat.fmu
     assert nat.call(f.doStep, 0.0, H) == 3
@@ -198,10 +198,6 @@ def test_call_sequence_and_steps_are_checked(name, fmi3_fmus):
         assert nat.call(f.doStep, 0.0, h) == 3
         [msg] = nat.errors()
         assert "communication step size" in msg and "is not a finite number > 0" in msg
-    assert nat.call(f.doStep, 1.7e308, 1.7e308) == 3  # t + h overflows
-    assert "it must be a finite time after t" in nat.errors()[0]
-    assert nat.call(f.doStep, 1e6, 1e-12) == 3  # t + h == t
-    assert "is t itself" in nat.errors()[0]
     assert nat.values() == before
     assert nat.call(f.setFloat64, [nat.vr["gap"]], [1.0]) == 3
     assert nat.errors() == ["env: fmi3SetFloat64: gap is an output; it cannot be set"]
@@ -229,6 +225,114 @@ def test_call_sequence_and_steps_are_checked(name, fmi3_fmus):
     assert nat.call(f.doStep, H, H) == 3
     assert nat.errors() == ["env: fmi3DoStep is not allowed in the terminated state"]
     nat.close()
+
+
+def _bad_cases():
+    from tests.builders.test_native_fmus import _BAD_CONTROLLER, _BAD_PARAMETERS, _BAD_PLANT
+    cases = [(n, b) for n in ENVS for b in _BAD_PARAMETERS[n]]
+    return (cases + [("HybridController", b) for b in _BAD_CONTROLLER]
+            + [("FlexibleManipulator", b) for b in _BAD_PLANT])
+
+
+@pytest.mark.parametrize("name, bad", _bad_cases(),
+                         ids=lambda v: ",".join(v) if isinstance(v, dict) else v)
+def test_bad_parameters_give_the_fmi2_builds_messages(name, bad, fmi3_fmus):
+    """The FMI 2.0 build's cases (test_native_fmus.py), the Python slave's messages: at
+    fmi3ExitInitializationMode (fmi3Error), again at the step."""
+    from tests.builders.test_native_fmus import _python_errors, _slave_class
+    py = _slave_class(name)(instance_name="env", resources=None)
+    nat = _Native3(fmi3_fmus[name], name)
+    f = nat.fmu
+    f.enterInitializationMode(startTime=0.0)
+    for k, v in bad.items():
+        vr = nat.vr[k]
+        if isinstance(v, str):
+            f.setString([vr], [v]), py.set_string([vr], [v])
+        elif isinstance(v, bool):
+            f.setBoolean([vr], [v]), py.set_boolean([vr], [v])
+        elif isinstance(v, int):
+            f.setInt32([vr], [v]), py.set_integer([vr], [v])
+        else:
+            f.setFloat64([vr], [v]), py.set_real([vr], [v])
+    nat.errors()
+    _python_errors(py)
+    py.exit_initialization_mode()
+    assert nat.call(f.exitInitializationMode) == 3
+    expected = _python_errors(py)
+    assert expected and nat.errors() == expected, bad
+    assert not py.do_step(0.0, H)
+    assert nat.call(f.doStep, 0.0, H) == 3
+    assert nat.errors() == _python_errors(py)
+    nat.close()
+
+
+@pytest.mark.parametrize("name", ENVS)
+def test_nonfinite_inputs_are_errors_and_keep_the_outputs(name, fmi3_fmus):
+    from tests.builders.test_native_fmus import _python_errors, _python_values, _slave_class
+    py = _slave_class(name)(instance_name="env", resources=None)
+    py.exit_initialization_mode()
+    nat = _Native3(fmi3_fmus[name], name)
+    f = nat.fmu
+    nat.start()
+    ins = [nat.vr[n] for n in ("tip_x", "tip_y", "tip_vx", "tip_vy")]
+    good = [py.surface_x + 1e-3, py.surface_y - 1e-3, 0.01, -0.001]
+    f.setFloat64(ins, good)
+    py.set_real(ins, good)
+    assert nat.call(f.doStep, 0.0, H) == 0 and py.do_step(0.0, H)
+    last = nat.values()
+    for bad in ([math.nan, good[1], good[2], good[3]], [good[0], math.inf, good[2], -math.inf]):
+        f.setFloat64(ins, bad)
+        py.set_real(ins, bad)
+        assert nat.values() == last == _python_values(py, nat.outputs)
+        assert nat.errors() == _python_errors(py)
+        assert nat.call(f.doStep, H, H) == 3  # fmi3Error: retrying cannot mend it
+        assert not py.do_step(H, H)
+        assert nat.errors() == _python_errors(py)
+        assert nat.values() == last
+    f.setFloat64(ins, good)
+    assert nat.call(f.doStep, H, H) == 0
+    nat.close()
+
+
+def test_infinite_and_overflowing_steps_give_the_fmi2_builds_statuses(fmi2_fmus, fmi3_fmus):
+    """A step of inf, -inf or NaN is an error; a finite one too long for the plant or the
+    controller (1e300 s, 1.7e308 s: no picosecond count) is too, an environment takes it;
+    the instance steps on after. The FMI 3.0 build gives the FMI 2.0 build's statuses."""
+    import ctypes
+    from fmpy import extract, read_model_description
+    from fmpy.fmi2 import FMU2Slave
+    from fmpy.fmi3 import FMU3Slave
+    steps = (1e300, 1.7e308, math.inf, -math.inf, math.nan)
+    for name in NATIVE:
+        got = {}
+        for fmi, path in ((2, fmi2_fmus[name]), (3, fmi3_fmus[name])):
+            md = read_model_description(str(path))
+            d = extract(str(path))
+            got[fmi] = []
+            for h in steps:
+                s = (FMU2Slave if fmi == 2 else FMU3Slave)(
+                    guid=md.guid, unzipDirectory=d, modelIdentifier=name, instanceName="p")
+                s.instantiate(loggingOn=False)
+                if fmi == 2:
+                    s.setupExperiment(startTime=0.0)
+                    s.enterInitializationMode()
+                    step = lambda h: s.dll.fmi2DoStep(s.component, ctypes.c_double(0.0),  # noqa: E731,B023
+                                                      ctypes.c_double(h), 1)
+                else:
+                    s.enterInitializationMode(startTime=0.0)
+                    flags = [ctypes.c_bool() for _ in range(3)] + [ctypes.c_double()]
+                    step = lambda h: s.dll.fmi3DoStep(  # noqa: E731,B023
+                        s.component, ctypes.c_double(0.0), ctypes.c_double(h),
+                        ctypes.c_bool(True), *map(ctypes.byref, flags))
+                s.exitInitializationMode()
+                got[fmi].append((step(h), step(H)))
+                s.terminate()
+                s.freeInstance()
+            shutil.rmtree(d, ignore_errors=True)
+        assert got[3] == got[2], name
+        for h, (status, after) in zip(steps, got[3]):
+            env_ok = name in ENVS and math.isfinite(h)
+            assert (status, after) == ((0 if env_ok else 3), 0), (name, h)
 
 
 def test_instantiation_refuses_what_it_does_not_provide(fmi3_fmus):
