@@ -12,7 +12,6 @@
  * fmi2GetReal reports x + 0.0, so that no output is -0 (IEEE -0 + 0 = +0).
  */
 #include "fmu2.h"
-#include "fmu_log.h"
 
 #include <math.h>
 #include <stdarg.h>
@@ -21,50 +20,19 @@
 #include <stdlib.h>
 #include <string.h>
 
-static const char *const PHASE_NAMES[] = {
+const char *const FMU_PHASE_NAMES[] = {
     "the instantiated state (before fmi2EnterInitializationMode)",
     "initialisation mode", "the step mode", "the terminated state", "the error state"};
 
-/* ------------------------------------------------------------------ services */
-static void vlog(Instance *inst, FmuStatus status, const char *prefix, const char *fmt,
-                 va_list ap) {
-    char msg[2048];
-    size_t used = 0;
-    if (!inst || !inst->logging_on || !inst->log_fn) return;
-    if (!log_wanted(inst->log_categories, status)) return;
-    if (prefix) {
-        snprintf(msg, sizeof msg, "%s: ", prefix);
-        used = strlen(msg);
-    }
-    vsnprintf(msg + used, sizeof msg - used, fmt, ap);
+void fmu_emit(Instance *inst, FmuStatus status, const char *category, const char *msg) {
     /* the message as an argument, never as the format: it may contain '%' */
     ((fmi2CallbackLogger)inst->log_fn)((fmi2ComponentEnvironment)inst->log_env, inst->name,
-                                       (fmi2Status)status, category_name(status), "%s", msg);
+                                       (fmi2Status)status, category, "%s", msg);
 }
 
-void fmu_log(Instance *inst, FmuStatus status, const char *fmt, ...) {
-    va_list ap;
-    va_start(ap, fmt);
-    vlog(inst, status, NULL, fmt, ap);
-    va_end(ap);
-}
-
-void fmu_error(Instance *inst, const char *fmt, ...) {
-    va_list ap;
-    va_start(ap, fmt);
-    vlog(inst, FMU_ERROR, inst ? inst->name : NULL, fmt, ap);
-    va_end(ap);
-}
-
-static int allowed(Instance *inst, const char *fn, unsigned phases) {
-    if (!inst) return 0;
-    if (phases & (1u << inst->phase)) return 1;
-    fmu_error(inst, "%s is not allowed in %s", fn, PHASE_NAMES[inst->phase]);
-    return 0;
-}
-#define IN(p) (1u << (p))
-#define ANY_BUT_INSTANTIATED \
-    (IN(PHASE_INITIALISATION) | IN(PHASE_STEP) | IN(PHASE_TERMINATED) | IN(PHASE_ERROR))
+#define allowed fmu_allowed
+#define IN FMU_IN
+#define ANY_BUT_INSTANTIATED FMU_ANY_BUT_INSTANTIATED
 
 /* ------------------------------------------------------------------ basics */
 const char *fmi2GetTypesPlatform(void) { return fmi2TypesPlatform; }
@@ -72,19 +40,8 @@ const char *fmi2GetVersion(void) { return fmi2Version; }
 
 fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingOn, size_t n,
                                const fmi2String categories[]) {
-    Instance *inst = (Instance *)c;
-    unsigned mask;
-    int bad;
-    if (!inst) return fmi2Error;
-    bad = log_mask(n, categories, &mask);
-    if (bad >= 0) {
-        fmu_error(inst, "fmi2SetDebugLogging: unknown log category '%s'",
-                  categories[bad] ? categories[bad] : "(null)");
-        return fmi2Error;
-    }
-    inst->logging_on = loggingOn ? 1 : 0;
-    inst->log_categories = mask;
-    return fmi2OK;
+    return (fmi2Status)fmu_set_debug_logging((Instance *)c, "fmi2SetDebugLogging",
+                                             loggingOn, n, categories);
 }
 
 fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String guid,
@@ -94,44 +51,25 @@ fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String guid,
     (void)resources;
     (void)visible;
     if (!cb || !cb->logger) return NULL;  /* FMI 2.0: the logger is mandatory */
-    inst = (Instance *)calloc(1, sizeof *inst);
+    inst = fmu_instance_new(name, cb->componentEnvironment, (void (*)(void))cb->logger,
+                            loggingOn);
     if (!inst) return NULL;
-    inst->log_env = cb->componentEnvironment;
-    inst->log_fn = (void (*)(void))cb->logger;
-    inst->logging_on = loggingOn ? 1 : 0;
-    inst->log_categories = LOG_EVERY_CATEGORY;
-    inst->name = (char *)malloc(strlen(name ? name : "") + 1);
-    if (!inst->name) { free(inst); return NULL; }
-    strcpy(inst->name, name ? name : "");
     if (type != fmi2CoSimulation) {
         fmu_error(inst, "fmi2Instantiate: %s is a co-simulation FMU (fmuType %d asked)",
                   MODEL_IDENTIFIER, (int)type);
-        free(inst->name); free(inst);
+        fmu_instance_free(inst);
         return NULL;
     }
     if (!guid || strcmp(guid, MODEL_GUID) != 0) {
         fmu_error(inst, "fmi2Instantiate: GUID '%s' does not match the model description's "
                   "'%s'", guid ? guid : "(null)", MODEL_GUID);
-        free(inst->name); free(inst);
+        fmu_instance_free(inst);
         return NULL;
     }
-    if (fmu_set_starts(inst) != 0 || model_new(inst) != 0) {
-        fmu_error(inst, "fmi2Instantiate: out of memory");
-        fmu_free_strings(inst);
-        free(inst->name); free(inst);
-        return NULL;
-    }
-    return inst;
+    return fmu_instance_start(inst, "fmi2Instantiate") ? NULL : inst;
 }
 
-void fmi2FreeInstance(fmi2Component c) {
-    Instance *inst = (Instance *)c;
-    if (!inst) return;
-    model_free(inst);
-    fmu_free_strings(inst);
-    free(inst->name);
-    free(inst);
-}
+void fmi2FreeInstance(fmi2Component c) { fmu_instance_free((Instance *)c); }
 
 fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefined,
                                fmi2Real tolerance, fmi2Real startTime,
@@ -163,39 +101,14 @@ fmi2Status fmi2Terminate(fmi2Component c) {
     return fmi2OK;
 }
 
-fmi2Status fmi2Reset(fmi2Component c) {
-    Instance *inst = (Instance *)c;
-    if (!inst) return fmi2Error;
-    model_free(inst);
-    if (fmu_set_starts(inst) != 0 || model_new(inst) != 0) {
-        fmu_error(inst, "fmi2Reset: out of memory");
-        inst->phase = PHASE_ERROR;
-        return fmi2Error;
-    }
-    return fmi2OK;
-}
+fmi2Status fmi2Reset(fmi2Component c) { return (fmi2Status)fmu_reset((Instance *)c, "fmi2Reset"); }
 
 /* ------------------------------------------------------------------ get / set */
 static const char *const TYPE_NAMES[] = {"Real", "Integer", "Boolean", "String"};
 
 static int check_vrs(Instance *inst, const char *fn, const fmi2ValueReference vr[], size_t n,
                      int type, int *any_output) {
-    size_t i;
-    if (n > 0 && !vr) {
-        fmu_error(inst, "%s: no value references given for %zu values", fn, n);
-        return 0;
-    }
-    *any_output = 0;
-    for (i = 0; i < n; i++) {
-        if (vr[i] >= (fmi2ValueReference)N_VARS || VARS[vr[i]].type != type) {
-            fmu_error(inst, "%s: value reference %u is not a%s %s variable of %s", fn,
-                      (unsigned)vr[i], type == T_INTEGER ? "n" : "", TYPE_NAMES[type],
-                      MODEL_IDENTIFIER);
-            return 0;
-        }
-        if (VARS[vr[i]].causality == C_OUTPUT) *any_output = 1;
-    }
-    return 1;
+    return fmu_check_refs(inst, fn, vr, n, type, TYPE_NAMES, -1, any_output);
 }
 
 static fmi2Status get_values(fmi2Component c, const char *fn, const fmi2ValueReference vr[],
@@ -219,34 +132,20 @@ static fmi2Status get_values(fmi2Component c, const char *fn, const fmi2ValueRef
 static fmi2Status set_values(fmi2Component c, const char *fn, const fmi2ValueReference vr[],
                              size_t n, int type, const void *in) {
     Instance *inst = (Instance *)c;
-    int any_output, changed[3] = {0, 0, 0};
+    int any_output;
     size_t i;
-    if (!allowed(inst, fn, IN(PHASE_INSTANTIATED) | IN(PHASE_INITIALISATION) | IN(PHASE_STEP)))
-        return fmi2Error;
+    if (!allowed(inst, fn, FMU_SETTABLE)) return fmi2Error;
     if (!check_vrs(inst, fn, vr, n, type, &any_output)) return fmi2Error;
     if (n > 0 && !in) { fmu_error(inst, "%s: no value array", fn); return fmi2Error; }
-    for (i = 0; i < n; i++) {  /* all checked before any is set */
-        const VarInfo *var = &VARS[vr[i]];
-        if (var->causality == C_OUTPUT) {
-            fmu_error(inst, "%s: %s is an output; it cannot be set", fn, var->name);
-            return fmi2Error;
-        }
-        if (var->causality == C_PARAMETER && inst->phase == PHASE_STEP) {
-            fmu_error(inst, "%s: parameter %s is fixed; it can be set only before "
-                      "fmi2ExitInitializationMode", fn, var->name);
-            return fmi2Error;
-        }
-    }
+    if (!fmu_check_settable(inst, fn, vr, n, "fmi2ExitInitializationMode")) return fmi2Error;
     for (i = 0; i < n; i++) {
         double x;
         if (type == T_REAL) x = ((const fmi2Real *)in)[i];
         else if (type == T_INTEGER) x = (double)((const fmi2Integer *)in)[i];
         else x = ((const fmi2Boolean *)in)[i] ? 1.0 : 0.0;
         inst->v[vr[i]] = x;
-        changed[VARS[vr[i]].causality] = 1;
     }
-    if (changed[C_PARAMETER]) model_changed(inst, C_PARAMETER);
-    if (changed[C_INPUT]) model_changed(inst, C_INPUT);
+    fmu_changed(inst, vr, n);
     return fmi2OK;
 }
 

@@ -19,7 +19,6 @@
  */
 #include "fmi3Functions.h"
 #include "fmu_model.h"
-#include "fmu_log.h"
 
 #include <math.h>
 #include <stdarg.h>
@@ -28,50 +27,19 @@
 #include <stdlib.h>
 #include <string.h>
 
-static const char *const PHASE_NAMES[] = {
+const char *const FMU_PHASE_NAMES[] = {
     "the instantiated state (before fmi3EnterInitializationMode)",
     "initialisation mode", "the step mode", "the terminated state", "the error state"};
 
-/* ------------------------------------------------------------------ services */
-static void vlog(Instance *inst, FmuStatus status, const char *prefix, const char *fmt,
-                 va_list ap) {
-    char msg[2048];
-    size_t used = 0;
-    if (!inst || !inst->logging_on || !inst->log_fn) return;
-    if (!log_wanted(inst->log_categories, status)) return;
-    if (prefix) {
-        snprintf(msg, sizeof msg, "%s: ", prefix);
-        used = strlen(msg);
-    }
-    vsnprintf(msg + used, sizeof msg - used, fmt, ap);
+void fmu_emit(Instance *inst, FmuStatus status, const char *category, const char *msg) {
     ((fmi3LogMessageCallback)inst->log_fn)((fmi3InstanceEnvironment)inst->log_env,
-                                           (fmi3Status)status, category_name(status), msg);
+                                           (fmi3Status)status, category, msg);
 }
 
-void fmu_log(Instance *inst, FmuStatus status, const char *fmt, ...) {
-    va_list ap;
-    va_start(ap, fmt);
-    vlog(inst, status, NULL, fmt, ap);
-    va_end(ap);
-}
-
-void fmu_error(Instance *inst, const char *fmt, ...) {
-    va_list ap;
-    va_start(ap, fmt);
-    vlog(inst, FMU_ERROR, inst ? inst->name : NULL, fmt, ap);
-    va_end(ap);
-}
-
-static int allowed(Instance *inst, const char *fn, unsigned phases) {
-    if (!inst) return 0;
-    if (phases & (1u << inst->phase)) return 1;
-    fmu_error(inst, "%s is not allowed in %s", fn, PHASE_NAMES[inst->phase]);
-    return 0;
-}
-#define IN(p) (1u << (p))
-#define ANY_BUT_INSTANTIATED \
-    (IN(PHASE_INITIALISATION) | IN(PHASE_STEP) | IN(PHASE_TERMINATED) | IN(PHASE_ERROR))
-#define SETTABLE (IN(PHASE_INSTANTIATED) | IN(PHASE_INITIALISATION) | IN(PHASE_STEP))
+#define allowed fmu_allowed
+#define IN FMU_IN
+#define ANY_BUT_INSTANTIATED FMU_ANY_BUT_INSTANTIATED
+#define SETTABLE FMU_SETTABLE
 
 static fmi3Status not_provided(fmi3Instance c, const char *fn, const char *why) {
     fmu_error((Instance *)c, "%s: not provided (%s)", fn, why);
@@ -83,39 +51,21 @@ const char *fmi3GetVersion(void) { return fmi3Version; }
 
 fmi3Status fmi3SetDebugLogging(fmi3Instance c, fmi3Boolean loggingOn, size_t n,
                                const fmi3String categories[]) {
-    Instance *inst = (Instance *)c;
-    unsigned mask;
-    int bad;
-    if (!inst) return fmi3Error;
-    if (n > 0 && !categories) {
-        fmu_error(inst, "fmi3SetDebugLogging: no categories given for %zu", n);
-        return fmi3Error;
-    }
-    bad = log_mask(n, categories, &mask);
-    if (bad >= 0) {
-        fmu_error(inst, "fmi3SetDebugLogging: unknown log category '%s'",
-                  categories[bad] ? categories[bad] : "(null)");
-        return fmi3Error;
-    }
-    inst->logging_on = loggingOn ? 1 : 0;
-    inst->log_categories = mask;
-    return fmi3OK;
+    return (fmi3Status)fmu_set_debug_logging((Instance *)c, "fmi3SetDebugLogging",
+                                             loggingOn, n, categories);
 }
 
 /* an instance only to say why there is none (the importer's logger, if any) */
 static void refuse_instance(const char *name, fmi3InstanceEnvironment env,
-                            fmi3LogMessageCallback log, const char *fmt, ...) {
+                            fmi3LogMessageCallback log, const char *msg) {
     Instance tmp;
-    va_list ap;
     memset(&tmp, 0, sizeof tmp);
     tmp.name = (char *)(name ? name : "");
     tmp.log_env = env;
     tmp.log_fn = (void (*)(void))log;
     tmp.logging_on = 1;
-    tmp.log_categories = LOG_EVERY_CATEGORY;
-    va_start(ap, fmt);
-    vlog(&tmp, FMU_ERROR, tmp.name, fmt, ap);
-    va_end(ap);
+    tmp.log_categories = ~0u;
+    fmu_error(&tmp, "%s", msg);
 }
 
 fmi3Instance fmi3InstantiateCoSimulation(
@@ -124,50 +74,44 @@ fmi3Instance fmi3InstantiateCoSimulation(
     const fmi3ValueReference required[], size_t nRequired, fmi3InstanceEnvironment env,
     fmi3LogMessageCallback log, fmi3IntermediateUpdateCallback intermediateUpdate) {
     Instance *inst;
+    char msg[600];
     (void)resources; (void)visible; (void)earlyReturnAllowed; (void)required;
     (void)intermediateUpdate;  /* providesIntermediateUpdate is false: never called */
     if (eventModeUsed) {  /* hasEventMode is false */
-        refuse_instance(name, env, log, "fmi3InstantiateCoSimulation: %s has no event mode "
-                        "(hasEventMode=\"false\"); eventModeUsed must be false",
-                        MODEL_IDENTIFIER);
+        snprintf(msg, sizeof msg, "fmi3InstantiateCoSimulation: %s has no event mode "
+                 "(hasEventMode=\"false\"); eventModeUsed must be false", MODEL_IDENTIFIER);
+        refuse_instance(name, env, log, msg);
         return NULL;
     }
     if (nRequired > 0) {
-        refuse_instance(name, env, log, "fmi3InstantiateCoSimulation: %s provides no "
-                        "intermediate update; %zu required intermediate variables asked",
-                        MODEL_IDENTIFIER, nRequired);
+        snprintf(msg, sizeof msg, "fmi3InstantiateCoSimulation: %s provides no "
+                 "intermediate update; %zu required intermediate variables asked",
+                 MODEL_IDENTIFIER, nRequired);
+        refuse_instance(name, env, log, msg);
         return NULL;
     }
     if (!token || strcmp(token, MODEL_GUID) != 0) {
-        refuse_instance(name, env, log, "fmi3InstantiateCoSimulation: instantiation token "
-                        "'%s' does not match the model description's '%s'",
-                        token ? token : "(null)", MODEL_GUID);
+        snprintf(msg, sizeof msg, "fmi3InstantiateCoSimulation: instantiation token '%s' "
+                 "does not match the model description's '%s'", token ? token : "(null)",
+                 MODEL_GUID);
+        refuse_instance(name, env, log, msg);
         return NULL;
     }
-    inst = (Instance *)calloc(1, sizeof *inst);
+    /* the logger may be NULL in FMI 3.0: then nothing is logged */
+    inst = fmu_instance_new(name, env, (void (*)(void))log, loggingOn);
     if (!inst) return NULL;
-    inst->log_env = env;
-    inst->log_fn = (void (*)(void))log;  /* may be NULL in FMI 3.0: then nothing is logged */
-    inst->logging_on = loggingOn ? 1 : 0;
-    inst->log_categories = LOG_EVERY_CATEGORY;
-    inst->name = fmu_dup_string(name);
-    if (!inst->name) { free(inst); return NULL; }
-    if (fmu_set_starts(inst) != 0 || model_new(inst) != 0) {
-        fmu_error(inst, "fmi3InstantiateCoSimulation: out of memory");
-        fmu_free_strings(inst);
-        free(inst->name); free(inst);
-        return NULL;
-    }
-    return inst;
+    return fmu_instance_start(inst, "fmi3InstantiateCoSimulation") ? NULL : inst;
 }
 
 fmi3Instance fmi3InstantiateModelExchange(fmi3String name, fmi3String token,
                                           fmi3String resources, fmi3Boolean visible,
                                           fmi3Boolean loggingOn, fmi3InstanceEnvironment env,
                                           fmi3LogMessageCallback log) {
+    char msg[200];
     (void)token; (void)resources; (void)visible; (void)loggingOn;
-    refuse_instance(name, env, log, "fmi3InstantiateModelExchange: %s is a co-simulation "
-                    "FMU", MODEL_IDENTIFIER);
+    snprintf(msg, sizeof msg, "fmi3InstantiateModelExchange: %s is a co-simulation FMU",
+             MODEL_IDENTIFIER);
+    refuse_instance(name, env, log, msg);
     return NULL;
 }
 
@@ -176,21 +120,16 @@ fmi3Instance fmi3InstantiateScheduledExecution(
     fmi3Boolean loggingOn, fmi3InstanceEnvironment env, fmi3LogMessageCallback log,
     fmi3ClockUpdateCallback clockUpdate, fmi3LockPreemptionCallback lockPreemption,
     fmi3UnlockPreemptionCallback unlockPreemption) {
+    char msg[200];
     (void)token; (void)resources; (void)visible; (void)loggingOn; (void)clockUpdate;
     (void)lockPreemption; (void)unlockPreemption;
-    refuse_instance(name, env, log, "fmi3InstantiateScheduledExecution: %s is a "
-                    "co-simulation FMU", MODEL_IDENTIFIER);
+    snprintf(msg, sizeof msg, "fmi3InstantiateScheduledExecution: %s is a co-simulation "
+             "FMU", MODEL_IDENTIFIER);
+    refuse_instance(name, env, log, msg);
     return NULL;
 }
 
-void fmi3FreeInstance(fmi3Instance c) {
-    Instance *inst = (Instance *)c;
-    if (!inst) return;
-    model_free(inst);
-    fmu_free_strings(inst);
-    free(inst->name);
-    free(inst);
-}
+void fmi3FreeInstance(fmi3Instance c) { fmu_instance_free((Instance *)c); }
 
 fmi3Status fmi3EnterInitializationMode(fmi3Instance c, fmi3Boolean toleranceDefined,
                                        fmi3Float64 tolerance, fmi3Float64 startTime,
@@ -226,17 +165,7 @@ fmi3Status fmi3Terminate(fmi3Instance c) {
     return fmi3OK;
 }
 
-fmi3Status fmi3Reset(fmi3Instance c) {
-    Instance *inst = (Instance *)c;
-    if (!inst) return fmi3Error;
-    model_free(inst);
-    if (fmu_set_starts(inst) != 0 || model_new(inst) != 0) {
-        fmu_error(inst, "fmi3Reset: out of memory");
-        inst->phase = PHASE_ERROR;
-        return fmi3Error;
-    }
-    return fmi3OK;
-}
+fmi3Status fmi3Reset(fmi3Instance c) { return (fmi3Status)fmu_reset((Instance *)c, "fmi3Reset"); }
 
 /* ------------------------------------------------------------------ get / set */
 static const char *const TYPE_NAMES[] = {"Float64", "Int32", "Boolean", "String"};
@@ -247,28 +176,14 @@ static const char *const TYPE_NAMES[] = {"Float64", "Int32", "Boolean", "String"
 /* vr[] of n, of `type`; values[] of nValues (one per scalar variable) */
 static int check_vrs(Instance *inst, const char *fn, const fmi3ValueReference vr[], size_t n,
                      int type, const void *values, size_t nValues, int *any_output) {
-    size_t i;
-    if (n > 0 && !vr) {
-        fmu_error(inst, "%s: no value references given for %zu values", fn, n);
-        return 0;
-    }
     if (nValues != n) {  /* every variable is a scalar: one value each */
         fmu_error(inst, "%s: %zu values for %zu value references of scalar variables", fn,
                   nValues, n);
         return 0;
     }
+    if (!fmu_check_refs(inst, fn, vr, n, type, TYPE_NAMES, (long)TIME_VR, any_output))
+        return 0;
     if (n > 0 && !values) { fmu_error(inst, "%s: no value array", fn); return 0; }
-    *any_output = 0;
-    for (i = 0; i < n; i++) {
-        if (vr[i] == TIME_VR && type == T_REAL) continue;  /* the caller checks its use */
-        if (vr[i] >= (fmi3ValueReference)N_VARS || VARS[vr[i]].type != type) {
-            fmu_error(inst, "%s: value reference %u is not a%s %s variable of %s", fn,
-                      (unsigned)vr[i], type == T_INTEGER ? "n" : "", TYPE_NAMES[type],
-                      MODEL_IDENTIFIER);
-            return 0;
-        }
-        if (VARS[vr[i]].causality == C_OUTPUT) *any_output = 1;
-    }
     return 1;
 }
 
@@ -293,26 +208,16 @@ static fmi3Status get_values(fmi3Instance c, const char *fn, const fmi3ValueRefe
 static fmi3Status set_values(fmi3Instance c, const char *fn, const fmi3ValueReference vr[],
                              size_t n, int type, const void *in, size_t nValues) {
     Instance *inst = (Instance *)c;
-    int any_output, changed[3] = {0, 0, 0};
+    int any_output;
     size_t i;
     if (!allowed(inst, fn, SETTABLE)) return fmi3Error;
     if (!check_vrs(inst, fn, vr, n, type, in, nValues, &any_output)) return fmi3Error;
-    for (i = 0; i < n; i++) {  /* all checked before any is set */
-        const VarInfo *var = &VARS[vr[i] == TIME_VR ? 0 : vr[i]];
+    for (i = 0; i < n; i++)
         if (vr[i] == TIME_VR) {
             fmu_error(inst, "%s: time is the independent variable; it cannot be set", fn);
             return fmi3Error;
         }
-        if (var->causality == C_OUTPUT) {
-            fmu_error(inst, "%s: %s is an output; it cannot be set", fn, var->name);
-            return fmi3Error;
-        }
-        if (var->causality == C_PARAMETER && inst->phase == PHASE_STEP) {
-            fmu_error(inst, "%s: parameter %s is fixed; it can be set only before "
-                      "fmi3ExitInitializationMode", fn, var->name);
-            return fmi3Error;
-        }
-    }
+    if (!fmu_check_settable(inst, fn, vr, n, "fmi3ExitInitializationMode")) return fmi3Error;
     if (type == T_STRING) {
         char *d[N_VARS > 0 ? N_VARS : 1];
         for (i = 0; i < n; i++) {  /* copy all first: a failure changes nothing */
@@ -336,10 +241,8 @@ static fmi3Status set_values(fmi3Instance c, const char *fn, const fmi3ValueRefe
         else if (type == T_INTEGER) x = (double)((const fmi3Int32 *)in)[i];
         else x = ((const fmi3Boolean *)in)[i] ? 1.0 : 0.0;
         inst->v[vr[i]] = x;
-        changed[VARS[vr[i]].causality] = 1;
     }
-    if (changed[C_PARAMETER]) model_changed(inst, C_PARAMETER);
-    if (changed[C_INPUT]) model_changed(inst, C_INPUT);
+    fmu_changed(inst, vr, n);
     return fmi3OK;
 }
 
@@ -452,7 +355,7 @@ fmi3Status fmi3EnterStepMode(fmi3Instance c) {
     Instance *inst = (Instance *)c;
     if (inst) fmu_error(inst, "fmi3EnterStepMode is not allowed in %s (hasEventMode is "
                         "false: fmi3ExitInitializationMode enters the step mode)",
-                        PHASE_NAMES[inst->phase]);
+                        FMU_PHASE_NAMES[inst->phase]);
     return fmi3Error;
 }
 

@@ -6,14 +6,44 @@
  * model or build is refused with a reason, never read past its end.
  */
 #include "fmu_model.h"
+#include "fmu_log.h"
 
 #include <math.h>
+#include <stdarg.h>
 #include <stdint.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
 /* ------------------------------------------------------------------ messages */
+static void vlog(Instance *inst, FmuStatus status, const char *prefix, const char *fmt,
+                 va_list ap) {
+    char msg[2048];
+    size_t used = 0;
+    if (!inst || !inst->logging_on || !inst->log_fn) return;
+    if (!log_wanted(inst->log_categories, status)) return;
+    if (prefix) {
+        snprintf(msg, sizeof msg, "%s: ", prefix);
+        used = strlen(msg);
+    }
+    vsnprintf(msg + used, sizeof msg - used, fmt, ap);
+    fmu_emit(inst, status, category_name(status), msg);
+}
+
+void fmu_log(Instance *inst, FmuStatus status, const char *fmt, ...) {
+    va_list ap;
+    va_start(ap, fmt);
+    vlog(inst, status, NULL, fmt, ap);
+    va_end(ap);
+}
+
+void fmu_error(Instance *inst, const char *fmt, ...) {
+    va_list ap;
+    va_start(ap, fmt);
+    vlog(inst, FMU_ERROR, inst ? inst->name : NULL, fmt, ap);
+    va_end(ap);
+}
+
 const char *py_repr(double x, char *buf) {
     char tmp[40], digits[24];
     int p, exp10 = 0, nd = 0, i, pos = 0;
@@ -85,6 +115,122 @@ int first_nonfinite(const Instance *inst, int causality) {
             !isfinite(inst->v[vr]))
             return vr;
     return -1;
+}
+
+/* ------------------------------------------------------------------ calls */
+int fmu_allowed(Instance *inst, const char *fn, unsigned phases) {
+    if (!inst) return 0;
+    if (phases & (1u << inst->phase)) return 1;
+    fmu_error(inst, "%s is not allowed in %s", fn, FMU_PHASE_NAMES[inst->phase]);
+    return 0;
+}
+
+FmuStatus fmu_set_debug_logging(Instance *inst, const char *fn, int on, size_t n,
+                                const char *const categories[]) {
+    unsigned mask;
+    int bad;
+    if (!inst) return FMU_ERROR;
+    if (n > 0 && !categories) {
+        fmu_error(inst, "%s: no categories given for %zu", fn, n);
+        return FMU_ERROR;
+    }
+    bad = log_mask(n, categories, &mask);
+    if (bad >= 0) {
+        fmu_error(inst, "%s: unknown log category '%s'", fn,
+                  categories[bad] ? categories[bad] : "(null)");
+        return FMU_ERROR;
+    }
+    inst->logging_on = on ? 1 : 0;
+    inst->log_categories = mask;
+    return FMU_OK;
+}
+
+Instance *fmu_instance_new(const char *name, void *log_env, void (*log_fn)(void),
+                           int logging_on) {
+    Instance *inst = (Instance *)calloc(1, sizeof *inst);
+    if (!inst) return NULL;
+    inst->log_env = log_env;
+    inst->log_fn = log_fn;
+    inst->logging_on = logging_on ? 1 : 0;
+    inst->log_categories = LOG_EVERY_CATEGORY;
+    inst->name = fmu_dup_string(name);
+    if (!inst->name) { free(inst); return NULL; }
+    return inst;
+}
+
+int fmu_instance_start(Instance *inst, const char *fn) {
+    if (fmu_set_starts(inst) != 0 || model_new(inst) != 0) {
+        fmu_error(inst, "%s: out of memory", fn);
+        fmu_instance_free(inst);
+        return 1;
+    }
+    return 0;
+}
+
+void fmu_instance_free(Instance *inst) {
+    if (!inst) return;
+    model_free(inst);
+    fmu_free_strings(inst);
+    free(inst->name);
+    free(inst);
+}
+
+FmuStatus fmu_reset(Instance *inst, const char *fn) {
+    if (!inst) return FMU_ERROR;
+    model_free(inst);
+    if (fmu_set_starts(inst) != 0 || model_new(inst) != 0) {
+        fmu_error(inst, "%s: out of memory", fn);
+        inst->phase = PHASE_ERROR;
+        return FMU_ERROR;
+    }
+    return FMU_OK;
+}
+
+int fmu_check_refs(Instance *inst, const char *fn, const unsigned int *vr, size_t n, int type,
+                   const char *const type_names[], long extra_real_vr, int *any_output) {
+    size_t i;
+    if (n > 0 && !vr) {
+        fmu_error(inst, "%s: no value references given for %zu values", fn, n);
+        return 0;
+    }
+    *any_output = 0;
+    for (i = 0; i < n; i++) {
+        if (type == T_REAL && (long)vr[i] == extra_real_vr) continue;
+        if (vr[i] >= (unsigned)N_VARS || VARS[vr[i]].type != type) {
+            fmu_error(inst, "%s: value reference %u is not a%s %s variable of %s", fn,
+                      vr[i], strchr("AEIOU", type_names[type][0]) ? "n" : "",
+                      type_names[type], MODEL_IDENTIFIER);
+            return 0;
+        }
+        if (VARS[vr[i]].causality == C_OUTPUT) *any_output = 1;
+    }
+    return 1;
+}
+
+int fmu_check_settable(Instance *inst, const char *fn, const unsigned int *vr, size_t n,
+                       const char *exit_fn) {
+    size_t i;
+    for (i = 0; i < n; i++) {  /* all checked before any is set */
+        const VarInfo *var = &VARS[vr[i]];
+        if (var->causality == C_OUTPUT) {
+            fmu_error(inst, "%s: %s is an output; it cannot be set", fn, var->name);
+            return 0;
+        }
+        if (var->causality == C_PARAMETER && inst->phase == PHASE_STEP) {
+            fmu_error(inst, "%s: parameter %s is fixed; it can be set only before %s", fn,
+                      var->name, exit_fn);
+            return 0;
+        }
+    }
+    return 1;
+}
+
+void fmu_changed(Instance *inst, const unsigned int *vr, size_t n) {
+    int changed[3] = {0, 0, 0};
+    size_t i;
+    for (i = 0; i < n; i++) changed[VARS[vr[i]].causality] = 1;
+    if (changed[C_PARAMETER]) model_changed(inst, C_PARAMETER);
+    if (changed[C_INPUT]) model_changed(inst, C_INPUT);
 }
 
 /* ------------------------------------------------------------------ start values */

@@ -95,7 +95,39 @@ void py_str_repr(const char *s, char *out, size_t n);
 int first_nonfinite(const Instance *inst, int causality);
 
 
+/* ------------------------------------------------------------------ the layer's part */
+/* hand a formatted message to the importer's logger (inst->log_fn, the standard's type) */
+void fmu_emit(Instance *inst, FmuStatus status, const char *category, const char *msg);
+/* the phases as messages name them ("the instantiated state (before ...)", ...) */
+extern const char *const FMU_PHASE_NAMES[];
+
 /* ------------------------------------------------------------------ fmu_core.c */
+#define FMU_IN(p) (1u << (p))
+#define FMU_ANY_BUT_INSTANTIATED (FMU_IN(PHASE_INITIALISATION) | FMU_IN(PHASE_STEP) | \
+                                  FMU_IN(PHASE_TERMINATED) | FMU_IN(PHASE_ERROR))
+#define FMU_SETTABLE (FMU_IN(PHASE_INSTANTIATED) | FMU_IN(PHASE_INITIALISATION) | \
+                      FMU_IN(PHASE_STEP))
+/* 1 if the instance's phase is one of `phases`; else 0, with the message that `fn` is not
+ * allowed there (0 for no instance) */
+int fmu_allowed(Instance *inst, const char *fn, unsigned phases);
+FmuStatus fmu_set_debug_logging(Instance *inst, const char *fn, int on, size_t n,
+                                const char *const categories[]);
+/* a new instance with its name and logger; NULL without memory. fmu_instance_start then
+ * sets the start values and builds the model (nonzero: out of memory, logged, freed) */
+Instance *fmu_instance_new(const char *name, void *log_env, void (*log_fn)(void),
+                           int logging_on);
+int fmu_instance_start(Instance *inst, const char *fn);
+void fmu_instance_free(Instance *inst);
+FmuStatus fmu_reset(Instance *inst, const char *fn);  /* back to the start values */
+/* vr[0..n) are variables of `type` (named type_names[type] in the message; extra_real_vr,
+ * if >= 0, a Real value reference past the table that is accepted too); any_output is
+ * set when one is an output */
+int fmu_check_refs(Instance *inst, const char *fn, const unsigned int *vr, size_t n, int type,
+                   const char *const type_names[], long extra_real_vr, int *any_output);
+/* none of vr[] is an output, nor a parameter in step mode (exit_fn fixed them) */
+int fmu_check_settable(Instance *inst, const char *fn, const unsigned int *vr, size_t n,
+                       const char *exit_fn);
+void fmu_changed(Instance *inst, const unsigned int *vr, size_t n);  /* model_changed */
 /* the start values of every variable, time 0, the instantiated phase; 0 ok, 1 no memory */
 int fmu_set_starts(Instance *inst);
 void fmu_free_strings(Instance *inst);
