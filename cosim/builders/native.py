@@ -262,11 +262,15 @@ def _member(name: str) -> zipfile.ZipInfo:
 
 
 def build_native_fmu(ident: str, pythonfmu: Path, out_dir: Path,
-                     extra_flags: Iterable[str] = (), fmi: int = 2) -> Path:
+                     extra_flags: Iterable[str] = (), fmi: int = 2,
+                     platforms: Optional[Iterable[str]] = None) -> Path:
     """The native FMU `ident` from the PythonFMU build `pythonfmu` (its model description),
-    as an FMI `fmi` (2 or 3) co-simulation FMU."""
+    as an FMI `fmi` (2 or 3) co-simulation FMU. `platforms` (FMI 3.0; toolchain.PLATFORMS
+    names, default this machine's): the platforms it has binaries for."""
     if _check_fmi(fmi) == 3:
-        return _build_fmi3(ident, pythonfmu, out_dir, extra_flags)
+        return _build_fmi3(ident, pythonfmu, out_dir, extra_flags, platforms)
+    if platforms is not None and tuple(platforms) != (toolchain.host_platform(),):
+        raise BuildError("the FMI 2.0 native build here compiles for this machine only")
     if ident not in NATIVE_MODELS:
         why = NOT_NATIVE_YET.get(ident, "unknown FMU")
         raise BuildError(f"{ident}: no native build ({why})")

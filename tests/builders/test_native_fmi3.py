@@ -298,7 +298,6 @@ def test_infinite_and_overflowing_steps_give_the_fmi2_builds_statuses(fmi2_fmus,
     """A step of inf, -inf or NaN is an error; a finite one too long for the plant or the
     controller (1e300 s, 1.7e308 s: no picosecond count) is too, an environment takes it;
     the instance steps on after. The FMI 3.0 build gives the FMI 2.0 build's statuses."""
-    import ctypes
     from fmpy import extract, read_model_description
     from fmpy.fmi2 import FMU2Slave
     from fmpy.fmi3 import FMU3Slave
@@ -537,3 +536,37 @@ def test_an_fmi3_ssp_runs_in_cosim_as_the_fmi2_one(fmi2_fmus, fmi3_fmus, tmp_pat
     from fmpy.ssp.simulation import simulate_ssp
     with pytest.raises(Exception, match="binaries/linux64/"):  # FMI 2.0's folder
         simulate_ssp(str(paths["fmi3"]), stop_time=0.01, step_size=H)
+
+
+def test_every_platform_gets_its_fmi3_folders(built_fmus, tmp_path, monkeypatch):
+    """The FMU holds what toolchain.compile_binaries(..., fmi=3) returns for each platform,
+    in FMI 3.0's folders (darwin64: one thin library per architecture). The compiler is
+    stubbed: the cross compiles themselves are toolchain.py's (tests/builders/
+    test_toolchain.py), a minute or more per platform for these sources."""
+    from cosim.builders import toolchain
+    from cosim.builders.native import build_native_fmu
+    from cosim.errors import BuildError
+    asked = []
+
+    def fake(platform, c_files, include_dirs, defines, work_dir, stem, fmi=2, extra_flags=()):
+        asked.append((platform, fmi))
+        p = toolchain.PLATFORMS[platform]
+        out = {}
+        for folder in p.fmi3_folders:
+            f = Path(work_dir) / folder / f"{stem}{p.suffix}"
+            f.parent.mkdir(parents=True, exist_ok=True)
+            f.write_bytes(folder.encode())
+            out[folder] = f
+        return out
+
+    monkeypatch.setattr(toolchain, "compile_binaries", fake)
+    path = build_native_fmu("RigidEnvironment", built_fmus.path("RigidEnvironment"), tmp_path,
+                            fmi=3, platforms=toolchain.DEFAULT_PLATFORMS)
+    assert asked == [(p, 3) for p in toolchain.DEFAULT_PLATFORMS]
+    with zipfile.ZipFile(path) as z:
+        libs = {n: z.read(n) for n in z.namelist() if n.startswith("binaries/")}
+    assert libs == {f"binaries/{folder}/RigidEnvironment{p.suffix}": folder.encode()
+                    for p in toolchain.PLATFORMS.values() for folder in p.fmi3_folders}
+    with pytest.raises(BuildError, match="this machine only"):
+        build_native_fmu("RigidEnvironment", built_fmus.path("RigidEnvironment"), tmp_path,
+                         fmi=2, platforms=("win64",))
