@@ -4,8 +4,9 @@
  * initialisation -> (fmi2ExitInitializationMode) step -> (fmi2Terminate) terminated;
  * fmi2Reset returns to instantiated from anywhere. A call in a state where FMI does not
  * allow it is refused with fmi2Error and a message naming the call and the state; a
- * non-positive or non-finite communication step is refused the same way, without changing
- * anything (fmu_core.c's fmu_step, shared with the FMI 3.0 layer fmu3.c). A non-finite input at fmi2DoStep, or a step whose outputs are not finite, is
+ * non-positive or non-finite communication step, or one that would end at an infinite
+ * time, is refused the same way, without changing anything (fmu_core.c's fmu_step, shared
+ * with the FMI 3.0 layer fmu3.c). A non-finite input at fmi2DoStep, or a step whose outputs are not finite, is
  * an fmi2Error and the outputs keep their last valid values (as the PythonFMU build's
  * SlaveBase does). No step returns fmi2Discard: it invites a retry of the same step, which
  * cannot mend any of these, and some importers (fmusim) retry for ever.

@@ -5,9 +5,10 @@
  * -> (fmi3EnterInitializationMode) initialisation -> (fmi3ExitInitializationMode) step ->
  * (fmi3Terminate) terminated; fmi3Reset returns to instantiated from anywhere. A call in a
  * state where FMI does not allow it is refused with fmi3Error and a message naming the
- * call and the state; a communication step that is not a finite number > 0 is refused the
- * same way, without changing anything, and so is one too long for the model (the plant
- * and the controller refuse a step of 1e300 s; an environment takes it).
+ * call and the state; a communication step that is not a finite number > 0, or that would
+ * end at an infinite time, is refused the same way, without changing anything, and so is
+ * one too long for the model (the plant and the controller refuse a step of 1e300 s; an
+ * environment takes it).
  * A non-finite input at fmi3DoStep, or a step whose outputs are not finite, is an
  * fmi3Error and the outputs keep their last valid values (as the PythonFMU build's
  * SlaveBase does). No step returns fmi3Discard or returns early: the model steps the

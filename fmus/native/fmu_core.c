@@ -283,13 +283,14 @@ typedef struct {
     uint32_t magic;
     uint32_t n_vars;
     uint64_t size;      /* of the whole block */
-    uint64_t checksum;  /* FNV-1a of the block, this field zero */
     char identifier[32];
     int32_t phase;
     int32_t initialised;
     double time;
     char init_error[512];
     double v[N_VARS];
+    uint64_t checksum;  /* FNV-1a of the block, this field zero (last: the offsets above
+                         * are those of the FMI 2.0 build's states before it) */
 } StateHeader;
 
 static uint64_t fnv1a(const unsigned char *p, size_t n, size_t skip_at) {
@@ -381,6 +382,18 @@ int fmu_state_check(const unsigned char *in, size_t n, char *err, size_t en) {
         snprintf(err, en, "the state holds an unknown phase %d", (int)h.phase);
         return 1;
     }
+    /* what no instance can have made: a set-up flag that is not 0 or 1, an instance set
+     * up before initialisation ended, or one past it neither set up nor failed */
+    h.init_error[sizeof h.init_error - 1] = 0;
+    if ((h.initialised != 0 && h.initialised != 1) || !isfinite(h.time) ||
+        (h.initialised && h.phase < PHASE_STEP) ||
+        (!h.initialised && h.phase >= PHASE_STEP && !h.init_error[0] &&
+         h.phase != PHASE_ERROR)) {
+        snprintf(err, en, "the state is inconsistent (phase %d, initialised %d, time %g); "
+                 "no %s instance makes such a state", (int)h.phase, (int)h.initialised,
+                 h.time, MODEL_IDENTIFIER);
+        return 1;
+    }
     if (!strings_end(in, n)) {
         snprintf(err, en, "the state's String values do not fit its size");
         return 1;
@@ -394,7 +407,7 @@ int fmu_state_load(Instance *inst, const unsigned char *in, size_t n, char *err,
     double old_v[N_VARS];
     char *old_s[N_VARS];
     size_t pos;
-    int vr, bad = 0;
+    int vr, bad = 0, old_initialised = inst->initialised;
     if (fmu_state_check(in, n, err, en)) return 1;
     memcpy(&h, in, sizeof h);
     memset(strs, 0, sizeof strs);
@@ -420,8 +433,10 @@ int fmu_state_load(Instance *inst, const unsigned char *in, size_t n, char *err,
     memcpy(inst->v, h.v, sizeof h.v);
     for (vr = 0; vr < N_VARS; vr++)
         if (VARS[vr].type == T_STRING) inst->s[vr] = strs[vr];
+    inst->initialised = h.initialised;  /* the model checks its part against it */
     err[0] = 0;
     if (model_state_load(inst, in + pos, n - pos, err, en) != 0) {
+        inst->initialised = old_initialised;
         memcpy(inst->v, old_v, sizeof old_v);
         memcpy(inst->s, old_s, sizeof old_s);
         for (vr = 0; vr < N_VARS; vr++) free(strs[vr]);
@@ -479,6 +494,11 @@ FmuStatus fmu_step(Instance *inst, const char *fn, double t, double h) {
     if (!(h > 0.0) || !isfinite(h) || !isfinite(t)) {
         fmu_error(inst, "%s at t=%g s: the communication step size %s s is not a finite "
                   "number > 0", fn, t, py_repr(h, buf));
+        return FMU_ERROR;
+    }
+    if (!isfinite(t + h)) {  /* it would end at inf */
+        fmu_error(inst, "%s at t=%g s: the communication step size %s s overflows the time "
+                  "(t + h is not finite)", fn, t, py_repr(h, buf));
         return FMU_ERROR;
     }
     vr = first_nonfinite(inst, C_INPUT);

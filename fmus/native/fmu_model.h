@@ -147,7 +147,8 @@ int fmu_state_load(Instance *inst, const unsigned char *in, size_t n, char *err,
 /* the bodies of the layers' calls, once the layer has checked the call's state; `fn` is
  * the standard's name of the call (messages name it) */
 FmuStatus fmu_exit_initialisation(Instance *inst);  /* parameters, setup, initial outputs */
-/* the step's checks (not after a failed initialisation; h finite > 0; inputs finite),
+/* the step's checks (not after a failed initialisation; h finite > 0, t + h finite; inputs
+ * finite),
  * then the model's step (which refuses a step too long for it); time advances on FMU_OK */
 FmuStatus fmu_step(Instance *inst, const char *fn, double t, double h);
 /* the FMU state behind an opaque handle (*slot: NULL for a new one) */

@@ -185,8 +185,9 @@ class _Native3:
 @pytest.mark.parametrize("name", ENVS)
 def test_call_sequence_and_steps_are_checked(name, fmi3_fmus):
     """The FMI 2.0 build's rules, FMI 3.0's names: a call in the wrong state, a step that
-    is not finite or not positive, a set of an output or a fixed parameter, a count of
-    values that does not match: fmi3Error with a message, nothing changed."""
+    is not finite or not positive or would end at an infinite time, a set of an output or
+    a fixed parameter, a count of values that does not match: fmi3Error with a message,
+    nothing changed."""
     nat = _Native3(fmi3_fmus[name], name)
     f = nat.fmu
     assert nat.call(f.doStep, 0.0, H) == 3
@@ -198,6 +199,8 @@ def test_call_sequence_and_steps_are_checked(name, fmi3_fmus):
         assert nat.call(f.doStep, 0.0, h) == 3
         [msg] = nat.errors()
         assert "communication step size" in msg and "is not a finite number > 0" in msg
+    assert nat.call(f.doStep, 1.7e308, 1.7e308) == 3  # t + h overflows
+    assert "overflows the time (t + h is not finite)" in nat.errors()[0]
     assert nat.values() == before
     assert nat.call(f.setFloat64, [nat.vr["gap"]], [1.0]) == 3
     assert nat.errors() == ["env: fmi3SetFloat64: gap is an output; it cannot be set"]
@@ -387,6 +390,19 @@ def test_state_round_trips_and_refuses_corrupted_blobs(name, fmi3_fmus):
     assert "checksum does not match" in nat.errors()[0]
     assert nat.call(f.deserializeFMUState, bytes(blob[:-8])) == 3
     assert "not saved by a" in nat.errors()[0]
+    # a state with a true checksum that no instance makes: initialised, yet in the
+    # instantiated phase (the header: phase at 48, then the variables, the checksum last)
+    n_vars = len(nat.md.modelVariables) - 1  # not time
+    at = 576 + 8 * n_vars
+    forged = bytearray(blob)
+    forged[48:52] = (0).to_bytes(4, "little")
+    forged[at:at + 8] = bytes(8)
+    h = 1469598103934665603
+    for byte in forged:
+        h = ((h ^ byte) * 1099511628211) % (1 << 64)
+    forged[at:at + 8] = h.to_bytes(8, "little")
+    assert nat.call(f.deserializeFMUState, bytes(forged)) == 3
+    assert "the state is inconsistent" in nat.errors()[0]
     f.freeFMUState(state)
     f.terminate()
     nat.close()
