@@ -147,7 +147,7 @@ def build_description(ident: str, c_files: Iterable[str],
     for f in c_files:
         ET.SubElement(files, "SourceFile", name=f)
     # POSIX names (nearbyint, M_PI under glibc) that -std=c99 hides otherwise
-    ET.SubElement(files, "PreprocessorDefinition", name="_DEFAULT_SOURCE")
+    ET.SubElement(files, "PreprocessorDefinition", name="_DEFAULT_SOURCE", value="1")
     for k, v in (defines or {}).items():
         ET.SubElement(files, "PreprocessorDefinition", name=k, value=str(v))
     ET.SubElement(files, "IncludeDirectory", name=".")

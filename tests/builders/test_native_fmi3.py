@@ -586,3 +586,27 @@ def test_every_platform_gets_its_fmi3_folders(built_fmus, tmp_path, monkeypatch)
     with pytest.raises(BuildError, match="this machine only"):
         build_native_fmu("RigidEnvironment", built_fmus.path("RigidEnvironment"), tmp_path,
                          fmi=2, platforms=("win64",))
+
+
+@pytest.mark.skipif(not shutil.which("cmake"), reason="no cmake")
+@pytest.mark.parametrize("name", ["HybridController", "DeformableEnvironment"])
+def test_fmpy_compiles_the_build_description_to_the_same_model(name, fmi3_fmus, tmp_path):
+    """FMPy's source build reads sources/buildDescription.xml (FMI 3.0's way); the binary it
+    makes gives the shipped binary's results over the default experiment."""
+    from fmpy import simulate_fmu
+    from fmpy.build import build_platform_binary
+    unz = tmp_path / "unz"
+    with zipfile.ZipFile(fmi3_fmus[name]) as z:
+        z.extractall(unz)
+    shutil.rmtree(unz / "binaries")
+    (tmp_path / "cmake").mkdir()
+    build_platform_binary(unz, build_dir=tmp_path / "cmake")
+    assert (unz / "binaries" / "x86_64-linux" / f"{name}.so").is_file()
+    rebuilt = tmp_path / f"{name}.fmu"
+    with zipfile.ZipFile(rebuilt, "w") as z:
+        for f in unz.rglob("*"):
+            if f.is_file():
+                z.write(f, f.relative_to(unz).as_posix())
+    a, b = simulate_fmu(str(rebuilt)), simulate_fmu(str(fmi3_fmus[name]))
+    for field in b.dtype.names:
+        assert np.array_equal(a[field], b[field]), field
