@@ -24,7 +24,7 @@ FMI 3.0 (``--fmi 3``, ``fmi=3``): the same model files over ``fmu3.c``; the mode
 description is the FMI 2.0 one in FMI 3.0's schema (cosim/builders/fmi3.py), the sources
 are described by ``sources/buildDescription.xml``, the binaries sit in FMI 3.0's platform
 folders (``binaries/x86_64-linux/``; compiled by cosim/builders/toolchain.py, which
-names every platform's folders) and every member of the archive is mode 0644.
+names every platform's folders). In both, every member of the archive is mode 0644.
 
 Use: ``cosim build --native [--fmi 3] [--out DIR] [--force] [NAME ...]`` (default
 ``build/fmus-native/``, ``build/fmus-native-fmi3/`` for FMI 3.0), or ``build_native()``.
@@ -285,19 +285,29 @@ def build_native_fmu(ident: str, pythonfmu: Path, out_dir: Path,
         lib = td / "binaries" / "linux64" / f"{ident}.so"
         compile_binary(td / "sources", c_files, lib, extra_flags)
         xml = native_model_description(py_xml, c_files)
-        dest = out_dir / f"{ident}.fmu"
-        fd, tmp = tempfile.mkstemp(prefix=f".{ident}-", suffix=".fmu.tmp", dir=str(out_dir))
-        os.close(fd)
-        try:
-            with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as z:
-                z.writestr("modelDescription.xml", xml)
-                z.write(lib, f"binaries/linux64/{ident}.so")
-                for f in sorted((td / "sources").iterdir()):
-                    z.write(f, f"sources/{f.name}")
-            os.replace(tmp, dest)
-        finally:
-            if os.path.exists(tmp):
-                os.unlink(tmp)
+        return _write_fmu(out_dir / f"{ident}.fmu", xml, {"linux64": lib}, td / "sources")
+
+
+def _write_fmu(dest: Path, xml: bytes, libs: Dict[str, Path], sources: Path) -> Path:
+    """Write the FMU `dest` at once (a temporary file, then renamed): the model description,
+    binaries/FOLDER/<library> for each of `libs`, sources/ from the folder `sources`; every
+    member mode 0644, the file itself 0666 less the umask, as any file the user writes."""
+    fd, tmp = tempfile.mkstemp(prefix=f".{dest.stem}-", suffix=".fmu.tmp", dir=str(dest.parent))
+    os.close(fd)
+    try:
+        with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as z:
+            z.writestr(_member("modelDescription.xml"), xml)
+            for folder, lib in sorted(libs.items()):
+                z.writestr(_member(f"binaries/{folder}/{lib.name}"), lib.read_bytes())
+            for f in sorted(sources.iterdir()):
+                z.writestr(_member(f"sources/{f.name}"), f.read_bytes())
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)
+        os.replace(tmp, dest)
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
     return dest.resolve()
 
 
@@ -330,22 +340,7 @@ def _build_fmi3(ident: str, pythonfmu: Path, out_dir: Path, extra_flags: Iterabl
                 None, td / "build", ident, fmi=3, extra_flags=extra_flags))
         # the FMI 2.0 description of the native build, then in FMI 3.0's schema
         xml = fmi3_md.model_description(native_model_description(py_xml, c_files))
-        dest = out_dir / f"{ident}.fmu"
-        fd, tmp = tempfile.mkstemp(prefix=f".{ident}-", suffix=".fmu.tmp", dir=str(out_dir))
-        os.close(fd)
-        try:
-            with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as z:
-                z.writestr(_member("modelDescription.xml"), xml)
-                for folder, lib in sorted(libs.items()):
-                    z.writestr(_member(f"binaries/{folder}/{lib.name}"), lib.read_bytes())
-                for f in sorted((td / "sources").iterdir()):
-                    z.writestr(_member(f"sources/{f.name}"), f.read_bytes())
-            os.chmod(tmp, 0o644)
-            os.replace(tmp, dest)
-        finally:
-            if os.path.exists(tmp):
-                os.unlink(tmp)
-    return dest.resolve()
+        return _write_fmu(out_dir / f"{ident}.fmu", xml, libs, td / "sources")
 
 
 def build_native(names: Optional[Iterable[str]] = None, out_dir: Path | str | None = None,

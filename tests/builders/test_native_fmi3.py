@@ -102,6 +102,9 @@ def test_archive_sources_binaries_and_modes(name, fmi3_fmus):
                           | {f"sources/{Path(f).name}" for f in included})
     for i in infos.values():  # 0644 whatever the umask
         assert stat.S_IMODE(i.external_attr >> 16) == 0o644, i.filename
+    umask = os.umask(0)
+    os.umask(umask)
+    assert stat.S_IMODE(os.stat(fmi3_fmus[name]).st_mode) == 0o666 & ~umask
 
 
 @pytest.mark.skipif(not shutil.which("nm"), reason="no nm")
