@@ -265,11 +265,12 @@ def build_native_fmu(ident: str, pythonfmu: Path, out_dir: Path,
                      extra_flags: Iterable[str] = (), fmi: int = 2,
                      platforms: Optional[Iterable[str]] = None) -> Path:
     """The native FMU `ident` from the PythonFMU build `pythonfmu` (its model description),
-    as an FMI `fmi` (2 or 3) co-simulation FMU. `platforms` (FMI 3.0; toolchain.PLATFORMS
-    names, default this machine's): the platforms it has binaries for."""
-    if _check_fmi(fmi) == 3:
-        return _build_fmi3(ident, pythonfmu, out_dir, extra_flags, platforms)
-    if platforms is not None and tuple(platforms) != (toolchain.host_platform(),):
+    as an FMI `fmi` (2 or 3) co-simulation FMU. FMI 3.0: cosim/builders/fmi3.py's
+    descriptions, the binaries of `platforms` (toolchain.PLATFORMS names; default this
+    machine's, as the FMI 2.0 build) in FMI 3.0's folders (darwin64: x86_64-darwin and
+    aarch64-darwin)."""
+    if _check_fmi(fmi) == 2 and platforms is not None \
+            and tuple(platforms) != (toolchain.host_platform(),):
         raise BuildError("the FMI 2.0 native build here compiles for this machine only")
     if ident not in NATIVE_MODELS:
         why = NOT_NATIVE_YET.get(ident, "unknown FMU")
@@ -280,12 +281,21 @@ def build_native_fmu(ident: str, pythonfmu: Path, out_dir: Path,
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(prefix="nativefmu_") as td:
-        td = Path(td)
-        c_files = stage_sources(ident, py_xml, values, td / "sources")
-        lib = td / "binaries" / "linux64" / f"{ident}.so"
-        compile_binary(td / "sources", c_files, lib, extra_flags)
+        src = Path(td) / "sources"
+        c_files = stage_sources(ident, py_xml, values, src, fmi=fmi)
+        # the FMI 2.0 description of the native build (FMI 3.0: then in its schema)
         xml = native_model_description(py_xml, c_files)
-        return _write_fmu(out_dir / f"{ident}.fmu", xml, {"linux64": lib}, td / "sources")
+        if fmi == 2:
+            lib = Path(td) / "binaries" / "linux64" / f"{ident}.so"
+            compile_binary(src, c_files, lib, extra_flags)
+            return _write_fmu(out_dir / f"{ident}.fmu", xml, {"linux64": lib}, src)
+        (src / "buildDescription.xml").write_bytes(fmi3_md.build_description(ident, c_files))
+        libs: Dict[str, Path] = {}  # FMI 3.0 binaries/ folder -> library
+        for plat in platforms or (toolchain.host_platform(),):
+            libs.update(toolchain.compile_binaries(
+                plat, [src / f for f in c_files], [src, fmi_headers()], None,
+                Path(td) / "build", ident, fmi=3, extra_flags=extra_flags))
+        return _write_fmu(out_dir / f"{ident}.fmu", fmi3_md.model_description(xml), libs, src)
 
 
 def _write_fmu(dest: Path, xml: bytes, libs: Dict[str, Path], sources: Path) -> Path:
@@ -316,31 +326,6 @@ def _newest_source() -> float:
     files += list(NATIVE_DIR.glob("*"))
     files += [pybuild.FMUS_DIR / f for m in NATIVE_MODELS.values() for f in m[1]]
     return max(f.stat().st_mtime for f in files if f.is_file())
-
-
-def _build_fmi3(ident: str, pythonfmu: Path, out_dir: Path, extra_flags: Iterable[str] = (),
-                platforms: Optional[Iterable[str]] = None) -> Path:
-    """build_native_fmu's FMI 3.0 build (cosim/builders/fmi3.py's descriptions), with the
-    binaries of `platforms` (toolchain.PLATFORMS names; default: this machine's, as the
-    FMI 2.0 build) in FMI 3.0's folders (darwin64: x86_64-darwin and aarch64-darwin)."""
-    with zipfile.ZipFile(pythonfmu) as z:
-        py_xml = z.read("modelDescription.xml")
-    values = slave_values(ident)
-    out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    with tempfile.TemporaryDirectory(prefix="nativefmu3_") as td:
-        td = Path(td)
-        c_files = stage_sources(ident, py_xml, values, td / "sources", fmi=3)
-        (td / "sources" / "buildDescription.xml").write_bytes(
-            fmi3_md.build_description(ident, c_files))
-        libs: Dict[str, Path] = {}  # FMI 3.0 binaries/ folder -> library
-        for plat in platforms or (toolchain.host_platform(),):
-            libs.update(toolchain.compile_binaries(
-                plat, [td / "sources" / f for f in c_files], [td / "sources", fmi_headers()],
-                None, td / "build", ident, fmi=3, extra_flags=extra_flags))
-        # the FMI 2.0 description of the native build, then in FMI 3.0's schema
-        xml = fmi3_md.model_description(native_model_description(py_xml, c_files))
-        return _write_fmu(out_dir / f"{ident}.fmu", xml, libs, td / "sources")
 
 
 def build_native(names: Optional[Iterable[str]] = None, out_dir: Path | str | None = None,
