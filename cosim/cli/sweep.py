@@ -91,12 +91,12 @@ def run(args) -> int:
               file=sys.stderr)
         return 130
     if outcome.scheduler_lost:
-        kept = len(outcome.rows)
+        kept = outcome.n_rows
         where = f" in {outcome.paths[0]}" if outcome.paths else ""
         print(f"cosim sweep: error: lost the scheduler at {outcome.scheduler_lost}: {kept} of "
               f"{outcome.total} points kept{where}; rerun to resume", file=sys.stderr)
         return EXIT_FAILED
-    n = len(outcome.rows)
+    n = outcome.n_rows
     counts = {s: outcome.count(s) for s in ("completed", "failed", "outside-bounds", "error")}
     text = ", ".join(f"{v} {k}" for k, v in counts.items() if v)
     of = f"{n} of {outcome.total}" if n != outcome.total else f"{n}"
@@ -104,7 +104,7 @@ def run(args) -> int:
              f"{'s' * (outcome.workers != 1)}") if outcome.ran else "nothing to run"
     print(f"{study.name}: {of} points ({text}); {outcome.reused} kept from an earlier run; "
           f"{where}")
-    for r in outcome.rows:
+    for r in outcome.iter_rows():
         if r.get("status") != "completed" and r.get("error"):
             print(f"  point {r['index']}: {r['status']}: {r['error'][:300]}")
     print("results: " + ", ".join(str(p) for p in outcome.paths))

@@ -279,7 +279,10 @@ def local_client(workers: Optional[int] = None):
 
 @dataclass
 class SweepOutcome:
-    rows: List[Dict]                     # every point's row, in point order
+    """What a study's run did. Its rows are in its CSV (``paths[0]``), not in memory:
+    ``rows`` reads them from there when asked, ``iter_rows()`` one at a time."""
+    counts: Dict[str, int]               # rows by status
+    n_rows: int                          # rows in the CSV (kept and run)
     reused: int                          # rows kept from an earlier run
     ran: int                             # rows run now
     interrupted: bool
@@ -293,8 +296,20 @@ class SweepOutcome:
     interrupted_by: Optional[str] = None  # "SIGINT" (Ctrl-C) or "SIGTERM"
     scheduler_lost: Optional[str] = None  # the address of a scheduler lost mid-study
 
+    metrics: Sequence[str] = ()
+
     def count(self, status: str) -> int:
-        return sum(1 for r in self.rows if r.get("status") == status)
+        return self.counts.get(status, 0)
+
+    def iter_rows(self) -> Iterator[Dict]:
+        """Every row, in point order, read from the CSV one at a time."""
+        if self.paths:
+            yield from output.iter_rows(self.paths[0], self.metrics)
+
+    @property
+    def rows(self) -> List[Dict]:
+        """Every row, in point order (read from the CSV: a list as long as the study)."""
+        return list(self.iter_rows())
 
 
 class Terminated(KeyboardInterrupt):
@@ -390,8 +405,7 @@ def run_study(study: Study, out_dir, *, client=None, workers: Optional[int] = No
     todo = prep.tasks()
     first = next(todo)                        # StudyError: nothing touched yet
     table = output.Table(study, out)
-    old = {} if fresh else table.read_previous()
-    rows: Dict[int, Dict] = {}
+    old = {} if fresh else table.read_previous()   # key -> its CSV line
     reused = ran = 0
     interrupted_by = lost = None
     started_at = time.time()
@@ -406,12 +420,11 @@ def run_study(study: Study, out_dir, *, client=None, workers: Optional[int] = No
 
     def record(row: Dict, point: Point, rec=None) -> None:
         row["metrics"] = {k: (row.get("metrics") or {}).get(k) for k in study.metrics}
-        rows[point.index] = row
         table.append(row, point)
         if rec is not None:
             output.write_point(study, out, point.index, rec)
         if bar is not None:
-            bar.set_postfix_str(output.tally(rows.values()), refresh=False)
+            bar.set_postfix_str(output.tally(table.counts), refresh=False)
             bar.update(1)
         if on_row is not None:
             on_row(row)
@@ -455,7 +468,7 @@ def run_study(study: Study, out_dir, *, client=None, workers: Optional[int] = No
                 client = _connect(address, timeout)
             elif own and fresh:
                 client = local_client(workers)
-            table.start([], prep.points)          # the cluster is reached: the CSV starts
+            table.start(prep.points)          # the cluster is reached: the CSV starts
             started = True
             if progress:
                 from tqdm import tqdm
@@ -464,7 +477,8 @@ def run_study(study: Study, out_dir, *, client=None, workers: Optional[int] = No
                 if task is None:
                     record(output.error_row(p, error), p)
                     continue
-                prev = old.get(task.key)
+                line = old.get(task.key)
+                prev = None if line is None else table.parse_line(line)
                 if prev is not None and prev.get("status") in FINISHED and (
                         not keep or output.has_point_files(study, out, p.index)):
                     reused += 1
@@ -511,12 +525,11 @@ def run_study(study: Study, out_dir, *, client=None, workers: Optional[int] = No
     if not started:           # Ctrl-C before the CSV started: nothing written, the caller's
         raise KeyboardInterrupt
     elapsed = time.perf_counter() - t0
-    ordered = [rows[i] for i in sorted(rows)]
-    outcome = SweepOutcome(ordered, reused, ran, interrupted_by is not None, elapsed,
+    outcome = SweepOutcome(dict(table.counts), table.rows, reused, ran, interrupted_by is not None, elapsed,
                            n_workers, total=total, prepare_s=prep.seconds, scatter_s=ship_s,
                            started_at=started_at, interrupted_by=interrupted_by,
-                           scheduler_lost=lost)
-    outcome.paths = table.finish(ordered, prep.points, outcome, plot=plot and study.figure
+                           scheduler_lost=lost, metrics=tuple(study.metrics))
+    outcome.paths = table.finish(prep.points, outcome, plot=plot and study.figure
                                  and interrupted_by is None and lost is None)
     return outcome
 

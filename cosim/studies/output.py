@@ -14,16 +14,19 @@ value of the others), a scatter for sampled ranges; failed points are marked.
 from __future__ import annotations
 
 import csv
+import io
 import json
 import math
+import os
+import textwrap
 from pathlib import Path
-from typing import Any, Dict, Iterable, List, Optional, Sequence
+from typing import Any, Dict, Iterable, Iterator, List, Optional, Sequence, Tuple
 
 from cosim.results.files import _clean
 from cosim.studies.study import Point, Study
 
 __all__ = ["Table", "error_row", "tally", "write_point", "has_point_files", "plot_study",
-           "read_rows"]
+           "read_rows", "iter_rows"]
 
 _LEAD = ("point", "key")
 _TAIL = ("point_wall_s", "worker")
@@ -34,10 +37,8 @@ def error_row(point: Point, message: str) -> Dict:
             "metrics": {}, "wall_time_s": None, "worker": ""}
 
 
-def tally(rows: Iterable[Dict]) -> str:
-    n: Dict[str, int] = {}
-    for r in rows:
-        n[r.get("status")] = n.get(r.get("status"), 0) + 1
+def tally(n: Dict[str, int]) -> str:
+    """The progress bar's words for the counts by status."""
     done = n.get("completed", 0)
     bad = sum(v for k, v in n.items() if k != "completed")
     return f"completed {done}, failed {bad}"
@@ -66,7 +67,12 @@ def _parse(text: str):
 
 
 class Table:
-    """DIR/NAME.csv of one study, written as rows arrive."""
+    """DIR/NAME.csv of one study, written as rows arrive, and its JSON and figure at the end.
+
+    Its memory does not grow with the study: a row is written and forgotten. What is kept
+    is the byte offset of each point's line in the streamed CSV (8 bytes a point), the
+    counts by status and, for the figure, one float per metric and point; the final CSV
+    (in point order) and the JSON are written from the streamed CSV, one row at a time."""
 
     def __init__(self, study: Study, out_dir):
         self.study = study
@@ -77,14 +83,35 @@ class Table:
         self.columns = list(_LEAD) + self.params + ["status", "error"] + \
             list(study.metrics) + list(_TAIL)
         self._f = None
-        self._w = None
+        self._offsets = None          # point index -> offset of its line in the CSV, or -1
+        self._pos = 0
+        self.counts: Dict[str, int] = {}
+        self.rows = 0                 # rows written
+        self.points_wall_s = 0.0
 
-    def read_previous(self) -> Dict[str, Dict]:
-        """key -> row of an earlier run's CSV (rows without every metric of the study are
-        left out: they would lack a column)."""
+    def read_previous(self) -> Dict[str, str]:
+        """key -> the CSV line of that row in an earlier run's CSV (rows without every
+        metric of the study are left out: they would lack a column). Lines, not parsed
+        rows: :func:`parse_line` makes a row of one when it is reused."""
         if not self.csv.is_file():
             return {}
-        return {r["key"]: r for r in read_rows(self.csv, self.study.metrics) if r["key"]}
+        with self.csv.open(newline="") as f:
+            header = next(csv.reader(f), [])
+            if any(m not in header for m in self.study.metrics) or "key" not in header:
+                return {}
+            self._previous_header = header
+            key = header.index("key")
+            out = {}
+            for line in f:
+                cells = next(csv.reader([line]), None)
+                if cells and len(cells) == len(header) and cells[key]:
+                    out[cells[key]] = line
+            return out
+
+    def parse_line(self, line: str) -> Dict:
+        """The row of a line of :meth:`read_previous` (values typed back)."""
+        cells = next(csv.reader([line]))
+        return _row(dict(zip(self._previous_header, cells)), self.study.metrics)
 
     def row_cells(self, row: Dict, point: Point) -> List[str]:
         a = point.assignments()
@@ -94,57 +121,152 @@ class Table:
                 + [_cell(m.get(k)) for k in self.study.metrics]
                 + [_cell(row.get("wall_time_s")), row.get("worker") or ""])
 
-    def start(self, rows: Sequence[Dict], points: Sequence[Point]) -> None:
-        """The CSV anew with `rows`; an earlier JSON goes (finish writes this run's), so
-        a JSON beside the CSV always tells of the same rows."""
+    def _line(self, cells) -> bytes:
+        buf = io.StringIO()
+        csv.writer(buf).writerow(cells)
+        return buf.getvalue().encode()
+
+    def start(self, points: Sequence[Point]) -> None:
+        """The CSV anew; an earlier JSON goes (finish writes this run's), so a JSON beside
+        the CSV always tells of the same rows."""
+        import numpy as np
         self.dir.mkdir(parents=True, exist_ok=True)
         self.json.unlink(missing_ok=True)
-        self._f = self.csv.open("w", newline="")
-        self._w = csv.writer(self._f)
-        self._w.writerow(self.columns)
-        for r in rows:
-            self._w.writerow(self.row_cells(r, points[r["index"]]))
+        self._offsets = np.full(len(points), -1, dtype=np.int64)
+        self._f = self.csv.open("wb")
+        head = self._line(self.columns)
+        self._f.write(head)
+        self._pos = len(head)
         self._f.flush()
 
     def append(self, row: Dict, point: Point) -> None:
-        self._w.writerow(self.row_cells(row, point))
+        line = self._line(self.row_cells(row, point))
+        self._f.write(line)
         self._f.flush()
+        if self._offsets[point.index] < 0:
+            self.rows += 1
+        else:                         # a point recorded again: its newer row counts
+            self.counts[self._status_at(point.index)] -= 1
+            self.points_wall_s -= self._wall_at(point.index)
+        self._offsets[point.index] = self._pos
+        self._pos += len(line)
+        status = row.get("status")
+        self.counts[status] = self.counts.get(status, 0) + 1
+        self.points_wall_s += row.get("wall_time_s") or 0.0
 
-    def finish(self, rows: Sequence[Dict], points: Sequence[Point], outcome,
-               plot: bool = True) -> List[Path]:
+    def _cells_at(self, index: int) -> List[str]:
+        with self.csv.open("rb") as f:
+            f.seek(int(self._offsets[index]))
+            return next(csv.reader([f.readline().decode()]))
+
+    def _status_at(self, index: int) -> str:
+        return self._cells_at(index)[self.columns.index("status")]
+
+    def _wall_at(self, index: int) -> float:
+        return _parse(self._cells_at(index)[self.columns.index("point_wall_s")]) or 0.0
+
+    def _in_order(self, src) -> Iterator[Tuple[int, bytes]]:
+        """(point index, CSV line) of every row, in point order, read from `src`."""
+        import numpy as np
+        for i in np.flatnonzero(self._offsets >= 0):
+            src.seek(int(self._offsets[i]))
+            yield int(i), src.readline()
+
+    def finish(self, points: Sequence[Point], outcome, plot: bool = True) -> List[Path]:
+        """The CSV rewritten in point order, the JSON, and the figure, from the streamed
+        CSV one row at a time."""
+        import numpy as np
         if self._f is not None:
             self._f.close()
-        with self.csv.open("w", newline="") as f:       # in point order
-            w = csv.writer(f)
-            w.writerow(self.columns)
-            for r in rows:
-                w.writerow(self.row_cells(r, points[r["index"]]))
+            self._f = None
         st = self.study
+        ordered = self.csv.with_name(f".{self.csv.name}.ordered")
+        metrics = list(st.metrics)
+        figure = list(st.figure_metrics or st.metrics) if plot else []
+        values = np.full((len(figure), len(points)), np.nan)
+        status = np.zeros(len(points), dtype=np.int8)     # index in STATUS_CODES
         doc = {
             "study": st.name, "description": st.description,
             "source": str(st.source) if st.source else None, "scenario": st.scenario,
-            "mode": st.mode, "metrics": list(st.metrics),
+            "mode": st.mode, "metrics": metrics,
             "sampling": {"method": st.method, "samples": st.samples, "seed": st.seed},
             "parameters": [_axis_doc(a) for a in st.axes],
             "points": len(points),
-            "counts": {s: sum(1 for r in rows if r.get("status") == s)
+            "counts": {s: self.counts.get(s, 0)
                        for s in ("completed", "failed", "outside-bounds", "error")},
             "reused": outcome.reused, "interrupted": outcome.interrupted,
             "elapsed_s": outcome.elapsed_s, "workers": outcome.workers,
             "ran": outcome.ran,
-            "points_wall_s": sum(r.get("wall_time_s") or 0.0 for r in rows),
-            "rows": [{"point": r["index"], "key": r.get("key"),
-                      "parameters": points[r["index"]].assignments(),
-                      "status": r.get("status"), "error": r.get("error"),
-                      "metrics": {k: (r.get("metrics") or {}).get(k) for k in st.metrics},
-                      "wall_time_s": r.get("wall_time_s"), "worker": r.get("worker")}
-                     for r in rows],
+            "points_wall_s": self.points_wall_s,
         }
-        self.json.write_text(json.dumps(_clean(doc), indent=2) + "\n")
+        head = json.dumps(_clean(doc), indent=2)[:-2]           # without the closing "\n}"
+        json_tmp = self.json.with_name(f".{self.json.name}.tmp")
+        with self.csv.open("rb") as src, ordered.open("wb") as out, \
+                json_tmp.open("w") as js:
+            out.write(self._line(self.columns))
+            js.write(head + ',\n  "rows": [')
+            first = True
+            for i, line in self._in_order(src):
+                out.write(line)
+                row = _row(dict(zip(self.columns, next(csv.reader([line.decode()])))), metrics)
+                item = {"point": i, "key": row["key"], "parameters": points[i].assignments(),
+                        "status": row["status"], "error": row["error"],
+                        "metrics": row["metrics"], "wall_time_s": row["wall_time_s"],
+                        "worker": row["worker"]}
+                js.write(("\n" if first else ",\n")
+                         + textwrap.indent(json.dumps(_clean(item), indent=2), "    "))
+                first = False
+                for k, m in enumerate(figure):
+                    v = row["metrics"].get(m)
+                    if isinstance(v, (int, float)) and not isinstance(v, bool):
+                        values[k, i] = v
+                status[i] = STATUS_CODES.index(row["status"]) \
+                    if row["status"] in STATUS_CODES else 0
+            js.write("]\n}\n" if first else "\n  ]\n}\n")
+        os.replace(ordered, self.csv)
+        os.replace(json_tmp, self.json)
         paths = [self.csv, self.json]
-        if plot and any(r.get("status") != "error" for r in rows):
-            paths.append(plot_study(st, rows, points, self.dir / f"{st.name}.png"))
+        done = self._offsets >= 0
+        if plot and (done & (status != STATUS_CODES.index("error"))).any():
+            paths.append(plot_study(st, _Plotted(figure, values, status, done), points,
+                                    self.dir / f"{st.name}.png"))
         return paths
+
+
+#: the row statuses, as the figure keeps them (one byte a point); 0: none of these
+STATUS_CODES = ("", "completed", "failed", "outside-bounds", "error")
+
+
+class _Plotted:
+    """What the figure needs of the rows, one float per metric and point: the rows of
+    :func:`plot_study` without holding them."""
+
+    def __init__(self, metrics, values, status, done):
+        self._k = {m: k for k, m in enumerate(metrics)}
+        self._values, self._status, self._done = values, status, done
+
+    def value(self, i: int, m: str):
+        k = self._k.get(m)
+        v = None if k is None or not self._done[i] else self._values[k, i]
+        return None if v is None or v != v else float(v)
+
+    def status(self, i: int) -> Optional[str]:
+        return STATUS_CODES[self._status[i]] or None if self._done[i] else None
+
+
+class _RowList(_Plotted):
+    """The same for rows given as dicts (the figure of rows held by a caller)."""
+
+    def __init__(self, rows: Sequence[Dict]):                # noqa: D107
+        self._of = {r["index"]: r for r in rows}
+
+    def value(self, i, m):
+        r = self._of.get(i)
+        return None if r is None else (r.get("metrics") or {}).get(m)
+
+    def status(self, i):
+        r = self._of.get(i)
+        return None if r is None else r.get("status")
 
 
 def _axis_doc(a) -> Dict:
@@ -155,19 +277,27 @@ def _axis_doc(a) -> Dict:
 
 def read_rows(path, metrics: Sequence[str]) -> List[Dict]:
     """The rows of a study CSV (values typed back), as run_study keeps them."""
+    return list(iter_rows(path, metrics))
+
+
+def iter_rows(path, metrics: Sequence[str]) -> Iterator[Dict]:
+    """The rows of a study CSV one at a time (nothing if it lacks a metric's column)."""
     with Path(path).open(newline="") as f:
         reader = csv.DictReader(f)
         header = reader.fieldnames or []
         if any(m not in header for m in metrics) or "key" not in header:
-            return []
-        out = []
+            return
         for r in reader:
-            out.append({"index": int(r["point"]), "key": r["key"], "status": r["status"],
-                        "error": r["error"] or None,
-                        "metrics": {m: _parse(r[m]) for m in metrics},
-                        "wall_time_s": _parse(r.get("point_wall_s", "")),
-                        "worker": r.get("worker", "")})
-        return out
+            yield _row(r, metrics)
+
+
+def _row(r: Dict[str, str], metrics: Sequence[str]) -> Dict:
+    """A row of the study's CSV, from its cells by column."""
+    return {"index": int(r["point"]), "key": r["key"], "status": r["status"],
+            "error": r["error"] or None,
+            "metrics": {m: _parse(r[m]) for m in metrics},
+            "wall_time_s": _parse(r.get("point_wall_s", "")),
+            "worker": r.get("worker", "")}
 
 
 def point_dir(study: Study, out_dir) -> Path:
@@ -254,12 +384,11 @@ def plot_study(study: Study, rows: Sequence[Dict], points: Sequence[Point], path
     if len(axes) == 1:
         y = None
     groups_axes = [a for a in rest if a is not y]
-    row_of = {r["index"]: r for r in rows}
+    view = rows if isinstance(rows, _Plotted) else _RowList(rows)
     metrics = list(study.figure_metrics or study.metrics)
 
     def value(i, m):
-        r = row_of.get(i)
-        v = None if r is None else (r.get("metrics") or {}).get(m)
+        v = view.value(i, m)
         return np.nan if v is None else float(v) * _display(m)[1]
 
     def group_key(i):
@@ -291,7 +420,7 @@ def plot_study(study: Study, rows: Sequence[Dict], points: Sequence[Point], path
                 yv = np.asarray([value(i, m) for i in idx])[order]
                 line, = ax.plot(xv, yv, "o-", ms=4, label=glabel(g) or None)
                 bad = [k for k, i in enumerate(np.asarray(idx)[order])
-                       if row_of.get(int(i), {}).get("status") != "completed"]
+                       if view.status(int(i)) != "completed"]
                 if bad:
                     ax.plot(xv[bad], np.where(np.isfinite(yv[bad]), yv[bad], np.nanmin(
                         yv) if np.isfinite(yv).any() else 0.0), "x", color="r", ms=9, mew=2)
@@ -305,7 +434,7 @@ def plot_study(study: Study, rows: Sequence[Dict], points: Sequence[Point], path
                 ax.legend(fontsize=7)
         axs[-1, 0].set_xlabel(_axis_label(x))
         fig.suptitle(title + ("\n(red x: point not completed)" if any(
-            r.get("status") != "completed" for r in rows) else ""), fontsize=9)
+            view.status(p.index) not in (None, "completed") for p in points) else ""), fontsize=9)
     elif x.is_range or y.is_range:                         # sampled: scatter
         fig, axs = plt.subplots(1, len(metrics), figsize=(4.2 * len(metrics), 3.8),
                                 squeeze=False)
@@ -345,10 +474,11 @@ def plot_study(study: Study, rows: Sequence[Dict], points: Sequence[Point], path
                 for i in idx:
                     cx, cy = xs.index(coords[x.name][i]), ys.index(coords[y.name][i])
                     grid[cy, cx] = value(i, m)
-                    status[(cy, cx)] = row_of.get(i, {}).get("status")
+                    status[(cy, cx)] = view.status(i)
                 cmap = matplotlib.colormaps["viridis"].copy()
                 cmap.set_bad("0.85")
-                allv = np.asarray([value(i, m) for i in row_of])   # one scale per metric
+                allv = np.asarray([value(p.index, m) for p in points         # one scale a metric
+                                    if view.status(p.index) is not None])
                 allv = allv[np.isfinite(allv)]
                 lim = (allv.min(), allv.max()) if allv.size else (None, None)
                 im = ax.imshow(np.ma.masked_invalid(grid), origin="lower", aspect="auto",

@@ -656,6 +656,88 @@ def test_points_writes_the_point_files_of_a_resumed_study_too(built_fmus, client
     assert doc["counts"]["completed"] == 2 and len(_rows(out / "pts.csv")) == 2
 
 
+def test_the_table_keeps_no_row_so_its_memory_does_not_grow_with_the_study(tmp_path):
+    """20,000 rows, given out of order: the table holds 8 bytes a point (their offsets in
+    the streamed CSV), and writes the CSV in point order and the JSON from that CSV."""
+    import random
+    import tracemalloc
+    from types import SimpleNamespace
+    from cosim.studies import output
+    n = 20000
+    # two axes: the JSON lists each axis's values (200 + 100), not the points
+    st = S.loads(BASE.format(name="big") + '[parameters]\n"controller.force_max" = '
+                 '{ start = 0.1, stop = 0.3, num = 200 }\n"environment.k_contact" = '
+                 '{ start = 1e3, stop = 1e5, num = 100 }\n[output]\nfigure = false\n',
+                 name="big")
+    points = st.points()
+    order = list(range(n))
+    random.Random(1).shuffle(order)
+
+    def row(i):
+        return {"index": i, "key": f"k{i:05d}", "status": "completed" if i % 7 else "failed",
+                "error": None if i % 7 else f"bad {i}", "worker": "w",
+                "metrics": {"max_force_error": i * 1e-3, "max_position_error": 0.1 / (i + 1),
+                            "max_force_actual": float("nan"), "t_end": 0.3},
+                "wall_time_s": 0.01}
+    table = output.Table(st, tmp_path)
+    table.start(points)
+    tracemalloc.start()
+    base = tracemalloc.get_traced_memory()[0]
+    for k, i in enumerate(order):
+        table.append(row(i), points[i])
+        if k == n // 10:
+            tenth = tracemalloc.get_traced_memory()[0] - base
+    grown = tracemalloc.get_traced_memory()[0] - base
+    tracemalloc.reset_peak()
+    outcome = SimpleNamespace(reused=0, interrupted=False, elapsed_s=1.0, workers=2, ran=n)
+    paths = table.finish(points, outcome, plot=False)
+    peak = tracemalloc.get_traced_memory()[1] - base
+    tracemalloc.stop()
+    assert grown - tenth < 32e3, (tenth, grown)     # rows 2,000 to 20,000: nothing kept
+    assert peak < 2e6, peak                         # the final files, one row at a time
+    rows = _rows(paths[0])
+    assert [int(r["point"]) for r in rows] == list(range(n))
+    assert rows[14]["status"] == "failed" and rows[14]["error"] == "bad 14"
+    assert float(rows[3]["max_force_error"]) == 3e-3 and rows[3]["max_force_actual"] == ""
+    doc = json.loads(paths[1].read_text())
+    assert doc["counts"] == {"completed": n - len(range(0, n, 7)), "failed": len(range(0, n, 7)),
+                             "outside-bounds": 0, "error": 0}
+    assert doc["points_wall_s"] == pytest.approx(0.01 * n)
+    assert [r["point"] for r in doc["rows"]] == list(range(n))
+    assert doc["rows"][3] == {"point": 3, "key": "k00003",
+                              "parameters": points[3].assignments(), "status": "completed",
+                              "error": None, "metrics": {
+                                  "max_force_error": 3e-3, "max_position_error": 0.1 / 4,
+                                  "max_force_actual": None, "t_end": 0.3},
+                              "wall_time_s": 0.01, "worker": "w"}
+
+
+@pytest.mark.fmu
+def test_the_driver_keeps_no_row_once_it_is_written(built_fmus, client, tmp_path):
+    """Every row the driver reported is gone from memory at the end (it was in a dict of
+    every row, for the final files); the outcome reads its rows back from the CSV."""
+    import gc
+    from cosim.studies.driver import run_study
+    fmus = built_fmus.path("FlexibleManipulator").parent
+    st = S.load(_write(tmp_path, "flat", '[parameters]\n"controller.force_max" = '
+                       '{ start = 0.2, stop = 0.3, num = 12 }\n[output]\nfigure = false\n',
+                       head=BASE.replace("stop = 0.3", "stop = 0.02")))
+    seen = []
+
+    def probe(row):
+        row["_probe"] = [len(seen)]          # a list: the row dict stays tracked by gc
+        seen.append(row["index"])
+    res = run_study(st, tmp_path / "out", client=client, fmu_dir=fmus, progress=False,
+                    plot=False, on_row=probe)
+    gc.collect()
+    held = [o for o in gc.get_objects() if isinstance(o, dict) and "_probe" in o]
+    assert len(seen) == 12 and held == []
+    assert res.count("completed") == res.n_rows == 12
+    assert [r["index"] for r in res.rows] == list(range(12))
+    doc = json.loads((tmp_path / "out" / "flat.json").read_text())
+    assert [r["metrics"] for r in doc["rows"]] == [r["metrics"] for r in res.iter_rows()]
+
+
 # ---------------------------------------------------------------------------- lost processes
 FAULTY = '''
 [parameters]
@@ -746,17 +828,18 @@ def test_a_lost_scheduler_ends_the_study_at_once_in_one_line_and_it_resumes(
 @pytest.mark.fmu
 def test_sigterm_stops_the_study_keeps_its_rows_and_removes_the_workers_folders(
         built_fmus, tmp_path):
-    import tempfile
     fmus = built_fmus.path("FlexibleManipulator").parent
     f = _write(tmp_path, "term", FAULTY, head=SLOWER)
     out = tmp_path / "out"
-    before = set(Path(tempfile.gettempdir()).glob("cosim-sweep-fmus-*"))
+    # a temp folder of its own: other tests' sweeps (-n auto) make theirs at the same time
+    tmp = tmp_path / "tmp"
+    tmp.mkdir()
     proc = subprocess.Popen([sys.executable, "-m", "cosim.cli", "sweep", str(f), "--out",
                              str(out), "--workers", "1", "--fmus", str(fmus), "-q"],
                             cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            text=True)
+                            text=True, env=dict(os.environ, TMPDIR=str(tmp)))
     _wait_for_rows(out / "term.csv", 1, proc)
-    made = set(Path(tempfile.gettempdir()).glob("cosim-sweep-fmus-*")) - before
+    made = set(tmp.glob("cosim-sweep-fmus-*"))
     assert made                               # the worker's folder, while it runs
     proc.send_signal(signal.SIGTERM)
     stdout, stderr = proc.communicate(timeout=60)
