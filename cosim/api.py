@@ -33,7 +33,7 @@ if TYPE_CHECKING:
     from cosim.engine.system import System
     from cosim.reference.fidelity import Comparison
 
-__all__ = ["load", "vary", "prepare", "run", "check", "compare", "export", "build",
+__all__ = ["load", "vary", "prepare", "run", "check", "shortened", "compare", "export", "build",
            "shipped_scenarios", "fmus", "write_junit",
            "Run", "Check", "Scenario", "ScenarioLike", "ALGORITHMS", "ENVIRONMENTS",
            "ScenarioError", "FmuError", "BuildError", "OutDirError", "INPUT_ERRORS",
@@ -345,6 +345,7 @@ class Check:
     run: Optional[Run] = None
     error: Optional[str] = None
     time_s: float = 0.0                 # load, build, run and write
+    dropped: List[str] = field(default_factory=list)  # bounds a shortened run cannot judge
 
     @property
     def name(self) -> str:
@@ -373,8 +374,13 @@ class Check:
         return f"{head}  [{self.run.headline().split(': ', 1)[1]}]"
 
     def lines(self) -> List[str]:
-        """The line and each failed bound under it, as ``cosim check`` prints them."""
-        return [self.line()] + [f"  - {p}" for p in self.failed]
+        """The line and each failed bound under it, as ``cosim check`` prints them, and the
+        bounds a shortened run did not judge."""
+        out = [self.line()] + [f"  - {p}" for p in self.failed]
+        if self.dropped and self.scenario is not None:
+            out.append(f"  not judged on a run stopped at {self.scenario.simulation.stop:g} s: "
+                       f"{', '.join(self.dropped)}")
+        return out
 
     def table(self) -> str:
         """What ``cosim run`` prints of the run (the error line if it did not run)."""
@@ -392,20 +398,62 @@ def check(scenario: ScenarioLike, *, set: Sets = None, out: Union[str, Path, Non
           source: Optional[str] = None) -> Check:
     """Run a scenario and check its ``[expect]`` bounds. Never raises for bad input: a
     scenario that cannot be loaded, a variable or unit the model descriptions lack, a
-    missing or unbuildable FMU is the Check's ``error``; a failed run is a failed bound."""
+    missing or unbuildable FMU is the Check's ``error``; a failed run is a failed bound.
+    A `stop` before the scenario's judges only the bounds a part of the run must keep
+    (:func:`shortened`); the others are the Check's ``dropped``."""
     t0 = time.perf_counter()
     src = source or (str(scenario) if not isinstance(scenario, Scenario)
                      else str(scenario.source or scenario.name))
     c = Check(src)
     try:
-        sc = vary(scenario, set=set, environment=environment, stop=stop, algorithm=algorithm,
+        sc = vary(scenario, set=set, environment=environment, algorithm=algorithm,
                   coupling=coupling, record_interval=record_interval, native=native, fmus=fmus)
+        if stop is not None and stop < sc.simulation.stop:
+            sc, c.dropped = shortened(sc, stop)
+        elif stop is not None:
+            sc = vary(sc, stop=stop)
         c.scenario = sc
         c.run = run(sc, out=out, fmus=fmus, progress=progress, plot=plot, system=system)
     except INPUT_ERRORS as exc:
         c.error = one_line(exc)
     c.time_s = time.perf_counter() - t0
     return c
+
+
+# metrics that are maxima over the run (or its error window): a part of the run can only
+# keep an upper bound that the whole run keeps
+_MAXIMA = ("max_force_error", "max_position_error", "max_deflection", "max_penetration",
+           "max_force_actual", "max_force_desired", "wall_time_s")
+_WINDOWED = ("max_force_error", "max_position_error")
+
+
+def shortened(sc: Scenario, stop: float) -> Tuple[Scenario, List[str]]:
+    """`sc` stopped at `stop` s for a smoke pass (a scenario already as short runs as it is),
+    with the bounds that a part of the run must still keep: the run reaches `stop` and is
+    stable, each upper bound on a maximum holds, contact is kept from contact_after on.
+    Lower bounds, rms bounds and whatever falls after `stop` cannot be judged on a part
+    and are dropped. Return (scenario, the dropped bounds in words)."""
+    from cosim.formats.scenario import Bound
+    if stop >= sc.simulation.stop:
+        return sc, []
+    short = vary(sc, stop=stop)
+    e = sc.expect
+    window_lost = sc.metrics.window is not None and short.metrics.window is None
+    keep, dropped = [], []
+    for b in e.bounds:
+        if b.metric not in _MAXIMA or (b.metric in _WINDOWED and window_lost):
+            dropped.append(b.metric)
+            continue
+        if b.min is not None:
+            dropped.append(f"{b.metric} >= {b.min:g}")
+        if b.max is not None:
+            keep.append(Bound(b.metric, None, b.max))
+    contact_after = e.contact_after
+    if contact_after is not None and contact_after >= stop:
+        dropped.append(f"contact_after = {contact_after:g} s")
+        contact_after = None
+    expect = dataclasses.replace(e, bounds=tuple(keep), contact_after=contact_after)
+    return dataclasses.replace(short, expect=expect), dropped
 
 
 def compare(scenario: ScenarioLike, *, exact: bool = True, method: str = "LSODA",

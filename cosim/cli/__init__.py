@@ -124,13 +124,13 @@ def cmd_check(args) -> int:
     checks = []
     for f in files:
         t0 = time.perf_counter()
-        try:
-            sc = _load(args, f)
+        try:   # --stop is the check's: a part of a run is judged on what it must keep
+            sc = api.vary(f, **dict(_variations(args), stop=None))
         except api.INPUT_ERRORS as exc:
             c = api.Check(f, error=api.one_line(exc), time_s=time.perf_counter() - t0)
         else:
             c = api.check(sc, source=f, out=out, fmus=args.fmu_dir, plot=args.plots,
-                          progress=not args.quiet)
+                          progress=not args.quiet, stop=args.stop)
             c.time_s = time.perf_counter() - t0  # the load counts too
         checks.append(c)
         if c.run is not None and c.run.interrupted:  # Ctrl-C or SIGTERM: no more scenarios

@@ -333,3 +333,29 @@ def test_cosim_check_junit_has_a_testcase_per_scenario_and_a_failure_per_bound(t
                        "--junit", str(tmp_path / "broken.toml" / "x.xml")])
     err = capsys.readouterr().err.strip().splitlines()
     assert status == 2 and err[-1].startswith(f"cosim check: error: --junit {tmp_path}"), err
+
+
+@pytest.mark.fmu
+def test_cosim_check_stop_judges_a_part_of_the_run_as_the_plugin_does(fmus, tmp_path, capsys):
+    """`cosim check --stop T` and `--cosim-stop=T` judge the same bounds: a lower bound that
+    only the whole run can reach is not failed on a part of it, and is named."""
+    from cosim import cli
+    code = cli.main(["check", "--stop", "1.5", "--fmus", str(fmus), "--out", str(tmp_path),
+                     "-q", str(SCENARIO_DIR / "rigid-30s.toml")])
+    out = capsys.readouterr().out
+    assert code == 0, out
+    assert out.splitlines()[0].startswith("PASS rigid-30s  [completed 1.5 of 1.5 s")
+    assert ("  not judged on a run stopped at 1.5 s: max_deflection >= 0.05, "
+            "contact_after = 6 s") in out.splitlines()
+    doc = json.loads((tmp_path / "rigid-30s.json").read_text())
+    assert doc["t_end"] == pytest.approx(1.5) and doc["expect"]["failed"] == []
+    # an upper bound a part of the run must keep still fails it
+    tight = tmp_path / "tight.toml"
+    tight.write_text(scenario("tight", stop=30.0, expect="max_penetration = 1e-9"))
+    assert cli.main(["check", "--stop", "1.5", "--fmus", str(fmus), "--out", str(tmp_path),
+                     "-q", str(tight)]) == 1
+    assert "exceeds the bound 1e-06 mm" in capsys.readouterr().out
+    # a stop past the scenario's runs longer and judges every bound
+    from cosim import api
+    c = api.check(SCENARIO_DIR / "rigid-15s.toml", stop=16.0, fmus=fmus)
+    assert c.scenario.simulation.stop == 16.0 and c.dropped == []
