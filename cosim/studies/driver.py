@@ -249,6 +249,13 @@ QUIET_CLUSTER = {
     "distributed.worker.memory.monitor-interval": "1s",
 }
 
+#: A client's and a scheduler's batched streams keep their last messages for dask's
+#: developers (distributed.admin.low-level-log-length, 1000 a stream), payloads included:
+#: every point's task, its scenario inside, sent to the scheduler and from there to a
+#: worker, so a study's client process (and a local cluster's scheduler, which runs in it)
+#: held its last few thousand points. The sweep never reads these logs.
+SHORT_LOGS = {"distributed.admin.low-level-log-length": 16}
+
 
 def local_client(workers: Optional[int] = None):
     """A Client of a new LocalCluster: `workers` processes (default: one per core), one
@@ -265,7 +272,7 @@ def local_client(workers: Optional[int] = None):
     main_thread = threading.current_thread() is threading.main_thread()
     previous = signal.signal(signal.SIGINT, signal.SIG_IGN) if main_thread else None
     try:
-        with warnings.catch_warnings(), dask.config.set(QUIET_CLUSTER):
+        with warnings.catch_warnings(), dask.config.set({**QUIET_CLUSTER, **SHORT_LOGS}):
             # its HTTP routes move off a taken port 8787: fine
             warnings.filterwarnings("ignore", message="Port .* is already in use")
             # the nannies keep this configuration for the workers they start, restarts too
@@ -274,7 +281,8 @@ def local_client(workers: Optional[int] = None):
     finally:
         if main_thread:
             signal.signal(signal.SIGINT, previous)
-    return Client(cluster)
+    with dask.config.set(SHORT_LOGS):
+        return Client(cluster)
 
 
 @dataclass
@@ -355,9 +363,11 @@ def _quiet_dask(quiet: bool):
 
 
 def _connect(address: str, timeout: float):
+    import dask
     from dask.distributed import Client
     try:
-        return Client(address, timeout=f"{timeout}s")
+        with dask.config.set(SHORT_LOGS):
+            return Client(address, timeout=f"{timeout}s")
     except (OSError, TimeoutError) as exc:
         raise SchedulerError(f"scheduler {address}: {' '.join(str(exc).split())}") from None
 

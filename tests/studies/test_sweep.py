@@ -715,12 +715,15 @@ def test_the_table_keeps_no_row_so_its_memory_does_not_grow_with_the_study(tmp_p
 @pytest.mark.fmu
 def test_the_driver_keeps_no_row_once_it_is_written(built_fmus, client, tmp_path):
     """Every row the driver reported is gone from memory at the end (it was in a dict of
-    every row, for the final files); the outcome reads its rows back from the CSV."""
+    every row, for the final files), and so is nearly every point's task (dask's message
+    logs kept the last 1000 messages of each stream, every point's task inside: now 16);
+    the outcome reads its rows back from the CSV."""
     import gc
-    from cosim.studies.driver import run_study
+    from cosim.studies.driver import SHORT_LOGS, run_study
+    from cosim.studies.point import Task
     fmus = built_fmus.path("FlexibleManipulator").parent
     st = S.load(_write(tmp_path, "flat", '[parameters]\n"controller.force_max" = '
-                       '{ start = 0.2, stop = 0.3, num = 12 }\n[output]\nfigure = false\n',
+                       '{ start = 0.2, stop = 0.3, num = 120 }\n[output]\nfigure = false\n',
                        head=BASE.replace("stop = 0.3", "stop = 0.02")))
     seen = []
 
@@ -731,9 +734,12 @@ def test_the_driver_keeps_no_row_once_it_is_written(built_fmus, client, tmp_path
                     plot=False, on_row=probe)
     gc.collect()
     held = [o for o in gc.get_objects() if isinstance(o, dict) and "_probe" in o]
-    assert len(seen) == 12 and held == []
-    assert res.count("completed") == res.n_rows == 12
-    assert [r["index"] for r in res.rows] == list(range(12))
+    tasks = sum(1 for o in gc.get_objects() if isinstance(o, Task))
+    assert len(seen) == 120 and held == []
+    # three streams (client to scheduler, scheduler to each worker), 16 messages each
+    assert tasks <= 3 * SHORT_LOGS["distributed.admin.low-level-log-length"], tasks
+    assert res.count("completed") == res.n_rows == 120
+    assert [r["index"] for r in res.rows] == list(range(120))
     doc = json.loads((tmp_path / "out" / "flat.json").read_text())
     assert [r["metrics"] for r in doc["rows"]] == [r["metrics"] for r in res.iter_rows()]
 
