@@ -656,45 +656,60 @@ def test_points_writes_the_point_files_of_a_resumed_study_too(built_fmus, client
     assert doc["counts"]["completed"] == 2 and len(_rows(out / "pts.csv")) == 2
 
 
+_TABLE_MEMORY = r"""
+import json, random, sys, tracemalloc
+from pathlib import Path
+from types import SimpleNamespace
+from cosim.studies import output, study as S
+out, n = Path(sys.argv[1]), int(sys.argv[2])
+# two axes: the JSON lists each axis's values (200 + 100), not the points
+st = S.loads(sys.argv[3] + '[parameters]\n"controller.force_max" = '
+             '{ start = 0.1, stop = 0.3, num = 200 }\n"environment.k_contact" = '
+             '{ start = 1e3, stop = 1e5, num = 100 }\n[output]\nfigure = false\n', name="big")
+points = st.points()
+order = list(range(n))
+random.Random(1).shuffle(order)
+def row(i):
+    return {"index": i, "key": f"k{i:05d}", "status": "completed" if i % 7 else "failed",
+            "error": None if i % 7 else f"bad {i}", "worker": "w",
+            "metrics": {"max_force_error": i * 1e-3, "max_position_error": 0.1 / (i + 1),
+                        "max_force_actual": float("nan"), "t_end": 0.3},
+            "wall_time_s": 0.01}
+table = output.Table(st, out)
+table.start(points)
+tracemalloc.start()
+base = tracemalloc.get_traced_memory()[0]
+for k, i in enumerate(order):
+    table.append(row(i), points[i])
+    if k == n // 10:
+        tenth = tracemalloc.get_traced_memory()[0] - base
+grown = tracemalloc.get_traced_memory()[0] - base
+tracemalloc.reset_peak()
+outcome = SimpleNamespace(reused=0, interrupted=False, elapsed_s=1.0, workers=2, ran=n)
+paths = table.finish(points, outcome, plot=False)
+peak = tracemalloc.get_traced_memory()[1] - base
+print(json.dumps({"tenth": tenth, "grown": grown, "peak": peak,
+                  "paths": [str(p) for p in paths]}))
+"""
+
+
 def test_the_table_keeps_no_row_so_its_memory_does_not_grow_with_the_study(tmp_path):
     """20,000 rows, given out of order: the table holds 8 bytes a point (their offsets in
-    the streamed CSV), and writes the CSV in point order and the JSON from that CSV."""
-    import random
-    import tracemalloc
-    from types import SimpleNamespace
-    from cosim.studies import output
+    the streamed CSV), and writes the CSV in point order and the JSON from that CSV. (In a
+    process of its own: tracemalloc counts every thread's allocations, and a test's Dask
+    client has threads of its own.)"""
     n = 20000
-    # two axes: the JSON lists each axis's values (200 + 100), not the points
-    st = S.loads(BASE.format(name="big") + '[parameters]\n"controller.force_max" = '
-                 '{ start = 0.1, stop = 0.3, num = 200 }\n"environment.k_contact" = '
-                 '{ start = 1e3, stop = 1e5, num = 100 }\n[output]\nfigure = false\n',
-                 name="big")
-    points = st.points()
-    order = list(range(n))
-    random.Random(1).shuffle(order)
-
-    def row(i):
-        return {"index": i, "key": f"k{i:05d}", "status": "completed" if i % 7 else "failed",
-                "error": None if i % 7 else f"bad {i}", "worker": "w",
-                "metrics": {"max_force_error": i * 1e-3, "max_position_error": 0.1 / (i + 1),
-                            "max_force_actual": float("nan"), "t_end": 0.3},
-                "wall_time_s": 0.01}
-    table = output.Table(st, tmp_path)
-    table.start(points)
-    tracemalloc.start()
-    base = tracemalloc.get_traced_memory()[0]
-    for k, i in enumerate(order):
-        table.append(row(i), points[i])
-        if k == n // 10:
-            tenth = tracemalloc.get_traced_memory()[0] - base
-    grown = tracemalloc.get_traced_memory()[0] - base
-    tracemalloc.reset_peak()
-    outcome = SimpleNamespace(reused=0, interrupted=False, elapsed_s=1.0, workers=2, ran=n)
-    paths = table.finish(points, outcome, plot=False)
-    peak = tracemalloc.get_traced_memory()[1] - base
-    tracemalloc.stop()
-    assert grown - tenth < 32e3, (tenth, grown)     # rows 2,000 to 20,000: nothing kept
-    assert peak < 2e6, peak                         # the final files, one row at a time
+    r = subprocess.run([sys.executable, "-c", _TABLE_MEMORY, str(tmp_path), str(n),
+                        BASE.format(name="big")], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    m = json.loads(r.stdout)
+    # rows 2,000 to 20,000: nothing kept
+    assert m["grown"] - m["tenth"] < 32e3, m
+    assert m["peak"] < 2e6, m                       # the final files, one row at a time
+    paths = [Path(p) for p in m["paths"]]
+    points = S.loads(BASE.format(name="big") + '[parameters]\n"controller.force_max" = '
+                     '{ start = 0.1, stop = 0.3, num = 200 }\n"environment.k_contact" = '
+                     '{ start = 1e3, stop = 1e5, num = 100 }\n', name="big").points()
     rows = _rows(paths[0])
     assert [int(r["point"]) for r in rows] == list(range(n))
     assert rows[14]["status"] == "failed" and rows[14]["error"] == "bad 14"
