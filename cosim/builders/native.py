@@ -8,11 +8,12 @@ are shipped in ``sources/``, so that another platform can compile them, e.g. wit
 source-FMU support). Variables, value references, units, descriptions, model structure,
 default experiment and GUID stay as they are.
 
-The C code: ``fmus/native/fmu2.c`` (every fmi2 function, shared) and a model file per kind
-(``fmus/native/environment.c``, which includes the contact laws
-``fmus/environment/csrc/contact.c``; ``controller.c``, which includes the controller's sample
-``fmus/controller/csrc/hybrid_law.c``; ``plant.c``, which includes the plant's step
-``fmus/plant/csrc/plant_step.c``); ``model_config.h``, generated here, gives them the
+The C code: a model file per kind (``fmus/native/environment.c``, which includes the
+contact laws ``fmus/environment/csrc/contact.c``; ``controller.c``, which includes the
+controller's sample ``fmus/controller/csrc/hybrid_law.c``; ``plant.c``, which includes the
+plant's step ``fmus/plant/csrc/plant_step.c``), which also includes ``fmus/native/fmu2.c``
+(every fmi2 function, shared): one translation unit per FMU, everything but the fmi2
+functions static (fmu2.h says why); ``model_config.h``, generated here, gives them the
 variable table by value reference and the start values. The start values come from the
 slave class itself (instantiated in a fresh interpreter), not from the XML, which rounds
 them to 15 digits: the native FMU starts from exactly the PythonFMU's defaults. The FMI
@@ -59,8 +60,10 @@ NATIVE_MODELS: Dict[str, tuple] = {
 NOT_NATIVE_YET: Dict[str, str] = {}
 SHARED_SOURCES = ("fmu2.c", "fmu2.h", "fmu_log.h")
 # strict IEEE arithmetic, as fmus/common/native.py: the C must agree with Python to round-off
+# (the sources say so themselves too: fmu2.h); only the fmi2 functions visible (the
+# sources make everything else static; the flag is for the odd symbol a header adds)
 CFLAGS = ("-O2", "-shared", "-fPIC", "-ffp-contract=off", "-std=c99", "-D_DEFAULT_SOURCE",
-          "-Wall", "-Wextra")
+          "-fvisibility=hidden", "-Wall", "-Wextra")
 
 
 fmi_headers = pybuild.fmi_headers  # FMPy's copy of the FMI 2.0 headers
@@ -212,7 +215,9 @@ def compile_binary(sources_dir: Path, c_files: Iterable[str], dest: Path,
 
 
 def stage_sources(ident: str, xml: bytes, values: Dict[int, tuple], dest: Path) -> List[str]:
-    """Write the FMU's sources/ into `dest`; return the C files to compile."""
+    """Write the FMU's sources/ into `dest`; return the C files to compile: the model file
+    alone, one translation unit that includes fmu2.c and its model's sources (fmu2.h says
+    why)."""
     model_c, included, defines = NATIVE_MODELS[ident]
     dest.mkdir(parents=True, exist_ok=True)
     for f in SHARED_SOURCES + (model_c,):
@@ -220,7 +225,7 @@ def stage_sources(ident: str, xml: bytes, values: Dict[int, tuple], dest: Path) 
     for f in included:
         shutil.copyfile(pybuild.FMUS_DIR / f, dest / Path(f).name)
     (dest / "model_config.h").write_text(model_config(xml, values, defines))
-    return [f for f in SHARED_SOURCES + (model_c,) if f.endswith(".c")]
+    return [model_c]
 
 
 def build_native_fmu(ident: str, pythonfmu: Path, out_dir: Path,

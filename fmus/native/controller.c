@@ -554,3 +554,6 @@ int model_state_load(Instance *inst, const unsigned char *in, size_t n, char *er
     m->h_ok = NAN;
     return 0;
 }
+
+/* the FMI 2.0 functions, in this translation unit: see fmu2.h (symbols) */
+#include "fmu2.c"

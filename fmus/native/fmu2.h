@@ -18,7 +18,40 @@
 #ifndef M_PI
 #define M_PI 3.14159265358979323846
 #endif
+
+/* Symbols: the fmi2 functions are the only ones a binary exports. They are declared by
+ * fmi2Functions.h, visible (FMI2_Export, and the default visibility below for a build
+ * with -fvisibility=hidden); everything else is static, in one translation unit per FMU
+ * (the model file includes fmu2.c), so that no internal call goes through the PLT: a host
+ * that loads another FMU with RTLD_GLOBAL first cannot bind this one's calls to that one's
+ * functions, whatever the compiler flags.
+ *
+ * FMI2_FUNCTION_PREFIX (FMI 2.0 section 2.1.1): defined, e.g. -DFMI2_FUNCTION_PREFIX=
+ * HybridController_, every fmi2 function is named with that prefix, so that the sources of
+ * several FMUs compile and link into one program. FMI 2.0's own header does that; some
+ * copies of it (FMPy's) drop the prefix, so it is restored here. */
+#if defined(__GNUC__) && !defined(_WIN32) && !defined(__CYGWIN__)
+#pragma GCC visibility push(default)
+#endif
 #include "fmi2Functions.h"
+#if defined(__GNUC__) && !defined(_WIN32) && !defined(__CYGWIN__)
+#pragma GCC visibility pop
+#endif
+#if defined(FMI2_FUNCTION_PREFIX)
+#undef fmi2FullName
+#define FMU2_PASTE(a, b) a##b
+#define FMU2_PASTE2(a, b) FMU2_PASTE(a, b)
+#define fmi2FullName(name) FMU2_PASTE2(FMI2_FUNCTION_PREFIX, name)
+#endif
+
+/* a model's own sources (fmus/<kind>/csrc/) are included by its model file: static, and
+ * not all of them used there */
+#if defined(__GNUC__)
+#define FMU2_UNUSED __attribute__((unused))
+#else
+#define FMU2_UNUSED
+#endif
+#define CSRC_API static FMU2_UNUSED
 
 enum { T_REAL, T_INTEGER, T_BOOLEAN, T_STRING };
 enum { C_PARAMETER, C_INPUT, C_OUTPUT };
@@ -53,38 +86,40 @@ typedef struct Instance {
     Model *model;
 } Instance;
 
-/* ------------------------------------------------------------------ model hooks */
-int model_new(Instance *inst);           /* at instantiate; 0 ok */
-void model_free(Instance *inst);
+/* ------------------------------------------------------------------ model hooks
+ * static: defined by the model file, which includes fmu2.c (one translation unit) */
+static int model_new(Instance *inst);           /* at instantiate; 0 ok */
+static void model_free(Instance *inst);
 /* exit of initialisation mode: check the parameters and build the model; on failure write
  * the message (without the instance prefix) to err and return nonzero */
-int model_setup(Instance *inst, char *err, size_t n);
-void model_outputs(Instance *inst);      /* before outputs are read (lazy feedthrough) */
-void model_changed(Instance *inst, int causality);  /* a variable of this causality was set */
-fmi2Status model_step(Instance *inst, double t, double h);
-size_t model_state_size(const Instance *inst);
-void model_state_save(const Instance *inst, unsigned char *out);
+static int model_setup(Instance *inst, char *err, size_t n);
+static void model_outputs(Instance *inst);  /* before outputs are read (lazy feedthrough) */
+static void model_changed(Instance *inst, int causality);  /* a variable of it was set */
+static fmi2Status model_step(Instance *inst, double t, double h);
+static size_t model_state_size(const Instance *inst);
+static void model_state_save(const Instance *inst, unsigned char *out);
 /* 0 ok; else write why to err */
-int model_state_load(Instance *inst, const unsigned char *in, size_t n, char *err, size_t en);
+static int model_state_load(Instance *inst, const unsigned char *in, size_t n, char *err,
+                            size_t en);
 
 /* ------------------------------------------------------------------ services */
-void fmu_log(Instance *inst, fmi2Status status, const char *fmt, ...)
+static FMU2_UNUSED void fmu_log(Instance *inst, fmi2Status status, const char *fmt, ...)
 #if defined(__GNUC__)
     __attribute__((format(printf, 3, 4)))
 #endif
     ;
 /* fmu_log(inst, fmi2Error, ...) with the "<instance>: " prefix of SlaveBase */
-void fmu_error(Instance *inst, const char *fmt, ...)
+static void fmu_error(Instance *inst, const char *fmt, ...)
 #if defined(__GNUC__)
     __attribute__((format(printf, 2, 3)))
 #endif
     ;
 /* Python's repr() of a float ("1e-05", "100000.0", "nan"), for messages that match the
  * PythonFMU build's; buf of at least 32 chars */
-const char *py_repr(double x, char *buf);
+static const char *py_repr(double x, char *buf);
 /* Python's repr() of a str (ASCII escapes; other bytes as they are) into out[n] */
-void py_str_repr(const char *s, char *out, size_t n);
+static void py_str_repr(const char *s, char *out, size_t n);
 /* first non-finite Real variable of a causality, or -1 */
-int first_nonfinite(const Instance *inst, int causality);
+static int first_nonfinite(const Instance *inst, int causality);
 
 #endif

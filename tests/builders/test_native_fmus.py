@@ -84,9 +84,10 @@ def test_model_description_is_the_pythonfmu_one(name, native_fmus, built_fmus):
     assert cs.get("needsExecutionTool") == "false"
     sources = [f.get("name") for f in cs.findall("SourceFiles/File")]
     model_c, included, _ = NATIVE_MODELS[name]
-    assert sources == ["fmu2.c", model_c]
+    assert sources == [model_c]  # one translation unit: it includes fmu2.c
     assert ({f"sources/{s}" for s in sources} | {f"sources/{Path(f).name}" for f in included}
-            | {"sources/fmu2.h", "sources/fmu_log.h", "sources/model_config.h",
+            | {"sources/fmu2.c", "sources/fmu2.h", "sources/fmu_log.h",
+               "sources/model_config.h",
                f"binaries/linux64/{name}.so",
                "modelDescription.xml"}) == files
     assert not any(f.endswith(".py") or f.startswith("resources/") for f in files)
@@ -894,7 +895,7 @@ def test_sanitizers_find_nothing_across_scenarios_and_200_cycles(name, native_fm
                         "-fno-sanitize-recover=undefined", "-ffp-contract=off", "-std=c99",
                         "-D_DEFAULT_SOURCE", "-I", str(src), "-I", str(fmi_headers()),
                         "-o", str(exe), str(FIXTURES / "native_fmu_driver.c"),
-                        str(src / "fmu2.c"), str(src / NATIVE_MODELS[name][0]), "-lm"],
+                        str(src / NATIVE_MODELS[name][0]), "-lm"],
                        capture_output=True, text=True)
     if r.returncode != 0 and "sanitize" in r.stderr:
         pytest.skip(f"the compiler has no sanitizers: {r.stderr.strip()[:200]}")

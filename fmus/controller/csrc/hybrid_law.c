@@ -17,6 +17,11 @@
  *      chord_angle_est, zeta_est, normal_position_est, cond22a, cond22b, cond23, saturated
  * Returns 0, or 1 if an input is not finite (nothing changed).
  */
+/* Exported for ctypes when compiled alone (fmus/common/native.py); static when a native
+ * FMU's model file includes this file (fmu2.h defines CSRC_API). */
+#ifndef CSRC_API
+#define CSRC_API
+#endif
 #include <math.h>
 
 enum {
@@ -29,7 +34,7 @@ enum { X_STARTED, X_TH = 1, X_OM = 5, X_INT_X = 9, X_INT_F = 10, X_ZETA_REF = 11
 enum { IO_T, IO_TH = 1, IO_FT = 5, IO_USE_X = 11, IO_X = 12, IO_USE_F = 13, IO_F = 14,
        IO_OUT = 16, IO_COUNT = 32 };
 
-int hc_layout(int which) { return which == 0 ? P_COUNT : which == 1 ? X_COUNT : IO_COUNT; }
+CSRC_API int hc_layout(int which) { return which == 0 ? P_COUNT : which == 1 ? X_COUNT : IO_COUNT; }
 
 static const double PI = 3.141592653589793;
 
@@ -170,7 +175,7 @@ static double peak_of(const double *tau)
     return m;
 }
 
-int hc_sample(const double *P, double *X, double *IO)
+CSRC_API int hc_sample(const double *P, double *X, double *IO)
 {
     const double *th = IO + IO_TH, *ft = IO + IO_FT;
     double t = IO[IO_T], *out = IO + IO_OUT;

@@ -18,6 +18,11 @@
  * Nothing here allocates but the rare long path of contact_advance (a path over 4 or more
  * grid nodes in one call, numpy's vectorised branch, whose pairwise sum needs the gains).
  */
+/* Exported for ctypes when compiled alone (fmus/common/native.py); static when a native
+ * FMU's model file includes this file (fmu2.h defines CSRC_API). */
+#ifndef CSRC_API
+#define CSRC_API
+#endif
 #include <math.h>
 #include <stddef.h>
 #include <stdlib.h>
@@ -53,7 +58,7 @@ typedef struct {
 } ContactCut;
 
 /* sizes of the structs, for the ctypes mirror to check (0 params, 1 report, 2 cut) */
-size_t contact_sizeof(int which) {
+CSRC_API size_t contact_sizeof(int which) {
     return which == 0 ? sizeof(ContactParams) : which == 1 ? sizeof(ContactReport)
                                                             : sizeof(ContactCut);
 }
@@ -61,17 +66,17 @@ size_t contact_sizeof(int which) {
 /* ------------------------------------------------------------------ parameters */
 /* hertz_coefficient: k of F = k delta^1.5, a sphere of radius R [m] on a half-space of
  * Young's modulus E [Pa] and Poisson ratio nu (Johnson 1985): k = (4/3) E/(1-nu^2) sqrt(R) */
-double contact_hertz(double E, double R, double nu) {
+CSRC_API double contact_hertz(double E, double R, double nu) {
     return 4.0 / 3.0 * E / (1.0 - nu * nu) * sqrt(R);
 }
 
 /* LinearLaw.critically_damped: b = 2 zeta sqrt(k m) on the tip mass m [kg] */
-double contact_critical_damping(double k, double zeta, double m) {
+CSRC_API double contact_critical_damping(double k, double zeta, double m) {
     return 2.0 * zeta * sqrt(k * m);
 }
 
 /* GrooveGrid.ds */
-double contact_grid_spacing(double s_min, double s_max, int nodes) {
+CSRC_API double contact_grid_spacing(double s_min, double s_max, int nodes) {
     return (s_max - s_min) / (nodes - 1);
 }
 
@@ -154,7 +159,7 @@ static double damping_of(const ContactParams *p, double f_el) {
 }
 
 /* contact.groove_at: depth [m] at s, linear between nodes, 0 off the grid */
-double contact_groove_at(const ContactParams *p, const double *groove, double s) {
+CSRC_API double contact_groove_at(const ContactParams *p, const double *groove, double s) {
     double u, f;
     int i;
     if (p->nodes <= 0 || !groove) return 0.0;
@@ -183,7 +188,7 @@ static double gap_slope(const ContactParams *p, const double *groove, double h, 
 
 /* contact.evaluate: the report for the tip at (x, y) [m] moving at (vx, vy) [m/s] over the
  * groove `groove` (nodes doubles, or NULL: none cut). Reads, never changes, the groove. */
-void contact_evaluate(const ContactParams *p, const double *groove, double x, double y,
+CSRC_API void contact_evaluate(const ContactParams *p, const double *groove, double x, double y,
                       double vx, double vy, ContactReport *r) {
     double dx = x - p->x0, dy = y - p->y0, s, g, h_loc, mu = p->mu;
     double delta, f_el, k, b, delta_dot, fn, vt, ft, f_cut = 0.0;
@@ -265,7 +270,7 @@ static long clamp_index(double u, long lo, long hi) {
  * (x0, y0) to (x1, y1) [m]; groove and cut (nodes doubles each) and st change in place.
  * A no-op without a blade. Returns 0, or 1 if the long path's scratch could not be
  * allocated (the cut is then not deepened; the slits still open). */
-int contact_advance(const ContactParams *p, ContactCut *st, double *groove, double *cut,
+CSRC_API int contact_advance(const ContactParams *p, ContactCut *st, double *groove, double *cut,
                     double x0, double y0, double x1, double y1) {
     double s0, h0, s1, h1, lo, hi, ds = p->ds, L = p->blade_L, phi = p->cut_ratio;
     long N = p->nodes, i0, i1, j0, j1, i;
@@ -342,13 +347,13 @@ int contact_advance(const ContactParams *p, ContactCut *st, double *groove, doub
  * foreign call's cost grows with its arguments, and these are the PythonFMU slaves' hot path.
  * contact_evaluate_io: io[0..3] = x, y, vx, vy in; io[4..21] = the ContactReport out.
  * contact_advance_io: io[0..1] = s_last, area in and out; io[2..5] = x0, y0, x1, y1 in. */
-void contact_evaluate_io(const ContactParams *p, const double *groove, double *io) {
+CSRC_API void contact_evaluate_io(const ContactParams *p, const double *groove, double *io) {
     ContactReport r;
     contact_evaluate(p, groove, io[0], io[1], io[2], io[3], &r);
     memcpy(io + 4, &r, sizeof r);
 }
 
-int contact_advance_io(const ContactParams *p, double *groove, double *cut, double *io) {
+CSRC_API int contact_advance_io(const ContactParams *p, double *groove, double *cut, double *io) {
     ContactCut st;
     int rc;
     st.s_last = io[0];

@@ -18,6 +18,11 @@
  * The state is written only when the step succeeded (the maps of the step are built in W and
  * copied), so an error leaves S as it was, like the reference's exceptions leave PlantState.
  */
+/* Exported for ctypes when compiled alone (fmus/common/native.py); static when a native
+ * FMU's model file includes this file (fmu2.h defines CSRC_API). */
+#ifndef CSRC_API
+#define CSRC_API
+#endif
 #include <math.h>
 #include <string.h>
 
@@ -125,7 +130,7 @@ static void woff(const Dims *d, WOff *w) {
 /* Sizes and offsets for the Python side: out[0..] = P size, S size, W size, then the state
  * offsets q, qd, qdd, qm, qdm, maps, out, then the maps-block offsets phi, raug, uw, yt, a2,
  * hb, fr0, mi, pn, size, then the header constants PR_HDR, S_HDR, M_HDR, NOUT. */
-int fpm_layout(int ns, long *out) {
+CSRC_API int fpm_layout(int ns, long *out) {
     if (ns < 1) return 1;
     Dims d; SOff s; WOff w;
     dims(ns, &d); soff(&d, &s); woff(&d, &w);
@@ -921,7 +926,7 @@ static int step_once(const double *P, double *S, double *W, double tau1, double 
 
 /* The outputs at the state S without stepping (the sensor without the inertia terms when no
  * step has been taken, as Plant.__init__): for tests and restored states. */
-int fpm_outputs(const double *P, double *S, double *W) {
+CSRC_API int fpm_outputs(const double *P, double *S, double *W) {
     Dims d; SOff so; WOff wo; Par p;
     dims((int)P[PR_NS], &d); soff(&d, &so); woff(&d, &wo); par(P, &d, &p);
     outputs(&d, &p, S + so.q, S + so.qd, S + so.qdd, W + wo.E, W + wo.bias, 0,
@@ -931,7 +936,7 @@ int fpm_outputs(const double *P, double *S, double *W) {
 
 /* Integrator.step: a step longer than max_step as ceil(Hs / max_step) equal steps, the law
  * re-based to the tip at each one's start (gap + n . (tip - tip at the step's start)). */
-int fpm_step(const double *P, double *S, double *W, double tau1, double tau2, double tau3,
+CSRC_API int fpm_step(const double *P, double *S, double *W, double tau1, double tau2, double tau3,
              double tau4, double gap, double nx, double ny, double k, double c, double mu,
              double fcut, double Hs) {
     double hmax = P[PR_MAXSTEP];

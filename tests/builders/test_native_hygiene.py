@@ -1,0 +1,261 @@
+"""The native FMUs as a C library: symbols, linking, floating point, states, step sizes and
+file modes.
+
+- Only the 34 fmi2 functions are exported, by the native binaries and by the PythonFMU
+  builds' C front; nothing inside a binary is called through its PLT but libc and libm.
+- All five native FMUs loaded RTLD_GLOBAL in one process, behind five others loaded
+  RTLD_GLOBAL first (plant first), give the records they give RTLD_LOCAL.
+- The plant's and the controller's sources, as shipped, link into one program with
+  FMI2_FUNCTION_PREFIX (FMPy's FMI headers and FMI 2.0's own), and run as the binaries do.
+- A build from sources/ with -O3 -march=native and no -ffp-contract flag gives the shipped
+  binaries' records bit for bit (the sources turn contraction off themselves); -ffast-math
+  is refused at compile time.
+- FMPy's build_platform_binary, as docs/fmus.md gives it, links libm: the binary runs in a
+  C host under env -i (and the route without the option does not).
+- A state no instance makes (a NaN or negative sample counter, sizes that disagree, a
+  wrong model, a byte string cut short or extended) is fmi2Error with a message, and
+  changes nothing; an infinite or overflowing step is fmi2Error in both builds.
+- Written FMUs have mode 0666 & ~umask.
+"""
+from __future__ import annotations
+
+import ctypes
+import json
+import math
+import os
+import shutil
+import stat
+import struct
+import subprocess
+import sys
+import zipfile
+from pathlib import Path
+from xml.etree import ElementTree as ET
+
+import numpy as np
+import pytest
+
+from cosim.builders.native import NATIVE_MODELS, fmi_headers
+
+pytestmark = pytest.mark.fmu
+
+REPO = Path(__file__).resolve().parents[2]
+FIXTURES = Path(__file__).resolve().parents[1] / "fixtures"
+NATIVE = list(NATIVE_MODELS)
+H = 0.002
+# FMI 2.0's own headers (the Reference FMUs' copy), beside FMPy's, which drop the prefix
+STANDARD_HEADERS = Path(os.environ.get("FMI2_STANDARD_HEADERS", "/work/tools/src/refmu/include"))
+
+FMI2_CS = {  # every fmi2 function a co-simulation FMU has (FMI 2.0 sections 2.1, 4.2)
+    "fmi2GetTypesPlatform", "fmi2GetVersion", "fmi2SetDebugLogging", "fmi2Instantiate",
+    "fmi2FreeInstance", "fmi2SetupExperiment", "fmi2EnterInitializationMode",
+    "fmi2ExitInitializationMode", "fmi2Terminate", "fmi2Reset", "fmi2GetReal",
+    "fmi2GetInteger", "fmi2GetBoolean", "fmi2GetString", "fmi2SetReal", "fmi2SetInteger",
+    "fmi2SetBoolean", "fmi2SetString", "fmi2GetFMUstate", "fmi2SetFMUstate",
+    "fmi2FreeFMUstate", "fmi2SerializedFMUstateSize", "fmi2SerializeFMUstate",
+    "fmi2DeSerializeFMUstate", "fmi2GetDirectionalDerivative", "fmi2SetRealInputDerivatives",
+    "fmi2GetRealOutputDerivatives", "fmi2DoStep", "fmi2CancelStep", "fmi2GetStatus",
+    "fmi2GetRealStatus", "fmi2GetIntegerStatus", "fmi2GetBooleanStatus",
+    "fmi2GetStringStatus"}
+
+
+def _tool(name):
+    path = shutil.which(name)
+    if path is None or not sys.platform.startswith("linux"):
+        pytest.skip(f"needs {name} on Linux")
+    return path
+
+
+def _unzip(fmu: Path, dest: Path) -> Path:
+    with zipfile.ZipFile(fmu) as z:
+        z.extractall(dest)
+    return dest
+
+
+def _md(unz: Path):
+    return ET.parse(unz / "modelDescription.xml").getroot()
+
+
+def _zip(unz: Path, dest: Path) -> Path:
+    with zipfile.ZipFile(dest, "w") as z:
+        for f in sorted(unz.rglob("*")):
+            if f.is_file():
+                z.write(f, f.relative_to(unz).as_posix())
+    return dest
+
+
+def _dynamic_symbols(lib: Path, defined: bool):
+    nm = _tool("nm")
+    flag = "--defined-only" if defined else "--undefined-only"
+    r = subprocess.run([nm, "-D", flag, str(lib)], capture_output=True, text=True, check=True)
+    return {ln.split()[-1].split("@")[0] for ln in r.stdout.splitlines() if ln.strip()}
+
+
+# ---------------------------------------------------------------------------- symbols
+@pytest.mark.parametrize("name", NATIVE)
+def test_a_native_binary_exports_the_fmi2_functions_and_nothing_else(name, native_five,
+                                                                     tmp_path):
+    unz = _unzip(native_five / f"{name}.fmu", tmp_path / name)
+    lib = unz / "binaries" / "linux64" / f"{name}.so"
+    assert _dynamic_symbols(lib, defined=True) == FMI2_CS
+    # what it calls through its PLT is libc's and libm's, never a function of its own
+    undefined = _dynamic_symbols(lib, defined=False)
+    assert not undefined & FMI2_CS
+    assert not [s for s in undefined
+                if s.startswith(("model_", "fmu_", "py_", "first_nonfinite", "contact_",
+                                 "fpm_", "hc_"))], undefined
+
+
+def test_the_pythonfmu_front_exports_the_fmi2_functions_and_nothing_else(built_fmus,
+                                                                         tmp_path):
+    for name in NATIVE:
+        unz = _unzip(built_fmus.path(name), tmp_path / name)
+        lib = unz / "binaries" / "linux64" / f"{name}.so"
+        assert _dynamic_symbols(lib, defined=True) == FMI2_CS, name
+
+
+_RUN = r"""
+import ctypes, json, os, sys, zipfile, tempfile
+import numpy as np
+import fmpy.fmi1
+from cosim.formats import scenario
+from cosim.engine.master import run_system
+from cosim.engine.system import build_system
+fmu_dir, mode, out = sys.argv[1], sys.argv[2], sys.argv[3]
+order = ["FlexibleManipulator", "HybridController", "RigidEnvironment",
+         "DeformableEnvironment", "NonuniformEnvironment"]
+loaded = []
+if mode == "global":
+    # another host's copies of all five first, RTLD_GLOBAL, the plant first: their symbols
+    # come before any later library's own in the global scope
+    tmp = tempfile.mkdtemp()
+    for n in order:
+        with zipfile.ZipFile(os.path.join(fmu_dir, n + ".fmu")) as z:
+            z.extractall(os.path.join(tmp, n))
+        ctypes.CDLL(os.path.join(tmp, n, "binaries", "linux64", n + ".so"),
+                    mode=ctypes.RTLD_GLOBAL)
+
+    class Global:  # FMPy's loader, with RTLD_GLOBAL
+        @staticmethod
+        def LoadLibrary(path):
+            loaded.append(os.path.basename(path))
+            return ctypes.CDLL(path, mode=ctypes.RTLD_GLOBAL)
+    fmpy.fmi1.cdll = Global
+for name in ("rigid-15s", "deformable-15s", "nonuniform-24s"):
+    sc = scenario.resolve(name).with_simulation(stop=float(sys.argv[4]))
+    r = run_system(build_system(sc, fmu_dir=__import__("pathlib").Path(fmu_dir)),
+                   progress=False)
+    np.save(os.path.join(out, f"{name}.{mode}.npy"), r.data)
+    print(name, r.status, flush=True)
+print(json.dumps(loaded))
+"""
+
+
+def test_five_fmus_loaded_rtld_global_give_the_records_of_rtld_local(native_five, tmp_path):
+    """A host that loads every FMU RTLD_GLOBAL, after another five loaded RTLD_GLOBAL
+    (plant first): each controller, environment and plant still runs its own code. Before
+    the symbols were hidden the controller's model_new was the plant's: "Geometry.L10 must
+    be a positive finite number, got -0.0", then a segfault."""
+    stop = "1.5"
+    for mode in ("local", "global"):
+        r = subprocess.run([sys.executable, "-c", _RUN, str(native_five), mode,
+                            str(tmp_path), stop], capture_output=True, text=True,
+                           timeout=600, cwd=REPO)
+        assert r.returncode == 0, r.stderr[-3000:]
+        assert r.stdout.count(" completed") == 3, r.stdout
+        if mode == "global":
+            assert set(json.loads(r.stdout.splitlines()[-1])) == {
+                f"{n}.so" for n in ("FlexibleManipulator", "HybridController",
+                                    "RigidEnvironment", "DeformableEnvironment",
+                                    "NonuniformEnvironment")}
+    for name in ("rigid-15s", "deformable-15s", "nonuniform-24s"):
+        a = np.load(tmp_path / f"{name}.local.npy")
+        b = np.load(tmp_path / f"{name}.global.npy")
+        assert a.shape == b.shape and a.shape[0] > 500
+        assert np.array_equal(a, b, equal_nan=True), name
+
+
+# ---------------------------------------------------------------------------- one program
+def _connections(plant_md, ctrl_md):
+    def vrs(root, causality):
+        return {sv.get("name"): int(sv.get("valueReference"))
+                for sv in root.iter("ScalarVariable")
+                if sv.get("causality") == causality and sv.find("Real") is not None}
+    c_out, p_in = vrs(ctrl_md, "output"), vrs(plant_md, "input")
+    p_out, c_in = vrs(plant_md, "output"), vrs(ctrl_md, "input")
+    c2p = sorted(n for n in c_out if n in p_in)
+    p2c = sorted(n for n in p_out if n in c_in)
+    assert c2p == ["tau1", "tau2", "tau3", "tau4"], c2p
+    assert {"theta1", "theta4", "ft_mx"} <= set(p2c), p2c
+    return ([c_out[n] for n in c2p], [p_in[n] for n in c2p],
+            [p_out[n] for n in p2c], [c_in[n] for n in p2c])
+
+
+def _loop_with_fmpy(plant_dir, ctrl_dir, guids, conn, steps):
+    """The fixture's loop through FMPy and the shipped binaries: its lines."""
+    from fmpy.fmi2 import FMU2Slave
+    c_from, p_to, p_from, c_to = conn
+    slaves = []
+    for unz, ident, guid in ((plant_dir, "FlexibleManipulator", guids[0]),
+                             (ctrl_dir, "HybridController", guids[1])):
+        s = FMU2Slave(guid=guid, unzipDirectory=str(unz), modelIdentifier=ident,
+                      instanceName=ident)
+        s.instantiate()
+        s.setupExperiment(startTime=0.0)
+        s.enterInitializationMode()
+        s.exitInitializationMode()
+        slaves.append(s)
+    plant, ctrl = slaves
+    lines, t = [], 0.0
+    for k in range(steps):
+        cv = ctrl.getReal(c_from)
+        pv = plant.getReal(p_from)
+        plant.setReal(p_to, cv)
+        ctrl.setReal(c_to, pv)
+        plant.doStep(t, H)
+        ctrl.doStep(t, H)
+        t = (k + 1) * H
+        lines.append([*cv, *pv])
+    for s in slaves:
+        s.terminate()
+        s.freeInstance()
+    return lines
+
+
+@pytest.mark.parametrize("headers", ["fmpy", "fmi2-standard"])
+def test_the_plant_and_controller_sources_link_into_one_program(headers, native_five,
+                                                                tmp_path):
+    """FMI2_FUNCTION_PREFIX: the plant's and the controller's sources/, as shipped, compile
+    into one executable (every other symbol is static: no duplicate), and the closed loop
+    there gives the shipped binaries' values bit for bit."""
+    cc = _tool("cc")
+    inc = fmi_headers() if headers == "fmpy" else STANDARD_HEADERS
+    if not (inc / "fmi2Functions.h").is_file():
+        pytest.skip(f"no FMI 2.0 headers at {inc} (set FMI2_STANDARD_HEADERS)")
+    dirs, objs, guids = {}, [], []
+    for ident in ("FlexibleManipulator", "HybridController"):
+        unz = dirs[ident] = _unzip(native_five / f"{ident}.fmu", tmp_path / ident)
+        guids.append(_md(unz).get("guid"))
+        obj = tmp_path / f"{ident}.o"
+        src = unz / "sources" / NATIVE_MODELS[ident][0]
+        subprocess.run([cc, "-c", "-O2", "-std=c99", "-D_DEFAULT_SOURCE",
+                        f"-DFMI2_FUNCTION_PREFIX={ident}_", "-I", str(unz / "sources"),
+                        "-I", str(inc), "-o", str(obj), str(src)], check=True)
+        objs.append(str(obj))
+    exe = tmp_path / "two_fmus"
+    r = subprocess.run([cc, "-O1", "-I", str(inc), "-o", str(exe),
+                        str(FIXTURES / "two_fmus_linked.c"), *objs, "-lm"],
+                       capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    conn = _connections(_md(dirs["FlexibleManipulator"]), _md(dirs["HybridController"]))
+    steps = 300
+    r = subprocess.run([str(exe), *guids, str(steps), repr(H),
+                        *(",".join(map(str, v)) for v in conn)],
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    got = [[float(x) for x in ln.split()] for ln in r.stdout.splitlines()]
+    want = _loop_with_fmpy(dirs["FlexibleManipulator"], dirs["HybridController"], guids,
+                           conn, steps)
+    assert len(got) == steps
+    assert any(abs(v) > 1e-3 for v in got[-1][:4])  # torques: the loop is closed
+    assert got == want
