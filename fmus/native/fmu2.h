@@ -13,6 +13,27 @@
 #ifndef FLEXPM_FMU2_H
 #define FLEXPM_FMU2_H
 
+/* Floating point: IEEE doubles with every operation rounded as written. A fused
+ * multiply-add (one rounding for a*b + c) or fast-math's reassociation changes the
+ * records in the last digits, which the quantised encoders and the contact then grow to
+ * 0.1 mm: the shipped records hold only if no compiler contracts. So the sources say it
+ * themselves, before any header, whatever flags a build passes: clang and MSVC obey the
+ * standard pragmas; GCC ignores #pragma STDC FP_CONTRACT and, in its default gnu modes,
+ * contracts across statements (-ffp-contract=fast) unless told by its own pragma. */
+#if defined(__FAST_MATH__) || defined(__ASSOCIATIVE_MATH__) || defined(__RECIPROCAL_MATH__) \
+    || (defined(__FINITE_MATH_ONLY__) && __FINITE_MATH_ONLY__) || defined(__NO_SIGNED_ZEROS__)
+#error "compile the FMU's sources without -ffast-math / -Ofast / -funsafe-math-optimizations: they rely on IEEE arithmetic (NaN, -0, no reassociation)"
+#endif
+#if defined(__clang__)
+#pragma STDC FP_CONTRACT OFF
+#elif defined(__GNUC__)
+#pragma GCC optimize("fp-contract=off")
+#elif defined(_MSC_VER)
+#pragma fp_contract(off)
+#else
+#pragma STDC FP_CONTRACT OFF
+#endif
+
 #include <stddef.h>
 #include <math.h>
 #ifndef M_PI

@@ -259,3 +259,66 @@ def test_the_plant_and_controller_sources_link_into_one_program(headers, native_
     assert len(got) == steps
     assert any(abs(v) > 1e-3 for v in got[-1][:4])  # torques: the loop is closed
     assert got == want
+
+
+# ---------------------------------------------------------------------------- floating point
+def _rebuild(native_five, out: Path, cc, flags, names=("FlexibleManipulator",
+                                                        "HybridController",
+                                                        "RigidEnvironment")):
+    out.mkdir()
+    for name in names:
+        unz = _unzip(native_five / f"{name}.fmu", out / f"_{name}")
+        lib = unz / "binaries" / "linux64" / f"{name}.so"
+        lib.unlink()
+        r = subprocess.run([*cc, *flags, "-shared", "-fPIC", "-I", str(unz / "sources"),
+                            "-I", str(fmi_headers()), "-o", str(lib),
+                            str(unz / "sources" / NATIVE_MODELS[name][0]), "-lm"],
+                           capture_output=True, text=True)
+        assert r.returncode == 0, r.stderr
+        _zip(unz, out / f"{name}.fmu")
+    return out
+
+
+def _compilers():
+    found = [("gcc", ["gcc"])] if shutil.which("gcc") else []
+    if shutil.which("clang"):
+        found.append(("clang", ["clang"]))
+    else:
+        try:  # the ziglang wheel's clang, where it is installed
+            import ziglang  # noqa: F401
+            found.append(("zig-cc", [sys.executable, "-m", "ziglang", "cc"]))
+        except ImportError:
+            pass
+    return found
+
+
+@pytest.mark.parametrize("compiler", _compilers(), ids=lambda c: c[0])
+def test_an_o3_march_native_build_from_sources_gives_the_shipped_records(compiler,
+                                                                         native_five,
+                                                                         tmp_path):
+    """-O3 -march=native, the compiler's default language mode and no -ffp-contract flag:
+    GCC's default (gnu modes) would fuse a*b + c across statements on this FMA machine
+    (the records then differ from the first row); the sources' pragmas forbid it. Rigid
+    coupled run, 3 s (contact from 1.2 s)."""
+    from cosim.engine.master import run_system
+    from cosim.engine.system import build_system
+    from cosim.formats import scenario
+    if "fma" not in Path("/proc/cpuinfo").read_text().split():
+        pytest.skip("the CPU has no FMA: nothing would be contracted")
+    rebuilt = _rebuild(native_five, tmp_path / "o3", compiler[1], ["-O3", "-march=native"])
+    sc = scenario.resolve("rigid-15s").with_simulation(stop=3.0)
+    a, b = [run_system(build_system(sc, fmu_dir=d), progress=False)
+            for d in (native_five, rebuilt)]
+    assert a.completed and b.completed
+    assert a.column("environment.force_normal").max() > 0.05
+    assert np.array_equal(a.data, b.data)
+
+
+def test_fast_math_is_refused_at_compile_time(native_five, tmp_path):
+    cc = _tool("cc")
+    unz = _unzip(native_five / "HybridController.fmu", tmp_path / "c")
+    for flag in ("-ffast-math", "-Ofast", "-funsafe-math-optimizations"):
+        r = subprocess.run([cc, flag, "-fsyntax-only", "-I", str(unz / "sources"), "-I",
+                            str(fmi_headers()), str(unz / "sources" / "controller.c")],
+                           capture_output=True, text=True)
+        assert r.returncode != 0 and "without -ffast-math" in r.stderr, (flag, r.stderr)
