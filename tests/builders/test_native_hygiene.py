@@ -322,3 +322,45 @@ def test_fast_math_is_refused_at_compile_time(native_five, tmp_path):
                             str(fmi_headers()), str(unz / "sources" / "controller.c")],
                            capture_output=True, text=True)
         assert r.returncode != 0 and "without -ffast-math" in r.stderr, (flag, r.stderr)
+
+
+# ---------------------------------------------------------------------------- libm
+def _host(tmp_path):
+    host = tmp_path / "fmi2_host"
+    subprocess.run([_tool("cc"), "-O1", "-o", str(host), str(FIXTURES / "fmi2_host.c"),
+                    "-ldl"], check=True, capture_output=True)
+    return host
+
+
+def test_fmpy_build_route_links_libm_and_runs_under_env_i(native_five, tmp_path):
+    """docs/fmus.md's FMPy route (build_platform_binary with CMAKE_C_STANDARD_LIBRARIES
+    -lm: FMPy's CMake project links nothing else and reads no library from an FMI 2.0 FMU)
+    gives a binary that needs libm explicitly, so a host not linked to libm loads it in an
+    empty environment; without the option it does not ("undefined symbol")."""
+    from fmpy.build import build_platform_binary
+    _tool("cmake")
+    readelf = _tool("readelf")
+    host = _host(tmp_path)
+    for name in ("HybridController", "FlexibleManipulator"):
+        for with_libm in (True, False):
+            unz = _unzip(native_five / f"{name}.fmu", tmp_path / f"{name}-{with_libm}")
+            lib = unz / "binaries" / "linux64" / f"{name}.so"
+            lib.unlink()
+            build = tmp_path / f"cmake-{name}-{with_libm}"
+            build.mkdir()
+            options = {"CMAKE_C_STANDARD_LIBRARIES": "-lm"} if with_libm else None
+            build_platform_binary(unz, build_dir=build, cmake_options=options)
+            needed = subprocess.run([readelf, "-d", str(lib)], capture_output=True,
+                                    text=True, check=True).stdout
+            root = _md(unz)
+            vr = next(sv.get("valueReference") for sv in root.iter("ScalarVariable")
+                      if sv.get("name") in ("tau1", "tip_y"))
+            r = subprocess.run(["env", "-i", str(host), str(unz), name, root.get("guid"),
+                                "0.1", repr(H), vr], capture_output=True, text=True,
+                               timeout=60)
+            if with_libm:
+                assert "libm.so" in needed
+                assert r.returncode == 0 and r.stdout.startswith("t=0.1 "), r.stderr
+            else:
+                assert "libm.so" not in needed
+                assert r.returncode != 0 and "undefined symbol" in r.stderr, r.stderr
