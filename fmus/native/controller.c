@@ -542,14 +542,41 @@ void model_state_save(const Instance *inst, unsigned char *out) {
 int model_state_load(Instance *inst, const unsigned char *in, size_t n, char *err, size_t en) {
     Model *m = inst->model;
     int32_t done;
+    Core c;
+    int i;
     if (n != sizeof(Core) + sizeof done) {
         snprintf(err, en, "the controller's part of the state has %zu bytes, not %zu", n,
                  sizeof(Core) + sizeof done);
         return 1;
     }
     memcpy(&done, in + sizeof(Core), sizeof done);
+    memcpy(&c, in, sizeof c);
+    /* a state no controller makes is refused here: the sample counter indexes the
+     * profiles' waypoints through the sample time (hybrid_law.c profile()) */
+    if ((done != 0 && done != 1) || (inst->initialised && !done) ||
+        (c.started_sampling != 0 && c.started_sampling != 1) ||
+        !(c.k >= 0.0 && c.k <= 9007199254740992.0 && c.k == floor(c.k)) ||
+        (c.started_sampling ? !isfinite(c.t_first) : (c.k != 0.0 || c.t_first != 0.0))) {
+        char b[32], b2[32];
+        snprintf(err, en, "the controller's state is not one a controller makes (set up %d, "
+                 "sampling %d, samples taken %s, first sample at %s s)", (int)done,
+                 (int)c.started_sampling, py_repr(c.k, b), py_repr(c.t_first, b2));
+        return 1;
+    }
+    for (i = 0; i < X_COUNT; i++) {
+        if (i != X_ZETA_REF && !isfinite(c.X[i])) {
+            char b[32];
+            snprintf(err, en, "the controller's state holds a non-finite estimate X[%d] = %s",
+                     i, py_repr(c.X[i], b));
+            return 1;
+        }
+    }
     if (done && build(inst, err, en)) return 1;  /* from the saved parameters */
-    memcpy(&m->core, in, sizeof(Core));
+    if (done && c.started_sampling && !isfinite(c.t_first + c.k * m->P[P_TS])) {
+        snprintf(err, en, "the controller's state has a sample time that is not finite");
+        return 1;
+    }
+    m->core = c;
     m->setup_done = done;
     m->h_ok = NAN;
     return 0;

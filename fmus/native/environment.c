@@ -426,7 +426,13 @@ int model_state_load(Instance *inst, const unsigned char *in, size_t n, char *er
         return 1;
     }
     memcpy(&c, in, sizeof c);
-    a = (size_t)(c.nodes > 0 ? c.nodes : 0) * sizeof(double);
+    if ((c.setup_done != 0 && c.setup_done != 1) || (inst->initialised && !c.setup_done) ||
+        c.nodes < 0 || (!c.setup_done && c.nodes != 0)) {
+        snprintf(err, en, "the environment's state is not one an environment makes (set up "
+                 "%d, %d groove nodes)", (int)c.setup_done, (int)c.nodes);
+        return 1;
+    }
+    a = (size_t)c.nodes * sizeof(double);
     if (n != sizeof c + 2 * a) {
         snprintf(err, en, "the state's groove has %d nodes but %zu bytes", (int)c.nodes, n);
         return 1;

@@ -612,6 +612,18 @@ static fmi2Status load(Instance *inst, const char *fn, const unsigned char *in, 
         fmu_error(inst, "%s: the state holds an unknown phase %d", fn, (int)h.phase);
         return fmi2Error;
     }
+    /* what no instance can have made: a set-up flag that is not 0 or 1, an instance set
+     * up before initialisation ended, or one past it neither set up nor failed */
+    h.init_error[sizeof h.init_error - 1] = 0;
+    if ((h.initialised != 0 && h.initialised != 1) || !isfinite(h.time) ||
+        (h.initialised && h.phase < PHASE_STEP) ||
+        (!h.initialised && h.phase >= PHASE_STEP && !h.init_error[0] &&
+         h.phase != PHASE_ERROR)) {
+        fmu_error(inst, "%s: the state is inconsistent (phase %d, initialised %d, time %g); "
+                  "no %s instance makes such a state", fn, (int)h.phase, (int)h.initialised,
+                  h.time, MODEL_IDENTIFIER);
+        return fmi2Error;
+    }
     memset(strs, 0, sizeof strs);
     for (vr = 0; vr < N_VARS; vr++) {
         uint32_t len;
@@ -633,13 +645,16 @@ static fmi2Status load(Instance *inst, const char *fn, const unsigned char *in, 
         /* the model rebuilds itself from the saved variables: put them in first */
         double old_v[N_VARS];
         char *old_s[N_VARS];
+        int old_initialised = inst->initialised;
         memcpy(old_v, inst->v, sizeof old_v);
         memcpy(old_s, inst->s, sizeof old_s);
         memcpy(inst->v, h.v, sizeof h.v);
         for (vr = 0; vr < N_VARS; vr++)
             if (VARS[vr].type == T_STRING) inst->s[vr] = strs[vr];
+        inst->initialised = h.initialised;  /* the model checks its part against it */
         err[0] = 0;
         if (model_state_load(inst, in + pos, n - pos, err, sizeof err) != 0) {
+            inst->initialised = old_initialised;
             memcpy(inst->v, old_v, sizeof old_v);
             memcpy(inst->s, old_s, sizeof old_s);
             for (vr = 0; vr < N_VARS; vr++) free(strs[vr]);
@@ -738,9 +753,10 @@ fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte in[], size_t 
         return fmi2Error;
     }
     memcpy(&h, in, sizeof h);
-    if (h.magic != STATE_MAGIC || h.size != size) {
-        fmu_error(inst, "fmi2DeSerializeFMUstate: the bytes are not a serialised %s state",
-                  MODEL_IDENTIFIER);
+    if (h.magic != STATE_MAGIC || h.size != size || h.n_vars != N_VARS ||
+        strncmp(h.identifier, MODEL_IDENTIFIER, sizeof h.identifier) != 0) {
+        fmu_error(inst, "fmi2DeSerializeFMUstate: the %zu bytes are not a serialised %s state "
+                  "of this build (or are cut short or extended)", size, MODEL_IDENTIFIER);
         return fmi2Error;
     }
     s = (State *)*FMUstate;

@@ -414,6 +414,12 @@ int model_state_load(Instance *inst, const unsigned char *in, size_t n, char *er
         return 1;
     }
     memcpy(&done, in, sizeof done);
+    if ((done != 0 && done != 1) || (inst->initialised && !done) ||
+        (!done && n != sizeof done)) {
+        snprintf(err, en, "the plant's state is not one a plant makes (set up %d, %zu bytes)",
+                 (int)done, n);
+        return 1;
+    }
     if (done) {
         if (build(inst, err, en)) return 1;  /* the blocks of the saved parameters */
         if (n != sizeof done + (size_t)m->lay.ssize * sizeof(double)) {

@@ -364,3 +364,183 @@ def test_fmpy_build_route_links_libm_and_runs_under_env_i(native_five, tmp_path)
             else:
                 assert "libm.so" not in needed
                 assert r.returncode != 0 and "undefined symbol" in r.stderr, r.stderr
+
+
+# ---------------------------------------------------------------------------- FMU state
+class _Fmu:
+    """A native FMU through FMPy's low-level calls: statuses, not exceptions."""
+
+    def __init__(self, path: Path, tmp: Path):
+        from fmpy import read_model_description
+        from fmpy.fmi2 import (FMU2Slave, defaultCallbacks, fmi2CallbackFunctions,
+                               fmi2CallbackLoggerTYPE)
+        from fmpy.logging import addLoggerProxy  # formats the printf-style messages
+        self.md = read_model_description(str(path))
+        self.unz = _unzip(path, tmp)
+        self.ident = self.md.coSimulation.modelIdentifier
+        self.messages = []
+
+        def log(_env, _name, status, _category, message):
+            self.messages.append((status, message.decode()))
+        self._log = fmi2CallbackLoggerTYPE(log)
+        self._cb = cb = fmi2CallbackFunctions()
+        cb.logger = self._log
+        cb.allocateMemory = defaultCallbacks.allocateMemory
+        cb.freeMemory = defaultCallbacks.freeMemory
+        addLoggerProxy(ctypes.byref(cb))
+        self.s = FMU2Slave(guid=self.md.guid, unzipDirectory=str(self.unz),
+                           modelIdentifier=self.ident, instanceName="x")
+        self.s.instantiate(loggingOn=True, callbacks=cb)
+        self.raw = {n: getattr(self.s.dll, n) for n in FMI2_CS}
+        self.s.setupExperiment(startTime=0.0)
+        self.s.enterInitializationMode()
+        self.s.exitInitializationMode()
+        self.outs = [v.valueReference for v in self.md.modelVariables
+                     if v.causality == "output" and v.type == "Real"]
+
+    def step(self, t, h):
+        return self.raw["fmi2DoStep"](self.s.component, ctypes.c_double(t),
+                                      ctypes.c_double(h), 1)
+
+    def values(self):
+        return list(self.s.getReal(self.outs))
+
+    def serialize(self):
+        state = self.s.getFMUstate()
+        data = bytes(self.s.serializeFMUstate(state))
+        self.s.freeFMUstate(state)
+        return data
+
+    def load(self, data: bytes) -> int:
+        """fmi2DeSerializeFMUstate, then fmi2SetFMUstate: the first non-OK status."""
+        state = ctypes.c_void_p()
+        buf = (ctypes.c_char * len(data)).from_buffer_copy(data)
+        st = self.raw["fmi2DeSerializeFMUstate"](self.s.component, buf,
+                                                 ctypes.c_size_t(len(data)),
+                                                 ctypes.byref(state))
+        if st == 0:
+            st = self.raw["fmi2SetFMUstate"](self.s.component, state)
+            self.raw["fmi2FreeFMUstate"](self.s.component, ctypes.byref(state))
+        return st
+
+    def errors(self):
+        out = [m for s, m in self.messages if s >= 3]
+        self.messages.clear()
+        return out
+
+    def close(self):
+        self.s.terminate()
+        self.s.freeInstance()
+
+
+def _patch(data: bytes, offset: int, fmt: str, *values) -> bytes:
+    b = bytearray(data)
+    struct.pack_into(fmt, b, offset, *values)
+    return bytes(b)
+
+
+# the state's header (fmu2.c StateHeader): magic, n_vars, size, identifier[32], phase,
+# initialised, time, init_error[512], v[N_VARS]
+_N_VARS, _SIZE, _IDENT, _PHASE, _INIT, _TIME = 4, 8, 16, 48, 52, 56
+# the controller's part, at the end (controller.c Core, then the set-up flag)
+_CORE = 8 + 8 + 8 + 10 * 8 + 12 * 8
+_STARTED, _T_FIRST, _K, _X = 0, 8, 16, 8 + 8 + 8 + 80
+
+
+def _controller_cases(good: bytes):
+    core = len(good) - 4 - _CORE
+    done = len(good) - 4
+    return {
+        "sample counter NaN": _patch(good, core + _K, "<d", math.nan),
+        "sample counter negative": _patch(good, core + _K, "<d", -1.0),
+        "sample counter not whole": _patch(good, core + _K, "<d", 2.5),
+        "sample counter huge": _patch(good, core + _K, "<d", 1e300),
+        "first sample time NaN": _patch(good, core + _T_FIRST, "<d", math.nan),
+        "sampling flag 7": _patch(good, core + _STARTED, "<i", 7),
+        "estimate inf": _patch(good, core + _X + 8, "<d", math.inf),
+        "set-up flag 2": _patch(good, done, "<i", 2),
+        "initialised but not set up": _patch(good, done, "<i", 0),
+    }
+
+
+def _common_cases(good: bytes, other: bytes):
+    return {
+        "truncated by one byte": good[:-1],
+        "extended by one byte": good + b"\0",
+        "truncated to the header": good[:600],
+        "empty": b"",
+        "size field disagrees": _patch(good, _SIZE, "<Q", len(good) + 8),
+        "size field and length both longer": _patch(good + b"\0" * 8, _SIZE, "<Q",
+                                                    len(good) + 8),
+        "variable count disagrees": _patch(good, _N_VARS, "<I", 3),
+        "another model's state": other,
+        "another model's name": _patch(good, _IDENT, "32s", b"NoSuchModel"),
+        "phase 9": _patch(good, _PHASE, "<i", 9),
+        "initialised 5": _patch(good, _INIT, "<i", 5),
+        "time NaN": _patch(good, _TIME, "<d", math.nan),
+        "initialised before initialisation": _patch(good, _PHASE, "<i", 0),
+    }
+
+
+@pytest.mark.parametrize("name", NATIVE)
+def test_a_corrupt_state_is_refused_with_a_message_and_changes_nothing(name, native_five,
+                                                                       tmp_path):
+    # one instance at a time: FMPy's logger proxy formats for the last one made
+    other_name = "HybridController" if name != "HybridController" else "RigidEnvironment"
+    other = _Fmu(native_five / f"{other_name}.fmu", tmp_path / "b")
+    for k in range(20):
+        assert other.step(k * H, H) == 0
+    other_state = other.serialize()
+    other.close()
+    f = _Fmu(native_five / f"{name}.fmu", tmp_path / "a")
+    if name == "HybridController":
+        f.s.setReal([next(v.valueReference for v in f.md.modelVariables
+                          if v.name == "theta1")], [1.9])
+    for k in range(20):
+        assert f.step(k * H, H) == 0
+    good = f.serialize()
+    assert f.load(good) == 0 and not f.errors()  # the untouched state loads
+    before = f.values()
+    cases = _common_cases(good, other_state)
+    if name == "HybridController":
+        cases.update(_controller_cases(good))
+    for what, data in cases.items():
+        assert f.load(data) == 3, what  # fmi2Error
+        msgs = f.errors()
+        assert len(msgs) == 1 and "state" in msgs[0], (what, msgs)
+        assert f.values() == before, what
+    # it goes on as if nothing was tried, and as a fresh load of the good state does
+    assert f.step(20 * H, H) == 0
+    after = f.values()
+    assert f.load(good) == 0 and f.step(20 * H, H) == 0 and f.values() == after
+    f.close()
+
+
+def test_a_nan_sample_counter_reads_nothing_out_of_bounds_under_asan(native_five, tmp_path):
+    """The controller's sources with AddressSanitizer, in the project's sanitizer driver
+    (tests/fixtures/native_fmu_driver.c) that also loads corrupted states: a NaN counter
+    used to read 8 bytes past the parameter block in hybrid_law.c profile()."""
+    cc = _tool("cc")
+    unz = _unzip(native_five / "HybridController.fmu", tmp_path / "c")
+    src = unz / "sources"
+    exe = tmp_path / "driver"
+    r = subprocess.run([cc, "-g", "-O1", "-fsanitize=address,undefined",
+                        "-fno-sanitize-recover=undefined", "-std=c99", "-D_DEFAULT_SOURCE",
+                        "-I", str(src), "-I", str(fmi_headers()), "-o", str(exe),
+                        str(FIXTURES / "native_fmu_driver.c"), str(src / "controller.c"),
+                        "-lm"], capture_output=True, text=True)
+    if r.returncode != 0 and "sanitize" in r.stderr:
+        pytest.skip(f"the compiler has no sanitizers: {r.stderr.strip()[:200]}")
+    assert r.returncode == 0, r.stderr
+    from fmus.controller.fpm_controller_slave import HybridController
+    py = HybridController(instance_name="x", resources=None)
+    theta0 = [py.theta1, py.theta2, py.theta3, py.theta4]
+    rows = [theta0 + [0.0] * 6 + [0.28, 0.1] for _ in range(200)]
+    inputs = tmp_path / "in.txt"
+    np.savetxt(inputs, np.array(rows), fmt="%.17g")
+    env = dict(os.environ, ASAN_OPTIONS="detect_leaks=1", UBSAN_OPTIONS="halt_on_error=1")
+    r = subprocess.run([str(exe), str(inputs), "2", "corrupt-states"], capture_output=True,
+                       text=True, timeout=300, env=env)
+    assert r.returncode == 0, r.stderr[-3000:]
+    assert r.stdout.startswith("ok ") and "corrupt states refused" in r.stdout, r.stdout
+    assert "Sanitizer" not in r.stderr and "runtime error" not in r.stderr, r.stderr

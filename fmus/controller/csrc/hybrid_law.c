@@ -70,7 +70,8 @@ static void profile(const double *pr, double t, double *value, double *rate)
     int n = (int)pr[0], blend = (int)pr[1];
     const double *times = pr + 2, *values = pr + 2 + n;
     if (t <= times[0]) { *value = values[0]; *rate = 0.0; return; }
-    if (t >= times[n - 1]) { *value = values[n - 1]; *rate = 0.0; return; }
+    /* (not t >= ...: a NaN t must not index past the waypoints) */
+    if (!(t < times[n - 1])) { *value = values[n - 1]; *rate = 0.0; return; }
     int lo = 0, hi = n;             /* bisect_right */
     while (lo < hi) {
         int mid = (lo + hi) / 2;
