@@ -484,10 +484,11 @@ class SlaveBase(Fmi2Slave):
 
     def do_step(self, current_time: float, step_size: float) -> bool:
         # FMI 2.0 call sequence (Section 4.2.4): fmi2DoStep only in the stepping state,
-        # after fmi2ExitInitializationMode and before fmi2Terminate, with a step > 0.
-        # pythonfmu turns False into a non-OK status (fmi2Discard; only an exception gives
-        # more: fmi2Fatal). One flag on the hot path; the reasons in _refuse.
-        if not (self._stepping and step_size > 0.0):
+        # after fmi2ExitInitializationMode and before fmi2Terminate, with a finite step > 0
+        # (fmus/native/fmu2.c refuses the same). pythonfmu turns False into a non-OK status
+        # (fmi2Discard; only an exception gives more: fmi2Fatal). One flag and one chained
+        # comparison on the hot path; the reasons in _refuse.
+        if not (self._stepping and 0.0 < step_size < math.inf):
             return self._refuse(current_time, step_size)
         try:
             self._check_finite(self._real_inputs, "input")
@@ -508,9 +509,9 @@ class SlaveBase(Fmi2Slave):
         elif not self._initialised:
             why = ("fmi2DoStep before fmi2ExitInitializationMode: call "
                    "fmi2EnterInitializationMode and fmi2ExitInitializationMode first")
-        else:  # also NaN
+        else:  # also NaN and inf
             why = (f"communication step size h = {step_size!r} s at t = {current_time!r} s "
-                   f"must be > 0")
+                   f"must be a finite number > 0")
         self.log(f"{self.instance_name}: {why}", Fmi2Status.error)
         return False
 

@@ -446,7 +446,7 @@ fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t 
  * literal) is the same double for the model */
 static double snapped_step(double h) {
     double snapped;
-    if (!(h > 0.0 && isfinite(h))) return h;
+    if (!(h > 0.0 && isfinite(h * 1e12))) return h;  /* (1e300 s: no picosecond count) */
     snapped = nearbyint(h * 1e12) / 1e12;  /* round half to even, as Python's round() */
     return snapped > 0.0 ? snapped : h;
 }

@@ -544,3 +544,52 @@ def test_a_nan_sample_counter_reads_nothing_out_of_bounds_under_asan(native_five
     assert r.returncode == 0, r.stderr[-3000:]
     assert r.stdout.startswith("ok ") and "corrupt states refused" in r.stdout, r.stdout
     assert "Sanitizer" not in r.stderr and "runtime error" not in r.stderr, r.stderr
+
+
+# ---------------------------------------------------------------------------- step sizes
+_STEPS = r"""
+import json, os, sys, ctypes
+from fmpy import read_model_description, extract
+from fmpy.fmi2 import FMU2Slave
+out = {}
+for path in sys.argv[1:]:
+    md = read_model_description(path)
+    ident = md.coSimulation.modelIdentifier
+    unz = extract(path)
+    res = []
+    for h in (1e300, 1.7e308, float("inf"), float("-inf"), float("nan")):
+        s = FMU2Slave(guid=md.guid, unzipDirectory=unz, modelIdentifier=ident, instanceName="p")
+        s.instantiate(loggingOn=False)
+        s.setupExperiment(startTime=0.0); s.enterInitializationMode(); s.exitInitializationMode()
+        st = s.dll.fmi2DoStep(s.component, ctypes.c_double(0.0), ctypes.c_double(h), 1)
+        ok = s.dll.fmi2DoStep(s.component, ctypes.c_double(0.0), ctypes.c_double(0.002), 1)
+        res.append([repr(h), st, ok])
+        s.terminate(); s.freeInstance()
+    out[ident] = res
+print(json.dumps(out))
+sys.stdout.flush()
+os._exit(0)  # PythonFMU binaries: no teardown in dlclose
+"""
+
+
+def test_infinite_and_overflowing_steps_are_errors_in_both_builds(native_five, built_fmus):
+    """A step of inf (or NaN, -inf) is fmi2Error, and so is a finite one too long for the
+    plant or the controller (1e300 s once overflowed to inf in snapped_step: Discard); an
+    environment (no dynamics of its own) takes any finite step. The two builds agree, and
+    the instance steps on after the refusal."""
+    results = {}
+    for label, paths in (("native", [native_five / f"{n}.fmu" for n in NATIVE]),
+                         ("pythonfmu", [built_fmus.path(n) for n in NATIVE])):
+        r = subprocess.run([sys.executable, "-c", _STEPS, *map(str, paths)],
+                           capture_output=True, text=True, timeout=300, cwd=REPO)
+        assert r.returncode == 0, r.stderr[-3000:]
+        results[label] = json.loads(r.stdout.strip().splitlines()[-1])
+    assert results["native"] == results["pythonfmu"]
+    for ident, res in results["native"].items():
+        for h, status, after in res:
+            finite = h not in ("inf", "-inf", "nan")
+            if finite and ident.endswith("Environment"):
+                assert status == 0, (ident, h)
+            else:
+                assert status == 3, (ident, h, status)  # fmi2Error, never Discard
+            assert after == 0, (ident, h)

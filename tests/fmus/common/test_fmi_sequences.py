@@ -57,16 +57,16 @@ def test_do_step_after_terminate_is_an_error(cls):
     assert "fmi2DoStep after fmi2Terminate" in msg
 
 
-@pytest.mark.parametrize("h", [0.0, -0.002, -0.1, math.nan, -math.inf])
+@pytest.mark.parametrize("h", [0.0, -0.002, -0.1, math.nan, -math.inf, math.inf])
 @pytest.mark.parametrize("cls", CLASSES, ids=lambda c: c.__name__)
-def test_a_non_positive_step_is_refused_and_changes_nothing(cls, h):
+def test_a_non_positive_or_infinite_step_is_refused_and_changes_nothing(cls, h):
     s = _new(cls)
     s.exit_initialization_mode()
     assert s.do_step(0.0, H) is True
     before = _outputs(s)
     assert s.do_step(H, h) is False
     (msg,) = _errors(s)
-    assert f"h = {h!r} s" in msg and "must be > 0" in msg
+    assert f"h = {h!r} s" in msg and "must be a finite number > 0" in msg
     assert _outputs(s) == before
     assert s.do_step(H, H) is True, _errors(s)  # and it goes on
 
