@@ -170,6 +170,12 @@ static fmi2Status outcome(Shim *s, fmi2Status st) {
     return st;
 }
 #define CALL(s, expr) ((s)->worst = fmi2OK, outcome((s), (expr)))
+/* a getter's status is the inner one: after a refused input SlaveBase logs the error and
+ * answers with the last valid outputs, which is fmi2OK, as in the native builds (fmu2.c
+ * logs the same message and returns fmi2OK) */
+static fmi2Status get_outcome(fmi2Status st) {
+    return st == fmi2Discard ? fmi2Error : st;
+}
 
 /* ------------------------------------------------------------------ basics */
 FMI2_Export const char *fmi2GetTypesPlatform(void) { return fmi2TypesPlatform; }
@@ -295,7 +301,7 @@ FMI2_Export fmi2Status fmi2Reset(fmi2Component c) {
                                          size_t n, CType value[]) {                      \
         Shim *s = (Shim *)c;                                                             \
         if (!allowed(s, "fmi2Get" #Type, ANY_BUT_INSTANTIATED)) return fmi2Error;        \
-        return CALL(s, F.Get##Type(s->inner, vr, n, value));                             \
+        return get_outcome(F.Get##Type(s->inner, vr, n, value));                         \
     }
 #define SETTER(Type, CType)                                                              \
     FMI2_Export fmi2Status fmi2Set##Type(fmi2Component c, const fmi2ValueReference vr[], \

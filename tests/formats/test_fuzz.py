@@ -266,10 +266,6 @@ def test_random_inputs_and_steps_keep_every_slave_to_fmi(cls):
 
 # ---------------------------------------------------------------- built FMUs, through FMPy
 @pytest.mark.fmu
-# known: behind the PythonFMU builds' new C front, fmi2GetReal after a refused non-finite
-# input returns fmi2Error where the slave gives the last valid outputs (to be fixed)
-@pytest.mark.xfail(reason="fmi2GetReal after a refused NaN input is fmi2Error behind the "
-                          "PythonFMU C front", strict=False)
 @pytest.mark.parametrize("name", ["FlexibleManipulator", "HybridController",
                                   "DeformableEnvironment"])
 def test_random_inputs_and_steps_on_a_built_fmu(built_fmus, fmu_slave, name):
