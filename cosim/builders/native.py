@@ -254,6 +254,7 @@ def build_native_fmu(ident: str, pythonfmu: Path, out_dir: Path,
                 z.write(lib, f"binaries/linux64/{ident}.so")
                 for f in sorted((td / "sources").iterdir()):
                     z.write(f, f"sources/{f.name}")
+            os.chmod(tmp, pybuild.user_file_mode())  # mkstemp's 0600: as any file written
             os.replace(tmp, dest)
         finally:
             if os.path.exists(tmp):

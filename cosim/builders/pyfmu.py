@@ -312,6 +312,21 @@ def compile_shim(ident: str, guid: str, dest: Path) -> None:
         raise BuildError(f"compiling {ident}'s FMI front failed: " + "\n".join(msg[:20]))
 
 
+def user_file_mode() -> int:
+    """The mode open() gives a new file, 0o666 & ~umask (0o644 under umask 022), for the
+    FMUs written through tempfile.mkstemp (0o600) and renamed into place."""
+    try:  # Linux: the umask without changing it (os.umask would, for every thread)
+        with open("/proc/self/status") as f:
+            for line in f:
+                if line.startswith("Umask:"):
+                    return 0o666 & ~int(line.split()[1], 8)
+    except (OSError, ValueError, IndexError):
+        pass
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return 0o666 & ~mask
+
+
 def _rewrite_zip(fmu: Path, dest: Path, cls) -> None:
     # a name of its own: two builds at once (two `cosim run` in a fresh folder) must not
     # write into, or rename away, each other's temporary file; the last rename wins whole
@@ -334,7 +349,7 @@ def _rewrite_zip(fmu: Path, dest: Path, cls) -> None:
                         compile_shim(ident, guid, shim)
                         data = shim.read_bytes()
                 zout.writestr(item, data)
-        os.chmod(tmp, 0o644)
+        os.chmod(tmp, user_file_mode())
         os.replace(tmp, dest)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)

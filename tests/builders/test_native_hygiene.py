@@ -593,3 +593,24 @@ def test_infinite_and_overflowing_steps_are_errors_in_both_builds(native_five, b
             else:
                 assert status == 3, (ident, h, status)  # fmi2Error, never Discard
             assert after == 0, (ident, h)
+
+
+# ---------------------------------------------------------------------------- file modes
+@pytest.mark.parametrize("umask", [0o022, 0o027])
+def test_written_fmus_have_the_mode_of_any_file_the_user_writes(umask, built_fmus,
+                                                                tmp_path):
+    from cosim import api
+    from cosim.builders.native import build_native_fmu
+    from cosim.builders.pyfmu import available, build_fmu
+    want = 0o666 & ~umask
+    old = os.umask(umask)
+    try:
+        native = build_native_fmu("RigidEnvironment", built_fmus.path("RigidEnvironment"),
+                                  tmp_path / "native")
+        python = build_fmu(available()["RigidEnvironment"], tmp_path / "python")
+        fmu_dir = built_fmus.path("RigidEnvironment").parent
+        ssp = api.export("rigid-15s", tmp_path / "export", fmus=fmu_dir)
+    finally:
+        os.umask(old)
+    for path in (native, python, ssp):
+        assert stat.S_IMODE(path.stat().st_mode) == want, (path, oct(path.stat().st_mode))
