@@ -4,7 +4,8 @@ file modes.
 - Only the 34 fmi2 functions are exported, by the native binaries and by the PythonFMU
   builds' C front; nothing inside a binary is called through its PLT but libc and libm.
 - All five native FMUs loaded RTLD_GLOBAL in one process, behind five others loaded
-  RTLD_GLOBAL first (plant first), give the records they give RTLD_LOCAL.
+  RTLD_GLOBAL first (plant first), give the records they give RTLD_LOCAL, also built with
+  AddressSanitizer and UBSan.
 - The plant's and the controller's sources, as shipped, link into one program with
   FMI2_FUNCTION_PREFIX (FMPy's FMI headers and FMI 2.0's own), and run as the binaries do.
 - A build from sources/ with -O3 -march=native and no -ffp-contract flag gives the shipped
@@ -151,17 +152,41 @@ print(json.dumps(loaded))
 """
 
 
-def test_five_fmus_loaded_rtld_global_give_the_records_of_rtld_local(native_five, tmp_path):
+def _sanitizer_runtime():
+    """LD_PRELOAD for a Python that loads ASan/UBSan-built FMUs, or None."""
+    cc = shutil.which("gcc")
+    if cc is None:
+        return None
+    libs = [subprocess.run([cc, f"-print-file-name={lib}"], capture_output=True,
+                           text=True).stdout.strip() for lib in ("libasan.so", "libubsan.so")]
+    return " ".join(libs) if all(os.path.isabs(x) and os.path.isfile(x) for x in libs) else None
+
+
+@pytest.mark.parametrize("build", ["shipped", "asan"])
+def test_five_fmus_loaded_rtld_global_give_the_records_of_rtld_local(build, native_five,
+                                                                     tmp_path):
     """A host that loads every FMU RTLD_GLOBAL, after another five loaded RTLD_GLOBAL
     (plant first): each controller, environment and plant still runs its own code. Before
     the symbols were hidden the controller's model_new was the plant's: "Geometry.L10 must
-    be a positive finite number, got -0.0", then a segfault."""
-    stop = "1.5"
+    be a positive finite number, got -0.0", then a segfault. `asan`: the five built from
+    their sources with AddressSanitizer and UBSan (1 s runs), which find nothing."""
+    env, stop, fmu_dir = dict(os.environ), "1.5", native_five
+    if build == "asan":
+        preload = _sanitizer_runtime()
+        if preload is None:
+            pytest.skip("gcc has no ASan/UBSan runtime")
+        fmu_dir = _rebuild(native_five, tmp_path / "asan", ["gcc"],
+                           ["-g", "-O1", "-fsanitize=address,undefined",
+                            "-fno-sanitize-recover=undefined"], names=NATIVE)
+        env.update(LD_PRELOAD=preload, ASAN_OPTIONS="detect_leaks=0",
+                   UBSAN_OPTIONS="halt_on_error=1:print_stacktrace=1")
+        stop = "1.0"
     for mode in ("local", "global"):
-        r = subprocess.run([sys.executable, "-c", _RUN, str(native_five), mode,
-                            str(tmp_path), stop], capture_output=True, text=True,
-                           timeout=600, cwd=REPO)
+        r = subprocess.run([sys.executable, "-c", _RUN, str(fmu_dir), mode, str(tmp_path),
+                            stop], capture_output=True, text=True, timeout=600, cwd=REPO,
+                           env=env)
         assert r.returncode == 0, r.stderr[-3000:]
+        assert "Sanitizer" not in r.stderr and "runtime error" not in r.stderr, r.stderr
         assert r.stdout.count(" completed") == 3, r.stdout
         if mode == "global":
             assert set(json.loads(r.stdout.splitlines()[-1])) == {
@@ -171,7 +196,7 @@ def test_five_fmus_loaded_rtld_global_give_the_records_of_rtld_local(native_five
     for name in ("rigid-15s", "deformable-15s", "nonuniform-24s"):
         a = np.load(tmp_path / f"{name}.local.npy")
         b = np.load(tmp_path / f"{name}.global.npy")
-        assert a.shape == b.shape and a.shape[0] > 500
+        assert a.shape == b.shape and a.shape[0] > 400
         assert np.array_equal(a, b, equal_nan=True), name
 
 
