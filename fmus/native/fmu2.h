@@ -123,24 +123,25 @@ static void model_state_save(const Instance *inst, unsigned char *out);
 static int model_state_load(Instance *inst, const unsigned char *in, size_t n, char *err,
                             size_t en);
 
-/* ------------------------------------------------------------------ services */
+/* ------------------------------------------------------------------ services
+ * (static too; not every model uses every one) */
 static FMU2_UNUSED void fmu_log(Instance *inst, fmi2Status status, const char *fmt, ...)
 #if defined(__GNUC__)
     __attribute__((format(printf, 3, 4)))
 #endif
     ;
 /* fmu_log(inst, fmi2Error, ...) with the "<instance>: " prefix of SlaveBase */
-static void fmu_error(Instance *inst, const char *fmt, ...)
+static FMU2_UNUSED void fmu_error(Instance *inst, const char *fmt, ...)
 #if defined(__GNUC__)
     __attribute__((format(printf, 2, 3)))
 #endif
     ;
 /* Python's repr() of a float ("1e-05", "100000.0", "nan"), for messages that match the
  * PythonFMU build's; buf of at least 32 chars */
-static const char *py_repr(double x, char *buf);
+static FMU2_UNUSED const char *py_repr(double x, char *buf);
 /* Python's repr() of a str (ASCII escapes; other bytes as they are) into out[n] */
-static void py_str_repr(const char *s, char *out, size_t n);
+static FMU2_UNUSED void py_str_repr(const char *s, char *out, size_t n);
 /* first non-finite Real variable of a causality, or -1 */
-static int first_nonfinite(const Instance *inst, int causality);
+static FMU2_UNUSED int first_nonfinite(const Instance *inst, int causality);
 
 #endif
