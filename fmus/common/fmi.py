@@ -488,7 +488,8 @@ class SlaveBase(Fmi2Slave):
         # (fmus/native/fmu2.c refuses the same). pythonfmu turns False into a non-OK status
         # (fmi2Discard; only an exception gives more: fmi2Fatal). One flag and one chained
         # comparison on the hot path; the reasons in _refuse.
-        if not (self._stepping and 0.0 < step_size < math.inf):
+        if not (self._stepping and 0.0 < step_size < math.inf
+                and current_time + step_size < math.inf):
             return self._refuse(current_time, step_size)
         try:
             self._check_finite(self._real_inputs, "input")
@@ -509,7 +510,10 @@ class SlaveBase(Fmi2Slave):
         elif not self._initialised:
             why = ("fmi2DoStep before fmi2ExitInitializationMode: call "
                    "fmi2EnterInitializationMode and fmi2ExitInitializationMode first")
-        else:  # also NaN and inf
+        elif 0.0 < step_size < math.inf and math.isfinite(current_time):  # t + h = inf
+            why = (f"communication step size h = {step_size!r} s at t = {current_time!r} s "
+                   f"overflows the time (t + h is not finite)")
+        else:  # also NaN and inf (h or t)
             why = (f"communication step size h = {step_size!r} s at t = {current_time!r} s "
                    f"must be a finite number > 0")
         self.log(f"{self.instance_name}: {why}", Fmi2Status.error)

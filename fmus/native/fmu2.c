@@ -467,6 +467,11 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean noSet
                   "finite number > 0", t, py_repr(h, buf));
         return fmi2Error;
     }
+    if (!isfinite(t + h)) {  /* it would end at inf */
+        fmu_error(inst, "fmi2DoStep at t=%g s: the communication step size %s s overflows "
+                  "the time (t + h is not finite)", t, py_repr(h, buf));
+        return fmi2Error;
+    }
     vr = first_nonfinite(inst, C_INPUT);
     if (vr >= 0) {
         fmu_error(inst, "input %s = %s is not finite; it must be a finite number",

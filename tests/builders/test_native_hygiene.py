@@ -582,13 +582,14 @@ for path in sys.argv[1:]:
     ident = md.coSimulation.modelIdentifier
     unz = extract(path)
     res = []
-    for h in (1e300, 1.7e308, float("inf"), float("-inf"), float("nan")):
+    for t, h in ((0.0, 1e300), (0.0, 1.7e308), (1.7e308, 1.7e308), (0.0, float("inf")),
+                 (0.0, float("-inf")), (0.0, float("nan")), (float("inf"), 0.002)):
         s = FMU2Slave(guid=md.guid, unzipDirectory=unz, modelIdentifier=ident, instanceName="p")
         s.instantiate(loggingOn=False)
         s.setupExperiment(startTime=0.0); s.enterInitializationMode(); s.exitInitializationMode()
-        st = s.dll.fmi2DoStep(s.component, ctypes.c_double(0.0), ctypes.c_double(h), 1)
+        st = s.dll.fmi2DoStep(s.component, ctypes.c_double(t), ctypes.c_double(h), 1)
         ok = s.dll.fmi2DoStep(s.component, ctypes.c_double(0.0), ctypes.c_double(0.002), 1)
-        res.append([repr(h), st, ok])
+        res.append([repr(t), repr(h), st, ok])
         s.terminate(); s.freeInstance()
     out[ident] = res
 print(json.dumps(out))
@@ -598,10 +599,11 @@ os._exit(0)  # PythonFMU binaries: no teardown in dlclose
 
 
 def test_infinite_and_overflowing_steps_are_errors_in_both_builds(native_five, built_fmus):
-    """A step of inf (or NaN, -inf) is fmi2Error, and so is a finite one too long for the
-    plant or the controller (1e300 s once overflowed to inf in snapped_step: Discard); an
-    environment (no dynamics of its own) takes any finite step. The two builds agree, and
-    the instance steps on after the refusal."""
+    """A step of inf (or NaN, -inf) is fmi2Error, and so are one that ends past the
+    largest double (t + h = inf) and a finite one too long for the plant or the controller
+    (1e300 s once overflowed to inf in snapped_step: Discard); an environment (no dynamics
+    of its own) takes any other finite step. The two builds agree, and the instance steps
+    on after the refusal."""
     results = {}
     for label, paths in (("native", [native_five / f"{n}.fmu" for n in NATIVE]),
                          ("pythonfmu", [built_fmus.path(n) for n in NATIVE])):
@@ -611,8 +613,8 @@ def test_infinite_and_overflowing_steps_are_errors_in_both_builds(native_five, b
         results[label] = json.loads(r.stdout.strip().splitlines()[-1])
     assert results["native"] == results["pythonfmu"]
     for ident, res in results["native"].items():
-        for h, status, after in res:
-            finite = h not in ("inf", "-inf", "nan")
+        for t, h, status, after in res:
+            finite = t == "0.0" and h not in ("inf", "-inf", "nan")
             if finite and ident.endswith("Environment"):
                 assert status == 0, (ident, h)
             else:
