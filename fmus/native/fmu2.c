@@ -446,7 +446,7 @@ fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t 
  * literal) is the same double for the model */
 static double snapped_step(double h) {
     double snapped;
-    if (!(h > 0.0 && isfinite(h))) return h;
+    if (!(h > 0.0 && isfinite(h * 1e12))) return h;  /* (1e300 s: no picosecond count) */
     snapped = nearbyint(h * 1e12) / 1e12;  /* round half to even, as Python's round() */
     return snapped > 0.0 ? snapped : h;
 }
@@ -465,6 +465,11 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean noSet
     if (!(h > 0.0) || !isfinite(h) || !isfinite(t)) {
         fmu_error(inst, "fmi2DoStep at t=%g s: the communication step size %s s is not a "
                   "finite number > 0", t, py_repr(h, buf));
+        return fmi2Error;
+    }
+    if (!isfinite(t + h)) {  /* it would end at inf */
+        fmu_error(inst, "fmi2DoStep at t=%g s: the communication step size %s s overflows "
+                  "the time (t + h is not finite)", t, py_repr(h, buf));
         return fmi2Error;
     }
     vr = first_nonfinite(inst, C_INPUT);
@@ -612,6 +617,18 @@ static fmi2Status load(Instance *inst, const char *fn, const unsigned char *in, 
         fmu_error(inst, "%s: the state holds an unknown phase %d", fn, (int)h.phase);
         return fmi2Error;
     }
+    /* what no instance can have made: a set-up flag that is not 0 or 1, an instance set
+     * up before initialisation ended, or one past it neither set up nor failed */
+    h.init_error[sizeof h.init_error - 1] = 0;
+    if ((h.initialised != 0 && h.initialised != 1) || !isfinite(h.time) ||
+        (h.initialised && h.phase < PHASE_STEP) ||
+        (!h.initialised && h.phase >= PHASE_STEP && !h.init_error[0] &&
+         h.phase != PHASE_ERROR)) {
+        fmu_error(inst, "%s: the state is inconsistent (phase %d, initialised %d, time %g); "
+                  "no %s instance makes such a state", fn, (int)h.phase, (int)h.initialised,
+                  h.time, MODEL_IDENTIFIER);
+        return fmi2Error;
+    }
     memset(strs, 0, sizeof strs);
     for (vr = 0; vr < N_VARS; vr++) {
         uint32_t len;
@@ -633,13 +650,16 @@ static fmi2Status load(Instance *inst, const char *fn, const unsigned char *in, 
         /* the model rebuilds itself from the saved variables: put them in first */
         double old_v[N_VARS];
         char *old_s[N_VARS];
+        int old_initialised = inst->initialised;
         memcpy(old_v, inst->v, sizeof old_v);
         memcpy(old_s, inst->s, sizeof old_s);
         memcpy(inst->v, h.v, sizeof h.v);
         for (vr = 0; vr < N_VARS; vr++)
             if (VARS[vr].type == T_STRING) inst->s[vr] = strs[vr];
+        inst->initialised = h.initialised;  /* the model checks its part against it */
         err[0] = 0;
         if (model_state_load(inst, in + pos, n - pos, err, sizeof err) != 0) {
+            inst->initialised = old_initialised;
             memcpy(inst->v, old_v, sizeof old_v);
             memcpy(inst->s, old_s, sizeof old_s);
             for (vr = 0; vr < N_VARS; vr++) free(strs[vr]);
@@ -738,9 +758,10 @@ fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte in[], size_t 
         return fmi2Error;
     }
     memcpy(&h, in, sizeof h);
-    if (h.magic != STATE_MAGIC || h.size != size) {
-        fmu_error(inst, "fmi2DeSerializeFMUstate: the bytes are not a serialised %s state",
-                  MODEL_IDENTIFIER);
+    if (h.magic != STATE_MAGIC || h.size != size || h.n_vars != N_VARS ||
+        strncmp(h.identifier, MODEL_IDENTIFIER, sizeof h.identifier) != 0) {
+        fmu_error(inst, "fmi2DeSerializeFMUstate: the %zu bytes are not a serialised %s state "
+                  "of this build (or are cut short or extended)", size, MODEL_IDENTIFIER);
         return fmi2Error;
     }
     s = (State *)*FMUstate;
