@@ -3,14 +3,12 @@
 Every platform is built by ``zig cc`` from the ``ziglang`` wheel (PyPI; a pip dependency,
 so ``pip install`` sets up the cross toolchain too), run as ``python -m ziglang cc``:
 
-=============  =====================  ==========================  ==============================
-``name``       FMI 2.0 ``binaries/``  FMI 3.0 ``binaries/``       zig target(s)
-=============  =====================  ==========================  ==============================
-linux64        linux64                x86_64-linux                x86_64-linux-gnu.2.17
-win64          win64                  x86_64-windows              x86_64-windows-gnu
-darwin64       darwin64 (universal)   x86_64-darwin, aarch64-...  x86_64-macos, aarch64-macos
-aarch64-linux  (none: aarch64-linux)  aarch64-linux               aarch64-linux-gnu.2.17
-=============  =====================  ==========================  ==============================
+- ``linux64``: FMI 2.0 ``binaries/linux64``, FMI 3.0 ``x86_64-linux``; x86_64-linux-gnu.2.17
+- ``win64``: ``win64``, ``x86_64-windows``; x86_64-windows-gnu (MinGW-w64 on the UCRT)
+- ``darwin64``: ``darwin64`` (one universal binary), ``x86_64-darwin`` and
+  ``aarch64-darwin``; x86_64-macos.10.13 and aarch64-macos.11.0
+- ``aarch64-linux``: ``aarch64-linux`` (FMI 2.0 names none), ``aarch64-linux``;
+  aarch64-linux-gnu.2.17
 
 Linux targets name glibc 2.17, so the binaries load on any glibc since 2012 (RHEL 7).
 FMI 2.0 names no folder for aarch64 Linux; its binaries go in ``aarch64-linux`` (FMI 3.0's
@@ -38,8 +36,8 @@ from typing import Dict, Iterable, List, Mapping, Optional, Sequence, Tuple
 from cosim.errors import BuildError
 
 __all__ = ["Platform", "PLATFORMS", "DEFAULT_PLATFORMS", "CFLAGS", "SHARED_FLAGS", "LIBS",
-           "host_platform", "parse_platforms", "compile_binaries", "zig_available",
-           "zig_cc", "system_cc", "fat_macho"]
+           "host_platform", "parse_platforms", "check_platforms", "compile_binaries",
+           "zig_available", "zig_cc", "system_cc", "fat_macho"]
 
 
 @dataclass(frozen=True)
@@ -54,8 +52,10 @@ class Platform:
 PLATFORMS: Dict[str, Platform] = {p.name: p for p in (
     Platform("linux64", "linux64", ("x86_64-linux",), ".so", ("x86_64-linux-gnu.2.17",)),
     Platform("win64", "win64", ("x86_64-windows",), ".dll", ("x86_64-windows-gnu",)),
+    # macOS: the oldest each architecture's toolchains still target (10.13; arm64 began
+    # at 11.0), not zig's default, the newest (a 15.0 minimum would shut out most Macs)
     Platform("darwin64", "darwin64", ("x86_64-darwin", "aarch64-darwin"), ".dylib",
-             ("x86_64-macos", "aarch64-macos")),
+             ("x86_64-macos.10.13", "aarch64-macos.11.0")),
     Platform("aarch64-linux", None, ("aarch64-linux",), ".so", ("aarch64-linux-gnu.2.17",)),
 )}
 DEFAULT_PLATFORMS: Tuple[str, ...] = tuple(PLATFORMS)
@@ -100,6 +100,24 @@ def parse_platforms(text: str) -> Tuple[str, ...]:
         raise BuildError(f"unknown platform {', '.join(map(repr, unknown))} in --platforms "
                          f"{text!r}; known: {', '.join(PLATFORMS)} (or all)")
     return tuple(dict.fromkeys(names))
+
+
+def check_platforms(platforms) -> Tuple[str, ...]:
+    """`platforms` (names, "linux64,win64", or None for all) as names, each known and with
+    its toolchain here: a BuildError before anything is built, not after."""
+    if platforms is None:
+        names = DEFAULT_PLATFORMS
+    elif isinstance(platforms, str):
+        names = parse_platforms(platforms)
+    else:
+        names = parse_platforms(",".join(platforms))
+    if not zig_available():
+        host = host_platform()
+        others = [n for n in names if n != host]
+        if others:
+            raise BuildError(f"{others[0]}: the cross toolchain is missing (pip install "
+                             f"ziglang); without it only this machine's {host} builds, with cc")
+    return names
 
 
 # --------------------------------------------------------------------------- compilers
@@ -154,10 +172,8 @@ def compile_binaries(platform: str, c_files: Iterable, include_dirs: Iterable,
         common.append(f"-D{k}" if v is None else f"-D{k}={v}")
     work_dir = Path(work_dir)
     thin: Dict[str, Path] = {}
+    check_platforms((platform,))
     use_zig = zig_available()
-    if not use_zig and platform != host_platform():
-        raise BuildError(f"{platform}: the cross toolchain is missing (pip install ziglang); "
-                         f"without it only this machine's {host_platform()} builds, with cc")
     for folder, target in zip(plat.fmi3_folders, plat.zig_targets):
         dest = work_dir / platform / folder / f"{stem}{plat.suffix}"
         dest.parent.mkdir(parents=True, exist_ok=True)
