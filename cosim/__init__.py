@@ -26,7 +26,7 @@ _FROM = {
     "cosim.api": ("ALGORITHMS", "ENVIRONMENTS", "INPUT_ERRORS", "BuildError", "Check",
                   "FmuError", "OutDirError", "Run", "Scenario", "ScenarioError", "build",
                   "check", "compare", "export", "fmus", "load", "one_line", "prepare", "run",
-                  "shipped_scenarios", "vary", "write_junit"),
+                  "score", "shipped_scenarios", "vary", "write_junit"),
     "cosim.errors": ("StudyError",),
     "cosim.studies": ("Study", "load_study", "shipped_studies", "sweep"),
 }
@@ -35,7 +35,7 @@ _WHERE = {name: module for module, names in _FROM.items() for name in names}
 if TYPE_CHECKING:
     from cosim.api import (ALGORITHMS, ENVIRONMENTS, INPUT_ERRORS, BuildError, Check,
                            FmuError, OutDirError, Run, Scenario, ScenarioError, build, check,
-                           compare, export, fmus, load, one_line, prepare, run,
+                           compare, export, fmus, load, one_line, prepare, run, score,
                            shipped_scenarios, vary, write_junit)
     from cosim.errors import StudyError
     from cosim.studies import Study, load_study, shipped_studies, sweep
@@ -57,8 +57,8 @@ def __dir__():
 
 __version__ = "0.1.0"
 
-__all__ = ["load", "vary", "prepare", "run", "check", "compare", "export", "build", "sweep",
-           "load_study", "shipped_scenarios", "shipped_studies", "fmus", "write_junit",
+__all__ = ["load", "vary", "prepare", "run", "score", "check", "compare", "export", "build",
+           "sweep", "load_study", "shipped_scenarios", "shipped_studies", "fmus", "write_junit",
            "one_line", "Run", "Check", "Scenario", "Study", "ALGORITHMS", "ENVIRONMENTS",
            "ScenarioError", "FmuError", "BuildError", "OutDirError", "StudyError",
            "INPUT_ERRORS"]

@@ -33,7 +33,7 @@ if TYPE_CHECKING:
     from cosim.engine.system import System
     from cosim.reference.fidelity import Comparison
 
-__all__ = ["load", "vary", "prepare", "run", "check", "compare", "export", "build",
+__all__ = ["load", "vary", "prepare", "run", "score", "check", "compare", "export", "build",
            "shipped_scenarios", "fmus", "write_junit",
            "Run", "Check", "Scenario", "ScenarioLike", "ALGORITHMS", "ENVIRONMENTS",
            "ScenarioError", "FmuError", "BuildError", "OutDirError", "INPUT_ERRORS",
@@ -336,6 +336,32 @@ def _score(sc: Scenario, result: "RunResult") -> Run:
     return Run(sc, result, m, failed)
 
 
+def score(scenario: ScenarioLike, time: "np.ndarray", records: Mapping[str, "np.ndarray"], *,
+          error: Optional[str] = None, wall_time_s: float = 0.0) -> Run:
+    """A Run of a record made elsewhere (another host, platform or tool stepping the
+    scenario's system): its metrics and its ``[expect]`` verdict (``failed``), as
+    :func:`run` scores its own. `records`: ``"instance.variable"`` -> values at `time` [s];
+    `error`: why the run stopped before the stop time (the Run is then not completed).
+    Raise ScenarioError for a record whose lengths disagree."""
+    import numpy as np
+    from cosim.engine.master import RunResult
+    sc = scenario if isinstance(scenario, Scenario) else load(scenario)
+    t = np.asarray(time, dtype=float)
+    names = list(records)
+    bad = [n for n in names if np.shape(records[n]) != t.shape]
+    if bad or t.ndim != 1 or not len(t):
+        raise ScenarioError(f"{sc.name}: the record of {bad[0] if bad else 'time'} does not "
+                            f"match the {t.size} times given")
+    data = np.column_stack([np.asarray(records[n], dtype=float) for n in names]) \
+        if names else np.zeros((len(t), 0))
+    sim = sc.simulation
+    result = RunResult(sc, names, [None] * len(names), t, data,
+                       "failed" if error else "completed", error, float(t[-1]),
+                       wall_time_s, 0.0, [i.name for i in sc.instances], sim.algorithm,
+                       sim.coupling)
+    return _score(sc, result)
+
+
 @dataclass
 class Check:
     """One scenario checked against its ``[expect]`` bounds: its run, or the input error
@@ -513,13 +539,20 @@ def export(scenario: ScenarioLike, out: Union[str, Path] = "results", *, set: Se
 
 
 def build(names: Optional[Sequence[str]] = None, *, native: bool = False,
-          out: Union[str, Path, None] = None, force: bool = False) -> Dict[str, Path]:
+          out: Union[str, Path, None] = None, force: bool = False,
+          platforms: Union[str, Sequence[str], None] = None) -> Dict[str, Path]:
     """Build the project's FMUs (default: all; `native`: the C builds, which need no Python
     at run time) into `out` (default build/fmus/ or build/fmus-native/), reusing those that
-    are up to date unless `force`. Return identifier -> FMU path. Raise BuildError."""
+    are up to date unless `force`. `platforms` (native only; names or "linux64,win64",
+    default all: linux64, win64, darwin64, aarch64-linux): the binaries/ folders. Return
+    identifier -> FMU path. Raise BuildError."""
     if native:
         from cosim.builders import native as nb
-        return nb.build_native(names or None, out or nb.DEFAULT_OUT, force=force)
+        return nb.build_native(names or None, out or nb.DEFAULT_OUT, force=force,
+                               platforms=platforms)
+    if platforms is not None:
+        raise BuildError("platforms= is for the native builds (native=True); the PythonFMU "
+                         "builds carry this machine's binaries only")
     from cosim.builders import pyfmu
     return pyfmu.build_fmus(names or None, out or pyfmu.DEFAULT_OUT, force=force)
 

@@ -18,7 +18,12 @@ slave class itself (instantiated in a fresh interpreter), not from the XML, whic
 them to 15 digits: the native FMU starts from exactly the PythonFMU's defaults. The FMI
 headers are FMPy's (``fmpy/c-code/``), a dependency the project already has.
 
-Use: ``cosim build --native [--out DIR] [--force] [NAME ...]`` (default
+The binaries: one folder per platform in ``binaries/`` (``--platforms``, default all:
+linux64, win64, darwin64, aarch64-linux), compiled by cosim/builders/toolchain.py, which
+holds the compilers and flags. The model description and ``sources/`` are the same for
+every platform.
+
+Use: ``cosim build --native [--out DIR] [--force] [--platforms LIST] [NAME ...]`` (default
 ``build/fmus-native/``), or ``build_native()`` from Python.
 """
 from __future__ import annotations
@@ -31,11 +36,13 @@ import subprocess
 import sys
 import tempfile
 import zipfile
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import Dict, Iterable, List, Optional
 from xml.etree import ElementTree as ET
 
 from cosim.builders import pyfmu as pybuild
+from cosim.builders import toolchain
 from cosim.builders.pyfmu import BuildError
 
 NATIVE_DIR = pybuild.FMUS_DIR / "native"
@@ -59,8 +66,8 @@ NATIVE_MODELS: Dict[str, tuple] = {
 NOT_NATIVE_YET: Dict[str, str] = {}
 SHARED_SOURCES = ("fmu2.c", "fmu2.h", "fmu_log.h")
 # strict IEEE arithmetic, as fmus/common/native.py: the C must agree with Python to round-off
-CFLAGS = ("-O2", "-shared", "-fPIC", "-ffp-contract=off", "-std=c99", "-D_DEFAULT_SOURCE",
-          "-Wall", "-Wextra")
+# (the flags' one home is cosim/builders/toolchain.py)
+CFLAGS = toolchain.CFLAGS + toolchain.SHARED_FLAGS
 
 
 fmi_headers = pybuild.fmi_headers  # FMPy's copy of the FMI 2.0 headers
@@ -195,22 +202,6 @@ def model_config(xml: bytes, values: Dict[int, tuple], defines: Dict[str, int]) 
 
 
 # ---------------------------------------------------------------------------- compile
-def compile_binary(sources_dir: Path, c_files: Iterable[str], dest: Path,
-                   extra_flags: Iterable[str] = ()) -> None:
-    """cc the FMU's C sources into the shared library `dest`."""
-    cmd = (compiler() + list(CFLAGS) + list(extra_flags)
-           + ["-I", str(sources_dir), "-I", str(fmi_headers()), "-o", str(dest)]
-           + [str(sources_dir / f) for f in c_files] + ["-lm"])
-    dest.parent.mkdir(parents=True, exist_ok=True)
-    try:
-        r = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
-    except OSError as e:
-        raise BuildError(f"cannot run the C compiler {cmd[0]!r}: {e}") from None
-    if r.returncode != 0:
-        msg = (r.stderr or r.stdout).strip().splitlines()
-        raise BuildError(f"compiling {dest.name} failed: " + "\n".join(msg[:20]))
-
-
 def stage_sources(ident: str, xml: bytes, values: Dict[int, tuple], dest: Path) -> List[str]:
     """Write the FMU's sources/ into `dest`; return the C files to compile."""
     model_c, included, defines = NATIVE_MODELS[ident]
@@ -223,12 +214,28 @@ def stage_sources(ident: str, xml: bytes, values: Dict[int, tuple], dest: Path) 
     return [f for f in SHARED_SOURCES + (model_c,) if f.endswith(".c")]
 
 
+def binary_names(ident: str, platforms: Iterable[str]) -> List[str]:
+    """The binaries/ entries of the native FMU `ident` built for `platforms`."""
+    out = []
+    for name in platforms:
+        plat = toolchain.PLATFORMS[name]
+        folder = plat.fmi2_folder or plat.fmi3_folders[0]
+        out.append(f"binaries/{folder}/{ident}{plat.suffix}")
+    return out
+
+
 def build_native_fmu(ident: str, pythonfmu: Path, out_dir: Path,
-                     extra_flags: Iterable[str] = ()) -> Path:
-    """The native FMU `ident` from the PythonFMU build `pythonfmu` (its model description)."""
+                     extra_flags: Iterable[str] = (),
+                     platforms: Iterable[str] = toolchain.DEFAULT_PLATFORMS) -> Path:
+    """The native FMU `ident` from the PythonFMU build `pythonfmu` (its model description),
+    with a binary for each of `platforms` (cosim.builders.toolchain.PLATFORMS)."""
     if ident not in NATIVE_MODELS:
         why = NOT_NATIVE_YET.get(ident, "unknown FMU")
         raise BuildError(f"{ident}: no native build ({why})")
+    platforms = tuple(platforms)
+    for name in platforms:
+        if name not in toolchain.PLATFORMS:
+            raise BuildError(f"unknown platform {name!r}; known: {', '.join(toolchain.PLATFORMS)}")
     with zipfile.ZipFile(pythonfmu) as z:
         py_xml = z.read("modelDescription.xml")
     values = slave_values(ident)
@@ -236,9 +243,19 @@ def build_native_fmu(ident: str, pythonfmu: Path, out_dir: Path,
     out_dir.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(prefix="nativefmu_") as td:
         td = Path(td)
-        c_files = stage_sources(ident, py_xml, values, td / "sources")
-        lib = td / "binaries" / "linux64" / f"{ident}.so"
-        compile_binary(td / "sources", c_files, lib, extra_flags)
+        src = td / "sources"
+        c_files = stage_sources(ident, py_xml, values, src)
+
+        def one(name: str) -> Dict[str, Path]:
+            return toolchain.compile_binaries(
+                name, [src / f for f in c_files], [src, fmi_headers()], {}, td / "work",
+                ident, fmi=2, extra_flags=extra_flags)
+
+        # the compilers are separate processes: one thread per platform, up to the cores
+        with ThreadPoolExecutor(max_workers=max(1, min(len(platforms), os.cpu_count() or 1))) as ex:
+            libs = {}
+            for got in ex.map(one, platforms):
+                libs.update(got)
         xml = native_model_description(py_xml, c_files)
         dest = out_dir / f"{ident}.fmu"
         fd, tmp = tempfile.mkstemp(prefix=f".{ident}-", suffix=".fmu.tmp", dir=str(out_dir))
@@ -246,8 +263,9 @@ def build_native_fmu(ident: str, pythonfmu: Path, out_dir: Path,
         try:
             with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as z:
                 z.writestr("modelDescription.xml", xml)
-                z.write(lib, f"binaries/linux64/{ident}.so")
-                for f in sorted((td / "sources").iterdir()):
+                for folder, lib in libs.items():
+                    z.write(lib, f"binaries/{folder}/{lib.name}")
+                for f in sorted(src.iterdir()):
                     z.write(f, f"sources/{f.name}")
             os.replace(tmp, dest)
         finally:
@@ -256,18 +274,32 @@ def build_native_fmu(ident: str, pythonfmu: Path, out_dir: Path,
     return dest.resolve()
 
 
+def _has_binaries(fmu: Path, ident: str, platforms: Iterable[str]) -> bool:
+    try:
+        with zipfile.ZipFile(fmu) as z:
+            have = set(z.namelist())
+    except (OSError, zipfile.BadZipFile):
+        return False
+    return all(n in have for n in binary_names(ident, platforms))
+
+
 def _newest_source() -> float:
-    files = [Path(__file__), Path(pybuild.__file__)] + list(NATIVE_DIR.glob("*"))
+    files = [Path(__file__), Path(pybuild.__file__), Path(toolchain.__file__)]
+    files += list(NATIVE_DIR.glob("*"))
     files += [pybuild.FMUS_DIR / f for m in NATIVE_MODELS.values() for f in m[1]]
     return max(f.stat().st_mtime for f in files if f.is_file())
 
 
 def build_native(names: Optional[Iterable[str]] = None, out_dir: Path | str = DEFAULT_OUT,
-                 force: bool = False, pythonfmu_dir: Path | str | None = None
-                 ) -> Dict[str, Path]:
+                 force: bool = False, pythonfmu_dir: Path | str | None = None,
+                 platforms: Iterable[str] | str | None = None) -> Dict[str, Path]:
     """Build the named native FMUs (default: every one with a native implementation) into
-    `out_dir`; their model descriptions from the PythonFMU builds in `pythonfmu_dir`
-    (default: built or reused in cosim/builders/pyfmu.py's default folder). Return identifier -> path."""
+    `out_dir`, with binaries for `platforms` (names or "linux64,win64"; default all of
+    cosim.builders.toolchain.PLATFORMS); their model descriptions from the PythonFMU builds
+    in `pythonfmu_dir` (default: built or reused in cosim/builders/pyfmu.py's default
+    folder). An FMU is reused when it is newer than its sources and has those platforms'
+    binaries. Return identifier -> path."""
+    platforms = toolchain.check_platforms(platforms)
     names = list(names) if names else list(NATIVE_MODELS)
     unknown = [n for n in names if n not in pybuild.SLAVES]
     if unknown:
@@ -285,10 +317,11 @@ def build_native(names: Optional[Iterable[str]] = None, out_dir: Path | str = DE
     for n in names:
         dest = out_dir / f"{n}.fmu"
         newest = max(_newest_source(), py[n].stat().st_mtime)
-        if not force and dest.is_file() and dest.stat().st_mtime >= newest:
+        if (not force and dest.is_file() and dest.stat().st_mtime >= newest
+                and _has_binaries(dest, n, platforms)):
             result[n] = dest.resolve()
         else:
-            result[n] = build_native_fmu(n, py[n], out_dir)
+            result[n] = build_native_fmu(n, py[n], out_dir, platforms=platforms)
     return result
 
 
@@ -298,7 +331,9 @@ def use_native(sc, out_dir: Path | str | None = None):
     instances still on their PythonFMU build)."""
     import dataclasses
     names = sorted({i.fmu for i in sc.instances if not i.is_path and i.fmu in NATIVE_MODELS})
-    built = build_native(names, out_dir or DEFAULT_OUT) if names else {}
+    # run here: this machine's binary is the one needed (a fuller build is reused)
+    built = (build_native(names, out_dir or DEFAULT_OUT, platforms=(toolchain.host_platform(),))
+             if names else {})
     insts, python = [], []
     for i in sc.instances:
         if not i.is_path and i.fmu in built:
@@ -317,9 +352,12 @@ def main(argv: Optional[List[str]] = None) -> int:
                     f"{', '.join(NATIVE_MODELS)})")
     ap.add_argument("--out", default=str(DEFAULT_OUT), help="output folder (default %(default)s)")
     ap.add_argument("--force", action="store_true", help="rebuild even if up to date")
+    ap.add_argument("--platforms", default="all", help=f"comma-separated binaries/ platforms "
+                    f"(default all: {','.join(toolchain.DEFAULT_PLATFORMS)})")
     args = ap.parse_args(argv)
     try:
-        built = build_native(args.names or None, args.out, force=args.force)
+        built = build_native(args.names or None, args.out, force=args.force,
+                             platforms=args.platforms)
     except BuildError as e:
         print(f"cosim build --native: {e}", file=sys.stderr)
         return 2

@@ -83,7 +83,8 @@ def cmd_build(args) -> int:
     from cosim import api
     out = Path(args.out) if args.out else None
     before = {f.resolve(): f.stat().st_mtime for f in out.glob("*.fmu")} if out else {}
-    built = api.build(args.names or None, native=args.native, out=out, force=args.force)
+    built = api.build(args.names or None, native=args.native, out=out, force=args.force,
+                      platforms=args.platforms)
     if not built:
         print("cosim build: no slave scripts found under fmus/", file=sys.stderr)
         return EXIT_USAGE
@@ -239,6 +240,9 @@ def parser() -> argparse.ArgumentParser:
                    "--native build/fmus-native/)")
     p.add_argument("--native", action="store_true", help="build plain C FMUs that need no "
                    "Python at run time (cosim/builders/native.py)")
+    p.add_argument("--platforms", metavar="LIST", default=None,
+                   help="with --native: the binaries, comma-separated from linux64, win64, "
+                        "darwin64, aarch64-linux (default: all)")
     p.set_defaults(func=cmd_build)
 
     p = sub.add_parser("run", help="run a scenario, write DIR/NAME.csv, .json, .png")
