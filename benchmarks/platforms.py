@@ -262,9 +262,11 @@ class Stepping:
                            {k: record[:, i] for i, k in enumerate(self.names)}, error=error)
 
 
-def differences(a: np.ndarray, ref: np.ndarray, time_s: np.ndarray) -> dict:
+def differences(a: np.ndarray, ref: np.ndarray, time_s: np.ndarray,
+                names: Optional[List[str]] = None) -> dict:
     """How `a` differs from `ref` (same shape): cells, their largest absolute and relative
-    difference, and the first time one differs."""
+    difference (and, with `names`, the column of the largest absolute one), and the first
+    time one differs."""
     if a.shape != ref.shape:
         return {"cells": int(ref.size), "differ": None,
                 "note": f"{a.shape[0]} rows against {ref.shape[0]}"}
@@ -273,7 +275,10 @@ def differences(a: np.ndarray, ref: np.ndarray, time_s: np.ndarray) -> dict:
     scale = np.abs(ref)
     rel = np.where(scale > 0, absd / np.where(scale > 0, scale, 1.0), absd)
     rows = np.nonzero(diff.any(axis=1))[0]
-    return {"cells": int(a.size), "differ": int(diff.sum()),
+    where = {}
+    if names is not None and a.size:
+        where["max_abs_in"] = names[int(np.argmax(absd.max(axis=0)))]
+    return {**where, "cells": int(a.size), "differ": int(diff.sum()),
             "max_abs": float(absd.max()) if a.size else 0.0,
             "max_rel": float(rel.max()) if a.size else 0.0,
             "first_t": float(time_s[rows[0]]) if len(rows) else None}
@@ -313,11 +318,97 @@ def measure(scenarios: List[str], fmu_dir: Path, work: Path) -> dict:
                    "failed": sc.failed if sc is not None else [f"no record: {r['error']}"],
                    "max_force_error": m.get("max_force_error"),
                    "max_position_error": m.get("max_position_error"),
-                   **differences(r["record"], ref["record"], st.time)}
+                   **differences(r["record"], ref["record"], st.time, st.names)}
+            roles = st.scenario.metrics.variables()
+            for role in ("position_actual", "force_actual"):   # the tip, the force felt
+                k = roles.get(role)
+                if k in st.names and r["record"].shape == ref["record"].shape:
+                    i = st.names.index(k)
+                    row[f"{role}_max_abs"] = float(np.abs(r["record"][:, i]
+                                                          - ref["record"][:, i]).max())
             if p == "linux64":
                 row["equals_cosim_run"] = bool(same)
             doc["runs"].append(row)
     return doc
+
+
+def inspect_binaries(fmu_dir: Path) -> List[dict]:
+    """What each platform's binaries are, as parsed (lief): format, architectures,
+    exports, libraries, the newest glibc symbol version, the macOS deployment target.
+    One row per platform, over every FMU in `fmu_dir`."""
+    import lief
+    lief.logging.disable()
+    rows = []
+    fmus = sorted(Path(fmu_dir).glob("*.fmu"))
+    for name, plat in toolchain.PLATFORMS.items():
+        folder = plat.fmi2_folder or plat.fmi3_folders[0]
+        row = {"platform": name, "folder": folder, "fmus": 0, "format": None, "archs": [],
+               "exports": set(), "libraries": set(), "glibc_max": None, "macos_min": {}}
+        for fmu in fmus:
+            member = f"binaries/{folder}/{fmu.stem}{plat.suffix}"
+            with zipfile.ZipFile(fmu) as z:
+                if member not in z.namelist():
+                    continue
+                data = z.read(member)
+            row["fmus"] += 1
+            with tempfile.NamedTemporaryFile(suffix=plat.suffix) as f:
+                f.write(data)
+                f.flush()
+                if plat.suffix == ".dylib":
+                    row["format"] = "Mach-O universal" if data[:4] == b"\xca\xfe\xba\xbe" \
+                        else "Mach-O"
+                    fat = lief.MachO.parse(f.name)   # kept: its slices live in it
+                    for s in fat:
+                        cpu = str(s.header.cpu_type).rsplit(".", 1)[-1].lower()
+                        trie = s.dyld_exports_trie if s.has_dyld_exports_trie else s.dyld_info
+                        row["exports"].add(len([e for e in trie.exports
+                                                if e.symbol.name.startswith("_fmi2")]))
+                        row["libraries"] |= {lib.name for lib in s.libraries
+                                             if not str(lib.command).endswith("ID_DYLIB")}
+                        v = (s.build_version.minos if s.has_build_version
+                             else s.version_min.version)
+                        row["macos_min"][cpu] = ".".join(map(str, v[:2]))
+                        if cpu not in row["archs"]:
+                            row["archs"].append(cpu)
+                elif plat.suffix == ".dll":
+                    b = lief.PE.parse(f.name)
+                    row["format"] = "PE32+ DLL"
+                    row["archs"] = [str(b.header.machine).rsplit(".", 1)[-1].lower()]
+                    row["exports"].add(len(b.get_export().entries))
+                    row["libraries"] |= {i.name for i in b.imports}
+                else:
+                    b = lief.ELF.parse(f.name)
+                    row["format"] = "ELF64 shared object"
+                    row["archs"] = [str(b.header.machine_type).rsplit(".", 1)[-1].lower()]
+                    row["exports"].add(len({s.name for s in b.dynamic_symbols if s.exported}))
+                    row["libraries"] |= set(b.libraries)
+                    for req in b.symbols_version_requirement:
+                        for aux in req.get_auxiliary_symbols():
+                            if aux.name.startswith("GLIBC_"):
+                                v = tuple(int(x) for x in aux.name[6:].split("."))
+                                if row["glibc_max"] is None or v > tuple(row["glibc_max"]):
+                                    row["glibc_max"] = list(v)
+        row["exports"] = sorted(row["exports"])
+        row["libraries"] = sorted(row["libraries"], key=str.lower)
+        rows.append(row)
+    return rows
+
+
+def binaries_table(doc: dict) -> str:
+    """The parsed binaries as a markdown table (docs/other-tools.md, "Platforms")."""
+    out = ["| platform | binaries/ | format | architectures | fmi2 exports | needs | newest glibc "
+           "symbol | macOS at least |", "|---|---|---|---|---|---|---|---|"]
+    for r in doc["binaries"]:
+        libs = r["libraries"]
+        crt = [x for x in libs if x.lower().startswith("api-ms-win-crt-")]
+        shown = [x for x in libs if x not in crt] + ([f"{len(crt)} api-ms-win-crt-* (UCRT)"]
+                                                     if crt else [])
+        glibc = "GLIBC_" + ".".join(map(str, r["glibc_max"])) if r["glibc_max"] else "–"
+        macos = ", ".join(f"{k} {v}" for k, v in r["macos_min"].items()) or "–"
+        out.append(f"| {r['platform']} | `{r['folder']}` | {r['format']} | "
+                   f"{', '.join(r['archs'])} | {'/'.join(map(str, r['exports']))} | "
+                   f"{', '.join(shown)} | {glibc} | {macos} |")
+    return "\n".join(out) + "\n"
 
 
 def _g(x, fmt="{:.3g}") -> str:
@@ -329,17 +420,20 @@ def table(doc: dict) -> str:
     names = {"linux64": "x86_64 Linux (native)", "win64": "win64 under Wine",
              "aarch64-linux": "aarch64 Linux under QEMU",
              X86_32: "32-bit x86 Linux (musl, static, SSE2)"}
-    out = ["| scenario | platform | bounds | cells differing from x86_64 Linux | max abs diff "
-           "| max rel diff | first at [s] | wall [s] |",
-           "|---|---|---|---|---|---|---|---|"]
+    out = ["| scenario | platform | bounds | cells differing from x86_64 Linux | first at [s] "
+           "| largest difference | tip x [m] | force [N] | wall [s] |",
+           "|---|---|---|---|---|---|---|---|---|"]
     for r in doc["runs"]:
         verdict = "kept" if r["passed"] else "broken: " + "; ".join(r["failed"])[:80]
         if r.get("equals_cosim_run") is not None:
             verdict += ", = cosim's run" if r["equals_cosim_run"] else ", ≠ cosim's run"
         differ = "–" if r.get("differ") is None else f"{r['differ']:,} of {r['cells']:,}"
+        largest = ("0" if not r.get("max_abs") else
+                   f"{r['max_abs']:.3g} in `{r.get('max_abs_in', '?')}`")
         out.append(f"| {r['scenario']} | {names.get(r['platform'], r['platform'])} | "
-                   f"{verdict} | {differ} | {_g(r.get('max_abs'))} | {_g(r.get('max_rel'))} "
-                   f"| {_g(r.get('first_t'), '{:g}')} | {r['seconds']:.1f} |")
+                   f"{verdict} | {differ} | {_g(r.get('first_t'), '{:g}')} | {largest} | "
+                   f"{_g(r.get('position_actual_max_abs'))} | "
+                   f"{_g(r.get('force_actual_max_abs'))} | {r['seconds']:.1f} |")
     for p, why in doc.get("skipped", {}).items():
         out.append(f"\n{p}: not run ({why}).")
     return "\n".join(out) + "\n"
@@ -358,6 +452,8 @@ def main(argv: Optional[List[str]] = None) -> int:
         fmu_dir = Path(td) / "fmus"
         build_native(list(NATIVE_MODELS), fmu_dir, force=True)  # every platform
         doc = measure(names, fmu_dir, Path(td) / "work")
+        doc["binaries"] = inspect_binaries(fmu_dir)
+    print(binaries_table(doc))
     print(table(doc))
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
     Path(args.out).write_text(json.dumps(doc, indent=1) + "\n")

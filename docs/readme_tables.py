@@ -787,6 +787,11 @@ SOURCES: Dict[str, Source] = {
         (("python", "benchmarks/third_party_hosts.py", "--out",
           "docs/bench/third_party_hosts.json"),), minutes=1,
         note="fmuCheck and fmusim, built from source outside the repository"),
+    "platforms": Source(
+        ("docs/bench/platforms.json",),
+        (("python", "benchmarks/platforms.py", "--out", "docs/bench/platforms.json"),),
+        minutes=2, note="the native FMUs under Wine, QEMU and a 32-bit build; needs wine, "
+        "qemu-user-static and libc6-arm64-cross"),
     "startup": Source(
         ("docs/bench/startup.json",),
         (("python", "benchmarks/bench_startup.py"),), minutes=1,
@@ -854,6 +859,10 @@ TABLES: Dict[str, Table] = {
     "step-sizes": Table("step-sizes", lambda: _bench("step_sizes").table(
         load("docs/bench/step_sizes.json"))),
     "third-party-hosts": Table("third-party-hosts", third_party_hosts),
+    "platform-runs": Table("platforms", lambda: _bench("platforms").table(
+        load("docs/bench/platforms.json"))),
+    "platform-binaries": Table("platforms", lambda: _bench("platforms").binaries_table(
+        load("docs/bench/platforms.json"))),
     "startup": Table("startup", _startup),
     "startup-summary": Table("startup", _startup_summary),
     "api-reference": Table("api", api_reference),
