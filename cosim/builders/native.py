@@ -232,10 +232,7 @@ def build_native_fmu(ident: str, pythonfmu: Path, out_dir: Path,
     if ident not in NATIVE_MODELS:
         why = NOT_NATIVE_YET.get(ident, "unknown FMU")
         raise BuildError(f"{ident}: no native build ({why})")
-    platforms = tuple(platforms)
-    for name in platforms:
-        if name not in toolchain.PLATFORMS:
-            raise BuildError(f"unknown platform {name!r}; known: {', '.join(toolchain.PLATFORMS)}")
+    platforms = toolchain.check_platforms(platforms)
     with zipfile.ZipFile(pythonfmu) as z:
         py_xml = z.read("modelDescription.xml")
     values = slave_values(ident)
@@ -252,7 +249,8 @@ def build_native_fmu(ident: str, pythonfmu: Path, out_dir: Path,
                 ident, fmi=2, extra_flags=extra_flags)
 
         # the compilers are separate processes: one thread per platform, up to the cores
-        with ThreadPoolExecutor(max_workers=max(1, min(len(platforms), os.cpu_count() or 1))) as ex:
+        workers = max(1, min(len(platforms), os.cpu_count() or 1))
+        with ThreadPoolExecutor(max_workers=workers) as ex:
             libs = {}
             for got in ex.map(one, platforms):
                 libs.update(got)

@@ -25,7 +25,8 @@ from xml.etree import ElementTree as ET
 import numpy as np
 import pytest
 
-from cosim.builders.native import NATIVE_MODELS, build_native, fmi_headers
+from cosim.builders.native import NATIVE_MODELS, binary_names, build_native, fmi_headers
+from cosim.builders.toolchain import DEFAULT_PLATFORMS
 
 pytestmark = pytest.mark.fmu
 
@@ -87,7 +88,7 @@ def test_model_description_is_the_pythonfmu_one(name, native_fmus, built_fmus):
     assert sources == ["fmu2.c", model_c]
     assert ({f"sources/{s}" for s in sources} | {f"sources/{Path(f).name}" for f in included}
             | {"sources/fmu2.h", "sources/fmu_log.h", "sources/model_config.h",
-               f"binaries/linux64/{name}.so",
+               *binary_names(name, DEFAULT_PLATFORMS),    # one binary per platform
                "modelDescription.xml"}) == files
     assert not any(f.endswith(".py") or f.startswith("resources/") for f in files)
     # the FMI headers come from FMPy, not from a copy in the FMU or the repository

@@ -13,7 +13,6 @@ and compared with x86_64 Linux's, whose own record must equal cosim's run bit fo
 from __future__ import annotations
 
 import importlib.util
-import re
 import subprocess
 import sys
 import zipfile
@@ -24,7 +23,7 @@ import pytest
 
 import cosim
 from cosim.builders import toolchain
-from cosim.builders.native import NATIVE_MODELS, build_native
+from cosim.builders.native import NATIVE_MODELS, binary_names, build_native
 from cosim.builders.toolchain import DEFAULT_PLATFORMS, PLATFORMS
 
 pytestmark = pytest.mark.fmu
@@ -40,7 +39,8 @@ lief.logging.disable()
 SAME_RECORD_ON_EVERY_PLATFORM = False
 
 REPO = Path(__file__).resolve().parents[2]
-_spec = importlib.util.spec_from_file_location("platforms_bench", REPO / "benchmarks" / "platforms.py")
+_spec = importlib.util.spec_from_file_location("platforms_bench",
+                                               REPO / "benchmarks" / "platforms.py")
 platforms_bench = importlib.util.module_from_spec(_spec)
 _spec.loader.exec_module(platforms_bench)
 
@@ -60,8 +60,17 @@ LINUX_LIBS = {"libc.so.6", "libm.so.6"}
 
 
 @pytest.fixture(scope="module")
-def fmu_dir(built_fmus, tmp_path_factory):
-    """The five native FMUs with binaries for every platform (the default)."""
+def fmu_dir(native_five, built_fmus, tmp_path_factory):
+    """The five native FMUs built with the default platforms: the session's set
+    (tests/conftest.py), unless that is built for fewer (then a build of our own)."""
+    def complete(d):
+        for n in NATIVE:
+            with zipfile.ZipFile(d / f"{n}.fmu") as z:
+                if not set(binary_names(n, DEFAULT_PLATFORMS)) <= set(z.namelist()):
+                    return False
+        return True
+    if complete(native_five):
+        return native_five
     out = tmp_path_factory.mktemp("all_platforms")
     build_native(NATIVE, out, force=True, pythonfmu_dir=built_fmus.path(NATIVE[0]).parent)
     return out
@@ -78,14 +87,15 @@ def unzipped(fmu_dir, tmp_path_factory):
 
 def _binary(unzipped, ident, platform):
     p = PLATFORMS[platform]
-    return unzipped / ident / "binaries" / (p.fmi2_folder or p.fmi3_folders[0]) / f"{ident}{p.suffix}"
+    folder = p.fmi2_folder or p.fmi3_folders[0]
+    return unzipped / ident / "binaries" / folder / f"{ident}{p.suffix}"
 
 
 # --------------------------------------------------------------------------- the build
-def test_every_platform_by_default_and_the_rest_unchanged(fmu_dir, built_fmus):
+def test_every_platform_by_default_and_the_rest_unchanged(fmu_dir, built_fmus, tmp_path):
     """One binaries/ folder per platform; the model description and sources/ are those
     of a build for this machine alone."""
-    host_dir = fmu_dir.parent / "host_only"
+    host_dir = tmp_path / "host_only"
     build_native(["RigidEnvironment"], host_dir, force=True, platforms="linux64",
                  pythonfmu_dir=built_fmus.path(NATIVE[0]).parent)
     for n in NATIVE:
