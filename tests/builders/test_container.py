@@ -86,10 +86,12 @@ def test_the_one_fmu_validates_and_shows_record_references_and_parameters(export
     assert (float(de.startTime), float(de.stopTime), float(de.stepSize)) == \
         (sim.start, sim.stop, 0.002)
     assert md.coSimulation.modelIdentifier == name.replace("-", "_")
-    # the platforms of the FMUs inside (linux64 here) that the container runtime has
-    assert platforms(fmu) == sorted(set(container_platforms()) & {"linux64"})
+    # the platforms of the FMUs inside (every native platform) that the container runtime has
+    assert platforms(fmu) == sorted(set(container_platforms())
+                                    & {"linux64", "win64", "darwin64", "aarch64-linux"})
     inner = embedded(fmu)
-    assert len(inner) == 3 and all(p == ["linux64"] for _, p in inner)
+    assert len(inner) == 3 and all(
+        p == ["aarch64-linux", "darwin64", "linux64", "win64"] for _, p in inner)
     with zipfile.ZipFile(fmu) as z:
         names = z.namelist()
         assert "resources/cosim-scenario.toml" in names
