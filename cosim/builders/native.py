@@ -41,19 +41,23 @@ from cosim.builders.pyfmu import BuildError
 NATIVE_DIR = pybuild.FMUS_DIR / "native"
 DEFAULT_OUT = Path("build/fmus-native")
 
+# the models' own math functions (sin, cos, atan2, acos, hypot, exp, pow, tanh), which
+# every model source includes: the platform's libm cannot change the records
+FPM_MATH = "common/csrc/fpm_math.h"
 # model identifier -> (model source in fmus/native/, sources it #includes (relative to
 # fmus/; shipped in sources/ beside it), preprocessor definitions for model_config.h)
 NATIVE_MODELS: Dict[str, tuple] = {
     # the contact laws are the C twin the PythonFMU build runs through ctypes
-    "RigidEnvironment": ("environment.c", ("environment/csrc/contact.c",), {"ENV_LAW": 0}),
-    "DeformableEnvironment": ("environment.c", ("environment/csrc/contact.c",),
+    "RigidEnvironment": ("environment.c", ("environment/csrc/contact.c", FPM_MATH),
+                         {"ENV_LAW": 0}),
+    "DeformableEnvironment": ("environment.c", ("environment/csrc/contact.c", FPM_MATH),
                               {"ENV_LAW": 1}),
-    "NonuniformEnvironment": ("environment.c", ("environment/csrc/contact.c",),
+    "NonuniformEnvironment": ("environment.c", ("environment/csrc/contact.c", FPM_MATH),
                               {"ENV_LAW": 2}),
     # the sample itself is the C twin the PythonFMU build runs through ctypes
-    "HybridController": ("controller.c", ("controller/csrc/hybrid_law.c",), {}),
+    "HybridController": ("controller.c", ("controller/csrc/hybrid_law.c", FPM_MATH), {}),
     # the step is the C transcription the PythonFMU build runs through ctypes
-    "FlexibleManipulator": ("plant.c", ("plant/csrc/plant_step.c",), {}),
+    "FlexibleManipulator": ("plant.c", ("plant/csrc/plant_step.c", FPM_MATH), {}),
 }
 # what is still PythonFMU only, and why (cosim build --native says so)
 NOT_NATIVE_YET: Dict[str, str] = {}

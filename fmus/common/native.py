@@ -15,10 +15,15 @@ this module imports nothing absolute from it). The library is found, in this ord
 3. otherwise ``None``: the caller uses its numpy path (and says so once, see :func:`reason`).
 
 ``FLEXPM_NATIVE=0`` in the environment disables native code (numpy paths everywhere), for
-comparisons and tests.
+comparisons and tests. ``FLEXPM_NATIVE_LIBM=system`` compiles the sources with
+``-DFPM_SYSTEM_LIBM`` (fpm_math.h's names then call the platform's libm, as the numpy
+reference does): for the tests that hold a C transcription to numpy bit for bit, and for the
+benchmark; the default is the own functions.
 
 The compile flags leave floating point strict (no -ffast-math, no FMA contraction) so that
-the C paths reproduce the numpy reference to round-off. Writes are safe under concurrency
+the C paths reproduce the numpy reference to round-off. Every source may include the
+project's own math functions, ``common/csrc/fpm_math.h`` (on the include path; part of
+every library's key), so that the platform's libm cannot change the results. Writes are safe under concurrency
 (threads and processes): compile to a unique temporary file, then an atomic rename.
 """
 from __future__ import annotations
@@ -43,10 +48,23 @@ SUFFIX = {"darwin": ".dylib", "win32": ".dll"}.get(sys.platform, ".so")
 # strict IEEE arithmetic: the C paths must agree with numpy to round-off
 FLAGS = ("-O2", "-shared", "-fPIC", "-ffp-contract=off")
 COMPILE_TIMEOUT = 120.0
+#: the headers every source may include (fpm_math.h), relative to the package
+SHARED_INCLUDE = Path("common") / "csrc"
 
 _lock = threading.Lock()
 _loaded: Dict[str, Optional[ctypes.CDLL]] = {}
 _reasons: Dict[str, str] = {}
+
+
+def libm() -> str:
+    """"own" (fpm_math.h's functions, the default) or "system" (FLEXPM_NATIVE_LIBM=system)."""
+    return "system" if os.environ.get("FLEXPM_NATIVE_LIBM", "").strip().lower() == "system" \
+        else "own"
+
+
+def flags() -> Tuple[str, ...]:
+    """The compile flags: FLAGS, and -DFPM_SYSTEM_LIBM under FLEXPM_NATIVE_LIBM=system."""
+    return FLAGS + (("-DFPM_SYSTEM_LIBM",) if libm() == "system" else ())
 
 
 def _compiler() -> List[str]:
@@ -63,9 +81,17 @@ def library_key(source: Path) -> str:
     for hdr in sorted(source.parent.glob("*.h")):
         h.update(hdr.name.encode())
         h.update(hdr.read_bytes())
-    h.update(" ".join(FLAGS).encode())
+    for hdr in sorted(_shared_include(source).glob("*.h")):
+        h.update(hdr.name.encode())
+        h.update(hdr.read_bytes())
+    h.update(" ".join(flags()).encode())
     h.update(f"{sys.platform}-{platform.machine()}-{ctypes.sizeof(ctypes.c_void_p)}".encode())
     return h.hexdigest()[:16]
+
+
+def _shared_include(source: Path) -> Path:
+    """<package>/common/csrc for the source <package>/<model>/csrc/<name>.c"""
+    return Path(source).resolve().parents[2] / SHARED_INCLUDE
 
 
 def _cache_dir() -> Path:
@@ -82,7 +108,8 @@ def _compile(source: Path, dest: Path, compiler: List[str]) -> None:
     fd, tmp = tempfile.mkstemp(prefix=f".{dest.stem}-", suffix=SUFFIX, dir=str(dest.parent))
     os.close(fd)
     try:
-        cmd = compiler + list(FLAGS) + ["-o", tmp, str(source), "-lm"]
+        cmd = (compiler + list(flags()) + ["-I", str(_shared_include(source)), "-o", tmp,
+                                         str(source), "-lm"])
         try:
             r = subprocess.run(cmd, capture_output=True, text=True, timeout=COMPILE_TIMEOUT)
         except OSError as e:  # no such compiler: not a problem of the cache folder
@@ -136,7 +163,7 @@ def load(name: str, package_dir: Optional[Path] = None) -> Optional[ctypes.CDLL]
     native code is disabled or cannot be built (then :func:`reason` says why). Loaded once
     per process and source; thread safe."""
     source = Path(package_dir or PACKAGE_DIR) / name
-    key = str(source)
+    key = f"{source} ({libm()} libm)"
     with _lock:
         if not enabled():
             _reasons[name] = "disabled by FLEXPM_NATIVE=0"

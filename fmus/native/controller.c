@@ -243,14 +243,14 @@ static int build(Instance *inst, char *err, size_t en) {
         return 1;
     }
     /* BeamData(L=model_L10, E=model_EI / I, thickness, width, mass of the default beam) */
-    I = 10e-3 * pow(0.72e-3, 3.0) / 12.0;
+    I = 10e-3 * fpm_pow(0.72e-3, 3.0) / 12.0;
     E = EI_model / I;
     if (!(isfinite(E) && E > 0.0)) {
         snprintf(err, en, "setup failed: ValueError: BeamData.E must be a positive finite "
                  "number, got %s", py_repr(E, b));
         return 1;
     }
-    EI = E * (10e-3 * pow(0.72e-3, 3.0) / 12.0);
+    EI = E * (10e-3 * fpm_pow(0.72e-3, 3.0) / 12.0);
     {
         double fm = V(force_min);
         static const char *const pos_names[5] = {"Ts", "observer_bandwidth", "tau_max",
@@ -309,9 +309,9 @@ static int build(Instance *inst, char *err, size_t en) {
     if (profiles(inst, xp, fp, err, en)) goto done;
     /* observer_gains(bandwidth, Ts) */
     Ts = V(sample_period);
-    z0 = exp(-V(observer_bandwidth) * Ts);
+    z0 = fpm_exp(-V(observer_bandwidth) * Ts);
     alpha = 1.0 - z0 * z0;
-    beta = pow(1.0 - z0, 2.0);
+    beta = fpm_pow(1.0 - z0, 2.0);
     a = V(surface_angle);
     {
         size_t n = (size_t)P_COUNT + 4 + 2 * (size_t)xp->n + 2 * (size_t)fp->n, pos;
@@ -322,7 +322,7 @@ static int build(Instance *inst, char *err, size_t en) {
         }
         P[P_L0] = geo[0]; P[P_L1] = geo[1]; P[P_L4] = geo[2]; P[P_L10] = geo[4];
         P[P_PSI] = psi; P[P_EI] = EI; P[P_TS] = Ts;
-        P[P_TX] = cos(a); P[P_TY] = sin(a); P[P_NX] = -sin(a); P[P_NY] = cos(a);
+        P[P_TX] = fpm_cos(a); P[P_TY] = fpm_sin(a); P[P_NX] = -fpm_sin(a); P[P_NY] = fpm_cos(a);
         P[P_SCHEME] = strcmp(inst->s[VR_scheme], "modified") != 0 ? 1.0 : 0.0;
         P[P_KP_P] = V(kp_p); P[P_KD_P] = V(kd_p); P[P_KI_P] = V(ki_p);
         P[P_KP_F] = V(kp_f); P[P_KI_F] = V(ki_f); P[P_KD_F] = V(kd_f);

@@ -113,10 +113,10 @@ static int surface(const Instance *inst, Params *p, char *err, size_t en) {
     if (FINITE("surface_x", p->x0, "m") || FINITE("surface_y", p->y0, "m") ||
         FINITE("surface_angle", a, "rad"))
         return 1;
-    p->tx = cos(a);
-    p->ty = sin(a);
-    p->nx = 0.0 - sin(a);
-    p->ny = cos(a);
+    p->tx = fpm_cos(a);
+    p->ty = fpm_sin(a);
+    p->nx = 0.0 - fpm_sin(a);
+    p->ny = fpm_cos(a);
     return 0;
 }
 

@@ -46,7 +46,7 @@ static size_t append(char *buf, size_t n, size_t used, const char *fmt, const ch
 /* kinematics._two_link_ik; 0 ok, else the UnreachablePose message in err */
 static int two_link_ik(double bx, double tx, double ty, double L1, double L4, int elbow,
                        const char *arm, double *t_prox, double *t_dist, char *err, size_t en) {
-    double rx = tx - bx, ry = ty, d = hypot(rx, ry), cos_a, a, ex, ey;
+    double rx = tx - bx, ry = ty, d = fpm_hypot(rx, ry), cos_a, a, ex, ey;
     if (!(fabs(L1 - L4) < d && d < L1 + L4)) {
         snprintf(err, en, "%s arm cannot reach (%.4f, %.4f) m: its base is %.4f m away, but "
                  "L1 = %.4f m and L4 = %.4f m reach only %.4f to %.4f m", arm, tx, ty, d, L1,
@@ -54,11 +54,11 @@ static int two_link_ik(double bx, double tx, double ty, double L1, double L4, in
         return 1;
     }
     cos_a = (L1 * L1 + d * d - L4 * L4) / (2.0 * L1 * d);
-    a = acos(cos_a < -1.0 ? -1.0 : (cos_a > 1.0 ? 1.0 : cos_a));
-    *t_prox = atan2(ry, rx) + elbow * a;
-    ex = tx - (bx + L1 * cos(*t_prox));
-    ey = ty - (0.0 + L1 * sin(*t_prox));
-    *t_dist = atan2(ey, ex);
+    a = fpm_acos(cos_a < -1.0 ? -1.0 : (cos_a > 1.0 ? 1.0 : cos_a));
+    *t_prox = fpm_atan2(ry, rx) + elbow * a;
+    ex = tx - (bx + L1 * fpm_cos(*t_prox));
+    ey = ty - (0.0 + L1 * fpm_sin(*t_prox));
+    *t_dist = fpm_atan2(ey, ex);
     return 0;
 }
 
@@ -180,7 +180,7 @@ static int build(Instance *inst, char *err, size_t en) {
     npt = ns + 7;
     {
         double L = beam[0], E = beam[1], th = beam[2], wd = beam[3], mass = beam[4];
-        double EI = E * (wd * pow(th, 3.0) / 12.0);
+        double EI = E * (wd * fpm_pow(th, 3.0) / 12.0);
         double *seg = (double *)calloc((size_t)nsub, sizeof(double));
         double *P = (double *)calloc((size_t)lay[0], sizeof(double));
         double *S = (double *)calloc((size_t)lay[1], sizeof(double));
@@ -205,20 +205,20 @@ static int build(Instance *inst, char *err, size_t en) {
             K = EI / l_e * (1.0 - 1.0 / (4.0 * ns * ns));
         }
         /* dynamics.PlantModel: euler_bernoulli mode 1, stiffness-proportional damping */
-        omega1 = pow(1.875104068711961, 2.0) * sqrt(EI / (mass * pow(L, 3.0)));
+        omega1 = fpm_pow(1.875104068711961, 2.0) * sqrt(EI / (mass * fpm_pow(L, 3.0)));
         beta = 2.0 * V(damping_ratio) / omega1;
         Ls[0] = geo[1];
         Ls[1] = geo[2];
         for (k = 0; k < 2; k++) {
             double Lk = Ls[k], mb = rho * Lk, mm = mb + mj;
             double c = (mb * 0.5 * Lk + mj * Lk) / mm;
-            double I = mb * (Lk * Lk + w * w) / 12.0 + mb * pow(0.5 * Lk - c, 2.0)
-                       + mj * pow(Lk - c, 2.0);
+            double I = mb * (Lk * Lk + w * w) / 12.0 + mb * fpm_pow(0.5 * Lk - c, 2.0)
+                       + mj * fpm_pow(Lk - c, 2.0);
             if (k == 0) { m1 = mm; f1 = c / Lk; I1 = I; }
             else { m4 = mm; f4 = c / Lk; I4 = I; }
         }
         m9 = rho * geo[3] + V(sensor_mass);
-        I9 = rho * geo[3] * (pow(geo[3], 2.0) + w * w) / 12.0 + V(sensor_inertia);
+        I9 = rho * geo[3] * (fpm_pow(geo[3], 2.0) + w * w) / 12.0 + V(sensor_inertia);
         /* fast.NativeStepper: header, then seg, m_pt, I_body, K, D */
         P[PR_NS] = ns;
         P[PR_NSUB] = V(substeps);
@@ -235,7 +235,7 @@ static int build(Instance *inst, char *err, size_t en) {
             double cpr = V(encoder_ppr) * V(counts_per_pulse);
             P[PR_QS] = cpr > 0 ? 2.0 * M_PI / cpr : 0.0;
         }
-        P[PR_L9SQ] = pow(geo[3], 2.0);
+        P[PR_L9SQ] = fpm_pow(geo[3], 2.0);
         o = PR_HDR;
         for (k = 0; k < nsub; k++) P[o++] = seg[k];
         P[o++] = m1; P[o++] = m4; P[o++] = m1; P[o++] = m4; P[o++] = m9;
@@ -244,7 +244,7 @@ static int build(Instance *inst, char *err, size_t en) {
         P[o++] = I1; P[o++] = I4; P[o++] = I1; P[o++] = I4; P[o++] = I9;
         for (k = 0; k < nsub; k++) {
             double ms = mass * seg[k] / L;
-            P[o++] = ms * pow(seg[k], 2.0) / 12.0;
+            P[o++] = ms * fpm_pow(seg[k], 2.0) / 12.0;
         }
         for (k = 0; k < ns; k++) P[o++] = K;
         for (k = 0; k < ns; k++) P[o++] = beta * K;
@@ -255,13 +255,13 @@ static int build(Instance *inst, char *err, size_t en) {
             double e9x, e9y, Px, Py, Nx, Ny, Mx, My;
             char why[400];
             for (k = 0; k < nsub; k++) {
-                double ux = seg[k] * cos(z), uy = seg[k] * sin(z);
+                double ux = seg[k] * fpm_cos(z), uy = seg[k] * fpm_sin(z);
                 if (k == 0) { sx = ux; sy = uy; } else { sx += ux; sy += uy; }
             }
             Px = x_T - sx;
             Py = y_T - sy;
-            e9x = cos(z - V(psi));
-            e9y = sin(z - V(psi));
+            e9x = fpm_cos(z - V(psi));
+            e9y = fpm_sin(z - V(psi));
             Nx = Px + 0.5 * geo[3] * e9x; Ny = Py + 0.5 * geo[3] * e9y;
             Mx = Px - 0.5 * geo[3] * e9x; My = Py - 0.5 * geo[3] * e9y;
             if (two_link_ik(0.5 * geo[0], Nx, Ny, geo[1], geo[2], -1, "right", &th0[0], &th0[1],
@@ -333,7 +333,7 @@ fmi2Status model_step(Instance *inst, double t, double h) {
     if (k > 0.0) {
         double dx = V(tip_x) - V(law_x), dy = V(tip_y) - V(law_y);
         if (!(dx == 0.0 && dy == 0.0)) {
-            double norm = hypot(nx, ny);
+            double norm = fpm_hypot(nx, ny);
             if (norm > 0.0)
                 gap = gap + ((nx * dx + ny * dy) + V(gap_slope) * (ny * dx - nx * dy)) / norm;
         }
@@ -362,7 +362,7 @@ fmi2Status model_step(Instance *inst, double t, double h) {
                 return fmi2Error;
             }
         fmu_error(inst, "contact normal (%s, %s) has length %.3g; it must be a unit vector",
-                  py_repr(nx, b[0]), py_repr(ny, b[1]), hypot(nx, ny));
+                  py_repr(nx, b[0]), py_repr(ny, b[1]), fpm_hypot(nx, ny));
         return fmi2Error;
     }
     if (rc == E_LONG) {  /* integrator.inner_steps's messages */
@@ -383,7 +383,7 @@ fmi2Status model_step(Instance *inst, double t, double h) {
         fmu_error(inst, "closure projection did not converge: the chain is at or near a "
                   "singular configuration");
     } else {
-        double norm = hypot(nx, ny);
+        double norm = fpm_hypot(nx, ny);
         if (k > 0.0 && norm != 1.0) { nx = nx / norm; ny = ny / norm; }
         fmu_error(inst, "the plant state became non-finite at t = %.6g s (inputs tau = [%s, "
                   "%s, %s, %s], ContactLaw(gap=%s, normal_x=%s, normal_y=%s, ...))",

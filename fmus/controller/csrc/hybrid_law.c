@@ -19,6 +19,8 @@
  */
 #include <math.h>
 
+#include "fpm_math.h"  /* sin, cos, ... of our own: the same bits on every platform */
+
 enum {
     P_L0, P_L1, P_L4, P_L10, P_PSI, P_EI, P_TS, P_TX, P_TY, P_NX, P_NY, P_SCHEME,
     P_KP_P, P_KD_P, P_KI_P, P_KP_F, P_KI_F, P_KD_F, P_FF, P_FORCE_MIN, P_FORESHORTENING,
@@ -75,11 +77,11 @@ static void profile(const double *pr, double t, double *value, double *rate)
     double t0 = times[i], t1 = times[i + 1], v0 = values[i], v1 = values[i + 1];
     double T = t1 - t0, s = (t - t0) / T, f, df;
     if (blend == 0) {
-        f = pow(s, 3.0) * (10.0 - 15.0 * s + 6.0 * s * s);
-        df = 30.0 * s * s * pow(1.0 - s, 2.0);
+        f = fpm_pow(s, 3.0) * (10.0 - 15.0 * s + 6.0 * s * s);
+        df = 30.0 * s * s * fpm_pow(1.0 - s, 2.0);
     } else if (blend == 1) {
-        f = 0.5 - 0.5 * cos(PI * s);
-        df = 0.5 * PI * sin(PI * s);
+        f = 0.5 - 0.5 * fpm_cos(PI * s);
+        df = 0.5 * PI * fpm_sin(PI * s);
     } else {
         f = s; df = 1.0;
     }
@@ -96,8 +98,8 @@ static void estimate(const double *P, const double *th, const double *ft, Kin *k
 {
     double L1 = P[P_L1], L4 = P[P_L4], h = 0.5 * P[P_L10];
     double v = ft[3] * P[P_L10] / (3.0 * P[P_EI]), delta1 = 2.0 * v;
-    double c1 = cos(th[0]), s1 = sin(th[0]), c2 = cos(th[1]), s2 = sin(th[1]);
-    double c3 = cos(th[2]), s3 = sin(th[2]), c4 = cos(th[3]), s4 = sin(th[3]);
+    double c1 = fpm_cos(th[0]), s1 = fpm_sin(th[0]), c2 = fpm_cos(th[1]), s2 = fpm_sin(th[1]);
+    double c3 = fpm_cos(th[2]), s3 = fpm_sin(th[2]), c4 = fpm_cos(th[3]), s4 = fpm_sin(th[3]);
     double Nx = 0.5 * P[P_L0] + L1 * c1 + L4 * c2;
     double Ny = L1 * s1 + L4 * s2;
     double Mx = -0.5 * P[P_L0] + L1 * c3 + L4 * c4;
@@ -105,9 +107,9 @@ static void estimate(const double *P, const double *th, const double *ft, Kin *k
     double dx = Nx - Mx, dy = Ny - My;
     double d2 = dx * dx + dy * dy;
     double Px = 0.5 * (Nx + Mx), Py = 0.5 * (Ny + My);
-    double zeta = atan2(dy, dx) + P[P_PSI];
-    double cz = cos(zeta), sz = sin(zeta);
-    double czd = cos(zeta + delta1), szd = sin(zeta + delta1);
+    double zeta = fpm_atan2(dy, dx) + P[P_PSI];
+    double cz = fpm_cos(zeta), sz = fpm_sin(zeta);
+    double czd = fpm_cos(zeta + delta1), szd = fpm_sin(zeta + delta1);
     double Tx = Px + h * (cz + czd);
     double Ty = Py + h * (sz + szd);
     const double cols[4][3] = {{L1 * -s1, L1 * c1, 1.0}, {L4 * -s2, L4 * c2, 1.0},

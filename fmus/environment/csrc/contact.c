@@ -23,6 +23,8 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "fpm_math.h"  /* sin, cos, ... of our own: the same bits on every platform */
+
 enum { CONTACT_LINEAR = 0, CONTACT_HUNT_CROSSLEY = 1, CONTACT_LAYERED = 2 };
 
 /* contact.EnvironmentParams, flattened. Units SI: m, rad, N/m^n, s/m, J/m^2. */
@@ -98,13 +100,13 @@ static void elastic(const ContactParams *p, double delta, double s, double groov
             *k = p->n == 1.0 ? p->k : 0.0;
             return;
         }
-        q = p->k * pow(delta, p->n - 1.0);
+        q = p->k * fpm_pow(delta, p->n - 1.0);
         *f = q * delta;
         *k = p->n * q;
     } else {  /* LayeredLaw: the layer in series with the object until it is crushed */
         double n = p->n, k2, H, g, H_loc, h_loc, w1, w2, eps_h, c, delta_crush, q, d2;
         k2 = p->k_object * (p->amp == 0.0 ? 1.0
-                            : 1.0 + p->amp * sin(2.0 * CONTACT_PI * s / p->wavelength + p->phase));
+                            : 1.0 + p->amp * fpm_sin(2.0 * CONTACT_PI * s / p->wavelength + p->phase));
         H = p->H_body;
         g = py_min(py_max(groove, 0.0), 0.9 * H);   /* the groove removes the top */
         H_loc = H - g;
@@ -117,7 +119,7 @@ static void elastic(const ContactParams *p, double delta, double s, double groov
                  * so from the numpy model (contact.py) this code must equal bit for bit */
                 volatile double e_in = -1.0 / n, e_out = -n;
                 double w = h_loc / H_loc;
-                *k = pow(w * pow(p->k, e_in) + (1.0 - w) * pow(k2, e_in), e_out);
+                *k = fpm_pow(w * fpm_pow(p->k, e_in) + (1.0 - w) * fpm_pow(k2, e_in), e_out);
             } else {
                 *k = 0.0;
             }
@@ -125,24 +127,24 @@ static void elastic(const ContactParams *p, double delta, double s, double groov
         }
         w1 = h_loc / H_loc;
         if (w1 == 0.0) {  /* the layer cut through: the object alone */
-            q = k2 * pow(delta, n - 1.0);
+            q = k2 * fpm_pow(delta, n - 1.0);
             *f = q * delta;
             *k = n * q;
             return;
         }
         w2 = 1.0 - w1;
         eps_h = p->crush * h_loc;
-        c = w1 * pow(p->k, -1.0 / n) + w2 * pow(k2, -1.0 / n);
-        delta_crush = c * pow(p->k, 1.0 / n) * p->crush * H_loc;
+        c = w1 * fpm_pow(p->k, -1.0 / n) + w2 * fpm_pow(k2, -1.0 / n);
+        delta_crush = c * fpm_pow(p->k, 1.0 / n) * p->crush * H_loc;
         if (delta <= delta_crush) {  /* in series: K_s = c^-n */
-            double ks = pow(c, -n);
-            q = ks * pow(delta, n - 1.0);
+            double ks = fpm_pow(c, -n);
+            q = ks * fpm_pow(delta, n - 1.0);
             *f = q * delta;
             *k = n * q;
             return;
         }
         d2 = (delta - eps_h) / w2;  /* crushed: the object takes what is beyond eps_h */
-        q = k2 * pow(d2, n - 1.0);
+        q = k2 * fpm_pow(d2, n - 1.0);
         *f = q * d2;
         *k = n * q / w2;
     }
@@ -216,7 +218,7 @@ void contact_evaluate(const ContactParams *p, const double *groove, double x, do
     if (p->nodes > 0 && delta > 0.0)  /* Blade.cutting_force */
         f_cut = p->toughness * py_min(p->cut_ratio * delta, py_max(p->blade_h - g, 0.0));
     vt = p->tx * vx + p->ty * vy;
-    ft = 0.0 - (mu * fn + f_cut) * tanh(vt / p->v_reg);
+    ft = 0.0 - (mu * fn + f_cut) * fpm_tanh(vt / p->v_reg);
     r->gap = k > 0.0 ? -f_el / k : h_loc;
     r->stiffness = k;
     r->damping = b;

@@ -21,6 +21,8 @@
 #include <math.h>
 #include <string.h>
 
+#include "fpm_math.h"  /* sin, cos, ... of our own: the same bits on every platform */
+
 /* ---------------------------------------------------------------- parameter header */
 enum {
     PR_NS, PR_NSUB, PR_HOLD, PR_GRAV, PR_L0, PR_L1, PR_L4, PR_L9, PR_PSI, PR_F1, PR_F4,
@@ -168,8 +170,8 @@ static void sublinks(const Par *p, int nsub, const double *q, const double *qd, 
     for (int k = 0; k < nsub; k++) {
         if (k > 0) { cum += q[3 + k]; cumd += qd[3 + k]; }
         double sg = p->seg[k];
-        Lx[k] = cos((k ? cum : 0.0) + zeta) * sg;
-        Ly[k] = cos((k ? cum : 0.0) + -0.5 * M_PI + zeta) * sg;
+        Lx[k] = fpm_cos((k ? cum : 0.0) + zeta) * sg;
+        Ly[k] = fpm_cos((k ? cum : 0.0) + -0.5 * M_PI + zeta) * sg;
         ad[k] = (k ? cumd : 0.0) + phi9d;
     }
 }
@@ -181,8 +183,8 @@ static void terms(const Dims *d, const Par *p, const double *q, const double *qd
     double t1 = q[0], t2 = q[1], t3 = q[2], t4 = q[3];
     double w1 = qd[0], w2 = qd[1], w3 = qd[2], w4 = qd[3];
     double L1 = H[PR_L1], L4 = H[PR_L4], h0 = 0.5 * H[PR_L0];
-    double c1 = cos(t1), s1 = sin(t1), c2 = cos(t2), s2 = sin(t2);
-    double c3 = cos(t3), s3 = sin(t3), c4 = cos(t4), s4 = sin(t4);
+    double c1 = fpm_cos(t1), s1 = fpm_sin(t1), c2 = fpm_cos(t2), s2 = fpm_sin(t2);
+    double c3 = fpm_cos(t3), s3 = fpm_sin(t3), c4 = fpm_cos(t4), s4 = fpm_sin(t4);
     double f1 = H[PR_F1], f4 = H[PR_F4];
     double Bx = h0 + L1 * c1, By = L1 * s1;
     double Nx = Bx + L4 * c2, Ny = By + L4 * s2;
@@ -205,7 +207,7 @@ static void terms(const Dims *d, const Par *p, const double *q, const double *qd
     double phi_b = (dx * dby - dy * dbx) / r2 - 2.0 * phi9d * (dx * ddot_x + dy * ddot_y) / r2;
     sc->adot_qd = 2.0 * (ddot_x * ddot_x + ddot_y * ddot_y) + 2.0 * (dx * dbx + dy * dby);
     double Pbx = 0.5 * (Nbx + Mbx), Pby = 0.5 * (Nby + Mby);
-    double zeta = atan2(dy, dx) + H[PR_PSI];
+    double zeta = fpm_atan2(dy, dx) + H[PR_PSI];
 
     /* beam: sub-link vectors L (x; y), their perps V, rates */
     double Lx[nsub], Ly[nsub], ad[nsub], relx[nsub + 1], rely[nsub + 1];
@@ -382,7 +384,7 @@ static int maps(const Dims *d, const Par *p, double *W, const WOff *wo, const do
     double *fr = m + d->fr0;
     for (int i = 0; i < 4; i++) {
         double w = qd0[i];
-        double t = tanh(w * iw);
+        double t = fpm_tanh(w * iw);
         double s = 1.0 - t * t;
         cdiag[i] = h * (bv + tc * s * iw);
         fr[i] = -tc * (t - s * w * iw);
@@ -626,7 +628,7 @@ static void run(const Dims *d, const Par *p, const double *m, const double *qd0,
         double Ft = mu * f_n_prev + (g_s < 0.0 ? fcut : 0.0);
         double a21, a22, b2;
         if (Ft > 0.0) {
-            double th = tanh(v_t / v_reg);
+            double th = fpm_tanh(v_t / v_reg);
             double sl = (1.0 - th * th) / v_reg;
             double beta = Ft * sl;
             double phi0 = -Ft * (th - sl * v_t);
@@ -665,8 +667,8 @@ static void run(const Dims *d, const Par *p, const double *m, const double *qd0,
 /* dynamics.closure_and_gradient */
 static double closure_grad(const double *H, const double *q, double *a) {
     double L1 = H[PR_L1], L4 = H[PR_L4];
-    double c1 = cos(q[0]), s1 = sin(q[0]), c2 = cos(q[1]), s2 = sin(q[1]);
-    double c3 = cos(q[2]), s3 = sin(q[2]), c4 = cos(q[3]), s4 = sin(q[3]);
+    double c1 = fpm_cos(q[0]), s1 = fpm_sin(q[0]), c2 = fpm_cos(q[1]), s2 = fpm_sin(q[1]);
+    double c3 = fpm_cos(q[2]), s3 = fpm_sin(q[2]), c4 = fpm_cos(q[3]), s4 = fpm_sin(q[3]);
     double dx = H[PR_L0] + L1 * (c1 - c3) + L4 * (c2 - c4);
     double dy = L1 * (s1 - s3) + L4 * (s2 - s4);
     double phi = dx * dx + dy * dy - H[PR_L9] * H[PR_L9];
@@ -719,8 +721,8 @@ static void outputs(const Dims *d, const Par *p, const double *q, const double *
     double L1 = H[PR_L1], L4 = H[PR_L4], h0 = 0.5 * H[PR_L0];
     double t1 = q[0], t2 = q[1], t3 = q[2], t4 = q[3];
     double w1 = qd[0], w2 = qd[1], w3 = qd[2], w4 = qd[3];
-    double c1 = cos(t1), s1 = sin(t1), c2 = cos(t2), s2 = sin(t2);
-    double c3 = cos(t3), s3 = sin(t3), c4 = cos(t4), s4 = sin(t4);
+    double c1 = fpm_cos(t1), s1 = fpm_sin(t1), c2 = fpm_cos(t2), s2 = fpm_sin(t2);
+    double c3 = fpm_cos(t3), s3 = fpm_sin(t3), c4 = fpm_cos(t4), s4 = fpm_sin(t4);
     double f1 = H[PR_F1], f4 = H[PR_F4];
     double Nx = h0 + L1 * c1 + L4 * c2, Ny = L1 * s1 + L4 * s2;
     double Mx = -h0 + L1 * c3 + L4 * c4, My = L1 * s3 + L4 * s4;
@@ -729,7 +731,7 @@ static void outputs(const Dims *d, const Par *p, const double *q, const double *
     double vNx = -L1 * s1 * w1 - L4 * s2 * w2, vNy = L1 * c1 * w1 + L4 * c2 * w2;
     double vMx = -L1 * s3 * w3 - L4 * s4 * w4, vMy = L1 * c3 * w3 + L4 * c4 * w4;
     double phi9d = (dx * (vNy - vMy) - dy * (vNx - vMx)) / r2;
-    double zeta = atan2(dy, dx) + H[PR_PSI];
+    double zeta = fpm_atan2(dy, dx) + H[PR_PSI];
     double Px = 0.5 * (Mx + Nx), Py = 0.5 * (My + Ny);
     double vPx = 0.5 * (vNx + vMx), vPy = 0.5 * (vNy + vMy);
     const double *m = p->m_pt, *I = p->I_body;
@@ -808,7 +810,7 @@ static void outputs(const Dims *d, const Par *p, const double *q, const double *
         Fy -= sy;
         Mz += (d1 - d2) - sw;
     }
-    double cz = cos(zeta), sz = sin(zeta);
+    double cz = fpm_cos(zeta), sz = fpm_sin(zeta);
     out[8] = 0.0; out[9] = sz * Fx - cz * Fy; out[10] = cz * Fx + sz * Fy;
     out[11] = Mz; out[12] = 0.0; out[13] = 0.0;
     double defl = 0.0, el = 0.0;
@@ -821,7 +823,7 @@ static void outputs(const Dims *d, const Par *p, const double *q, const double *
     out[18] = sqrt(cl > 0.0 ? cl : 0.0) - L9;
     out[19] = kin + pot + 0.5 * el;
     /* chord angle v: direction of P -> T in the undeflected beam's frame (model.py) */
-    out[20] = atan2(cz * rely[nsub] - sz * relx[nsub], cz * relx[nsub] + sz * rely[nsub]);
+    out[20] = fpm_atan2(cz * rely[nsub] - sz * relx[nsub], cz * relx[nsub] + sz * rely[nsub]);
 }
 
 /* ---------------------------------------------------------------- the step */
@@ -846,7 +848,7 @@ static int step_once(const double *P, double *S, double *W, double tau1, double 
         if (!isfinite(in[i])) return E_LAW;
     if (law.k < 0.0 || law.c < 0.0 || law.mu < 0.0 || law.fcut < 0.0) return E_LAW;
     if (law.k > 0.0) {
-        double norm = hypot(law.nx, law.ny);
+        double norm = fpm_hypot(law.nx, law.ny);
         if (!(0.5 < norm && norm < 2.0)) return E_LAW;
         if (norm != 1.0) { law.nx = law.nx / norm; law.ny = law.ny / norm; }
     }
@@ -945,7 +947,7 @@ int fpm_step(const double *P, double *S, double *W, double tau1, double tau2, do
     Dims d; SOff so;
     dims((int)P[PR_NS], &d); soff(&d, &so);
     if (k > 0.0 && isfinite(nx + ny)) {  /* the normal as the step uses it (checked there) */
-        double norm = hypot(nx, ny);
+        double norm = fpm_hypot(nx, ny);
         if (0.5 < norm && norm < 2.0 && norm != 1.0) { nx = nx / norm; ny = ny / norm; }
     }
     long ssize = so.size;

@@ -7,6 +7,11 @@ cutting), on grooves cut by random strokes, both ways, with long jumps (advance_
 vectorised branch) and turns at the slit ends; every field of every report, and the groove,
 cut, area and s_last after every advance, compared by their bits (signed zeros included).
 Then the slaves: C by default, the numpy fallback with one warning, and the same outputs.
+
+Bit for bit holds where both call the same pow, sin and tanh: here the C is compiled with
+FLEXPM_NATIVE_LIBM=system (fpm_math.h's names are the platform's libm, which numpy calls
+too). The C as shipped, on the project's own functions, is held to the oracle to round-off
+(test_the_own_math_functions_keep_the_c_law_within_round_off_of_the_oracle).
 """
 from __future__ import annotations
 
@@ -23,8 +28,30 @@ from fmus.environment import contact, fast
 from fmus.environment.contact import (EnvironmentParams, Friction, HuntCrossleyLaw,
                                       LayeredLaw, StiffnessProfile, Surface)
 
-pytestmark = pytest.mark.skipif(fast.library() is None,
-                                reason=f"no C contact law: {fast.unavailable_reason()}")
+pytestmark = [pytest.mark.skipif(fast.library() is None,
+                                 reason=f"no C contact law: {fast.unavailable_reason()}"),
+              pytest.mark.usefixtures("system_libm")]
+
+
+_LIBRARY = fast.library  # tests replace fast.library; the cache is this one's
+
+
+def _rebind():
+    from fmus.common import native
+    with native._lock:
+        native._loaded.clear()
+    _LIBRARY.cache_clear()
+
+
+@pytest.fixture
+def system_libm(monkeypatch):
+    """The C law on the platform's libm, as the numpy oracle; the own functions after."""
+    monkeypatch.setenv("FLEXPM_NATIVE_LIBM", "system")
+    _rebind()
+    assert fast.library() is not None, fast.unavailable_reason()
+    yield
+    monkeypatch.delenv("FLEXPM_NATIVE_LIBM")
+    _rebind()
 
 
 def _bits(values) -> bytes:
@@ -254,6 +281,24 @@ def test_slave_warns_once_without_the_c_law(monkeypatch):
     assert len(logged) == 1 and "no compiler (test)" in logged[0] and "numpy" in logged[0]
 
 
+def test_the_own_math_functions_keep_the_c_law_within_round_off_of_the_oracle(monkeypatch):
+    import fmus.environment.slave_base as base
+    monkeypatch.delenv("FLEXPM_NATIVE_LIBM")
+    _rebind()
+    for name in ("DeformableEnvironment", "NonuniformEnvironment"):
+        s = _slave(name)
+        assert s._law.native
+        rows_c = _run(s)
+        with monkeypatch.context() as m:
+            m.setattr(fast, "library", lambda: None)
+            m.setattr(base, "_WARNED", True)
+            rows_py = _run(_slave(name))
+        a, b = np.array(rows_c, dtype=float), np.array(rows_py, dtype=float)
+        assert a.shape == b.shape
+        np.testing.assert_allclose(a, b, rtol=1e-9, atol=1e-12, err_msg=name)
+    monkeypatch.setenv("FLEXPM_NATIVE_LIBM", "system")
+
+
 def test_fmu_state_saved_on_one_path_restores_on_the_other(monkeypatch):
     import fmus.environment.slave_base as base
     s = _slave("NonuniformEnvironment")
@@ -296,6 +341,7 @@ def test_built_fmu_evaluates_in_c_from_its_prebuilt_library_without_a_compiler(
     env = dict(os.environ, CC=str(tmp_path / "no-compiler"),
                FLEXPM_NATIVE_CACHE=str(tmp_path / "empty-cache"))
     env.pop("FLEXPM_NATIVE", None)
+    env.pop("FLEXPM_NATIVE_LIBM", None)  # the FMU's prebuilt library is the own functions'
     tests = Path(__file__).resolve().parents[2]
     r = subprocess.run([sys.executable, "-c", _FMU_PROBE, str(built_fmus.path(name)),
                         str(tests)], capture_output=True, text=True, timeout=120, env=env,
