@@ -224,6 +224,17 @@ def table(d: dict) -> str:
     return "\n".join(rows)
 
 
+def accuracy_table(d: dict) -> str:
+    """The accuracy part alone (docs/fmus.md)."""
+    rows = ["| function | inputs | max error (ulp) | correctly rounded | equal to glibc |",
+            "|---|---|---|---|---|"]
+    for n in FUNCTIONS:
+        a = d["accuracy"][n]
+        rows.append(f"| `{n}` | {a['inputs']} | {a['max_ulp']:.3f} | "
+                    f"{100 * a['correctly_rounded']:.1f}% | {100 * a['equal_to_libm']:.1f}% |")
+    return "\n".join(rows)
+
+
 def prose(d: dict) -> str:
     c = d["coupled"]
     return (f"The coupled `{c['scenario']}` run of the native FMUs in the bare C loop: "

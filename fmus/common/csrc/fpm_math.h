@@ -12,13 +12,14 @@
  *
  * Where from: musl libc's src/math (https://git.musl-libc.org/cgit/musl, MIT licence;
  * commit 86373b4999bfd9a9379bc4a3ca877b1c80a2a340, 2025-05-27), which is FreeBSD msun /
- * Sun's fdlibm for sin, cos, atan, atan2, acos and expm1, musl's own hypot, and Arm's
+ * Sun's fdlibm for sin, cos, atan, atan2 and acos, musl's own hypot, and Arm's
  * optimized-routines for exp and pow. The changes: every function and table file-local
  * (static) with an fpm_ prefix; the __FP_FAST_FMA branches removed (their #else kept:
  * the same result with or without an FMA unit); the long double and FLT_EVAL_METHOD 2
  * branches removed (refused below); double_t spelt double; FORCE_EVAL, which only raises
- * floating-point exception flags, made a no-op. tanh is this project's (below), on musl's
- * expm1. fmus/common/fpm_math_check.py and tests/fmus/common/test_fpm_math.py measure the
+ * floating-point exception flags, made a no-op. This project's: tanh (at the end, on Arm's
+ * exp), and atan2's quotient carried in two parts (fpm_atan_quotient, on fdlibm's atan),
+ * where musl's reach 2 and 1.2 ulp. benchmarks/bench_math.py and tests/fmus/common/test_fpm_math.py measure the
  * accuracy against mpmath; docs/fmus.md "Math functions of their own" says what they cost.
  *
  * Use: #include "fpm_math.h" (every function static; unused ones cost nothing) and call
@@ -1089,6 +1090,104 @@ FPM_FN double fpm_atan(double x)
 	return sign ? -z : z;
 }
 
+/* ---- this project's: atan(a/b) without the division's rounding error ----
+ * fdlibm's atan2 returns atan(|y/x|) of the rounded quotient: its 0.5 ulp, scaled by up to
+ * 0.85, adds to atan's own error (1.17 ulp measured). Here the quotient, the argument
+ * reduction and the result are carried in two parts (Dekker's exact product, no FMA), on
+ * fdlibm's reduction and polynomial (fpm_atan above), and rounded once by the caller. */
+
+/* a * b = *hi + *lo exactly (Dekker, Veltkamp's split; |a|, |b| < 2^500) */
+FPM_FN void fpm_two_product(double a, double b, double *hi, double *lo)
+{
+	double c, ah, al, bh, bl;
+	c = 134217729.0 * a;  /* 2^27 + 1 */
+	ah = c - (c - a);
+	al = a - ah;
+	c = 134217729.0 * b;
+	bh = c - (c - b);
+	bl = b - bh;
+	*hi = a * b;
+	*lo = ((ah * bh - *hi) + ah * bl + al * bh) + al * bl;
+}
+
+/* (a + al)/(b + bl) = the result + *lo, to about 2^-100 relative (|a|, |b| within
+ * 2^-400..2^400, else *lo = 0) */
+FPM_FN double fpm_div2(double a, double al, double b, double bl, double *lo)
+{
+	double q, ph, pl;
+	q = a / b;
+	if (!(fabs(a) > 0x1p-400 && fabs(a) < 0x1p400 && fabs(b) > 0x1p-400 && fabs(b) < 0x1p400)) {
+		*lo = 0.0;
+		return q;
+	}
+	fpm_two_product(q, b, &ph, &pl);
+	*lo = (((a - ph) - pl) + al - q * bl) / b;
+	return q;
+}
+
+/* atan(a/b) = the result + *lo, for a, b > 0 with a/b < 2^66 (fpm_atan2's cases) */
+FPM_FN double fpm_atan_quotient(double a, double b, double *lo)
+{
+	double q, ql, x, xl, n, d, dl, z, w, s1, s2, t, hi, c, e;
+	uint32_t ix;
+	int id;
+
+	q = fpm_div2(a, 0.0, b, 0.0, &ql);
+	GET_HIGH_WORD(ix, q);
+	if (ix < 0x3e400000 || ix >= 0x44100000) {  /* |q| < 2^-27 or >= 2^66: fdlibm's */
+		*lo = 0.0;
+		return fpm_atan(q);
+	}
+	if (ix < 0x3fdc0000) {  /* q < 0.4375 */
+		id = -1;
+		x = q;
+		xl = ql;
+	} else {  /* x = (q - c)/(1 + c q) = n/(d + dl) exactly as below, n exact (Sterbenz) */
+		if (ix < 0x3fe60000) {  /* 7/16 <= q < 11/16: c = 1/2 (scaled by 2) */
+			id = 0;
+			n = 2.0 * q - 1.0;
+			d = 2.0 + q;
+			dl = ((2.0 - d) + q) + ql;
+			e = 2.0 * ql;
+		} else if (ix < 0x3ff30000) {  /* 11/16 <= q < 19/16: c = 1 */
+			id = 1;
+			n = q - 1.0;
+			d = q + 1.0;
+			dl = (q >= 1.0 ? (q - d) + 1.0 : (1.0 - d) + q) + ql;
+			e = ql;
+		} else if (ix < 0x40038000) {  /* 19/16 <= q < 39/16: c = 3/2 */
+			double p, pl;
+			id = 2;
+			n = q - 1.5;
+			fpm_two_product(1.5, q, &p, &pl);
+			d = 1.0 + p;
+			dl = ((p - d) + 1.0) + pl + 1.5 * ql;
+			e = ql;
+		} else {  /* q >= 39/16: atan(q) = pi/2 + atan(-1/q) */
+			id = 3;
+			n = -1.0;
+			d = q;
+			dl = ql;
+			e = 0.0;
+		}
+		x = fpm_div2(n, e, d, dl, &xl);
+	}
+	z = x * x;
+	w = z * z;
+	s1 = z*(fpm_atan_aT[0]+w*(fpm_atan_aT[2]+w*(fpm_atan_aT[4]+w*(fpm_atan_aT[6]+w*(fpm_atan_aT[8]+w*fpm_atan_aT[10])))));
+	s2 = w*(fpm_atan_aT[1]+w*(fpm_atan_aT[3]+w*(fpm_atan_aT[5]+w*(fpm_atan_aT[7]+w*fpm_atan_aT[9]))));
+	t = x * (s1 + s2);  /* atan(x + xl) = x - t + xl/(1 + x^2) + ... */
+	c = xl / (1.0 + z) - t;
+	if (id < 0) {
+		hi = x + c;
+		*lo = (x - hi) + c;
+		return hi;
+	}
+	hi = fpm_atan_atanhi[id] + x;  /* |x| < atanhi[id]: Fast2Sum */
+	*lo = ((fpm_atan_atanhi[id] - hi) + x) + (c + fpm_atan_atanlo[id]);
+	return hi;
+}
+
 /* ---- musl src/math/atan2.c ---- */
 /* origin: FreeBSD /usr/src/lib/msun/src/e_atan2.c */
 /*
@@ -1134,9 +1233,16 @@ static const double
 fpm_atan2_pi     = 3.1415926535897931160E+00, /* 0x400921FB, 0x54442D18 */
 fpm_atan2_pi_lo  = 1.2246467991473531772E-16; /* 0x3CA1A626, 0x33145C07 */
 
+/* pi - (z + zl), rounded once (0 <= z <= pi/2) */
+FPM_FN double fpm_atan2_pi_minus(double z, double zl)
+{
+	double hi = fpm_atan2_pi - z;  /* Fast2Sum: pi > z */
+	return hi + (((fpm_atan2_pi - hi) - z) + (fpm_atan2_pi_lo - zl));
+}
+
 FPM_FN double fpm_atan2(double y, double x)
 {
-	double z;
+	double z, zl;
 	uint32_t m,lx,ly,ix,iy;
 
 	if (isnan(x) || isnan(y))
@@ -1184,16 +1290,17 @@ FPM_FN double fpm_atan2(double y, double x)
 		return m&1 ? -fpm_atan2_pi/2 : fpm_atan2_pi/2;
 
 	/* z = atan(|y/x|) without spurious underflow */
+	/* z + zl = atan(|y/x|) without spurious underflow (this project's: one rounding) */
 	if ((m&2) && iy+(64<<20) < ix)  /* |y/x| < 0x1p-64, x<0 */
-		z = 0;
+		z = zl = 0;
 	else
-		z = fpm_atan(fabs(y/x));
+		z = fpm_atan_quotient(fabs(y), fabs(x), &zl);
 	switch (m) {
-	case 0: return z;              /* atan(+,+) */
-	case 1: return -z;             /* atan(-,+) */
-	case 2: return fpm_atan2_pi - (z-fpm_atan2_pi_lo); /* atan(+,-) */
+	case 0: return z + zl;         /* atan(+,+) */
+	case 1: return -(z + zl);      /* atan(-,+) */
+	case 2: return fpm_atan2_pi_minus(z, zl);  /* atan(+,-) */
 	default: /* case 3 */
-		return (z-fpm_atan2_pi_lo) - fpm_atan2_pi; /* atan(-,-) */
+		return -fpm_atan2_pi_minus(z, zl);  /* atan(-,-) */
 	}
 }
 
@@ -2228,261 +2335,45 @@ FPM_FN double fpm_pow(double x, double y)
 #undef C6
 #undef SIGN_BIAS
 
-/* ---- musl src/math/expm1.c ---- */
-/* origin: FreeBSD /usr/src/lib/msun/src/s_expm1.c */
-/*
- * ====================================================
- * Copyright (C) 1993 by Sun Microsystems, Inc. All rights reserved.
- *
- * Developed at SunPro, a Sun Microsystems, Inc. business.
- * Permission to use, copy, modify, and distribute this
- * software is freely granted, provided that this notice
- * is preserved.
- * ====================================================
- */
-/* expm1(x)
- * Returns exp(x)-1, the exponential of x minus 1.
- *
- * Method
- *   1. Argument reduction:
- *      Given x, find r and integer k such that
- *
- *               x = k*ln2 + r,  |r| <= 0.5*ln2 ~ 0.34658
- *
- *      Here a correction term c will be computed to compensate
- *      the error in r when rounded to a floating-point number.
- *
- *   2. Approximating expm1(r) by a special rational function on
- *      the interval [0,0.34658]:
- *      Since
- *          r*(exp(r)+1)/(exp(r)-1) = 2+ r^2/6 - r^4/360 + ...
- *      we define R1(r*r) by
- *          r*(exp(r)+1)/(exp(r)-1) = 2+ r^2/6 * R1(r*r)
- *      That is,
- *          R1(r**2) = 6/r *((exp(r)+1)/(exp(r)-1) - 2/r)
- *                   = 6/r * ( 1 + 2.0*(1/(exp(r)-1) - 1/r))
- *                   = 1 - r^2/60 + r^4/2520 - r^6/100800 + ...
- *      We use a special Remez algorithm on [0,0.347] to generate
- *      a polynomial of degree 5 in r*r to approximate R1. The
- *      maximum error of this polynomial approximation is bounded
- *      by 2**-61. In other words,
- *          R1(z) ~ 1.0 + Q1*z + Q2*z**2 + Q3*z**3 + Q4*z**4 + Q5*z**5
- *      where   Q1  =  -1.6666666666666567384E-2,
- *              Q2  =   3.9682539681370365873E-4,
- *              Q3  =  -9.9206344733435987357E-6,
- *              Q4  =   2.5051361420808517002E-7,
- *              Q5  =  -6.2843505682382617102E-9;
- *              z   =  r*r,
- *      with error bounded by
- *          |                  5           |     -61
- *          | 1.0+Q1*z+...+Q5*z   -  R1(z) | <= 2
- *          |                              |
- *
- *      expm1(r) = exp(r)-1 is then computed by the following
- *      specific way which minimize the accumulation rounding error:
- *                             2     3
- *                            r     r    [ 3 - (R1 + R1*r/2)  ]
- *            expm1(r) = r + --- + --- * [--------------------]
- *                            2     2    [ 6 - r*(3 - R1*r/2) ]
- *
- *      To compensate the error in the argument reduction, we use
- *              expm1(r+c) = expm1(r) + c + expm1(r)*c
- *                         ~ expm1(r) + c + r*c
- *      Thus c+r*c will be added in as the correction terms for
- *      expm1(r+c). Now rearrange the term to avoid optimization
- *      screw up:
- *                      (      2                                    2 )
- *                      ({  ( r    [ R1 -  (3 - R1*r/2) ]  )  }    r  )
- *       expm1(r+c)~r - ({r*(--- * [--------------------]-c)-c} - --- )
- *                      ({  ( 2    [ 6 - r*(3 - R1*r/2) ]  )  }    2  )
- *                      (                                             )
- *
- *                 = r - E
- *   3. Scale back to obtain expm1(x):
- *      From step 1, we have
- *         expm1(x) = either 2^k*[expm1(r)+1] - 1
- *                  = or     2^k*[expm1(r) + (1-2^-k)]
- *   4. Implementation notes:
- *      (A). To save one multiplication, we scale the coefficient Qi
- *           to Qi*2^i, and replace z by (x^2)/2.
- *      (B). To achieve maximum accuracy, we compute expm1(x) by
- *        (i)   if x < -56*ln2, return -1.0, (raise inexact if x!=inf)
- *        (ii)  if k=0, return r-E
- *        (iii) if k=-1, return 0.5*(r-E)-0.5
- *        (iv)  if k=1 if r < -0.25, return 2*((r+0.5)- E)
- *                     else          return  1.0+2.0*(r-E);
- *        (v)   if (k<-2||k>56) return 2^k(1-(E-r)) - 1 (or exp(x)-1)
- *        (vi)  if k <= 20, return 2^k((1-2^-k)-(E-r)), else
- *        (vii) return 2^k(1-((E+2^-k)-r))
- *
- * Special cases:
- *      expm1(INF) is INF, expm1(NaN) is NaN;
- *      expm1(-INF) is -1, and
- *      for finite argument, only expm1(0)=0 is exact.
- *
- * Accuracy:
- *      according to an error analysis, the error is always less than
- *      1 ulp (unit in the last place).
- *
- * Misc. info.
- *      For IEEE double
- *          if x >  7.09782712893383973096e+02 then expm1(x) overflow
- *
- * Constants:
- * The hexadecimal values are the intended ones for the following
- * constants. The decimal values may be used, provided that the
- * compiler will convert from decimal to binary accurately enough
- * to produce the hexadecimal values shown.
- */
-
-
-static const double
-fpm_expm1_o_threshold = 7.09782712893383973096e+02, /* 0x40862E42, 0xFEFA39EF */
-fpm_expm1_ln2_hi      = 6.93147180369123816490e-01, /* 0x3fe62e42, 0xfee00000 */
-fpm_expm1_ln2_lo      = 1.90821492927058770002e-10, /* 0x3dea39ef, 0x35793c76 */
-fpm_expm1_invln2      = 1.44269504088896338700e+00, /* 0x3ff71547, 0x652b82fe */
-/* Scaled Q's: Qn_here = 2**n * Qn_above, for R(2*z) where z = hxs = x*x/2: */
-fpm_expm1_Q1 = -3.33333333333331316428e-02, /* BFA11111 111110F4 */
-fpm_expm1_Q2 =  1.58730158725481460165e-03, /* 3F5A01A0 19FE5585 */
-fpm_expm1_Q3 = -7.93650757867487942473e-05, /* BF14CE19 9EAADBB7 */
-fpm_expm1_Q4 =  4.00821782732936239552e-06, /* 3ED0CFCA 86E65239 */
-fpm_expm1_Q5 = -2.01099218183624371326e-07; /* BE8AFDB7 6E09C32D */
-
-FPM_FN double fpm_expm1(double x)
-{
-	double y,hi,lo,c,t,e,hxs,hfx,r1,twopk;
-	union {double f; uint64_t i;} u = {x};
-	uint32_t hx = u.i>>32 & 0x7fffffff;
-	int k, sign = u.i>>63;
-
-	/* filter out huge and non-finite argument */
-	if (hx >= 0x4043687A) {  /* if |x|>=56*ln2 */
-		if (isnan(x))
-			return x;
-		if (sign)
-			return -1;
-		if (x > fpm_expm1_o_threshold) {
-			x *= 0x1p1023;
-			return x;
-		}
-	}
-
-	/* argument reduction */
-	if (hx > 0x3fd62e42) {  /* if  |x| > 0.5 ln2 */
-		if (hx < 0x3FF0A2B2) {  /* and |x| < 1.5 ln2 */
-			if (!sign) {
-				hi = x - fpm_expm1_ln2_hi;
-				lo = fpm_expm1_ln2_lo;
-				k =  1;
-			} else {
-				hi = x + fpm_expm1_ln2_hi;
-				lo = -fpm_expm1_ln2_lo;
-				k = -1;
-			}
-		} else {
-			k  = fpm_expm1_invln2*x + (sign ? -0.5 : 0.5);
-			t  = k;
-			hi = x - t*fpm_expm1_ln2_hi;  /* t*ln2_hi is exact here */
-			lo = t*fpm_expm1_ln2_lo;
-		}
-		x = hi-lo;
-		c = (hi-x)-lo;
-	} else if (hx < 0x3c900000) {  /* |x| < 2**-54, return x */
-		if (hx < 0x00100000)
-			FORCE_EVAL((float)x);
-		return x;
-	} else
-		k = 0;
-
-	/* x is now in primary range */
-	hfx = 0.5*x;
-	hxs = x*hfx;
-	r1 = 1.0+hxs*(fpm_expm1_Q1+hxs*(fpm_expm1_Q2+hxs*(fpm_expm1_Q3+hxs*(fpm_expm1_Q4+hxs*fpm_expm1_Q5))));
-	t  = 3.0-r1*hfx;
-	e  = hxs*((r1-t)/(6.0 - x*t));
-	if (k == 0)   /* c is 0 */
-		return x - (x*e-hxs);
-	e  = x*(e-c) - c;
-	e -= hxs;
-	/* exp(x) ~ 2^k (x_reduced - e + 1) */
-	if (k == -1)
-		return 0.5*(x-e) - 0.5;
-	if (k == 1) {
-		if (x < -0.25)
-			return -2.0*(e-(x+0.5));
-		return 1.0+2.0*(x-e);
-	}
-	u.i = (uint64_t)(0x3ff + k)<<52;  /* 2^k */
-	twopk = u.f;
-	if (k < 0 || k > 56) {  /* suffice to return exp(x)-1 */
-		y = x - e + 1.0;
-		if (k == 1024)
-			y = y*2.0*0x1p1023;
-		else
-			y = y*twopk;
-		return y - 1.0;
-	}
-	u.i = (uint64_t)(0x3ff - k)<<52;  /* 2^-k */
-	if (k < 20)
-		y = (x-e+(1-u.f))*twopk;
-	else
-		y = (x-(e+u.f)+1)*twopk;
-	return y;
-}
-
-/* ---- musl src/math/tanh.c ---- */
-/* tanh(x) = (exp(x) - exp(-x))/(exp(x) + exp(-x))
- *         = (exp(2*x) - 1)/(exp(2*x) - 1 + 2)
- *         = (1 - exp(-2*x))/(exp(-2*x) - 1 + 2)
- */
-FPM_FN double fpm_musl_tanh(double x)
-{
-	union {double f; uint64_t i;} u = {.f = x};
-	uint32_t w;
-	int sign;
-	double t;
-
-	/* x = |x| */
-	sign = u.i >> 63;
-	u.i &= (uint64_t)-1/2;
-	x = u.f;
-	w = u.i >> 32;
-
-	if (w > 0x3fe193ea) {
-		/* |x| > log(3)/2 ~= 0.5493 or nan */
-		if (w > 0x40340000) {
-			/* |x| > 20 or nan */
-			/* note: this branch avoids raising overflow */
-			t = 1 - 0/x;
-		} else {
-			t = fpm_expm1(2*x);
-			t = 1 - 2/(t+2);
-		}
-	} else if (w > 0x3fd058ae) {
-		/* |x| > log(5/3)/2 ~= 0.2554 */
-		t = fpm_expm1(2*x);
-		t = t/(t+2);
-	} else if (w >= 0x00100000) {
-		/* |x| >= 0x1p-1022, up to 2ulp error in [0.1,0.2554] */
-		t = fpm_expm1(-2*x);
-		t = -t/(t+2);
-	} else {
-		/* |x| is subnormal */
-		/* note: the branch above would not raise underflow in [0x1p-1023,0x1p-1022) */
-		FORCE_EVAL((float)x);
-		t = x;
-	}
-	return sign ? -t : t;
-}
-
 /* ---- tanh: this project's ----
- * musl's tanh (1 - 2/(expm1(2|x|) + 2) above log(3)/2, expm1(2|x|)/(expm1(2|x|) + 2)
- * above log(5/3)/2) below log(5/3)/2 ~= 0.2554 reaches 2 ulp. There the odd Taylor series
- * tanh(x) = x + x^3 sum_{n>=2} c_n x^(2n-4), c_n = 2^2n (2^2n - 1) B_2n / (2n)!, is used:
- * the terms shrink by (2x/pi)^2 < 0.027 each, so 12 of them leave a truncation error below
- * 2^-60 |x|; the sum is a correction of at most 2.2% of x to x, so its rounding errors
- * stay far below the final one. The coefficients are the exact c_n rounded to double
- * (tests/fmus/common/test_fpm_math.py recomputes them from the Bernoulli numbers). */
+ * musl's tanh reaches 2 ulp: t/(t + 2) and 1 - 2/(t + 2) with t = expm1(2|x|) add
+ * expm1's error to two roundings. Here, for 2^-28 <= |x| <= log(3)/2, the odd Taylor
+ * series tanh(x) = x + x^3 sum_{n>=2} c_n x^(2n-4), c_n = 2^2n (2^2n - 1) B_2n / (2n)!: the
+ * terms shrink by (2x/pi)^2 < 0.123 each, so 21 of them leave a truncation error below
+ * 2^-66 |x|, and the sum is a correction of at most 9% of x, whose rounding errors stay
+ * far below the final one. The coefficients are the exact c_n rounded to double
+ * (tests/fmus/common/test_fpm_math.py recomputes them from the Bernoulli numbers).
+ * For log(3)/2 < |x| <= 20, tanh(|x|) = 1 - 2e/(1 + e) with e = exp(-2|x|) in two parts
+ * (Arm's exp above, its last step kept unrounded) and the quotient in two parts (Dekker's
+ * exact product, no FMA): one rounding at the end. Beyond 20, 1 - 2e^-40 rounds to 1. */
+
+/* exp(x) = hi + *lo to about 2^-60 relative, for -41 < x < -1: fpm_exp's main path */
+FPM_FN double fpm_tanh_exp2(double x, double *lo)
+{
+	uint64_t ki, idx, top, sbits;
+	double kd, z, r, r2, scale, tail, tmp, p, hi;
+	const uint64_t n = 1 << EXP_TABLE_BITS;
+	const double *poly = fpm_exp_data.poly + (5 - EXP_POLY_ORDER);
+
+	z = fpm_exp_data.invln2N * x;
+	kd = z + fpm_exp_data.shift;
+	ki = asuint64(kd);
+	kd -= fpm_exp_data.shift;
+	r = x + kd * fpm_exp_data.negln2hiN + kd * fpm_exp_data.negln2loN;
+	idx = 2 * (ki % n);
+	top = ki << (52 - EXP_TABLE_BITS);
+	tail = asdouble(fpm_exp_data.tab[idx]);
+	sbits = fpm_exp_data.tab[idx + 1] + top;
+	r2 = r * r;
+	tmp = tail + r + r2 * (poly[0] + r * poly[1]) + r2 * r2 * (poly[2] + r * poly[3]);
+	scale = asdouble(sbits);
+	p = scale * tmp;
+	hi = scale + p;
+	*lo = (scale - hi) + p;  /* exact: |p| < scale */
+	return hi;
+}
+
+
 static const double fpm_tanh_C[] = {
 	-0x1.42ba1a349b490p-28,  /* c22 */
 	0x1.8e25ff9327e2cp-27,  /* c21 */
@@ -2511,21 +2402,36 @@ FPM_FN double fpm_tanh(double x)
 {
 	union {double f; uint64_t i;} u;
 	uint32_t w;
-	double a, z, p;
+	double a, z, p, e, el, d, dl, qh, ql, ph, pl, s, sl, t;
 	int k;
 
 	u.f = x;
 	w = (uint32_t)(u.i >> 32) & 0x7fffffff;
-	if (w > 0x3fe193ea)  /* |x| > log(3)/2, inf or nan */
-		return fpm_musl_tanh(x);
 	if (w < 0x3e300000)  /* |x| < 2^-28: tanh(x) = x (1 - x^2/3 ...), x^2/3 < 2^-57 */
 		return x;
-	a = x;
-	z = a * a;
-	p = fpm_tanh_C[0];
-	for (k = 1; k < (int)(sizeof fpm_tanh_C / sizeof fpm_tanh_C[0]); k++)
-		p = p * z + fpm_tanh_C[k];
-	return a + a * (z * p);
+	if (w <= 0x3fe193ea) {  /* |x| <= log(3)/2 */
+		z = x * x;
+		p = fpm_tanh_C[0];
+		for (k = 1; k < (int)(sizeof fpm_tanh_C / sizeof fpm_tanh_C[0]); k++)
+			p = p * z + fpm_tanh_C[k];
+		return x + x * (z * p);
+	}
+	if (w >= 0x7ff00000)  /* inf: +-1; nan: nan */
+		return x != x ? x + x : (u.i >> 63 ? -1.0 : 1.0);
+	if (w > 0x40340000)  /* |x| > 20 */
+		return u.i >> 63 ? -1.0 : 1.0;
+	u.i &= (uint64_t)-1 / 2;
+	a = u.f;
+	e = fpm_tanh_exp2(-2 * a, &el);
+	d = 1.0 + e;  /* 1 + e = d + dl */
+	dl = ((1.0 - d) + e) + el;
+	qh = 2 * e / d;  /* 2e/(1 + e) = qh + ql */
+	fpm_two_product(qh, d, &ph, &pl);
+	ql = (((2 * e - ph) - pl) + 2 * el - qh * dl) / d;
+	s = 1.0 - qh;  /* 1 - qh = s + sl */
+	sl = (1.0 - s) - qh;
+	t = s + (sl - ql);
+	return x < 0 ? -t : t;
 }
 
 #undef predict_true

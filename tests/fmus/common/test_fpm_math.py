@@ -24,11 +24,9 @@ import bench_math  # noqa: E402
 
 HEADER = REPO / "fmus" / "common" / "csrc" / "fpm_math.h"
 VECTORS = REPO / "tests" / "fixtures" / "fpm_math_vectors.c"
-# the largest error measured (ulp), with a margin for other inputs: under 1 ulp except
-# fdlibm's atan2 for x < 0 (pi - atan(|y/x|) adds the division's and atan's errors) and
-# tanh above log(3)/2 (1 - 2/(expm1(2x) + 2)), both as glibc's
+# the largest error measured (ulp) on 2000-8000 base inputs, with a margin: all under 1
 MAX_ULP = {"sin": 0.8, "cos": 0.8, "acos": 0.9, "exp": 0.52, "pow": 0.52, "hypot": 0.95,
-           "tanh": 1.4, "atan2": 1.25}
+           "tanh": 0.85, "atan2": 0.65}
 
 
 @pytest.fixture(scope="module")
@@ -44,7 +42,7 @@ def test_accuracy_against_mpmath(name, accuracy):
     a = accuracy[name]
     assert a["inputs"] >= 3000
     assert a["max_ulp"] < MAX_ULP[name], a
-    assert a["correctly_rounded"] > 0.84, a
+    assert a["correctly_rounded"] > 0.87, a
 
 
 def test_the_accuracy_inputs_reach_the_edges():
