@@ -792,6 +792,10 @@ SOURCES: Dict[str, Source] = {
         (("python", "benchmarks/bench_startup.py"),), minutes=1,
         note="`cosim --help` start-up time; optional until its script and data exist",
         optional=True),
+    "math-bench": Source(
+        ("docs/bench/bench_math.json",),
+        (("python", "benchmarks/bench_math.py", "--out", "docs/bench"),), minutes=3,
+        note="the own math functions (fpm_math.h) against glibc's: accuracy, cost"),
     "api": Source(
         ("cosim/__init__.py", "cosim/api.py", "cosim/studies/__init__.py", "cosim/errors.py"),
         (), note="the docstrings of cosim.__all__: nothing to rerun"),
@@ -857,6 +861,12 @@ TABLES: Dict[str, Table] = {
     "startup": Table("startup", _startup),
     "startup-summary": Table("startup", _startup_summary),
     "api-reference": Table("api", api_reference),
+    "fpm-math": Table("math-bench", lambda: _bench("bench_math").table(
+        load("docs/bench/bench_math.json"))),
+    "fpm-math-accuracy": Table("math-bench", lambda: _bench("bench_math").accuracy_table(
+        load("docs/bench/bench_math.json"))),
+    "fpm-math-reading": Table("math-bench", lambda: _bench("bench_math").prose(
+        load("docs/bench/bench_math.json"))),
 }
 
 
