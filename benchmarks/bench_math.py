@@ -242,8 +242,9 @@ def prose(d: dict) -> str:
             f"{c['libm_real_time_factor']:.0f}x with {d['libm']}'s (ratio {c['ratio']:.2f}, "
             f"medians of {d['repeat']} alternating runs); at the end "
             f"{c['final_values_different']} of the {c['final_values']} exchanged values "
-            f"differ between the two builds, by up to "
-            f"{c['final_max_relative_difference']:.2g} relative.")
+            f"differ between the two builds (by up to "
+            f"{c['final_max_relative_difference']:.2g} relative, near zero): the records part "
+            f"where the two libms round differently, and the quantised encoders grow that.")
 
 
 def main(argv=None) -> int:
