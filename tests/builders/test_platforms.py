@@ -30,13 +30,10 @@ pytestmark = pytest.mark.fmu
 lief = pytest.importorskip("lief")
 lief.logging.disable()
 
-# Bit for bit on every platform is the goal: the FMUs' own math functions (instead of each
-# platform's libm) make it so. Until they are merged, Wine's UCRT and 32-bit musl's x87 libm
-# differ from glibc in the last digit of sin, cos, atan2, ..., which the quantised encoders
-# grow (from t = 4 ms; up to 0.07 in a torque). Turn this on with them: it then asserts the
-# same record on every platform (and the 32-bit one to 1e-9 relative). The scenarios'
-# [expect] bounds are asserted either way.
-SAME_RECORD_ON_EVERY_PLATFORM = False
+# The same record on every platform, bit for bit: the FMUs' own math functions
+# (fmus/common/csrc/fpm_math.h) instead of each platform's libm make it so. With the libms,
+# Wine's UCRT and 32-bit musl's x87 routines differed from glibc in the last digit of sin,
+# cos, atan2, ..., which the quantised encoders grew (from t = 4 ms; up to 0.07 in a torque).
 
 REPO = Path(__file__).resolve().parents[2]
 _spec = importlib.util.spec_from_file_location("platforms_bench",
@@ -279,8 +276,7 @@ def test_scenario_on_platform(name, platform, fmu_dir, hosts, tmp_path_factory):
     assert verdict.completed and verdict.passed, verdict.failed
     d = platforms_bench.differences(run["record"], ref, st.time)
     _report(name, platform, d, run)
-    if SAME_RECORD_ON_EVERY_PLATFORM:
-        assert d["differ"] == 0, d
+    assert d["differ"] == 0, d
 
 
 @pytest.mark.slow
@@ -301,5 +297,7 @@ def test_32_bit_build_runs_rigid_30s(fmu_dir, hosts, tmp_path_factory):
     assert verdict.passed, verdict.failed
     d = platforms_bench.differences(run["record"], ref, st.time)
     _report("rigid-30s", "x86-linux-musl", d, run)
-    if SAME_RECORD_ON_EVERY_PLATFORM:
-        np.testing.assert_allclose(run["record"], ref, rtol=1e-9, atol=0)
+    # the issue's bar is 1e-9 relative (a long or pointer-size slip would break it); it is
+    # the same record
+    np.testing.assert_allclose(run["record"], ref, rtol=1e-9, atol=0)
+    assert d["differ"] == 0, d

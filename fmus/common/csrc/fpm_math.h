@@ -91,8 +91,11 @@ FPM_FN double fpm_tanh(double x) { return tanh(x); }
 #ifdef __FAST_MATH__
 #error "fpm_math.h: compiled with -ffast-math (or -Ofast); the math functions need IEEE arithmetic"
 #endif
-#if !defined(FLT_EVAL_METHOD) || FLT_EVAL_METHOD != 0
-#error "fpm_math.h: FLT_EVAL_METHOD is not 0 (x87 extended precision?); compile with -msse2 -mfpmath=sse"
+/* Doubles must be evaluated as doubles. FLT_EVAL_METHOD 2 (x87's extended precision) and
+ * negative (indeterminate) break that; 0, 1 (float as double) and 16 (GCC with AVX512-FP16
+ * under -march=native in its gnu modes: only _Float16 is widened) do not. */
+#if !defined(FLT_EVAL_METHOD) || FLT_EVAL_METHOD == 2 || FLT_EVAL_METHOD < 0
+#error "fpm_math.h: doubles are evaluated in extended precision (FLT_EVAL_METHOD 2, x87?); compile with -msse2 -mfpmath=sse"
 #endif
 
 /* musl's src/internal/libm.h, the part used here */
