@@ -33,7 +33,8 @@ if TYPE_CHECKING:
     from cosim.engine.system import System
     from cosim.reference.fidelity import Comparison
 
-__all__ = ["load", "vary", "prepare", "run", "check", "compare", "export", "build",
+__all__ = ["load", "vary", "prepare", "run", "score", "check", "shortened", "compare",
+           "export", "build",
            "shipped_scenarios", "fmus", "write_junit",
            "Run", "Check", "Scenario", "ScenarioLike", "ALGORITHMS", "ENVIRONMENTS",
            "ScenarioError", "FmuError", "BuildError", "OutDirError", "INPUT_ERRORS",
@@ -336,6 +337,32 @@ def _score(sc: Scenario, result: "RunResult") -> Run:
     return Run(sc, result, m, failed)
 
 
+def score(scenario: ScenarioLike, time: "np.ndarray", records: Mapping[str, "np.ndarray"], *,
+          error: Optional[str] = None, wall_time_s: float = 0.0) -> Run:
+    """A Run of a record made elsewhere (another host, platform or tool stepping the
+    scenario's system): its metrics and its ``[expect]`` verdict (``failed``), as
+    :func:`run` scores its own. `records`: ``"instance.variable"`` -> values at `time` [s];
+    `error`: why the run stopped before the stop time (the Run is then not completed).
+    Raise ScenarioError for a record whose lengths disagree."""
+    import numpy as np
+    from cosim.engine.master import RunResult
+    sc = scenario if isinstance(scenario, Scenario) else load(scenario)
+    t = np.asarray(time, dtype=float)
+    names = list(records)
+    bad = [n for n in names if np.shape(records[n]) != t.shape]
+    if bad or t.ndim != 1 or not len(t):
+        raise ScenarioError(f"{sc.name}: the record of {bad[0] if bad else 'time'} does not "
+                            f"match the {t.size} times given")
+    data = np.column_stack([np.asarray(records[n], dtype=float) for n in names]) \
+        if names else np.zeros((len(t), 0))
+    sim = sc.simulation
+    result = RunResult(sc, names, [None] * len(names), t, data,
+                       "failed" if error else "completed", error, float(t[-1]),
+                       wall_time_s, 0.0, [i.name for i in sc.instances], sim.algorithm,
+                       sim.coupling)
+    return _score(sc, result)
+
+
 @dataclass
 class Check:
     """One scenario checked against its ``[expect]`` bounds: its run, or the input error
@@ -345,6 +372,7 @@ class Check:
     run: Optional[Run] = None
     error: Optional[str] = None
     time_s: float = 0.0                 # load, build, run and write
+    dropped: List[str] = field(default_factory=list)  # bounds a shortened run cannot judge
 
     @property
     def name(self) -> str:
@@ -373,8 +401,13 @@ class Check:
         return f"{head}  [{self.run.headline().split(': ', 1)[1]}]"
 
     def lines(self) -> List[str]:
-        """The line and each failed bound under it, as ``cosim check`` prints them."""
-        return [self.line()] + [f"  - {p}" for p in self.failed]
+        """The line and each failed bound under it, as ``cosim check`` prints them, and the
+        bounds a shortened run did not judge."""
+        out = [self.line()] + [f"  - {p}" for p in self.failed]
+        if self.dropped and self.scenario is not None:
+            out.append(f"  not judged on a run stopped at {self.scenario.simulation.stop:g} s: "
+                       f"{', '.join(self.dropped)}")
+        return out
 
     def table(self) -> str:
         """What ``cosim run`` prints of the run (the error line if it did not run)."""
@@ -392,20 +425,62 @@ def check(scenario: ScenarioLike, *, set: Sets = None, out: Union[str, Path, Non
           source: Optional[str] = None) -> Check:
     """Run a scenario and check its ``[expect]`` bounds. Never raises for bad input: a
     scenario that cannot be loaded, a variable or unit the model descriptions lack, a
-    missing or unbuildable FMU is the Check's ``error``; a failed run is a failed bound."""
+    missing or unbuildable FMU is the Check's ``error``; a failed run is a failed bound.
+    A `stop` before the scenario's judges only the bounds a part of the run must keep
+    (:func:`shortened`); the others are the Check's ``dropped``."""
     t0 = time.perf_counter()
     src = source or (str(scenario) if not isinstance(scenario, Scenario)
                      else str(scenario.source or scenario.name))
     c = Check(src)
     try:
-        sc = vary(scenario, set=set, environment=environment, stop=stop, algorithm=algorithm,
+        sc = vary(scenario, set=set, environment=environment, algorithm=algorithm,
                   coupling=coupling, record_interval=record_interval, native=native, fmus=fmus)
+        if stop is not None and stop < sc.simulation.stop:
+            sc, c.dropped = shortened(sc, stop)
+        elif stop is not None:
+            sc = vary(sc, stop=stop)
         c.scenario = sc
         c.run = run(sc, out=out, fmus=fmus, progress=progress, plot=plot, system=system)
     except INPUT_ERRORS as exc:
         c.error = one_line(exc)
     c.time_s = time.perf_counter() - t0
     return c
+
+
+# metrics that are maxima over the run (or its error window): a part of the run can only
+# keep an upper bound that the whole run keeps
+_MAXIMA = ("max_force_error", "max_position_error", "max_deflection", "max_penetration",
+           "max_force_actual", "max_force_desired", "wall_time_s")
+_WINDOWED = ("max_force_error", "max_position_error")
+
+
+def shortened(sc: Scenario, stop: float) -> Tuple[Scenario, List[str]]:
+    """`sc` stopped at `stop` s for a smoke pass (a scenario already as short runs as it is),
+    with the bounds that a part of the run must still keep: the run reaches `stop` and is
+    stable, each upper bound on a maximum holds, contact is kept from contact_after on.
+    Lower bounds, rms bounds and whatever falls after `stop` cannot be judged on a part
+    and are dropped. Return (scenario, the dropped bounds in words)."""
+    from cosim.formats.scenario import Bound
+    if stop >= sc.simulation.stop:
+        return sc, []
+    short = vary(sc, stop=stop)
+    e = sc.expect
+    window_lost = sc.metrics.window is not None and short.metrics.window is None
+    keep, dropped = [], []
+    for b in e.bounds:
+        if b.metric not in _MAXIMA or (b.metric in _WINDOWED and window_lost):
+            dropped.append(b.metric)
+            continue
+        if b.min is not None:
+            dropped.append(f"{b.metric} >= {b.min:g}")
+        if b.max is not None:
+            keep.append(Bound(b.metric, None, b.max))
+    contact_after = e.contact_after
+    if contact_after is not None and contact_after >= stop:
+        dropped.append(f"contact_after = {contact_after:g} s")
+        contact_after = None
+    expect = dataclasses.replace(e, bounds=tuple(keep), contact_after=contact_after)
+    return dataclasses.replace(short, expect=expect), dropped
 
 
 def compare(scenario: ScenarioLike, *, exact: bool = True, method: str = "LSODA",
@@ -526,17 +601,24 @@ def export(scenario: ScenarioLike, out: Union[str, Path] = "results", *, set: Se
 
 def build(names: Optional[Sequence[str]] = None, *, native: bool = False,
           out: Union[str, Path, None] = None, force: bool = False,
-          fmi: int = 2) -> Dict[str, Path]:
+          fmi: int = 2,
+          platforms: Union[str, Sequence[str], None] = None) -> Dict[str, Path]:
     """Build the project's FMUs (default: all; `native`: the C builds, which need no Python
     at run time) into `out` (default build/fmus/, build/fmus-native/, or with `fmi`=3
     build/fmus-native-fmi3/: FMI 3.0 co-simulation FMUs, native only), reusing those that
-    are up to date unless `force`. Return identifier -> FMU path. Raise BuildError."""
+    are up to date unless `force`. `platforms` (native only; names or "linux64,win64",
+    default all: linux64, win64, darwin64, aarch64-linux): the binaries/ folders. Return
+    identifier -> FMU path. Raise BuildError."""
     if fmi != 2 and not native:
         raise BuildError(f"fmi={fmi!r}: the PythonFMU builds are FMI 2.0 only; FMI 3.0 "
                          f"FMUs are native builds (native=True, cosim build --native --fmi 3)")
     if native:
         from cosim.builders import native as nb
-        return nb.build_native(names or None, out or None, force=force, fmi=fmi)
+        return nb.build_native(names or None, out or None, force=force, fmi=fmi,
+                               platforms=platforms)
+    if platforms is not None:
+        raise BuildError("platforms= is for the native builds (native=True); the PythonFMU "
+                         "builds carry this machine's binaries only")
     from cosim.builders import pyfmu
     return pyfmu.build_fmus(names or None, out or pyfmu.DEFAULT_OUT, force=force)
 

@@ -804,11 +804,20 @@ SOURCES: Dict[str, Source] = {
           "docs/bench/third_party_hosts.json"),), minutes=1,
         note="fmuCheck and fmusim (FMI 2.0 and 3.0 builds), built from source "
              "outside the repository"),
+    "platforms": Source(
+        ("docs/bench/platforms.json",),
+        (("python", "benchmarks/platforms.py", "--out", "docs/bench/platforms.json"),),
+        minutes=2, note="the native FMUs under Wine, QEMU and a 32-bit build; needs wine, "
+        "qemu-user-static and libc6-arm64-cross"),
     "startup": Source(
         ("docs/bench/startup.json",),
         (("python", "benchmarks/bench_startup.py"),), minutes=1,
         note="`cosim --help` start-up time; optional until its script and data exist",
         optional=True),
+    "math-bench": Source(
+        ("docs/bench/bench_math.json",),
+        (("python", "benchmarks/bench_math.py", "--out", "docs/bench"),), minutes=3,
+        note="the own math functions (fpm_math.h) against glibc's: accuracy, cost"),
     "api": Source(
         ("cosim/__init__.py", "cosim/api.py", "cosim/studies/__init__.py", "cosim/errors.py"),
         (), note="the docstrings of cosim.__all__: nothing to rerun"),
@@ -871,9 +880,19 @@ TABLES: Dict[str, Table] = {
     "step-sizes": Table("step-sizes", lambda: _bench("step_sizes").table(
         load("docs/bench/step_sizes.json"))),
     "third-party-hosts": Table("third-party-hosts", third_party_hosts),
+    "platform-runs": Table("platforms", lambda: _bench("platforms").table(
+        load("docs/bench/platforms.json"))),
+    "platform-binaries": Table("platforms", lambda: _bench("platforms").binaries_table(
+        load("docs/bench/platforms.json"))),
     "startup": Table("startup", _startup),
     "startup-summary": Table("startup", _startup_summary),
     "api-reference": Table("api", api_reference),
+    "fpm-math": Table("math-bench", lambda: _bench("bench_math").table(
+        load("docs/bench/bench_math.json"))),
+    "fpm-math-accuracy": Table("math-bench", lambda: _bench("bench_math").accuracy_table(
+        load("docs/bench/bench_math.json"))),
+    "fpm-math-reading": Table("math-bench", lambda: _bench("bench_math").prose(
+        load("docs/bench/bench_math.json"))),
 }
 
 

@@ -141,7 +141,8 @@ def build_description(ident: str, c_files: Iterable[str],
     """sources/buildDescription.xml: the C files of `ident` and how to compile them."""
     root = ET.Element("fmiBuildDescription", fmiVersion="3.0")
     cfg = ET.SubElement(root, "BuildConfiguration", modelIdentifier=ident,
-                        description="the FMI 3.0 layer fmu3.c, the shared core and the model")
+                        description="the model file, which includes the FMI 3.0 layer fmu3.c and "
+                                    "the shared core: one translation unit")
     files = ET.SubElement(cfg, "SourceFileSet", language="C99",
                           compilerOptions=COMPILER_OPTIONS)
     for f in c_files:

@@ -9,12 +9,14 @@ are shipped in ``sources/``, so that another platform can compile them, e.g. wit
 source-FMU support). Variables, value references, units, descriptions, model structure,
 default experiment and GUID stay as they are.
 
-The C code: ``fmus/native/fmu2.c`` (every fmi2 function, shared; ``fmu3.c`` for FMI 3.0),
-``fmu_core.c`` (what both layers share, behind ``fmu_model.h``) and a model file per kind
-(``fmus/native/environment.c``, which includes the contact laws
-``fmus/environment/csrc/contact.c``; ``controller.c``, which includes the controller's sample
-``fmus/controller/csrc/hybrid_law.c``; ``plant.c``, which includes the plant's step
-``fmus/plant/csrc/plant_step.c``); ``model_config.h``, generated here, gives them the
+The C code: a model file per kind (``fmus/native/environment.c``, which includes the
+contact laws ``fmus/environment/csrc/contact.c``; ``controller.c``, which includes the
+controller's sample ``fmus/controller/csrc/hybrid_law.c``; ``plant.c``, which includes the
+plant's step ``fmus/plant/csrc/plant_step.c``), which also includes ``fmus/native/fmu_core.c``
+(what both standards share, behind ``fmu_model.h``) and its standard's layer, ``fmu2.c``
+(every fmi2 function) or ``fmu3.c`` (every fmi3 function), named by ``FMU_LAYER``: one
+translation unit per FMU, everything but the fmiN functions static (fmu_model.h says why);
+``model_config.h``, generated here, gives them the layer, the
 variable table by value reference and the start values. The start values come from the
 slave class itself (instantiated in a fresh interpreter), not from the XML, which rounds
 them to 15 digits: the native FMU starts from exactly the PythonFMU's defaults. The FMI
@@ -22,12 +24,18 @@ headers are FMPy's (``fmpy/c-code/``), a dependency the project already has.
 
 FMI 3.0 (``--fmi 3``, ``fmi=3``): the same model files over ``fmu3.c``; the model
 description is the FMI 2.0 one in FMI 3.0's schema (cosim/builders/fmi3.py), the sources
-are described by ``sources/buildDescription.xml``, the binaries sit in FMI 3.0's platform
-folders (``binaries/x86_64-linux/``; compiled by cosim/builders/toolchain.py, which
-names every platform's folders). In both, every member of the archive is mode 0644.
+are described by ``sources/buildDescription.xml``. In both, every member of the archive is
+mode 0644.
 
-Use: ``cosim build --native [--fmi 3] [--out DIR] [--force] [NAME ...]`` (default
-``build/fmus-native/``, ``build/fmus-native-fmi3/`` for FMI 3.0), or ``build_native()``.
+The binaries: one folder per platform in ``binaries/`` (``--platforms``, default all:
+linux64, win64, darwin64, aarch64-linux), compiled by cosim/builders/toolchain.py, which
+holds the compilers and flags and names every platform's folders (FMI 3.0: ``x86_64-linux``,
+``x86_64-windows``, ``x86_64-darwin`` and ``aarch64-darwin``, ``aarch64-linux``). The model
+description and ``sources/`` are the same for every platform.
+
+Use: ``cosim build --native [--fmi 3] [--out DIR] [--force] [--platforms LIST] [NAME ...]``
+(default ``build/fmus-native/``, ``build/fmus-native-fmi3/`` for FMI 3.0), or
+``build_native()`` from Python.
 """
 from __future__ import annotations
 
@@ -39,6 +47,7 @@ import subprocess
 import sys
 import tempfile
 import zipfile
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import Dict, Iterable, List, Optional
 from xml.etree import ElementTree as ET
@@ -53,19 +62,23 @@ DEFAULT_OUT = Path("build/fmus-native")
 DEFAULT_OUT_FMI3 = Path("build/fmus-native-fmi3")
 FMI_VERSIONS = (2, 3)
 
+# the models' own math functions (sin, cos, atan2, acos, hypot, exp, pow, tanh), which
+# every model source includes: the platform's libm cannot change the records
+FPM_MATH = "common/csrc/fpm_math.h"
 # model identifier -> (model source in fmus/native/, sources it #includes (relative to
 # fmus/; shipped in sources/ beside it), preprocessor definitions for model_config.h)
 NATIVE_MODELS: Dict[str, tuple] = {
     # the contact laws are the C twin the PythonFMU build runs through ctypes
-    "RigidEnvironment": ("environment.c", ("environment/csrc/contact.c",), {"ENV_LAW": 0}),
-    "DeformableEnvironment": ("environment.c", ("environment/csrc/contact.c",),
+    "RigidEnvironment": ("environment.c", ("environment/csrc/contact.c", FPM_MATH),
+                         {"ENV_LAW": 0}),
+    "DeformableEnvironment": ("environment.c", ("environment/csrc/contact.c", FPM_MATH),
                               {"ENV_LAW": 1}),
-    "NonuniformEnvironment": ("environment.c", ("environment/csrc/contact.c",),
+    "NonuniformEnvironment": ("environment.c", ("environment/csrc/contact.c", FPM_MATH),
                               {"ENV_LAW": 2}),
     # the sample itself is the C twin the PythonFMU build runs through ctypes
-    "HybridController": ("controller.c", ("controller/csrc/hybrid_law.c",), {}),
+    "HybridController": ("controller.c", ("controller/csrc/hybrid_law.c", FPM_MATH), {}),
     # the step is the C transcription the PythonFMU build runs through ctypes
-    "FlexibleManipulator": ("plant.c", ("plant/csrc/plant_step.c",), {}),
+    "FlexibleManipulator": ("plant.c", ("plant/csrc/plant_step.c", FPM_MATH), {}),
 }
 # what is still PythonFMU only, and why (cosim build --native says so)
 NOT_NATIVE_YET: Dict[str, str] = {}
@@ -74,8 +87,9 @@ LAYER_SOURCES = {2: ("fmu2.c", "fmu2.h"), 3: ("fmu3.c",)}
 CORE_SOURCES = ("fmu_core.c", "fmu_model.h", "fmu_log.h")
 SHARED_SOURCES = LAYER_SOURCES[2] + CORE_SOURCES  # the FMI 2.0 build's
 # strict IEEE arithmetic, as fmus/common/native.py: the C must agree with Python to round-off
-CFLAGS = ("-O2", "-shared", "-fPIC", "-ffp-contract=off", "-std=c99", "-D_DEFAULT_SOURCE",
-          "-Wall", "-Wextra")
+# (the flags' one home is cosim/builders/toolchain.py; the sources fix their own floating
+# point and visibility too: fmu2.h)
+CFLAGS = toolchain.CFLAGS + toolchain.SHARED_FLAGS
 
 
 fmi_headers = pybuild.fmi_headers  # FMPy's copy of the FMI 2.0 headers
@@ -210,22 +224,6 @@ def model_config(xml: bytes, values: Dict[int, tuple], defines: Dict[str, int]) 
 
 
 # ---------------------------------------------------------------------------- compile
-def compile_binary(sources_dir: Path, c_files: Iterable[str], dest: Path,
-                   extra_flags: Iterable[str] = ()) -> None:
-    """cc the FMU's C sources into the shared library `dest`."""
-    cmd = (compiler() + list(CFLAGS) + list(extra_flags)
-           + ["-I", str(sources_dir), "-I", str(fmi_headers()), "-o", str(dest)]
-           + [str(sources_dir / f) for f in c_files] + ["-lm"])
-    dest.parent.mkdir(parents=True, exist_ok=True)
-    try:
-        r = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
-    except OSError as e:
-        raise BuildError(f"cannot run the C compiler {cmd[0]!r}: {e}") from None
-    if r.returncode != 0:
-        msg = (r.stderr or r.stdout).strip().splitlines()
-        raise BuildError(f"compiling {dest.name} failed: " + "\n".join(msg[:20]))
-
-
 def default_out(fmi: int = 2) -> Path:
     """Where `cosim build --native` writes the FMI `fmi` build by default."""
     return DEFAULT_OUT_FMI3 if fmi == 3 else DEFAULT_OUT
@@ -241,16 +239,29 @@ def _check_fmi(fmi) -> int:
 def stage_sources(ident: str, xml: bytes, values: Dict[int, tuple], dest: Path,
                   fmi: int = 2) -> List[str]:
     """Write the FMU's sources/ into `dest` (FMI `fmi`'s layer); return the C files to
-    compile."""
+    compile: the model file alone, one translation unit that includes fmu_core.c, the
+    layer (model_config.h's FMU_LAYER) and its model's sources (fmu_model.h says why)."""
     model_c, included, defines = NATIVE_MODELS[ident]
     files = LAYER_SOURCES[_check_fmi(fmi)] + CORE_SOURCES + (model_c,)
+    defines = dict(defines, FMU_LAYER=_c_string(LAYER_SOURCES[fmi][0]))
     dest.mkdir(parents=True, exist_ok=True)
     for f in files:
         shutil.copyfile(NATIVE_DIR / f, dest / f)
     for f in included:
         shutil.copyfile(pybuild.FMUS_DIR / f, dest / Path(f).name)
     (dest / "model_config.h").write_text(model_config(xml, values, defines))
-    return [f for f in files if f.endswith(".c")]
+    return [model_c]
+
+
+def binary_names(ident: str, platforms: Iterable[str], fmi: int = 2) -> List[str]:
+    """The binaries/ entries of the FMI `fmi` native FMU `ident` built for `platforms`."""
+    out = []
+    for name in platforms:
+        plat = toolchain.PLATFORMS[name]
+        folders = (plat.fmi3_folders if fmi == 3
+                   else (plat.fmi2_folder or plat.fmi3_folders[0],))
+        out += [f"binaries/{folder}/{ident}{plat.suffix}" for folder in folders]
+    return out
 
 
 def _member(name: str) -> zipfile.ZipInfo:
@@ -263,39 +274,45 @@ def _member(name: str) -> zipfile.ZipInfo:
 
 def build_native_fmu(ident: str, pythonfmu: Path, out_dir: Path,
                      extra_flags: Iterable[str] = (), fmi: int = 2,
-                     platforms: Optional[Iterable[str]] = None) -> Path:
+                     platforms: Iterable[str] = toolchain.DEFAULT_PLATFORMS) -> Path:
     """The native FMU `ident` from the PythonFMU build `pythonfmu` (its model description),
-    as an FMI `fmi` (2 or 3) co-simulation FMU. FMI 3.0: cosim/builders/fmi3.py's
-    descriptions, the binaries of `platforms` (toolchain.PLATFORMS names; default this
-    machine's, as the FMI 2.0 build) in FMI 3.0's folders (darwin64: x86_64-darwin and
-    aarch64-darwin)."""
-    if _check_fmi(fmi) == 2 and platforms is not None \
-            and tuple(platforms) != (toolchain.host_platform(),):
-        raise BuildError("the FMI 2.0 native build here compiles for this machine only")
+    as an FMI `fmi` (2 or 3) co-simulation FMU with a binary for each of `platforms`
+    (cosim.builders.toolchain.PLATFORMS), in the standard's folders (FMI 3.0: darwin64 as
+    x86_64-darwin and aarch64-darwin; FMI 2.0: one universal darwin64). FMI 3.0:
+    cosim/builders/fmi3.py's descriptions."""
+    _check_fmi(fmi)
     if ident not in NATIVE_MODELS:
         why = NOT_NATIVE_YET.get(ident, "unknown FMU")
         raise BuildError(f"{ident}: no native build ({why})")
+    platforms = toolchain.check_platforms(platforms)
     with zipfile.ZipFile(pythonfmu) as z:
         py_xml = z.read("modelDescription.xml")
     values = slave_values(ident)
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(prefix="nativefmu_") as td:
-        src = Path(td) / "sources"
+        td = Path(td)
+        src = td / "sources"
         c_files = stage_sources(ident, py_xml, values, src, fmi=fmi)
+
+        def one(name: str) -> Dict[str, Path]:
+            return toolchain.compile_binaries(
+                name, [src / f for f in c_files], [src, fmi_headers()], {}, td / "work",
+                ident, fmi=fmi, extra_flags=extra_flags)
+
+        # the compilers are separate processes: one thread per platform, up to the cores
+        workers = max(1, min(len(platforms), os.cpu_count() or 1))
+        with ThreadPoolExecutor(max_workers=workers) as ex:
+            libs: Dict[str, Path] = {}  # binaries/ folder -> library
+            for got in ex.map(one, platforms):
+                libs.update(got)
         # the FMI 2.0 description of the native build (FMI 3.0: then in its schema)
         xml = native_model_description(py_xml, c_files)
-        if fmi == 2:
-            lib = Path(td) / "binaries" / "linux64" / f"{ident}.so"
-            compile_binary(src, c_files, lib, extra_flags)
-            return _write_fmu(out_dir / f"{ident}.fmu", xml, {"linux64": lib}, src)
-        (src / "buildDescription.xml").write_bytes(fmi3_md.build_description(ident, c_files))
-        libs: Dict[str, Path] = {}  # FMI 3.0 binaries/ folder -> library
-        for plat in platforms or (toolchain.host_platform(),):
-            libs.update(toolchain.compile_binaries(
-                plat, [src / f for f in c_files], [src, fmi_headers()], None,
-                Path(td) / "build", ident, fmi=3, extra_flags=extra_flags))
-        return _write_fmu(out_dir / f"{ident}.fmu", fmi3_md.model_description(xml), libs, src)
+        if fmi == 3:
+            (src / "buildDescription.xml").write_bytes(
+                fmi3_md.build_description(ident, c_files))
+            xml = fmi3_md.model_description(xml)
+        return _write_fmu(out_dir / f"{ident}.fmu", xml, libs, src)
 
 
 def _write_fmu(dest: Path, xml: bytes, libs: Dict[str, Path], sources: Path) -> Path:
@@ -311,9 +328,7 @@ def _write_fmu(dest: Path, xml: bytes, libs: Dict[str, Path], sources: Path) -> 
                 z.writestr(_member(f"binaries/{folder}/{lib.name}"), lib.read_bytes())
             for f in sorted(sources.iterdir()):
                 z.writestr(_member(f"sources/{f.name}"), f.read_bytes())
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)
+        os.chmod(tmp, pybuild.user_file_mode())  # mkstemp's 0600: as any file written
         os.replace(tmp, dest)
     finally:
         if os.path.exists(tmp):
@@ -321,8 +336,18 @@ def _write_fmu(dest: Path, xml: bytes, libs: Dict[str, Path], sources: Path) -> 
     return dest.resolve()
 
 
+def _has_binaries(fmu: Path, ident: str, platforms: Iterable[str], fmi: int = 2) -> bool:
+    try:
+        with zipfile.ZipFile(fmu) as z:
+            have = set(z.namelist())
+    except (OSError, zipfile.BadZipFile):
+        return False
+    return all(n in have for n in binary_names(ident, platforms, fmi))
+
+
 def _newest_source() -> float:
-    files = [Path(__file__), Path(pybuild.__file__), Path(fmi3_md.__file__)]
+    files = [Path(__file__), Path(pybuild.__file__), Path(fmi3_md.__file__),
+             Path(toolchain.__file__)]
     files += list(NATIVE_DIR.glob("*"))
     files += [pybuild.FMUS_DIR / f for m in NATIVE_MODELS.values() for f in m[1]]
     return max(f.stat().st_mtime for f in files if f.is_file())
@@ -330,12 +355,15 @@ def _newest_source() -> float:
 
 def build_native(names: Optional[Iterable[str]] = None, out_dir: Path | str | None = None,
                  force: bool = False, pythonfmu_dir: Path | str | None = None,
-                 fmi: int = 2) -> Dict[str, Path]:
+                 fmi: int = 2, platforms: Iterable[str] | str | None = None) -> Dict[str, Path]:
     """Build the named native FMUs (default: every one with a native implementation) as
-    FMI `fmi` (2 or 3) FMUs into `out_dir` (default: default_out(fmi)); their model
-    descriptions from the PythonFMU builds in `pythonfmu_dir` (default: built or reused in
-    cosim/builders/pyfmu.py's default folder). Return identifier -> path."""
+    FMI `fmi` (2 or 3) FMUs into `out_dir` (default: default_out(fmi)), with binaries for
+    `platforms` (names or "linux64,win64"; default all of cosim.builders.toolchain.PLATFORMS);
+    their model descriptions from the PythonFMU builds in `pythonfmu_dir` (default: built
+    or reused in cosim/builders/pyfmu.py's default folder). An FMU is reused when it is
+    newer than its sources and has those platforms' binaries. Return identifier -> path."""
     _check_fmi(fmi)
+    platforms = toolchain.check_platforms(platforms)
     if out_dir is None:
         out_dir = default_out(fmi)
     names = list(names) if names else list(NATIVE_MODELS)
@@ -355,10 +383,11 @@ def build_native(names: Optional[Iterable[str]] = None, out_dir: Path | str | No
     for n in names:
         dest = out_dir / f"{n}.fmu"
         newest = max(_newest_source(), py[n].stat().st_mtime)
-        if not force and dest.is_file() and dest.stat().st_mtime >= newest:
+        if (not force and dest.is_file() and dest.stat().st_mtime >= newest
+                and _has_binaries(dest, n, platforms, fmi)):
             result[n] = dest.resolve()
         else:
-            result[n] = build_native_fmu(n, py[n], out_dir, fmi=fmi)
+            result[n] = build_native_fmu(n, py[n], out_dir, fmi=fmi, platforms=platforms)
     return result
 
 
@@ -368,7 +397,9 @@ def use_native(sc, out_dir: Path | str | None = None):
     instances still on their PythonFMU build)."""
     import dataclasses
     names = sorted({i.fmu for i in sc.instances if not i.is_path and i.fmu in NATIVE_MODELS})
-    built = build_native(names, out_dir or DEFAULT_OUT) if names else {}
+    # run here: this machine's binary is the one needed (a fuller build is reused)
+    built = (build_native(names, out_dir or DEFAULT_OUT, platforms=(toolchain.host_platform(),))
+             if names else {})
     insts, python = [], []
     for i in sc.instances:
         if not i.is_path and i.fmu in built:
@@ -390,9 +421,12 @@ def main(argv: Optional[List[str]] = None) -> int:
     ap.add_argument("--fmi", type=int, choices=FMI_VERSIONS, default=2,
                     help="the FMI version of the FMUs (default %(default)s)")
     ap.add_argument("--force", action="store_true", help="rebuild even if up to date")
+    ap.add_argument("--platforms", default="all", help=f"comma-separated binaries/ platforms "
+                    f"(default all: {','.join(toolchain.DEFAULT_PLATFORMS)})")
     args = ap.parse_args(argv)
     try:
-        built = build_native(args.names or None, args.out, force=args.force, fmi=args.fmi)
+        built = build_native(args.names or None, args.out, force=args.force, fmi=args.fmi,
+                             platforms=args.platforms)
     except BuildError as e:
         print(f"cosim build --native: {e}", file=sys.stderr)
         return 2

@@ -84,7 +84,7 @@ def cmd_build(args) -> int:
     out = Path(args.out) if args.out else None
     before = {f.resolve(): f.stat().st_mtime for f in out.glob("*.fmu")} if out else {}
     built = api.build(args.names or None, native=args.native, out=out, force=args.force,
-                      fmi=args.fmi)
+                      fmi=args.fmi, platforms=args.platforms)
     if not built:
         print("cosim build: no slave scripts found under fmus/", file=sys.stderr)
         return EXIT_USAGE
@@ -125,13 +125,13 @@ def cmd_check(args) -> int:
     checks = []
     for f in files:
         t0 = time.perf_counter()
-        try:
-            sc = _load(args, f)
+        try:   # --stop is the check's: a part of a run is judged on what it must keep
+            sc = api.vary(f, **dict(_variations(args), stop=None))
         except api.INPUT_ERRORS as exc:
             c = api.Check(f, error=api.one_line(exc), time_s=time.perf_counter() - t0)
         else:
             c = api.check(sc, source=f, out=out, fmus=args.fmu_dir, plot=args.plots,
-                          progress=not args.quiet)
+                          progress=not args.quiet, stop=args.stop)
             c.time_s = time.perf_counter() - t0  # the load counts too
         checks.append(c)
         if c.run is not None and c.run.interrupted:  # Ctrl-C or SIGTERM: no more scenarios
@@ -243,6 +243,9 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--fmi", type=int, choices=(2, 3), default=2,
                    help="with --native: the FMI version of the FMUs (default %(default)s; "
                         "3 writes FMI 3.0 FMUs into build/fmus-native-fmi3/)")
+    p.add_argument("--platforms", metavar="LIST", default=None,
+                   help="with --native: the binaries, comma-separated from linux64, win64, "
+                        "darwin64, aarch64-linux (default: all)")
     p.set_defaults(func=cmd_build)
 
     p = sub.add_parser("run", help="run a scenario, write DIR/NAME.csv, .json, .png")

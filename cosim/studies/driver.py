@@ -249,6 +249,13 @@ QUIET_CLUSTER = {
     "distributed.worker.memory.monitor-interval": "1s",
 }
 
+#: A client's and a scheduler's batched streams keep their last messages for dask's
+#: developers (distributed.admin.low-level-log-length, 1000 a stream), payloads included:
+#: every point's task, its scenario inside, sent to the scheduler and from there to a
+#: worker, so a study's client process (and a local cluster's scheduler, which runs in it)
+#: held its last few thousand points. The sweep never reads these logs.
+SHORT_LOGS = {"distributed.admin.low-level-log-length": 16}
+
 
 def local_client(workers: Optional[int] = None):
     """A Client of a new LocalCluster: `workers` processes (default: one per core), one
@@ -265,7 +272,7 @@ def local_client(workers: Optional[int] = None):
     main_thread = threading.current_thread() is threading.main_thread()
     previous = signal.signal(signal.SIGINT, signal.SIG_IGN) if main_thread else None
     try:
-        with warnings.catch_warnings(), dask.config.set(QUIET_CLUSTER):
+        with warnings.catch_warnings(), dask.config.set({**QUIET_CLUSTER, **SHORT_LOGS}):
             # its HTTP routes move off a taken port 8787: fine
             warnings.filterwarnings("ignore", message="Port .* is already in use")
             # the nannies keep this configuration for the workers they start, restarts too
@@ -274,12 +281,16 @@ def local_client(workers: Optional[int] = None):
     finally:
         if main_thread:
             signal.signal(signal.SIGINT, previous)
-    return Client(cluster)
+    with dask.config.set(SHORT_LOGS):
+        return Client(cluster)
 
 
 @dataclass
 class SweepOutcome:
-    rows: List[Dict]                     # every point's row, in point order
+    """What a study's run did. Its rows are in its CSV (``paths[0]``), not in memory:
+    ``rows`` reads them from there when asked, ``iter_rows()`` one at a time."""
+    counts: Dict[str, int]               # rows by status
+    n_rows: int                          # rows in the CSV (kept and run)
     reused: int                          # rows kept from an earlier run
     ran: int                             # rows run now
     interrupted: bool
@@ -293,8 +304,20 @@ class SweepOutcome:
     interrupted_by: Optional[str] = None  # "SIGINT" (Ctrl-C) or "SIGTERM"
     scheduler_lost: Optional[str] = None  # the address of a scheduler lost mid-study
 
+    metrics: Sequence[str] = ()
+
     def count(self, status: str) -> int:
-        return sum(1 for r in self.rows if r.get("status") == status)
+        return self.counts.get(status, 0)
+
+    def iter_rows(self) -> Iterator[Dict]:
+        """Every row, in point order, read from the CSV one at a time."""
+        if self.paths:
+            yield from output.iter_rows(self.paths[0], self.metrics)
+
+    @property
+    def rows(self) -> List[Dict]:
+        """Every row, in point order (read from the CSV: a list as long as the study)."""
+        return list(self.iter_rows())
 
 
 class Terminated(KeyboardInterrupt):
@@ -340,9 +363,11 @@ def _quiet_dask(quiet: bool):
 
 
 def _connect(address: str, timeout: float):
+    import dask
     from dask.distributed import Client
     try:
-        return Client(address, timeout=f"{timeout}s")
+        with dask.config.set(SHORT_LOGS):
+            return Client(address, timeout=f"{timeout}s")
     except (OSError, TimeoutError) as exc:
         raise SchedulerError(f"scheduler {address}: {' '.join(str(exc).split())}") from None
 
@@ -390,8 +415,7 @@ def run_study(study: Study, out_dir, *, client=None, workers: Optional[int] = No
     todo = prep.tasks()
     first = next(todo)                        # StudyError: nothing touched yet
     table = output.Table(study, out)
-    old = {} if fresh else table.read_previous()
-    rows: Dict[int, Dict] = {}
+    old = {} if fresh else table.read_previous()   # key -> its CSV line
     reused = ran = 0
     interrupted_by = lost = None
     started_at = time.time()
@@ -406,12 +430,11 @@ def run_study(study: Study, out_dir, *, client=None, workers: Optional[int] = No
 
     def record(row: Dict, point: Point, rec=None) -> None:
         row["metrics"] = {k: (row.get("metrics") or {}).get(k) for k in study.metrics}
-        rows[point.index] = row
         table.append(row, point)
         if rec is not None:
             output.write_point(study, out, point.index, rec)
         if bar is not None:
-            bar.set_postfix_str(output.tally(rows.values()), refresh=False)
+            bar.set_postfix_str(output.tally(table.counts), refresh=False)
             bar.update(1)
         if on_row is not None:
             on_row(row)
@@ -455,7 +478,7 @@ def run_study(study: Study, out_dir, *, client=None, workers: Optional[int] = No
                 client = _connect(address, timeout)
             elif own and fresh:
                 client = local_client(workers)
-            table.start([], prep.points)          # the cluster is reached: the CSV starts
+            table.start(prep.points)          # the cluster is reached: the CSV starts
             started = True
             if progress:
                 from tqdm import tqdm
@@ -464,7 +487,8 @@ def run_study(study: Study, out_dir, *, client=None, workers: Optional[int] = No
                 if task is None:
                     record(output.error_row(p, error), p)
                     continue
-                prev = old.get(task.key)
+                line = old.get(task.key)
+                prev = None if line is None else table.parse_line(line)
                 if prev is not None and prev.get("status") in FINISHED and (
                         not keep or output.has_point_files(study, out, p.index)):
                     reused += 1
@@ -511,12 +535,11 @@ def run_study(study: Study, out_dir, *, client=None, workers: Optional[int] = No
     if not started:           # Ctrl-C before the CSV started: nothing written, the caller's
         raise KeyboardInterrupt
     elapsed = time.perf_counter() - t0
-    ordered = [rows[i] for i in sorted(rows)]
-    outcome = SweepOutcome(ordered, reused, ran, interrupted_by is not None, elapsed,
+    outcome = SweepOutcome(dict(table.counts), table.rows, reused, ran, interrupted_by is not None, elapsed,
                            n_workers, total=total, prepare_s=prep.seconds, scatter_s=ship_s,
                            started_at=started_at, interrupted_by=interrupted_by,
-                           scheduler_lost=lost)
-    outcome.paths = table.finish(ordered, prep.points, outcome, plot=plot and study.figure
+                           scheduler_lost=lost, metrics=tuple(study.metrics))
+    outcome.paths = table.finish(prep.points, outcome, plot=plot and study.figure
                                  and interrupted_by is None and lost is None)
     return outcome
 

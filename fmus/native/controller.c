@@ -244,14 +244,14 @@ static int build(Instance *inst, char *err, size_t en) {
         return 1;
     }
     /* BeamData(L=model_L10, E=model_EI / I, thickness, width, mass of the default beam) */
-    I = 10e-3 * pow(0.72e-3, 3.0) / 12.0;
+    I = 10e-3 * fpm_pow(0.72e-3, 3.0) / 12.0;
     E = EI_model / I;
     if (!(isfinite(E) && E > 0.0)) {
         snprintf(err, en, "setup failed: ValueError: BeamData.E must be a positive finite "
                  "number, got %s", py_repr(E, b));
         return 1;
     }
-    EI = E * (10e-3 * pow(0.72e-3, 3.0) / 12.0);
+    EI = E * (10e-3 * fpm_pow(0.72e-3, 3.0) / 12.0);
     {
         double fm = V(force_min);
         static const char *const pos_names[5] = {"Ts", "observer_bandwidth", "tau_max",
@@ -310,9 +310,9 @@ static int build(Instance *inst, char *err, size_t en) {
     if (profiles(inst, xp, fp, err, en)) goto done;
     /* observer_gains(bandwidth, Ts) */
     Ts = V(sample_period);
-    z0 = exp(-V(observer_bandwidth) * Ts);
+    z0 = fpm_exp(-V(observer_bandwidth) * Ts);
     alpha = 1.0 - z0 * z0;
-    beta = pow(1.0 - z0, 2.0);
+    beta = fpm_pow(1.0 - z0, 2.0);
     a = V(surface_angle);
     {
         size_t n = (size_t)P_COUNT + 4 + 2 * (size_t)xp->n + 2 * (size_t)fp->n, pos;
@@ -323,7 +323,7 @@ static int build(Instance *inst, char *err, size_t en) {
         }
         P[P_L0] = geo[0]; P[P_L1] = geo[1]; P[P_L4] = geo[2]; P[P_L10] = geo[4];
         P[P_PSI] = psi; P[P_EI] = EI; P[P_TS] = Ts;
-        P[P_TX] = cos(a); P[P_TY] = sin(a); P[P_NX] = -sin(a); P[P_NY] = cos(a);
+        P[P_TX] = fpm_cos(a); P[P_TY] = fpm_sin(a); P[P_NX] = -fpm_sin(a); P[P_NY] = fpm_cos(a);
         P[P_SCHEME] = strcmp(inst->s[VR_scheme], "modified") != 0 ? 1.0 : 0.0;
         P[P_KP_P] = V(kp_p); P[P_KD_P] = V(kd_p); P[P_KI_P] = V(ki_p);
         P[P_KP_F] = V(kp_f); P[P_KI_F] = V(ki_f); P[P_KD_F] = V(kd_f);
@@ -543,15 +543,47 @@ void model_state_save(const Instance *inst, unsigned char *out) {
 int model_state_load(Instance *inst, const unsigned char *in, size_t n, char *err, size_t en) {
     Model *m = inst->model;
     int32_t done;
+    Core c;
+    int i;
     if (n != sizeof(Core) + sizeof done) {
         snprintf(err, en, "the controller's part of the state has %zu bytes, not %zu", n,
                  sizeof(Core) + sizeof done);
         return 1;
     }
     memcpy(&done, in + sizeof(Core), sizeof done);
+    memcpy(&c, in, sizeof c);
+    /* a state no controller makes is refused here: the sample counter indexes the
+     * profiles' waypoints through the sample time (hybrid_law.c profile()) */
+    if ((done != 0 && done != 1) || (inst->initialised && !done) ||
+        (c.started_sampling != 0 && c.started_sampling != 1) ||
+        !(c.k >= 0.0 && c.k <= 9007199254740992.0 && c.k == floor(c.k)) ||
+        (c.started_sampling ? !isfinite(c.t_first) : (c.k != 0.0 || c.t_first != 0.0))) {
+        char b[32], b2[32];
+        snprintf(err, en, "the controller's state is not one a controller makes (set up %d, "
+                 "sampling %d, samples taken %s, first sample at %s s)", (int)done,
+                 (int)c.started_sampling, py_repr(c.k, b), py_repr(c.t_first, b2));
+        return 1;
+    }
+    for (i = 0; i < X_COUNT; i++) {
+        if (i != X_ZETA_REF && !isfinite(c.X[i])) {
+            char b[32];
+            snprintf(err, en, "the controller's state holds a non-finite estimate X[%d] = %s",
+                     i, py_repr(c.X[i], b));
+            return 1;
+        }
+    }
     if (done && build(inst, err, en)) return 1;  /* from the saved parameters */
-    memcpy(&m->core, in, sizeof(Core));
+    if (done && c.started_sampling && !isfinite(c.t_first + c.k * m->P[P_TS])) {
+        snprintf(err, en, "the controller's state has a sample time that is not finite");
+        return 1;
+    }
+    m->core = c;
     m->setup_done = done;
     m->h_ok = NAN;
     return 0;
 }
+
+/* what both standards share and the FMI functions of the standard built (model_config.h's
+ * FMU_LAYER, "fmu2.c" or "fmu3.c"), in this translation unit: see fmu_model.h (symbols) */
+#include "fmu_core.c"
+#include FMU_LAYER

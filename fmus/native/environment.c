@@ -113,10 +113,10 @@ static int surface(const Instance *inst, Params *p, char *err, size_t en) {
     if (FINITE("surface_x", p->x0, "m") || FINITE("surface_y", p->y0, "m") ||
         FINITE("surface_angle", a, "rad"))
         return 1;
-    p->tx = cos(a);
-    p->ty = sin(a);
-    p->nx = 0.0 - sin(a);
-    p->ny = cos(a);
+    p->tx = fpm_cos(a);
+    p->ty = fpm_sin(a);
+    p->nx = 0.0 - fpm_sin(a);
+    p->ny = fpm_cos(a);
     return 0;
 }
 
@@ -426,7 +426,13 @@ int model_state_load(Instance *inst, const unsigned char *in, size_t n, char *er
         return 1;
     }
     memcpy(&c, in, sizeof c);
-    a = (size_t)(c.nodes > 0 ? c.nodes : 0) * sizeof(double);
+    if ((c.setup_done != 0 && c.setup_done != 1) || (inst->initialised && !c.setup_done) ||
+        c.nodes < 0 || (!c.setup_done && c.nodes != 0)) {
+        snprintf(err, en, "the environment's state is not one an environment makes (set up "
+                 "%d, %d groove nodes)", (int)c.setup_done, (int)c.nodes);
+        return 1;
+    }
+    a = (size_t)c.nodes * sizeof(double);
     if (n != sizeof c + 2 * a) {
         snprintf(err, en, "the state's groove has %d nodes but %zu bytes", (int)c.nodes, n);
         return 1;
@@ -467,3 +473,8 @@ int model_state_load(Instance *inst, const unsigned char *in, size_t n, char *er
     m->have_key = 0;
     return 0;
 }
+
+/* what both standards share and the FMI functions of the standard built (model_config.h's
+ * FMU_LAYER, "fmu2.c" or "fmu3.c"), in this translation unit: see fmu_model.h (symbols) */
+#include "fmu_core.c"
+#include FMU_LAYER

@@ -21,7 +21,7 @@
 #include <stdlib.h>
 #include <string.h>
 
-const char *const FMU_PHASE_NAMES[] = {
+static const char *const FMU_PHASE_NAMES[PHASE_ERROR + 1] = {
     "the instantiated state (before fmi2EnterInitializationMode)",
     "initialisation mode", "the step mode", "the terminated state", "the error state"};
 

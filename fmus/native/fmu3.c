@@ -13,13 +13,24 @@
  * fmi3Error and the outputs keep their last valid values (as the PythonFMU build's
  * SlaveBase does). No step returns fmi3Discard or returns early: the model steps the
  * whole communication step or fails. fmi3GetFloat64 reports x + 0.0, so that no output
- * is -0. Only the fmi3 functions are visible (FMI3_Export; the rest is compiled with
- * -fvisibility=hidden). Event mode, model exchange, scheduled execution, clocks, binaries,
+ * is -0. Only the fmi3 functions are visible: the model file includes this file and
+ * fmu_core.c, one translation unit in which everything else is static. Event mode, model exchange, scheduled execution, clocks, binaries,
  * derivatives and the configuration mode are not provided: those calls are refused with
  * fmi3Error and a message saying so.
  */
-#include "fmi3Functions.h"
 #include "fmu_model.h"
+
+/* FMI3_FUNCTION_PREFIX (FMI 3.0 section 2.2.1): fmi3Functions.h names every fmi3 function
+ * with it, so that the sources of several FMUs compile and link into one program. The
+ * default visibility around the header: the fmi3 functions are exported under
+ * -fvisibility=hidden (everything else is static: fmu_model.h). */
+#if defined(__GNUC__) && !defined(_WIN32) && !defined(__CYGWIN__)
+#pragma GCC visibility push(default)
+#endif
+#include "fmi3Functions.h"
+#if defined(__GNUC__) && !defined(_WIN32) && !defined(__CYGWIN__)
+#pragma GCC visibility pop
+#endif
 
 #include <math.h>
 #include <stdarg.h>
@@ -28,7 +39,7 @@
 #include <stdlib.h>
 #include <string.h>
 
-const char *const FMU_PHASE_NAMES[] = {
+static const char *const FMU_PHASE_NAMES[PHASE_ERROR + 1] = {
     "the instantiated state (before fmi3EnterInitializationMode)",
     "initialisation mode", "the step mode", "the terminated state", "the error state"};
 

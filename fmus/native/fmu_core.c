@@ -3,7 +3,8 @@
  * (Python's repr, so that messages match the PythonFMU build's) and the FMU state as one
  * flat block. A state block carries a checksum and its own size, and every length in it is
  * checked before it is used: a block that was corrupted, truncated or saved by another
- * model or build is refused with a reason, never read past its end.
+ * model or build is refused with a reason, never read past its end. The model file includes
+ * this file and its standard's layer (one translation unit: fmu_model.h).
  */
 #include "fmu_model.h"
 #include "fmu_log.h"

@@ -26,6 +26,7 @@ import numpy as np
 import pytest
 
 from cosim.builders import fmi3 as fmi3_md
+from cosim.builders import toolchain
 from cosim.builders.native import NATIVE_MODELS, build_native
 
 pytestmark = pytest.mark.fmu
@@ -39,8 +40,11 @@ H = 0.002
 @pytest.fixture(scope="module")
 def fmi3_fmus(built_fmus, tmp_path_factory):
     out = tmp_path_factory.mktemp("native_fmi3")
+    # this machine's binaries only: the tests below run them; the platforms' builds are
+    # test_one_fmu_for_every_platform_parsed (a full cross build of five is minutes)
     return build_native(NATIVE, out, force=True,
-                        pythonfmu_dir=built_fmus.path(NATIVE[0]).parent, fmi=3)
+                        pythonfmu_dir=built_fmus.path(NATIVE[0]).parent, fmi=3,
+                        platforms=(toolchain.host_platform(),))
 
 
 @pytest.fixture(scope="module")
@@ -94,7 +98,8 @@ def test_archive_sources_binaries_and_modes(name, fmi3_fmus):
     with zipfile.ZipFile(fmi3_fmus[name]) as z:
         infos = {i.filename: i for i in z.infolist()}
         build = z.read("sources/buildDescription.xml")
-    assert fmi3_md.source_files(build) == ["fmu3.c", "fmu_core.c", model_c]
+    # one translation unit: the model file includes fmu_core.c and fmu3.c (FMU_LAYER)
+    assert fmi3_md.source_files(build) == [model_c]
     assert set(infos) == ({"modelDescription.xml", f"binaries/x86_64-linux/{name}.so",
                            "sources/buildDescription.xml", "sources/model_config.h",
                            "sources/fmu3.c", "sources/fmu_core.c", "sources/fmu_model.h",
@@ -581,14 +586,14 @@ def test_every_platform_gets_its_fmi3_folders(built_fmus, tmp_path, monkeypatch)
     monkeypatch.setattr(toolchain, "compile_binaries", fake)
     path = build_native_fmu("RigidEnvironment", built_fmus.path("RigidEnvironment"), tmp_path,
                             fmi=3, platforms=toolchain.DEFAULT_PLATFORMS)
-    assert asked == [(p, 3) for p in toolchain.DEFAULT_PLATFORMS]
+    assert sorted(asked) == sorted((p, 3) for p in toolchain.DEFAULT_PLATFORMS)  # threads
     with zipfile.ZipFile(path) as z:
         libs = {n: z.read(n) for n in z.namelist() if n.startswith("binaries/")}
     assert libs == {f"binaries/{folder}/RigidEnvironment{p.suffix}": folder.encode()
                     for p in toolchain.PLATFORMS.values() for folder in p.fmi3_folders}
-    with pytest.raises(BuildError, match="this machine only"):
+    with pytest.raises(BuildError, match="unknown platform 'win32'"):
         build_native_fmu("RigidEnvironment", built_fmus.path("RigidEnvironment"), tmp_path,
-                         fmi=2, platforms=("win64",))
+                         fmi=3, platforms=("win32",))
 
 
 @pytest.mark.skipif(not shutil.which("cmake"), reason="no cmake")
@@ -613,3 +618,56 @@ def test_fmpy_compiles_the_build_description_to_the_same_model(name, fmi3_fmus, 
     a, b = simulate_fmu(str(rebuilt)), simulate_fmu(str(fmi3_fmus[name]))
     for field in b.dtype.names:
         assert np.array_equal(a[field], b[field]), field
+
+
+# the fmi3 functions FMI 3.0's header declares: every one is defined (the ones not provided
+# refuse the call with fmi3Error), and nothing else is exported
+FMI3_FUNCTIONS = frozenset(
+    ln.split()[1] for ln in (Path(__import__("fmpy").__file__).parent / "c-code"
+                             / "fmi3Functions.h").read_text().splitlines()
+    if ln.startswith("#define fmi3") and "fmi3FullName(" in ln)
+
+
+@pytest.mark.skipif(not toolchain.zig_available(), reason="ziglang: no cross compiler")
+def test_one_fmu_for_every_platform_parsed(built_fmus, tmp_path):
+    """The FMI 3.0 build by default: a binary for every platform of
+    toolchain.DEFAULT_PLATFORMS, in FMI 3.0's folders (darwin64: one thin library per
+    architecture), each parsed with lief: its format and architecture, and its exports,
+    exactly the fmi3 functions (everything else is static: fmu_model.h)."""
+    lief = pytest.importorskip("lief")
+    lief.logging.disable()
+    assert len(FMI3_FUNCTIONS) == 75
+    name = "RigidEnvironment"
+    path = build_native([name], tmp_path, force=True, fmi=3,
+                        pythonfmu_dir=built_fmus.path(name).parent)[name]
+    with zipfile.ZipFile(path) as z:
+        bins = sorted(m for m in z.namelist() if m.startswith("binaries/"))
+        z.extractall(tmp_path / "unz")
+    assert bins == sorted(f"binaries/{folder}/{name}{p.suffix}"
+                          for p in map(toolchain.PLATFORMS.get, toolchain.DEFAULT_PLATFORMS)
+                          for folder in p.fmi3_folders)
+    assert bins == sorted([f"binaries/x86_64-linux/{name}.so",
+                           f"binaries/aarch64-linux/{name}.so",
+                           f"binaries/x86_64-windows/{name}.dll",
+                           f"binaries/x86_64-darwin/{name}.dylib",
+                           f"binaries/aarch64-darwin/{name}.dylib"])
+    b = tmp_path / "unz" / "binaries"
+    for folder, arch in (("x86_64-linux", "X86_64"), ("aarch64-linux", "AARCH64")):
+        elf = lief.ELF.parse(str(b / folder / f"{name}.so"))
+        assert elf.header.machine_type == getattr(lief.ELF.ARCH, arch)
+        assert {s.name for s in elf.dynamic_symbols if s.exported} == FMI3_FUNCTIONS, folder
+        assert set(elf.libraries) == {"libc.so.6", "libm.so.6"}
+    pe = lief.PE.parse(str(b / "x86_64-windows" / f"{name}.dll"))
+    assert pe.header.machine == lief.PE.Header.MACHINE_TYPES.AMD64
+    assert pe.header.has_characteristic(lief.PE.Header.CHARACTERISTICS.DLL)
+    assert {e.name for e in pe.get_export().entries} == FMI3_FUNCTIONS
+    for folder, cpu in (("x86_64-darwin", "X86_64"), ("aarch64-darwin", "ARM64")):
+        data = (b / folder / f"{name}.dylib").read_bytes()
+        assert data[:4] == b"\xcf\xfa\xed\xfe"        # a thin 64-bit Mach-O, not a fat one
+        macho = lief.MachO.parse(str(b / folder / f"{name}.dylib")).at(0)
+        assert str(macho.header.cpu_type).rsplit(".", 1)[-1] == cpu
+        assert macho.header.file_type == lief.MachO.Header.FILE_TYPE.DYLIB
+        trie = macho.dyld_exports_trie if macho.has_dyld_exports_trie else macho.dyld_info
+        exports = {e.symbol.name for e in trie.exports}
+        assert exports - {"__mh_dylib_header", "___dso_handle"} == \
+            {"_" + f for f in FMI3_FUNCTIONS}, folder

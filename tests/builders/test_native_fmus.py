@@ -25,7 +25,8 @@ from xml.etree import ElementTree as ET
 import numpy as np
 import pytest
 
-from cosim.builders.native import NATIVE_MODELS, build_native, fmi_headers
+from cosim.builders.native import NATIVE_MODELS, binary_names, build_native, fmi_headers
+from cosim.builders.toolchain import DEFAULT_PLATFORMS
 
 pytestmark = pytest.mark.fmu
 
@@ -84,11 +85,11 @@ def test_model_description_is_the_pythonfmu_one(name, native_fmus, built_fmus):
     assert cs.get("needsExecutionTool") == "false"
     sources = [f.get("name") for f in cs.findall("SourceFiles/File")]
     model_c, included, _ = NATIVE_MODELS[name]
-    assert sources == ["fmu2.c", "fmu_core.c", model_c]
+    assert sources == [model_c]  # one translation unit: it includes fmu_core.c and fmu2.c
     assert ({f"sources/{s}" for s in sources} | {f"sources/{Path(f).name}" for f in included}
-            | {"sources/fmu2.h", "sources/fmu_model.h", "sources/fmu_log.h",
-               "sources/model_config.h",
-               f"binaries/linux64/{name}.so",
+            | {"sources/fmu2.c", "sources/fmu_core.c", "sources/fmu2.h",
+               "sources/fmu_model.h", "sources/fmu_log.h", "sources/model_config.h",
+               *binary_names(name, DEFAULT_PLATFORMS),    # one binary per platform
                "modelDescription.xml"}) == files
     assert not any(f.endswith(".py") or f.startswith("resources/") for f in files)
     # the FMI headers come from FMPy, not from a copy in the FMU or the repository
@@ -895,7 +896,6 @@ def test_sanitizers_find_nothing_across_scenarios_and_200_cycles(name, native_fm
                         "-fno-sanitize-recover=undefined", "-ffp-contract=off", "-std=c99",
                         "-D_DEFAULT_SOURCE", "-I", str(src), "-I", str(fmi_headers()),
                         "-o", str(exe), str(FIXTURES / "native_fmu_driver.c"),
-                        str(src / "fmu2.c"), str(src / "fmu_core.c"),
                         str(src / NATIVE_MODELS[name][0]), "-lm"],
                        capture_output=True, text=True)
     if r.returncode != 0 and "sanitize" in r.stderr:

@@ -17,7 +17,14 @@
  *      chord_angle_est, zeta_est, normal_position_est, cond22a, cond22b, cond23, saturated
  * Returns 0, or 1 if an input is not finite (nothing changed).
  */
+/* Exported for ctypes when compiled alone (fmus/common/native.py); static when a native
+ * FMU's model file includes this file (fmu_model.h defines CSRC_API). */
+#ifndef CSRC_API
+#define CSRC_API
+#endif
 #include <math.h>
+
+#include "fpm_math.h"  /* sin, cos, ... of our own: the same bits on every platform */
 
 enum {
     P_L0, P_L1, P_L4, P_L10, P_PSI, P_EI, P_TS, P_TX, P_TY, P_NX, P_NY, P_SCHEME,
@@ -29,7 +36,7 @@ enum { X_STARTED, X_TH = 1, X_OM = 5, X_INT_X = 9, X_INT_F = 10, X_ZETA_REF = 11
 enum { IO_T, IO_TH = 1, IO_FT = 5, IO_USE_X = 11, IO_X = 12, IO_USE_F = 13, IO_F = 14,
        IO_OUT = 16, IO_COUNT = 32 };
 
-int hc_layout(int which) { return which == 0 ? P_COUNT : which == 1 ? X_COUNT : IO_COUNT; }
+CSRC_API int hc_layout(int which) { return which == 0 ? P_COUNT : which == 1 ? X_COUNT : IO_COUNT; }
 
 static const double PI = 3.141592653589793;
 
@@ -65,7 +72,8 @@ static void profile(const double *pr, double t, double *value, double *rate)
     int n = (int)pr[0], blend = (int)pr[1];
     const double *times = pr + 2, *values = pr + 2 + n;
     if (t <= times[0]) { *value = values[0]; *rate = 0.0; return; }
-    if (t >= times[n - 1]) { *value = values[n - 1]; *rate = 0.0; return; }
+    /* (not t >= ...: a NaN t must not index past the waypoints) */
+    if (!(t < times[n - 1])) { *value = values[n - 1]; *rate = 0.0; return; }
     int lo = 0, hi = n;             /* bisect_right */
     while (lo < hi) {
         int mid = (lo + hi) / 2;
@@ -75,11 +83,11 @@ static void profile(const double *pr, double t, double *value, double *rate)
     double t0 = times[i], t1 = times[i + 1], v0 = values[i], v1 = values[i + 1];
     double T = t1 - t0, s = (t - t0) / T, f, df;
     if (blend == 0) {
-        f = pow(s, 3.0) * (10.0 - 15.0 * s + 6.0 * s * s);
-        df = 30.0 * s * s * pow(1.0 - s, 2.0);
+        f = fpm_pow(s, 3.0) * (10.0 - 15.0 * s + 6.0 * s * s);
+        df = 30.0 * s * s * fpm_pow(1.0 - s, 2.0);
     } else if (blend == 1) {
-        f = 0.5 - 0.5 * cos(PI * s);
-        df = 0.5 * PI * sin(PI * s);
+        f = 0.5 - 0.5 * fpm_cos(PI * s);
+        df = 0.5 * PI * fpm_sin(PI * s);
     } else {
         f = s; df = 1.0;
     }
@@ -96,8 +104,8 @@ static void estimate(const double *P, const double *th, const double *ft, Kin *k
 {
     double L1 = P[P_L1], L4 = P[P_L4], h = 0.5 * P[P_L10];
     double v = ft[3] * P[P_L10] / (3.0 * P[P_EI]), delta1 = 2.0 * v;
-    double c1 = cos(th[0]), s1 = sin(th[0]), c2 = cos(th[1]), s2 = sin(th[1]);
-    double c3 = cos(th[2]), s3 = sin(th[2]), c4 = cos(th[3]), s4 = sin(th[3]);
+    double c1 = fpm_cos(th[0]), s1 = fpm_sin(th[0]), c2 = fpm_cos(th[1]), s2 = fpm_sin(th[1]);
+    double c3 = fpm_cos(th[2]), s3 = fpm_sin(th[2]), c4 = fpm_cos(th[3]), s4 = fpm_sin(th[3]);
     double Nx = 0.5 * P[P_L0] + L1 * c1 + L4 * c2;
     double Ny = L1 * s1 + L4 * s2;
     double Mx = -0.5 * P[P_L0] + L1 * c3 + L4 * c4;
@@ -105,9 +113,9 @@ static void estimate(const double *P, const double *th, const double *ft, Kin *k
     double dx = Nx - Mx, dy = Ny - My;
     double d2 = dx * dx + dy * dy;
     double Px = 0.5 * (Nx + Mx), Py = 0.5 * (Ny + My);
-    double zeta = atan2(dy, dx) + P[P_PSI];
-    double cz = cos(zeta), sz = sin(zeta);
-    double czd = cos(zeta + delta1), szd = sin(zeta + delta1);
+    double zeta = fpm_atan2(dy, dx) + P[P_PSI];
+    double cz = fpm_cos(zeta), sz = fpm_sin(zeta);
+    double czd = fpm_cos(zeta + delta1), szd = fpm_sin(zeta + delta1);
     double Tx = Px + h * (cz + czd);
     double Ty = Py + h * (sz + szd);
     const double cols[4][3] = {{L1 * -s1, L1 * c1, 1.0}, {L4 * -s2, L4 * c2, 1.0},
@@ -170,7 +178,7 @@ static double peak_of(const double *tau)
     return m;
 }
 
-int hc_sample(const double *P, double *X, double *IO)
+CSRC_API int hc_sample(const double *P, double *X, double *IO)
 {
     const double *th = IO + IO_TH, *ft = IO + IO_FT;
     double t = IO[IO_T], *out = IO + IO_OUT;
