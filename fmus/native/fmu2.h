@@ -14,13 +14,9 @@
  * several FMUs compile and link into one program. FMI 2.0's own header does that; some
  * copies of it (FMPy's) drop the prefix, so it is restored here. The default visibility
  * around the header: the fmi2 functions are exported under -fvisibility=hidden. */
-#if defined(__GNUC__) && !defined(_WIN32) && !defined(__CYGWIN__)
-#pragma GCC visibility push(default)
-#endif
+FMU_EXPORTED_BEGIN
 #include "fmi2Functions.h"
-#if defined(__GNUC__) && !defined(_WIN32) && !defined(__CYGWIN__)
-#pragma GCC visibility pop
-#endif
+FMU_EXPORTED_END
 #if defined(FMI2_FUNCTION_PREFIX)
 #undef fmi2FullName
 #define FMU2_PASTE(a, b) a##b

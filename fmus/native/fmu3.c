@@ -24,13 +24,9 @@
  * with it, so that the sources of several FMUs compile and link into one program. The
  * default visibility around the header: the fmi3 functions are exported under
  * -fvisibility=hidden (everything else is static: fmu_model.h). */
-#if defined(__GNUC__) && !defined(_WIN32) && !defined(__CYGWIN__)
-#pragma GCC visibility push(default)
-#endif
+FMU_EXPORTED_BEGIN
 #include "fmi3Functions.h"
-#if defined(__GNUC__) && !defined(_WIN32) && !defined(__CYGWIN__)
-#pragma GCC visibility pop
-#endif
+FMU_EXPORTED_END
 
 #include <math.h>
 #include <stdarg.h>

@@ -54,6 +54,15 @@
 #define FMU_UNUSED
 #endif
 #define CSRC_API static FMU_UNUSED
+/* around the standard's header (fmu2.h, fmu3.c): its functions keep the default visibility
+ * under -fvisibility=hidden, so the fmiN functions are exported */
+#if defined(__GNUC__) && !defined(_WIN32) && !defined(__CYGWIN__)
+#define FMU_EXPORTED_BEGIN _Pragma("GCC visibility push(default)")
+#define FMU_EXPORTED_END _Pragma("GCC visibility pop")
+#else
+#define FMU_EXPORTED_BEGIN
+#define FMU_EXPORTED_END
+#endif
 
 #include <stddef.h>
 #include <math.h>
