@@ -253,8 +253,12 @@ QUIET_CLUSTER = {
 #: developers (distributed.admin.low-level-log-length, 1000 a stream), payloads included:
 #: every point's task, its scenario inside, sent to the scheduler and from there to a
 #: worker, so a study's client process (and a local cluster's scheduler, which runs in it)
-#: held its last few thousand points. The sweep never reads these logs.
-SHORT_LOGS = {"distributed.admin.low-level-log-length": 16}
+#: held its last few thousand points. Its system monitor keeps an hour of samples (7200 at
+#: 0.5 s) and its servers 10,000 log records, which grow with the study's duration. The
+#: sweep reads none of these.
+SHORT_LOGS = {"distributed.admin.low-level-log-length": 16,
+              "distributed.admin.system-monitor.log-length": 120,
+              "distributed.admin.log-length": 100}
 
 
 def local_client(workers: Optional[int] = None):
