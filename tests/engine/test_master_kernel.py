@@ -24,7 +24,11 @@ CASES = [("gauss-seidel", "local-impedance"), ("jacobi", "local-impedance"),
 
 @pytest.fixture(scope="module")
 def native_dir(tmp_path_factory):
-    built = build_native(list(NATIVE_MODELS), tmp_path_factory.mktemp("native"))
+    # this machine's binary only: the tests run them here (tests/builders/test_platforms.py
+    # builds and checks the others)
+    from cosim.builders.toolchain import host_platform
+    built = build_native(list(NATIVE_MODELS), tmp_path_factory.mktemp("native"),
+                         platforms=(host_platform(),))
     return next(iter(built.values())).parent
 
 
