@@ -8,10 +8,17 @@ it has no library, so the plant and controller keep their C paths in both runs a
 law differs. (Against the FMUs built from the sources before the move, the same driver gave
 equal records too, to 8 s; the native FMUs are held to the PythonFMU ones at full length in
 test_native_fmus.py.)
+
+Both runs take the C code on the platform's libm (FLEXPM_NATIVE_LIBM=system, compiled into
+the user cache): numpy calls that libm, and the C's own functions (fpm_math.h) round some
+results the other way, which the quantised encoders grow (deformable-15s parted in the
+last bit within 2 s). The own functions are held to numpy to round-off in
+tests/fmus/environment/test_environment_native.py.
 """
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -58,7 +65,8 @@ def _run(fmu_dir: Path, out: Path, law: str) -> dict:
     out.mkdir()
     r = subprocess.run([sys.executable, "-c", DRIVER, str(fmu_dir), ",".join(SCENARIOS),
                         str(out), str(STOP), law], capture_output=True, text=True,
-                       timeout=600, cwd=REPO)
+                       timeout=600, cwd=REPO,
+                       env=dict(os.environ, FLEXPM_NATIVE_LIBM="system"))
     assert r.returncode == 0, r.stderr[-3000:]
     return json.loads(r.stdout.strip().splitlines()[-1])
 
