@@ -41,8 +41,12 @@ def test_the_data_shows_what_the_page_says():
 
 
 def test_the_figures_of_a_container_stepping_jacobi_are_cosim_jacobi_figures():
-    """A container of the SSP steps Jacobi: 0.0294 N and 0.281 mm, cosim's Jacobi figures."""
+    """A container of the SSP steps Jacobi: its figures are those of cosim's Jacobi master
+    in the per-master table of docs/fidelity.md (docs/masters/masters.json)."""
     r = next(r for r in DATA["runs"] if r["scenario"] == "rigid-30s"
              and r["algorithm"] == "jacobi")
-    assert round(r["reference"]["max_force_error"], 4) == 0.0294
-    assert round(r["reference"]["max_position_error"] * 1e3, 3) == 0.281
+    masters = json.loads((REPO / "docs" / "masters" / "masters.json").read_text())
+    jacobi = next(m for m in masters if m["scenario"] == "rigid-30s")["masters"]["jacobi"]
+    assert round(r["reference"]["max_force_error"], 4) == round(jacobi["max_force_error"], 4)
+    assert round(r["reference"]["max_position_error"] * 1e3, 3) == \
+        round(jacobi["max_position_error"] * 1e3, 3)
