@@ -36,8 +36,9 @@ def test_the_data_shows_what_the_page_says():
     # the examples' printed figures (run by tests/builders/test_container.py) are the data's
     assert f"prints `True {rigid['reference']['max_force_error']:.4f}`" in PAGE
     assert f"max force error {rigid['tools']['fmpy']['max_force_error']:.4f} N\n" in PAGE
-    assert DATA["platforms"] == ["linux64"]
+    # the native FMUs inside carry every platform the container's runtime has
     assert DATA["runtime_platforms"] == ["linux64", "win64", "darwin64"]
+    assert sorted(DATA["platforms"]) == sorted(DATA["runtime_platforms"])
 
 
 def test_the_figures_of_a_container_stepping_jacobi_are_cosim_jacobi_figures():
