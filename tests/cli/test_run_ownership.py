@@ -204,7 +204,10 @@ def boot_s():
         t0 = time.perf_counter()
         subprocess.run([sys.executable, "-c", "import cosim.cli"], check=True)
         times.append(time.perf_counter() - t0)
-    return sorted(times)[1]
+    # the slowest of three, doubled: on a loaded machine (or while another worker writes
+    # the bytecode caches) a start can take longer than the median, and a signal then
+    # lands in the interpreter's own imports
+    return 2 * max(times)
 
 
 @pytest.mark.parametrize("sig, status", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
