@@ -146,8 +146,9 @@ class Table:
         if self._offsets[point.index] < 0:
             self.rows += 1
         else:                         # a point recorded again: its newer row counts
-            self.counts[self._status_at(point.index)] -= 1
-            self.points_wall_s -= self._wall_at(point.index)
+            earlier = dict(zip(self.columns, self._cells_at(point.index)))
+            self.counts[earlier["status"]] -= 1
+            self.points_wall_s -= _parse(earlier["point_wall_s"]) or 0.0
         self._offsets[point.index] = self._pos
         self._pos += len(line)
         status = row.get("status")
@@ -158,12 +159,6 @@ class Table:
         with self.csv.open("rb") as f:
             f.seek(int(self._offsets[index]))
             return next(csv.reader([f.readline().decode()]))
-
-    def _status_at(self, index: int) -> str:
-        return self._cells_at(index)[self.columns.index("status")]
-
-    def _wall_at(self, index: int) -> float:
-        return _parse(self._cells_at(index)[self.columns.index("point_wall_s")]) or 0.0
 
     def _in_order(self, src) -> Iterator[Tuple[int, bytes]]:
         """(point index, CSV line) of every row, in point order, read from `src`."""
