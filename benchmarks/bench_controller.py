@@ -41,8 +41,8 @@ sys.path.insert(0, str(REPO))
 
 from pythonfmu import Fmi2Slave  # noqa: E402
 
-from fmus.common import native  # noqa: E402
-from fmus.controller.control_law import NATIVE_SOURCE, HybridControlLaw  # noqa: E402
+from fmus.common import clib  # noqa: E402
+from fmus.controller.control_law import C_SOURCE, HybridControlLaw  # noqa: E402
 from fmus.controller.fpm_controller_slave import HybridController  # noqa: E402
 from fmus.environment.fpm_rigid_env_slave import RigidEnvironment  # noqa: E402
 
@@ -80,10 +80,10 @@ def line(label: str, before: float, after: float) -> None:
 
 def bench_law(steps, repeat):
     c = HybridControlLaw(HybridController(instance_name="c")._params())
-    if not c.native:
-        print(f"  (no C controller: {native.reason(NATIVE_SOURCE)})")
+    if not c.in_c:
+        print(f"  (no C controller: {clib.reason(C_SOURCE)})")
         return
-    py = HybridControlLaw(c.p, native=False)
+    py = HybridControlLaw(c.p, c_code=False)
     s = HybridController(instance_name="c")
     theta = (s.theta1, s.theta2, s.theta3, s.theta4)
 
@@ -142,7 +142,7 @@ def bench_slaves(steps, repeat):
               best_median(getset(type(s).set_real, type(s).get_real), steps, repeat))
         after = best_median(step, steps, repeat)
         if label == "controller":
-            if s.law.native:
+            if s.law.in_c:
                 s.law._c_sample = None  # the Python reference (what FLEXPM_NATIVE=0 runs)
                 line(f"{label} do_step in-process (Python -> C)",
                      best_median(step, steps, repeat), after)

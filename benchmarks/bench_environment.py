@@ -71,7 +71,7 @@ def bench_slave(name: str, native: bool, steps: int, repeat: int):
     try:
         s = _slave(name)
         s.setup()
-        assert s._law.native is native
+        assert s._law.in_c is native
     finally:
         fast.library = lib
     base._WARNED = False

@@ -1,4 +1,4 @@
-"""The FMUs' own math functions (fmus/common/csrc/fpm_math.h): accuracy and cost.
+"""The FMUs' own math functions (fmus/vendor/musl/fpm_math.h): accuracy and cost.
 
     python benchmarks/bench_math.py                      # all parts, 5 repetitions
     python benchmarks/bench_math.py --out docs/bench     # and write bench_math.json
@@ -32,7 +32,7 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
-INCLUDE = REPO / "fmus" / "common" / "csrc"
+INCLUDE = REPO / "fmus" / "vendor" / "musl"
 VECTORS = REPO / "tests" / "fixtures" / "fpm_math_vectors.c"
 CFLAGS = ["-O2", "-std=c11", "-ffp-contract=off"]
 ONE = ("sin", "cos", "acos", "exp", "tanh")

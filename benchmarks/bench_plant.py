@@ -9,7 +9,7 @@ rigid-environment FMU would. After 0.6 s of settling the median cost of a step i
 
 - model layer: ``Plant.step`` (fmus/plant/model.py) alone, on both paths: the C step
   (fmus/plant/csrc/plant_step.c through fmus/plant/fast.py, the default when its library is
-  available) and the numpy reference (``Plant(native=False)``), with their ratio;
+  available) and the numpy reference (``Plant(c_step=False)``), with their ratio;
 - FMU: ``fmi2DoStep`` of the built FlexibleManipulator.fmu through FMPy (set/get of the
   inputs and outputs outside the timed call), which steps with the C library built into
   the FMU.
@@ -73,7 +73,7 @@ class Scenario:
 
 
 def bench_model(steps: int, repeat: int, profile: bool, native: bool):
-    plant = Plant(PlantParams(), native=native)
+    plant = Plant(PlantParams(), c_step=native)
     sc = Scenario(plant)
     for _ in range(300):
         plant.step(sc.torque(plant.outputs), sc.law(plant.outputs), H)

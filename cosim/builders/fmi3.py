@@ -1,7 +1,7 @@
 """FMI 3.0's model description and build description of a native FMU, from its FMI 2.0 one.
 
 The FMI 3.0 build of a native FMU is the same model as its FMI 2.0 build (the same C model
-files over ``fmus/native/fmu3.c`` instead of ``fmu2.c``), so its ``modelDescription.xml``
+files over ``fmus/glue/fmu3.c`` instead of ``fmu2.c``), so its ``modelDescription.xml``
 is the FMI 2.0 one rewritten in FMI 3.0's schema, nothing added and nothing lost: the same
 variable names, value references, descriptions, causalities, variabilities, units and start
 values, typed Float64 (Real), Int32 (Integer), Boolean and String; the same unit

@@ -9,10 +9,12 @@ are shipped in ``sources/``, so that another platform can compile them, e.g. wit
 source-FMU support). Variables, value references, units, descriptions, model structure,
 default experiment and GUID stay as they are.
 
-The C code: a model file per kind (``fmus/native/environment.c``, which includes the
-contact laws ``fmus/environment/csrc/contact.c``; ``controller.c``, which includes the
-controller's sample ``fmus/controller/csrc/hybrid_law.c``; ``plant.c``, which includes the
-plant's step ``fmus/plant/csrc/plant_step.c``), which also includes ``fmus/native/fmu_core.c``
+The C code: a model file in each FMU's own folder (``fmus/environment/native/environment.c``,
+which includes the contact laws ``fmus/environment/csrc/contact.c``;
+``fmus/controller/native/controller.c``, which includes the controller's sample
+``fmus/controller/csrc/hybrid_law.c``; ``fmus/plant/native/plant.c``, which includes the
+plant's step ``fmus/plant/csrc/plant_step.c``), which also includes the shared FMI glue
+``fmus/glue/fmu_core.c``
 (what both standards share, behind ``fmu_model.h``) and its standard's layer, ``fmu2.c``
 (every fmi2 function) or ``fmu3.c`` (every fmi3 function), named by ``FMU_LAYER``: one
 translation unit per FMU, everything but the fmiN functions static (fmu_model.h says why);
@@ -57,28 +59,29 @@ from cosim.builders import pyfmu as pybuild
 from cosim.builders import toolchain
 from cosim.builders.pyfmu import BuildError
 
-NATIVE_DIR = pybuild.FMUS_DIR / "native"
+#: the FMI glue every native FMU shares (no model in it)
+GLUE_DIR = pybuild.FMUS_DIR / "glue"
 DEFAULT_OUT = Path("build/fmus-native")
 DEFAULT_OUT_FMI3 = Path("build/fmus-native-fmi3")
 FMI_VERSIONS = (2, 3)
 
 # the models' own math functions (sin, cos, atan2, acos, hypot, exp, pow, tanh), which
 # every model source includes: the platform's libm cannot change the records
-FPM_MATH = "common/csrc/fpm_math.h"
-# model identifier -> (model source in fmus/native/, sources it #includes (relative to
-# fmus/; shipped in sources/ beside it), preprocessor definitions for model_config.h)
+FPM_MATH = "vendor/musl/fpm_math.h"
+# model identifier -> (its model file, sources it #includes, both relative to fmus/ and
+# shipped flat in sources/; preprocessor definitions for model_config.h)
 NATIVE_MODELS: Dict[str, tuple] = {
     # the contact laws are the C twin the PythonFMU build runs through ctypes
-    "RigidEnvironment": ("environment.c", ("environment/csrc/contact.c", FPM_MATH),
+    "RigidEnvironment": ("environment/native/environment.c", ("environment/csrc/contact.c", FPM_MATH),
                          {"ENV_LAW": 0}),
-    "DeformableEnvironment": ("environment.c", ("environment/csrc/contact.c", FPM_MATH),
+    "DeformableEnvironment": ("environment/native/environment.c", ("environment/csrc/contact.c", FPM_MATH),
                               {"ENV_LAW": 1}),
-    "NonuniformEnvironment": ("environment.c", ("environment/csrc/contact.c", FPM_MATH),
+    "NonuniformEnvironment": ("environment/native/environment.c", ("environment/csrc/contact.c", FPM_MATH),
                               {"ENV_LAW": 2}),
     # the sample itself is the C twin the PythonFMU build runs through ctypes
-    "HybridController": ("controller.c", ("controller/csrc/hybrid_law.c", FPM_MATH), {}),
+    "HybridController": ("controller/native/controller.c", ("controller/csrc/hybrid_law.c", FPM_MATH), {}),
     # the step is the C transcription the PythonFMU build runs through ctypes
-    "FlexibleManipulator": ("plant.c", ("plant/csrc/plant_step.c", FPM_MATH), {}),
+    "FlexibleManipulator": ("plant/native/plant.c", ("plant/csrc/plant_step.c", FPM_MATH), {}),
 }
 # what is still PythonFMU only, and why (cosim build --native says so)
 NOT_NATIVE_YET: Dict[str, str] = {}
@@ -86,7 +89,7 @@ NOT_NATIVE_YET: Dict[str, str] = {}
 LAYER_SOURCES = {2: ("fmu2.c", "fmu2.h"), 3: ("fmu3.c",)}
 CORE_SOURCES = ("fmu_core.c", "fmu_model.h", "fmu_log.h")
 SHARED_SOURCES = LAYER_SOURCES[2] + CORE_SOURCES  # the FMI 2.0 build's
-# strict IEEE arithmetic, as fmus/common/native.py: the C must agree with Python to round-off
+# strict IEEE arithmetic, as fmus/common/clib.py: the C must agree with Python to round-off
 # (the flags' one home is cosim/builders/toolchain.py; the sources fix their own floating
 # point and visibility too: fmu2.h)
 CFLAGS = toolchain.CFLAGS + toolchain.SHARED_FLAGS
@@ -242,15 +245,15 @@ def stage_sources(ident: str, xml: bytes, values: Dict[int, tuple], dest: Path,
     compile: the model file alone, one translation unit that includes fmu_core.c, the
     layer (model_config.h's FMU_LAYER) and its model's sources (fmu_model.h says why)."""
     model_c, included, defines = NATIVE_MODELS[ident]
-    files = LAYER_SOURCES[_check_fmi(fmi)] + CORE_SOURCES + (model_c,)
+    glue = LAYER_SOURCES[_check_fmi(fmi)] + CORE_SOURCES
     defines = dict(defines, FMU_LAYER=_c_string(LAYER_SOURCES[fmi][0]))
     dest.mkdir(parents=True, exist_ok=True)
-    for f in files:
-        shutil.copyfile(NATIVE_DIR / f, dest / f)
-    for f in included:
+    for f in glue:
+        shutil.copyfile(GLUE_DIR / f, dest / f)
+    for f in (model_c,) + included:
         shutil.copyfile(pybuild.FMUS_DIR / f, dest / Path(f).name)
     (dest / "model_config.h").write_text(model_config(xml, values, defines))
-    return [model_c]
+    return [Path(model_c).name]
 
 
 def binary_names(ident: str, platforms: Iterable[str], fmi: int = 2) -> List[str]:
@@ -348,8 +351,8 @@ def _has_binaries(fmu: Path, ident: str, platforms: Iterable[str], fmi: int = 2)
 def _newest_source() -> float:
     files = [Path(__file__), Path(pybuild.__file__), Path(fmi3_md.__file__),
              Path(toolchain.__file__)]
-    files += list(NATIVE_DIR.glob("*"))
-    files += [pybuild.FMUS_DIR / f for m in NATIVE_MODELS.values() for f in m[1]]
+    files += list(GLUE_DIR.glob("*"))
+    files += [pybuild.FMUS_DIR / f for m in NATIVE_MODELS.values() for f in (m[0],) + m[1]]
     return max(f.stat().st_mtime for f in files if f.is_file())
 
 

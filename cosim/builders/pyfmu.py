@@ -14,7 +14,7 @@ descriptions and the default experiment, so that `fmpy.validation.validate_fmu` 
 
 pythonfmu's own binary cannot return fmi2Error (a failed do_step is fmi2Discard, an
 exception fmi2Fatal) and checks neither the GUID nor the order of calls. The linux64 binary
-of each FMU is therefore a small C front (fmus/native/pyshim.c, compiled here with $CC or
+of each FMU is therefore a small C front (fmus/glue/pyshim.c, compiled here with $CC or
 cc) with the native builds' rules, and pythonfmu's binary sits beside it as
 ``<model>_pythonfmu.so``. The win64 binary stays pythonfmu's own.
 
@@ -133,26 +133,27 @@ def stage(script: Path, package_dir: Path, dest: Path) -> tuple[str, str, Path]:
     ident = model_identifier(script)
     pkg = f"fmus_{ident.lower()}"
     _check_relative_imports(package_dir, "fmus")
+    # the native builds' FMI glue and model files are no part of a PythonFMU
     shutil.copytree(package_dir, dest / pkg,
-                    ignore=shutil.ignore_patterns("__pycache__", "*.pyc", "*.fmu"))
-    precompile_native(dest / pkg)
+                    ignore=shutil.ignore_patterns("__pycache__", "*.pyc", "*.fmu", "glue", "native"))
+    precompile_clibs(dest / pkg)
     src = Path(script).read_text()
     staged = dest / Path(script).name
     staged.write_text(_IMPORT_RE.sub(lambda m: f"{m.group(1)}{m.group(2)} {pkg}", src))
     return ident, pkg, staged
 
 
-def precompile_native(pkg_dir: Path) -> List[Path]:
+def precompile_clibs(pkg_dir: Path) -> List[Path]:
     """Prebuilt libraries of the package's C hot paths (every csrc/*.c, see
-    fmus/common/native.py) beside their sources in the staged copy, so the FMU needs no
-    compiler at run time. The staged copy's own native.py does it (it imports nothing from
+    fmus/common/clib.py) beside their sources in the staged copy, so the FMU needs no
+    compiler at run time. The staged copy's own clib.py does it (it imports nothing from
     the package). A missing compiler is not an error: the FMU then compiles on first use or
     runs its numpy paths."""
-    native_py = Path(pkg_dir) / "common" / "native.py"
-    if not native_py.is_file():
+    clib_py = Path(pkg_dir) / "common" / "clib.py"
+    if not clib_py.is_file():
         return []
     import importlib.util
-    spec = importlib.util.spec_from_file_location(f"_native_{Path(pkg_dir).name}", native_py)
+    spec = importlib.util.spec_from_file_location(f"_clib_{Path(pkg_dir).name}", clib_py)
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
     built, _problems = mod.precompile(Path(pkg_dir))
@@ -268,8 +269,8 @@ def complete_model_description(xml: bytes, cls) -> bytes:
 
 
 # ---------------------------------------------------------------------------- front
-SHIM_SOURCE = FMUS_DIR / "native" / "pyshim.c"
-# pythonfmu's own binary, renamed beside the front that loads it (fmus/native/pyshim.c)
+SHIM_SOURCE = FMUS_DIR / "glue" / "pyshim.c"
+# pythonfmu's own binary, renamed beside the front that loads it (fmus/glue/pyshim.c)
 INNER_SUFFIX = "_pythonfmu"
 SHIM_CFLAGS = ("-O2", "-shared", "-fPIC", "-std=c99", "-fvisibility=hidden",
                "-Wl,-Bsymbolic", "-Wall", "-Wextra", "-Wno-unused-parameter")
@@ -295,7 +296,7 @@ def _c_string(s: str) -> str:
 
 
 def compile_shim(ident: str, guid: str, dest: Path) -> None:
-    """cc fmus/native/pyshim.c into `dest`: the linux64 binary of the PythonFMU build, in
+    """cc fmus/glue/pyshim.c into `dest`: the linux64 binary of the PythonFMU build, in
     front of pythonfmu's (renamed `<ident>_pythonfmu.so` beside it). Why: see pyshim.c."""
     cmd = (compiler() + list(SHIM_CFLAGS)
            + [f"-DMODEL_IDENTIFIER={_c_string(ident)}", f"-DMODEL_GUID={_c_string(guid)}",
@@ -306,7 +307,7 @@ def compile_shim(ident: str, guid: str, dest: Path) -> None:
         r = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
     except OSError as e:
         raise BuildError(f"cannot run the C compiler {cmd[0]!r} for {ident}'s FMI front "
-                         f"(fmus/native/pyshim.c): {e}") from None
+                         f"(fmus/glue/pyshim.c): {e}") from None
     if r.returncode != 0:
         msg = (r.stderr or r.stdout).strip().splitlines()
         raise BuildError(f"compiling {ident}'s FMI front failed: " + "\n".join(msg[:20]))

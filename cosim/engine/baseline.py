@@ -7,7 +7,7 @@ step), with nothing else: no recording, no finite check, no observers. A master 
 be faster than that loop on the same FMUs, so its speed is stated as a ratio to it,
 measured in the same sitting (:func:`run_bare_loop`), not as a figure from another machine.
 
-The executable is compiled on first use into the per-user cache of fmus/common/native.py
+The executable is compiled on first use into the per-user cache of fmus/common/clib.py
 (``$CC``, default ``cc``; the FMI headers are FMPy's, as for the native FMUs), under a name
 that hashes its source.
 """
@@ -45,9 +45,9 @@ class BareLoopResult:
 def bare_loop_executable() -> Path:
     """The compiled bare loop (built into the cache on first use); RuntimeError if the C
     compiler fails."""
-    from fmus.common import native
-    key = native.library_key(SOURCE)
-    exe = native._cache_dir() / f"bare_loop-{key}"
+    from fmus.common import clib
+    key = clib.library_key(SOURCE)
+    exe = clib._cache_dir() / f"bare_loop-{key}"
     if exe.is_file():
         return exe
     exe.parent.mkdir(parents=True, exist_ok=True)
@@ -55,7 +55,7 @@ def bare_loop_executable() -> Path:
     os.close(fd)
     try:
         from cosim.builders.native import fmi_headers
-        cmd = [*native._compiler(), *CFLAGS, "-I", str(fmi_headers()), "-o", tmp, str(SOURCE),
+        cmd = [*clib._compiler(), *CFLAGS, "-I", str(fmi_headers()), "-o", tmp, str(SOURCE),
                "-ldl", "-lm"]
         r = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
         if r.returncode:

@@ -14,7 +14,7 @@ Python code as the Python loop's (Fmu._status, Master.non_finite, DivergenceGuar
 failure reads the same and the record ends at the same step.
 
 The library is compiled on first use into the per-user cache, as the FMUs' C hot paths
-are (fmus/common/native.py: ``FLEXPM_NATIVE=0`` disables both); ``COSIM_KERNEL=0``
+are (fmus/common/clib.py: ``FLEXPM_NATIVE=0`` disables both); ``COSIM_KERNEL=0``
 disables only this one. It covers Gauss-Seidel and Jacobi, explicit and iterative (with
 FMU state rollback). Without it, or for what it does not cover (Integer or Boolean
 connections, observers other than the recorder, the divergence guard and the progress
@@ -79,10 +79,10 @@ def _load():
     if os.environ.get("COSIM_KERNEL", "1").strip().lower() in ("0", "no", "off", "false"):
         _why = "disabled by COSIM_KERNEL=0"
         return None
-    from fmus.common import native
-    lib = native.load(SOURCE, package_dir=Path(__file__).resolve().parent.parent)
+    from fmus.common import clib
+    lib = clib.load(SOURCE, package_dir=Path(__file__).resolve().parent.parent)
     if lib is None:
-        _why = native.reason(SOURCE) or "not built"
+        _why = clib.reason(SOURCE) or "not built"
         return None
     lib.cosim_kernel_run.argtypes = [POINTER(_Kernel), c_int64]
     lib.cosim_kernel_run.restype = c_int

@@ -399,7 +399,7 @@ class Reference:
         # the reference's own plant object: its output code (encoders, F/T sensor, energy)
         # is applied to the exact state at every communication point (numpy path: the
         # outputs are computed from the state this module sets)
-        self.plant = Plant(params, native=False)
+        self.plant = Plant(params, c_step=False)
         self.model = self.plant.model
         out = self.plant.outputs
         ctrl = slaves[cn]

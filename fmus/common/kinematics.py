@@ -241,7 +241,7 @@ def _two_link_ik(base, target, L1: float, L4: float, elbow: int, arm: str):
     # math.acos (libm) rather than np.arccos: numpy dispatches arccos to its own SIMD
     # routines on some CPUs (AVX512: 1 ulp from libm here), so the initial pose, and a
     # closed loop with quantised encoders after it, would differ between machines and from
-    # the native FMUs' C (fmus/native/plant.c)
+    # the native FMUs' C (fmus/plant/native/plant.c)
     a = math.acos(min(max(float(cos_a), -1.0), 1.0))
     t_prox = float(np.arctan2(r[1], r[0])) + elbow * a
     elbow_pt = base + L1 * np.array([np.cos(t_prox), np.sin(t_prox)])

@@ -117,7 +117,7 @@ from typing import Optional
 import numpy as np
 
 from ..common import kinematics as kin
-from ..common import native
+from ..common import clib
 from ..common.geometry import BeamData, Geometry, Task
 from . import estimators as est
 from .reference import Profile, default_force_profile, default_position_profile
@@ -249,8 +249,8 @@ def stability_margins(J_t: np.ndarray, scheme: str, a_full: Optional[np.ndarray]
     return c22a, c22b, c23
 
 
-#: the C twin of HybridControlLaw's sample (fmus/common/native.py builds and loads it)
-NATIVE_SOURCE = "controller/csrc/hybrid_law.c"
+#: the C twin of HybridControlLaw's sample (fmus/common/clib.py builds and loads it)
+C_SOURCE = "controller/csrc/hybrid_law.c"
 #: sample outputs after the four torques, in the order of the C code's output block
 SAMPLE_OUTPUTS = ("x_des", "x_est", "force_des", "force_est", "deflection_est",
                   "chord_angle_est", "zeta_est", "normal_position_est", "cond22a", "cond22b",
@@ -269,11 +269,11 @@ _REFS = struct.Struct("4d")      # use_x_ref, x_ref, use_f_ref, f_ref
 _OUT = struct.Struct("16d")
 
 
-def _native_sample():
+def _c_sample():
     """hc_sample(P, X, IO) -> int from the C library, or None (no compiler, disabled...).
     Called through a PYFUNCTYPE prototype: the GIL is kept (the call is ~1 us, releasing and
     taking the GIL back would cost a fair part of that) and ctypes arrays pass as pointers."""
-    lib = native.load(NATIVE_SOURCE)
+    lib = clib.load(C_SOURCE)
     if lib is None:
         return None
     try:
@@ -297,22 +297,22 @@ class HybridControlLaw:
     dict of floats and lists for FMU state save and restore (the same dict with or without
     the C code).
 
-    The C code (csrc/hybrid_law.c, through fmus.common.native) runs the sample when it is
-    available and both profiles are ``Profile`` objects; ``native=False`` forces the Python
-    code, which is the reference (``_sample_python``; tests/fmus/controller/test_controller_native.py holds
+    The C code (csrc/hybrid_law.c, through fmus.common.clib) runs the sample when it is
+    available and both profiles are ``Profile`` objects; ``c_code=False`` forces the Python
+    code, which is the reference (``_sample_python``; tests/fmus/controller/test_controller_c_law.py holds
     the two equal to round-off).
     """
 
     def __init__(self, params: ControllerParams, x_profile: Optional[Profile] = None,
                  f_profile: Optional[Profile] = None, duration: float = 30.0,
-                 native: Optional[bool] = None):
+                 c_code: Optional[bool] = None):
         self.p = params
         task = Task.default()
         self.gains = est.observer_gains(params.observer_bandwidth, params.Ts)
         self._t = tuple(float(x) for x in params.tangent)
         self._n = tuple(float(x) for x in params.normal)
         self._EI = float(params.beam.EI)
-        self._want_native = native is not False
+        self._want_c = c_code is not False
         self._x = (ctypes.c_double * _X_SIZE)()
         self._io = (ctypes.c_double * _IO_SIZE)()
         self._P = None
@@ -343,16 +343,16 @@ class HybridControlLaw:
         self._pack()
 
     @property
-    def native(self) -> bool:
+    def in_c(self) -> bool:
         """Does sample() run the C code?"""
         return self._c_sample is not None
 
     def _pack(self) -> None:
         self._c_sample = None
         profs = (self._x_profile, self._f_profile)
-        if not self._want_native or not all(type(q) is Profile for q in profs):
+        if not self._want_c or not all(type(q) is Profile for q in profs):
             return
-        fn = _native_sample()
+        fn = _c_sample()
         if fn is None:
             return
         p, g = self.p, self.gains

@@ -21,7 +21,7 @@ import numpy as np
 from pythonfmu.enums import Fmi2Status
 
 from fmus.common import kinematics as kin
-from fmus.common.fmi import ModelError, SlaveBase
+from fmus.common.fmi_slave import ModelError, SlaveBase
 from fmus.common.geometry import BeamData, Geometry, Task
 from fmus.controller.control_law import (SAMPLE_OUTPUTS, SCHEMES, ControllerParams,
                                          HybridControlLaw)

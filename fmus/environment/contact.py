@@ -5,7 +5,7 @@ three environment FMUs and by the monolithic reference (issue 6). No FMI in here
 the readable reference and the test oracle of csrc/contact.c, its C twin, which both FMU
 builds run (the PythonFMU slaves through fast.py, with this module as their fallback; the
 native FMUs by inclusion): a change here is a change there, held equal bit for bit by
-tests/fmus/environment/test_environment_native.py.
+tests/fmus/environment/test_environment_c_law.py.
 
 Frame. The surface is the straight line through ``(x0, y0)`` with tangent
 ``t = (cos angle, sin angle)`` and outward normal ``n = (-sin angle, cos angle)`` (angle 0:

@@ -2,8 +2,8 @@
 
 contact.c is a transcription of contact.py's ``evaluate`` and ``advance_state`` (same
 operations in the same order, strict IEEE doubles, the same libm calls): the two agree bit
-for bit (tests/fmus/environment/test_environment_native.py). contact.py stays the readable
-reference, the test oracle and the fallback where fmus/common/native.py's fallback applies
+for bit (tests/fmus/environment/test_environment_c_law.py). contact.py stays the readable
+reference, the test oracle and the fallback where fmus/common/clib.py's fallback applies
 (native code disabled by FLEXPM_NATIVE=0, or no library can be loaded or built), or for a
 law of a class contact.c does not implement.
 
@@ -29,13 +29,13 @@ from typing import Optional, Union
 
 import numpy as np
 
-from ..common import native
-from ..common.fmi import ModelError
+from ..common import clib
+from ..common.fmi_slave import ModelError
 from . import contact
 from .contact import (ContactReport, ContactState, EnvironmentParams, HuntCrossleyLaw,
                       LayeredLaw, LinearLaw)
 
-__all__ = ["SOURCE", "library", "unavailable_reason", "unsupported", "NativeContact",
+__all__ = ["SOURCE", "library", "unavailable_reason", "unsupported", "CContact",
            "ReferenceContact", "law"]
 
 SOURCE = "environment/csrc/contact.c"
@@ -67,10 +67,10 @@ _refused = ""  # why the last law() call gave the numpy model
 
 @functools.lru_cache(maxsize=None)
 def library():
-    """(evaluate, advance) C functions, or None (native.reason(SOURCE) says why); bound once
+    """(evaluate, advance) C functions, or None (clib.reason(SOURCE) says why); bound once
     per process. Called through PYFUNCTYPE prototypes: the GIL is kept (a call is well under
     a microsecond of work; releasing and taking it back would cost more)."""
-    lib = native.load(SOURCE)
+    lib = clib.load(SOURCE)
     if lib is None:
         return None
     try:
@@ -90,7 +90,7 @@ def library():
 
 def unavailable_reason() -> str:
     """Why the last law() call gave the numpy model (the library's state, or the law's)."""
-    return _refused or native.reason(SOURCE) or "not loaded"
+    return _refused or clib.reason(SOURCE) or "not loaded"
 
 
 def unsupported(params: EnvironmentParams) -> str:
@@ -127,10 +127,10 @@ def _pack(params: EnvironmentParams) -> _Params:
     return p
 
 
-class NativeContact:
+class CContact:
     """The C law of one EnvironmentParams (see the module docstring)."""
 
-    native = True
+    in_c = True
 
     def __init__(self, params: EnvironmentParams, lib):
         self.params = params
@@ -193,9 +193,9 @@ class NativeContact:
 
 
 class ReferenceContact:
-    """The numpy model (contact.py) behind NativeContact's two calls: the fallback."""
+    """The numpy model (contact.py) behind CContact's two calls: the fallback."""
 
-    native = False
+    in_c = False
 
     def __init__(self, params: EnvironmentParams):
         self.params = params
@@ -208,18 +208,18 @@ class ReferenceContact:
         contact.advance_state(self.params, state, r_start, r_end)
 
 
-def law(params: EnvironmentParams, native_code: Optional[bool] = None,
-        ) -> Union[NativeContact, ReferenceContact]:
+def law(params: EnvironmentParams, c_code: Optional[bool] = None,
+        ) -> Union[CContact, ReferenceContact]:
     """The model of ``params``: in C when the library is available and implements them
-    (``native_code=None``, the default), always in C (True: a ModelError naming why not) or
+    (``c_code=None``, the default), always in C (True: a ModelError naming why not) or
     always numpy (False)."""
     global _refused
-    if native_code is False:
+    if c_code is False:
         return ReferenceContact(params)
     _refused = unsupported(params)
     lib = library()
     if lib is None or _refused:
-        if native_code:
+        if c_code:
             raise ModelError(f"the C contact law is unavailable: {unavailable_reason()}")
         return ReferenceContact(params)
-    return NativeContact(params, lib)
+    return CContact(params, lib)

@@ -5,7 +5,7 @@ Hertz-Hunt-Crossley contact (n = 3/2, liver-like modulus), regularised friction,
 resistance = fracture toughness * slit depth, and the groove the blade leaves (FMU state).
 Model and the cited defaults: fmus/environment/contact.py.
 """
-from fmus.common.fmi import SlaveBase
+from fmus.common.fmi_slave import SlaveBase
 from fmus.environment.contact import DEFORMABLE_DEFAULTS as D, deformable_params
 from fmus.environment.slave_base import EnvironmentSlave, blade_parameters
 

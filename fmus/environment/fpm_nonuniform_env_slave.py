@@ -6,7 +6,7 @@ Layer and object in series until the layer is crushed, object modulus times
 with equal moduli and no profile it is exactly the DeformableEnvironment.
 Model and defaults: fmus/environment/contact.py.
 """
-from fmus.common.fmi import SlaveBase
+from fmus.common.fmi_slave import SlaveBase
 from fmus.environment.contact import NONUNIFORM_DEFAULTS as D, nonuniform_params
 from fmus.environment.slave_base import EnvironmentSlave, blade_parameters
 

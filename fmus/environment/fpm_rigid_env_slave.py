@@ -3,7 +3,7 @@
 Kelvin-Voigt penalty contact, critically damped on the beam's first-mode tip mass (no
 bounce), regularised Coulomb friction; no cutting. Model: fmus/environment/contact.py.
 """
-from fmus.common.fmi import SlaveBase
+from fmus.common.fmi_slave import SlaveBase
 from fmus.environment.contact import RIGID_DEFAULTS as D, rigid_params
 from fmus.environment.slave_base import EnvironmentSlave
 

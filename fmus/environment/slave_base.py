@@ -28,7 +28,7 @@ from typing import ClassVar, Optional, Tuple
 
 from pythonfmu.enums import Fmi2Status
 
-from ..common.fmi import ModelError
+from ..common.fmi_slave import ModelError
 from ..common.geometry import Task
 from ..common.ports import ports_for
 from . import fast
@@ -165,7 +165,7 @@ class EnvironmentSlave:
         self._law = fast.law(self._params)
         self._state = new_state(self._params)
         global _WARNED
-        if not self._law.native and not _WARNED:
+        if not self._law.in_c and not _WARNED:
             _WARNED = True  # once per process: the numpy path is correct, only slower
             self.log(f"{self.instance_name}: the C contact law is unavailable "
                      f"({fast.unavailable_reason()}); evaluating the numpy reference",

@@ -34,7 +34,7 @@ from typing import Callable, NamedTuple, Optional
 
 import numpy as np
 
-from ..common.fmi import ModelError
+from ..common.fmi_slave import ModelError
 from ..common.kinematics import (BodyKinematics, UnreachablePose, _beam_structure, _PERP_SIGN,
                                  body_kinematics, inverse_kinematics)
 from .beam import BeamLayout, beam_layout, euler_bernoulli

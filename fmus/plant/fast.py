@@ -1,15 +1,15 @@
 """The plant's step in C (fmus/plant/csrc/plant_step.c) through ctypes: binding and state.
 
 The C code is a transcription of ``Integrator.step`` + ``Plant._update_outputs`` (same scheme,
-same operation order where cheap; tests/fmus/plant/test_plant_native.py holds it to the numpy path to
+same operation order where cheap; tests/fmus/plant/test_plant_c_step.py holds it to the numpy path to
 ~1e-12). The numpy path stays the reference and the fallback when no library can be built
-(fmus/common/native.py).
+(fmus/common/clib.py).
 
 Memory: three float64 arrays allocated once per Plant (parameters P, state S, scratch W);
 their addresses are passed on every call, so a step allocates nothing. The PlantState the
 Plant holds is *bound* to S: its q, qd, qdd are views of S (the C code updates them in place),
 t and the contact forces are copied back after each step, and its ``maps`` is a
-:class:`NativeMaps` whose ``as_dict`` reads the maps block of S in StepMaps' format, so
+:class:`CMaps` whose ``as_dict`` reads the maps block of S in StepMaps' format, so
 ``PlantState.to_dict`` / ``from_dict`` (FMU state) work unchanged, and a state saved on
 either path restores on the other. A PlantState assigned to ``plant.state`` is copied into S
 at the next step (and the previously bound one detached with copies of its arrays).
@@ -22,8 +22,8 @@ from typing import Optional
 
 import numpy as np
 
-from ..common import native
-from ..common.fmi import ModelError
+from ..common import clib
+from ..common.fmi_slave import ModelError
 from .integrator import StepMaps
 
 SOURCE = "plant/csrc/plant_step.c"
@@ -38,7 +38,7 @@ E_STEP, E_TAU, E_LAW, E_LONG, E_SINGULAR, E_PROJECT, E_NONFINITE = 1, 2, 3, 4, 1
 
 #: the PlantParams fields the C step implements; a plant whose parameters set any OTHER field
 #: (one added later) to a non-default value steps with numpy, so a new option is never
-#: silently ignored (tests/fmus/plant/test_plant_native.py holds the two paths equal for the rest)
+#: silently ignored (tests/fmus/plant/test_plant_c_step.py holds the two paths equal for the rest)
 IMPLEMENTED = frozenset((
     "geometry", "beam", "n_s", "layout", "damping_ratio", "link_density", "link_width",
     "joint_mass", "sensor_mass", "sensor_inertia", "rotor_inertia", "joint_viscous",
@@ -53,11 +53,11 @@ _refused = ""  # why the last stepper() call returned None for a plant's paramet
 
 
 def library():
-    """The ctypes library with argument types set, or None (native.reason(SOURCE) says why)."""
+    """The ctypes library with argument types set, or None (clib.reason(SOURCE) says why)."""
     global _lib, _lib_tried
     if not _lib_tried:
         _lib_tried = True
-        lib = native.load(SOURCE)
+        lib = clib.load(SOURCE)
         if lib is not None:
             try:
                 vp, d = ctypes.c_void_p, ctypes.c_double
@@ -75,7 +75,7 @@ def library():
 
 def unavailable_reason() -> str:
     """Why the last plant got no C stepper (the library's state, or its parameters)."""
-    return _refused or native.reason(SOURCE) or "not loaded"
+    return _refused or clib.reason(SOURCE) or "not loaded"
 
 
 def unsupported(params) -> str:
@@ -91,19 +91,19 @@ def unsupported(params) -> str:
     return ""
 
 
-class NativeMaps:
+class CMaps:
     """Stands in for StepMaps in a PlantState bound to the C state: only ``as_dict``."""
 
     __slots__ = ("_stepper",)
 
-    def __init__(self, stepper: "NativeStepper"):
+    def __init__(self, stepper: "CStepper"):
         self._stepper = stepper
 
     def as_dict(self) -> dict:
         return self._stepper.maps_dict()
 
 
-class NativeStepper:
+class CStepper:
     """The C step of one Plant: parameter, state and scratch arrays, and the bound state."""
 
     def __init__(self, plant, lib):
@@ -210,7 +210,7 @@ class NativeStepper:
         self.q[:], self.qd[:], self.qdd[:] = q, qd, qdd
         self._load_maps(maps)
         st.q, st.qd, st.qdd = self.q, self.qd, self.qdd
-        st.maps = NativeMaps(self)
+        st.maps = CMaps(self)
         st.tm, st.qd_mid = None, None  # the sensor's midpoint terms live in the C scratch
         self.bound = st
 
@@ -229,16 +229,16 @@ class NativeStepper:
         if rc == E_NONFINITE:
             return ModelError(f"the plant state became non-finite at t = {t + H:.6g} s "
                               f"(inputs tau = {list(tau)}, {law})")
-        return ModelError(f"the native plant step refused its inputs (code {rc}): tau = "
+        return ModelError(f"the C plant step refused its inputs (code {rc}): tau = "
                           f"{list(tau)}, {law}, H = {H!r}")
 
 
-def stepper(plant) -> Optional[NativeStepper]:
-    """A NativeStepper for ``plant``, or None when the library is unavailable or the plant's
+def stepper(plant) -> Optional[CStepper]:
+    """A CStepper for ``plant``, or None when the library is unavailable or the plant's
     parameters use an option the C step lacks (unavailable_reason() says which)."""
     global _refused
     _refused = unsupported(plant.params)
     lib = library()
     if lib is None or _refused:
         return None
-    return NativeStepper(plant, lib)
+    return CStepper(plant, lib)

@@ -5,7 +5,7 @@ the physics lives in fmus/plant/. Ports follow the contract of fmus/common/ports
 """
 from pythonfmu.enums import Fmi2Status
 
-from fmus.common.fmi import ModelError, SlaveBase
+from fmus.common.fmi_slave import ModelError, SlaveBase
 from fmus.common.geometry import BeamData, Geometry
 from fmus.plant import fast
 from fmus.plant.model import OUTPUT_NAMES, Plant
@@ -124,7 +124,7 @@ class FlexibleManipulator(SlaveBase):
         self.plant = Plant(self._params())
         self._copy_outputs()
         global _WARNED
-        if self.plant.native is None and not _WARNED:
+        if self.plant.c_stepper is None and not _WARNED:
             _WARNED = True  # once per process: the numpy path is correct, only slower
             self.log(f"{self.instance_name}: the plant's C step is unavailable "
                      f"({fast.unavailable_reason()}); stepping with the numpy reference "

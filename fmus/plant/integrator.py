@@ -51,7 +51,7 @@ from typing import NamedTuple, Optional
 import numpy as np
 from scipy.linalg.lapack import dgetrf, dgetri
 
-from ..common.fmi import ModelError
+from ..common.fmi_slave import ModelError
 from .dynamics import PlantModel, Terms, closure_and_gradient, end_state, terms
 
 

@@ -13,7 +13,7 @@ from typing import Dict
 
 import numpy as np
 
-from ..common.fmi import ModelError
+from ..common.fmi_slave import ModelError
 from . import fast
 from .dynamics import PlantModel, build_model, end_state, initial_state
 from .integrator import ContactLaw, Integrator, PlantState, rebased_gap
@@ -33,12 +33,12 @@ class Plant:
 
     params: PlantParams (validated). The initial state is at rest at the tip pose
     (tip_x0, tip_y0, zeta0), undeflected; unreachable poses raise ModelError.
-    native: None (default) steps with the C transcription of the integrator (fmus/plant/fast.py)
+    c_step: None (default) steps with the C transcription of the integrator (fmus/plant/fast.py)
     when its library is available, else with the numpy reference; False forces numpy; True
-    requires C (ModelError if unavailable). ``self.native`` is the C stepper or None.
+    requires C (ModelError if unavailable). ``self.c_stepper`` is the C stepper or None.
     """
 
-    def __init__(self, params: PlantParams | None = None, native: bool | None = None):
+    def __init__(self, params: PlantParams | None = None, c_step: bool | None = None):
         self.params = params = PlantParams() if params is None else params
         self.model: PlantModel = build_model(params)
         q, qd = initial_state(self.model)
@@ -61,9 +61,9 @@ class Plant:
         self.outputs: Dict[str, float] = {}
         self._update_outputs()
         self._noise = params.noise_force > 0.0 or params.noise_moment > 0.0
-        self.native = None if native is False else fast.stepper(self)
-        if native and self.native is None:
-            raise ModelError(f"the native plant step is unavailable: {fast.unavailable_reason()}")
+        self.c_stepper = None if c_step is False else fast.stepper(self)
+        if c_step and self.c_stepper is None:
+            raise ModelError(f"the C plant step is unavailable: {fast.unavailable_reason()}")
 
     # ---------------------------------------------------------------- stepping
     def step(self, tau, law: ContactLaw, H: float, law_point=None, gap_slope=0.0) -> None:
@@ -72,7 +72,7 @@ class Plant:
         evaluated at (port contract), from which it is re-based to this step's start tip
         (integrator.rebased_gap, with the law's gap_slope [1] along the surface); None: the
         law is taken as evaluated at that tip already. Raises ModelError on bad inputs."""
-        if self.native is not None:
+        if self.c_stepper is not None:
             try:
                 t1, t2, t3, t4 = tau
             except (TypeError, ValueError):
@@ -92,7 +92,7 @@ class Plant:
                     gap_slope=0.0) -> None:
         """``step`` with the inputs as plain floats (the slave's hot path: on the C path one
         ctypes call, which also checks the inputs); law_x, law_y as ``step``'s law_point."""
-        nat = self.native
+        nat = self.c_stepper
         if nat is None:
             self.step((tau1, tau2, tau3, tau4), ContactLaw(gap, normal_x, normal_y, stiffness,
                       damping, friction_coefficient, cutting_force), H,

@@ -11,13 +11,13 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field, fields, replace
 
-from ..common.fmi import ModelError
+from ..common.fmi_slave import ModelError
 from ..common.geometry import BeamData, Geometry, Task
 from .beam import LAYOUTS
 
 #: how the plant applies the reported contact law (PlantParams.contact_coupling)
 CONTACT_COUPLINGS = ("impedance", "force_hold")
-# The most virtual springs the beam takes, as the native build (fmus/native/plant.c): the
+# The most virtual springs the beam takes, as the native build (fmus/plant/native/plant.c): the
 # state and the matrices grow as n_s and n_s^2, and n_s = 20000 asked for 10 GB
 N_S_MAX = 200
 

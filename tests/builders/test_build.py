@@ -13,7 +13,7 @@ from fmpy.validation import validate_fmu
 
 from cosim.builders.pyfmu import (FMUS_DIR, BuildError, build_fmu, complete_model_description,
                          is_stale, stage, unit_base)
-from fmus.common.fmi import SlaveBase
+from fmus.common.fmi_slave import SlaveBase
 
 FIXTURES = str(Path(__file__).resolve().parents[1] / "fixtures")
 
@@ -42,9 +42,9 @@ def test_two_fmus_in_one_process_run_their_own_vendored_code(fixture_fmus, fmu_s
     with zipfile.ZipFile(fixture_fmus["alpha"]) as z:
         names = z.namelist()
         script = z.read("resources/dummy_alpha_slave.py").decode()
-    assert "resources/fmus_dummyalpha/common/fmi.py" in names
+    assert "resources/fmus_dummyalpha/common/fmi_slave.py" in names
     assert not any(n.startswith("resources/fmus/") for n in names)
-    assert "from fmus_dummyalpha.common.fmi import" in script and "from fmus." not in script
+    assert "from fmus_dummyalpha.common.fmi_slave import" in script and "from fmus." not in script
 
 
 @pytest.mark.fmu
@@ -66,7 +66,7 @@ def test_fixture_fmus_validate_and_carry_units(fixture_fmus):
 @pytest.mark.fmu
 def test_setup_error_is_logged_and_first_step_is_refused(fixture_fmus, fmu_slave):
     # pythonfmu ignores exit_initialization_mode's return value (an exception would be
-    # fmi2Fatal and kill the instance); the FMI front (fmus/native/pyshim.c) sees the
+    # fmi2Fatal and kill the instance); the FMI front (fmus/glue/pyshim.c) sees the
     # logged error: fmi2ExitInitializationMode and the first doStep are fmi2Error.
     s = fmu_slave(fixture_fmus["alpha"])
     s.init(gain=-1.0)
@@ -114,7 +114,7 @@ def test_fmu_state_restores_variables_and_internal_arrays(fixture_fmus, fmu_slav
 def test_build_error_names_the_variable(tmp_path):
     script = tmp_path / "dummy_nounit_slave.py"
     script.write_text(
-        "from fmus.common.fmi import SlaveBase\n"
+        "from fmus.common.fmi_slave import SlaveBase\n"
         "class DummyNoUnit(SlaveBase):\n"
         "    DESCRIPTION = 'x'\n"
         "    DEFAULT_EXPERIMENT = dict(start=0.0, stop=1.0, step=0.1)\n"
@@ -136,7 +136,7 @@ def test_staging_rewrites_imports_and_rejects_absolute_imports_inside_the_packag
     (pkg / "common" / "a.py").write_text("from .b import X\n")
     script = tmp_path / "src" / "thing_slave.py"
     script.write_text("import fmus.common.a as a\nfrom fmus.common.a import X\n"
-                      "from fmus.common.fmi import SlaveBase\nclass Thing(SlaveBase):\n    pass\n")
+                      "from fmus.common.fmi_slave import SlaveBase\nclass Thing(SlaveBase):\n    pass\n")
     (tmp_path / "s1").mkdir()
     ident, name, staged = stage(script, pkg, tmp_path / "s1")
     assert (ident, name) == ("Thing", "fmus_thing")

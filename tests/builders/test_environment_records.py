@@ -13,7 +13,7 @@ Both runs take the C code on the platform's libm (FLEXPM_NATIVE_LIBM=system, com
 the user cache): numpy calls that libm, and the C's own functions (fpm_math.h) round some
 results the other way, which the quantised encoders grow (deformable-15s parted in the
 last bit within 2 s). The own functions are held to numpy to round-off in
-tests/fmus/environment/test_environment_native.py.
+tests/fmus/environment/test_environment_c_law.py.
 """
 from __future__ import annotations
 

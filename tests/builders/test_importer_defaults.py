@@ -1,7 +1,7 @@
 """Every FMU, in both builds, as a new user's importer meets it: FMPy's simulate_fmu with no
 options runs to the default experiment's stop time; a wrong GUID, a second
 fmi2EnterInitializationMode / fmi2ExitInitializationMode / fmi2Terminate and a step out of
-turn are fmi2Error (the PythonFMU build through its FMI front, fmus/native/pyshim.c); a bad
+turn are fmi2Error (the PythonFMU build through its FMI front, fmus/glue/pyshim.c); a bad
 String parameter comes back from fmi2ExitInitializationMode as fmi2Error with its message;
 and no output is -0. The FMUs are driven in a fresh interpreter
 (tests/fixtures/importer_defaults_driver.py): PythonFMU binaries loaded through FMPy can

@@ -95,6 +95,7 @@ def test_model_description_is_the_fmi2_one_in_fmi3_schema(name, fmi3_fmus, fmi2_
 @pytest.mark.parametrize("name", NATIVE)
 def test_archive_sources_binaries_and_modes(name, fmi3_fmus):
     model_c, included, _ = NATIVE_MODELS[name]
+    model_c = Path(model_c).name
     with zipfile.ZipFile(fmi3_fmus[name]) as z:
         infos = {i.filename: i for i in z.infolist()}
         build = z.read("sources/buildDescription.xml")

@@ -85,6 +85,7 @@ def test_model_description_is_the_pythonfmu_one(name, native_fmus, built_fmus):
     assert cs.get("needsExecutionTool") == "false"
     sources = [f.get("name") for f in cs.findall("SourceFiles/File")]
     model_c, included, _ = NATIVE_MODELS[name]
+    model_c = Path(model_c).name
     assert sources == [model_c]  # one translation unit: it includes fmu_core.c and fmu2.c
     assert ({f"sources/{s}" for s in sources} | {f"sources/{Path(f).name}" for f in included}
             | {"sources/fmu2.c", "sources/fmu_core.c", "sources/fmu2.h",
@@ -896,7 +897,7 @@ def test_sanitizers_find_nothing_across_scenarios_and_200_cycles(name, native_fm
                         "-fno-sanitize-recover=undefined", "-ffp-contract=off", "-std=c99",
                         "-D_DEFAULT_SOURCE", "-I", str(src), "-I", str(fmi_headers()),
                         "-o", str(exe), str(FIXTURES / "native_fmu_driver.c"),
-                        str(src / NATIVE_MODELS[name][0]), "-lm"],
+                        str(src / Path(NATIVE_MODELS[name][0]).name), "-lm"],
                        capture_output=True, text=True)
     if r.returncode != 0 and "sanitize" in r.stderr:
         pytest.skip(f"the compiler has no sanitizers: {r.stderr.strip()[:200]}")

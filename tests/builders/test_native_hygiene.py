@@ -262,7 +262,7 @@ def test_the_plant_and_controller_sources_link_into_one_program(headers, native_
         unz = dirs[ident] = _unzip(native_five / f"{ident}.fmu", tmp_path / ident)
         guids.append(_md(unz).get("guid"))
         obj = tmp_path / f"{ident}.o"
-        src = unz / "sources" / NATIVE_MODELS[ident][0]
+        src = unz / "sources" / Path(NATIVE_MODELS[ident][0]).name
         subprocess.run([cc, "-c", "-O2", "-std=c99", "-D_DEFAULT_SOURCE",
                         f"-DFMI2_FUNCTION_PREFIX={ident}_", "-I", str(unz / "sources"),
                         "-I", str(inc), "-o", str(obj), str(src)], check=True)
@@ -297,7 +297,7 @@ def _rebuild(native_five, out: Path, cc, flags, names=("FlexibleManipulator",
         lib.unlink()
         r = subprocess.run([*cc, *flags, "-shared", "-fPIC", "-I", str(unz / "sources"),
                             "-I", str(fmi_headers()), "-o", str(lib),
-                            str(unz / "sources" / NATIVE_MODELS[name][0]), "-lm"],
+                            str(unz / "sources" / Path(NATIVE_MODELS[name][0]).name), "-lm"],
                            capture_output=True, text=True)
         assert r.returncode == 0, r.stderr
         _zip(unz, out / f"{name}.fmu")

@@ -31,7 +31,7 @@ lief = pytest.importorskip("lief")
 lief.logging.disable()
 
 # The same record on every platform, bit for bit: the FMUs' own math functions
-# (fmus/common/csrc/fpm_math.h) instead of each platform's libm make it so. With the libms,
+# (fmus/vendor/musl/fpm_math.h) instead of each platform's libm make it so. With the libms,
 # Wine's UCRT and 32-bit musl's x87 routines differed from glibc in the last digit of sin,
 # cos, atan2, ..., which the quantised encoders grew (from t = 4 ms; up to 0.07 in a torque).
 

@@ -18,7 +18,7 @@ import pytest
 
 from cosim import cli
 from cosim.formats.scenario import SCENARIO_DIR, shipped
-from fmus.common.fmi import ModelError
+from fmus.common.fmi_slave import ModelError
 from fmus.environment import contact as ct
 from fmus.plant.integrator import ContactLaw
 from fmus.plant.model import Plant

@@ -4,7 +4,7 @@ same exceptions for bad value references and types."""
 import pytest
 from pythonfmu import Fmi2Slave
 
-from fmus.common.fmi import SlaveBase
+from fmus.common.fmi_slave import SlaveBase
 
 
 class Mixed(SlaveBase):

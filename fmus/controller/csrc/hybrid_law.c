@@ -4,7 +4,7 @@
  *
  * Same operations in the same order as the Python code, strict IEEE doubles (native.py
  * compiles without FMA contraction or fast-math), the same libm calls: the two agree to
- * round-off (tests/fmus/controller/test_controller_native.py). Python's sum() of floats (3.11) is plain
+ * round-off (tests/fmus/controller/test_controller_c_law.py). Python's sum() of floats (3.11) is plain
  * left-to-right addition from 0.0, its float % is fmod with the divisor's sign, max/min keep
  * the first of equal values: all mirrored below.
  *
@@ -17,7 +17,7 @@
  *      chord_angle_est, zeta_est, normal_position_est, cond22a, cond22b, cond23, saturated
  * Returns 0, or 1 if an input is not finite (nothing changed).
  */
-/* Exported for ctypes when compiled alone (fmus/common/native.py); static when a native
+/* Exported for ctypes when compiled alone (fmus/common/clib.py); static when a native
  * FMU's model file includes this file (fmu_model.h defines CSRC_API). */
 #ifndef CSRC_API
 #define CSRC_API

@@ -1,7 +1,7 @@
 /* The environments' contact laws in C: the twin of fmus/environment/contact.py (which stays
  * the readable reference and the test oracle), run by both builds: the PythonFMU slaves
- * through ctypes (fmus/environment/fast.py, compiled by fmus/common/native.py), the native
- * FMUs by inclusion into fmus/native/environment.c. No FMI in here: a parameter struct, the
+ * through ctypes (fmus/environment/fast.py, compiled by fmus/common/clib.py), the native
+ * FMUs by inclusion into fmus/environment/native/environment.c. No FMI in here: a parameter struct, the
  * groove arrays and a report.
  *
  * Laws (ContactParams.law): CONTACT_LINEAR (LinearLaw, the rigid surface's Kelvin-Voigt
@@ -14,11 +14,11 @@
  * Every expression is written in the order of operations of contact.py (the C is compiled
  * with -ffp-contract=off, no fast-math; libm's pow/sin/tanh are what Python's floats call),
  * and Python's min/max and numpy's minimum/maximum/sum are mirrored where contact.py uses
- * them: the two agree bit for bit (tests/fmus/environment/test_environment_native.py).
+ * them: the two agree bit for bit (tests/fmus/environment/test_environment_c_law.py).
  * Nothing here allocates but the rare long path of contact_advance (a path over 4 or more
  * grid nodes in one call, numpy's vectorised branch, whose pairwise sum needs the gains).
  */
-/* Exported for ctypes when compiled alone (fmus/common/native.py); static when a native
+/* Exported for ctypes when compiled alone (fmus/common/clib.py); static when a native
  * FMU's model file includes this file (fmu_model.h defines CSRC_API). */
 #ifndef CSRC_API
 #define CSRC_API

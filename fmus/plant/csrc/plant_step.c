@@ -7,7 +7,7 @@
  * projection onto the closure, end-state outputs and the F/T sensor. This file changes no
  * formula; it only removes the Python and numpy call overhead (~150 small calls per step).
  * Expressions keep the reference's operation order where that is cheap, so that the two paths
- * agree to round-off (tests/fmus/plant/test_plant_native.py).
+ * agree to round-off (tests/fmus/plant/test_plant_c_step.py).
  *
  * Memory: everything lives in three caller-owned double arrays, allocated once in
  * fmus/plant/fast.py from the sizes fpm_layout() reports:
@@ -18,7 +18,7 @@
  * The state is written only when the step succeeded (the maps of the step are built in W and
  * copied), so an error leaves S as it was, like the reference's exceptions leave PlantState.
  */
-/* Exported for ctypes when compiled alone (fmus/common/native.py); static when a native
+/* Exported for ctypes when compiled alone (fmus/common/clib.py); static when a native
  * FMU's model file includes this file (fmu_model.h defines CSRC_API). */
 #ifndef CSRC_API
 #define CSRC_API

@@ -153,7 +153,7 @@ def test_the_rigid_surface_reports_no_slope():
 
 
 def test_rebased_gap_refuses_a_non_finite_law_point_and_ignores_no_contact():
-    from fmus.common.fmi import ModelError
+    from fmus.common.fmi_slave import ModelError
     with pytest.raises(ModelError, match="law_x = nan is not finite"):
         rebased_gap(0.0, 0.0, 1.0, 1e5, math.nan, 0.0, 0.0, 0.0)
     with pytest.raises(ModelError, match="law_y = inf is not finite"):
@@ -173,7 +173,7 @@ def test_rebased_gap_refuses_a_non_finite_law_point_and_ignores_no_contact():
 @pytest.mark.parametrize("native", [False, None])
 def test_the_plant_step_is_unchanged_when_the_law_is_at_its_tip(native):
     from fmus.plant.model import Plant
-    a, b = Plant(native=native), Plant(native=native)
+    a, b = Plant(c_step=native), Plant(c_step=native)
     tip = (a.outputs["tip_x"], a.outputs["tip_y"])
     law = ContactLaw(gap=-1e-6, normal_x=0.0, normal_y=1.0, stiffness=1e5, damping=20.0,
                      friction_coefficient=0.1)
@@ -190,7 +190,7 @@ def test_the_plant_rebases_a_stale_flat_law_to_the_fresh_one(native):
     """A rigid flat surface's law at the tip one step old, with its point, steps the plant
     exactly as the law at its current tip does (the Jacobi case, on a linear surface)."""
     from fmus.plant.model import Plant
-    fresh, stale = Plant(native=native), Plant(native=native)
+    fresh, stale = Plant(c_step=native), Plant(c_step=native)
     # the surface 1 um above the tip: the law bites within the first steps
     p = rigid_params(surface_x=fresh.outputs["tip_x"], surface_y=fresh.outputs["tip_y"] + 1e-6)
     st = new_state(p)
@@ -209,7 +209,7 @@ def test_the_plant_rebases_a_stale_flat_law_to_the_fresh_one(native):
 
 
 def test_the_plant_names_a_bad_law_point():
-    from fmus.common.fmi import ModelError
+    from fmus.common.fmi_slave import ModelError
     from fmus.plant.model import Plant
     pl = Plant()
     law = ContactLaw(gap=0.0, stiffness=1e5)

@@ -17,7 +17,7 @@ SURFACE_Y = Task.default().surface_y
 
 
 def _tip_after(H, native, T=1.0):
-    p = Plant(PlantParams(), native=native)
+    p = Plant(PlantParams(), c_step=native)
     for _ in range(round(T / H)):
         p.step([0.01, -0.01, 0.0, 0.0], FREE, H)
     return np.array([p.outputs["tip_x"], p.outputs["tip_y"]])
@@ -42,7 +42,7 @@ def test_the_substep_count_follows_the_step_length():
 
 def _pressing(native):
     """A plant whose motors push the tip down onto a flat rigid surface just below it."""
-    p = Plant(PlantParams(encoder_ppr=0), native=native)
+    p = Plant(PlantParams(encoder_ppr=0), c_step=native)
     tff = terms(p.model, p.state.q, p.state.qd).J_tip[:, :4].T @ [0.01, -0.2]
     return p, tff
 

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import scipy.linalg as sl
 
-from fmus.common.fmi import ModelError
+from fmus.common.fmi_slave import ModelError
 from fmus.common.geometry import BeamData, Task
 from fmus.common.kinematics import closure_error
 from fmus.plant import dynamics as dy
@@ -132,10 +132,10 @@ def test_free_vibration_with_the_arm_held_has_the_euler_bernoulli_frequency():
     assert f == pytest.approx(f_eb, rel=0.01)          # measured +0.4 % (the chain's own)
 
 
-def pressed_on_surface(stiffness, damping, steps=500, force=0.2, friction=0.2, native=None):
+def pressed_on_surface(stiffness, damping, steps=500, force=0.2, friction=0.2, c_step=None):
     """The tip pressed on the flat surface by a joint PD plus feed-forward J^T F, the
     environment's law recomputed from the tip at every step (as a rigid-environment FMU)."""
-    plant = Plant(PlantParams(), native=native)
+    plant = Plant(PlantParams(), c_step=c_step)
     surface_y = Task.default().surface_y
     th0 = plant.state.q[:4].copy()
     tau_ff = dy.terms(plant.model, plant.state.q, plant.state.qd).J_tip[:, :4].T @ [0.0, -force]
@@ -269,15 +269,15 @@ def test_state_round_trip_repeats_the_run_bit_for_bit():
 def test_outputs_at_an_exact_state_are_the_plants_own():
     """Plant.outputs_at, the monolithic reference's way in, gives the outputs the plant itself
     gives at that state, on either stepping path, with the encoders quantised or exact."""
-    a, _ = pressed_on_surface(1e5, 40.0, steps=200, native=False)
+    a, _ = pressed_on_surface(1e5, 40.0, steps=200, c_step=False)
     st = a.state
     assert a.outputs["contact_force_y"] > 0.05 and abs(a.outputs["ft_fy"]) > 0.05  # pressed
-    for b in (Plant(PlantParams(), native=False), Plant(PlantParams())):
+    for b in (Plant(PlantParams(), c_step=False), Plant(PlantParams())):
         q_array = b.state.q
         out = b.outputs_at(st.q, st.qd, st.qdd, st.f_tip, st.tm)
         assert out == pytest.approx(a.outputs, rel=1e-14, abs=1e-15)
         assert b.state.q is q_array                    # in place: where the C stepper reads
-    exact = Plant(PlantParams(encoder_ppr=0), native=False)
+    exact = Plant(PlantParams(encoder_ppr=0), c_step=False)
     out = exact.outputs_at(st.q, st.qd, st.qdd, st.f_tip, st.tm)
     assert [out[f"theta{i}"] for i in range(1, 5)] == st.q[:4].tolist()
     assert out["tip_x"] == a.outputs["tip_x"] and out["ft_fy"] == a.outputs["ft_fy"]

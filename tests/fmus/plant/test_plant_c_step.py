@@ -17,7 +17,7 @@ messages and leave the state untouched; the fallback without a library; noise.
 import numpy as np
 import pytest
 
-from fmus.common.fmi import ModelError
+from fmus.common.fmi_slave import ModelError
 from fmus.common.geometry import Task
 from fmus.plant import fast
 from fmus.plant.dynamics import terms
@@ -33,7 +33,7 @@ pytestmark = pytest.mark.skipif(fast.library() is None,
 
 def _pair(**kw):
     p = PlantParams(encoder_ppr=0, **kw)
-    return Plant(p, native=False), Plant(p, native=True)
+    return Plant(p, c_step=False), Plant(p, c_step=True)
 
 
 def _scenario(plant):
@@ -74,7 +74,7 @@ CASES = [dict(), dict(n_s=1), dict(layout="equal"), dict(n_s=1, layout="equal"),
 @pytest.mark.parametrize("kw", CASES, ids=lambda kw: ",".join(f"{k}={v}" for k, v in kw.items()) or "default")
 def test_c_step_equals_numpy_step_from_the_same_state(kw):
     ref, nat = _pair(**kw)
-    assert nat.native is not None and ref.native is None
+    assert nat.c_stepper is not None and ref.c_stepper is None
     inputs = _scenario(ref)
     X, Y, fn, ft = [], [], [], []
     for i in range(300):
@@ -180,7 +180,7 @@ def test_integer_and_numpy_inputs_are_accepted():
 
 def test_sensor_noise_is_the_same_draws():
     p = PlantParams(noise_force=0.01, noise_moment=0.001, noise_seed=7)
-    ref, nat = Plant(p, native=False), Plant(p, native=True)
+    ref, nat = Plant(p, c_step=False), Plant(p, c_step=True)
     for _ in range(5):
         for pl in (ref, nat):
             pl.step([0.01, 0.0, 0.0, 0.0], ContactLaw(), H)
@@ -192,11 +192,11 @@ def test_sensor_noise_is_the_same_draws():
 def test_fallback_to_numpy_without_a_library(monkeypatch):
     monkeypatch.setattr(fast, "library", lambda: None)
     pl = Plant(PlantParams())
-    assert pl.native is None
+    assert pl.c_stepper is None
     pl.step_values(0.01, 0, 0, 0, 1.0, 0, 1, 0, 0, 0, 0, H)
     assert pl.state.t == H and np.isfinite(pl.outputs["tip_x"])
     with pytest.raises(ModelError, match="unavailable"):
-        Plant(PlantParams(), native=True)
+        Plant(PlantParams(), c_step=True)
 
 
 def test_slave_warns_once_without_the_c_step(monkeypatch):
@@ -209,7 +209,7 @@ def test_slave_warns_once_without_the_c_step(monkeypatch):
         s = slave_mod.FlexibleManipulator(instance_name=name, resources=None)
         monkeypatch.setattr(s, "log", lambda msg, status=None, *a, **k: logged.append(msg))
         s.setup()
-        assert s.plant.native is None
+        assert s.plant.c_stepper is None
         s.gap, s.normal_y = 1.0, 1.0
         s.step(0.0, H)
         assert np.isfinite(s.tip_x)
@@ -220,8 +220,8 @@ def test_slave_steps_with_c_and_matches_the_model_layer():
     import fmus.plant.fpm_plant_slave as slave_mod
     s = slave_mod.FlexibleManipulator(instance_name="c", resources=None)
     s.setup()
-    assert s.plant.native is not None
-    ref = Plant(PlantParams(), native=False)
+    assert s.plant.c_stepper is not None
+    ref = Plant(PlantParams(), c_step=False)
     surface_y = Task.default().surface_y
     for i in range(100):
         law = ContactLaw(gap=ref.outputs["tip_y"] - surface_y, normal_x=0.0, normal_y=1.0,
@@ -243,11 +243,11 @@ def test_a_parameter_the_c_step_lacks_routes_to_numpy():
     from dataclasses import field, make_dataclass
     Extended = make_dataclass("Extended", [("new_option", str, field(default="same"))],
                               bases=(PlantParams,), frozen=True)
-    assert Plant(Extended()).native is not None
+    assert Plant(Extended()).c_stepper is not None
     pl = Plant(Extended(new_option="other"))
-    assert pl.native is None and "new_option" in fast.unavailable_reason()
+    assert pl.c_stepper is None and "new_option" in fast.unavailable_reason()
     with pytest.raises(ModelError, match="new_option"):
-        Plant(Extended(new_option="other"), native=True)
+        Plant(Extended(new_option="other"), c_step=True)
 
 
 _FMU_PROBE = r"""
@@ -265,8 +265,8 @@ fmu.enterInitializationMode()
 fmu.exitInitializationMode()
 for i in range(10):
     fmu.doStep(currentCommunicationPoint=i * 0.002, communicationStepSize=0.002)  # raises on error
-native = sys.modules["fmus_flexiblemanipulator.common.native"]
-print("REASON", native.reason("plant/csrc/plant_step.c"))
+clib = sys.modules["fmus_flexiblemanipulator.common.clib"]
+print("REASON", clib.reason("plant/csrc/plant_step.c"))
 print("TIP", fmu.getReal([vr["tip_x"]])[0])
 import os
 os._exit(0)  # never unload a pythonfmu library at interpreter exit

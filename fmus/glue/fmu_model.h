@@ -9,7 +9,7 @@
  * start values. A model sees its variables as doubles in inst->v[vr] (Integer and Boolean
  * values are stored exactly as doubles), String ones in inst->s[vr].
  *
- * Messages follow fmus/common/fmi.py (SlaveBase): "<instance>: <text>", logged with status
+ * Messages follow fmus/common/fmi_slave.py (SlaveBase): "<instance>: <text>", logged with status
  * Error and category logStatusError, and only while logging is on.
  */
 #ifndef FLEXPM_FMU_MODEL_H
@@ -182,7 +182,7 @@ static FMU_UNUSED void fmu_changed(Instance *inst, const unsigned int *vr, size_
 static FMU_UNUSED int fmu_set_starts(Instance *inst);
 static FMU_UNUSED void fmu_free_strings(Instance *inst);
 static FMU_UNUSED char *fmu_dup_string(const char *x);
-/* fmus/common/fmi.py's snapped_step: h to the nearest picosecond */
+/* fmus/common/fmi_slave.py's snapped_step: h to the nearest picosecond */
 static FMU_UNUSED double fmu_snapped_step(double h);
 /* the FMU state as one flat block: its size, written by fmu_state_save */
 static FMU_UNUSED size_t fmu_state_bytes(const Instance *inst);

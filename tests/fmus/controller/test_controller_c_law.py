@@ -7,10 +7,10 @@ import math
 import numpy as np
 import pytest
 
-from fmus.common import native
+from fmus.common import clib
 from fmus.common import kinematics as kin
 from fmus.common.geometry import Task
-from fmus.controller.control_law import NATIVE_SOURCE, SAMPLE_OUTPUTS, ControllerParams, \
+from fmus.controller.control_law import C_SOURCE, SAMPLE_OUTPUTS, ControllerParams, \
     HybridControlLaw
 from fmus.controller.reference import Profile
 
@@ -26,10 +26,10 @@ def _theta0(p=P):
 
 def _pair(params=P, **kw):
     c = HybridControlLaw(params, **kw)
-    py = HybridControlLaw(params, native=False, **kw)
-    if not c.native:
-        pytest.skip(f"no native controller: {native.reason(NATIVE_SOURCE)}")
-    assert not py.native
+    py = HybridControlLaw(params, c_code=False, **kw)
+    if not c.in_c:
+        pytest.skip(f"no native controller: {clib.reason(C_SOURCE)}")
+    assert not py.in_c
     return c, py
 
 
@@ -126,11 +126,11 @@ def test_replacing_a_profile_repacks_it_for_the_c_code():
     theta, ft = _readings(1, seed=5)[0]
     for law in (c, py):
         law.x_profile = Profile((0.0,), (TASK.T0[0] + 5e-3,))
-    assert c.native
+    assert c.in_c
     out = _assert_same(c, py, 1.0, theta, ft)
     assert out["x_des"] == TASK.T0[0] + 5e-3
     c.f_profile = lambda t: (0.1, 0.0)   # not a Profile: the Python code takes over
-    assert not c.native and c.sample(1.0, theta, ft)["force_des"] == 0.1
+    assert not c.in_c and c.sample(1.0, theta, ft)["force_des"] == 0.1
 
 
 def test_non_finite_readings_raise_the_same_error_and_change_nothing():

@@ -266,7 +266,7 @@ int fmu_set_starts(Instance *inst) {
     return 0;
 }
 
-/* fmus/common/fmi.py's snapped_step: the step size to the nearest picosecond, so that the
+/* fmus/common/fmi_slave.py's snapped_step: the step size to the nearest picosecond, so that the
  * same step computed differently by two importers (libcosim's integer nanoseconds, cosim's
  * literal) is the same double for the model */
 double fmu_snapped_step(double h) {

@@ -22,7 +22,7 @@ benchmark; the default is the own functions.
 
 The compile flags leave floating point strict (no -ffast-math, no FMA contraction) so that
 the C paths reproduce the numpy reference to round-off. Every source may include the
-project's own math functions, ``common/csrc/fpm_math.h`` (on the include path; part of
+project's own math functions, ``vendor/musl/fpm_math.h`` (on the include path; part of
 every library's key), so that the platform's libm cannot change the results. Writes are safe under concurrency
 (threads and processes): compile to a unique temporary file, then an atomic rename.
 """
@@ -49,7 +49,7 @@ SUFFIX = {"darwin": ".dylib", "win32": ".dll"}.get(sys.platform, ".so")
 FLAGS = ("-O2", "-shared", "-fPIC", "-ffp-contract=off")
 COMPILE_TIMEOUT = 120.0
 #: the headers every source may include (fpm_math.h), relative to the package
-SHARED_INCLUDE = Path("common") / "csrc"
+SHARED_INCLUDE = Path("vendor") / "musl"
 
 _lock = threading.Lock()
 _loaded: Dict[str, Optional[ctypes.CDLL]] = {}
@@ -90,7 +90,7 @@ def library_key(source: Path) -> str:
 
 
 def _shared_include(source: Path) -> Path:
-    """<package>/common/csrc for the source <package>/<model>/csrc/<name>.c"""
+    """<package>/vendor/musl for the source <package>/<model>/csrc/<name>.c"""
     return Path(source).resolve().parents[2] / SHARED_INCLUDE
 
 

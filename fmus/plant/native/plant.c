@@ -1,7 +1,7 @@
 /* The flexible manipulator in C: the FMU behaviour of fmus/plant/fpm_plant_slave.py and
  * the initialisation of fmus/plant/model.py (PlantParams checks, the beam layout of
  * beam.py, the masses and springs of dynamics.PlantModel, the initial pose by the inverse
- * kinematics of fmus/common/kinematics.py, the parameter block of fast.NativeStepper)
+ * kinematics of fmus/common/kinematics.py, the parameter block of fast.CStepper)
  * around the step of fmus/plant/csrc/plant_step.c, which the PythonFMU build runs too
  * (through ctypes). Included here, so the FMU's sources are this file, plant_step.c and
  * the FMI layer (fmu2.c or fmu3.c, with fmu_core.c).
@@ -63,7 +63,7 @@ static int two_link_ik(double bx, double tx, double ty, double L1, double L4, in
 }
 
 /* the slave's _params() (PlantParams.from_values), build_model, initial_state and
- * fast.NativeStepper: the C step's parameter and state blocks */
+ * fast.CStepper: the C step's parameter and state blocks */
 static int build(Instance *inst, char *err, size_t en) {
     Model *m = inst->model;
     static const char *const geo_names[5] = {"L0", "L1", "L4", "L9", "L10"};
@@ -219,7 +219,7 @@ static int build(Instance *inst, char *err, size_t en) {
         }
         m9 = rho * geo[3] + V(sensor_mass);
         I9 = rho * geo[3] * (fpm_pow(geo[3], 2.0) + w * w) / 12.0 + V(sensor_inertia);
-        /* fast.NativeStepper: header, then seg, m_pt, I_body, K, D */
+        /* fast.CStepper: header, then seg, m_pt, I_body, K, D */
         P[PR_NS] = ns;
         P[PR_NSUB] = V(substeps);
         P[PR_MAXSTEP] = V(max_step);
@@ -350,7 +350,7 @@ FmuStatus model_step(Instance *inst, double t, double h) {
         }
         return FMU_OK;
     }
-    /* the reference's messages (ContactLaw.checked, fast.NativeStepper.error) */
+    /* the reference's messages (ContactLaw.checked, fast.CStepper.error) */
     if (rc == E_LAW) {
         static const char *const names[4] = {"stiffness", "damping", "friction_coefficient",
                                               "cutting_force"};

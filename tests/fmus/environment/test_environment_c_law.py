@@ -23,7 +23,7 @@ import numpy as np
 import pytest
 from hypothesis import example, given, settings, strategies as st
 
-from fmus.common.fmi import ModelError
+from fmus.common.fmi_slave import ModelError
 from fmus.environment import contact, fast
 from fmus.environment.contact import (EnvironmentParams, Friction, HuntCrossleyLaw,
                                       LayeredLaw, StiffnessProfile, Surface)
@@ -37,9 +37,9 @@ _LIBRARY = fast.library  # tests replace fast.library; the cache is this one's
 
 
 def _rebind():
-    from fmus.common import native
-    with native._lock:
-        native._loaded.clear()
+    from fmus.common import clib
+    with clib._lock:
+        clib._loaded.clear()
     _LIBRARY.cache_clear()
 
 
@@ -120,8 +120,8 @@ def _assert_same_state(a, b, where):
                        min_size=1, max_size=8))
 def test_c_law_equals_the_numpy_oracle_bit_for_bit(name, seed, probes):
     params = VARIANTS[name]
-    c, ref = fast.law(params), fast.law(params, native_code=False)
-    assert c.native and not ref.native
+    c, ref = fast.law(params), fast.law(params, c_code=False)
+    assert c.in_c and not ref.in_c
     sc, sr = contact.new_state(params), contact.new_state(params)
     sf = params.surface
     for k, (r0, r1) in enumerate(_strokes(params, seed, 120)):
@@ -146,7 +146,7 @@ def test_the_oracle_comparison_reaches_every_part_of_the_laws():
     seen = dict(groove=0, cutting=0, friction=0, slope=0, crushed=0, cut_through=0)
     for name in ("deformable", "nonuniform-thin-layer"):
         params = VARIANTS[name]
-        c, ref = fast.law(params), fast.law(params, native_code=False)
+        c, ref = fast.law(params), fast.law(params, c_code=False)
         sc, sr = contact.new_state(params), contact.new_state(params)
         law = params.law
         for r0, r1 in _strokes(params, 7, 2000):
@@ -170,7 +170,7 @@ def test_the_oracle_comparison_reaches_every_part_of_the_laws():
 
 def test_nonuniform_stiffness_varies_along_the_surface_in_both():
     params = VARIANTS["nonuniform"]
-    c, ref = fast.law(params), fast.law(params, native_code=False)
+    c, ref = fast.law(params), fast.law(params, c_code=False)
     st_ = contact.new_state(params)
     sf = params.surface
     ks = []
@@ -187,11 +187,11 @@ def test_a_law_contact_c_lacks_routes_to_numpy_and_native_true_names_it():
         pass
     d = VARIANTS["deformable"]
     params = EnvironmentParams(d.surface, Softer(100.0), d.friction, d.blade, d.grid)
-    assert not fast.law(params).native
+    assert not fast.law(params).in_c
     assert "Softer" in fast.unavailable_reason()
     with pytest.raises(ModelError, match="Softer"):
-        fast.law(params, native_code=True)
-    assert fast.law(d).native and fast.unsupported(d) == ""
+        fast.law(params, c_code=True)
+    assert fast.law(d).in_c and fast.unsupported(d) == ""
 
 
 def test_a_groove_of_the_wrong_size_is_refused_not_read_past_its_end():
@@ -206,7 +206,7 @@ def test_a_restored_groove_of_another_dtype_is_copied_and_followed():
     """set_internal_state may hand a list or a float32 array: the C code gets a float64
     copy, and a state swapped in is followed (its arrays, not the old ones)."""
     params = VARIANTS["deformable"]
-    c, ref = fast.law(params), fast.law(params, native_code=False)
+    c, ref = fast.law(params), fast.law(params, c_code=False)
     sr = contact.new_state(params)
     for r0, r1 in _strokes(params, 3, 300):
         ref.advance_state(sr, r0, r1)
@@ -251,12 +251,12 @@ def _run(s, n=600):
 def test_slaves_evaluate_in_c_and_give_the_numpy_outputs(name, monkeypatch):
     import fmus.environment.slave_base as base
     s = _slave(name)
-    assert s._law.native
+    assert s._law.in_c
     rows_c = _run(s)
     monkeypatch.setattr(fast, "library", lambda: None)
     monkeypatch.setattr(base, "_WARNED", True)
     r = _slave(name)
-    assert not r._law.native
+    assert not r._law.in_c
     rows_py = _run(r)
     assert [_bits(a) for a in rows_c] == [_bits(b) for b in rows_py]
     if name != "RigidEnvironment":
@@ -274,7 +274,7 @@ def test_slave_warns_once_without_the_c_law(monkeypatch):
         s = DeformableEnvironment(instance_name=name, resources=None)
         monkeypatch.setattr(s, "log", lambda msg, status=None, *a, **k: logged.append(msg))
         s.setup()
-        assert not s._law.native
+        assert not s._law.in_c
         s.tip_y = s.surface_y - 1e-3
         s.step(0.0, 0.002)
         assert s.report().force_normal > 0.0
@@ -287,7 +287,7 @@ def test_the_own_math_functions_keep_the_c_law_within_round_off_of_the_oracle(mo
     _rebind()
     for name in ("DeformableEnvironment", "NonuniformEnvironment"):
         s = _slave(name)
-        assert s._law.native
+        assert s._law.in_c
         rows_c = _run(s)
         with monkeypatch.context() as m:
             m.setattr(fast, "library", lambda: None)
@@ -323,7 +323,7 @@ s.set(tip_y=s.get("tip_y") - 1e-3, tip_vx=0.01)
 for i in range(10):
     assert s.step(i * 0.002, 0.002) == 0, s.messages
 ident = s.md.coSimulation.modelIdentifier.lower()
-print("REASON", sys.modules[f"fmus_{ident}.common.native"].reason("environment/csrc/contact.c"))
+print("REASON", sys.modules[f"fmus_{ident}.common.clib"].reason("environment/csrc/contact.c"))
 print("FORCE", s.get("force_normal"))
 s.close()
 sys.stdout.flush()

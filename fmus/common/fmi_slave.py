@@ -17,7 +17,7 @@ Facts about pythonfmu 0.7 (its C++ side, PySlaveInstance.cpp) that shape this cl
   fmi2Fatal and the instance is dead; later calls on it may crash the host. Hence nothing
   may propagate out of the wrappers below.
 - ``do_step`` returning False makes pythonfmu's fmi2DoStep return fmi2Discard; True gives
-  fmi2OK. The FMI front of the built FMUs (fmus/native/pyshim.c) turns any call during
+  fmi2OK. The FMI front of the built FMUs (fmus/glue/pyshim.c) turns any call during
   which an error was logged into fmi2Error, so a failure here must be logged with
   Fmi2Status.error (``_fail`` does) to reach the importer as fmi2Error.
 - The return value of ``exit_initialization_mode`` is IGNORED by the C++ side (void
@@ -485,7 +485,7 @@ class SlaveBase(Fmi2Slave):
     def do_step(self, current_time: float, step_size: float) -> bool:
         # FMI 2.0 call sequence (Section 4.2.4): fmi2DoStep only in the stepping state,
         # after fmi2ExitInitializationMode and before fmi2Terminate, with a finite step > 0
-        # (fmus/native/fmu2.c refuses the same). pythonfmu turns False into a non-OK status
+        # (fmus/glue/fmu2.c refuses the same). pythonfmu turns False into a non-OK status
         # (fmi2Discard; only an exception gives more: fmi2Fatal). One flag and one chained
         # comparison on the hot path; the reasons in _refuse.
         if not (self._stepping and 0.0 < step_size < math.inf

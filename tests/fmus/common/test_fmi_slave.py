@@ -1,11 +1,11 @@
-"""In-process tests of fmus.common.fmi.SlaveBase and the port table (no FMU built)."""
+"""In-process tests of fmus.common.fmi_slave.SlaveBase and the port table (no FMU built)."""
 import math
 
 import numpy as np
 import pytest
 from pythonfmu.enums import Fmi2Causality, Fmi2Initial, Fmi2Status, Fmi2Variability
 
-from fmus.common.fmi import ModelError, SlaveBase
+from fmus.common.fmi_slave import ModelError, SlaveBase
 from fmus.common.ports import MODEL_KIND, PORTS, port_names, ports_for
 
 
