@@ -1,5 +1,5 @@
 """Benchmark: per-step cost of the controller and the environment, and of their FMI get/set
-(issue 5's speed target: rigid-30s >= 20x real time, i.e. <= 100 us per 2 ms macro step for
+(the speed target: rigid-30s >= 20x real time, i.e. <= 100 us per 2 ms macro step for
 all FMUs and the master; this file's share: controller doStep <= ~12 us, environment doStep
 <= ~8 us, get+set <= ~4 us per FMU).
 

@@ -1,4 +1,4 @@
-"""Co-simulation fidelity and the coupling schemes, full length (issue 6).
+"""Co-simulation fidelity and the coupling schemes, full length (docs/fidelity.md).
 
     python benchmarks/bench_coupling.py                   # everything (about 25 min on one core)
     python benchmarks/bench_coupling.py --part fidelity   # one part: fidelity, sweep, halved,
@@ -14,7 +14,7 @@ Parts (the test suite shows the same on shortened runs, tests/test_coupling_*.py
 
 - fidelity: each shipped scenario as co-simulation against the monolithic reference
   (cosim.reference.fidelity.compare, exact sensors): max_force_difference, max_position_difference,
-  max_deflection_difference over the scenario's error window, against issue 6's bounds
+  max_deflection_difference over the scenario's error window, against the bounds
   (1 % of the peak desired force, 0.05 mm), and the reference's cost;
 - sweep: rigid-30s at environment.k_contact = 1e2 .. 1e6 N/m, the same coupling and step,
   nothing tuned: run to the end (stable), largest penetration against F_max / k, and the
@@ -51,7 +51,7 @@ from cosim.engine.system import build_system  # noqa: E402
 
 PARTS = ("fidelity", "sweep", "halved", "naive", "iterative")
 STIFFNESSES = (1e2, 1e3, 1e4, 1e5, 1e6)
-TIP_MASS = 4.7e-3   # kg, the beam's first-mode tip mass (DESIGN.md Section 3)
+TIP_MASS = 4.7e-3   # kg, the beam's first-mode tip mass (docs/fidelity.md)
 
 
 def _scenario(name: str, stop=None, **params):

@@ -9,7 +9,7 @@ The README's "Benchmark" block is `cosim bench`'s report (cosim.results.report.b
 fastest of the --repeat runs, and its table of medians is `speed_table` below, of this
 script's JSON beside bench_plant.py's and bench_controller.py's (docs/readme_tables.py).
 
-Target (issue 5): the master's own time under 15 us per FMU per step, and rigid-30s at least
+Target: the master's own time under 15 us per FMU per step, and rigid-30s at least
 20 times faster than real time on one core. The master's time is the macro step's wall time
 minus the time spent inside the FMI calls (fmi2SetReal, fmi2DoStep, fmi2GetReal) of every
 FMU: input gathering, finite checks, recording, observers and the loop itself (median over

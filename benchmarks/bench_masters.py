@@ -1,4 +1,4 @@
-"""The same physics in any master (issue 11): the README's table, per master and scenario.
+"""The same physics in any master (docs/fidelity.md): the README's table, per master and scenario.
 
     python benchmarks/bench_masters.py                  # every shipped scenario, full length
     python benchmarks/bench_masters.py --stop 3 rigid-30s

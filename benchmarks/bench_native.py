@@ -14,7 +14,7 @@
    time per FMU, and the largest relative difference between the two sets' records.
 3. The same scenario in libcosim (cosim.interop.libcosim) with both sets, timed side by side.
 
-Target (issue 15): `cosim bench rigid-30s --native` at least 100x real time, with the
+Target: `cosim bench rigid-30s --native` at least 100x real time, with the
 master's own time per FMU per step no worse than before (3.27 us on the idle machine).
 
 The machine's load average is printed (and stored) before and after: on a shared machine

@@ -1,5 +1,5 @@
 """Benchmark: cost of one 2 ms plant step at the default fidelity, in contact with a 1e5 N/m
-surface (issue 2's speed target: <= 150 us per FMU doStep on one core).
+surface (the speed target: <= 150 us per FMU doStep on one core).
 
 Scenario: the default plant (PlantParams(): n_s = 5 Hencky springs, 4 substeps) at the Task.default() work
 point, its tip pressed on the flat surface y = surface_y (normal +y, stiffness 1e5 N/m,

@@ -1,4 +1,4 @@
-"""`cosim compare`: the co-simulation of a scenario against its monolithic reference (issue 6).
+"""`cosim compare`: the co-simulation of a scenario against its monolithic reference (docs/fidelity.md).
 
     cosim compare NAME|FILE [--out DIR] [--set INSTANCE.PARAM=VALUE ...] [--environment ENV]
                   [--stop T] [--algorithm A] [--coupling C] [--fmus DIR] [--quantised]

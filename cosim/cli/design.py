@@ -1,4 +1,4 @@
-"""`cosim design`: the GII link-length optimisation of issue 7, from the shell.
+"""`cosim design`: the GII link-length optimisation, from the shell.
 
     cosim design [--region x=X0:X1,y=Y0:Y1,zeta=Z0:Z1] [--grid NXxNYxNZ] [--out DIR]
                  [--seed N] [--quick] [--no-figure] [--figure PATH]

@@ -1,4 +1,4 @@
-"""GII link-length design of the closed chain (issue 7): model layer, plain numpy/scipy.
+"""GII link-length design of the closed chain: model layer, plain numpy/scipy.
 
 - ``gii``: the task region, the kinematic and tip-force isotropy indices (vectorised over
   geometries and region poses), the design limits;

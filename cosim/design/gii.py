@@ -1,4 +1,4 @@
-"""Global isotropy index (GII) of the rigid closed chain over a task region (issue 7).
+"""Global isotropy index (GII) of the rigid closed chain over a task region.
 
 The paper chose its link lengths "by maximizing GII over a desired region of the manipulator's
 workspace" (Section 2, ref. 17: Stocco, Salcudean & Sassani 1998). For a Jacobian J(p, x) of a

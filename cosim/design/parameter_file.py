@@ -42,7 +42,7 @@ def to_dict(result: Result, task: Task, command: str) -> dict:
             "date": _dt.date.today().isoformat(),
             "stages": {k: ([{kk: vv for kk, vv in d.items() if kk != "start"} for d in v]
                            if isinstance(v, list) else v) for k, v in result.stages.items()},
-            "note": "written by `cosim design` (fmus/design, issue 7); psi in rad, lengths in m",
+            "note": "written by `cosim design` (cosim/design); psi in rad, lengths in m",
         },
     }
 

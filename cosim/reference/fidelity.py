@@ -1,4 +1,4 @@
-"""Co-simulation fidelity (issue 6): the co-simulation against the monolithic reference.
+"""Co-simulation fidelity (docs/fidelity.md): the co-simulation against the monolithic reference.
 
 :func:`compare` runs one scenario twice, as the co-simulation of the FMUs (cosim.engine.master) and
 as the monolithic reference (cosim.reference.model), and measures how far apart they are:
@@ -14,7 +14,7 @@ as the monolithic reference (cosim.reference.model), and measures how far apart 
 each the largest absolute difference at the communication points of the scenario's error
 window (``[metrics] window``: the window its errors are scored over, which leaves out the
 start-up transient; the whole run without one). The same three over the whole run are kept
-beside them (``whole_run``). The bounds are issue 6's: 1 % of the run's peak desired force
+beside them (``whole_run``). The bounds are 1 % of the run's peak desired force
 and 0.05 mm.
 
 Exact sensors. By default both runs read the plant's encoders exactly (``encoder_ppr = 0``)
@@ -44,9 +44,9 @@ from cosim.formats.scenario import Scenario
 __all__ = ["POSITION_BOUND", "FORCE_BOUND_FRACTION", "SIGNALS", "Comparison", "exact_sensors",
            "differences", "compare", "write", "plot"]
 
-#: issue 6: max_position_difference < 0.05 mm
+#: max_position_difference < 0.05 mm
 POSITION_BOUND = 5e-5
-#: issue 6: max_force_difference < 1 % of the peak desired force
+#: max_force_difference < 1 % of the peak desired force
 FORCE_BOUND_FRACTION = 0.01
 #: (name in the results, [metrics] role, unit)
 SIGNALS = (("force", "force_actual", "N"), ("position", "position_actual", "m"),

@@ -1,8 +1,8 @@
-"""The monolithic reference (issue 6): the scenario as ONE simulation, with no coupling error.
+"""The monolithic reference (docs/fidelity.md): the scenario as ONE simulation, with no coupling error.
 
 A co-simulation exchanges values between its FMUs at communication points; what it gets
 wrong because of that is its coupling error. The yardstick is the same model code run in one
-process with nothing exchanged (DESIGN.md Section 3):
+process with nothing exchanged (docs/fidelity.md):
 
 - the **plant**'s continuous model, ``fmus.plant.dynamics`` (Lagrange's equations of the
   closed chain with the corrected Eq. 17), integrated by ``scipy.integrate.solve_ivp`` at a
@@ -43,7 +43,7 @@ the law alone), 40-170 over the sweep 1e2 .. 1e6 N/m. BDF costs as much; scipy's
 on the kink of the unilateral law (seconds per step at the first touch). Events at contact
 onset were not needed: the default tolerance rtol = 1e-6, atol = 1e-9 (rad, rad/s) puts the
 reference's own error over the first touch at 1e-5 um and 2e-5 mN against DOP853 at
-rtol = 1e-11, three orders below the bounds it judges (issue 6: 0.05 mm, 1 % of the peak
+rtol = 1e-11, three orders below the bounds it judges (0.05 mm, 1 % of the peak
 desired force). A 30 s run is about 1.2 million evaluations, 110 s.
 
 Use::

@@ -3,7 +3,7 @@
 The paper (Madani & Moallem 2011, Section 2) gives the beam data but no link lengths: those
 come from a global-isotropy-index optimisation (ref. 17). The link lengths used as defaults are
 the result of that optimisation, recorded in ``default_geometry.json`` beside this file by
-``cosim design`` (issue 7); nothing else in the project hard-codes them.
+``cosim design``; nothing else in the project hard-codes them.
 
 Frames and symbols (paper's numbering, SI units):
 - base frame: x along L0 (from A' to A), y up; the mechanism works above the base (y > 0);

@@ -7,7 +7,7 @@ Generalised coordinates q = [theta1, theta2, theta3, theta4, delta_1 .. delta_ns
 link angles of the two arms (Eqs. 5-6) and the deflections of the n_s virtual springs of the
 beam. The four angles are tied by the closure Phi(theta) = |N - M|^2 - L9^2 = 0 (Eq. 7).
 
-Departures from the printed equations (DESIGN.md Section 2), checked in tests/fmus/common/test_kinematics.py:
+Departures from the printed equations (docs/paper.md), checked in tests/fmus/common/test_kinematics.py:
 - Eqs. 2-3 as printed sum half sub-link lengths with absolute angles, which puts the
   undeflected tip at L_sl (n_s + 1) / 2 from P instead of L. Here the beam is a chain of
   sub-links of lengths ``seg`` (summing to L10) and sub-link k points along

@@ -1,10 +1,10 @@
-"""The port contract (DESIGN.md Section 4): FMI names, causality, SI units, descriptions.
+"""The port contract (docs/fmus.md): FMI names, causality, SI units, descriptions.
 
 One table for the three FMU kinds. Slaves register their ports from it
 (``SlaveBase.add_ports(kind)``) and the contract tests compare built model descriptions
 against it, so a name or a unit lives in exactly one place.
 
-``contract=True`` ports are the DESIGN.md table; ``contract=False`` ones are the project's
+``contract=True`` ports are the table of docs/fmus.md; ``contract=False`` ones are the project's
 documented extras (``energy`` of the plant, ``penetration`` of the environments), which
 default to values that leave the contract working.
 """
@@ -23,7 +23,7 @@ class Port:
     unit: str | None        # None only for non-Real ports
     description: str
     type: type = float
-    contract: bool = True   # False: project extra beyond DESIGN.md Section 4
+    contract: bool = True   # False: project extra beyond docs/fmus.md
 
     @property
     def default(self):
@@ -62,7 +62,7 @@ _CONTACT_LAW = [
        "if it slides at the current penetration (> 0 whenever it penetrates a cuttable "
        "surface, sliding or not); the plant applies -F_cut tanh(v_t / v_reg) along the "
        "tangent, so it acts only while sliding"),
-    # the point the law refers to (DESIGN.md Section 3): the plant re-bases the law from it to
+    # the point the law refers to (docs/fidelity.md): the plant re-bases the law from it to
     # its own tip, so that a law one exchange old (any Jacobi master) costs second order only
     _p("law_x", None, "m", "x of the tip position at which the reported contact law was "
        "evaluated (the law's linearisation point)"),
@@ -135,7 +135,7 @@ MODEL_KIND = {
 
 def ports_for(kind: str, *, extras: bool = True) -> Tuple[Port, ...]:
     """The ports of `kind` ("plant", "controller", "environment"); extras=False gives
-    the DESIGN.md contract alone."""
+    the port contract (docs/fmus.md) alone."""
     try:
         ports = PORTS[kind]
     except KeyError:

@@ -137,7 +137,7 @@ def model_seg(geom: Geometry) -> np.ndarray:
 class ControllerParams:
     """Parameters of the hybrid controller (SI units). Gains are scalar, see the module doc.
 
-    Defaults: tuned on the plant of fmus/plant for the rigid 30 s experiment (issue 4).
+    Defaults: tuned on the plant of fmus/plant for the rigid 30 s experiment.
     """
 
     geom: Geometry = field(default_factory=Geometry.default)   # nominal geometry

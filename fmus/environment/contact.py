@@ -1,7 +1,7 @@
 """Contact laws of the three environments: rigid, deformable (cut by a blade), nonuniform.
 
 One model layer, plain floats and numpy over frozen parameter dataclasses, shared by the
-three environment FMUs and by the monolithic reference (issue 6). No FMI in here. This is
+three environment FMUs and by the monolithic reference (docs/fidelity.md). No FMI in here. This is
 the readable reference and the test oracle of csrc/contact.c, its C twin, which both FMU
 builds run (the PythonFMU slaves through fast.py, with this module as their fallback; the
 native FMUs by inclusion): a change here is a change there, held equal bit for bit by
@@ -58,9 +58,9 @@ blade slides down the last ``blade.length`` of its own cut, a slope of depth/len
 instead of meeting the open slit as a wall 2 mm behind the turn. A slit that opened only
 once the blade was fully past (the first version of this model) made that wall a 1.2 mm
 step within one grid cell, which no law reported at the start of a 2 ms step can resolve
-(issue 6: 33 mN of coupling error).
+(33 mN of coupling error).
 
-Use from a monolithic model (issue 6)::
+Use from a monolithic model (docs/fidelity.md)::
 
     p = deformable_params()           # or rigid_params(), nonuniform_params(...)
     st = new_state(p)                 # the groove (empty for the rigid surface)
@@ -115,9 +115,9 @@ def _finite(name, value, unit=""):
 
 
 # ---------------------------------------------------------------------------- defaults
-# Rigid surface (Figs. 7-11). Penalty stiffness 1e5 N/m (issue 3; 1e2..1e7 accepted).
+# Rigid surface (Figs. 7-11). Penalty stiffness 1e5 N/m (1e2..1e7 accepted).
 # Damping: critical damping of the contact on the beam's first-mode tip mass, about 4.7 g
-# (DESIGN.md Section 3: 3EI/L^3 / omega1^2 = 7.65 / 39.7^2 = 4.9 g), b = 2 zeta sqrt(k m)
+# (docs/fidelity.md: 3EI/L^3 / omega1^2 = 7.65 / 39.7^2 = 4.9 g), b = 2 zeta sqrt(k m)
 # = 43.4 N.s/m at zeta = 1: the pressed contact does not oscillate, and a tip pressed with
 # the task's force does not leave the surface after an impact (tested up to 0.2 m/s), where
 # an undamped penalty throws it off. (A free tip, with no force pressing it, leaves a
@@ -656,10 +656,10 @@ GAP_SLOPE_STEP = 1e-6
 def _gap_slope(params: EnvironmentParams, state: ContactState, h: float, s: float,
                k: float) -> float:
     """d gap / d s at surface coordinate s and height h above the undisturbed surface (fixed):
-    the rest of the first-order re-basing of the law after its normal part (DESIGN.md
+    the rest of the first-order re-basing of the law after its normal part (docs/fidelity.md
     Section 3). The plant moves the gap to its own tip by n . dr + gap_slope t . dr; without
     the tangential term, a tip returning down the end of its own slit (slope 0.6) under a
-    Jacobi master errs by the slope times a step's sliding (issue 11: 3.0 mN from the
+    Jacobi master errs by the slope times a step's sliding (3.0 mN from the
     monolithic reference on nonuniform-24s, where the flat re-basing is exact elsewhere).
 
     In contact the linear law -k (gap + ...) must move as F_el does: -dF_el/ds / k, F_el

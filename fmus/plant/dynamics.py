@@ -13,7 +13,7 @@ multiplier (Eq. 16):
     Q   = [sat(tau) - tau_friction(thetad); -K delta - D deltad] + J_T^T f_tip,
     lambda_ = (A M^-1 A^T)^-1 (A M^-1 (Q - h) + Adot qd).
 
-That lambda_ is Eq. 17 with the inverse the printed equation lacks (DESIGN.md Section 2):
+That lambda_ is Eq. 17 with the inverse the printed equation lacks (docs/paper.md):
 solving Eq. 14 for lambda_ after substituting qdd from Eq. 16 gives (A M^-1 A^T) lambda_ = ...,
 and the printed form multiplies by A M^-1 A^T instead of dividing by it (wrong by a factor
 (A M^-1 A^T)^2, and dimensionally inconsistent). tests/fmus/plant/test_plant_dynamics.py checks
@@ -24,7 +24,7 @@ Torque saturation: sat(tau) = clip(tau, -tau_max, tau_max). Structural damping o
 D = beta K (stiffness-proportional, beta = 2 zeta_1 / omega_1).
 
 These functions serve the plant's own integrator (fmus/plant/integrator.py), the monolithic
-reference (issue 6: integrate :func:`state_derivative` with scipy's solve_ivp and the
+reference (integrate :func:`state_derivative` with scipy's solve_ivp and the
 environment's exact contact law as ``tip_force``) and the tests.
 """
 from __future__ import annotations
@@ -224,7 +224,7 @@ def energy(model: PlantModel, q, qd, tm: Optional[Terms] = None) -> float:
 
 
 def project(model: PlantModel, q, qd, Minv=None, tol: float = 1e-13, max_iter: int = 8):
-    """Project (q, qd) onto the closure (DESIGN.md Section 2): q <- q - M^-1 A^T (A M^-1 A^T)^-1
+    """Project (q, qd) onto the closure (docs/paper.md): q <- q - M^-1 A^T (A M^-1 A^T)^-1
     Phi, iterated, then qd <- qd - M^-1 A^T (A M^-1 A^T)^-1 A qd (mass-weighted: the smallest
     change in kinetic metric). ``Minv`` (n, n) optional, else from M(q). Returns new arrays.
     Raises ModelError if the closure cannot be restored (a singular configuration)."""

@@ -36,7 +36,7 @@ solver per step is far too slow and an explicit scheme would need ~100 substeps.
    implicitly about the substep's start velocity, with the magnitude from the previous
    substep's f_n. The two contact forces enter as two extra columns of one affine map, so a
    substep is one (2n+2) x (2n+2) matrix-vector product plus a 2 x 2 solve in scalars.
-4. Projection onto the closure at the end of every step, before outputs (DESIGN.md Section 2):
+4. Projection onto the closure at the end of every step, before outputs (docs/paper.md):
    q <- q - Mi A^T (A Mi A^T)^-1 Phi iterated, then the same on qd, with Mi = (M + C)^-1 of
    the step (a positive definite metric close to the mass-weighted one).
 
@@ -132,7 +132,7 @@ def rebased_gap(gap: float, normal_x: float, normal_y: float, stiffness: float,
     point, n the unit normal, t = (n_y, -n_x) the surface tangent, gap_slope [1] the law's
     d gap / d s (a groove's slope; 0 on a flat uniform surface).
 
-    Why (DESIGN.md Section 3): the environment linearises its law about the tip it was given.
+    Why (docs/fidelity.md): the environment linearises its law about the tip it was given.
     Under Gauss-Seidel (environment after plant) that is this step's start tip and the
     correction is exactly zero; under Jacobi it is the tip one exchange earlier, and without
     the correction the plant would integrate a gap stale by the tip's motion over a step
@@ -525,8 +525,8 @@ class Integrator:
         np.multiply(self.negK, q0[4:], out=base[4:])
         held = None
         if p.contact_coupling == "force_hold" and contact is not None:
-            # the naive coupling (issue 6, for contrast): the law evaluated once, at the
-            # exchange point, and that force held over the whole step (DESIGN.md Section 3:
+            # the naive coupling (for contrast, docs/fidelity.md): the law evaluated once, at the
+            # exchange point, and that force held over the whole step (docs/fidelity.md:
             # unstable once k H^2 / m > 4, i.e. on any rigid surface)
             held = self._held_force(q0, qd0, contact)
             contact = normal = None

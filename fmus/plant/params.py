@@ -69,9 +69,9 @@ class PlantParams:
       friction_velocity  tangential regularisation velocity v_reg of tanh(v_t / v_reg) [m/s]
       contact_coupling   "impedance" (default): the reported law integrated inside the
                       substeps, the port contract's local impedance coupling; "force_hold":
-                      the naive scheme kept for contrast (issue 6): the law evaluated once at
+                      the naive scheme kept for contrast (docs/fidelity.md): the law evaluated once at
                       the exchange point and that force held over the whole step, which
-                      diverges on a stiff surface (DESIGN.md Section 3)
+                      diverges on a stiff surface (docs/fidelity.md)
     Sensors (fmus/plant/sensors.py)
       encoder_ppr     encoder pulses per revolution (1024; 0 gives exact angles)
       counts_per_pulse  decoding multiplier (4: quadrature x4)

@@ -1,4 +1,4 @@
-"""The native (C, no Python) FMUs of `cosim build --native` (issue 15): all five.
+"""The native (C, no Python) FMUs of `cosim build --native` (docs/fmus.md): all five.
 
 Each native FMU is held to its PythonFMU build: the same model description but for what a
 C implementation changes, the same outputs as the Python slave for the same inputs (to
@@ -352,7 +352,7 @@ def test_nonfinite_inputs_give_the_python_messages_and_keep_outputs(name, native
 
 @pytest.mark.parametrize("name", ENVS)
 def test_call_sequence_and_steps_are_checked(name, native_fmus):
-    """FMI 2.0 call sequences (issue 12's rules): a call in the wrong state and a
+    """FMI 2.0 call sequences (docs/fmus.md): a call in the wrong state and a
     non-positive step are fmi2Error with a message, and change nothing."""
     nat = _Native(native_fmus[name], name)
     f = nat.fmu
@@ -605,7 +605,7 @@ def test_bad_controller_and_plant_parameters_give_the_python_messages(name, bad,
 @pytest.mark.parametrize("h", [0.05, 1.0, 1e-10, 500.0])
 def test_native_plant_takes_long_and_refuses_unresolvable_steps_as_the_python_slave(h,
                                                                                       native_fmus):
-    """Issue 12: a step longer than max_step is taken as equal steps of at most max_step,
+    """A step longer than max_step is taken as equal steps of at most max_step,
     the law re-based to the tip at each one's start; shorter than 1 ns or longer than
     100000 max_step is refused, with the same message in both builds."""
     name = "FlexibleManipulator"

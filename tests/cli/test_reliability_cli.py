@@ -1,4 +1,4 @@
-"""Issue 12's cases on the `cosim` command (stand-in FMUs): every bad input a one-line
+"""Bad input on the `cosim` command (stand-in FMUs): every bad input a one-line
 error (exit 2), a failed run exit 1, never a traceback, and nothing finished is lost."""
 import json
 import os

@@ -1,4 +1,4 @@
-"""GII link-length design (issue 7): the index, its Jacobians, the optimiser, the shipped file.
+"""GII link-length design: the index, its Jacobians, the optimiser, the shipped file.
 
 Numbers measured when written (shipped settings: 7x5x3 region, DE seed 7 + SLSQP minimax):
 GII 0.12771 (kinematic; tip force 0.200); best of 1,000 random geometries inside the bounds

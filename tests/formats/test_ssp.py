@@ -1,4 +1,4 @@
-"""The whole system as one SSP 1.0 archive (issue 13): `cosim export`, the archive against the
+"""The whole system as one SSP 1.0 archive (docs/ssp.md): `cosim export`, the archive against the
 official SSP 1.0 schemas, the archive read back into the TOML's Scenario and run bit for bit
 equal, bad archives as one-line errors with exit status 2, and the archive run unchanged in
 libcosim and FMPy (each in a fresh interpreter, cosim.interop.ssp_tools) against cosim's master."""

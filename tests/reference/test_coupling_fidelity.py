@@ -1,6 +1,6 @@
-"""Co-simulation fidelity (issue 6): the FMUs' co-simulation against the monolithic reference.
+"""Co-simulation fidelity (docs/fidelity.md): the FMUs' co-simulation against the monolithic reference.
 
-Bounds (issue 6): max_force_difference < 1 % of the run's peak desired force and
+Bounds (docs/fidelity.md): max_force_difference < 1 % of the run's peak desired force and
 max_position_difference < 0.05 mm, over the scenario's error window (which leaves out the
 start-up transient), exact sensors in both runs (cosim/reference/fidelity.py: with quantised encoders
 two references that differ only in solver tolerance drift apart by as much).

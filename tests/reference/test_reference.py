@@ -1,4 +1,4 @@
-"""The monolithic reference (cosim/reference/model.py, issue 6), without built FMUs.
+"""The monolithic reference (cosim/reference/model.py), without built FMUs.
 
 Its right-hand side is the plant's continuous model with the environment's exact law; its
 Jacobian captures the stiff parts; its outputs are the plant FMU's output code applied to the

@@ -1,4 +1,4 @@
-"""`cosim sweep` (issue 14): study files, points, and studies run on Dask workers.
+"""`cosim sweep` (docs/studies.md): study files, points, and studies run on Dask workers.
 
 The study-file tests need no FMU. The others run short (0.3 s) points of rigid-30s on a
 LocalCluster of 2 worker processes, and on a `dask scheduler` and `dask worker` started

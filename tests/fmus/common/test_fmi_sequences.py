@@ -1,5 +1,5 @@
 """FMI 2.0 call sequences and statuses of every slave, in-process (no FMU built): a call in
-the wrong state, a non-positive step, and the outputs after a refused step (issue 12)."""
+the wrong state, a non-positive step, and the outputs after a refused step (docs/fmus.md)."""
 import math
 
 import pytest

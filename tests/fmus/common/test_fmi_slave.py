@@ -176,7 +176,7 @@ def test_state_roundtrip_includes_internal_arrays():
 def test_port_table_matches_design_contract():
     env_in = ["tip_x", "tip_y", "tip_vx", "tip_vy"]
     law = ["gap", "normal_x", "normal_y", "stiffness", "damping", "friction_coefficient",
-           "cutting_force", "law_x", "law_y"]   # DESIGN.md Section 4, with the law's point
+           "cutting_force", "law_x", "law_y"]   # docs/fmus.md, with the law's point
     assert port_names("environment", "input") == env_in
     assert port_names("environment", "output", extras=False) == law + [
         "force_x", "force_y", "force_normal", "in_contact"]

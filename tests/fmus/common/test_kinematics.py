@@ -1,5 +1,5 @@
 """Kinematics identities: inverse/forward round trips, Jacobians against finite differences,
-and the corrected tip kinematics of DESIGN.md Section 2 (Eqs. 2-4)."""
+and the corrected tip kinematics of docs/paper.md (Eqs. 2-4)."""
 import math
 
 import numpy as np

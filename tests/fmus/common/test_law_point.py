@@ -1,4 +1,4 @@
-"""The law point (issue 11): the contact law carries the tip position it was evaluated at, and
+"""The law point (docs/fidelity.md): the contact law carries the tip position it was evaluated at, and
 the plant re-bases it to its own tip, so that the result does not depend on the master.
 
 Model tier: a stale law re-based equals a fresh one to second order in the step (flat rigid
@@ -116,7 +116,7 @@ def _second_order(p, st, x0, y0):
 def test_a_stale_law_rebased_down_the_end_of_a_slit_errs_at_second_order():
     """Where the slit ends the bottom rises over the blade's length (3 to 5 mm here, 1 mm in
     2 mm): along the normal alone the re-basing misses the slope times the sliding, first
-    order; with the law's gap_slope it errs at second order (issue 11: the nonuniform body
+    order; with the law's gap_slope it errs at second order (the nonuniform body
     under Jacobi was 3.0 mN from the reference there)."""
     p, st = _grooved()
     x0, y0 = _tip(p, 4e-3, 2.0e-3)

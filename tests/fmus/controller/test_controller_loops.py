@@ -1,12 +1,12 @@
 """Closed-loop tests of the hybrid controller's model layer on a simple plant written here
 (no FMI): the position loop tracks a ramp, the force loop settles on a spring contact, and
-the two loops are decoupled (issue 4, "What it must show").
+the two loops are decoupled.
 
 The simple plant: the coupler (with the clamp at P) is a rigid body with pose
 b = (x_P, y_P, phi9), mass and inertia, driven by the four joint torques through the
 mechanism's statics (w = G^T tau, G = dtheta/db, from the closed-form inverse kinematics of
 fmus.common.kinematics), plus the arms' joint inertia and viscous friction reflected the same
-way. The beam is massless: two sub-links L/2 and one spring K = 3 E I / (4 L) (DESIGN.md's
+way. The beam is massless: two sub-links L/2 and one spring K = 3 E I / (4 L) (docs/paper.md's
 K for n_s = 1), in static equilibrium with a penalty contact on the surface y = surface_y
 (stiffness k_env), solved by Newton at every substep. Sensor readings follow the plant's
 frame convention (fmus/plant/sensors.py): f = F, m = (T - P) x F in sensor axes.

@@ -3,7 +3,7 @@ built), connected by the port contract alone and stepped at 2 ms (Gauss-Seidel: 
 plant, environment, as the master orders them), every parameter at its default — the rigid
 30 s experiment. Errors are measured on the TRUE plant (tip_x against x_des, the
 environment's force_normal against force_des) after the initial transient (the first 5 % of
-the run), within twice the paper's (0.04 N, 0.6 mm; issue 5)."""
+the run), within twice the paper's (0.04 N, 0.6 mm)."""
 import numpy as np
 import pytest
 

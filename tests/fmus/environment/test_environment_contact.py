@@ -283,7 +283,7 @@ def _turn_of_stroke(p, step_s):
 
 
 def test_the_returning_blade_slides_down_its_own_slit():
-    """Issue 6: where the stroke turns, the surface under the tip must not step. The slit the
+    """Where the stroke turns, the surface under the tip must not step. The slit the
     blade leaves opens over its length behind it, so the tip returning over the end of its
     cut descends a slope of (slit depth / blade length), about 0.5, and the groove under it
     changes per 2 ms step by that slope times the step's travel, not by the slit's depth."""

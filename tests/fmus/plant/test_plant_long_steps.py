@@ -1,4 +1,4 @@
-"""Long communication steps keep their accuracy (issue 12, case 8): a step longer than the
+"""Long communication steps keep their accuracy (docs/fmus.md, communication steps): a step longer than the
 plant's max_step is taken as equal steps of at most max_step, the law re-based to the tip at
 each one's start, on the numpy path and the C path alike."""
 import numpy as np
