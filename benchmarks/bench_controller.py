@@ -11,7 +11,7 @@ the package as the reference (before), and gives the ratio before/after:
 - controller and rigid environment slaves in-process: ``do_step``, and ``set_real`` of the
   master's inputs + ``get_real`` of its outputs, through pythonfmu's own loop
   (``Fmi2Slave.get_real``/``set_real``, per-variable getters) vs SlaveBase's compiled paths;
-- the built FMUs through FMPy with the master's bound buffers (cosim.engine.fmi.Fmu.set_inputs,
+- the built FMUs through FMPy with the master's bound buffers (cosim.engine.fmu_host.Fmu.set_inputs,
   do_step, get_outputs): the figures ``cosim bench`` reports, plus the floor of an empty
   fmi2SetReal + fmi2GetReal (FMPy, ctypes, pythonfmu's C++ side), which no slave code can
   lower. The FMUs are built into a temporary folder (``--fmus DIR`` to use built ones).
@@ -162,7 +162,7 @@ def bench_fmus(fmu_dir: Path, steps, repeat):
 
     import numpy as np
 
-    from cosim.engine.fmi import Fmu
+    from cosim.engine.fmu_host import Fmu
     for ident, names_in, names_out in (("HybridController", CTRL_IN, CTRL_OUT),
                                        ("RigidEnvironment", ENV_IN, ENV_OUT)):
         f = Fmu(fmu_dir / f"{ident}.fmu", ident)
@@ -179,7 +179,7 @@ def bench_fmus(fmu_dir: Path, steps, repeat):
         raw_set, raw_get = (f._slave._functions[n] for n in ("fmi2SetReal", "fmi2GetReal"))
         vr0 = (ctypes.c_uint * 1)()
         # FMPy's own wrappers, as the floor of a call from Python (the master's raw calls are
-        # cheaper, see cosim.engine.fmi)
+        # cheaper, see cosim.engine.fmu_host)
         in_ptr = u.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
         out_ptr = y.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
         t = [0.0]

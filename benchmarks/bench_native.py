@@ -5,7 +5,7 @@
     python benchmarks/bench_native.py --scenarios rigid-30s --libcosim '' --fmu-steps 0
 
 1. Each FMU alone, driven as the master drives it every 2 ms step, through the master's
-   own hot path (cosim.engine.fmi.Fmu: fmi2SetReal of its Real inputs, fmi2DoStep, fmi2GetReal of
+   own hot path (cosim.engine.fmu_host.Fmu: fmi2SetReal of its Real inputs, fmi2DoStep, fmi2GetReal of
    its Real outputs): median time per step over blocks of steps, PythonFMU against native.
 2. Whole shipped scenarios in the project's master, as `cosim bench NAME` and `cosim bench
    NAME --native` time them: the PythonFMU set against the native set, in one process,
@@ -52,10 +52,10 @@ SETS = (("pythonfmu", "PythonFMU"), ("native", "--native"))
 
 def fmu_loop(path: Path, name: str, steps: int, blocks: int) -> float:
     """Median wall time [us] of set + doStep + get per step, over `blocks` blocks, through
-    cosim.engine.fmi.Fmu's bound hot path (the master's calls)."""
+    cosim.engine.fmu_host.Fmu's bound hot path (the master's calls)."""
     import numpy as np
 
-    from cosim.engine.fmi import Fmu
+    from cosim.engine.fmu_host import Fmu
     f = Fmu(path, "bench")
     md = f.md
     ins = [v.valueReference for v in md.modelVariables
@@ -197,7 +197,7 @@ def main(argv=None) -> int:
         # 36 s of driving in all: the plant, held by constant torques near its initial
         # pose, drifts out of its workspace (fmi2Discard) at about 50 s
         blocks = max(1, int(DRIVE_S / (H * args.fmu_steps)))
-        print(f"\n1. one FMU through cosim.engine.fmi.Fmu: set inputs + doStep + get outputs, per "
+        print(f"\n1. one FMU through cosim.engine.fmu_host.Fmu: set inputs + doStep + get outputs, per "
               f"step (median of {blocks} blocks of {args.fmu_steps} steps)")
         print(f"  {'FMU':24s} {'PythonFMU':>12s} {'native':>12s} {'ratio':>8s}")
         for name in NATIVE_MODELS:

@@ -29,7 +29,7 @@ from cosim.formats.scenario import ALGORITHMS, ENVIRONMENTS, Scenario
 if TYPE_CHECKING:
     import numpy as np
 
-    from cosim.engine.master import RunResult
+    from cosim.engine.result import RunResult
     from cosim.engine.system import System
     from cosim.reference.fidelity import Comparison
 
@@ -140,7 +140,7 @@ class Run:
     ``records``: name -> numpy array of each recorded variable (``"plant.tip_x"``), with
     ``time``; ``metrics``: the scores (cosim.results.metrics); ``failed``: the ``[expect]``
     bounds the run broke, in words; ``paths``: the files written (CSV, JSON, PNG).
-    ``result`` is the engine's record (cosim.engine.master.RunResult)."""
+    ``result`` is the engine's record (cosim.engine.result.RunResult)."""
     scenario: Scenario
     result: "RunResult"
     metrics: Dict[str, Any]
@@ -345,7 +345,7 @@ def score(scenario: ScenarioLike, time: "np.ndarray", records: Mapping[str, "np.
     `error`: why the run stopped before the stop time (the Run is then not completed).
     Raise ScenarioError for a record whose lengths disagree."""
     import numpy as np
-    from cosim.engine.master import RunResult
+    from cosim.engine.result import RunResult
     sc = scenario if isinstance(scenario, Scenario) else load(scenario)
     t = np.asarray(time, dtype=float)
     names = list(records)

@@ -18,7 +18,7 @@ from cosim.builders.pyfmu import BuildError, available, build_fmu
 # simulate_fmu call dlclose). A PythonFMU binary leaves objects in the interpreter (its
 # imported modules, their references into the library) that outlive the instance; unloading
 # the code they point to corrupts the process later, typically at interpreter exit, which
-# would turn a green test run into a crashed one (cosim/engine/fmi.py does the same for the master).
+# would turn a green test run into a crashed one (cosim/engine/fmu_host.py does the same for the master).
 import fmpy.fmi1 as _fmpy_fmi1  # noqa: E402
 
 _fmpy_fmi1._FMU.freeLibrary = lambda self: None

@@ -213,7 +213,7 @@ def _scenario_options(p, out_default=DEFAULT_OUT):
                    help="master algorithm instead of the scenario's")
     p.add_argument("--coupling", metavar="NAME",
                    help="coupling scheme instead of the scenario's: local-impedance, iterative "
-                        "(or one registered by cosim.engine.master.register_coupling)")
+                        "(or one registered by cosim.engine.algorithms.register_coupling)")
     p.add_argument("--out", "-o", default=out_default, metavar="DIR",
                    help="results folder (default: %(default)s)")
     p.add_argument("--fmus", metavar="DIR", dest="fmu_dir",

@@ -13,7 +13,7 @@ from typing import TYPE_CHECKING, Callable, Dict, List
 
 import numpy as np
 
-from cosim.engine.fmi import FmuError
+from cosim.engine.fmu_host import FmuError
 from cosim.engine.system import System
 
 if TYPE_CHECKING:

@@ -45,9 +45,9 @@ class BareLoopResult:
 def bare_loop_executable() -> Path:
     """The compiled bare loop (built into the cache on first use); RuntimeError if the C
     compiler fails."""
-    from fmus.common import native
-    key = native.library_key(SOURCE)
-    exe = native._cache_dir() / f"bare_loop-{key}"
+    from fmus.common import native as c_library  # compile-and-load of any C source
+    key = c_library.library_key(SOURCE)
+    exe = c_library._cache_dir() / f"bare_loop-{key}"
     if exe.is_file():
         return exe
     exe.parent.mkdir(parents=True, exist_ok=True)
@@ -55,7 +55,7 @@ def bare_loop_executable() -> Path:
     os.close(fd)
     try:
         from cosim.builders.native import fmi_headers
-        cmd = [*native._compiler(), *CFLAGS, "-I", str(fmi_headers()), "-o", tmp, str(SOURCE),
+        cmd = [*c_library._compiler(), *CFLAGS, "-I", str(fmi_headers()), "-o", tmp, str(SOURCE),
                "-ldl", "-lm"]
         r = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
         if r.returncode:
@@ -85,7 +85,7 @@ def _value(variable, value) -> str:
 def write_spec(master, path: Path) -> Path:
     """The bare loop's input for `master` (a Master, not yet initialised): per FMU its
     library, identity, parameters and constant inputs, and its exchange by index into y."""
-    from cosim.engine.fmi import _unzip_dir
+    from cosim.engine.fmu_host import _unzip_dir
     from cosim.engine.master import Jacobi
     import platform
     import sys

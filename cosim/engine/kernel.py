@@ -5,7 +5,7 @@ most of a macro step outside the FMUs: per FMU and step, three ctypes calls (eac
 1 us of argument conversion and dispatch), a ``take``, a dot product, the observers'
 method calls and the loop's own bytecode. ``csrc/master_kernel.c`` runs the same calls on
 the same buffers from C: :class:`Kernel` hands it each FMU's own fmi2 function pointers
-(:meth:`cosim.engine.fmi.Fmu.kernel_binding`), the master's buffer ``y`` and index
+(:meth:`cosim.engine.fmu_host.Fmu.kernel_binding`), the master's buffer ``y`` and index
 arrays, the recorder's row buffer and the divergence guard's bounds, and calls it for a
 batch of steps. It comes back to Python at the end of a batch (``BATCH`` steps: Ctrl-C,
 the progress bar), when the recorder's buffer is full (its flush), and at once at a
@@ -40,12 +40,14 @@ PROFILE_BLOCK = 1 << 16  # steps whose clock marks are allocated at once (cosim 
 OP_TAKE, OP_SET, OP_STEP, OP_GET, OP_GETSTATE, OP_SETSTATE, OP_SAVE, OP_TEST, OP_JUMP = range(9)
 MARK_BEFORE, MARK_AFTER = 0x10, 0x20
 R_DONE, R_STATUS, R_NONFINITE, R_DIVERGED, R_FULL, R_STATE = range(6)
-# the role of each call (cosim.engine.fmi.FUNCTIONS names it in the FMU's standard)
+# the role of each call (cosim.engine.fmu_host.FUNCTIONS names it in the FMU's standard)
 ROLE = {OP_SET: "set_real", OP_STEP: "do_step", OP_GET: "get_real",
         OP_GETSTATE: "get_state", OP_SETSTATE: "set_state"}
 
 
-class _Unit(Structure):
+class _UnitStruct(Structure):
+    """The C struct unit_t of csrc/master_kernel.c: one instance as the kernel steps it."""
+
     _fields_ = [("component", c_void_p), ("set_real", c_void_p), ("get_real", c_void_p),
                 ("do_step", c_void_p), ("get_state", c_void_p), ("set_state", c_void_p),
                 ("in_vr", c_void_p), ("n_in", c_int64), ("u", c_void_p), ("src", c_void_p),
@@ -54,8 +56,10 @@ class _Unit(Structure):
                 ("fmi", c_int64), ("step3", c_void_p)]
 
 
-class _Kernel(Structure):
-    _fields_ = [("y", c_void_p), ("units", POINTER(_Unit)), ("ops", c_void_p),
+class _KernelStruct(Structure):
+    """The C struct kernel_t of csrc/master_kernel.c."""
+
+    _fields_ = [("y", c_void_p), ("units", POINTER(_UnitStruct)), ("ops", c_void_p),
                 ("n_ops", c_int64), ("start", c_double), ("h", c_double), ("k", c_int64),
                 ("pos", c_int64), ("rec_index", c_void_p), ("n_rec", c_int64),
                 ("rec_buf", c_void_p), ("rec_cap", c_int64), ("rec_n", c_int64),
@@ -79,15 +83,15 @@ def _load():
     if os.environ.get("COSIM_KERNEL", "1").strip().lower() in ("0", "no", "off", "false"):
         _why = "disabled by COSIM_KERNEL=0"
         return None
-    from fmus.common import native
-    lib = native.load(SOURCE, package_dir=Path(__file__).resolve().parent.parent)
+    from fmus.common import native as c_library  # compile-and-load of any C source
+    lib = c_library.load(SOURCE, package_dir=Path(__file__).resolve().parent.parent)
     if lib is None:
-        _why = native.reason(SOURCE) or "not built"
+        _why = c_library.reason(SOURCE) or "not built"
         return None
-    lib.cosim_kernel_run.argtypes = [POINTER(_Kernel), c_int64]
+    lib.cosim_kernel_run.argtypes = [POINTER(_KernelStruct), c_int64]
     lib.cosim_kernel_run.restype = c_int
     lib.cosim_kernel_abi.restype = c_int64
-    abi = ctypes.sizeof(_Kernel) * 1000 + ctypes.sizeof(_Unit)
+    abi = ctypes.sizeof(_KernelStruct) * 1000 + ctypes.sizeof(_UnitStruct)
     if lib.cosim_kernel_abi() != abi:
         _why = f"{SOURCE} was built with other structures (abi {lib.cosim_kernel_abi()})"
         return None
@@ -122,7 +126,7 @@ class Kernel:
         self.iterative, self.jacobi = iterative, jacobi
         units = master.units
         self._keep = []  # every buffer the C side points into
-        self.c_units = (_Unit * len(units))()
+        self.c_units = (_UnitStruct * len(units))()
         for cu, u in zip(self.c_units, units):
             b = u.fmu.kernel_binding()
             cu.component, cu.set_real, cu.get_real = b["component"], b["set_real"], b["get_real"]
@@ -152,7 +156,7 @@ class Kernel:
         self.marks_per_step = 2 + (5 if self.jacobi else 4) * len(units)
         rec = master.recorder
         self.rec_index = np.ascontiguousarray(rec.index, dtype=np.int64)
-        K = self.K = _Kernel()
+        K = self.K = _KernelStruct()
         K.y, K.units = master.y.ctypes.data, self.c_units
         K.ops, K.n_ops = self.ops.ctypes.data, len(ops)
         K.start, K.h, K.k, K.pos = master.start, master.h, master.k, 0

@@ -39,7 +39,7 @@ import numpy as np
 
 from cosim.engine.algorithms import (COUPLINGS, Coupling, GaussSeidel, Iterative, Jacobi,
                                      register_coupling, sweep)
-from cosim.engine.fmi import Fmu, FmuError
+from cosim.engine.fmu_host import Fmu, FmuError
 from cosim.engine.observers import (DivergenceGuard, Observer, Progress, Recorder,
                                     RecordError)
 from cosim.engine.profiler import profile_calls, profile_summary, profiled_loop

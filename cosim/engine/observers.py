@@ -12,7 +12,7 @@ from typing import TYPE_CHECKING, List, Optional
 
 import numpy as np
 
-from cosim.engine.fmi import FmuError
+from cosim.engine.fmu_host import FmuError
 
 if TYPE_CHECKING:
     from cosim.engine.master import Master

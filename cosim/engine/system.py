@@ -22,7 +22,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable, Dict, List, Mapping, Optional, Sequence, Tuple
 
-from cosim.engine.fmi import Fmu, FmuError
+from cosim.engine.fmu_host import Fmu, FmuError
 from cosim.formats.scenario import ENVIRONMENTS, Scenario, ScenarioError  # noqa: F401
 
 __all__ = ["Port", "Connection", "System", "build_system", "resolve_fmu", "ENVIRONMENTS",

@@ -88,7 +88,7 @@ ENVIRONMENTS = {
     "deformable": "DeformableEnvironment",
     "nonuniform": "NonuniformEnvironment",
 }
-# coupling schemes the master knows (cosim.engine.master.COUPLINGS may register more)
+# coupling schemes the master knows (cosim.engine.algorithms.COUPLINGS may register more)
 COUPLINGS = ("local-impedance", "iterative")
 # metrics that [expect] and [paper] may name (see cosim.results.metrics)
 METRIC_NAMES = (

@@ -6,7 +6,7 @@ fixed-step algorithm: every FMU steps, then the outputs are carried to the input
 in whatever order its thread pool runs them. :func:`run_libcosim` hands libcosim exactly
 what a scenario's checked :class:`cosim.engine.system.System` holds (the FMU files, the parameters
 and constant inputs as initial values, every connection) and records the same variables at
-every communication point, so its :class:`cosim.engine.master.RunResult` is scored, written and
+every communication point, so its :class:`cosim.engine.result.RunResult` is scored, written and
 compared like a ``cosim`` run. Nothing here reaches into an FMU: libcosim loads them itself.
 
 Use it from the command line (results as ``cosim run`` writes them)::
@@ -64,7 +64,7 @@ def run_libcosim(system, progress: bool = False):
     from libcosimpy.CosimObserver import CosimObserver
     from libcosimpy.CosimSlave import CosimLocalSlave
 
-    from cosim.engine.master import RunResult
+    from cosim.engine.result import RunResult
 
     sc = system.scenario
     sim = sc.simulation

@@ -276,9 +276,9 @@ def max_difference(a: Dict[str, np.ndarray], b: Dict[str, np.ndarray],
 
 
 def as_result(sc, cols: Dict[str, np.ndarray]):
-    """A tool's columns as a cosim.engine.master.RunResult of scenario `sc` (up to its last finite
+    """A tool's columns as a cosim.engine.result.RunResult of scenario `sc` (up to its last finite
     row), so that cosim.results.metrics scores it as cosim scores its own runs."""
-    from cosim.engine.master import RunResult
+    from cosim.engine.result import RunResult
     names = [k for k in cols if not k.startswith("_") and k != "time"]
     t = cols["time"]
     data = np.column_stack([cols[k] for k in names]) if names else np.empty((len(t), 0))

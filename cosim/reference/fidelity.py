@@ -114,8 +114,8 @@ class Comparison:
     """The outcome of :func:`compare` (RunResults of both runs and the measured figures)."""
 
     scenario: Scenario
-    cosim: object                  # cosim.engine.master.RunResult
-    reference: object              # cosim.engine.master.RunResult (coupling "monolithic")
+    cosim: object                  # cosim.engine.result.RunResult
+    reference: object              # cosim.engine.result.RunResult (coupling "monolithic")
     sensors: str                   # "exact" or "as shipped"
     window: Dict = field(default_factory=dict)
     whole_run: Dict = field(default_factory=dict)

@@ -49,7 +49,7 @@ desired force). A 30 s run is about 1.2 million evaluations, 110 s.
 Use::
 
     from cosim.reference.model import run_reference
-    result = run_reference(scenario)       # a cosim.engine.master.RunResult, names 'plant.tip_x', ...
+    result = run_reference(scenario)       # a cosim.engine.result.RunResult, names 'plant.tip_x', ...
 """
 from __future__ import annotations
 
@@ -431,13 +431,13 @@ class Reference:
 
     # ------------------------------------------------------------------ run
     def run(self, progress: bool = False):
-        """Run to the scenario's stop time; a RunResult (cosim.engine.master) with coupling
+        """Run to the scenario's stop time; a RunResult (cosim.engine.result) with coupling
         "monolithic". A failure (solver, model error) ends the run with status "failed" and
         the rows up to the last completed step."""
         from fmus.environment.contact import advance_state
         from fmus.plant import dynamics as dyn
 
-        from cosim.engine.master import RunResult
+        from cosim.engine.result import RunResult
         t_setup = time.perf_counter()
         self._build()
         sc = self.scenario

@@ -56,7 +56,7 @@ def write_whole(path, write) -> Path:
 
 
 def write_csv(result, path) -> Path:
-    """The whole record of `result` at once (a run streams its own: cosim.engine.master.Recorder)."""
+    """The whole record of `result` at once (a run streams its own: cosim.engine.observers.Recorder)."""
     header = csv_header(result.names, result.units)
     table = np.column_stack([result.time, result.data]) if len(result.time) else \
         np.zeros((0, 1 + len(result.names)))

@@ -44,7 +44,7 @@ def _num(x) -> Optional[float]:
 
 
 def compute(result, spec: Optional[MetricsSpec] = None, contact_after: Optional[float] = None) -> Dict:
-    """The metrics of a RunResult (cosim.engine.master) under `spec` (default: the scenario's)."""
+    """The metrics of a RunResult (cosim.engine.result) under `spec` (default: the scenario's)."""
     sc = result.scenario
     spec = spec or sc.metrics
     t = result.time

@@ -33,9 +33,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Dict, Iterator, List, Optional, Sequence, Tuple
 
+from cosim.errors import Terminated  # SIGTERM as Ctrl-C: the study stops the same way
 from cosim.formats.scenario import ScenarioError
 from cosim.studies import output
-from cosim.studies.point import FINISHED, FmuFile, Task, file_hash, point_key, run_point
+from cosim.studies.point import FINISHED, FmuFile, PointTask, file_hash, point_key, run_point
 from cosim.studies.study import MAX_POINTS, SIGNAL_METRIC, Point, Study, StudyError
 
 __all__ = ["Prepared", "Preparer", "prepare", "run_study", "SweepOutcome", "local_client",
@@ -45,11 +46,11 @@ __all__ = ["Prepared", "Preparer", "prepare", "run_study", "SweepOutcome", "loca
 @dataclass
 class Prepared:
     """A study ready to submit (:func:`prepare`, for a study small enough to hold): one
-    Task per point (None where the point could not be set up on the client, with its error
+    PointTask per point (None where the point could not be set up on the client, with its error
     row), and the FMU bytes by content hash."""
     study: Study
     points: Sequence[Point]
-    tasks: List[Optional[Task]]
+    tasks: List[Optional[PointTask]]
     errors: Dict[int, str]
     blobs: Dict[str, Tuple[str, bytes]]       # hash -> (file name, bytes)
     seconds: float = 0.0                      # time spent preparing
@@ -67,7 +68,7 @@ def _assignments(study: Study, point: Point, stop: Optional[float]):
 
 class Preparer:
     """Resolves a study's points one at a time (see the module docstring), so a study's
-    memory does not grow with its points: `tasks()` yields (point, Task or None, error),
+    memory does not grow with its points: `tasks()` yields (point, PointTask or None, error),
     and `blobs` gathers the bytes of each FMU file the first time a point names it."""
 
     def __init__(self, study: Study, *, stop: Optional[float] = None, fmu_dir=None,
@@ -90,14 +91,14 @@ class Preparer:
         self.seconds = 0.0
         self._checked = False
 
-    def tasks(self) -> Iterator[Tuple[Point, Optional[Task], Optional[str]]]:
+    def tasks(self) -> Iterator[Tuple[Point, Optional[PointTask], Optional[str]]]:
         for p in self.points:
             t0 = time.perf_counter()
             out = self._one(p)
             self.seconds += time.perf_counter() - t0
             yield out
 
-    def _one(self, p: Point) -> Tuple[Point, Optional[Task], Optional[str]]:
+    def _one(self, p: Point) -> Tuple[Point, Optional[PointTask], Optional[str]]:
         from cosim.api import vary
         from cosim.engine.system import build_system, resolve_fmu
         study = self.study
@@ -130,7 +131,7 @@ class Preparer:
             return p, None, msg
         key = point_key(sc, study.mode, dict(study.compare), {i: h for i, h, _ in fmus})
         sc = dataclasses.replace(sc, name=f"{study.name}-{p.index:04d}")
-        return p, Task(p.index, key, sc, tuple(fmus), study.mode, study.compare, self.keep,
+        return p, PointTask(p.index, key, sc, tuple(fmus), study.mode, study.compare, self.keep,
                        tuple(m for m in study.metrics if SIGNAL_METRIC.match(m))), None
 
 
@@ -143,7 +144,7 @@ def prepare(study: Study, *, stop: Optional[float] = None, fmu_dir=None,
     study.check_size(max_points)
     prep = Preparer(study, stop=stop, fmu_dir=fmu_dir, keep_records=keep_records,
                     native=native)
-    tasks: List[Optional[Task]] = []
+    tasks: List[Optional[PointTask]] = []
     errors: Dict[int, str] = {}
     for p, task, error in prep.tasks():
         tasks.append(task)
@@ -324,11 +325,6 @@ class SweepOutcome:
         return list(self.iter_rows())
 
 
-class Terminated(KeyboardInterrupt):
-    """SIGTERM, taken as Ctrl-C: the study stops the same way, its rows kept and its
-    cluster (and the workers' temporary folders) closed."""
-
-
 @contextlib.contextmanager
 def _sigterm_as_interrupt():
     import signal
@@ -428,7 +424,7 @@ def run_study(study: Study, out_dir, *, client=None, workers: Optional[int] = No
     n_workers = 0
     bar = None
     started = False
-    pending: Dict[str, Task] = {}             # future key -> its task
+    pending: Dict[str, PointTask] = {}             # future key -> its task
     futures: Dict[str, Any] = {}
     plugins: set = set()
 

@@ -1,11 +1,11 @@
 """One point of a study, as a worker runs it: its FMUs from bytes, the run, one row.
 
-:class:`Task` is what travels to a worker: the point's resolved scenario (variations
+:class:`PointTask` is what travels to a worker: the point's resolved scenario (variations
 applied, FMUs named as in the scenario), the content hash of each instance's FMU and the
 mode. The FMU files travel apart, as bytes in worker plugins (:class:`FmuFile`) that the
 scheduler keeps and hands to every worker that joins, a restarted one too; each writes its
 FMU to a temporary folder of the worker process (:func:`local_fmu`, once per content hash),
-so each worker process unpacks and loads each FMU once (cosim.engine.fmi extracts a file
+so each worker process unpacks and loads each FMU once (cosim.engine.fmu_host extracts a file
 once per process, pythonfmu imports its modules once), however many points it runs. No
 shared filesystem and no build folder are needed on the worker. The folder goes when the
 worker closes (the plugin's teardown) or its process exits; one left by a killed process is
@@ -28,7 +28,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Dict, Mapping, Optional, Tuple
 
-__all__ = ["Task", "run_point", "local_fmu", "point_key", "FmuFile", "plugin_name",
+__all__ = ["PointTask", "run_point", "local_fmu", "point_key", "FmuFile", "plugin_name",
            "STATUSES", "FINISHED"]
 
 #: completed: ran to the stop time (check: within [expect]; compare: within the bounds);
@@ -41,7 +41,7 @@ FINISHED = ("completed", "failed", "outside-bounds")
 
 
 @dataclass(frozen=True)
-class Task:
+class PointTask:
     index: int
     key: str                               # hash of the point's inputs (point_key)
     scenario: Any                          # cosim.formats.scenario.Scenario, variations applied
@@ -129,12 +129,12 @@ def _in_worker() -> bool:
 def _remove_folders() -> None:
     """This process's FMU files and their unpacked folders."""
     global _ROOT
-    from cosim.engine import fmi
+    from cosim.engine import fmu_host
     if _ROOT is not None:
         shutil.rmtree(_ROOT, ignore_errors=True)
         _ROOT = None
     _CACHE.clear()
-    fmi._remove_unzipped()
+    fmu_host._remove_unzipped()
 
 
 def _leave(worker: bool) -> None:
@@ -221,14 +221,14 @@ def _fmu_path(digest: str, name: str) -> Path:
     return p
 
 
-def _localised(sc, task: Task):
+def _localised(sc, task: PointTask):
     """The scenario with each instance's FMU the worker's own copy (parameters kept)."""
     paths = {inst: str(_fmu_path(h, name)) for inst, h, name in task.fmus}
     insts = tuple(dataclasses.replace(i, fmu=paths.get(i.name, i.fmu)) for i in sc.instances)
     return dataclasses.replace(sc, instances=insts)
 
 
-def _run(task: Task, sc) -> Tuple[str, Optional[str], Dict, Any]:
+def _run(task: PointTask, sc) -> Tuple[str, Optional[str], Dict, Any]:
     from cosim import api
     r = api.run(sc, plot=False)
     result, m, failed = r.result, r.metrics, r.failed
@@ -241,7 +241,7 @@ def _run(task: Task, sc) -> Tuple[str, Optional[str], Dict, Any]:
     return "completed", None, m, (result, m, failed if task.mode == "check" else None)
 
 
-def _compare(task: Task, sc) -> Tuple[str, Optional[str], Dict, Any]:
+def _compare(task: PointTask, sc) -> Tuple[str, Optional[str], Dict, Any]:
     from cosim import api
     from cosim.reference import fidelity
     from cosim.results import metrics as metrics_mod
@@ -269,7 +269,7 @@ def _compare(task: Task, sc) -> Tuple[str, Optional[str], Dict, Any]:
     return "completed", None, m, cmp
 
 
-def run_point(task: Task) -> Dict:
+def run_point(task: PointTask) -> Dict:
     """Run one point; return its row: index, key, status, error, metrics, wall_time_s,
     worker, and `record` (the RunResult, or the Comparison, when task.keep_record)."""
     t0 = time.perf_counter()

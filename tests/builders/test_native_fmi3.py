@@ -490,7 +490,7 @@ def test_fmi2_and_fmi3_fmus_mix_in_one_system_with_either_loop(fmi2_fmus, fmi3_f
 def test_master_reports_fmi3_errors_with_the_fmus_message(fmi3_fmus, tmp_path):
     """A bad parameter: the FmuError names the fmi3 call and carries the FMU's message."""
     from cosim.errors import FmuError
-    from cosim.engine.fmi import Fmu
+    from cosim.engine.fmu_host import Fmu
     f = Fmu(fmi3_fmus["RigidEnvironment"], "env")
     assert f.fmi == 3 and f.variables["gap"].type == "Real"
     f.instantiate()
@@ -508,7 +508,7 @@ def test_a_step_cut_short_is_an_error_naming_the_time_reached(fmi3_fmus):
     request to terminate) is an FmuError with lastSuccessfulTime, not a silent short
     step. The native FMUs never do it, so the call's outputs are forged here."""
     from cosim.errors import FmuError
-    from cosim.engine.fmi import Fmu
+    from cosim.engine.fmu_host import Fmu
     f = Fmu(fmi3_fmus["RigidEnvironment"], "env")
     f.instantiate()
     f.setup_experiment(0.0, 1.0)

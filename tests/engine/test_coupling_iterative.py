@@ -1,5 +1,5 @@
 """Iterative coupling (issue 6): each communication step repeated with FMU state rollback
-(fmi2GetFMUstate / fmi2SetFMUstate) until the exchanged values converge, cosim.engine.master.Iterative.
+(fmi2GetFMUstate / fmi2SetFMUstate) until the exchanged values converge, cosim.engine.algorithms.Iterative.
 
 It repeats the plant <-> environment loop only (the environment's outputs depend directly on
 the plant's tip); the sampled controller is stepped once per step, so it stays causal; the
@@ -17,7 +17,8 @@ import pytest
 
 from cosim.reference import fidelity as F
 from cosim.formats import scenario as S
-from cosim.engine.master import Iterative, run_system
+from cosim.engine.algorithms import Iterative
+from cosim.engine.master import run_system
 from cosim.engine.system import build_system
 
 pytestmark = pytest.mark.fmu

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from cosim.formats import scenario as S
-from cosim.engine.fmi import FmuError
+from cosim.engine.fmu_host import FmuError
 from cosim.engine.master import Master, Observer, run_system
 from cosim.results.metrics import check_expectations, compute
 from cosim.engine.system import build_system

@@ -8,7 +8,7 @@ import signal
 import pytest
 
 from cosim import api
-from cosim.engine import fmi
+from cosim.engine import fmu_host
 from fixtures.master.standins import build_standins, scenario_file
 
 pytestmark = pytest.mark.fmu
@@ -25,7 +25,7 @@ def fmus():
                                   "exit_initialization_mode"])
 def test_a_signal_during_fmu_set_up_is_held_until_the_call_returns(fmus, tmp_path, monkeypatch,
                                                                    sig, words, call):
-    original = getattr(fmi.Fmu, call)
+    original = getattr(fmu_host.Fmu, call)
     sent = []
 
     def with_signal(self, *args, **kw):
@@ -34,7 +34,7 @@ def test_a_signal_during_fmu_set_up_is_held_until_the_call_returns(fmus, tmp_pat
             os.kill(os.getpid(), sig)  # handled at the next bytecode: inside the FMU's code
         return original(self, *args, **kw)
 
-    monkeypatch.setattr(fmi.Fmu, call, with_signal)
+    monkeypatch.setattr(fmu_host.Fmu, call, with_signal)
     before = signal.getsignal(signal.SIGINT), signal.getsignal(signal.SIGTERM)
     r = api.run(scenario_file(tmp_path, fmus, stop=1.0), out=tmp_path / "out", plot=False)
     assert (signal.getsignal(signal.SIGINT), signal.getsignal(signal.SIGTERM)) == before

@@ -735,7 +735,7 @@ def test_the_driver_keeps_no_row_once_it_is_written(built_fmus, client, tmp_path
     the outcome reads its rows back from the CSV."""
     import gc
     from cosim.studies.driver import SHORT_LOGS, run_study
-    from cosim.studies.point import Task
+    from cosim.studies.point import PointTask
     fmus = built_fmus.path("FlexibleManipulator").parent
     st = S.load(_write(tmp_path, "flat", '[parameters]\n"controller.force_max" = '
                        '{ start = 0.2, stop = 0.3, num = 120 }\n[output]\nfigure = false\n',
@@ -749,7 +749,7 @@ def test_the_driver_keeps_no_row_once_it_is_written(built_fmus, client, tmp_path
                     plot=False, on_row=probe)
     gc.collect()
     held = [o for o in gc.get_objects() if isinstance(o, dict) and "_probe" in o]
-    tasks = sum(1 for o in gc.get_objects() if isinstance(o, Task))
+    tasks = sum(1 for o in gc.get_objects() if isinstance(o, PointTask))
     assert len(seen) == 120 and held == []
     # three streams (client to scheduler, scheduler to each worker), 16 messages each
     assert tasks <= 3 * SHORT_LOGS["distributed.admin.low-level-log-length"], tasks

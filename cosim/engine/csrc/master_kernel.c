@@ -39,7 +39,7 @@ typedef int (*set_state_t)(void *, void *);
 /* FMI 3.0: fmi3SetFloat64 and fmi3GetFloat64 take nValues, fmi3DoStep four outputs */
 typedef int (*set_real3_t)(void *, const unsigned int *, size_t, const double *, size_t);
 typedef int (*get_real3_t)(void *, const unsigned int *, size_t, double *, size_t);
-typedef struct { _Bool event, terminate, early; double last; } step3_t;  /* fmi.py _Step3 */
+typedef struct { _Bool event, terminate, early; double last; } step3_t;  /* fmu_host.py _Step3 */
 typedef int (*do_step3_t)(void *, double, double, _Bool, _Bool *, _Bool *, _Bool *, double *);
 
 typedef struct {

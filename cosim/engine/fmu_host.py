@@ -1,4 +1,5 @@
-"""The one wrapper around FMPy's low-level FMI 2.0 and FMI 3.0 co-simulation calls.
+"""The host side of FMI (the master's, not the FMUs' own slave code): the one wrapper around
+FMPy's low-level FMI 2.0 and FMI 3.0 co-simulation calls.
 
 An FMI 3.0 FMU (fmiVersion 3.0 in its model description) is loaded with FMPy's FMU3Slave
 and driven through the same methods, with the same status handling (Discard, Error and
