@@ -65,7 +65,7 @@ def measure(out: Path, repeats: int = 3) -> dict:
     from importlib.metadata import version
 
     from cosim import api, cli
-    from cosim.builders.container import container_platforms, platforms
+    from cosim.exporters.container import container_platforms, platforms
     from cosim.interop.ssp_tools import max_difference, run_in_subprocess
 
     native = {n: Path(p) for n, p in api.build(native=True).items()}

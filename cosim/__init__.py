@@ -10,10 +10,11 @@ runs it into a :class:`Run` (records as numpy arrays, metrics, failed bounds, fi
 :func:`check` scores it against its ``[expect]`` bounds; :func:`compare` holds it against
 the monolithic reference; :func:`export` writes it as one SSP archive; :func:`build` builds
 the FMUs; :func:`sweep` runs a parameter study on Dask workers. The errors are in
-:mod:`cosim.errors`. The packages by role: ``engine`` (the FMI wrapper, the system, the
-master and couplings), ``formats`` (TOML, SSP, units), ``results`` (metrics, files, plots,
-report, JUnit), ``builders`` (PythonFMU and native), ``reference`` (the monolithic
-reference and fidelity), ``interop`` (other masters), ``studies`` (sweeps), ``testing``
+:mod:`cosim.errors`. The packages by role: ``engine`` (the FMU host, the system, the
+master, couplings, observers and result), ``formats`` (TOML, SSP, units), ``exporters`` (the
+system as one SSP archive or one FMU), ``results`` (metrics, files, plots, report, JUnit),
+``builders`` (PythonFMU and native), ``reference`` (the monolithic reference and
+fidelity), ``interop`` (other masters), ``studies`` (sweeps), ``testing``
 (the pytest plugin), ``cli`` (the ``cosim`` command), ``design`` (the link-length tool).
 """
 from typing import TYPE_CHECKING

@@ -557,7 +557,7 @@ def export(scenario: ScenarioLike, out: Union[str, Path] = "results", *, set: Se
     SSP has no place for). Return its path.
 
     With `fmu`, also OUT/NAME.fmu beside it: the same system as one FMI 2.0 co-simulation
-    FMU (cosim.builders.container), and return that path. It embeds the native FMUs
+    FMU (cosim.exporters.container), and return that path. It embeds the native FMUs
     (``native``, the default with `fmu`), or the PythonFMU builds with `pythonfmu` (the host
     then needs Python with pythonfmu's runtime), or those of the folder `fmus`.
 
@@ -565,7 +565,7 @@ def export(scenario: ScenarioLike, out: Union[str, Path] = "results", *, set: Se
     built or reused in build/fmus-native-fmi3/); the one FMU (`fmu`) is FMI 2.0 only.
     Raise an input error."""
     from cosim.engine.system import build_system
-    from cosim.formats.ssp.writer import export as write_ssp
+    from cosim.exporters.ssp import export as write_ssp
     if pythonfmu and not fmu:
         raise ScenarioError("--pythonfmu: it chooses the FMUs inside the one FMU: give --fmu too")
     if pythonfmu and native:
@@ -591,7 +591,7 @@ def export(scenario: ScenarioLike, out: Union[str, Path] = "results", *, set: Se
                           f"{exc.strerror or exc}") from None
     if not fmu:
         return ssp
-    from cosim.builders.container import build_container
+    from cosim.exporters.container import build_container
     try:
         return build_container(system, out)
     except OSError as exc:

@@ -1,7 +1,7 @@
 """The file formats of a scenario: TOML (:mod:`~cosim.formats.scenario`, the dataclasses and
 their checks), SSP 1.0 archives (:mod:`~cosim.formats.ssp`), the one-FMU export
 (:mod:`~cosim.formats.one_fmu`) and unit strings (:mod:`~cosim.formats.units`). :func:`load`
-reads each of them, by the file's suffix.
+reads each of them, by the file's suffix; cosim.exporters writes the archive and the FMU.
 """
 from __future__ import annotations
 

@@ -1,6 +1,6 @@
 """A scenario's whole system as one FMU (``cosim export NAME --fmu``), read back as a scenario.
 
-The FMU (an FMU container, written by :mod:`cosim.builders.container`) carries the scenario
+The FMU (an FMU container, written by :mod:`cosim.exporters.container`) carries the scenario
 in ``resources/cosim-scenario.toml``: everything but the FMUs and connections, which are
 inside the container, with the record and the scored variables renamed to the container's
 own outputs. :func:`read` makes it a scenario of one instance, :data:`INSTANCE`, whose FMU

@@ -21,7 +21,7 @@ in dlclose at exit, and the results file is what the caller reads.
 libcosim reads everything from the archive (FMUs, connections, parameter set, start and
 stop, the step from the osp:FixedStepAlgorithm annotation), from the archive's libcosim
 variant of the SSD when it has one (``SystemStructure-libcosim.ssd``: libcosim's parser
-takes no connection to the system's own connectors, see cosim.formats.ssp.writer): the
+takes no connection to the system's own connectors, see cosim.exporters.ssp): the
 archive is unpacked into a temporary folder and libcosim given that file. FMPy's ``simulate_ssp``
 ignores the parameter bindings and the default experiment (a limitation of FMPy 0.3): the
 parameter set is read from the archive here and passed, with the times, explicitly

@@ -1,6 +1,6 @@
 """docs/other-tools.md: its table of differences is the rendering of the committed
 data (benchmarks/one_fmu.py writes docs/one-fmu/one_fmu.json), and the data says what the
-page says of it. The page's examples are run by tests/builders/test_container.py."""
+page says of it. The page's examples are run by tests/exporters/test_container.py."""
 import copy
 import importlib.util
 import json
@@ -33,7 +33,7 @@ def test_the_data_shows_what_the_page_says():
             assert t["completed"] and t["expect_kept"] and t["max_difference"] == 0.0, tool
         assert r["tools"]["libcosim"]["max_force_error"] == r["reference"]["max_force_error"]
     rigid = runs[("rigid-30s", "gauss-seidel")]
-    # the examples' printed figures (run by tests/builders/test_container.py) are the data's
+    # the examples' printed figures (run by tests/exporters/test_container.py) are the data's
     assert f"prints `True {rigid['reference']['max_force_error']:.4f}`" in PAGE
     assert f"max force error {rigid['tools']['fmpy']['max_force_error']:.4f} N\n" in PAGE
     # the native FMUs inside carry every platform the container's runtime has

@@ -1,7 +1,7 @@
 """The whole system as one SSP 1.0 archive (System Structure and Parameterization,
 Modelica Association, 1.0): export a scenario, read an archive back into a Scenario.
 
-:func:`cosim.api.export` writes (through :mod:`writer`) ``NAME.ssp``: ``SystemStructure.ssd`` (SSP 1.0 namespaces under the
+:func:`cosim.api.export` writes (through :mod:`cosim.exporters.ssp`) ``NAME.ssp``: ``SystemStructure.ssd`` (SSP 1.0 namespaces under the
 literal prefixes ``ssd:``, ``ssc:``, ``ssv:`` that libcosim's parser matches), every FMU
 under ``resources/``, one ``ssd:Component`` per instance with typed connectors, every
 connection (the automatic ones written out), the parameters and constant inputs as an
@@ -22,7 +22,7 @@ from cosim.formats.scenario import ScenarioError
 __all__ = ["SspError", "read", "SSD_NAME", "LIBCOSIM_SSD", "SCENARIO_ENTRY"]
 
 SSD_NAME = "SystemStructure.ssd"
-# the same system without the system's own connectors, for libcosim (see writer)
+# the same system without the system's own connectors, for libcosim (see cosim.exporters.ssp)
 LIBCOSIM_SSD = "SystemStructure-libcosim.ssd"
 SCENARIO_ENTRY = "extra/cosim-scenario.toml"
 

@@ -1,4 +1,4 @@
-"""Write a scenario's system as one SSP 1.0 archive (see cosim.formats.ssp).
+"""Write a scenario's system as one SSP 1.0 archive (the format: cosim.formats.ssp).
 
 The system is built and checked first (cosim.engine.system.build_system), so the archive holds
 exactly what ``cosim run`` would run: the resolved FMU files, every connection (automatic

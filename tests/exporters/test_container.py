@@ -60,7 +60,7 @@ def test_the_one_fmu_validates_and_shows_record_references_and_parameters(export
                                                                             native_dir):
     from fmpy import read_model_description
     from fmpy.validation import validate_fmu
-    from cosim.builders.container import container_platforms, embedded, platforms
+    from cosim.exporters.container import container_platforms, embedded, platforms
     from cosim.engine.system import build_system
     from cosim.formats import scenario as scenario_mod
     fmu = exports[name]
