@@ -29,7 +29,7 @@ from cosim.formats.scenario import ALGORITHMS, ENVIRONMENTS, Scenario
 if TYPE_CHECKING:
     import numpy as np
 
-    from cosim.engine.master import RunResult
+    from cosim.engine.result import RunResult
     from cosim.engine.system import System
     from cosim.reference.fidelity import Comparison
 
@@ -140,7 +140,7 @@ class Run:
     ``records``: name -> numpy array of each recorded variable (``"plant.tip_x"``), with
     ``time``; ``metrics``: the scores (cosim.results.metrics); ``failed``: the ``[expect]``
     bounds the run broke, in words; ``paths``: the files written (CSV, JSON, PNG).
-    ``result`` is the engine's record (cosim.engine.master.RunResult)."""
+    ``result`` is the engine's record (cosim.engine.result.RunResult)."""
     scenario: Scenario
     result: "RunResult"
     metrics: Dict[str, Any]
@@ -345,7 +345,7 @@ def score(scenario: ScenarioLike, time: "np.ndarray", records: Mapping[str, "np.
     `error`: why the run stopped before the stop time (the Run is then not completed).
     Raise ScenarioError for a record whose lengths disagree."""
     import numpy as np
-    from cosim.engine.master import RunResult
+    from cosim.engine.result import RunResult
     sc = scenario if isinstance(scenario, Scenario) else load(scenario)
     t = np.asarray(time, dtype=float)
     names = list(records)
@@ -557,7 +557,7 @@ def export(scenario: ScenarioLike, out: Union[str, Path] = "results", *, set: Se
     SSP has no place for). Return its path.
 
     With `fmu`, also OUT/NAME.fmu beside it: the same system as one FMI 2.0 co-simulation
-    FMU (cosim.builders.container), and return that path. It embeds the native FMUs
+    FMU (cosim.exporters.container), and return that path. It embeds the native FMUs
     (``native``, the default with `fmu`), or the PythonFMU builds with `pythonfmu` (the host
     then needs Python with pythonfmu's runtime), or those of the folder `fmus`.
 
@@ -565,7 +565,7 @@ def export(scenario: ScenarioLike, out: Union[str, Path] = "results", *, set: Se
     built or reused in build/fmus-native-fmi3/); the one FMU (`fmu`) is FMI 2.0 only.
     Raise an input error."""
     from cosim.engine.system import build_system
-    from cosim.formats.ssp.writer import export as write_ssp
+    from cosim.exporters.ssp import export as write_ssp
     if pythonfmu and not fmu:
         raise ScenarioError("--pythonfmu: it chooses the FMUs inside the one FMU: give --fmu too")
     if pythonfmu and native:
@@ -591,7 +591,7 @@ def export(scenario: ScenarioLike, out: Union[str, Path] = "results", *, set: Se
                           f"{exc.strerror or exc}") from None
     if not fmu:
         return ssp
-    from cosim.builders.container import build_container
+    from cosim.exporters.container import build_container
     try:
         return build_container(system, out)
     except OSError as exc:

@@ -21,7 +21,7 @@ in dlclose at exit, and the results file is what the caller reads.
 libcosim reads everything from the archive (FMUs, connections, parameter set, start and
 stop, the step from the osp:FixedStepAlgorithm annotation), from the archive's libcosim
 variant of the SSD when it has one (``SystemStructure-libcosim.ssd``: libcosim's parser
-takes no connection to the system's own connectors, see cosim.formats.ssp.writer): the
+takes no connection to the system's own connectors, see cosim.exporters.ssp): the
 archive is unpacked into a temporary folder and libcosim given that file. FMPy's ``simulate_ssp``
 ignores the parameter bindings and the default experiment (a limitation of FMPy 0.3): the
 parameter set is read from the archive here and passed, with the times, explicitly
@@ -276,9 +276,9 @@ def max_difference(a: Dict[str, np.ndarray], b: Dict[str, np.ndarray],
 
 
 def as_result(sc, cols: Dict[str, np.ndarray]):
-    """A tool's columns as a cosim.engine.master.RunResult of scenario `sc` (up to its last finite
+    """A tool's columns as a cosim.engine.result.RunResult of scenario `sc` (up to its last finite
     row), so that cosim.results.metrics scores it as cosim scores its own runs."""
-    from cosim.engine.master import RunResult
+    from cosim.engine.result import RunResult
     names = [k for k in cols if not k.startswith("_") and k != "time"]
     t = cols["time"]
     data = np.column_stack([cols[k] for k in names]) if names else np.empty((len(t), 0))

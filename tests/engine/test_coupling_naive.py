@@ -1,9 +1,9 @@
-"""The naive coupling, for contrast (issue 6): the contact force of the environment's law at
+"""The naive coupling, for contrast (docs/fidelity.md): the contact force of the environment's law at
 the exchange point, held over the 2 ms step (plant.contact_coupling = "force_hold").
 
 Model level (a clamped beam on a held arm, tip pressed 20 um into a surface, the law
 re-evaluated by the environment at each exchange as the master does): a held spring force is
-stable only while k H^2 / m < 4 (DESIGN.md Section 3; k < 4,700 N/m on the 4.7 g first-mode
+stable only while k H^2 / m < 4 (docs/fidelity.md; k < 4,700 N/m on the 4.7 g first-mode
 tip mass), so it stays bounded at 1e3 N/m and diverges at 1e4 and 1e5 N/m, where the
 port contract's local impedance coupling is stable at every stiffness up to 1e6 N/m.
 System level: the rigid scenario with the naive coupling (cosim/scenarios/contrast/

@@ -1,4 +1,4 @@
-"""The same physics in any master (issue 11): Gauss-Seidel, Jacobi and libcosim.
+"""The same physics in any master (docs/fidelity.md): Gauss-Seidel, Jacobi and libcosim.
 
 - an environment without the law point ports still runs under Gauss-Seidel, as before;
 - the naive law (not re-based) under Jacobi is caught by the divergence check;
@@ -193,7 +193,7 @@ def test_jacobi_is_stable_on_rigid_30s_at_every_stiffness_nothing_tuned(fmu_dir,
 
 @pytest.mark.parametrize("name, stop", [("rigid-15s", 3.0), ("deformable-15s", 9.5)])
 def test_jacobi_agrees_with_the_reference_sampled_as_jacobi(fmu_dir, name, stop):
-    """Issue 6's bounds (1 % of the peak desired force, 0.05 mm) under Jacobi, against the
+    """The fidelity bounds (1 % of the peak desired force, 0.05 mm) under Jacobi, against the
     reference whose controller and environment see the plant at t_k as Jacobi does; the
     deformable body through the return over the end of its slit."""
     import dataclasses

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from cosim.formats import scenario as S
-from cosim.engine.fmi import FmuError
+from cosim.engine.fmu_host import FmuError
 from cosim.engine.master import Master, Observer, run_system
 from cosim.results.metrics import check_expectations, compute
 from cosim.engine.system import build_system
@@ -162,7 +162,7 @@ def test_master_can_be_stepped_by_hand(fmus, tmp_path):
 
 
 def test_constant_inputs_replace_their_connection(fmus, tmp_path):
-    # the naive scheme of issue 6 needs this kind of rewiring: with the plant's contact
+    # the naive scheme (docs/fidelity.md) needs this kind of rewiring: with the plant's contact
     # stiffness and damping held at 0 the wall's law never acts and the tip sinks in
     text = scenario_text(fmus, stop=0.2, record=REC).replace(
         "[fmus.controller]", "[fmus.plant.inputs]\nstiffness = 0.0\ndamping = 0.0\n[fmus.controller]")
