@@ -85,7 +85,7 @@ def _value(variable, value) -> str:
 def write_spec(master, path: Path) -> Path:
     """The bare loop's input for `master` (a Master, not yet initialised): per FMU its
     library, identity, parameters and constant inputs, and its exchange by index into y."""
-    from cosim.engine.fmi import _unzip_dir
+    from cosim.engine.fmu_host import _unzip_dir
     from cosim.engine.master import Jacobi
     import platform
     import sys
