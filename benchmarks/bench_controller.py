@@ -27,9 +27,7 @@ Run:  python benchmarks/bench_controller.py [--steps 3000] [--repeat 5] [--no-fm
 from __future__ import annotations
 
 import argparse
-import json
 import math
-import os
 import statistics
 import sys
 import tempfile
@@ -38,6 +36,7 @@ from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
+sys.path.insert(0, str(REPO / "benchmarks"))
 
 from pythonfmu import Fmi2Slave  # noqa: E402
 
@@ -45,6 +44,7 @@ from fmus.common import clib  # noqa: E402
 from fmus.controller.control_law import C_SOURCE, HybridControlLaw  # noqa: E402
 from fmus.controller.fpm_controller_slave import HybridController  # noqa: E402
 from fmus.environment.fpm_rigid_env_slave import RigidEnvironment  # noqa: E402
+from sitting import Sitting  # noqa: E402
 
 clock = time.perf_counter_ns
 
@@ -228,7 +228,7 @@ def main(argv=None) -> int:
     ap.add_argument("--fmus", type=Path, help="folder of built FMUs (default: build them)")
     ap.add_argument("--out", type=Path, help="write DIR/bench_controller.json")
     a = ap.parse_args(argv)
-    load0 = os.getloadavg()
+    sitting = Sitting("bench_controller.py", argv)
     print("median per call, smallest of the repeats (before -> after, ratio):")
     bench_law(a.steps, a.repeat)
     bench_slaves(a.steps, a.repeat)
@@ -241,14 +241,7 @@ def main(argv=None) -> int:
                 build_fmus(["HybridController", "RigidEnvironment"], out_dir=Path(td))
                 bench_fmus(Path(td), a.steps, a.repeat)
     if a.out:
-        RESULTS["meta"] = {"command": "python benchmarks/bench_controller.py "
-                                      + " ".join(argv if argv is not None else sys.argv[1:]),
-                           "steps": a.steps, "repeat": a.repeat, "cores": os.cpu_count(),
-                           "load_before": list(load0), "load_after": list(os.getloadavg()),
-                           "date": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}
-        a.out.mkdir(parents=True, exist_ok=True)
-        (a.out / "bench_controller.json").write_text(json.dumps(RESULTS, indent=2) + "\n")
-        print(f"wrote {a.out / 'bench_controller.json'}")
+        sitting.write(a.out, "bench_controller.json", RESULTS, steps=a.steps, repeat=a.repeat)
     return 0
 
 

@@ -21,21 +21,21 @@ as many values per step as with the real FMUs; only their physics is cheaper.
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import sys
 import tempfile
-import time
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
+sys.path.insert(0, str(REPO / "benchmarks"))
 sys.path.insert(0, str(REPO / "tests"))
 
 from cosim.formats import scenario as S  # noqa: E402
 from cosim.builders.pyfmu import SLAVES, available  # noqa: E402
 from cosim.engine.master import run_system  # noqa: E402
 from cosim.engine.system import build_system  # noqa: E402
+from sitting import Sitting  # noqa: E402
 
 
 def report(label: str, result) -> dict:
@@ -149,7 +149,7 @@ def main(argv=None) -> int:
         os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})
     except (AttributeError, OSError):
         pass
-    load0 = os.getloadavg()
+    sitting = Sitting("bench_master.py", argv)
     standins(args.standin_stop)
     runs = []
     if not args.standins_only:
@@ -158,15 +158,7 @@ def main(argv=None) -> int:
             if doc is not None:
                 runs.append(doc)
     if args.out and runs:
-        out = {"meta": {"command": "python benchmarks/bench_master.py "
-                                   + " ".join(argv if argv is not None else sys.argv[1:]),
-                        "cores": os.cpu_count(), "load_before": list(load0),
-                        "load_after": list(os.getloadavg()),
-                        "date": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())},
-               "runs": runs}
-        args.out.mkdir(parents=True, exist_ok=True)
-        (args.out / "bench_master.json").write_text(json.dumps(out, indent=2) + "\n")
-        print(f"wrote {args.out / 'bench_master.json'}")
+        sitting.write(args.out, "bench_master.json", {"runs": runs})
     return 0
 
 

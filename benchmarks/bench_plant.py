@@ -26,8 +26,6 @@ from __future__ import annotations
 import argparse
 import cProfile
 import io
-import json
-import os
 import pstats
 import sys
 import tempfile
@@ -38,6 +36,7 @@ import numpy as np
 
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
+sys.path.insert(0, str(REPO / "benchmarks"))
 
 from fmus.common.geometry import Task  # noqa: E402
 from fmus.plant import fast  # noqa: E402
@@ -45,6 +44,7 @@ from fmus.plant.dynamics import terms  # noqa: E402
 from fmus.plant.integrator import ContactLaw  # noqa: E402
 from fmus.plant.model import Plant  # noqa: E402
 from fmus.plant.params import PlantParams  # noqa: E402
+from sitting import Sitting  # noqa: E402
 
 H = 0.002
 STIFFNESS, DAMPING, MU = 1e5, 5.0, 0.2
@@ -158,7 +158,7 @@ def main(argv=None) -> int:
     ap.add_argument("--fmu", type=Path, default=None, help="a built FlexibleManipulator.fmu")
     ap.add_argument("--out", type=Path, help="write DIR/bench_plant.json")
     args = ap.parse_args(argv)
-    load0 = os.getloadavg()
+    sitting = Sitting("bench_plant.py", argv)
     doc = {"step_s": H, "stiffness": STIFFNESS, "n_s": PlantParams().n_s,
            "substeps": PlantParams().substeps, "steps": args.steps, "repeat": args.repeat,
            "model_us": {}, "model_medians_us": {}, "fmu_do_step_us": None}
@@ -188,14 +188,7 @@ def main(argv=None) -> int:
     if report:
         print(report)
     if args.out:
-        doc["meta"] = {"command": "python benchmarks/bench_plant.py "
-                                  + " ".join(argv if argv is not None else sys.argv[1:]),
-                       "cores": os.cpu_count(), "load_before": list(load0),
-                       "load_after": list(os.getloadavg()),
-                       "date": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}
-        args.out.mkdir(parents=True, exist_ok=True)
-        (args.out / "bench_plant.json").write_text(json.dumps(doc, indent=2) + "\n")
-        print(f"wrote {args.out / 'bench_plant.json'}")
+        sitting.write(args.out, "bench_plant.json", doc)
     return 0
 
 
