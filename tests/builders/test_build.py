@@ -16,11 +16,12 @@ from cosim.builders.pyfmu import (FMUS_DIR, BuildError, build_fmu, complete_mode
 from fmus.common.fmi_slave import SlaveBase
 
 FIXTURES = str(Path(__file__).resolve().parents[1] / "fixtures")
+ALPHA = Path(FIXTURES) / "dummy_alpha_slave.py"
 
 
 @pytest.fixture(scope="module")
 def fixture_fmus(tmp_path_factory):
-    """DummyAlpha and DummyBeta, each built from its own copy of the fmus package; the
+    """DummyAlpha and DummyBeta (one source), each built from its own copy of the fmus package; the
     copies differ only in fmus/common/fixture_tag.py (TAG = 1 and 2)."""
     root = tmp_path_factory.mktemp("fixture_fmus")
     out = {}
@@ -28,7 +29,11 @@ def fixture_fmus(tmp_path_factory):
         pkg = root / name / "fmus"
         shutil.copytree(FMUS_DIR, pkg, ignore=shutil.ignore_patterns("__pycache__"))
         (pkg / "common" / "fixture_tag.py").write_text(f"TAG = {tag}\n")
-        out[name] = build_fmu(os.path.join(FIXTURES, f"dummy_{name}_slave.py"), root / "out", pkg)
+        # one source for both: Beta is Alpha renamed (a script name of its own, as pythonfmu
+        # imports scripts by bare name)
+        script = root / name / f"dummy_{name}_slave.py"
+        script.write_text(ALPHA.read_text().replace("class DummyAlpha(", f"class Dummy{name.title()}("))
+        out[name] = build_fmu(str(script), root / "out", pkg)
     return out
 
 
