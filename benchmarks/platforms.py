@@ -48,6 +48,8 @@ from cosim.builders import toolchain  # noqa: E402
 from cosim.builders.native import fmi_headers  # noqa: E402
 
 HOST = REPO / "tests" / "fixtures" / "platform_host.c"
+# the spec host it shares with the bare C loop (spec_host.h)
+HOST_INCLUDE = REPO / "cosim" / "engine" / "csrc"
 # platform -> (zig target, extra link libraries); the FMUs' folder is the toolchain's
 TARGETS: Dict[str, Tuple[str, Tuple[str, ...]]] = {
     "linux64": ("x86_64-linux-gnu.2.17", ("-ldl",)),
@@ -84,7 +86,7 @@ def missing(platform: str) -> Optional[str]:
     if not toolchain.zig_available():
         return "ziglang is not installed (pip install ziglang): no cross compiler for the host"
     if platform == "win64" and not shutil.which("wine"):
-        return "wine is not installed (apt-get install wine64)"
+        return "wine is not installed (apt-get install wine wine64)"
     if platform == "aarch64-linux":
         if not shutil.which("qemu-aarch64-static"):
             return "qemu-aarch64-static is not installed (apt-get install qemu-user-static)"
@@ -134,7 +136,8 @@ def build_host(platform: str, work: Path) -> Path:
     exe = Path(work) / (f"platform_host-{platform}" + (".exe" if platform == "win64" else ""))
     exe.parent.mkdir(parents=True, exist_ok=True)
     _cc(toolchain.zig_cc(target) + host_flags()
-        + ["-I", str(fmi_headers()), "-o", str(exe), str(HOST), *libs, "-lm"])
+        + ["-I", str(HOST_INCLUDE), "-I", str(fmi_headers()), "-o", str(exe), str(HOST), *libs,
+           "-lm"])
     return exe
 
 
@@ -191,7 +194,8 @@ def build_static_host32(fmus: Dict[str, Path], work: Path) -> Path:
         "    return NULL;",
         "}", ""]))
     exe = work / "platform_host-x86"
-    _cc(cc + ["-static", "-DSTATIC_FMUS", "-I", str(work), "-I", str(fmi_headers()),
+    _cc(cc + ["-static", "-DSTATIC_FMUS", "-I", str(work), "-I", str(HOST_INCLUDE),
+              "-I", str(fmi_headers()),
               "-o", str(exe), str(HOST), *objects, "-lm"])
     return exe
 

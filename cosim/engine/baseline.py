@@ -55,8 +55,8 @@ def bare_loop_executable() -> Path:
     os.close(fd)
     try:
         from cosim.builders.native import fmi_headers
-        cmd = [*clib._compiler(), *CFLAGS, "-I", str(fmi_headers()), "-o", tmp, str(SOURCE),
-               "-ldl", "-lm"]
+        cmd = [*clib._compiler(), *CFLAGS, "-I", str(SOURCE.parent), "-I", str(fmi_headers()),
+               "-o", tmp, str(SOURCE), "-ldl", "-lm"]
         r = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
         if r.returncode:
             raise RuntimeError(f"{cmd[0]} failed on {SOURCE.name}: "
