@@ -70,16 +70,15 @@ FMI_VERSIONS = (2, 3)
 FPM_MATH = "vendor/musl/fpm_math.h"
 # model identifier -> (its model file, sources it #includes, both relative to fmus/ and
 # shipped flat in sources/; preprocessor definitions for model_config.h)
+_ENV = ("environment/native/environment.c", ("environment/csrc/contact.c", FPM_MATH))
 NATIVE_MODELS: Dict[str, tuple] = {
     # the contact laws are the C twin the PythonFMU build runs through ctypes
-    "RigidEnvironment": ("environment/native/environment.c", ("environment/csrc/contact.c", FPM_MATH),
-                         {"ENV_LAW": 0}),
-    "DeformableEnvironment": ("environment/native/environment.c", ("environment/csrc/contact.c", FPM_MATH),
-                              {"ENV_LAW": 1}),
-    "NonuniformEnvironment": ("environment/native/environment.c", ("environment/csrc/contact.c", FPM_MATH),
-                              {"ENV_LAW": 2}),
+    "RigidEnvironment": _ENV + ({"ENV_LAW": 0},),
+    "DeformableEnvironment": _ENV + ({"ENV_LAW": 1},),
+    "NonuniformEnvironment": _ENV + ({"ENV_LAW": 2},),
     # the sample itself is the C twin the PythonFMU build runs through ctypes
-    "HybridController": ("controller/native/controller.c", ("controller/csrc/hybrid_law.c", FPM_MATH), {}),
+    "HybridController": ("controller/native/controller.c",
+                         ("controller/csrc/hybrid_law.c", FPM_MATH), {}),
     # the step is the C transcription the PythonFMU build runs through ctypes
     "FlexibleManipulator": ("plant/native/plant.c", ("plant/csrc/plant_step.c", FPM_MATH), {}),
 }
