@@ -27,7 +27,8 @@ _FROM = {
     "cosim.api": ("ALGORITHMS", "ENVIRONMENTS", "INPUT_ERRORS", "BuildError", "Check",
                   "FmuError", "OutDirError", "Run", "Scenario", "ScenarioError", "build",
                   "check", "compare", "export", "fmus", "load", "one_line", "prepare", "run",
-                  "score", "shipped_scenarios", "vary", "write_junit"),
+                  "score", "shipped_scenarios", "vary", "write_junit", "new_controller",
+                  "build_controller"),
     "cosim.errors": ("StudyError",),
     "cosim.studies": ("Study", "load_study", "shipped_studies", "sweep"),
 }
@@ -37,12 +38,17 @@ if TYPE_CHECKING:
     from cosim.api import (ALGORITHMS, ENVIRONMENTS, INPUT_ERRORS, BuildError, Check,
                            FmuError, OutDirError, Run, Scenario, ScenarioError, build, check,
                            compare, export, fmus, load, one_line, prepare, run, score,
-                           shipped_scenarios, vary, write_junit)
+                           shipped_scenarios, vary, write_junit, new_controller,
+                           build_controller)
+    from cosim import kinematics
     from cosim.errors import StudyError
     from cosim.studies import Study, load_study, shipped_studies, sweep
 
 
 def __getattr__(name: str):
+    if name == "kinematics":  # the submodule, for controller authors (docs/controllers.md)
+        import importlib
+        return importlib.import_module("cosim.kinematics")
     module = _WHERE.get(name)
     if module is None:
         raise AttributeError(f"module 'cosim' has no attribute {name!r}")
@@ -60,6 +66,7 @@ __version__ = "0.1.0"
 
 __all__ = ["load", "vary", "prepare", "run", "score", "check", "compare", "export", "build",
            "sweep", "load_study", "shipped_scenarios", "shipped_studies", "fmus", "write_junit",
+           "new_controller", "build_controller",
            "one_line", "Run", "Check", "Scenario", "Study", "ALGORITHMS", "ENVIRONMENTS",
            "ScenarioError", "FmuError", "BuildError", "OutDirError", "StudyError",
            "INPUT_ERRORS"]

@@ -623,6 +623,24 @@ def build(names: Optional[Sequence[str]] = None, *, native: bool = False,
     return pyfmu.build_fmus(names or None, out or pyfmu.DEFAULT_OUT, force=force)
 
 
+def new_controller(name: str, *, language: str = "python", out: Union[str, Path] = ".",
+                   force: bool = False) -> Path:
+    """Write `out`/`name`/, a controller of your own for the paper's plant, and build its
+    FMU: the source (`language` "python", a PythonFMU slave, or "c", a model file on the
+    project's FMI glue), `name`.fmu, a scenario of rigid-30s's task and bounds with it, a
+    pytest set-up, a GitHub Actions workflow and a README (docs/controllers.md). An
+    existing folder is refused unless `force`. Return the folder. Raise BuildError."""
+    from cosim.builders import controller
+    return controller.new_controller(name, language, out, force=force)
+
+
+def build_controller(folder: Union[str, Path]) -> Path:
+    """Rebuild `folder`/NAME.fmu from the source of a folder that new_controller wrote
+    (its controller.toml names it). Return the FMU. Raise BuildError."""
+    from cosim.builders import controller
+    return controller.build_controller(folder)
+
+
 def fmus() -> List[Tuple[str, str, str]]:
     """The project's FMUs: (model identifier, description, state), state one of "built",
     "not built" or "no source"."""

@@ -1,0 +1,26 @@
+# @NAME@ against the paper's plant in CI: rebuild the FMU, run the scenario tests, keep
+# the JUnit report and the runs' figures.
+name: cosim
+on: [push, pull_request]
+jobs:
+  scenarios:
+    runs-on: ubuntu-latest
+    steps:
+      - uses: actions/checkout@v4
+      - uses: actions/setup-python@v5
+        with:
+          python-version: "3.11"
+      - name: install flexpm-cosim
+        # the plant and environments are its FMUs, built on first use
+        run: pip install "flexpm-cosim[test] @ git+https://github.com/flexpm/flexpm-cosim"
+      - name: rebuild @NAME@.fmu
+        run: python build.py
+      - name: scenario tests
+        run: python -m pytest --cosim-out=results --junitxml=reports/pytest.xml
+      - uses: actions/upload-artifact@v4
+        if: always()
+        with:
+          name: cosim-results
+          path: |
+            results/
+            reports/
