@@ -59,8 +59,20 @@ def check_name(name: str) -> str:
     return name
 
 
+def _tokens(name: str) -> Dict[str, str]:
+    """What the templates' @TOKEN@s become: the name, and the shipped geometry and beam
+    (the C controller's parameters)."""
+    from fmus.common.geometry import BeamData, Geometry, Task
+    g, beam = Geometry.default(), BeamData()
+    return {"NAME": name, "L0": repr(g.L0), "L1": repr(g.L1), "L4": repr(g.L4),
+            "L9": repr(g.L9), "psi": repr(g.psi), "L10": repr(g.L10), "EI": repr(beam.EI),
+            "k_beam": repr(beam.tip_stiffness), "x_start": repr(float(Task.default().T0[0]))}
+
+
 def _render(text: str, name: str) -> str:
-    return text.replace("@NAME@", name)
+    for key, value in _tokens(name).items():
+        text = text.replace(f"@{key}@", value)
+    return text
 
 
 def new_controller(name: str, language: str = "python", out: Path | str = ".",
@@ -90,7 +102,6 @@ def new_controller(name: str, language: str = "python", out: Path | str = ".",
         if rel == "scenario.toml":
             rel = f"scenarios/{name}-rigid-30s.toml"
         renamed[rel] = _render(text, name)
-    renamed[MANIFEST] = _render(renamed.get(MANIFEST, ""), name)
     try:
         folder.mkdir(parents=True, exist_ok=True)
         for rel, text in renamed.items():
@@ -145,5 +156,117 @@ def build_controller(folder: Path | str) -> Path:
 
 
 # ---------------------------------------------------------------------------- C
+def _c_variables(m: dict) -> List[dict]:
+    """The C controller's variables in value-reference order: the controller's ports of
+    the contract (inputs starting at the work point), then controller.toml's parameters."""
+    import math
+
+    from fmus.common import kinematics as kin
+    from fmus.common.geometry import Geometry, Task
+    from fmus.common.ports import ports_for
+    geom, task = Geometry.default(), Task.default()
+    theta0 = kin.inverse_kinematics(geom, *task.T0, task.zeta0)
+    out = []
+    for p in ports_for("controller"):
+        start = float(theta0[int(p.name[-1]) - 1]) if p.name.startswith("theta") else 0.0
+        out.append(dict(name=p.name, causality=p.causality, unit=p.unit,
+                        description=p.description, start=start))
+    params = m.get("parameters", {})
+    where = f"{m['folder'] / MANIFEST}: parameters"
+    if not isinstance(params, dict):
+        raise BuildError(f"{where} must be a table")
+    taken = {v["name"] for v in out}
+    for name, spec in params.items():
+        if not isinstance(spec, dict) or "start" not in spec:
+            raise BuildError(f"{where}.{name} must be a table with start, unit, description")
+        start = spec["start"]
+        if isinstance(start, bool) or not isinstance(start, (int, float)) \
+                or not math.isfinite(start):
+            raise BuildError(f"{where}.{name}.start = {start!r} must be a finite number")
+        if not name.isidentifier() or name in taken:
+            raise BuildError(f"{where}.{name}: not a C identifier, or a port's name")
+        unit = spec.get("unit", "1")
+        try:
+            pybuild.unit_base(unit)
+        except BuildError as exc:
+            raise BuildError(f"{where}.{name}.unit: {exc}") from None
+        out.append(dict(name=name, causality="parameter", unit=unit,
+                        description=str(spec.get("description") or name), start=float(start)))
+        taken.add(name)
+    return out
+
+
+def c_model_description(name: str, variables: List[dict], guid: str) -> bytes:
+    """The FMI 2.0 model description of the C controller (the project's FMUs' layout:
+    units, outputs calculated with no direct feedthrough, initial unknowns on every
+    parameter and input)."""
+    from xml.etree import ElementTree as ET
+    root = ET.Element("fmiModelDescription", fmiVersion="2.0", modelName=name, guid=guid,
+                      description=f"{name}: a controller for the flexible parallel "
+                                  f"manipulator (flexpm-cosim controller template, C)",
+                      generationTool="flexpm-cosim cosim new controller --language c",
+                      variableNamingConvention="flat", numberOfEventIndicators="0")
+    ET.SubElement(root, "CoSimulation", modelIdentifier=name, needsExecutionTool="false",
+                  canHandleVariableCommunicationStepSize="true",
+                  canBeInstantiatedOnlyOncePerProcess="false", canGetAndSetFMUstate="true",
+                  canSerializeFMUstate="true", canInterpolateInputs="false")
+    units = sorted({v["unit"] for v in variables if v["unit"]})
+    ud = ET.SubElement(root, "UnitDefinitions")
+    ud.extend(pybuild._unit_element(u) for u in units)
+    ET.SubElement(root, "DefaultExperiment", startTime="0.0", stopTime="2.0", stepSize="0.002")
+    mv = ET.SubElement(root, "ModelVariables")
+    for vr, v in enumerate(variables):
+        attrs = dict(name=v["name"], valueReference=str(vr), causality=v["causality"],
+                     description=v["description"])
+        if v["causality"] == "parameter":
+            attrs.update(variability="fixed", initial="exact")
+        elif v["causality"] == "output":
+            attrs.update(variability="continuous", initial="calculated")
+        else:
+            attrs.update(variability="continuous")
+        sv = ET.SubElement(mv, "ScalarVariable", attrs)
+        real = {"unit": v["unit"]} if v["unit"] else {}
+        if v["causality"] != "output":
+            real["start"] = repr(v["start"])
+        ET.SubElement(sv, "Real", real)
+    index = {v["name"]: i + 1 for i, v in enumerate(variables)}
+    knowns = " ".join(str(index[v["name"]]) for v in variables
+                      if v["causality"] in ("input", "parameter"))
+    ms = ET.SubElement(root, "ModelStructure")
+    outs = ET.SubElement(ms, "Outputs")
+    iu = ET.SubElement(ms, "InitialUnknowns")
+    for v in variables:
+        if v["causality"] == "output":
+            ET.SubElement(outs, "Unknown", index=str(index[v["name"]]), dependencies="")
+            ET.SubElement(iu, "Unknown", index=str(index[v["name"]]), dependencies=knowns)
+    ET.indent(root, space="  ")
+    return ET.tostring(root, encoding="UTF-8", xml_declaration=True)
+
+
 def _build_c(m: dict, folder: Path) -> Path:
-    raise BuildError("the C build is not available yet")
+    """NAME.c with fmus/glue/ for this machine (cosim/builders/toolchain.py), the model
+    description and model_config.h written from the contract and controller.toml, the
+    sources shipped in sources/ as the project's native FMUs do."""
+    import json
+
+    from cosim.builders import native, toolchain
+    name = m["name"]
+    variables = _c_variables(m)
+    # the GUID follows the interface: the same variables give the same GUID
+    guid = "{" + str(uuid.uuid5(uuid.NAMESPACE_URL, "flexpm-cosim-controller:" + json.dumps(
+        [name, variables], sort_keys=True))) + "}"
+    xml = c_model_description(name, variables, guid)
+    values = {vr: (v["name"], v["start"]) for vr, v in enumerate(variables)}
+    with tempfile.TemporaryDirectory(prefix="controller_c_") as td:
+        src = Path(td) / "sources"
+        src.mkdir()
+        for f in native.SHARED_SOURCES:
+            shutil.copyfile(native.GLUE_DIR / f, src / f)
+        shutil.copyfile(m["source"], src / m["source"].name)
+        (src / "model_config.h").write_text(native.model_config(
+            xml, values, {"FMU_LAYER": '"fmu2.c"'}))
+        libs = toolchain.compile_binaries(toolchain.host_platform(), [src / m["source"].name],
+                                          [src, native.fmi_headers()], {}, Path(td) / "work",
+                                          name, fmi=2)
+        xml = native.native_model_description(xml, [m["source"].name])
+        return native._write_fmu(folder / f"{name}.fmu", xml, libs, src)
