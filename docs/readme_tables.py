@@ -707,6 +707,53 @@ def api_reference() -> str:
     return "\n".join(out)
 
 
+# ---------------------------------------------------------------- docs/controllers.md
+def controller_contract() -> str:
+    """The plant's geometry at the work point and its sensors' resolution, from the
+    committed geometry (fmus/common/default_geometry.json, read through ``load``) and the
+    plant's parameter defaults, through cosim.kinematics."""
+    import math
+
+    from cosim import kinematics as kin
+    from fmus.common.geometry import BeamData, Geometry, Task
+    from fmus.plant.params import PlantParams
+    data = load("fmus/common/default_geometry.json")
+    g, task, beam = Geometry(**data["geometry"]), Task(**data["task"]), BeamData()
+    theta = kin.inverse(*task.T0, task.zeta0, geom=g)
+    pts = kin.points(theta, geom=g)
+    pp = PlantParams()
+    counts = pp.encoder_ppr * pp.counts_per_pulse
+
+    def mm(v):
+        return f"{v * 1e3:.2f} mm"
+
+    def xy(p):
+        return f"({p[0] * 1e3:.2f}, {p[1] * 1e3:.2f}) mm"
+
+    rows = [
+        ("L0, distance A'-A of the base joints", mm(g.L0)),
+        ("A, A' (right, left base joints)", f"{xy(pts['A'])}, {xy(pts['Ap'])}"),
+        ("L1 (A-B, A'-B'), L4 (B-N, B'-M)", f"{mm(g.L1)}, {mm(g.L4)}"),
+        ("L9, coupler M-N", mm(g.L9)),
+        ("psi, clamp angle of the beam to M -> N", f"{g.psi:.4f} rad ({math.degrees(g.psi):.2f} deg)"),
+        ("L10, the beam", f"{mm(g.L10)}; E I = {beam.EI:.4f} N.m2, 3 E I / L^3 = "
+                          f"{beam.tip_stiffness:.2f} N/m"),
+        ("work point: P, zeta", f"{xy(pts['P'])}, {task.zeta0:.4f} rad "
+                                f"({math.degrees(task.zeta0):.0f} deg)"),
+        ("work point: tip T (on the surface)", xy(pts["T"])),
+        ("work point: theta1..theta4", ", ".join(f"{t:.4f}" for t in theta) + " rad"),
+        ("surface (every shipped environment)", f"y = {mm(task.surface_y)}, normal +y"),
+        ("encoders", f"{pp.encoder_ppr} pulses/rev x {pp.counts_per_pulse} = {counts} counts/rev: "
+                     f"one count {2e3 * math.pi / counts:.3f} mrad, rounded to the nearest"),
+        ("F/T sensor noise (standard deviations)", f"noise_force = {pp.noise_force:g} N, "
+                                                  f"noise_moment = {pp.noise_moment:g} N.m "
+                                                  f"(off), seed noise_seed = {pp.noise_seed}"),
+    ]
+    out = ["| quantity | shipped value |", "|---|---|"]
+    out += [f"| {a} | {b} |" for a, b in rows]
+    return "\n".join(out) + "\n"
+
+
 # ---------------------------------------------------------------- sources and tables
 @dataclass(frozen=True)
 class Source:
@@ -818,6 +865,19 @@ SOURCES: Dict[str, Source] = {
         ("docs/bench/bench_math.json",),
         (("python", "benchmarks/bench_math.py", "--out", "docs/bench"),), minutes=3,
         note="the own math functions (fpm_math.h) against glibc's: accuracy, cost"),
+    "controller-contract": Source(
+        ("fmus/common/default_geometry.json",), (),
+        note="the shipped geometry, written by `cosim design`, and the plant's defaults: "
+             "nothing to rerun"),
+    "controller-template": Source(
+        ("docs/controllers/template.json",),
+        (("python", "benchmarks/controller_template.py", "--out",
+          "docs/controllers/template.json"),), minutes=0.5,
+        note="`cosim new controller` in both languages, checked on rigid-30s's bounds"),
+    "mechanism": Source(
+        ("docs/figures/mechanism.png",),
+        (("python", "docs/figures/mechanism.py", "--out", "docs/figures/mechanism.png"),),
+        minutes=0.1, note="the figure of docs/controllers.md, from the model's geometry"),
     "api": Source(
         ("cosim/__init__.py", "cosim/api.py", "cosim/studies/__init__.py", "cosim/errors.py"),
         (), note="the docstrings of cosim.__all__: nothing to rerun"),
@@ -886,6 +946,9 @@ TABLES: Dict[str, Table] = {
         load("docs/bench/platforms.json"))),
     "startup": Table("startup", _startup),
     "startup-summary": Table("startup", _startup_summary),
+    "controller-contract": Table("controller-contract", controller_contract),
+    "controller-template": Table("controller-template", lambda: _bench(
+        "controller_template").table(load("docs/controllers/template.json"))),
     "api-reference": Table("api", api_reference),
     "fpm-math": Table("math-bench", lambda: _bench("bench_math").table(
         load("docs/bench/bench_math.json"))),

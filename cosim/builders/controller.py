@@ -98,7 +98,8 @@ def new_controller(name: str, language: str = "python", out: Path | str = ".",
             files[src.name] = src.read_text()
     renamed = {}
     for rel, text in files.items():
-        rel = rel.replace("NAME", name).replace("dot-github", ".github")
+        rel = "/".join("." + part[4:] if part.startswith("dot-") else part
+                       for part in rel.replace("NAME", name).split("/"))
         if rel == "scenario.toml":
             rel = f"scenarios/{name}-rigid-30s.toml"
         renamed[rel] = _render(text, name)
