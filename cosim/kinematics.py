@@ -12,9 +12,11 @@ docs/controllers.md computes what the plant computes::
 
 Angles are the four absolute link angles theta1..theta4 [rad] of the encoders, in the
 order of the ports; every function broadcasts over leading axes (theta of shape (..., 4)).
-``delta`` is the beam's deflection as the plant models it: the angles [rad] of n equally
-spaced torsion springs (n + 1 equal sub-links); one spring at mid-length with
-delta = (2 v,), v the chord angle, is the paper's one-spring model (Eq. 28).
+``delta`` is the beam's deflection as the plant models it: the angles [rad] of its n torsion
+springs, by default at the middles of n equal elements (the plant's "hencky" layout:
+sub-links L10/(2n), L10/n, ..., L10/(2n)); ``layout="equal"`` puts them between n + 1
+equal sub-links. One spring at mid-length with delta = (2 v,), v the chord angle, is the
+paper's one-spring model (Eq. 28) in either layout.
 """
 from __future__ import annotations
 
@@ -51,23 +53,27 @@ def surface_y() -> float:
     return Task.default().surface_y
 
 
-def _seg(geom: Geometry, delta) -> tuple:
+def _seg(geom: Geometry, delta, layout: str = "hencky") -> tuple:
+    """(delta as an array, the sub-link lengths of the plant's layout for its springs)."""
     delta = np.zeros(0) if delta is None else np.asarray(delta, dtype=float)
-    n = delta.shape[-1] if delta.ndim else 1
     if delta.ndim == 0:
         delta = delta[None]
-    return delta, np.full(n + 1, geom.L10 / (n + 1))
+    n = delta.shape[-1]
+    if n == 0:
+        return delta, np.array([geom.L10])
+    from fmus.plant.beam import beam_layout  # the plant's own layouts
+    return delta, beam_layout(BeamData(L=geom.L10), n, layout).seg
 
 
 def points(theta, delta: Optional[Sequence[float]] = None,
-           geom: Optional[Geometry] = None) -> Dict[str, np.ndarray]:
+           geom: Optional[Geometry] = None, layout: str = "hencky") -> Dict[str, np.ndarray]:
     """Every joint of the mechanism [m], each of shape (..., 2): the base joints A (right)
     and Ap (A', left), the elbows B and Bp, the coupler ends N and M, the clamp P (middle of
     M-N, where the force/torque sensor sits) and the tip T."""
     geom = geom or Geometry.default()
     theta = np.asarray(theta, dtype=float)
     p = _kin.arm_points(geom, theta)
-    delta, seg = _seg(geom, delta)
+    delta, seg = _seg(geom, delta, layout)
     delta = np.broadcast_to(delta, theta.shape[:-1] + delta.shape[-1:])
     beam_pts = _kin.beam_points(geom, theta, delta, seg)
     return {"A": p.A, "B": p.B, "N": p.N, "Ap": p.Ap, "Bp": p.Bp, "M": p.M,
@@ -75,12 +81,12 @@ def points(theta, delta: Optional[Sequence[float]] = None,
 
 
 def tip(theta, delta: Optional[Sequence[float]] = None,
-        geom: Optional[Geometry] = None) -> np.ndarray:
+        geom: Optional[Geometry] = None, layout: str = "hencky") -> np.ndarray:
     """The tip T = (x, y) [m], shape (..., 2): P + L10 (cos zeta, sin zeta) for the
     undeflected beam; with ``delta``, the tip of the beam bent by those spring angles."""
     geom = geom or Geometry.default()
     theta = np.asarray(theta, dtype=float)
-    delta, seg = _seg(geom, delta)
+    delta, seg = _seg(geom, delta, layout)
     delta = np.broadcast_to(delta, theta.shape[:-1] + delta.shape[-1:])
     return _kin.tip_position(geom, theta, delta, seg)
 
@@ -91,14 +97,14 @@ def zeta(theta, geom: Optional[Geometry] = None) -> np.ndarray:
 
 
 def jacobian(theta, delta: Optional[Sequence[float]] = None,
-             geom: Optional[Geometry] = None) -> np.ndarray:
+             geom: Optional[Geometry] = None, layout: str = "hencky") -> np.ndarray:
     """J = dT/dtheta [m/rad], shape (..., 2, 4), of the tip of ``tip(theta, delta)`` with
     the spring angles held. A tip force F [N] is held in statics by the joint torques
     tau = J^T F [N.m] (plus any torque along the closure's direction, which only loads
     the coupler)."""
     geom = geom or Geometry.default()
     theta = np.asarray(theta, dtype=float)
-    delta, seg = _seg(geom, delta)
+    delta, seg = _seg(geom, delta, layout)
     delta = np.broadcast_to(delta, theta.shape[:-1] + delta.shape[-1:])
     return _kin.tip_jacobian(geom, theta, delta, seg)[..., :4]
 

@@ -58,7 +58,7 @@ def draw(out: Path) -> Path:
                 color="tab:purple")
     # the beam: undeflected (dashed) and bent
     ax.plot([p["P"][0], p["T"][0]], [p["P"][1], p["T"][1]], ls="--", color="tab:green", lw=1.2)
-    chain = _chain(kin, theta, [0.04] * 5)  # 0.2 rad at the tip, as under load
+    chain = _chain(kin, theta, [0.04] * 5)  # 0.2 rad at the tip, as under load (equal layout)
     ax.plot(chain[:, 0], chain[:, 1], color="tab:green", lw=2.2, zorder=3)
     ax.annotate(f"L10 = {g.L10 * 1e3:.0f} mm (beam; dashed: undeflected)",
                 0.4 * p["P"] + 0.6 * p["T"] + np.array([0.0, -0.022]), ha="center", va="center",
@@ -164,7 +164,8 @@ def _chain(kin, theta, delta):
         geom = kin.geometry()
         import dataclasses
         short = dataclasses.replace(geom, L10=geom.L10 * k / n)
-        pts.append(kin.tip(theta, delta=sub, geom=short) if sub else kin.tip(theta, geom=short))
+        pts.append(kin.tip(theta, delta=sub, geom=short, layout="equal") if sub
+                   else kin.tip(theta, geom=short))
     return np.array(pts)
 
 
