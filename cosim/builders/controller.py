@@ -49,8 +49,9 @@ def check_name(name: str) -> str:
     import sys
     taken = name in sys.builtin_module_names or name.lower() in ("fmus", "cosim", "test")
     if not taken:
-        try:
-            taken = importlib.util.find_spec(name) is not None
+        try:  # (a folder of that name, the template's own among them, is no module)
+            spec = importlib.util.find_spec(name)
+            taken = spec is not None and spec.origin not in (None, "namespace")
         except (ImportError, ValueError):
             taken = False
     if taken or name.startswith("fmus_") or name in pybuild.SLAVES:

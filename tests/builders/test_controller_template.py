@@ -1,0 +1,161 @@
+"""`cosim new controller`: the folder it writes, in both languages, works as its README
+says: the README's two commands (rebuild, test) run and pass in a fresh folder, the
+scenario keeps rigid-30s's bounds, a rebuilt FMU runs in a fresh process, and bad input
+is one line with exit status 2."""
+import json
+import re
+import subprocess
+import sys
+import tomllib
+import zipfile
+from pathlib import Path
+from xml.etree import ElementTree as ET
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[2]
+COSIM = [sys.executable, "-m", "cosim.cli"]
+
+pytestmark = pytest.mark.fmu
+
+
+def _run(argv, cwd, timeout=900):
+    return subprocess.run(argv, cwd=cwd, capture_output=True, text=True, timeout=timeout)
+
+
+def _readme_commands(folder: Path):
+    """The commands of the README's first sh block, `python` as this interpreter."""
+    text = (folder / "README.md").read_text()
+    block = re.search(r"```sh\n(.*?)```", text, re.S).group(1)
+    cmds = [ln.split()[1:] for ln in block.strip().splitlines()]
+    assert [ln.split()[0] for ln in block.strip().splitlines()] == ["python", "python"]
+    return [[sys.executable] + c for c in cmds]
+
+
+def _starts(fmu: Path) -> dict:
+    with zipfile.ZipFile(fmu) as z:
+        root = ET.fromstring(z.read("modelDescription.xml"))
+    return {sv.get("name"): sv[0].get("start") for sv in root.iter("ScalarVariable")}
+
+
+@pytest.mark.parametrize("language", ["python", "c"])
+def test_a_new_controller_s_readme_commands_rebuild_and_pass(tmp_path, language):
+    name = {"python": "MyCtrlPy", "c": "MyCtrlC"}[language]
+    r = _run(COSIM + ["new", "controller", name, "--language", language], tmp_path)
+    assert r.returncode == 0, r.stderr
+    folder = tmp_path / name
+    assert r.stdout.startswith(f"wrote {name}/ and built {name}/{name}.fmu")
+    source = folder / (f"{name}.py" if language == "python" else f"{name}.c")
+    for rel in (source.name, f"{name}.fmu", f"scenarios/{name}-rigid-30s.toml", "pytest.ini",
+                ".github/workflows/ci.yml", "README.md", "build.py", "controller.toml",
+                ".gitignore"):
+        assert (folder / rel).is_file(), rel
+    assert "@NAME@" not in "".join(p.read_text() for p in folder.rglob("*")
+                                   if p.is_file() and p.suffix != ".fmu")
+    # the workflow runs the README's two commands
+    ci = (folder / ".github" / "workflows" / "ci.yml").read_text()
+    assert "python build.py" in ci and "python -m pytest" in ci
+
+    # the README's commands, as a user runs them in the folder
+    build, test = _readme_commands(folder)
+    before = (folder / f"{name}.fmu").stat().st_mtime_ns
+    r = _run(build, folder)
+    assert r.returncode == 0, r.stderr
+    assert (folder / f"{name}.fmu").stat().st_mtime_ns != before
+    r = _run(test + ["-p", "no:cacheprovider", "--cosim-out=results"], folder)
+    assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-2000:]
+    assert re.search(r"\b1 passed\b", r.stdout), r.stdout[-2000:]
+    # ... and the scenario that passed is rigid-30s's task and bounds, run to its end
+    doc = json.loads((folder / "results" / f"{name}-rigid-30s.json").read_text())
+    assert doc["status"] == "completed" and doc["t_end"] == pytest.approx(30.0)
+    assert doc["expect"]["passed"] is True
+    assert doc["metrics"]["max_force_error"] <= 0.04
+    assert doc["metrics"]["max_position_error"] <= 6e-4
+    shipped = tomllib.loads((REPO / "cosim" / "scenarios" / "rigid-30s.toml").read_text())
+    mine = tomllib.loads((folder / "scenarios" / f"{name}-rigid-30s.toml").read_text())
+    assert mine["expect"] == shipped["expect"] and mine["metrics"] == shipped["metrics"]
+    assert mine["simulation"] == shipped["simulation"]
+    assert mine["fmus"]["controller"]["fmu"] == f"../{name}.fmu"
+
+    # a changed source, rebuilt, runs in a fresh process with the change
+    if language == "python":
+        text = source.read_text().replace('("kp_x", 100.0,', '("kp_x", 123.0,')
+    else:
+        source = folder / "controller.toml"
+        text = source.read_text().replace("kp_x = { start = 100.0,", "kp_x = { start = 123.0,")
+    assert text != source.read_text()
+    source.write_text(text)
+    r = _run(build, folder)
+    assert r.returncode == 0, r.stderr
+    assert float(_starts(folder / f"{name}.fmu")["kp_x"]) == 123.0
+    r = _run(COSIM + ["run", f"scenarios/{name}-rigid-30s.toml", "--stop", "0.5", "--quiet",
+                      "--no-plot", "--out", "results/short"], folder)
+    assert r.returncode == 0, r.stderr
+    assert "completed 0.5 of 0.5 s" in r.stdout
+
+
+def test_an_existing_folder_is_refused_unless_force(tmp_path):
+    import cosim
+    folder = cosim.new_controller("Twice", out=tmp_path)
+    (folder / "notes.txt").write_text("mine")
+    (folder / "Twice.py").write_text("# edited\n")
+    r = _run(COSIM + ["new", "controller", "Twice", "--out", str(tmp_path)], tmp_path)
+    assert r.returncode == 2
+    assert r.stderr.count("\n") == 1 and "exists already" in r.stderr and "--force" in r.stderr
+    assert "Traceback" not in r.stderr
+    assert (folder / "Twice.py").read_text() == "# edited\n"
+    r = _run(COSIM + ["new", "controller", "Twice", "--out", str(tmp_path), "--force"], tmp_path)
+    assert r.returncode == 0, r.stderr
+    assert "class Twice(SlaveBase)" in (folder / "Twice.py").read_text()
+    assert (folder / "notes.txt").read_text() == "mine"
+
+
+@pytest.mark.parametrize("args, words", [
+    (["9lives"], "use a letter"),
+    (["numpy"], "already a module"),
+    (["FlexibleManipulator"], "already a module or FMU"),
+    (["Ok", "--language", "rust"], "invalid choice"),
+])
+def test_bad_input_is_one_line_and_exit_2(tmp_path, args, words):
+    r = _run(COSIM + ["new", "controller"] + args, tmp_path)
+    assert r.returncode == 2
+    assert r.stderr.count("\n") == 1 and words in r.stderr, r.stderr
+    assert not any(tmp_path.iterdir())
+
+
+def test_a_broken_source_or_manifest_fails_the_build_in_one_line(tmp_path):
+    import cosim
+    folder = cosim.new_controller("Broken", language="c", out=tmp_path)
+    build = [sys.executable, "build.py"]
+    good = (folder / "controller.toml").read_text()
+    (folder / "controller.toml").write_text(good.replace("start = 0.3,", "start = 'x',", 1))
+    r = _run(build, folder)
+    assert r.returncode == 2
+    assert r.stderr.startswith("build.py: error: ") and "kp_f.start = 'x'" in r.stderr
+    assert r.stderr.count("\n") == 1 and "controller.toml" in r.stderr
+    (folder / "controller.toml").write_text(good)
+    (folder / "Broken.c").write_text((folder / "Broken.c").read_text().replace(
+        "V(kp_x)", "V(no_such_parameter)", 1))
+    r = _run(build, folder)  # the compiler's own lines follow the first
+    assert r.returncode == 2 and "compiling Broken" in r.stderr and "no_such_parameter" in r.stderr
+    assert "Traceback" not in r.stderr
+
+
+def test_the_c_fmu_is_valid_and_has_the_contract_s_ports(tmp_path):
+    import cosim
+    from fmpy.validation import validate_fmu
+
+    from fmus.common.ports import ports_for
+    folder = cosim.new_controller("Valid", language="c", out=tmp_path)
+    fmu = folder / "Valid.fmu"
+    assert validate_fmu(str(fmu)) == []
+    with zipfile.ZipFile(fmu) as z:
+        names = set(z.namelist())
+        root = ET.fromstring(z.read("modelDescription.xml"))
+    assert "binaries/linux64/Valid.so" in names and "sources/Valid.c" in names
+    assert "sources/fmu_core.c" in names and "sources/model_config.h" in names
+    by_name = {sv.get("name"): sv for sv in root.iter("ScalarVariable")}
+    for p in ports_for("controller"):
+        sv = by_name[p.name]
+        assert sv.get("causality") == p.causality and sv[0].get("unit") == p.unit
+    assert root.find("CoSimulation").get("needsExecutionTool") == "false"
