@@ -92,6 +92,12 @@ def test_a_new_controller_s_readme_commands_rebuild_and_pass(tmp_path, language)
                       "--no-plot", "--out", "results/short"], folder)
     assert r.returncode == 0, r.stderr
     assert "completed 0.5 of 0.5 s" in r.stdout
+    # a bad gain is refused at initialisation, naming it
+    r = _run(COSIM + ["run", f"scenarios/{name}-rigid-30s.toml", "--stop", "0.1", "--quiet",
+                      "--no-plot", "--set", "controller.kd_x=-1", "--out", "results/bad"],
+             folder)
+    assert r.returncode == 2 and "parameter kd_x = -1.0 must be" in r.stderr.splitlines()[-1], \
+        r.stdout + r.stderr
 
 
 def test_an_existing_folder_is_refused_unless_force(tmp_path):

@@ -177,3 +177,17 @@ def test_the_mechanism_figure_is_drawn_from_the_geometry(tmp_path):
     import readme_tables
     assert readme_tables.rendered("controller-contract") in PAGE.read_text()
     assert re.search(r"surface y = 174\.94 mm", PAGE.read_text())
+
+
+def test_the_page_s_toml_blocks_parse_and_map_every_controller_input():
+    import tomllib
+    blocks = re.findall(r"```toml\n(.*?)```", PAGE.read_text(), re.S)
+    assert blocks
+    for b in blocks:
+        doc = tomllib.loads(b)
+        conns = doc.get("connections", {})
+        # every plant input the contract's controller would feed is mapped from it
+        fed = {k for k in conns if k.startswith("plant.")}
+        assert fed == {f"plant.tau{i}" for i in range(1, 5)}
+        assert all(v.startswith("controller.") for k, v in conns.items() if k in fed)
+        assert all(v.startswith("plant.") for k, v in conns.items() if k not in fed)

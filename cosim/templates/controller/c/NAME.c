@@ -167,6 +167,17 @@ int model_setup(Instance *inst, char *err, size_t n) {
     double th[4], T[2], x_d, xd, f_d, fd, tau[4] = {0, 0, 0, 0};
     Kin k;
     size_t i;
+    int vr;
+    for (vr = 0; vr < N_VARS; vr++) {  /* every parameter finite, the gains >= 0 */
+        char b[32];
+        double x = inst->v[vr];
+        if (VARS[vr].causality != C_PARAMETER) continue;
+        if (!isfinite(x) || (x < 0.0 && vr != VR_psi && vr != VR_x_start)) {
+            snprintf(err, n, "parameter %s = %s must be a finite number%s", VARS[vr].name,
+                     py_repr(x, b), vr != VR_psi && vr != VR_x_start ? " >= 0" : "");
+            return 1;
+        }
+    }
     for (i = 0; i < sizeof positive_vr / sizeof positive_vr[0]; i++) {
         if (!(inst->v[positive_vr[i]] > 0.0)) {
             char b[32];

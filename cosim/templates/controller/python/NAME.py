@@ -77,8 +77,8 @@ class @NAME@(SlaveBase):
 
     # ------------------------------------------------------------------ FMU hooks
     def setup(self) -> None:
-        for name, _, _, _ in PARAMETERS:
-            if name not in ("kp_f", "ki_f") and getattr(self, name) < 0.0:
+        for name, _, _, _ in PARAMETERS:  # (SlaveBase has checked they are finite)
+            if getattr(self, name) < 0.0:
                 raise ModelError(f"parameter {name} = {getattr(self, name)!r} must be >= 0")
         for name in ("duration", "velocity_cutoff", "force_cutoff", "tau_max"):
             if not getattr(self, name) > 0.0:
