@@ -12,6 +12,7 @@ from pathlib import Path
 from xml.etree import ElementTree as ET
 
 import pytest
+import yaml  # (PyYAML: a dependency of dask, which cosim needs)
 
 REPO = Path(__file__).resolve().parents[2]
 COSIM = [sys.executable, "-m", "cosim.cli"]
@@ -53,8 +54,10 @@ def test_a_new_controller_s_readme_commands_rebuild_and_pass(tmp_path, language)
     assert "@NAME@" not in "".join(p.read_text() for p in folder.rglob("*")
                                    if p.is_file() and p.suffix != ".fmu")
     # the workflow runs the README's two commands
-    ci = (folder / ".github" / "workflows" / "ci.yml").read_text()
-    assert "python build.py" in ci and "python -m pytest" in ci
+    ci = yaml.safe_load((folder / ".github" / "workflows" / "ci.yml").read_text())
+    runs = [st.get("run", "") for st in ci["jobs"]["scenarios"]["steps"]]
+    assert "python build.py" in runs
+    assert any(r.startswith("python -m pytest") for r in runs)
 
     # the README's commands, as a user runs them in the folder
     build, test = _readme_commands(folder)

@@ -2,6 +2,8 @@
 # the JUnit report and the runs' figures.
 name: cosim
 on: [push, pull_request]
+env:
+  FLEXPM_COSIM: "flexpm-cosim[test]"
 jobs:
   scenarios:
     runs-on: ubuntu-latest
@@ -11,8 +13,9 @@ jobs:
         with:
           python-version: "3.11"
       - name: install flexpm-cosim
-        # the plant and environments are its FMUs, built on first use
-        run: pip install "flexpm-cosim[test] @ git+https://github.com/flexpm/flexpm-cosim"
+        # the plant and environments are its FMUs, built on first use; FLEXPM_COSIM says
+        # where your CI takes it from (a package index, a wheel, or git+URL of your copy)
+        run: pip install "$FLEXPM_COSIM"
       - name: rebuild @NAME@.fmu
         run: python build.py
       - name: scenario tests
