@@ -168,3 +168,61 @@ def test_the_c_fmu_is_valid_and_has_the_contract_s_ports(tmp_path):
         sv = by_name[p.name]
         assert sv.get("causality") == p.causality and sv[0].get("unit") == p.unit
     assert root.find("CoSimulation").get("needsExecutionTool") == "false"
+
+
+# the template's slave with FMI names of its own, bound to the same attributes: the
+# inputs q1..q4 (encoders), fy, fz, moment (sensor), the outputs u1..u4, f_ref, s_ref
+OWN_PORTS = '''
+        for i in range(1, 5):
+            self.add(f"q{i}", "input", unit="rad", description=f"encoder {i}",
+                     getter=lambda i=i: getattr(self, f"theta{i}"),
+                     setter=lambda v, i=i: setattr(self, f"theta{i}", v))
+        for own, attr, unit in (("fy", "ft_fy", "N"), ("fz", "ft_fz", "N"),
+                                ("moment", "ft_mx", "N.m")):
+            setattr(self, attr, 0.0)
+            self.add(own, "input", unit=unit, description=attr,
+                     getter=lambda a=attr: getattr(self, a),
+                     setter=lambda v, a=attr: setattr(self, a, v))
+        for own, attr, unit in (("u1", "tau1", "N.m"), ("u2", "tau2", "N.m"),
+                                ("u3", "tau3", "N.m"), ("u4", "tau4", "N.m"),
+                                ("f_ref", "force_des", "N"), ("s_ref", "x_des", "m")):
+            setattr(self, attr, 0.0)
+            self.add(own, "output", unit=unit, description=attr,
+                     getter=lambda a=attr: getattr(self, a))
+'''
+
+
+def test_a_controller_with_port_names_of_its_own_runs_through_the_page_s_connections(tmp_path):
+    """docs/controllers.md's [connections] block, as it stands, connects a controller whose
+    ports have names of their own, and the run keeps rigid-30s's bounds."""
+    import cosim
+    folder = cosim.new_controller("OwnPorts", out=tmp_path)
+    src = folder / "OwnPorts.py"
+    line = '        self.add_ports("controller")  # theta1..4, ft_* in; tau1..4, x_des, ... out\n'
+    assert line in src.read_text()
+    src.write_text(src.read_text().replace(line, OWN_PORTS))
+    cosim.build_controller(folder)
+    page = (REPO / "docs" / "controllers.md").read_text()
+    block = re.search(r"```toml\n(.*?)```", page, re.S).group(1)
+    assert block.rstrip().splitlines()[-3] == "[metrics]"  # the rest of [metrics] follows
+    block = block.replace('fmu = "MyController.fmu"', 'fmu = "OwnPorts/OwnPorts.fmu"')
+    shipped = tomllib.loads((REPO / "cosim" / "scenarios" / "rigid-30s.toml").read_text())
+    rest = {k: v for k, v in shipped["metrics"].items()
+            if k not in ("force_desired", "position_desired")}
+    scenario = tmp_path / "own-ports.toml"
+    scenario.write_text(
+        'name = "own-ports"\n[simulation]\nstop = 30.0\nstep = 0.002\n'
+        '[fmus.plant]\nfmu = "FlexibleManipulator"\n'
+        '[fmus.environment]\nfmu = "RigidEnvironment"\n'
+        '[record]\nvariables = ["plant.tip_x", "controller.s_ref", "controller.f_ref", '
+        '"environment.force_normal", "plant.beam_deflection", "environment.penetration"]\n'
+        '[expect]\nstable = true\nmax_force_error = 0.04\nmax_position_error = 6e-4\n'
+        'contact_after = 6.0\nmax_penetration = 1e-4\n'
+        'max_deflection = { min = 0.05, max = 0.3 }\n'
+        + block + "".join(f"{k} = {json.dumps(v)}\n" for k, v in rest.items()))
+    r = _run(COSIM + ["check", str(scenario), "--quiet", "--out", str(tmp_path / "out")],
+             tmp_path)
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert r.stdout.startswith("PASS own-ports"), r.stdout
+    doc = json.loads((tmp_path / "out" / "own-ports.json").read_text())
+    assert not doc["unconnected_inputs"], doc["unconnected_inputs"]
