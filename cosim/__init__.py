@@ -15,7 +15,9 @@ master, couplings, observers and result), ``formats`` (TOML, SSP, units), ``expo
 system as one SSP archive or one FMU), ``results`` (metrics, files, plots, report, JUnit),
 ``builders`` (PythonFMU and native), ``reference`` (the monolithic reference and
 fidelity), ``interop`` (other masters), ``studies`` (sweeps), ``testing``
-(the pytest plugin), ``cli`` (the ``cosim`` command), ``design`` (the link-length tool).
+(the pytest plugin), ``cli`` (the ``cosim`` command), ``design`` (the link-length tool);
+:mod:`cosim.kinematics` is the plant's kinematics for controller authors, and
+:func:`new_controller` writes a controller of your own (docs/controllers.md).
 """
 from typing import TYPE_CHECKING
 

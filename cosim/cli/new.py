@@ -16,11 +16,11 @@ __all__ = ["add_parser", "run"]
 
 def add_parser(subparsers):
     p = subparsers.add_parser("new", help="write a template: cosim new controller NAME",
-                              description=__doc__.split("\n\n")[1])
+                              description=__doc__.split("\n\n")[2])
     kinds = p.add_subparsers(dest="kind", metavar="KIND", parser_class=type(p))
     kinds.required = True
     c = kinds.add_parser("controller", help="a controller FMU of your own, with its "
-                         "scenario test and CI", description=__doc__.split("\n\n")[1])
+                         "scenario test and CI", description=__doc__.split("\n\n")[2])
     c.add_argument("name", metavar="NAME", help="the controller's name: its folder, FMU "
                    "and model identifier (a letter, then letters, digits or _)")
     c.add_argument("--language", choices=("python", "c"), default="python",

@@ -53,8 +53,9 @@ PARAMETERS = (
 
 
 class @NAME@(SlaveBase):
-    DESCRIPTION = ("@NAME@: PI force loop along the surface normal, PID position loop along "
-                   "it, through the Jacobian transpose (flexpm-cosim controller template)")
+    DESCRIPTION = ("@NAME@: PI force loop along the surface normal and PID position loop "
+                   "along the surface, mapped to the joints by the pose Jacobian's "
+                   "transpose (flexpm-cosim controller template)")
     DEFAULT_EXPERIMENT = dict(start=0.0, stop=2.0, step=0.002)
 
     def __init__(self, **kw):
