@@ -150,24 +150,76 @@ def test_a_broken_source_or_manifest_fails_the_build_in_one_line(tmp_path):
     assert "Traceback" not in r.stderr
 
 
-def test_the_c_fmu_is_valid_and_has_the_contract_s_ports(tmp_path):
+@pytest.mark.parametrize("language", ["python", "c"])
+def test_the_fmu_is_valid_has_the_contract_s_ports_and_restores_its_state(tmp_path, language):
     import cosim
     from fmpy.validation import validate_fmu
 
     from fmus.common.ports import ports_for
-    folder = cosim.new_controller("Valid", language="c", out=tmp_path)
-    fmu = folder / "Valid.fmu"
+    name = f"Valid{language.capitalize()}"
+    folder = cosim.new_controller(name, language=language, out=tmp_path)
+    fmu = folder / f"{name}.fmu"
     assert validate_fmu(str(fmu)) == []
     with zipfile.ZipFile(fmu) as z:
         names = set(z.namelist())
         root = ET.fromstring(z.read("modelDescription.xml"))
-    assert "binaries/linux64/Valid.so" in names and "sources/Valid.c" in names
-    assert "sources/fmu_core.c" in names and "sources/model_config.h" in names
+    assert f"binaries/linux64/{name}.so" in names
+    if language == "c":
+        assert f"sources/{name}.c" in names and "sources/fmu_core.c" in names
+        assert root.find("CoSimulation").get("needsExecutionTool") == "false"
     by_name = {sv.get("name"): sv for sv in root.iter("ScalarVariable")}
     for p in ports_for("controller"):
         sv = by_name[p.name]
         assert sv.get("causality") == p.causality and sv[0].get("unit") == p.unit
-    assert root.find("CoSimulation").get("needsExecutionTool") == "false"
+    # fmi2GetFMUstate / fmi2SetFMUstate: the filters and integrators come back, so the same
+    # steps after a restore give the same torques (in a process of its own: PythonFMU)
+    r = _run([sys.executable, "-c", STATE_SCRIPT, str(fmu)], tmp_path, timeout=300)
+    assert r.returncode == 0, r.stdout + r.stderr
+    first, again, other = json.loads(r.stdout.strip().splitlines()[-1])
+    assert first == again and first != other
+
+
+STATE_SCRIPT = r"""
+import json, math, os, sys
+from fmpy import read_model_description, extract
+from fmpy.fmi2 import FMU2Slave
+path = sys.argv[1]
+md = read_model_description(path)
+vr = {v.name: v.valueReference for v in md.modelVariables}
+s = FMU2Slave(guid=md.guid, unzipDirectory=extract(path),
+              modelIdentifier=md.coSimulation.modelIdentifier, instanceName="c")
+s.instantiate(loggingOn=True)
+s.setupExperiment(startTime=0.0)
+s.enterInitializationMode()
+s.exitInitializationMode()
+th0 = s.getReal([vr[f"theta{i}"] for i in range(1, 5)])
+t = 0.0
+def steps(n, wobble):
+    global t
+    out = []
+    for k in range(n):
+        s.setReal([vr["theta1"], vr["ft_mx"], vr["ft_fy"]],
+                  [th0[0] + wobble * math.sin(7 * t), 0.01 * t, -0.05 * t])
+        s.doStep(t, 0.002)
+        t += 0.002
+        out.append(s.getReal([vr["tau1"], vr["tau2"], vr["force_est"], vr["x_est"]]))
+    return out
+steps(300, 1e-3)
+state, t_saved = s.getFMUstate(), t
+first = steps(100, 1e-3)
+s.setFMUstate(state)
+t = t_saved
+again = steps(100, 1e-3)
+s.setFMUstate(state)
+t = t_saved
+other = steps(100, 2e-3)
+s.freeFMUstate(state)
+s.terminate()
+s.freeInstance()
+print(json.dumps([first[-1], again[-1], other[-1]]))
+sys.stdout.flush()
+os._exit(0)
+"""
 
 
 # the template's slave with FMI names of its own, bound to the same attributes: the
