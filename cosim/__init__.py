@@ -15,7 +15,9 @@ master, couplings, observers and result), ``formats`` (TOML, SSP, units), ``expo
 system as one SSP archive or one FMU), ``results`` (metrics, files, plots, report, JUnit),
 ``builders`` (PythonFMU and native), ``reference`` (the monolithic reference and
 fidelity), ``interop`` (other masters), ``studies`` (sweeps), ``testing``
-(the pytest plugin), ``cli`` (the ``cosim`` command), ``design`` (the link-length tool).
+(the pytest plugin), ``cli`` (the ``cosim`` command), ``design`` (the link-length tool);
+:mod:`cosim.kinematics` is the plant's kinematics for controller authors, and
+:func:`new_controller` writes a controller of your own (docs/controllers.md).
 """
 from typing import TYPE_CHECKING
 
@@ -27,7 +29,8 @@ _FROM = {
     "cosim.api": ("ALGORITHMS", "ENVIRONMENTS", "INPUT_ERRORS", "BuildError", "Check",
                   "FmuError", "OutDirError", "Run", "Scenario", "ScenarioError", "build",
                   "check", "compare", "export", "fmus", "load", "one_line", "prepare", "run",
-                  "score", "shipped_scenarios", "vary", "write_junit"),
+                  "score", "shipped_scenarios", "vary", "write_junit", "new_controller",
+                  "build_controller"),
     "cosim.errors": ("StudyError",),
     "cosim.studies": ("Study", "load_study", "shipped_studies", "sweep"),
 }
@@ -37,12 +40,17 @@ if TYPE_CHECKING:
     from cosim.api import (ALGORITHMS, ENVIRONMENTS, INPUT_ERRORS, BuildError, Check,
                            FmuError, OutDirError, Run, Scenario, ScenarioError, build, check,
                            compare, export, fmus, load, one_line, prepare, run, score,
-                           shipped_scenarios, vary, write_junit)
+                           shipped_scenarios, vary, write_junit, new_controller,
+                           build_controller)
+    from cosim import kinematics
     from cosim.errors import StudyError
     from cosim.studies import Study, load_study, shipped_studies, sweep
 
 
 def __getattr__(name: str):
+    if name == "kinematics":  # the submodule, for controller authors (docs/controllers.md)
+        import importlib
+        return importlib.import_module("cosim.kinematics")
     module = _WHERE.get(name)
     if module is None:
         raise AttributeError(f"module 'cosim' has no attribute {name!r}")
@@ -60,6 +68,7 @@ __version__ = "0.1.0"
 
 __all__ = ["load", "vary", "prepare", "run", "score", "check", "compare", "export", "build",
            "sweep", "load_study", "shipped_scenarios", "shipped_studies", "fmus", "write_junit",
+           "new_controller", "build_controller",
            "one_line", "Run", "Check", "Scenario", "Study", "ALGORITHMS", "ENVIRONMENTS",
            "ScenarioError", "FmuError", "BuildError", "OutDirError", "StudyError",
            "INPUT_ERRORS"]
