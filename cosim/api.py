@@ -226,6 +226,12 @@ class Run:
         bounds not met and the files (with `error`, the FMU's message after the headline,
         which ``cosim run`` prints to stderr instead)."""
         out = [self.headline()]
+        rt = self.result.real_time
+        if rt:  # paced: how well it kept to the clock
+            out.append(f"real time x{rt['factor']:g}: {rt['steps_late']} of {rt['steps']} "
+                       f"steps late; lateness p50 {rt['lateness_p50_s'] * 1e3:.3g} ms, p99 "
+                       f"{rt['lateness_p99_s'] * 1e3:.3g} ms, max "
+                       f"{rt['lateness_max_s'] * 1e3:.3g} ms")
         if error and not self.completed:
             out.append(f"error: {self.error}")
         out.append(self.table())
@@ -249,7 +255,9 @@ def run(scenario: ScenarioLike, *, set: Sets = None, out: Union[str, Path, None]
         algorithm: Optional[str] = None, environment: Optional[str] = None,
         stop: Optional[float] = None, coupling: Optional[str] = None,
         record_interval: Optional[float] = None, progress: bool = False,
-        plot: bool = True, profile: bool = False, system: Optional["System"] = None) -> Run:
+        plot: bool = True, profile: bool = False, system: Optional["System"] = None,
+        real_time: Optional[float] = None, observers: Sequence[Any] = (),
+        feeds: Optional[Mapping[str, Any]] = None) -> Run:
     """Check, run and score one scenario; with `out`, write OUT/NAME.csv (streamed as the
     run goes, to NAME.part.csv until it is whole), .json and, if `plot`, .png, each renamed
     into place when complete. The run holds OUT's lock on NAME from before its first step
@@ -257,9 +265,21 @@ def run(scenario: ScenarioLike, *, set: Sets = None, out: Union[str, Path, None]
     steps. A write that fails during the run (disk full, folder deleted) ends it: the Run
     is not ``completed`` and says why; a file that cannot be written where asked goes to
     a fallback folder instead, named in ``run.notes``, and ``paths`` lists only files
-    that were written. `system`: the scenario's checked system, if built already. Raise
-    an input error before anything runs; a failed run is a Run that is not
-    ``completed``."""
+    that were written. `system`: the scenario's checked system, if built already.
+    `real_time`: pace the steps to the wall clock at that factor (1: real time; the JSON's
+    ``real_time`` gives the lateness of the steps against their deadlines from the start).
+    `observers`: more engine observers (cosim.engine.steering.Steering: watch and steer
+    it live); `feeds`: ``{"instance.input": values}``, one value per communication point,
+    for inputs nothing drives. Raise an input error before anything runs; a failed run is
+    a Run that is not ``completed``."""
+    if real_time is not None:
+        try:
+            real_time = float(real_time)
+        except (TypeError, ValueError):
+            real_time = float("nan")
+        if not (0 < real_time < float("inf")):
+            raise ScenarioError(f"--real-time: {real_time!r}: expected a factor > 0 "
+                                f"(1: real time, 2: twice as fast)")
     sc = vary(scenario, set=set, environment=environment, stop=stop, algorithm=algorithm,
               coupling=coupling, record_interval=record_interval, native=native, fmus=fmus)
     from cosim.engine.master import run_system
@@ -269,15 +289,16 @@ def run(scenario: ScenarioLike, *, set: Sets = None, out: Union[str, Path, None]
     out = Path(out) if out is not None else None
     if system is None:
         system = build_system(sc, fmu_dir=Path(fmus) if fmus else None)
+    live = dict(observers=list(observers), real_time=real_time, feeds=feeds)
     if out is None:
         return _score(sc, _beside(system, run_system(system, progress=progress,
-                                                     profile=profile)))
+                                                     profile=profile, **live)))
     check_out_dir(out)  # after the scenario's checks (a bad scenario writes nothing)
     with claim(out, sc.name):
         csv = out / f"{sc.name}.csv"
         try:
             result = _beside(system, run_system(system, progress=progress, profile=profile,
-                                                csv=csv))
+                                                csv=csv, **live))
         except OSError as exc:  # the CSV could not be created after all
             raise OutDirError(f"--out {out}: cannot write {csv}: "
                               f"{exc.strerror or exc}") from None

@@ -24,7 +24,8 @@ EXIT_INTERRUPTED = 130  # 128 + SIGINT, as a shell reports Ctrl-C
 EXIT_TERMINATED = 143   # 128 + SIGTERM
 DEFAULT_OUT = "results"
 # optional command modules: add_parser(subparsers) registers a subcommand with func=run(args)
-EXTENSIONS = ("cosim.cli.design", "cosim.cli.compare", "cosim.cli.export", "cosim.cli.sweep")
+EXTENSIONS = ("cosim.cli.design", "cosim.cli.compare", "cosim.cli.export", "cosim.cli.sweep",
+              "cosim.cli.serve")
 
 
 class _Parser(argparse.ArgumentParser):
@@ -98,7 +99,7 @@ def cmd_run(args) -> int:
     from cosim import api
     sc = _load(args, args.scenario)
     r = api.run(sc, out=Path(args.out), plot=not args.no_plot, progress=not args.quiet,
-                fmus=args.fmu_dir)
+                fmus=args.fmu_dir, real_time=args.real_time)
     text = r.report().split("\n", 1)
     print(text[0])
     if not r.completed:
@@ -253,6 +254,9 @@ def parser() -> argparse.ArgumentParser:
     _scenario_options(p)
     p.add_argument("--no-plot", action="store_true", help="do not write the figure")
     p.add_argument("--quiet", "-q", action="store_true", help="no progress bar")
+    p.add_argument("--real-time", nargs="?", const=1.0, type=float, metavar="FACTOR",
+                   help="pace the steps to the wall clock, FACTOR times real time (default "
+                        "1); the JSON gets the steps' lateness")
     p.set_defaults(func=cmd_run)
 
     p = sub.add_parser("check", help="run scenarios and check their [expect] bounds")

@@ -69,7 +69,10 @@ class _KernelStruct(Structure):
                 ("stop_op", c_int64), ("status", c_int64), ("counts_before", c_int64 * 3),
                 ("it", c_int64), ("max_iter", c_int64), ("tol", c_double),
                 ("exchanged", c_void_p), ("n_exch", c_int64), ("previous", c_void_p),
-                ("iterations", c_void_p), ("n_iter", c_int64), ("unconverged", c_int64)]
+                ("iterations", c_void_p), ("n_iter", c_int64), ("unconverged", c_int64),
+                ("rt_factor", c_double), ("rt_t0", c_int64), ("rt_late", c_void_p),
+                ("rt_n", c_int64), ("rt_overrun", c_double),
+                ("n_feed", c_int64), ("feed_slot", c_void_p), ("feed_table", c_void_p)]
 
 
 _lib = None
@@ -120,7 +123,8 @@ class Kernel:
     sweep's order), ``iterative`` (the Iterative coupling, or None), ``guard`` (its
     DivergenceGuard, or None), ``progress`` (observers told after each batch)."""
 
-    def __init__(self, master, jacobi: bool, iterative=None, guard=None, progress=()):
+    def __init__(self, master, jacobi: bool, iterative=None, guard=None, progress=(),
+                 hooks=()):
         self.master = master
         self.lib = _load()
         self.iterative, self.jacobi = iterative, jacobi
@@ -170,6 +174,19 @@ class Kernel:
             K.i_desired = -1 if g.i_desired is None else g.i_desired
             K.factor, K.limit, K.peak = g.factor, g.limit, g.peak
         self.progress = list(progress)
+        # live hooks (cosim.engine.steering.Steering): called between calls, which are then
+        # at most `stride` steps long; none: the batches stay BATCH long
+        self.hooks = list(hooks)
+        self.batch = min([BATCH] + [max(1, int(h.stride)) for h in self.hooks])
+        self.pacer = master.pacer
+        if self.pacer is not None:
+            self.late = np.zeros(BATCH + 1)
+            K.rt_factor, K.rt_late = self.pacer.factor, self.late.ctypes.data
+        if master.feeds:
+            self.feed_slot = np.array([s for s, _ in master.feeds], dtype=np.int64)
+            self.feed_table = np.array([t.ctypes.data for _, t in master.feeds], dtype=np.int64)
+            K.n_feed = len(master.feeds)
+            K.feed_slot, K.feed_table = self.feed_slot.ctypes.data, self.feed_table.ctypes.data
         if self.iterative:
             it = self.iterative
             from fmpy.fmi2 import fmi2FMUstate
@@ -237,9 +254,14 @@ class Kernel:
         end = m.k + n_steps
         run = lib.cosim_kernel_run
         ref = byref(K)
+        pacer, batch = self.pacer, self.batch
         while K.k < end or K.pos:
             k_before, pos_before = K.k, K.pos
-            r = run(ref, min(BATCH, end - K.k))
+            if pacer is not None:
+                K.rt_t0, K.rt_n = pacer.t0_ns, 0  # t0 moves on by any pause
+            r = run(ref, min(batch, end - K.k))
+            if pacer is not None:
+                pacer.add(self.late[:K.rt_n], K.rt_overrun)
             if r == R_DONE and (K.k, K.pos) == (k_before, pos_before):
                 break  # no step left to take: never spin on a call that does nothing
             m.k = K.k
@@ -248,6 +270,8 @@ class Kernel:
             for cu, u in zip(self.c_units, m.units):
                 if cu.last_t == cu.last_t:
                     u.fmu.time = cu.last_t
+            for hook in self.hooks:  # before the flush: the rows are still in the buffer
+                hook.batch(m)
             if rec.n == rec.CHUNK:
                 rec.flush(m)  # a failed write raises RecordError, which ends the run
                 K.rec_n = rec.n

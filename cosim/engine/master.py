@@ -44,6 +44,7 @@ from cosim.engine.observers import (DivergenceGuard, Observer, Progress, Recorde
                                     RecordError)
 from cosim.engine.profiler import profile_calls, profile_summary, profiled_loop
 from cosim.engine.result import RunResult
+from cosim.engine.steering import Pacer, Steering, StopRun
 from cosim.engine.system import Port, System
 from cosim.errors import Terminated
 from cosim.formats.scenario import ScenarioError
@@ -82,8 +83,13 @@ class Master:
 
     def __init__(self, system: System, observers: Sequence[Observer] = (),
                  profile: bool = False, csv: Optional[Path] = None,
-                 kernel: Optional[bool] = None):
+                 kernel: Optional[bool] = None, real_time: Optional[float] = None,
+                 feeds: Optional[Dict[str, np.ndarray]] = None):
         self.system = system
+        # real_time: pace the steps to the wall clock at that factor (steering.Pacer);
+        # feeds: unconnected Real inputs given a value per step (index k: before step k+1)
+        self.pacer = Pacer(real_time) if real_time else None
+        self._feed_keys = dict(feeds or {})
         # kernel: None steps in C where the kernel covers the run (cosim/engine/kernel.py),
         # False always in Python (the reference); self.loop says which ran and why
         self.use_kernel = kernel
@@ -144,7 +150,26 @@ class Master:
                     index[p.key] = len(self.ports)
                     self.ports.append(p)
         self.index = index
-        self.y = np.zeros(len(self.ports))
+        # fed inputs: one slot each after every port, which only the feed writes
+        unconnected = {p.key: p for p in sys_.unconnected_inputs()}
+        fed: Dict[str, List] = {n: [] for n in sys_.order}
+        self.feed_tables: Dict[str, tuple] = {}
+        for key, table in self._feed_keys.items():
+            p = unconnected.get(key)
+            if p is None or p.type != "Real":
+                raise sys_.scenario.error("feeds", f"{key!r} is not a Real input that "
+                                          f"nothing drives")
+            table = np.ascontiguousarray(table, dtype=float)
+            if table.shape != (self.n_steps + 1,):
+                raise sys_.scenario.error("feeds", f"{key}: {table.size} values for "
+                                          f"{self.n_steps + 1} communication points")
+            slot = len(self.ports) + len(self.feed_tables)
+            self.feed_tables[key] = (slot, table)
+            fed[p.instance].append((p, slot))
+        self.feeds = list(self.feed_tables.values())
+        self.y = np.zeros(len(self.ports) + len(self.feeds))
+        for slot, table in self.feeds:
+            self.y[slot] = table[0]
         self.units: List[_Unit] = []
         for n in sys_.order:
             u = _Unit(n, sys_.fmus[n])
@@ -155,9 +180,10 @@ class Master:
             u.real_keys = [p.key for p in reals]
             ins = [c for c in sys_.connections if c.target.instance == n]
             real_in = [c for c in ins if c.target.type == "Real"]
-            u.src = np.array([index[c.source.key] for c in real_in], dtype=np.intp)
-            u.u = np.zeros(len(real_in))
-            u.n_in = len(real_in)
+            u.src = np.array([index[c.source.key] for c in real_in] +
+                             [slot for _p, slot in fed[n]], dtype=np.intp)
+            u.u = np.zeros(len(u.src))
+            u.n_in = len(u.src)
             u._slow_in = [(c.target, index[c.source.key]) for c in ins if c.target.type != "Real"]
             u.slow_in = bool(u._slow_in)
             for t_ in ("Boolean", "Integer", "Enumeration"):
@@ -168,7 +194,8 @@ class Master:
                                         np.array([index[p.key] for p in ps], dtype=np.intp)))
             u.slow_out = bool(u._slow_out)
             u._real_out_vrs = [p.variable.valueReference for p in reals]
-            u._real_in_vrs = [c.target.variable.valueReference for c in real_in]
+            u._real_in_vrs = [c.target.variable.valueReference for c in real_in] + \
+                [p.variable.valueReference for p, _slot in fed[n]]
             self.units.append(u)
 
     # -- faults detected by the master
@@ -229,8 +256,14 @@ class Master:
 
     def step(self):
         """One macro step (k -> k+1)."""
+        for slot, table in self.feeds:
+            self.y[slot] = table[self.k]
+        if self.pacer is not None:
+            t_work = time.monotonic_ns()
         self.coupling.step(self, self.t, self.h)
         self.k += 1
+        if self.pacer is not None:
+            self.pacer.step_done(self.k, t_work)
         self.t = self.start + self.k * self.h
         for ob in self.observers:
             ob.stepped(self, self.k)
@@ -260,7 +293,7 @@ class Master:
         elif self.recorder not in self.observers:
             why = "no recorder"
         elif len(guards) > 1 or any(type(ob) not in (Recorder, DivergenceGuard, Progress)
-                                    for ob in self.observers):
+                                    and not isinstance(ob, Steering) for ob in self.observers):
             why = "an observer that must see every step"
         elif not kernel.available():
             why = kernel.reason()
@@ -270,7 +303,8 @@ class Master:
         self.loop = "kernel"
         return kernel.Kernel(self, jacobi=type(sweep) is Jacobi, iterative=iterative,
                              guard=guards[0] if guards else None,
-                             progress=[ob for ob in self.observers if isinstance(ob, Progress)])
+                             progress=[ob for ob in self.observers if isinstance(ob, Progress)],
+                             hooks=[ob for ob in self.observers if isinstance(ob, Steering)])
 
     def run(self) -> RunResult:
         """Initialise, step to the stop time (or the first failure), close; never raises
@@ -293,9 +327,14 @@ class Master:
                 self.close()
                 raise
             t0 = time.perf_counter()
+            if self.pacer is not None:
+                self.pacer.start(self.h)
             try:
                 if self.interrupted:  # during initialisation: the initial point is recorded
                     raise KeyboardInterrupt
+                if self.profile and (self.pacer is not None or self.feeds):
+                    raise ScenarioError("profiling (cosim bench) times a free run: no "
+                                        "real-time pacing, no fed inputs")
                 if self.profile:
                     if self.coupling_name != "local-impedance" or any(
                             u.slow_in or u.slow_out for u in self.units):
@@ -318,7 +357,7 @@ class Master:
                             raise KeyboardInterrupt
             except FmuError as exc:
                 error = KeyboardInterrupt() if self.interrupted else exc
-            except (KeyboardInterrupt, RecordError) as exc:
+            except (KeyboardInterrupt, RecordError, StopRun) as exc:
                 error = exc
             finally:
                 self.wall_time_s = time.perf_counter() - t0
@@ -349,6 +388,14 @@ class Master:
                    else f"interrupted at t = {self.t:.6g} s")
         elif error is not None:
             msg = str(error)
+        real_time = None
+        if self.pacer is not None:
+            real_time = self.pacer.summary()
+            behind = self.pacer.warning()
+            if behind:
+                warnings.append(behind)
+        overrides = [entry for ob in self.observers if isinstance(ob, Steering)
+                     for entry in ob.log]
         profile = None
         if timing is not None:
             profile = profile_summary(self, *timing)
@@ -363,7 +410,8 @@ class Master:
             iterations=getattr(self.coupling, "iterations", None),
             interrupted=isinstance(error, KeyboardInterrupt), signal=signum,
             csv=rec.csv_path if rec.csv_error is None else None,
-            record_error=rec.csv_error, loop=self.loop)
+            record_error=rec.csv_error, loop=self.loop, real_time=real_time,
+            overrides=overrides)
 
     def _catch_interrupt(self):
         """Install handlers for SIGINT and SIGTERM that note the signal (self.interrupted =
@@ -402,10 +450,13 @@ class Master:
 
 def run_system(system: System, observers: Sequence[Observer] = (), progress: bool = False,
                profile: bool = False, csv: Optional[Path] = None,
-               kernel: Optional[bool] = None) -> RunResult:
+               kernel: Optional[bool] = None, real_time: Optional[float] = None,
+               feeds: Optional[Dict[str, np.ndarray]] = None) -> RunResult:
     """Run a checked system to its stop time (or first failure); `csv`: the file the
-    record is streamed to as the run goes (see Recorder); `kernel`: see Master."""
-    master = Master(system, profile=profile, csv=csv, kernel=kernel)
+    record is streamed to as the run goes (see Recorder); `kernel`, `real_time`, `feeds`:
+    see Master."""
+    master = Master(system, profile=profile, csv=csv, kernel=kernel, real_time=real_time,
+                    feeds=feeds)
     if progress:
         master.observers.append(Progress(master))
     master.observers.extend(observers)

@@ -36,6 +36,8 @@ class RunResult:
     record_error: Optional[OSError] = None   # writing the CSV failed (the record is whole)
     notes: List[str] = field(default_factory=list)   # where results went instead
     loop: str = "python"               # what stepped: "kernel" (C) or "python (why)"
+    real_time: Optional[dict] = None   # real-time pacing: factor and lateness (steering.Pacer)
+    overrides: List[dict] = field(default_factory=list)   # live overrides: t, name, value
 
     @property
     def completed(self) -> bool:

@@ -203,6 +203,10 @@ def summary(result, metrics: Dict, failed_bounds=None) -> Dict:
         doc["expect"] = {"passed": not failed_bounds, "failed": list(failed_bounds)}
     if result.profile is not None:
         doc["profile"] = result.profile
+    if getattr(result, "real_time", None) is not None:
+        doc["real_time"] = result.real_time
+    if getattr(result, "overrides", None):
+        doc["overrides"] = result.overrides
     if result.iterations:
         it = np.asarray(result.iterations)
         doc["iterations"] = {"mean": float(it.mean()), "max": int(it.max())}

@@ -20,12 +20,23 @@
  * that returns non-OK or logs anything returns to Python (Fmu._checked_after) with the
  * log counts it had before.
  *
+ * Real-time pacing (rt_factor > 0): step k ends no earlier than its absolute deadline
+ * rt_t0 + k h / rt_factor (ns, CLOCK_MONOTONIC), slept to with clock_nanosleep
+ * TIMER_ABSTIME; a late step is not slept after, so the run catches up instead of
+ * accumulating its lateness. Each step's lateness (s, 0 when on time) goes to rt_late,
+ * the longest step's work beyond its budget to rt_overrun. Off, it costs one test a step.
+ *
+ * Fed inputs (n_feed > 0): before each step, y[feed_slot[i]] = feed_table[i][k]: an input
+ * that nothing drives, given a value per step by the master (a live override writes the
+ * rest of its table).
+ *
  * An FMI 3.0 step that returns OK but early, or asking to terminate, returns to Python
  * as a status stop with status 0 (Fmu.step_cut_short reports it).
  *
  * Plain C99, no allocation: every buffer belongs to Python (numpy arrays, ctypes arrays).
  */
 #define _POSIX_C_SOURCE 200809L  /* clock_gettime */
+#include <errno.h>
 #include <math.h>
 #include <stddef.h>
 #include <stdint.h>
@@ -103,6 +114,16 @@ typedef struct {
     double *previous;
     int32_t *iterations;
     int64_t n_iter, unconverged;
+    /* real-time pacing: factor (0: off), start (ns), lateness of each step of the call */
+    double rt_factor;
+    int64_t rt_t0;
+    double *rt_late;
+    int64_t rt_n;
+    double rt_overrun;
+    /* fed inputs */
+    int64_t n_feed;
+    const int64_t *feed_slot;
+    const int64_t *feed_table;  /* addresses of double arrays of n_steps + 1 values */
 } kernel_t;
 
 static int64_t now_ns(void) {
@@ -120,8 +141,14 @@ int cosim_kernel_run(kernel_t *K, int64_t n_steps) {
     int64_t end = K->k + n_steps;
     while (K->k < end) {
         const double t = K->start + (double)K->k * h;
-        int64_t p;
+        int64_t p, t_work = 0;
         if (K->pos == 0 && K->marks) MARK(K);
+        if (K->pos == 0 && K->n_feed) {
+            int64_t f;
+            for (f = 0; f < K->n_feed; f++)
+                y[K->feed_slot[f]] = ((const double *)(intptr_t)K->feed_table[f])[K->k];
+        }
+        if (K->rt_factor > 0.0) t_work = now_ns();
         for (p = K->pos; p < K->n_ops; p++) {
             const int32_t op = K->ops[p];
             unit_t *u = &K->units[(op & 0xf) < OP_SAVE ? op >> 8 : 0];
@@ -224,6 +251,22 @@ int cosim_kernel_run(kernel_t *K, int64_t n_steps) {
         }
         K->pos = 0;
         K->k++;
+        if (K->rt_factor > 0.0) {
+            /* the deadline from the start, never from the previous step: no drift */
+            int64_t deadline = K->rt_t0 + (int64_t)llround((double)K->k * h / K->rt_factor * 1e9);
+            int64_t now = now_ns();
+            double over = (double)(now - t_work) * 1e-9 - h / K->rt_factor;
+            if (over > K->rt_overrun) K->rt_overrun = over;
+            if (now < deadline) {
+                struct timespec ts;
+                ts.tv_sec = (time_t)(deadline / 1000000000);
+                ts.tv_nsec = (long)(deadline % 1000000000);
+                while (clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, &ts, NULL) == EINTR) {}
+                K->rt_late[K->rt_n++] = 0.0;
+            } else {
+                K->rt_late[K->rt_n++] = (double)(now - deadline) * 1e-9;
+            }
+        }
         if (K->rec_buf && K->k % K->every == 0) {
             double *row = K->rec_buf + K->rec_n * K->n_rec;
             int64_t j;
