@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import threading
 import time
-from typing import TYPE_CHECKING, Callable, Dict, List, Optional, Tuple
+from typing import TYPE_CHECKING, Callable, Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 
@@ -117,8 +117,10 @@ class Steering(Observer):
     simulation time and the values of the recorded ports (a copy, in ``names`` order);
     `feeds`: name -> the master's table of a fed input (set by the master)."""
 
-    def __init__(self, stride: int = 25, on_sample: Optional[Callable] = None):
+    def __init__(self, stride: int = 25, on_sample: Optional[Callable] = None,
+                 watch: Sequence[str] = ()):
         self.stride = max(1, int(stride))
+        self.watch = list(watch)           # more ports to sample, where the master has them
         self.on_sample = on_sample
         self.names: List[str] = []
         self.log: List[Dict] = []          # every override applied: t, name, value
@@ -159,15 +161,20 @@ class Steering(Observer):
 
     # -- from the run
     def started(self, master: "Master") -> None:
-        self._index = master.recorder.index
-        self.names = list(master.recorder.names)
+        rec = master.recorder
+        extra = [k for k in self.watch if k in master.index and k not in rec.names]
+        self._index = np.concatenate([rec.index, np.array([master.index[k] for k in extra],
+                                                          dtype=np.intp)])
+        self.names = list(rec.names) + extra
         self._tables = {key: table for key, (_slot, table) in master.feed_tables.items()}
         self._params = {}
         for u in master.units:
             for v in u.fmu.md.modelVariables:
                 if v.causality == "parameter" and v.variability == "tunable" and v.type == "Real":
                     self._params[f"{u.name}.{v.name}"] = (u.fmu, v)
-        self.batch(master)
+        self.t = master.t
+        if self.on_sample is not None:  # the initial point; a stop asked is heeded at the
+            self.on_sample(master.t, master.y[self._index].copy())  # first step's hook
 
     def stepped(self, master: "Master", k: int) -> None:  # the Python loop only
         if k % self.stride == 0:
