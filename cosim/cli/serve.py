@@ -1,6 +1,7 @@
 """``cosim serve``: the browser workbench (cosim/serve/), registered as a command module."""
 from __future__ import annotations
 
+import secrets
 import sys
 
 
@@ -15,6 +16,11 @@ def add_parser(sub) -> None:
                    help="a folder of controller FMUs the page may choose from (repeatable)")
     p.add_argument("--out", "-o", default="results/serve", metavar="DIR",
                    help="where every run is kept (default: %(default)s)")
+    p.add_argument("--token", action="store_true",
+                   help="require a token (printed in the URL) on loopback too, as on any "
+                        "other address: for a machine shared with others")
+    p.add_argument("--workers", type=int, default=None, metavar="N",
+                   help="runs stepped at once (default: the cores); more are queued")
     p.add_argument("--python-fmus", action="store_true",
                    help="run the PythonFMU builds instead of the native ones")
     p.set_defaults(func=run)
@@ -23,4 +29,6 @@ def add_parser(sub) -> None:
 def run(args) -> int:
     from cosim.serve.app import serve
     return serve(host=args.host, port=args.port, controllers=args.controllers, out=args.out,
-                 native=not args.python_fmus, stream=sys.stdout)
+                 native=not args.python_fmus, stream=sys.stdout,
+                 token=secrets.token_urlsafe(18) if args.token else None,
+                 workers=args.workers)

@@ -335,6 +335,8 @@ def serve(host: str = "127.0.0.1", port: int = 8765, controllers: Sequence = (),
     for d in controllers:
         if not Path(d).is_dir():
             raise api.ScenarioError(f"--controllers {d}: not a folder")
+    if workers is not None and workers < 1:
+        raise api.ScenarioError(f"--workers {workers}: expected 1 or more")
     api.check_out_dir(out)
     if token is None and not is_loopback(host):
         token = secrets.token_urlsafe(18)

@@ -101,7 +101,8 @@ def choose(form: Dict[str, Any], controllers: Dict[str, Path], uploads: Dict[str
     stop = _number(stop, "stop", 0.0, MAX_STOP_S) if stop not in (None, "") else None
     env = form.get("environment") or None
     sets_str = [f"{k}={v}" for k, v in sets.items()]
-    sc = api.vary(sc, environment=env, set=sets_str or None, stop=stop, native=native)
+    sc = _absolute(api.vary(sc, environment=env, set=sets_str or None, stop=stop,
+                            native=native))
     rt = form.get("real_time")
     rt = _number(rt, "real-time factor", 0.0, MAX_FACTOR) if rt not in (None, "", 0, "0") \
         else None
@@ -109,6 +110,17 @@ def choose(form: Dict[str, Any], controllers: Dict[str, Path], uploads: Dict[str
     if on_close not in ("stop", "finish"):
         raise api.ScenarioError(f"on_close: {on_close!r} is not 'stop' or 'finish'")
     return Choice(sc, rt, bool(form.get("steer_force", True)), on_close)
+
+
+def _absolute(sc):
+    """The scenario with every FMU path made absolute now: FMPy changes the working
+    directory while it loads a binary (fmpy.fmi1), which a run on another thread would
+    see in the middle of resolving a relative path."""
+    import dataclasses
+    insts = tuple(dataclasses.replace(i, fmu=str(Path(i.fmu).resolve()))
+                  if i.fmu.endswith(".fmu") and not Path(i.fmu).is_absolute() else i
+                  for i in sc.instances)
+    return dataclasses.replace(sc, instances=insts)
 
 
 def parameters_of(system) -> Dict[str, List[Dict[str, Any]]]:
@@ -223,7 +235,7 @@ class Runs:
     are queued; each kept in OUT/<id>/."""
 
     def __init__(self, out: Path, workers: Optional[int] = None):
-        self.out = Path(out)
+        self.out = Path(out).resolve()
         self.workers = workers or os.cpu_count() or 1
         self.pool = ThreadPoolExecutor(max_workers=self.workers, thread_name_prefix="cosim-run")
         self.sessions: Dict[str, Session] = {}
@@ -251,7 +263,7 @@ class Runs:
             system = api.prepare(sc)
             sim = sc.simulation
             if s.choice.steer_force and steerable_force(system):
-                sc = api.vary(sc, set={"controller.use_external_force_ref": True})
+                sc = _absolute(api.vary(sc, set={"controller.use_external_force_ref": True}))
                 system = api.prepare(sc)
                 feeds = {"controller.force_ref": _force_table(system, sim.n_steps, sim.step,
                                                               sim.start)}
