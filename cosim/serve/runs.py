@@ -270,8 +270,11 @@ class Runs:
             s.meta = self._meta(system, s)
             steering = s.steering
             steering.watch = [k for k in MECHANISM]
-            steering.on_sample = lambda t, values: s.samples.append((t, values.tolist()))
-            s.ready.set()
+
+            def sample(t, values):
+                s.samples.append((t, values.tolist()))
+                s.ready.set()  # the first one: started, the names are known
+            steering.on_sample = sample
             r = api.run(sc, out=s.out, system=system, real_time=s.choice.real_time,
                         observers=[steering], feeds=feeds, plot=True)
             s.files = {p.name: p for p in r.paths}

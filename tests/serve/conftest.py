@@ -86,6 +86,9 @@ def browser(tmp_path_factory):
             headless=True, viewport={"width": 1280, "height": 1000},
             args=["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic",
                   "--no-first-run", "--disable-background-networking",
-                  "--disable-component-update", "--disable-sync"])
+                  "--disable-component-update", "--disable-sync",
+                  # a tab the test drives is never a background tab to be throttled
+                  "--disable-background-timer-throttling", "--disable-renderer-backgrounding",
+                  "--disable-backgrounding-occluded-windows"])
         yield ctx
         ctx.close()

@@ -76,6 +76,7 @@ $("params-box").addEventListener("toggle", () => { if ($("params-box").open) loa
 
 // ------------------------------------------------------------------ plots
 const plots = {};
+window.workbenchPlots = plots;  // for the tests: the uPlot instances
 function bandHook(key) {  // the [expect] bound as a band around zero error
   return (u) => {
     const b = state.meta && state.meta.bounds[key];
@@ -144,7 +145,9 @@ function redraw() {
   drawMechanism();
   state.frames++;
 }
-function schedule() { if (!state.dirty) { state.dirty = true; requestAnimationFrame(redraw); } }
+// redraws coalesced to one per 40 ms (a timer, not requestAnimationFrame, which a hidden
+// tab never runs: its plots are current when it is shown again)
+function schedule() { if (!state.dirty) { state.dirty = true; setTimeout(redraw, 40); } }
 $("addvar").addEventListener("change", () => {
   const v = $("addvar").value;
   if (v && !state.extra.includes(v)) { state.extra.push(v); resetPlots(); schedule(); }
@@ -179,9 +182,11 @@ function drawMechanism() {
   // the surface (the environment's line) and, for a body cut by the blade, the cut so far
   if (g.surface) {
     const s = g.surface, d = [Math.cos(s.surface_angle), Math.sin(s.surface_angle)], o = [s.surface_x, s.surface_y];
-    const a = [o[0] - 1 * d[0], o[1] - 1 * d[1]], b = [o[0] + 1 * d[0], o[1] + 1 * d[1]];
-    // the body lies on the side the surface normal (towards the tool) points away from
-    const n = [last("environment.normal_x") ?? -d[1], last("environment.normal_y") ?? d[0]];
+    // a slab of the body around the work area (0.3 m long, 30 mm deep), on the side the
+    // surface normal (towards the tool) points away from
+    const a = [o[0] - 0.12 * d[0], o[1] - 0.12 * d[1]], b = [o[0] + 0.18 * d[0], o[1] + 0.18 * d[1]];
+    const n0 = [last("environment.normal_x") ?? -d[1], last("environment.normal_y") ?? d[0]];
+    const n = [0.03 * n0[0], 0.03 * n0[1]];
     ctx.fillStyle = /Deformable|Nonuniform/.test(g.environment || "") ? "#e9dcc4" : "#ccc";
     ctx.beginPath(); ctx.moveTo(X(a), Y(a)); ctx.lineTo(X(b), Y(b));
     ctx.lineTo(X([b[0] - n[0], b[1] - n[1]]), Y([b[0] - n[0], b[1] - n[1]]));
