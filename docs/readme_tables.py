@@ -780,6 +780,11 @@ SOURCES: Dict[str, Source] = {
         ("docs/bench/bench_environment.json",),
         (("python", "benchmarks/bench_environment.py", "--out", "docs/bench"),), minutes=0.5,
         note="the environments' step with the C and the numpy contact law"),
+    "serve-bench": Source(
+        ("docs/bench/bench_serve.json",),
+        (("python", "benchmarks/bench_serve.py", "--rounds", "5", "--out", "docs/bench"),),
+        minutes=3, note="a free run watched from cosim serve against unwatched; "
+                        "cosim run --stop 3 --real-time"),
     "master-kernel-bench": Source(
         ("docs/bench/bench_master_kernel.json",),
         (("python", "benchmarks/bench_master_kernel.py", "--rounds", "7", "--out",
@@ -869,6 +874,8 @@ TABLES: Dict[str, Table] = {
     "speed": Table("speed-bench", _speed("speed_table")),
     "environment-step": Table("environment-bench", lambda: _bench("bench_environment").table(
         load("docs/bench/bench_environment.json"))),
+    "serve": Table("serve-bench", lambda: _bench("bench_serve").table(
+        load("docs/bench/bench_serve.json"))),
     "master-kernel": Table("master-kernel-bench", lambda: _bench("bench_master_kernel").table(
         load("docs/bench/bench_master_kernel.json"))),
     "throughput-scale": Table("sweep-scale", _sweep(
