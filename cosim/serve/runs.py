@@ -97,9 +97,13 @@ def choose(form: Dict[str, Any], controllers: Dict[str, Path], uploads: Dict[str
         if value in ("", None):
             continue
         sets[str(key)] = value
+    _only_allowed_fmus(sc, controllers)
     stop = form.get("stop")
     stop = _number(stop, "stop", 0.0, MAX_STOP_S) if stop not in (None, "") else None
     env = form.get("environment") or None
+    if env is not None and env not in api.ENVIRONMENTS:  # a name, never a path from a page
+        raise api.ScenarioError(f"environment: {env!r} is not one of "
+                                f"{', '.join(api.ENVIRONMENTS)}")
     sets_str = [f"{k}={v}" for k, v in sets.items()]
     sc = _absolute(api.vary(sc, environment=env, set=sets_str or None, stop=stop,
                             native=native))
@@ -110,6 +114,24 @@ def choose(form: Dict[str, Any], controllers: Dict[str, Path], uploads: Dict[str
     if on_close not in ("stop", "finish"):
         raise api.ScenarioError(f"on_close: {on_close!r} is not 'stop' or 'finish'")
     return Choice(sc, rt, bool(form.get("steer_force", True)), on_close)
+
+
+def _only_allowed_fmus(sc, controllers: Dict[str, Path]) -> None:
+    """A page loads no FMU but the project's (by model identifier) and those of the
+    folders the server was given: an uploaded scenario naming any other file is refused
+    (an FMU is code that runs here)."""
+    allowed = {p.resolve() for p in controllers.values()}
+    for inst in sc.instances:
+        fmu = inst.fmu
+        if not inst.is_path:  # a model identifier: the project's (or an error when built)
+            continue
+        path = Path(fmu)
+        if not path.is_absolute() and sc.source is not None:
+            path = Path(sc.source).parent / path
+        if path.resolve() not in allowed:
+            raise api.ScenarioError(f"fmus.{inst.name}.fmu: {fmu}: the workbench loads only "
+                                    f"the project's FMUs and those of the folders it was "
+                                    f"given (--controllers)")
 
 
 def _absolute(sc):

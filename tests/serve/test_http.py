@@ -73,7 +73,7 @@ def test_no_path_leads_out_of_its_files(server, path):
     ({"scenario": "rigid-15s", "stop": "abc"}, "stop: 'abc' is not a number"),
     ({"scenario": "rigid-15s", "stop": -1}, "stop: -1 is out of range"),
     ({"scenario": "rigid-15s", "real_time": "x"}, "real-time factor: 'x' is not a number"),
-    ({"scenario": "rigid-15s", "environment": "lava"}, "--environment lava"),
+    ({"scenario": "rigid-15s", "environment": "lava"}, "environment: 'lava' is not one of"),
     ({"scenario": "rigid-15s", "controller": "../x.fmu"}, "is not in the controller folders"),
     ({"scenario": "rigid-15s", "parameters": {"controller.kp_q": "1"}}, "kp_q"),
     ({"scenario": "rigid-15s", "parameters": {"controller.kp_f": "soft"}}, "kp_f"),
@@ -104,6 +104,21 @@ def test_uploads_are_size_limited_and_checked(server):
     assert status == 200 and d["scenario"].endswith("/mine")
     status, run = get_json(server.base + "/api/runs", body={"scenario": d["scenario"], "stop": 0.2})
     assert wait_status(server, run["id"], ("completed", "failed"))["status"] == "completed"
+
+
+def test_no_fmu_but_the_projects_and_the_folders_given(server, tmp_path):
+    from cosim import api
+    rogue = tmp_path / "Rogue.fmu"
+    rogue.write_bytes(b"PK")
+    text = api.shipped_scenarios()["rigid-15s"].read_text().replace(
+        'fmu = "RigidEnvironment"', f'fmu = "{rogue}"')
+    status, d = get_json(server.base + "/api/upload?name=rogue.toml", raw=text.encode())
+    assert status == 200
+    status, e = get_json(server.base + "/api/runs", body={"scenario": d["scenario"]})
+    assert status == 400 and "fmus.environment.fmu" in e["error"] and "--controllers" in e["error"]
+    status, e = get_json(server.base + "/api/runs", body={"scenario": "rigid-15s",
+                                                          "environment": str(rogue)})
+    assert status == 400 and "is not one of rigid, deformable, nonuniform" in e["error"]
 
 
 def test_a_run_is_kept_as_a_normal_run_and_only_its_files_are_served(server):
