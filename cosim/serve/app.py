@@ -46,6 +46,14 @@ def is_loopback(host: str) -> bool:
         return False
 
 
+def decimate(chunk: list, most: int = MAX_POINTS) -> list:
+    """At most `most` samples of `chunk`, evenly spread, the first and the newest kept:
+    what a page that fell behind gets instead of the backlog."""
+    if len(chunk) <= most:
+        return chunk
+    return [chunk[round(i * (len(chunk) - 1) / (most - 1))] for i in range(most)]
+
+
 class TokenGate:
     """ASGI middleware: every request and WebSocket carries the token (query or cookie)."""
 
@@ -268,11 +276,7 @@ class Workbench:
                 done = s.done.is_set()
                 n = len(s.samples)
                 if n > cursor:
-                    chunk = s.samples[cursor:n]
-                    if len(chunk) > MAX_POINTS:  # a slow page: decimate, keep the newest
-                        idx = [round(i * (len(chunk) - 1) / (MAX_POINTS - 1))
-                               for i in range(MAX_POINTS)]
-                        chunk = [chunk[i] for i in idx]
+                    chunk = decimate(s.samples[cursor:n])
                     cursor = n
                     await ws.send_json({"type": "data", "t": [c[0] for c in chunk],
                                         "v": [c[1] for c in chunk], "status": s.status,

@@ -48,6 +48,15 @@ def wait_status(server, rid, wanted):
     raise AssertionError(f"{rid} never reached {wanted}: {d}")
 
 
+def test_a_backlog_is_decimated_to_the_newest_and_the_first():
+    from cosim.serve.app import decimate
+    samples = [(k * 0.002, [k]) for k in range(5000)]
+    out = decimate(samples, 400)
+    assert len(out) == 400 and out[0] == samples[0] and out[-1] == samples[-1]
+    assert all(a[0] < b[0] for a, b in zip(out, out[1:]))
+    assert decimate(samples[:10], 400) == samples[:10]
+
+
 def test_loopback_addresses_need_no_token_others_do():
     assert is_loopback("127.0.0.1") and is_loopback("::1") and is_loopback("localhost")
     assert not is_loopback("0.0.0.0") and not is_loopback("192.168.1.2")
@@ -227,3 +236,31 @@ def test_the_token_rule(tmp_path):
         assert asyncio.run(ws(f"?token={token}")) == "error"  # in: no such run
     finally:
         s.stop()
+
+
+def test_a_page_that_reads_nothing_neither_slows_nor_stalls_the_run(server):
+    """A WebSocket client that never reads while a whole free run goes: the run completes
+    as if unwatched (its sender waits on that client alone), and what the client gets when
+    it reads at last is a few messages of at most MAX_POINTS samples, not the backlog."""
+    import asyncio
+
+    import websockets
+
+    from cosim.serve.app import MAX_POINTS
+    _, d = get_json(server.base + "/api/runs", body={"scenario": "rigid-15s"})
+
+    async def stall_then_read():
+        url = server.base.replace("http", "ws") + f"/api/runs/{d['id']}/stream"
+        async with websockets.connect(url, max_size=None, max_queue=1) as ws:
+            done = await asyncio.to_thread(wait_status, server, d["id"],
+                                           ("completed", "failed"))
+            sizes = []
+            while True:
+                msg = json.loads(await asyncio.wait_for(ws.recv(), GUARD_S))
+                if msg["type"] == "data":
+                    sizes.append(len(msg["t"]))
+                if msg["type"] == "done":
+                    return done, sizes
+    done, sizes = asyncio.run(stall_then_read())
+    assert done["status"] == "completed" and done["t"] == 15.0
+    assert sizes and max(sizes) <= MAX_POINTS
