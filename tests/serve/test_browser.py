@@ -92,6 +92,18 @@ def test_a_link_starts_a_run_that_the_page_shows_and_steers(server, browser, tmp
     assert settled and abs(sum(settled) / len(settled) - FORCE) < 0.03, \
         "the measured force did not follow the desired force set from the page"
 
+    # any recorded variable added to the plots; the finished run overlaid (dashed)
+    page.select_option("#addvar", "plant.beam_deflection")
+    page.wait_for_function("window.workbenchPlots.extra.series.length === 2 && "
+                           "window.workbenchPlots.extra.data[1].length > 100",
+                           timeout=GUARD_MS, polling=100)
+    page.wait_for_function(f"[...document.querySelectorAll('#overlay option')]"
+                           f".some(o => o.value === '{rid}')", timeout=GUARD_MS, polling=100)
+    page.select_option("#overlay", rid)
+    page.wait_for_function("window.workbenchPlots.force.series.length === 4 && "
+                           "window.workbenchPlots.force.data[3].some(v => v > 0.2)",
+                           timeout=GUARD_MS, polling=100)
+
 
 def test_bad_input_gets_a_message_in_the_page(server, browser):
     page = browser.new_page()

@@ -172,7 +172,8 @@ function drawMechanism() {
   // the view: the base and the work area, fixed for the run (computed once)
   if (!state.view) {
     const xs = [A[0], Ap[0], B[0], Bp[0], N[0], M[0], tip[0]], ys = [0, B[1], Bp[1], N[1], M[1], tip[1]];
-    const x0 = Math.min(...xs) - 0.08, x1 = Math.max(...xs) + 0.08, y0 = Math.min(...ys) - 0.08, y1 = Math.max(...ys) + 0.08;
+    const x0 = Math.min(...xs) - 0.08, x1 = Math.max(...xs) + 0.16,  // room for the stroke
+      y0 = Math.min(...ys) - 0.08, y1 = Math.max(...ys) + 0.08;
     const s = Math.min(cv.width / (x1 - x0), cv.height / (y1 - y0));
     state.view = { s, x0, y1 };
   }
