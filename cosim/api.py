@@ -6,7 +6,8 @@ on these functions alone.
 Every function takes a scenario as a shipped name (``"rigid-30s"``), a path (``.toml`` or
 ``.ssp``) or a loaded :class:`~cosim.formats.scenario.Scenario`, and the same variations as
 the command line: ``set`` (``["controller.kp_f=0.3"]`` or ``{"controller.kp_f": 0.3}``),
-``environment``, ``stop``, ``algorithm``, ``coupling``, ``record_interval``, ``fmus`` (a
+``environment``, ``controller`` and ``replace`` (FMUs swapped in: ``replace={"controller":
+"MyCtrl.fmu"}``), ``stop``, ``algorithm``, ``coupling``, ``record_interval``, ``fmus`` (a
 folder of prebuilt FMUs) and ``native`` (the C builds). Bad input raises one of
 :data:`cosim.errors.INPUT_ERRORS`, with a one-line message that names the file and the key;
 a run that fails does not raise: its :class:`Run` says why and keeps what it recorded.
@@ -42,6 +43,8 @@ __all__ = ["load", "vary", "prepare", "run", "score", "check", "shortened", "com
 
 ScenarioLike = Union[str, Path, Scenario]
 Sets = Union[Sequence[str], Mapping[str, Any], None]
+#: FMUs swapped in: {"controller": "MyCtrl.fmu"} or ["controller=MyCtrl.fmu"]
+Replacements = Union[Mapping[str, Union[str, Path]], Sequence[str], None]
 
 
 
@@ -69,13 +72,22 @@ def shipped_scenarios() -> Dict[str, Path]:
 def vary(sc: ScenarioLike, *, environment: Optional[str] = None, set: Sets = None,
          stop: Optional[float] = None, algorithm: Optional[str] = None,
          coupling: Optional[str] = None, record_interval: Optional[float] = None,
-         native: bool = False, fmus: Union[str, Path, None] = None) -> Scenario:
-    """The scenario with the command line's variations applied, in this order: the
-    environment (its parameters go with the FMU it replaces), the parameters of `set`
+         native: bool = False, fmus: Union[str, Path, None] = None,
+         controller: Optional[str] = None, replace: Replacements = None) -> Scenario:
+    """The scenario with the command line's variations applied, in this order: the FMUs
+    swapped in (`replace`, instance -> a .fmu path or a project model identifier, as
+    ``{"controller": "MyCtrl.fmu"}`` or ``["controller=MyCtrl.fmu"]``; `controller` is
+    ``replace={"controller": ...}``; `environment` also takes rigid, deformable,
+    nonuniform), whose parameters go with the FMU they replace; the parameters of `set`
     (``"instance.param=value"`` strings, or a mapping of typed values), the simulation
     (a shorter stop clips the error window to it), the record interval, and the native
-    builds. Raise ScenarioError."""
+    builds. A relative FMU path here is relative to the current folder (in a scenario
+    file, to the file's folder). Raise ScenarioError."""
     sc = sc if isinstance(sc, Scenario) else load(sc)
+    for name, fmu, option in _replacements(replace, controller):
+        if name not in {i.name for i in sc.instances}:
+            _no_instance(sc, name, option)
+        sc = sc.with_fmu(name, _swap_target(fmu, option), option)
     if environment is not None:
         env = str(environment)
         if env in ENVIRONMENTS:
@@ -113,6 +125,52 @@ def vary(sc: ScenarioLike, *, environment: Optional[str] = None, set: Sets = Non
     if native:
         sc = _native(sc, fmus)
     return sc
+
+
+def _replacements(replace: Replacements, controller: Optional[str]):
+    """(instance, fmu, the option in messages) of each FMU swapped in."""
+    out = []
+    if controller is not None:
+        out.append(("controller", str(controller), f"--controller {controller}"))
+    if isinstance(replace, Mapping):
+        out += [(str(k), str(v), f"--fmu {k}={v}") for k, v in replace.items()]
+    elif replace:
+        if isinstance(replace, (str, bytes)):
+            replace = [replace]
+        for item in replace:
+            name, sep, fmu = str(item).partition("=")
+            if not sep or not name.strip() or not fmu.strip():
+                raise ScenarioError(f"command line: --fmu {item}: expected INSTANCE=PATH.fmu "
+                                    f"(or INSTANCE=ModelIdentifier)")
+            out.append((name.strip(), fmu.strip(), f"--fmu {item}"))
+    return out
+
+
+def _swap_target(fmu: str, option: str) -> str:
+    """A project model identifier as it is; a path made absolute (from the current
+    folder) and checked."""
+    from cosim.builders.pyfmu import SLAVES
+    if fmu in SLAVES:
+        return fmu
+    if not (fmu.endswith(".fmu") or "/" in fmu or "\\" in fmu):
+        import difflib
+        close = difflib.get_close_matches(fmu, list(SLAVES), n=1)
+        hint = f"did you mean {close[0]!r}? " if close else ""
+        raise ScenarioError(f"command line: {option}: {fmu!r} is neither a .fmu file nor a "
+                            f"project FMU; {hint}project FMUs: {', '.join(SLAVES)}")
+    p = Path(fmu).expanduser().resolve()
+    if not p.is_file():
+        raise ScenarioError(f"command line: {option}: FMU file {p} not found")
+    return str(p)
+
+
+def _no_instance(sc: Scenario, name: str, option: str) -> Scenario:
+    import difflib
+    names = [i.name for i in sc.instances]
+    close = difflib.get_close_matches(name, names, n=1)
+    hint = f"did you mean {close[0]!r}? " if close else ""
+    raise ScenarioError(f"command line: {option}: {sc.name} has no instance {name!r}; "
+                        f"{hint}instances: {', '.join(names)}")
 
 
 def _native(sc: Scenario, fmu_dir) -> Scenario:
@@ -249,7 +307,8 @@ def run(scenario: ScenarioLike, *, set: Sets = None, out: Union[str, Path, None]
         algorithm: Optional[str] = None, environment: Optional[str] = None,
         stop: Optional[float] = None, coupling: Optional[str] = None,
         record_interval: Optional[float] = None, progress: bool = False,
-        plot: bool = True, profile: bool = False, system: Optional["System"] = None) -> Run:
+        plot: bool = True, profile: bool = False, system: Optional["System"] = None,
+        controller: Optional[str] = None, replace: Replacements = None) -> Run:
     """Check, run and score one scenario; with `out`, write OUT/NAME.csv (streamed as the
     run goes, to NAME.part.csv until it is whole), .json and, if `plot`, .png, each renamed
     into place when complete. The run holds OUT's lock on NAME from before its first step
@@ -261,7 +320,8 @@ def run(scenario: ScenarioLike, *, set: Sets = None, out: Union[str, Path, None]
     an input error before anything runs; a failed run is a Run that is not
     ``completed``."""
     sc = vary(scenario, set=set, environment=environment, stop=stop, algorithm=algorithm,
-              coupling=coupling, record_interval=record_interval, native=native, fmus=fmus)
+              coupling=coupling, record_interval=record_interval, native=native, fmus=fmus,
+              controller=controller, replace=replace)
     from cosim.engine.master import run_system
     from cosim.engine.system import build_system
     from cosim.results.files import check_out_dir, claim, fallback_dir, write_csv, write_json
@@ -422,7 +482,8 @@ def check(scenario: ScenarioLike, *, set: Sets = None, out: Union[str, Path, Non
           stop: Optional[float] = None, coupling: Optional[str] = None,
           record_interval: Optional[float] = None, progress: bool = False,
           plot: bool = False, system: Optional["System"] = None,
-          source: Optional[str] = None) -> Check:
+          source: Optional[str] = None, controller: Optional[str] = None,
+          replace: Replacements = None) -> Check:
     """Run a scenario and check its ``[expect]`` bounds. Never raises for bad input: a
     scenario that cannot be loaded, a variable or unit the model descriptions lack, a
     missing or unbuildable FMU is the Check's ``error``; a failed run is a failed bound.
@@ -434,7 +495,8 @@ def check(scenario: ScenarioLike, *, set: Sets = None, out: Union[str, Path, Non
     c = Check(src)
     try:
         sc = vary(scenario, set=set, environment=environment, algorithm=algorithm,
-                  coupling=coupling, record_interval=record_interval, native=native, fmus=fmus)
+                  coupling=coupling, record_interval=record_interval, native=native, fmus=fmus,
+                  controller=controller, replace=replace)
         if stop is not None and stop < sc.simulation.stop:
             sc, c.dropped = shortened(sc, stop)
         elif stop is not None:
@@ -489,7 +551,8 @@ def compare(scenario: ScenarioLike, *, exact: bool = True, method: str = "LSODA"
             algorithm: Optional[str] = None, environment: Optional[str] = None,
             stop: Optional[float] = None, coupling: Optional[str] = None,
             progress: bool = False, out: Union[str, Path, None] = None,
-            plot: bool = True) -> "Comparison":
+            plot: bool = True, controller: Optional[str] = None,
+            replace: Replacements = None) -> "Comparison":
     """The co-simulation against the monolithic reference (cosim.reference.fidelity):
     `exact` sensors in both runs unless False; the reference solved by `method` to
     `rtol`, `atol`. With `out`, write OUT/NAME.compare.json (and .png if `plot`); the
@@ -501,7 +564,8 @@ def compare(scenario: ScenarioLike, *, exact: bool = True, method: str = "LSODA"
     except ValueError as exc:
         raise ScenarioError(f"reference solver: {exc}") from None
     sc = vary(scenario, set=set, environment=environment, stop=stop, algorithm=algorithm,
-              coupling=coupling, native=native, fmus=fmus)
+              coupling=coupling, native=native, fmus=fmus, controller=controller,
+              replace=replace)
     if sc.source is not None and sc.source.suffix == ".fmu":
         raise ScenarioError(f"{sc.source}: cosim compare sets the plant, controller and "
                             f"environment of a scenario, which the one FMU holds inside: "
@@ -550,7 +614,8 @@ def export(scenario: ScenarioLike, out: Union[str, Path] = "results", *, set: Se
            fmus: Union[str, Path, None] = None, native: bool = False,
            algorithm: Optional[str] = None, environment: Optional[str] = None,
            stop: Optional[float] = None, coupling: Optional[str] = None,
-           fmu: bool = False, pythonfmu: bool = False, fmi: int = 2) -> Path:
+           fmu: bool = False, pythonfmu: bool = False, fmi: int = 2,
+           controller: Optional[str] = None, replace: Replacements = None) -> Path:
     """The whole system of a scenario as one SSP 1.0 archive, OUT/NAME.ssp (its FMUs, every
     connection, the parameters, units and default experiment, system connectors for the
     recorded variables and the inputs nothing drives, and the scenario's own TOML for what
@@ -581,7 +646,8 @@ def export(scenario: ScenarioLike, out: Union[str, Path] = "results", *, set: Se
         native = False
     native = native or (fmu and not pythonfmu and not fmus)
     sc = vary(scenario, set=set, environment=environment, stop=stop, algorithm=algorithm,
-              coupling=coupling, native=native, fmus=fmus)
+              coupling=coupling, native=native, fmus=fmus, controller=controller,
+              replace=replace)
     system = build_system(sc, fmu_dir=Path(fmus) if fmus else None)
     out = check_out_dir(out)
     try:

@@ -56,6 +56,20 @@ def _option_hint(ap: argparse.ArgumentParser, ns, extras) -> str:
     return ""
 
 
+class _Version(argparse.Action):
+    """--version from the package metadata, read only when asked (cosim --help stays
+    fast)."""
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        from importlib.metadata import PackageNotFoundError, version
+        try:
+            v = version("flexpm-cosim")
+        except PackageNotFoundError:  # a source tree on sys.path, not installed
+            v = "unknown (not installed)"
+        print(f"cosim (flexpm-cosim) {v}")
+        parser.exit(EXIT_OK)
+
+
 def _one_line(text: str) -> str:
     return " ".join(str(text).split())
 
@@ -69,7 +83,9 @@ def _variations(args) -> dict:
                 algorithm=getattr(args, "algorithm", None),
                 coupling=getattr(args, "coupling", None),
                 record_interval=getattr(args, "record_interval", None),
-                native=getattr(args, "native", False), fmus=getattr(args, "fmu_dir", None))
+                native=getattr(args, "native", False), fmus=getattr(args, "fmu_dir", None),
+                controller=getattr(args, "controller", None),
+                replace=getattr(args, "replace", None) or None)
 
 
 def _load(args, name: str):
@@ -202,10 +218,19 @@ def cmd_bench(args) -> int:
 
 
 # ---------------------------------------------------------------------------- parser
-def _scenario_options(p, out_default=DEFAULT_OUT):
+def _scenario_options(p, out_default=DEFAULT_OUT, fmu_option=True):
     from cosim.formats.scenario import ALGORITHMS
     p.add_argument("--environment", "-e", metavar="ENV",
                    help="swap the environment: rigid, deformable, nonuniform or PATH.fmu")
+    p.add_argument("--controller", "-c", metavar="PATH.fmu",
+                   help="swap the controller for this FMU (relative to the current folder); "
+                        "its ports connect by the contract's names, or by the scenario's "
+                        "[connections]")
+    # `cosim export --fmu` writes one FMU: there the general swap is --replace only
+    names = ("--fmu", "--replace") if fmu_option else ("--replace",)
+    p.add_argument(*names, action="append", dest="replace", metavar="INSTANCE=PATH.fmu",
+                   help="swap the FMU of any instance (repeatable): a .fmu path or a project "
+                        "model identifier" + ("" if fmu_option else " (as --fmu of cosim run)"))
     p.add_argument("--set", "-s", action="append", metavar="INSTANCE.PARAM=VALUE",
                    help="override a parameter (repeatable)")
     p.add_argument("--stop", type=float, metavar="T", help="stop time [s] instead of the scenario's")
@@ -229,6 +254,8 @@ def _scenario_options(p, out_default=DEFAULT_OUT):
 def parser() -> argparse.ArgumentParser:
     ap = _Parser(prog="cosim", description="FMI 2.0 co-simulation of the flexible parallel "
                  "manipulator under hybrid position/force control (Madani & Moallem 2011)")
+    ap.add_argument("--version", action=_Version, nargs=0,
+                    help="print the installed version of flexpm-cosim and exit")
     sub = ap.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     sub.required = True
 

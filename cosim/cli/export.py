@@ -27,7 +27,7 @@ def add_parser(subparsers):
         description=__doc__.split("\n\n")[1])
     p.add_argument("scenario", metavar="NAME|FILE",
                    help="a shipped scenario (cosim list), a .toml or an .ssp file")
-    _scenario_options(p)
+    _scenario_options(p, fmu_option=False)
     p.add_argument("--fmu", action="store_true",
                    help="also write DIR/NAME.fmu: the whole system as one FMU (the native "
                         "FMUs inside, built on demand)")

@@ -158,6 +158,67 @@ def resolve_fmu(scenario: Scenario, instance: str, builder: Optional[Callable] =
 
 
 # ---------------------------------------------------------------------------- checks
+# the signals ([metrics] roles) each [expect] bound is computed from
+BOUND_ROLES = {
+    "max_force_error": ("force_desired", "force_actual"),
+    "rms_force_error": ("force_desired", "force_actual"),
+    "max_position_error": ("position_desired", "position_actual"),
+    "rms_position_error": ("position_desired", "position_actual"),
+    "max_deflection": ("deflection",), "max_penetration": ("penetration",),
+    "max_force_actual": ("force_actual",), "max_force_desired": ("force_desired",),
+}
+
+
+def _unscored(scenario: Scenario, ports: Mapping[str, Port]) -> List[Tuple[str, str]]:
+    """A bound of [expect] whose signal does not exist would fail after the whole run as
+    "not available": name the signal before the first step instead."""
+    problems = []
+    spec = scenario.metrics.variables()
+    needs = [(f"expect.{b.metric}", b.metric, BOUND_ROLES.get(b.metric, ()))
+             for b in scenario.expect.bounds]
+    if scenario.expect.contact_after is not None:
+        needs.append(("expect.contact_after", "contact_after", ("contact",)))
+    if scenario.expect.stable:
+        # judged against the peak desired force: without one, 5 x its 1 mN floor
+        needs.append(("expect.stable", "stable", ("force_actual", "force_desired")))
+    for where, metric, roles in needs:
+        for role in roles:
+            if role in ports:
+                continue
+            signal = spec.get(role)
+            what = f"{signal}, which does not exist" if signal else "none is named"
+            problems.append((where, f"{metric} needs the signal [metrics] {role} ({what}): "
+                             f"no output is connected as the {role.replace('_', ' ')}; "
+                             f"name it in [metrics] {role} = \"INSTANCE.OUTPUT\""))
+            break
+    return problems
+
+
+def _unconnected(scenario: Scenario, fmus: Mapping[str, Fmu], conns: Mapping[str, Connection],
+                 constant_keys) -> Tuple[List[Tuple[str, str]], List[str]]:
+    """(problems of [open] inputs, the inputs neither connected, given a value nor
+    declared open). An [open] entry that matches no input is an error, unless its instance
+    was swapped (the list was written for the FMU that was replaced)."""
+    import fnmatch
+    problems: List[Tuple[str, str]] = []
+    inputs = [f"{n}.{v.name}" for n, f in fmus.items() for v in f.md.modelVariables
+              if v.causality == "input"]
+    swapped = scenario.swapped
+    for i, pattern in enumerate(scenario.open_inputs):
+        inst = pattern.partition(".")[0]
+        if any(fnmatch.fnmatchcase(k, pattern) for k in inputs) or inst in swapped \
+                or any(c in pattern for c in "*?["):  # a pattern: whatever inputs there are
+            continue
+        mine = [k.partition(".")[2] for k in inputs if k.startswith(inst + ".")]
+        problems.append((f"open.inputs[{i}]", f"{pattern}: {fmus[inst].model_identifier} has "
+                         f"no input {pattern.partition('.')[2]!r}"
+                         + (_suggest(pattern.partition(".")[2], mine) if mine else
+                            "; it has no inputs")))
+    left = [k for k in inputs if k not in conns and k not in constant_keys
+            and not any(fnmatch.fnmatchcase(k, p) for p in scenario.open_inputs)]
+    return problems, left
+
+
 def _suggest(name: str, choices: Sequence[str]) -> str:
     close = difflib.get_close_matches(name, list(choices), n=1)
     return f"; did you mean {close[0]!r}?" if close else ""
@@ -342,6 +403,18 @@ def build_system(scenario: Scenario, builder: Optional[Callable] = None,
         if c.source.type not in ("Real", "Integer", "Boolean"):
             problems.append((where, f"{c.source.type} connections are not supported"))
 
+    # an input nothing drives runs on its start value unnoticed (a controller whose ports
+    # have names of their own: every torque zero); after the connections' own problems,
+    # so that a misspelled connection, the cause, is the one named first
+    open_problems, unconnected = _unconnected(scenario, fmus, conns, constant_keys)
+    problems += open_problems
+    if unconnected:
+        inst = unconnected[0].partition(".")[0]
+        problems.append((f"fmus.{inst}", f"inputs neither connected nor given a value: "
+                         f"{', '.join(unconnected)}; connect them in [connections] "
+                         f"(\"{unconnected[0]}\" = \"INSTANCE.OUTPUT\"), give them a value in "
+                         f"[fmus.{inst}.inputs], or list them in [open] inputs"))
+
     # -- parameters
     params: Dict[str, List[Tuple[Port, object]]] = {}
     for inst in scenario.instances:
@@ -368,6 +441,13 @@ def build_system(scenario: Scenario, builder: Optional[Callable] = None,
     # -- recorded and scored variables
     record_keys = list(scenario.record) if scenario.record is not None else \
         default_record(scenario, fmus)
+    swapped = scenario.swapped
+    dropped = [k for k in record_keys if k.partition(".")[0] in swapped
+               and k.partition(".")[2] not in fmus[k.partition(".")[0]].variables]
+    if dropped:  # the record was written for the FMU that was replaced, as its parameters
+        record_keys = [k for k in record_keys if k not in dropped]
+        fallback_warnings.append(f"not recorded: {', '.join(dropped)} (the FMU swapped in "
+                                 f"has no such variable)")
     record = []
     for i, key in enumerate(record_keys):
         p = port(key, f"record.variables[{i}]" if scenario.record is not None else "record")
@@ -389,6 +469,7 @@ def build_system(scenario: Scenario, builder: Optional[Callable] = None,
             if p.key not in {r.key for r in record}:
                 record.append(p)  # scored variables are always recorded
 
+    problems += _unscored(scenario, metric_ports)
     if problems:
         key, msg = problems[0]
         more = f" (and {len(problems) - 1} more problem{'s' * (len(problems) > 2)})" \

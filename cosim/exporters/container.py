@@ -95,6 +95,7 @@ def carried_scenario(system: "System") -> str:
     sc = system.scenario
     doc = scenario_doc(sc)
     doc.pop("auto_connect", None)
+    doc.pop("open", None)   # names inner instances; the reader opens the FMU's own inputs
     record = {"variables": [f"{INSTANCE}.{p.key}" for p in _outputs(system)]}
     if sc.record_interval is not None:
         record["interval"] = sc.record_interval

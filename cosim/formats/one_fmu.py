@@ -59,6 +59,9 @@ def read(path: Union[str, Path]) -> Scenario:
                                 f"FMU; the carried scenario names no {key}")
     doc["auto_connect"] = False
     doc["fmus"] = {INSTANCE: {"fmu": str(path.resolve())}}
+    # the FMU's inputs are the system's open inputs and its parameters, exposed for an
+    # importer to drive: left at their start values on purpose
+    doc["open"] = {"inputs": [f"{INSTANCE}.*"]}
     first = ("name", "description", "auto_connect")
     doc = {**{k: doc[k] for k in first if k in doc},
            **{k: v for k, v in doc.items() if k not in first}}

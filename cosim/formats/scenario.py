@@ -29,6 +29,8 @@ Schema (every table but ``[fmus]`` is optional)::
     cutting_force = 0.0
     [connections]                       # input = output, added to the automatic connections
     "environment.tip_x" = "plant.tip_x"
+    [open]                              # inputs deliberately left at their start values
+    inputs = ["controller.x_ref"]       # (a run refuses any other input nothing drives)
     [record]
     variables = ["plant.tip_x", "controller.x_des"]
     interval = 0.01                     # [s] record every 5th step (default: every step)
@@ -52,7 +54,9 @@ Schema (every table but ``[fmus]`` is optional)::
 
 Connections: with ``auto_connect = true`` (the default, top level) every input is connected
 to the output of the same name of another instance when exactly one instance has one; the
-``[connections]`` table adds to that and overrides it for the inputs it names.
+``[connections]`` table adds to that and overrides it for the inputs it names. An input
+that is neither connected nor given a value (``[fmus.NAME.inputs]``) stops the run before
+it steps unless ``[open] inputs`` lists it (``fnmatch`` patterns: ``"controller.*_ref"``).
 """
 from __future__ import annotations
 
@@ -195,6 +199,8 @@ class Scenario:
     # key names the option ("--set controller.force_max=-1"), not the file
     origins: Tuple[Tuple[str, str], ...] = field(default=(), compare=False)
     record_interval: Optional[float] = None           # [record] interval [s]; None: every step
+    # [open] inputs: 'instance.input' patterns left unconnected on purpose
+    open_inputs: Tuple[str, ...] = ()
 
     # -- the file in messages
     @property
@@ -217,6 +223,20 @@ class Scenario:
     @property
     def paper_dict(self) -> Dict[str, Any]:
         return dict(self.paper)
+
+    @property
+    def swapped(self) -> Dict[str, str]:
+        """Instance -> the FMU put in place of the scenario's own (--environment,
+        --controller, --fmu, ``replace=``), as given."""
+        names = [k.split(".")[1] for k, _ in self.origins
+                 if k.startswith("fmus.") and k.endswith(".fmu") and k.count(".") == 2]
+        return {n: self.instance(n).fmu for n in dict.fromkeys(names)}
+
+    @property
+    def as_written(self) -> bool:
+        """No FMU swapped and no parameter overridden: the experiment the file describes
+        (the paper's figures apply to a shipped one only then)."""
+        return not any(k.startswith("fmus.") for k, _ in self.origins)
 
     # -- variations (command-line options)
     def with_fmu(self, instance: str, fmu: str, origin: Optional[str] = None) -> "Scenario":
@@ -386,7 +406,7 @@ def _check_interval(interval: Optional[float], sim: Simulation, where: str, key:
 
 # ---------------------------------------------------------------------------- loader
 _TOP = ("name", "description", "paper", "simulation", "fmus", "connections", "auto_connect",
-        "record", "metrics", "expect")
+        "open", "record", "metrics", "expect")
 _SIM = ("start", "stop", "step", "algorithm", "coupling", "max_iterations", "tolerance")
 _METRICS = ("window",) + tuple(f.name for f in dataclasses.fields(MetricsSpec)
                                if f.name not in ("window", "explicit"))
@@ -479,6 +499,15 @@ def _loads(text: str, source, name) -> Scenario:
         key = f"connections.{target}"
         conns.append((check_var(target, key), check_var(source_, key)))
 
+    # [open]: inputs left unconnected on purpose (checked against the FMUs in build_system)
+    ot = r.table(doc, "open", "open")
+    r.unknown(ot, ("inputs",), "open")
+    open_inputs = ot.get("inputs", [])
+    if not isinstance(open_inputs, list):
+        raise r.fail("open.inputs", f"expected an array of 'instance.input', got "
+                     f"{_type(open_inputs)}")
+    open_inputs = tuple(check_var(v, f"open.inputs[{i}]") for i, v in enumerate(open_inputs))
+
     # [record]
     rt = r.table(doc, "record", "record")
     r.unknown(rt, ("variables", "interval"), "record")
@@ -556,7 +585,7 @@ def _loads(text: str, source, name) -> Scenario:
     return Scenario(name=sc_name, source=src, description=description, simulation=sim,
                     instances=tuple(instances), connections=tuple(conns), auto_connect=auto,
                     record=record, metrics=metrics, expect=expect, paper=tuple(pt.items()),
-                    record_interval=record_interval)
+                    record_interval=record_interval, open_inputs=open_inputs)
 
 
 def read_text(path: Path, error: type, kind: str) -> str:

@@ -61,7 +61,8 @@ def test_a_connected_law_point_is_not_replaced(tmp_path):
     fmus = build_standins()
     f = tmp_path / "own.toml"
     f.write_text(scenario_text(fmus, environment="StandInLegacyWall", stop=0.1,
-                               connections='"plant.law_x" = "plant.tip_y"'))
+                               connections='"plant.law_x" = "plant.tip_y"',
+                               extra='[open]\ninputs = ["plant.law_y"]   # left so on purpose'))
     system = build_system(load(f))
     by_target = {c.target.key: c.source.key for c in system.connections}
     assert by_target["plant.law_x"] == "plant.tip_y"   # as written (wrong, but the user's)

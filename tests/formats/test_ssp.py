@@ -263,7 +263,10 @@ def test_an_edited_ssd_runs_as_it_is_written(rigid, tmp_path):
         r'\s*<ssd:Connection startElement="environment" startConnector="damping"[^>]*/>', "", t))
     sc = read(cut)
     assert not sc.auto_connect and len(sc.connections) >= 20
-    system = build_system(sc)
+    with pytest.raises(scenario_mod.ScenarioError, match=r"neither connected.*plant\.damping"):
+        build_system(sc)    # an input nothing drives is refused, not run on its start value
+    import dataclasses
+    system = build_system(dataclasses.replace(sc, open_inputs=sc.open_inputs + ("plant.damping",)))
     assert "plant.damping" in system.unconnected
     assert "plant.damping" not in {c.target.key for c in system.connections}
     # one connection moved to another output: an override of the connection by name

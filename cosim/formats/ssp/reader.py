@@ -385,6 +385,7 @@ def _read(path: Union[str, Path], cache: Optional[Path] = None) -> Scenario:
 
     # connections
     conns: Dict[str, str] = {}
+    driven: List[str] = []     # component inputs fed by a system input
     ce = system.find(_t("ssd", "Connections"))
     for c in ([] if ce is None else ce.findall(_t("ssd", "Connection"))):
         se, sc_, ee, ec = (c.get("startElement"), c.get("startConnector"),
@@ -394,6 +395,8 @@ def _read(path: Union[str, Path], cache: Optional[Path] = None) -> Scenario:
             raise a.fail(cwhat, "connects two connectors of the system itself")
         if not se or not ee:   # to or from a connector of the system itself
             _own_connection(a, c, cwhat, own, connectors, units)
+            if ee:  # an input driven from outside: left open on purpose, not forgotten
+                driven.append(f"{ee}.{ec}")
             continue
         for child in c:
             if _local(child.tag) != "ssd:Annotations" and \
@@ -452,6 +455,9 @@ def _read(path: Union[str, Path], cache: Optional[Path] = None) -> Scenario:
     doc["fmus"] = fmus
     if explicit:
         doc["connections"] = explicit
+    if driven:
+        carried = list((doc.get("open") or {}).get("inputs") or [])
+        doc["open"] = {"inputs": carried + [k for k in driven if k not in carried]}
     try:
         return loads(dumps(_order(doc)), source=path)
     except SspError:

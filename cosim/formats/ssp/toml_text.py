@@ -72,8 +72,8 @@ def _is_table(v: Mapping) -> bool:
 
 
 def scenario_doc(sc: Scenario, *, with_system: bool = False) -> Dict[str, Any]:
-    """The scenario as a TOML document: name, description, paper, simulation, record,
-    metrics, expect; with_system adds fmus and connections (auto_connect off)."""
+    """The scenario as a TOML document: name, description, paper, simulation, open,
+    record, metrics, expect; with_system adds fmus and connections (auto_connect off)."""
     doc: Dict[str, Any] = {"name": sc.name}
     if sc.description:
         doc["description"] = sc.description
@@ -97,6 +97,8 @@ def scenario_doc(sc: Scenario, *, with_system: bool = False) -> Dict[str, Any]:
         doc["fmus"] = fm
         if sc.connections:
             doc["connections"] = {t: src for t, src in sc.connections}
+    if sc.open_inputs:
+        doc["open"] = {"inputs": list(sc.open_inputs)}
     if sc.record is not None or sc.record_interval is not None:
         rt: Dict[str, Any] = {}
         if sc.record is not None:
