@@ -215,8 +215,23 @@ def _unconnected(scenario: Scenario, fmus: Mapping[str, Fmu], conns: Mapping[str
                          + (_suggest(pattern.partition(".")[2], mine) if mine else
                             "; it has no inputs")))
     left = [k for k in inputs if k not in conns and k not in constant_keys
-            and not any(fnmatch.fnmatchcase(k, p) for p in scenario.open_inputs)]
+            and not any(fnmatch.fnmatchcase(k, p) for p in scenario.open_inputs)
+            and not _switched_off(scenario, fmus, k)]
     return problems, left
+
+
+def _switched_off(scenario: Scenario, fmus: Mapping[str, Fmu], key: str) -> bool:
+    """Whether the input `key` is one the FMU does not read: a Boolean parameter
+    ``use_external_<input>`` (the controller's x_ref, force_ref) that is false, as the
+    scenario or else the model description sets it."""
+    inst, _, var = key.partition(".")
+    switch = fmus[inst].variables.get(f"use_external_{var}")
+    if switch is None or switch.causality != "parameter" or switch.type != "Boolean":
+        return False
+    value = scenario.instance(inst).parameter_dict.get(switch.name)
+    if value is None:
+        value = str(switch.start).strip().lower() in ("true", "1")
+    return value is False
 
 
 def _suggest(name: str, choices: Sequence[str]) -> str:

@@ -191,7 +191,10 @@ def summary(result, metrics: Dict, failed_bounds=None) -> Dict:
         "error": result.error,
         "t_end": result.t_end,
         "metrics": metrics,
-        "paper": {k: v for k, v in sc.paper},
+        # the paper's figures only for its experiment as written (no FMU swapped in, no
+        # parameter changed); "swapped": instance -> the FMU put in its place
+        "paper": {k: v for k, v in sc.paper} if sc.as_written else {},
+        "swapped": sc.swapped,
         "simulation": {"start": sim.start, "stop": sim.stop, "step": sim.step,
                        "algorithm": sim.algorithm, "coupling": sim.coupling},
         "order": result.order,

@@ -12,7 +12,8 @@ whole run):
 - ``max_force_actual``, ``max_force_desired`` [N]: peaks over the whole run (stability);
 - ``wall_time_s`` [s]: wall-clock time of the stepping; ``real_time_factor`` [1]: simulated
   seconds per wall-clock second (> 1: faster than real time);
-- ``window`` [s]: the error window actually used (clipped to the time reached);
+- ``window`` [s]: the error window actually used (clipped to the time reached; None, with
+  ``window_planned``, when the run ended before the window opened);
 - ``contact_lost_at`` [s]: the first recorded time after ``[expect] contact_after`` at
   which the contact signal is at or below the threshold (None: contact kept);
 - ``contact_fraction`` [1]: of the loaded points, the fraction in contact (contact signal
@@ -56,7 +57,11 @@ def compute(result, spec: Optional[MetricsSpec] = None, contact_after: Optional[
     b_used = min(b, float(t[-1])) if len(t) else a
     eps = 1e-9 * max(1.0, abs(b))
     win = (t >= a - eps) & (t <= b_used + eps)
-    out: Dict = {"window": [a, b_used]}
+    # a run that ended before the window opened has no error window: say so, not
+    # "errors over t = 1 .. 0.502 s"
+    out: Dict = {"window": [a, b_used] if b_used >= a else None}
+    if b_used < a:
+        out["window_planned"] = [a, b]
 
     def err(des, act, name):
         if des in cols and act in cols and win.any():

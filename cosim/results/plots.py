@@ -7,13 +7,42 @@ from typing import Dict, Optional
 
 import numpy as np
 
-__all__ = ["plot_run"]
+__all__ = ["plot_run", "figure"]
+
+
+def _limit_to(ax, t, ys, window, scale=1.0) -> None:
+    """Scale `ax`'s y axis to the values inside the error window: a transient outside it (a
+    zero output at t = 0, the tip 280 mm from its start) must not flatten what is scored."""
+    if window is None:
+        return
+    inside = (t >= window[0]) & (t <= window[1])
+    vals = [np.asarray(y)[inside] * scale for y in ys if y is not None]
+    vals = [v[np.isfinite(v)] for v in vals]
+    vals = [v for v in vals if v.size]
+    if not vals:
+        return
+    lo, hi = min(float(v.min()) for v in vals), max(float(v.max()) for v in vals)
+    pad = 0.08 * (hi - lo) or 0.05 * max(abs(hi), 1e-12)
+    ax.set_ylim(lo - pad, hi + pad)
 
 
 def plot_run(result, path, metrics: Optional[Dict] = None) -> Path:
+    """The run's figure written to `path` (PNG)."""
+    fig = figure(result, metrics)   # selects the Agg backend first
+    import matplotlib.pyplot as plt
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def figure(result, metrics: Optional[Dict] = None):
+    """The run's figure (a matplotlib Figure; close it with plt.close)."""
     import matplotlib
     matplotlib.use("Agg")  # files only, no display needed
     import matplotlib.pyplot as plt
+    from cosim.results.report import what_ran
 
     sc = result.scenario
     spec = sc.metrics
@@ -50,15 +79,19 @@ def plot_run(result, path, metrics: Optional[Dict] = None) -> Path:
         if what == "errors":
             fd, fa = col("force_desired"), col("force_actual")
             pd, pa = col("position_desired"), col("position_actual")
+            # the window the errors were scored over (clipped to the time reached)
+            scored = metrics.get("window") if metrics else spec.window
             if pd is not None and pa is not None:
                 ax.plot(t, (pa - pd) * 1e3, color="tab:blue", lw=1.0,
                         label="position error, actual - desired [mm]")
                 ax.set_ylabel("position error [mm]", color="tab:blue")
+                _limit_to(ax, t, [pa - pd], scored, 1e3)
                 drawn = True
             if fd is not None and fa is not None:
                 ax2 = ax.twinx()
                 ax2.plot(t, fa - fd, color="tab:red", lw=0.8, alpha=0.8)
                 ax2.set_ylabel("force error [N]", color="tab:red")
+                _limit_to(ax2, t, [fa - fd], scored)
                 ax.plot([], [], color="tab:red", label="force error, actual - desired [N]")
                 drawn = True
             if spec.window:
@@ -84,7 +117,13 @@ def plot_run(result, path, metrics: Optional[Dict] = None) -> Path:
         else:
             ax.text(0.5, 0.5, "not recorded", transform=ax.transAxes, ha="center")
     axes[-1].set_xlabel("time [s]")
-    title = f"{sc.name}: {sc.description}" if sc.description else sc.name
+    swapped = what_ran(sc.swapped)
+    if swapped:  # the description was written for the FMUs replaced: say what ran
+        title = f"{sc.name}, run with {swapped}"
+        if sc.description:
+            title += f"\n(the scenario as written: {sc.description})"
+    else:
+        title = f"{sc.name}: {sc.description}" if sc.description else sc.name
     if metrics:
         fe, pe = metrics.get("max_force_error"), metrics.get("max_position_error")
         bits = []
@@ -98,8 +137,4 @@ def plot_run(result, path, metrics: Optional[Dict] = None) -> Path:
         title += f"\nFAILED at t = {result.t_end:.4g} s"
     fig.suptitle(title, fontsize=10)
     fig.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return fig

@@ -8,7 +8,7 @@ import math
 
 from cosim.results.metrics import UNITS
 
-__all__ = ["headline", "run_headline", "run_table", "bench_report"]
+__all__ = ["headline", "run_headline", "run_table", "bench_report", "what_ran"]
 
 
 def _fmt(v, unit):
@@ -21,9 +21,18 @@ def _fmt(v, unit):
     return f"{v:.3g} {unit}"
 
 
+def what_ran(swapped) -> str:
+    """The FMUs swapped in (instance -> FMU as given), in words: "controller MyCtrl.fmu,
+    environment NonuniformEnvironment" ("" if none)."""
+    from pathlib import PurePath
+    return ", ".join(f"{inst} {PurePath(fmu).name}" for inst, fmu in (swapped or {}).items())
+
+
 def run_table(sc, m) -> str:
-    """The run's errors beside the paper's and the scenario's bounds (`m`: its metrics)."""
-    paper = sc.paper_dict
+    """The run's errors beside the paper's and the scenario's bounds (`m`: its metrics).
+    The paper's column only for the experiment as written: a swapped FMU or a changed
+    parameter is not the paper's run."""
+    paper = sc.paper_dict if sc.as_written else {}
     bounds = {b.metric: b for b in sc.expect.bounds}
     rows = [("", "this run", "paper", "expected")]
     for key in ("max_force_error", "rms_force_error", "max_position_error",
@@ -45,9 +54,17 @@ def run_table(sc, m) -> str:
     w = [max(len(r[i]) for r in rows) for i in range(4)]
     lines = ["  " + "  ".join(c.ljust(w[i]) for i, c in enumerate(r)).rstrip() for r in rows]
     win = m.get("window")
+    source = f"; paper: {paper['source']}" if "source" in paper else ""
     if win:
-        lines.append(f"  errors over t = {win[0]:g} .. {win[1]:g} s"
-                     + (f"; paper: {paper['source']}" if "source" in paper else ""))
+        lines.append(f"  errors over t = {win[0]:g} .. {win[1]:g} s" + source)
+    elif m.get("window_planned"):
+        a, b = m["window_planned"]
+        lines.append(f"  no error window reached: the run ended before t = {a:g} s (window "
+                     f"t = {a:g} .. {b:g} s)" + source)
+    if sc.paper and not sc.as_written:
+        lines.append(f"  not the paper's experiment as written (swapped or changed: "
+                     f"{', '.join(dict.fromkeys(o for _, o in sc.origins))}): its figures "
+                     f"are left out")
     return "\n".join(lines)
 
 
@@ -55,7 +72,8 @@ def run_headline(result) -> str:
     """The first line `cosim run` prints, from the engine's RunResult."""
     sim = result.scenario.simulation
     rtf = result.real_time_factor
-    return headline({"scenario": result.scenario.name, "status": result.status,
+    return headline({"scenario": result.scenario.name, "swapped": result.scenario.swapped,
+                     "status": result.status,
                      "t_end": result.t_end, "order": result.order,
                      "simulation": {"start": sim.start, "stop": sim.stop,
                                     "algorithm": sim.algorithm},
@@ -69,7 +87,9 @@ def headline(doc) -> str:
     rtf = m.get("real_time_factor")
     speed = f"{rtf:.1f}x real time" if rtf is not None else "instant"
     state = "completed" if doc["status"] == "completed" else "FAILED"
-    return (f"{doc['scenario']}: {state} {doc['t_end'] - sim['start']:.4g} of "
+    swapped = what_ran(doc.get("swapped"))
+    name = f"{doc['scenario']} [{swapped}]" if swapped else doc["scenario"]
+    return (f"{name}: {state} {doc['t_end'] - sim['start']:.4g} of "
             f"{sim['stop'] - sim['start']:.4g} s in {m['wall_time_s']:.2f} s ({speed}); "
             f"{sim['algorithm']}, order {' -> '.join(doc['order'])}")
 

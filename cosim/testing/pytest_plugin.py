@@ -24,7 +24,11 @@ project FMUs from DIR/<model>.fmu; default: built once per session into
 workers building at once take turns), ``--cosim-out=DIR`` (each test's CSV, JSON and PNG
 kept in DIR, their paths in the test's ``user_properties``, its table in the report
 section ``cosim``), ``--cosim-stop=T`` (a smoke pass, cosim.testing.shortened: every
-scenario stops at T s at the latest and keeps the bounds a part of a run must keep).
+scenario stops at T s at the latest and keeps the bounds a part of a run must keep),
+``--cosim-controller=PATH`` (every scenario with this controller FMU in place of its own,
+as ``cosim run --controller``; the ini option ``cosim_controller``, relative to the ini
+file, does the same) and ``--cosim-fmu=INSTANCE=PATH`` (any instance, repeatable). One
+scenario with another FMU: its own file names it (``[fmus.controller] fmu = "..."``).
 Markers: ``cosim`` on every scenario item, ``env_<kind>`` by environment (``env_rigid``,
 ``env_deformable``, ``env_nonuniform``; an FMU given by path: its file name, lower case),
 ``cosim_scenario(name=...)`` by scenario (``-m "cosim_scenario(name='rigid-30s')"`` on
@@ -70,9 +74,18 @@ def pytest_addoption(parser):
     g.addoption("--cosim-out", metavar="DIR", default=None,
                 help="keep each scenario test's CSV, JSON and PNG in DIR (paths in the "
                      "report)")
+    g.addoption("--cosim-controller", metavar="PATH", default=None,
+                help="run every scenario test with this controller FMU in place of its own "
+                     "(relative to the current folder; default: the ini option "
+                     "cosim_controller, relative to the ini file)")
+    g.addoption("--cosim-fmu", metavar="INSTANCE=PATH", action="append", default=[],
+                help="swap the FMU of any instance in every scenario test (repeatable)")
     g.addoption("--cosim-stop", metavar="T", type=float, default=None,
                 help="a quick smoke pass: stop every longer scenario at T s and judge the "
                      "bounds a part of the run must keep")
+    parser.addini("cosim_controller", default="",
+                  help="the controller FMU every scenario test runs (a path relative to "
+                       "the ini file)")
     parser.addini("cosim_scenarios", type="paths", default=[],
                   help="folders of scenario files (*.toml with an [expect] table) to "
                        "collect as tests")
@@ -92,6 +105,25 @@ class _State:
         self.stop = config.getoption("cosim_stop")
         if self.stop is not None and not self.stop > 0:
             raise pytest.UsageError(f"--cosim-stop {self.stop:g}: must be > 0 s")
+        # FMUs swapped into every scenario (cosim.api.vary's replace): instance -> path
+        self.replace = {}
+        ini = config.getini("cosim_controller")
+        if ini:
+            base = config.inipath.parent if config.inipath else Path(config.rootpath)
+            self.replace["controller"] = str((base / ini).resolve())
+        here_ = Path(config.invocation_params.dir)
+        given_ = [("controller", config.getoption("cosim_controller"), "--cosim-controller")]
+        for item in config.getoption("cosim_fmu") or ():
+            name, sep, path = item.partition("=")
+            if not sep or not name or not path:
+                raise pytest.UsageError(f"--cosim-fmu {item}: expected INSTANCE=PATH.fmu")
+            given_.append((name, path, f"--cosim-fmu {item}"))
+        for name, path, option in given_:
+            if path:
+                p = (here_ / path).resolve()
+                if not p.is_file():
+                    raise pytest.UsageError(f"{option}: FMU file {p} not found")
+                self.replace[name] = str(p)
         self.folders: List[Path] = []
         for p in config.getini("cosim_scenarios"):
             p = Path(p).resolve()
@@ -166,7 +198,7 @@ class _lock:
 _STATE = pytest.StashKey[_State]()
 
 
-_OPTIONS = ("--cosim-fmus", "--cosim-out", "--cosim-stop")
+_OPTIONS = ("--cosim-fmus", "--cosim-out", "--cosim-stop", "--cosim-controller", "--cosim-fmu")
 
 
 def pytest_configure(config):
@@ -205,8 +237,11 @@ class ScenarioFile(pytest.File):
         from cosim.testing import one_line, shortened
         state = self.config.stash[_STATE]
         dropped = []
+        from cosim.api import vary
         try:
             sc = load(self.path)
+            if state.replace:
+                sc = vary(sc, replace=state.replace)
             if state.stop is not None:
                 sc, dropped = shortened(sc, state.stop)
         except ScenarioError as exc:
@@ -253,8 +288,12 @@ class ScenarioItem(pytest.Item):
         fmu_dir = state.project_fmus() if own else state.fmu_dir
         try:
             self._system = prepare(self.scenario, fmus=fmu_dir)
+            return
         except input_errors() as exc:
-            pytest.fail(one_line(exc), pytrace=False)
+            message = one_line(exc)
+        # outside the except block: the message once, not again after "During handling of
+        # the above exception"
+        pytest.fail(message, pytrace=False)
 
     def runtest(self):
         from cosim.testing import check

@@ -151,7 +151,39 @@ def test_what_the_model_descriptions_reject_is_a_setup_error_in_one_line(pyteste
                             "FlexibleManipulator has no variable 'tip_xx'; did you mean 'tip_x'?"])
 
 
+def test_a_misspelled_connection_is_reported_once(pytester, fmus):
+    pytester.makefile(".toml", typo=scenario(
+        "typo", extra='[connections]\n"environment.tip_xx" = "plant.tip_x"'))
+    r = _run(pytester, fmus, "typo.toml")
+    r.assert_outcomes(errors=1)
+    text = r.stdout.str()
+    assert "During handling of the above exception" not in text, text
+    assert text.count("RigidEnvironment has no variable 'tip_xx'; did you mean 'tip_x'?") == 1
+
+
 # ---------------------------------------------------------------------------- options
+@pytest.mark.fmu
+def test_cosim_controller_swaps_the_controller_of_every_scenario(pytester, fmus):
+    """--cosim-controller (relative to the current folder), the ini option cosim_controller
+    (relative to the ini file) and --cosim-fmu: a contract-named FMU connects by itself."""
+    shutil.copy(Path(fmus) / "HybridController.fmu", pytester.path / "Mine.fmu")
+    pytester.makefile(".toml", steady=PASSING)
+    r = _run(pytester, fmus, "steady.toml", "--cosim-controller=Mine.fmu", "-v",
+             "-rA", "--cosim-stop=0.2")
+    r.assert_outcomes(passed=1)
+    r.stdout.fnmatch_lines(["*steady [[]controller Mine.fmu[]]: completed 0.2 of 0.2 s*"])
+    pytester.makeini("[pytest]\ncosim_controller = Mine.fmu\n")
+    r = _run(pytester, fmus, "steady.toml", "-rA", "--cosim-stop=0.2")
+    r.stdout.fnmatch_lines(["*steady [[]controller Mine.fmu[]]*"])
+    r = _run(pytester, fmus, "steady.toml", "--cosim-stop=0.2", "-rA",
+             f"--cosim-fmu=environment={Path(fmus) / 'DeformableEnvironment.fmu'}")
+    r.stdout.fnmatch_lines(["*steady [[]controller Mine.fmu, environment "
+                            "DeformableEnvironment.fmu[]]*"])
+    r = pytester.runpytest("--cosim-controller=nowhere.fmu", "-p", "no:cacheprovider")
+    assert r.ret == pytest.ExitCode.USAGE_ERROR
+    r.stderr.fnmatch_lines(["*--cosim-controller: FMU file */nowhere.fmu not found*"])
+
+
 @pytest.mark.fmu
 def test_cosim_stop_is_a_smoke_pass_on_the_bounds_a_part_of_the_run_keeps(pytester, fmus):
     shutil.copy(SCENARIO_DIR / "rigid-30s.toml", pytester.path)

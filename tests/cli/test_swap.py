@@ -1,0 +1,120 @@
+"""Swapping an instance (--controller, --fmu, the API's controller= and replace=), the
+refusal of inputs nothing drives, [open] inputs, and bounds whose signal does not exist;
+on the stand-ins, one of them a user's controller with ports of its own names."""
+import json
+import shutil
+
+import pytest
+
+import cosim
+from cosim import cli
+from fixtures.master.standins import (OWN_PORTS_CONNECTIONS, build_own_ports, build_standins,
+                                      scenario_file)
+
+pytestmark = pytest.mark.fmu
+
+# the user's controller scored on its own references
+OWN_METRICS = '''window = [0.1, 0.4]
+force_desired = "controller.f_ref_out"
+position_desired = "controller.x_ref_out"'''
+
+
+@pytest.fixture(scope="module")
+def fmus():
+    return build_standins()
+
+
+@pytest.fixture(scope="module")
+def own():
+    return build_own_ports()
+
+
+def test_a_controller_of_its_own_names_is_refused_naming_its_inputs(fmus, own, tmp_path, cosim):
+    f = scenario_file(tmp_path, fmus, stop=0.2)
+    code, out, err = cosim("run", f, "--controller", own, "--out", tmp_path / "o", "-q")
+    assert code == 2 and out == "" and "Traceback" not in err
+    assert len(err.strip().splitlines()) == 1, err
+    assert "inputs neither connected nor given a value" in err
+    for name in ("controller.q1", "controller.q2", "controller.f_meas", "plant.tau1"):
+        assert name in err, (name, err)
+    assert not (tmp_path / "o" / "s.csv").exists()      # refused before it stepped
+
+
+def test_the_same_controller_runs_through_connections(fmus, own, tmp_path, cosim):
+    """The documented route: the scenario names the FMU (a path relative to the scenario
+    file) and maps its ports in [connections] and its references in [metrics]."""
+    folder = tmp_path / "mine"
+    folder.mkdir()
+    shutil.copy(own, folder / "MyCtrl.fmu")
+    f = scenario_file(folder, fmus, stop=0.4, connections=OWN_PORTS_CONNECTIONS,
+                      metrics=OWN_METRICS, expect="stable = true\nmax_force_error = 0.1")
+    text = f.read_text().replace(f'fmu = "{fmus["StandInController"]}"', 'fmu = "MyCtrl.fmu"')
+    f.write_text(text.replace("duration = 0.4", "duration = 0.4\nkp = 400.0"))
+    code, out, err = cosim("check", f, "--out", tmp_path / "o", "-q")
+    assert code == 0, out + err
+    doc = json.loads((tmp_path / "o" / "s.json").read_text())
+    assert doc["unconnected_inputs"] == [] and doc["expect"]["passed"]
+    assert doc["metrics"]["max_force_error"] < 0.1 and doc["metrics"]["max_force_desired"] > 0.2
+
+
+def test_a_contract_named_controller_connects_by_itself(fmus, tmp_path, cosim, monkeypatch):
+    """--controller and --fmu take a path relative to the current folder."""
+    monkeypatch.chdir(tmp_path)
+    shutil.copy(fmus["StandInController"], tmp_path / "Other.fmu")
+    f = scenario_file(tmp_path, fmus, stop=0.2, expect="stable = true")
+    code, out, err = cosim("run", f.name, "--controller", "Other.fmu", "--out", "o", "-q",
+                           "--no-plot")
+    assert code == 0, err
+    doc = json.loads((tmp_path / "o" / "s.json").read_text())
+    assert doc["fmus"]["controller"]["fmu"] == str(tmp_path / "Other.fmu")
+    code, out, err = cosim("run", f.name, "--fmu", "environment=missing.fmu", "--out", "o")
+    assert code == 2 and f"--fmu environment=missing.fmu: FMU file {tmp_path / 'missing.fmu'} " \
+        "not found" in err
+
+
+def test_the_api_swaps_by_replace_and_controller(fmus, own, tmp_path):
+    f = scenario_file(tmp_path, fmus, stop=0.1)
+    sc = cosim.vary(f, replace={"controller": str(own)})
+    assert sc.instance("controller").fmu == str(own) and sc.swapped == {"controller": str(own)}
+    assert sc.instance("controller").parameters == ()    # they belonged to the old FMU
+    assert cosim.vary(f, controller=str(own)).swapped == sc.swapped
+    with pytest.raises(cosim.ScenarioError, match="no instance 'controler'; did you mean"):
+        cosim.vary(f, replace=["controler=" + str(own)])
+    with pytest.raises(cosim.ScenarioError, match="expected INSTANCE=PATH"):
+        cosim.vary(f, replace=["controller"])
+    with pytest.raises(cosim.ScenarioError, match=r"neither connected.*controller\.q1"):
+        cosim.run(f, replace={"controller": own})
+
+
+def test_open_inputs_are_declared_or_named(fmus, own, tmp_path, cosim):
+    # the stand-in user controller on the contract's plant, mapped but for one reading
+    conns = OWN_PORTS_CONNECTIONS.replace('"controller.q2" = "plant.theta2"\n', "")
+    base = dict(stop=0.1, connections=conns, metrics=OWN_METRICS)
+    f = scenario_file(tmp_path, fmus, name="a", **base)
+    f.write_text(f.read_text().replace(f'fmu = "{fmus["StandInController"]}"', f'fmu = "{own}"'))
+    code, _, err = cosim("run", f, "--out", tmp_path / "o", "--no-plot", "-q")
+    assert code == 2 and "controller.q2" in err and "controller.q1" not in err
+    text = f.read_text()
+    f.write_text('[open]\ninputs = ["controller.q2"]\n'.join(text.split("[paper]\n", 1))
+                 .replace('inputs = ["controller.q2"]\n', 'inputs = ["controller.q2"]\n[paper]\n'))
+    code, _, err = cosim("run", f, "--out", tmp_path / "o", "--no-plot", "-q")
+    assert code == 0, err
+    f.write_text(f.read_text().replace('"controller.q2"]', '"controller.q3"]'))
+    code, _, err = cosim("run", f, "--out", tmp_path / "o", "--no-plot", "-q")
+    assert code == 2 and "open.inputs[0]: controller.q3: StandInOwnPorts has no input 'q3'; " \
+        "did you mean 'q1'?" in err or "did you mean 'q2'?" in err, err
+
+
+def test_a_bound_whose_signal_does_not_exist_is_named(fmus, own, tmp_path, cosim):
+    """Left to the default metrics, the user's controller has no controller.force_des: the
+    bound that needs it is refused before the run, naming the missing desired force (not,
+    after the run, a divergence blamed on the coupling)."""
+    f = scenario_file(tmp_path, fmus, stop=0.1, connections=OWN_PORTS_CONNECTIONS,
+                      metrics="", expect="stable = true")
+    f.write_text(f.read_text().replace(f'fmu = "{fmus["StandInController"]}"', f'fmu = "{own}"')
+                 .replace("duration = 0.1", ""))
+    code, _, err = cosim("run", f, "--out", tmp_path / "o", "--no-plot", "-q")
+    assert code == 2, err
+    assert "expect.stable: stable needs the signal [metrics] force_desired " \
+        "(controller.force_des, which does not exist): no output is connected as the " \
+        "force desired" in err, err
