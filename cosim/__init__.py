@@ -26,8 +26,9 @@ from typing import TYPE_CHECKING
 _FROM = {
     "cosim.api": ("ALGORITHMS", "ENVIRONMENTS", "INPUT_ERRORS", "BuildError", "Check",
                   "FmuError", "OutDirError", "Run", "Scenario", "ScenarioError", "build",
-                  "check", "compare", "export", "fmus", "load", "one_line", "prepare", "run",
-                  "score", "shipped_scenarios", "vary", "write_junit"),
+                  "check", "compare", "compare_runs", "RunsComparison", "export", "fmus",
+                  "load", "one_line", "prepare", "run", "score", "shipped_scenarios", "vary",
+                  "write_junit"),
     "cosim.errors": ("StudyError",),
     "cosim.studies": ("Study", "load_study", "shipped_studies", "sweep"),
 }
@@ -36,8 +37,8 @@ _WHERE = {name: module for module, names in _FROM.items() for name in names}
 if TYPE_CHECKING:
     from cosim.api import (ALGORITHMS, ENVIRONMENTS, INPUT_ERRORS, BuildError, Check,
                            FmuError, OutDirError, Run, Scenario, ScenarioError, build, check,
-                           compare, export, fmus, load, one_line, prepare, run, score,
-                           shipped_scenarios, vary, write_junit)
+                           RunsComparison, compare, compare_runs, export, fmus, load, one_line,
+                           prepare, run, score, shipped_scenarios, vary, write_junit)
     from cosim.errors import StudyError
     from cosim.studies import Study, load_study, shipped_studies, sweep
 
@@ -58,7 +59,8 @@ def __dir__():
 
 __version__ = "0.1.0"
 
-__all__ = ["load", "vary", "prepare", "run", "score", "check", "compare", "export", "build",
+__all__ = ["load", "vary", "prepare", "run", "score", "check", "compare", "compare_runs",
+           "RunsComparison", "export", "build",
            "sweep", "load_study", "shipped_scenarios", "shipped_studies", "fmus", "write_junit",
            "one_line", "Run", "Check", "Scenario", "Study", "ALGORITHMS", "ENVIRONMENTS",
            "ScenarioError", "FmuError", "BuildError", "OutDirError", "StudyError",

@@ -35,7 +35,7 @@ if TYPE_CHECKING:
     from cosim.reference.fidelity import Comparison
 
 __all__ = ["load", "vary", "prepare", "run", "score", "check", "shortened", "compare",
-           "export", "build",
+           "compare_runs", "RunsComparison", "export", "build",
            "shipped_scenarios", "fmus", "write_junit",
            "Run", "Check", "Scenario", "ScenarioLike", "ALGORITHMS", "ENVIRONMENTS",
            "ScenarioError", "FmuError", "BuildError", "OutDirError", "INPUT_ERRORS",
@@ -583,6 +583,65 @@ def compare(scenario: ScenarioLike, *, exact: bool = True, method: str = "LSODA"
             cmp.paths = fidelity.write(cmp, where, plot_figure=plot)
             cmp.notes = [f"could not write in {out} ({exc.strerror or exc}); wrote "
                          f"{', '.join(str(p) for p in cmp.paths)} instead"]
+    return cmp
+
+
+@dataclass
+class RunsComparison:
+    """Runs side by side (:func:`compare_runs`): ``runs`` (cosim.results.runs.RunRecord:
+    label, JSON document, record), ``table()`` their metrics in columns, ``path`` the
+    overlaid figure if one was written."""
+    runs: List[Any]
+    path: Optional[Path] = None
+
+    @property
+    def labels(self) -> List[str]:
+        return [r.label for r in self.runs]
+
+    def table(self) -> str:
+        from cosim.results.runs import table
+        return table(self.runs)
+
+
+def compare_runs(runs: Sequence[Union[str, Path, Run]], *, out: Union[str, Path, None] = None,
+                 labels: Optional[Sequence[str]] = None) -> RunsComparison:
+    """Two or more runs overlaid: each a results JSON written by :func:`run` with `out`
+    (its CSV beside it) or a :class:`Run`; the first is the reference the others are read
+    against (FMPy's ``plot_result(..., reference=...)``). With `out` (a .png path), write
+    the figure there. `labels`: one per run (default: the scenario and the FMUs swapped
+    in, with the folder where two would read the same). Raise ScenarioError for a file
+    that is not a run's results, OutDirError for a figure that cannot be written."""
+    from cosim.results import runs as runs_mod
+    if len(runs) < 2:
+        raise ScenarioError(f"compare-runs: give two or more runs, got {len(runs)}")
+    records, folders = [], []
+    for r in runs:
+        if isinstance(r, Run):
+            from cosim.results.files import summary
+            doc = summary(r.result, r.metrics, r.failed)
+            records.append(runs_mod.RunRecord(runs_mod._label(doc), doc, r.time, r.records))
+            folders.append(None)
+        else:
+            records.append(runs_mod.read_run(r))
+            folders.append(Path(r).parent.name or None)
+    if labels is not None:
+        if len(labels) != len(records):
+            raise ScenarioError(f"compare-runs: {len(labels)} labels for {len(records)} runs")
+        for rec, label in zip(records, labels):
+            rec.label = str(label)
+    else:
+        runs_mod.unique_labels(records, folders)
+    cmp = RunsComparison(records)
+    if out is not None:
+        out = Path(out)
+        if out.suffix.lower() != ".png":
+            raise ScenarioError(f"--out {out}: the figure is a .png file")
+        check_out_dir(out.parent if str(out.parent) else ".")
+        try:
+            cmp.path = runs_mod.figure(records, out)
+        except OSError as exc:
+            raise OutDirError(f"--out {out}: cannot write the figure: "
+                              f"{exc.strerror or exc}") from None
     return cmp
 
 

@@ -24,7 +24,8 @@ EXIT_INTERRUPTED = 130  # 128 + SIGINT, as a shell reports Ctrl-C
 EXIT_TERMINATED = 143   # 128 + SIGTERM
 DEFAULT_OUT = "results"
 # optional command modules: add_parser(subparsers) registers a subcommand with func=run(args)
-EXTENSIONS = ("cosim.cli.design", "cosim.cli.compare", "cosim.cli.export", "cosim.cli.sweep")
+EXTENSIONS = ("cosim.cli.design", "cosim.cli.compare", "cosim.cli.compare_runs",
+              "cosim.cli.export", "cosim.cli.sweep")
 
 
 class _Parser(argparse.ArgumentParser):

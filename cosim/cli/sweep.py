@@ -1,7 +1,8 @@
 """`cosim sweep`: a parameter study on Dask workers.
 
     cosim sweep STUDY.toml|NAME [--out DIR] [--workers N | --scheduler ADDRESS [--timeout S]]
-                [--stop T] [--fmus DIR | --native] [--points] [--fresh] [--max-points N]
+                [--stop T] [--fmus DIR | --native] [--controller PATH.fmu]
+                [--fmu INSTANCE=PATH.fmu ...] [--points] [--fresh] [--max-points N]
                 [--no-plot] [--quiet]
 
 Runs every point of the study (cosim.studies.study) on a LocalCluster of N worker processes
@@ -44,6 +45,10 @@ def add_parser(subparsers):
                    help="every point's stop time [s] instead of the study's (a shortened study)")
     p.add_argument("--fmus", metavar="DIR", dest="fmu_dir",
                    help="take the project FMUs from DIR/<model>.fmu instead of building them")
+    p.add_argument("--controller", "-c", metavar="PATH.fmu",
+                   help="every point with this controller FMU in place of the scenario's")
+    p.add_argument("--fmu", action="append", dest="replace", metavar="INSTANCE=PATH.fmu",
+                   help="every point with this FMU for INSTANCE (repeatable)")
     p.add_argument("--points", action="store_true",
                    help="also write each point's CSV and JSON (DIR/NAME/points/)")
     p.add_argument("--fresh", action="store_true",
@@ -79,7 +84,8 @@ def run(args) -> int:
                               scheduler=args.scheduler, stop=args.stop, fmus=args.fmu_dir,
                               fresh=args.fresh, progress=not args.quiet,
                               plot=not args.no_plot, points=True if args.points else None,
-                              timeout=args.timeout, native=args.native, **limit)
+                              timeout=args.timeout, native=args.native,
+                              controller=args.controller, replace=args.replace, **limit)
     except (cosim.StudyError, cosim.ScenarioError) as exc:
         print(f"cosim sweep: error: {' '.join(str(exc).split())}", file=sys.stderr)
         return EXIT_USAGE

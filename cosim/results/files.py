@@ -195,6 +195,8 @@ def summary(result, metrics: Dict, failed_bounds=None) -> Dict:
         # parameter changed); "swapped": instance -> the FMU put in its place
         "paper": {k: v for k, v in sc.paper} if sc.as_written else {},
         "swapped": sc.swapped,
+        # the [metrics] roles this run was scored on (cosim compare-runs draws them)
+        "signals": {r: k for r, k in sc.metrics.variables().items() if k in result.names},
         "simulation": {"start": sim.start, "stop": sim.stop, "step": sim.step,
                        "algorithm": sim.algorithm, "coupling": sim.coupling},
         "order": result.order,

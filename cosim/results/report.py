@@ -51,7 +51,9 @@ def run_table(sc, m) -> str:
             exp = ", ".join(parts)
         rows.append((key.replace("_", " "), _fmt(m.get(key), unit),
                      _fmt(paper.get(key), unit), exp))
-    w = [max(len(r[i]) for r in rows) for i in range(4)]
+    if sc.paper and not sc.as_written:  # no column of the paper's for another experiment
+        rows = [(r[0], r[1], r[3]) for r in rows]
+    w = [max(len(r[i]) for r in rows) for i in range(len(rows[0]))]
     lines = ["  " + "  ".join(c.ljust(w[i]) for i, c in enumerate(r)).rstrip() for r in rows]
     win = m.get("window")
     source = f"; paper: {paper['source']}" if "source" in paper else ""

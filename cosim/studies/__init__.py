@@ -39,13 +39,16 @@ def sweep(study: Union[str, Path, Study], out: Union[str, Path] = "results", *,
           fresh: bool = False, progress: bool = False, plot: bool = True,
           points: Optional[bool] = None, timeout: float = 20.0,
           max_points: Optional[int] = MAX_POINTS, native: bool = False,
-          on_row: Optional[Callable[[Dict], None]] = None) -> "SweepOutcome":
+          on_row: Optional[Callable[[Dict], None]] = None, controller: Optional[str] = None,
+          replace=None) -> "SweepOutcome":
     """Run every point of a study on Dask workers and write OUT/NAME.csv (a row per point,
     as they finish), .json and .png. On a new local cluster of `workers` processes (default:
     one per core), on the cluster of the scheduler at `scheduler`, or on `client`. A rerun
     resumes: points whose inputs did not change keep their rows, unless `fresh`. `stop`:
     every point's stop time (a shortened study); `points`: also write each point's CSV and
-    JSON (a kept point without them runs again); `native`: the FMUs' C builds.
+    JSON (a kept point without them runs again); `native`: the FMUs' C builds;
+    `controller`, `replace`: FMUs swapped in for every point, as cosim.run takes them (a
+    point's key holds its FMUs' hashes: a rerun with another controller runs again).
 
     The scheduler address is checked first: an error (OSError) within `timeout` seconds
     if no Dask scheduler answers there, at once if the connection is refused. A study of
@@ -55,7 +58,9 @@ def sweep(study: Union[str, Path, Study], out: Union[str, Path] = "results", *,
     (``outcome.interrupted``), so does a lost scheduler (``outcome.scheduler_lost``, its
     address). Raise StudyError, or OSError for the scheduler."""
     from cosim.studies import driver
+    swaps = {"replace": replace, "controller": controller} if replace or controller else None
     return driver.run_study(load_study(study), Path(out), client=client, workers=workers,
                             scheduler=scheduler, stop=stop, fmu_dir=fmus, fresh=fresh,
                             progress=progress, plot=plot, write_points=points, on_row=on_row,
-                            timeout=timeout, max_points=max_points, native=native)
+                            timeout=timeout, max_points=max_points, native=native,
+                            replace=swaps)

@@ -72,13 +72,19 @@ class Preparer:
     and `blobs` gathers the bytes of each FMU file the first time a point names it."""
 
     def __init__(self, study: Study, *, stop: Optional[float] = None, fmu_dir=None,
-                 keep_records: Optional[bool] = None, native: bool = False):
+                 keep_records: Optional[bool] = None, native: bool = False,
+                 replace=None):
         from cosim.api import load, vary
         self.study, self.stop = study, stop
         self.fmu_dir = Path(fmu_dir) if fmu_dir else None
         self.keep = study.write_points if keep_records is None else keep_records
-        base = load(study.scenario)
         try:
+            base = load(study.scenario)
+        except ScenarioError as exc:
+            raise StudyError(f"{study.where}: scenario: {' '.join(str(exc).split())}") from None
+        try:
+            if replace:  # the FMUs swapped in for every point (cosim sweep --controller):
+                base = vary(base, **replace)   # {"replace": ..., "controller": ...}
             # the native builds once, for the base (an environment axis still swaps in
             # the PythonFMU environment it names)
             self.base = vary(base, native=True, fmus=self.fmu_dir) if native else base
@@ -137,13 +143,13 @@ class Preparer:
 
 def prepare(study: Study, *, stop: Optional[float] = None, fmu_dir=None,
             keep_records: Optional[bool] = None, native: bool = False,
-            max_points: Optional[int] = MAX_POINTS) -> Prepared:
+            max_points: Optional[int] = MAX_POINTS, replace=None) -> Prepared:
     """Every point of `study` resolved and held (see Preparer, which streams them). `stop`
     overrides every point's stop time (a shortened study). Raises StudyError when the
     first point cannot be set up, or the study has more than `max_points` points."""
     study.check_size(max_points)
     prep = Preparer(study, stop=stop, fmu_dir=fmu_dir, keep_records=keep_records,
-                    native=native)
+                    native=native, replace=replace)
     tasks: List[Optional[PointTask]] = []
     errors: Dict[int, str] = {}
     for p, task, error in prep.tasks():
@@ -393,7 +399,8 @@ def run_study(study: Study, out_dir, *, client=None, workers: Optional[int] = No
               fresh: bool = False, progress: bool = True, plot: bool = True,
               write_points: Optional[bool] = None,
               on_row: Optional[Callable[[Dict], None]] = None, timeout: float = 20.0,
-              max_points: Optional[int] = MAX_POINTS, native: bool = False) -> SweepOutcome:
+              max_points: Optional[int] = MAX_POINTS, native: bool = False,
+              replace=None) -> SweepOutcome:
     """Run `study`, writing DIR/NAME.csv row by row, then DIR/NAME.json and DIR/NAME.png.
 
     client: an existing dask Client (kept open); else one on `scheduler` (an address,
@@ -411,7 +418,8 @@ def run_study(study: Study, out_dir, *, client=None, workers: Optional[int] = No
     address = probe_scheduler(scheduler, timeout) if own and scheduler else None
     out = Path(out_dir)
     keep = study.write_points if write_points is None else write_points
-    prep = Preparer(study, stop=stop, fmu_dir=fmu_dir, keep_records=keep, native=native)
+    prep = Preparer(study, stop=stop, fmu_dir=fmu_dir, keep_records=keep, native=native,
+                    replace=replace)
     todo = prep.tasks()
     first = next(todo)                        # StudyError: nothing touched yet
     table = output.Table(study, out)

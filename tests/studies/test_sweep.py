@@ -889,3 +889,25 @@ def test_a_point_whose_workers_all_died_is_an_error_row_saying_so():
     text = _error_of(KilledWorker("point-x-3-abc", None, 3))
     assert text.startswith("worker lost: the point's worker died while running it, 4 times")
     assert _error_of(ValueError("a\n b")) == "ValueError: a b"
+
+
+def test_a_controller_swapped_into_every_point(built_fmus, tmp_path, capsys):
+    """cosim sweep --controller / sweep(controller=, replace=): every point runs the FMU
+    given, and a missing one is a usage error before anything runs."""
+    import shutil
+
+    from cosim.studies import driver
+    fmus = built_fmus.path("HybridController").parent
+    mine = tmp_path / "Mine.fmu"
+    shutil.copy(fmus / "HybridController.fmu", mine)
+    f = _write(tmp_path, "swap", '[parameters]\n"controller.force_max" = [0.1, 0.2]\n')
+    prep = driver.prepare(S.load(f), fmu_dir=fmus, replace={"replace": {"controller": mine}})
+    assert [t.scenario.instance("controller").fmu for t in prep.tasks] == [str(mine)] * 2
+    assert [dict(t.scenario.instance("controller").parameters) for t in prep.tasks] == \
+        [{"force_max": 0.1}, {"force_max": 0.2}]     # the axis still sets the new FMU
+    out = tmp_path / "out"
+    assert cli.main(["sweep", str(f), "--out", str(out), "--fmus", str(fmus), "-q",
+                     "--controller", str(tmp_path / "nowhere.fmu")]) == 2
+    err = _one_line_error(capsys)
+    assert "--controller" in err and "nowhere.fmu not found" in err, err
+    assert not (out / "swap.csv").exists()
