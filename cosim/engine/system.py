@@ -212,7 +212,8 @@ def _unconnected(scenario: Scenario, fmus: Mapping[str, Fmu], conns: Mapping[str
         mine = [k.partition(".")[2] for k in inputs if k.startswith(inst + ".")]
         problems.append((f"open.inputs[{i}]", f"{pattern}: {fmus[inst].model_identifier} has "
                          f"no input {pattern.partition('.')[2]!r}"
-                         + (_suggest(pattern.partition(".")[2], mine) if mine else
+                         + ((_suggest(pattern.partition(".")[2], mine)
+                             or f"; its inputs: {', '.join(mine)}") if mine else
                             "; it has no inputs")))
     left = [k for k in inputs if k not in conns and k not in constant_keys
             and not any(fnmatch.fnmatchcase(k, p) for p in scenario.open_inputs)

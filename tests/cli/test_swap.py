@@ -89,20 +89,24 @@ def test_the_api_swaps_by_replace_and_controller(fmus, own, tmp_path):
 def test_open_inputs_are_declared_or_named(fmus, own, tmp_path, cosim):
     # the stand-in user controller on the contract's plant, mapped but for one reading
     conns = OWN_PORTS_CONNECTIONS.replace('"controller.q2" = "plant.theta2"\n', "")
-    base = dict(stop=0.1, connections=conns, metrics=OWN_METRICS)
-    f = scenario_file(tmp_path, fmus, name="a", **base)
-    f.write_text(f.read_text().replace(f'fmu = "{fmus["StandInController"]}"', f'fmu = "{own}"'))
-    code, _, err = cosim("run", f, "--out", tmp_path / "o", "--no-plot", "-q")
-    assert code == 2 and "controller.q2" in err and "controller.q1" not in err
-    text = f.read_text()
-    f.write_text('[open]\ninputs = ["controller.q2"]\n'.join(text.split("[paper]\n", 1))
-                 .replace('inputs = ["controller.q2"]\n', 'inputs = ["controller.q2"]\n[paper]\n'))
-    code, _, err = cosim("run", f, "--out", tmp_path / "o", "--no-plot", "-q")
+
+    def run(extra=""):
+        f = scenario_file(tmp_path, fmus, name="a", stop=0.4, connections=conns,
+                          metrics=OWN_METRICS, extra=extra)
+        f.write_text(f.read_text().replace(f'fmu = "{fmus["StandInController"]}"',
+                                           f'fmu = "{own}"'))
+        return cosim("run", f, "--out", tmp_path / "o", "--no-plot", "-q")
+
+    code, _, err = run()
+    assert code == 2 and "controller.q2" in err and "controller.q1" not in err, err
+    code, _, err = run('[open]\ninputs = ["controller.q2"]')
     assert code == 0, err
-    f.write_text(f.read_text().replace('"controller.q2"]', '"controller.q3"]'))
-    code, _, err = cosim("run", f, "--out", tmp_path / "o", "--no-plot", "-q")
-    assert code == 2 and "open.inputs[0]: controller.q3: StandInOwnPorts has no input 'q3'; " \
-        "did you mean 'q1'?" in err or "did you mean 'q2'?" in err, err
+    code, _, err = run('[open]\ninputs = ["controller.*2"]')     # a pattern
+    assert code == 0, err
+    code, _, err = run('[open]\ninputs = ["controller.q3", "controller.q2"]')
+    assert code == 2, err
+    assert "open.inputs[0]: controller.q3: StandInOwnPorts has no input 'q3'; its inputs: " \
+        "q1, q2, f_meas" in err, err
 
 
 def test_a_bound_whose_signal_does_not_exist_is_named(fmus, own, tmp_path, cosim):
