@@ -122,3 +122,16 @@ def test_a_bound_whose_signal_does_not_exist_is_named(fmus, own, tmp_path, cosim
     assert "expect.stable: stable needs the signal [metrics] force_desired " \
         "(controller.force_des, which does not exist): no output is connected as the " \
         "force desired" in err, err
+
+
+def test_export_swaps_by_replace(fmus, tmp_path, cosim):
+    """cosim export's --fmu writes one FMU, so its swap is --replace: the archive carries
+    the FMU swapped in."""
+    import zipfile
+    shutil.copy(fmus["StandInController"], tmp_path / "Other.fmu")
+    f = scenario_file(tmp_path, fmus, stop=0.1)
+    code, out, err = cosim("export", f, "--replace", f"controller={tmp_path / 'Other.fmu'}",
+                           "--out", tmp_path / "o")
+    assert code == 0, err
+    names = zipfile.ZipFile(tmp_path / "o" / "s.ssp").namelist()
+    assert "resources/Other.fmu" in names and "resources/StandInController.fmu" not in names
