@@ -168,6 +168,11 @@ BOUND_ROLES = {
     "max_force_actual": ("force_actual",), "max_force_desired": ("force_desired",),
 }
 
+_ROLE_WORDS = {"force_desired": "desired force", "force_actual": "actual force",
+               "position_desired": "desired position", "position_actual": "actual position",
+               "deflection": "beam deflection", "penetration": "penetration",
+               "contact": "contact signal"}
+
 
 def _unscored(scenario: Scenario, ports: Mapping[str, Port]) -> List[Tuple[str, str]]:
     """A bound of [expect] whose signal does not exist would fail after the whole run as
@@ -188,7 +193,7 @@ def _unscored(scenario: Scenario, ports: Mapping[str, Port]) -> List[Tuple[str, 
             signal = spec.get(role)
             what = f"{signal}, which does not exist" if signal else "none is named"
             problems.append((where, f"{metric} needs the signal [metrics] {role} ({what}): "
-                             f"no output is connected as the {role.replace('_', ' ')}; "
+                             f"no output is connected as the {_ROLE_WORDS[role]}; "
                              f"name it in [metrics] {role} = \"INSTANCE.OUTPUT\""))
             break
     return problems

@@ -121,7 +121,7 @@ def test_a_bound_whose_signal_does_not_exist_is_named(fmus, own, tmp_path, cosim
     assert code == 2, err
     assert "expect.stable: stable needs the signal [metrics] force_desired " \
         "(controller.force_des, which does not exist): no output is connected as the " \
-        "force desired" in err, err
+        "desired force" in err, err
 
 
 def test_export_swaps_by_replace(fmus, tmp_path, cosim):

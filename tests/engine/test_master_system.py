@@ -169,3 +169,42 @@ def test_the_real_fmus_are_wired_by_the_contract_alone(built_fmus):
                    if c.source.type == "Real")
         # the controller's optional external references are the only inputs left free
         assert set(system.unconnected) <= {"controller.x_ref", "controller.force_ref"}
+
+
+def test_an_input_read_only_behind_its_switch_is_open_while_the_switch_is_off(built_fmus):
+    """The controller reads x_ref only with use_external_x_ref: left unconnected with the
+    switch off, it is not refused; switched on with nothing to drive it, it is."""
+    import dataclasses
+    fmu_dir = built_fmus.path("HybridController").parent
+    sc = dataclasses.replace(S.resolve("rigid-30s"), open_inputs=())   # no [open]
+    assert set(build_system(sc, fmu_dir=fmu_dir).unconnected) == {"controller.x_ref",
+                                                                  "controller.force_ref"}
+    on = sc.with_parameters({"controller.use_external_x_ref": True})
+    with pytest.raises(ScenarioError, match=r"fmus\.controller: inputs neither connected nor "
+                                            r"given a value: controller\.x_ref;"):
+        build_system(on, fmu_dir=fmu_dir)
+    # the shipped file lists them in [open], which holds whatever the switch
+    build_system(S.resolve("rigid-30s").with_parameters(
+        {"controller.use_external_x_ref": True}), fmu_dir=fmu_dir)
+
+
+def test_a_swapped_fmu_drops_the_recorded_variables_it_lacks(fmus, tmp_path):
+    from fixtures.master.standins import OWN_PORTS_CONNECTIONS, build_own_ports
+    f = tmp_path / "s.toml"
+    f.write_text(scenario_text(fmus, connections=OWN_PORTS_CONNECTIONS,
+                               record=["plant.tip_x", "controller.x_est"],
+                               metrics='force_desired = "controller.f_ref_out"\n'
+                                       'position_desired = "controller.x_ref_out"'))
+    sc = S.load(f)
+    with pytest.raises(ScenarioError, match="StandInController has no variable 'q1'"):
+        build_system(sc)      # as written: the connections name the user's ports
+    system = build_system(sc.with_fmu("controller", str(build_own_ports()), "--controller"))
+    assert "controller.x_est" not in [p.key for p in system.record]
+    assert "not recorded: controller.x_est (the FMU swapped in has no such variable)" in \
+        system.warnings
+    # written for the user's FMU, the same record is an error naming the variable
+    f.write_text(f.read_text().replace(f'fmu = "{fmus["StandInController"]}"',
+                                       f'fmu = "{build_own_ports()}"'))
+    with pytest.raises(ScenarioError, match=r"record.variables\[1\]: controller.x_est: "
+                                            r"StandInOwnPorts has no variable 'x_est'"):
+        build_system(S.load(f))
