@@ -454,11 +454,14 @@ class Check:
         """``cosim check``'s line: verdict, name, and the run's headline."""
         if self.error is not None:
             return f"ERROR {self.source}: {self.error}"
+        from cosim.results.report import what_ran
+        swapped = what_ran(self.scenario.swapped)
+        name = f"{self.name} [{swapped}]" if swapped else self.name  # what ran, not the file
         if self.scenario.expect.empty and self.run.completed:
-            head = f"PASS {self.name} (no expectations)"
+            head = f"PASS {name} (no expectations)"
         else:
-            head = f"{self.verdict} {self.name}"
-        return f"{head}  [{self.run.headline().split(': ', 1)[1]}]"
+            head = f"{self.verdict} {name}"
+        return f"{head}  [{self.run.headline().split(']: ' if swapped else ': ', 1)[1]}]"
 
     def lines(self) -> List[str]:
         """The line and each failed bound under it, as ``cosim check`` prints them, and the

@@ -240,6 +240,8 @@ class DivergenceGuard(Observer):
         self.i_actual = master.index[self.actual.key]
         desired = ports.get("force_desired")
         self.i_desired = master.index[desired.key] if desired is not None else None
+        named = sc.metrics.force_desired
+        self.missing = f" = {named} does not exist" if named and desired is None else ""
         self.peak = 1e-3
 
     def stepped(self, master, k):
@@ -254,6 +256,14 @@ class DivergenceGuard(Observer):
                            detail=f"the run diverged: {self.actual.key} = {f:.4g} N exceeds "
                                   f"the absolute limit of {self.limit:g} N ([expect] "
                                   f"stable_force_limit); the record ends here")
+        if f > self.factor * self.peak and self.i_desired is None:
+            # not an unstable coupling: nothing says what force is asked for
+            raise FmuError(self.actual.instance, "divergence check", None, time=master.t,
+                           detail=f"{self.actual.key} = {f:.4g} N exceeds {self.factor:g} x "
+                                  f"the 1 mN floor of the peak desired force ([expect] "
+                                  f"stable), but no output is connected as the desired "
+                                  f"force ([metrics] force_desired{self.missing}): name it "
+                                  f"there; the record ends here")
         if f > self.factor * self.peak:
             raise FmuError(self.actual.instance, "divergence check", None, time=master.t,
                            detail=f"the run diverged: {self.actual.key} = {f:.4g} N exceeds "

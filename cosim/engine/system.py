@@ -184,8 +184,8 @@ def _unscored(scenario: Scenario, ports: Mapping[str, Port]) -> List[Tuple[str, 
     if scenario.expect.contact_after is not None:
         needs.append(("expect.contact_after", "contact_after", ("contact",)))
     if scenario.expect.stable:
-        # judged against the peak desired force: without one, 5 x its 1 mN floor
-        needs.append(("expect.stable", "stable", ("force_actual", "force_desired")))
+        # the force it bounds; without a desired force, the divergence check names that
+        needs.append(("expect.stable", "stable", ("force_actual",)))
     for where, metric, roles in needs:
         for role in roles:
             if role in ports:

@@ -65,8 +65,12 @@ def test_a_contract_named_controller_connects_by_itself(fmus, tmp_path, cosim, m
     code, out, err = cosim("run", f.name, "--controller", "Other.fmu", "--out", "o", "-q",
                            "--no-plot")
     assert code == 0, err
+    assert out.startswith("s [controller Other.fmu]: completed 0.2 of 0.2 s"), out
     doc = json.loads((tmp_path / "o" / "s.json").read_text())
     assert doc["fmus"]["controller"]["fmu"] == str(tmp_path / "Other.fmu")
+    assert doc["swapped"] == {"controller": str(tmp_path / "Other.fmu")}
+    code, out, err = cosim("check", f.name, "--controller", "Other.fmu", "--out", "o2", "-q")
+    assert code == 0 and out.startswith("PASS s [controller Other.fmu]  [completed 0.2 of"), out
     code, out, err = cosim("run", f.name, "--fmu", "environment=missing.fmu", "--out", "o")
     assert code == 2 and f"--fmu environment=missing.fmu: FMU file {tmp_path / 'missing.fmu'} " \
         "not found" in err
@@ -110,18 +114,24 @@ def test_open_inputs_are_declared_or_named(fmus, own, tmp_path, cosim):
 
 
 def test_a_bound_whose_signal_does_not_exist_is_named(fmus, own, tmp_path, cosim):
-    """Left to the default metrics, the user's controller has no controller.force_des: the
-    bound that needs it is refused before the run, naming the missing desired force (not,
-    after the run, a divergence blamed on the coupling)."""
-    f = scenario_file(tmp_path, fmus, stop=0.1, connections=OWN_PORTS_CONNECTIONS,
-                      metrics="", expect="stable = true")
+    """Left to the default metrics, the user's controller has no controller.force_des: a
+    bound that needs it is refused before the run, naming the missing desired force; the
+    divergence check of `stable` names it too, instead of blaming an unstable coupling."""
+    f = scenario_file(tmp_path, fmus, stop=0.4, connections=OWN_PORTS_CONNECTIONS,
+                      metrics="", expect="stable = true\nmax_force_error = 0.1")
     f.write_text(f.read_text().replace(f'fmu = "{fmus["StandInController"]}"', f'fmu = "{own}"')
-                 .replace("duration = 0.1", ""))
+                 .replace("duration = 0.4", ""))
     code, _, err = cosim("run", f, "--out", tmp_path / "o", "--no-plot", "-q")
     assert code == 2, err
-    assert "expect.stable: stable needs the signal [metrics] force_desired " \
+    assert "expect.max_force_error: max_force_error needs the signal [metrics] force_desired " \
         "(controller.force_des, which does not exist): no output is connected as the " \
         "desired force" in err, err
+    f.write_text(f.read_text().replace("max_force_error = 0.1", ""))
+    code, out, err = cosim("run", f, "--out", tmp_path / "o", "--no-plot", "-q")
+    assert code == 1 and "FAILED" in out, out + err
+    assert "no output is connected as the desired force ([metrics] force_desired = " \
+        "controller.force_des does not exist)" in err, err
+    assert "unstable coupling" not in err
 
 
 def test_export_swaps_by_replace(fmus, tmp_path, cosim):

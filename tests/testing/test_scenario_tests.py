@@ -285,6 +285,7 @@ def test_items_run_under_xdist_each_worker_building_the_fmus_in_turn(pytester):
         pytester.makefile(".toml", **{f"s{i}": (
             f'name = "s{i}"\n[simulation]\nstop = 0.2\n[fmus.environment]\n'
             f'fmu = "RigidEnvironment"\n[fmus.environment.inputs]\ntip_x = 0.0{i}\n'
+            f'[open]\ninputs = ["environment.tip_*"]   # the rest of the tip at its start\n'
             f'[expect]\nstable = true\n')})
     r = pytester.runpytest_subprocess("-n", "2", "-v", "-p", "no:cacheprovider", ".")
     r.assert_outcomes(passed=4)
