@@ -105,22 +105,23 @@ class _State:
         self.stop = config.getoption("cosim_stop")
         if self.stop is not None and not self.stop > 0:
             raise pytest.UsageError(f"--cosim-stop {self.stop:g}: must be > 0 s")
-        # FMUs swapped into every scenario (cosim.api.vary's replace): instance -> path
+        # FMUs swapped into every scenario (cosim.api.vary's replace): instance -> path;
+        # the ini option's path is relative to the ini file, the options' to the current
+        # folder
         self.replace = {}
-        ini = config.getini("cosim_controller")
-        if ini:
-            base = config.inipath.parent if config.inipath else Path(config.rootpath)
-            self.replace["controller"] = str((base / ini).resolve())
-        here_ = Path(config.invocation_params.dir)
-        given_ = [("controller", config.getoption("cosim_controller"), "--cosim-controller")]
+        here = Path(config.invocation_params.dir)
+        ini_dir = config.inipath.parent if config.inipath else Path(config.rootpath)
+        swaps = [("controller", config.getini("cosim_controller"), "cosim_controller", ini_dir),
+                 ("controller", config.getoption("cosim_controller"), "--cosim-controller",
+                  here)]
         for item in config.getoption("cosim_fmu") or ():
             name, sep, path = item.partition("=")
             if not sep or not name or not path:
                 raise pytest.UsageError(f"--cosim-fmu {item}: expected INSTANCE=PATH.fmu")
-            given_.append((name, path, f"--cosim-fmu {item}"))
-        for name, path, option in given_:
+            swaps.append((name, path, f"--cosim-fmu {item}", here))
+        for name, path, option, base in swaps:
             if path:
-                p = (here_ / path).resolve()
+                p = (base / path).resolve()
                 if not p.is_file():
                     raise pytest.UsageError(f"{option}: FMU file {p} not found")
                 self.replace[name] = str(p)
