@@ -28,9 +28,9 @@ from typing import TYPE_CHECKING
 _FROM = {
     "cosim.api": ("ALGORITHMS", "ENVIRONMENTS", "INPUT_ERRORS", "BuildError", "Check",
                   "FmuError", "OutDirError", "Run", "Scenario", "ScenarioError", "build",
-                  "check", "compare", "export", "fmus", "load", "one_line", "prepare", "run",
-                  "score", "shipped_scenarios", "vary", "write_junit", "new_controller",
-                  "build_controller"),
+                  "check", "compare", "compare_runs", "RunsComparison", "export", "fmus",
+                  "load", "one_line", "prepare", "run", "score", "shipped_scenarios", "vary",
+                  "write_junit", "new_controller", "build_controller"),
     "cosim.errors": ("StudyError",),
     "cosim.studies": ("Study", "load_study", "shipped_studies", "sweep"),
 }
@@ -39,9 +39,9 @@ _WHERE = {name: module for module, names in _FROM.items() for name in names}
 if TYPE_CHECKING:
     from cosim.api import (ALGORITHMS, ENVIRONMENTS, INPUT_ERRORS, BuildError, Check,
                            FmuError, OutDirError, Run, Scenario, ScenarioError, build, check,
-                           compare, export, fmus, load, one_line, prepare, run, score,
-                           shipped_scenarios, vary, write_junit, new_controller,
-                           build_controller)
+                           RunsComparison, compare, compare_runs, export, fmus, load, one_line,
+                           prepare, run, score, shipped_scenarios, vary, write_junit,
+                           new_controller, build_controller)
     from cosim import kinematics
     from cosim.errors import StudyError
     from cosim.studies import Study, load_study, shipped_studies, sweep
@@ -66,7 +66,8 @@ def __dir__():
 
 __version__ = "0.1.0"
 
-__all__ = ["load", "vary", "prepare", "run", "score", "check", "compare", "export", "build",
+__all__ = ["load", "vary", "prepare", "run", "score", "check", "compare", "compare_runs",
+           "RunsComparison", "export", "build",
            "sweep", "load_study", "shipped_scenarios", "shipped_studies", "fmus", "write_junit",
            "new_controller", "build_controller",
            "one_line", "Run", "Check", "Scenario", "Study", "ALGORITHMS", "ENVIRONMENTS",

@@ -6,7 +6,8 @@ on these functions alone.
 Every function takes a scenario as a shipped name (``"rigid-30s"``), a path (``.toml`` or
 ``.ssp``) or a loaded :class:`~cosim.formats.scenario.Scenario`, and the same variations as
 the command line: ``set`` (``["controller.kp_f=0.3"]`` or ``{"controller.kp_f": 0.3}``),
-``environment``, ``stop``, ``algorithm``, ``coupling``, ``record_interval``, ``fmus`` (a
+``environment``, ``controller`` and ``replace`` (FMUs swapped in: ``replace={"controller":
+"MyCtrl.fmu"}``), ``stop``, ``algorithm``, ``coupling``, ``record_interval``, ``fmus`` (a
 folder of prebuilt FMUs) and ``native`` (the C builds). Bad input raises one of
 :data:`cosim.errors.INPUT_ERRORS`, with a one-line message that names the file and the key;
 a run that fails does not raise: its :class:`Run` says why and keeps what it recorded.
@@ -34,7 +35,7 @@ if TYPE_CHECKING:
     from cosim.reference.fidelity import Comparison
 
 __all__ = ["load", "vary", "prepare", "run", "score", "check", "shortened", "compare",
-           "export", "build",
+           "compare_runs", "RunsComparison", "export", "build",
            "shipped_scenarios", "fmus", "write_junit",
            "Run", "Check", "Scenario", "ScenarioLike", "ALGORITHMS", "ENVIRONMENTS",
            "ScenarioError", "FmuError", "BuildError", "OutDirError", "INPUT_ERRORS",
@@ -42,6 +43,8 @@ __all__ = ["load", "vary", "prepare", "run", "score", "check", "shortened", "com
 
 ScenarioLike = Union[str, Path, Scenario]
 Sets = Union[Sequence[str], Mapping[str, Any], None]
+#: FMUs swapped in: {"controller": "MyCtrl.fmu"} or ["controller=MyCtrl.fmu"]
+Replacements = Union[Mapping[str, Union[str, Path]], Sequence[str], None]
 
 
 
@@ -69,13 +72,22 @@ def shipped_scenarios() -> Dict[str, Path]:
 def vary(sc: ScenarioLike, *, environment: Optional[str] = None, set: Sets = None,
          stop: Optional[float] = None, algorithm: Optional[str] = None,
          coupling: Optional[str] = None, record_interval: Optional[float] = None,
-         native: bool = False, fmus: Union[str, Path, None] = None) -> Scenario:
-    """The scenario with the command line's variations applied, in this order: the
-    environment (its parameters go with the FMU it replaces), the parameters of `set`
+         native: bool = False, fmus: Union[str, Path, None] = None,
+         controller: Optional[str] = None, replace: Replacements = None) -> Scenario:
+    """The scenario with the command line's variations applied, in this order: the FMUs
+    swapped in (`replace`, instance -> a .fmu path or a project model identifier, as
+    ``{"controller": "MyCtrl.fmu"}`` or ``["controller=MyCtrl.fmu"]``; `controller` is
+    ``replace={"controller": ...}``; `environment` also takes rigid, deformable,
+    nonuniform), whose parameters go with the FMU they replace; the parameters of `set`
     (``"instance.param=value"`` strings, or a mapping of typed values), the simulation
     (a shorter stop clips the error window to it), the record interval, and the native
-    builds. Raise ScenarioError."""
+    builds. A relative FMU path here is relative to the current folder (in a scenario
+    file, to the file's folder). Raise ScenarioError."""
     sc = sc if isinstance(sc, Scenario) else load(sc)
+    for name, fmu, option in _replacements(replace, controller):
+        if name not in {i.name for i in sc.instances}:
+            _no_instance(sc, name, option)
+        sc = sc.with_fmu(name, _swap_target(fmu, option), option)
     if environment is not None:
         env = str(environment)
         if env in ENVIRONMENTS:
@@ -113,6 +125,52 @@ def vary(sc: ScenarioLike, *, environment: Optional[str] = None, set: Sets = Non
     if native:
         sc = _native(sc, fmus)
     return sc
+
+
+def _replacements(replace: Replacements, controller: Optional[str]):
+    """(instance, fmu, the option in messages) of each FMU swapped in."""
+    out = []
+    if controller is not None:
+        out.append(("controller", str(controller), f"--controller {controller}"))
+    if isinstance(replace, Mapping):
+        out += [(str(k), str(v), f"--fmu {k}={v}") for k, v in replace.items()]
+    elif replace:
+        if isinstance(replace, (str, bytes)):
+            replace = [replace]
+        for item in replace:
+            name, sep, fmu = str(item).partition("=")
+            if not sep or not name.strip() or not fmu.strip():
+                raise ScenarioError(f"command line: --fmu {item}: expected INSTANCE=PATH.fmu "
+                                    f"(or INSTANCE=ModelIdentifier)")
+            out.append((name.strip(), fmu.strip(), f"--fmu {item}"))
+    return out
+
+
+def _swap_target(fmu: str, option: str) -> str:
+    """A project model identifier as it is; a path made absolute (from the current
+    folder) and checked."""
+    from cosim.builders.pyfmu import SLAVES
+    if fmu in SLAVES:
+        return fmu
+    if not (fmu.endswith(".fmu") or "/" in fmu or "\\" in fmu):
+        import difflib
+        close = difflib.get_close_matches(fmu, list(SLAVES), n=1)
+        hint = f"did you mean {close[0]!r}? " if close else ""
+        raise ScenarioError(f"command line: {option}: {fmu!r} is neither a .fmu file nor a "
+                            f"project FMU; {hint}project FMUs: {', '.join(SLAVES)}")
+    p = Path(fmu).expanduser().resolve()
+    if not p.is_file():
+        raise ScenarioError(f"command line: {option}: FMU file {p} not found")
+    return str(p)
+
+
+def _no_instance(sc: Scenario, name: str, option: str) -> Scenario:
+    import difflib
+    names = [i.name for i in sc.instances]
+    close = difflib.get_close_matches(name, names, n=1)
+    hint = f"did you mean {close[0]!r}? " if close else ""
+    raise ScenarioError(f"command line: {option}: {sc.name} has no instance {name!r}; "
+                        f"{hint}instances: {', '.join(names)}")
 
 
 def _native(sc: Scenario, fmu_dir) -> Scenario:
@@ -257,7 +315,8 @@ def run(scenario: ScenarioLike, *, set: Sets = None, out: Union[str, Path, None]
         record_interval: Optional[float] = None, progress: bool = False,
         plot: bool = True, profile: bool = False, system: Optional["System"] = None,
         real_time: Optional[float] = None, observers: Sequence[Any] = (),
-        feeds: Optional[Mapping[str, Any]] = None) -> Run:
+        feeds: Optional[Mapping[str, Any]] = None, controller: Optional[str] = None,
+        replace: Replacements = None) -> Run:
     """Check, run and score one scenario; with `out`, write OUT/NAME.csv (streamed as the
     run goes, to NAME.part.csv until it is whole), .json and, if `plot`, .png, each renamed
     into place when complete. The run holds OUT's lock on NAME from before its first step
@@ -281,7 +340,8 @@ def run(scenario: ScenarioLike, *, set: Sets = None, out: Union[str, Path, None]
             raise ScenarioError(f"--real-time: {real_time!r}: expected a factor > 0 "
                                 f"(1: real time, 2: twice as fast)")
     sc = vary(scenario, set=set, environment=environment, stop=stop, algorithm=algorithm,
-              coupling=coupling, record_interval=record_interval, native=native, fmus=fmus)
+              coupling=coupling, record_interval=record_interval, native=native, fmus=fmus,
+              controller=controller, replace=replace)
     from cosim.engine.master import run_system
     from cosim.engine.system import build_system
     from cosim.results.files import check_out_dir, claim, fallback_dir, write_csv, write_json
@@ -415,11 +475,14 @@ class Check:
         """``cosim check``'s line: verdict, name, and the run's headline."""
         if self.error is not None:
             return f"ERROR {self.source}: {self.error}"
+        from cosim.results.report import what_ran
+        swapped = what_ran(self.scenario.swapped)
+        name = f"{self.name} [{swapped}]" if swapped else self.name  # what ran, not the file
         if self.scenario.expect.empty and self.run.completed:
-            head = f"PASS {self.name} (no expectations)"
+            head = f"PASS {name} (no expectations)"
         else:
-            head = f"{self.verdict} {self.name}"
-        return f"{head}  [{self.run.headline().split(': ', 1)[1]}]"
+            head = f"{self.verdict} {name}"
+        return f"{head}  [{self.run.headline().split(']: ' if swapped else ': ', 1)[1]}]"
 
     def lines(self) -> List[str]:
         """The line and each failed bound under it, as ``cosim check`` prints them, and the
@@ -443,7 +506,8 @@ def check(scenario: ScenarioLike, *, set: Sets = None, out: Union[str, Path, Non
           stop: Optional[float] = None, coupling: Optional[str] = None,
           record_interval: Optional[float] = None, progress: bool = False,
           plot: bool = False, system: Optional["System"] = None,
-          source: Optional[str] = None) -> Check:
+          source: Optional[str] = None, controller: Optional[str] = None,
+          replace: Replacements = None) -> Check:
     """Run a scenario and check its ``[expect]`` bounds. Never raises for bad input: a
     scenario that cannot be loaded, a variable or unit the model descriptions lack, a
     missing or unbuildable FMU is the Check's ``error``; a failed run is a failed bound.
@@ -455,7 +519,8 @@ def check(scenario: ScenarioLike, *, set: Sets = None, out: Union[str, Path, Non
     c = Check(src)
     try:
         sc = vary(scenario, set=set, environment=environment, algorithm=algorithm,
-                  coupling=coupling, record_interval=record_interval, native=native, fmus=fmus)
+                  coupling=coupling, record_interval=record_interval, native=native, fmus=fmus,
+                  controller=controller, replace=replace)
         if stop is not None and stop < sc.simulation.stop:
             sc, c.dropped = shortened(sc, stop)
         elif stop is not None:
@@ -510,7 +575,8 @@ def compare(scenario: ScenarioLike, *, exact: bool = True, method: str = "LSODA"
             algorithm: Optional[str] = None, environment: Optional[str] = None,
             stop: Optional[float] = None, coupling: Optional[str] = None,
             progress: bool = False, out: Union[str, Path, None] = None,
-            plot: bool = True) -> "Comparison":
+            plot: bool = True, controller: Optional[str] = None,
+            replace: Replacements = None) -> "Comparison":
     """The co-simulation against the monolithic reference (cosim.reference.fidelity):
     `exact` sensors in both runs unless False; the reference solved by `method` to
     `rtol`, `atol`. With `out`, write OUT/NAME.compare.json (and .png if `plot`); the
@@ -522,7 +588,8 @@ def compare(scenario: ScenarioLike, *, exact: bool = True, method: str = "LSODA"
     except ValueError as exc:
         raise ScenarioError(f"reference solver: {exc}") from None
     sc = vary(scenario, set=set, environment=environment, stop=stop, algorithm=algorithm,
-              coupling=coupling, native=native, fmus=fmus)
+              coupling=coupling, native=native, fmus=fmus, controller=controller,
+              replace=replace)
     if sc.source is not None and sc.source.suffix == ".fmu":
         raise ScenarioError(f"{sc.source}: cosim compare sets the plant, controller and "
                             f"environment of a scenario, which the one FMU holds inside: "
@@ -540,6 +607,65 @@ def compare(scenario: ScenarioLike, *, exact: bool = True, method: str = "LSODA"
             cmp.paths = fidelity.write(cmp, where, plot_figure=plot)
             cmp.notes = [f"could not write in {out} ({exc.strerror or exc}); wrote "
                          f"{', '.join(str(p) for p in cmp.paths)} instead"]
+    return cmp
+
+
+@dataclass
+class RunsComparison:
+    """Runs side by side (:func:`compare_runs`): ``runs`` (cosim.results.runs.RunRecord:
+    label, JSON document, record), ``table()`` their metrics in columns, ``path`` the
+    overlaid figure if one was written."""
+    runs: List[Any]
+    path: Optional[Path] = None
+
+    @property
+    def labels(self) -> List[str]:
+        return [r.label for r in self.runs]
+
+    def table(self) -> str:
+        from cosim.results.runs import table
+        return table(self.runs)
+
+
+def compare_runs(runs: Sequence[Union[str, Path, Run]], *, out: Union[str, Path, None] = None,
+                 labels: Optional[Sequence[str]] = None) -> RunsComparison:
+    """Two or more runs overlaid: each a results JSON written by :func:`run` with `out`
+    (its CSV beside it) or a :class:`Run`; the first is the reference the others are read
+    against (FMPy's ``plot_result(..., reference=...)``). With `out` (a .png path), write
+    the figure there. `labels`: one per run (default: the scenario and the FMUs swapped
+    in, with the folder where two would read the same). Raise ScenarioError for a file
+    that is not a run's results, OutDirError for a figure that cannot be written."""
+    from cosim.results import runs as runs_mod
+    if len(runs) < 2:
+        raise ScenarioError(f"compare-runs: give two or more runs, got {len(runs)}")
+    records, folders = [], []
+    for r in runs:
+        if isinstance(r, Run):
+            from cosim.results.files import summary
+            doc = summary(r.result, r.metrics, r.failed)
+            records.append(runs_mod.RunRecord(runs_mod._label(doc), doc, r.time, r.records))
+            folders.append(None)
+        else:
+            records.append(runs_mod.read_run(r))
+            folders.append(Path(r).parent.name or None)
+    if labels is not None:
+        if len(labels) != len(records):
+            raise ScenarioError(f"compare-runs: {len(labels)} labels for {len(records)} runs")
+        for rec, label in zip(records, labels):
+            rec.label = str(label)
+    else:
+        runs_mod.unique_labels(records, folders)
+    cmp = RunsComparison(records)
+    if out is not None:
+        out = Path(out)
+        if out.suffix.lower() != ".png":
+            raise ScenarioError(f"--out {out}: the figure is a .png file")
+        check_out_dir(out.parent if str(out.parent) else ".")
+        try:
+            cmp.path = runs_mod.figure(records, out)
+        except OSError as exc:
+            raise OutDirError(f"--out {out}: cannot write the figure: "
+                              f"{exc.strerror or exc}") from None
     return cmp
 
 
@@ -571,7 +697,8 @@ def export(scenario: ScenarioLike, out: Union[str, Path] = "results", *, set: Se
            fmus: Union[str, Path, None] = None, native: bool = False,
            algorithm: Optional[str] = None, environment: Optional[str] = None,
            stop: Optional[float] = None, coupling: Optional[str] = None,
-           fmu: bool = False, pythonfmu: bool = False, fmi: int = 2) -> Path:
+           fmu: bool = False, pythonfmu: bool = False, fmi: int = 2,
+           controller: Optional[str] = None, replace: Replacements = None) -> Path:
     """The whole system of a scenario as one SSP 1.0 archive, OUT/NAME.ssp (its FMUs, every
     connection, the parameters, units and default experiment, system connectors for the
     recorded variables and the inputs nothing drives, and the scenario's own TOML for what
@@ -602,7 +729,8 @@ def export(scenario: ScenarioLike, out: Union[str, Path] = "results", *, set: Se
         native = False
     native = native or (fmu and not pythonfmu and not fmus)
     sc = vary(scenario, set=set, environment=environment, stop=stop, algorithm=algorithm,
-              coupling=coupling, native=native, fmus=fmus)
+              coupling=coupling, native=native, fmus=fmus, controller=controller,
+              replace=replace)
     system = build_system(sc, fmu_dir=Path(fmus) if fmus else None)
     out = check_out_dir(out)
     try:
