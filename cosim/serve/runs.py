@@ -48,11 +48,10 @@ def controller_files(folders) -> Dict[str, Path]:
 
 def with_controller(sc, path: Optional[Path]):
     """The scenario with its controller instance replaced by the FMU at `path` (None: the
-    scenario's own). The one place the workbench swaps an instance: it edits the loaded
-    scenario object, as cosim.api offers it today."""
+    scenario's own), as `cosim run --controller` does it."""
     if path is None:
         return sc
-    return sc.with_fmu("controller", str(path), f"workbench controller {path.name}")
+    return api.vary(sc, controller=str(path))
 
 
 @dataclass
