@@ -246,14 +246,13 @@ static void terms(const Dims *d, const Par *p, const double *q, const double *qd
             EE(rx, c) = dPx[c] + (-rely[pp]) * g[c];
             EE(ry, c) = dPy[c] + relx[pp] * g[c];
         }
-        /* delta columns: sum over the sub-links k > j of C[p, k] V_k */
-        for (int j = 0; j < ns; j++) {
-            double sx = 0.0, sy = 0.0;
-            for (int k = j + 1; k < nsub; k++) {
-                double cpk = pp == nsub ? 1.0 : (k < pp ? 1.0 : (k == pp ? 0.5 : 0.0));
-                sx += cpk * -Ly[k];
-                sy += cpk * Lx[k];
-            }
+        /* delta columns: sum over the sub-links k > j of C[p, k] V_k, as a suffix sum */
+        double sx = 0.0, sy = 0.0;
+        for (int j = ns - 1; j >= 0; j--) {
+            int k = j + 1;
+            double cpk = pp == nsub ? 1.0 : (k < pp ? 1.0 : (k == pp ? 0.5 : 0.0));
+            sx += cpk * -Ly[k];
+            sy += cpk * Lx[k];
             EE(rx, 4 + j) = sx;
             EE(ry, 4 + j) = sy;
         }
@@ -295,77 +294,76 @@ static void terms(const Dims *d, const Par *p, const double *q, const double *qd
     sc->a[0] = 2.0 * (dx * x1 + dy * y1); sc->a[1] = 2.0 * (dx * x2 + dy * y2);
     sc->a[2] = 2.0 * (dx * x3 + dy * y3); sc->a[3] = 2.0 * (dx * x4 + dy * y4);
 
-    /* M = E^T diag(w) E (+ rotors), h = (W E)^T (bias - g) */
+    /* M = E^T diag(w) E (+ rotors), h = (W E)^T (bias - g). M is symmetric: only its upper
+     * triangle is summed, and each row of E only over the columns it can touch (the arm's
+     * four, then the springs between the base and its point: E's chain structure). */
     double gx = H[PR_GX], gy = H[PR_GY];
-    for (int r = 0; r < R; r++) {
-        double wr = r < npt ? p->m_pt[r] : (r < 2 * npt ? p->m_pt[r - npt] : p->I_body[r - 2 * npt]);
-        for (int c = 0; c < n; c++) WE[(long)r * n + c] = EE(r, c) * wr;
-    }
     memset(M, 0, sizeof(double) * (size_t)n * n);
     memset(hv, 0, sizeof(double) * (size_t)n);
+    (void)WE;
     for (int r = 0; r < R; r++) {
-        const double *er = E + (long)r * n, *wer = WE + (long)r * n;
+        int kind = r < npt ? 0 : (r < 2 * npt ? 1 : 2), pt = r - kind * npt;
+        double wr = kind < 2 ? p->m_pt[pt] : p->I_body[pt];
+        /* the columns of row r that may be nonzero: 4 + the springs before its point */
+        int nz = kind < 2 ? (pt < 5 ? 4 : 4 + (pt - 5 < ns ? pt - 5 : ns))
+                          : (pt < 5 ? 4 : 4 + (pt - 5 < ns ? pt - 5 : ns));
+        const double *er = E + (long)r * n;
         double acc = bias[r];
-        if (p->grav) acc = acc - (r < npt ? gx : (r < 2 * npt ? gy : 0.0));
-        for (int i = 0; i < n; i++) {
+        if (p->grav) acc = acc - (kind == 0 ? gx : (kind == 1 ? gy : 0.0));
+        for (int i = 0; i < nz; i++) {
             double e = er[i];
-            if (e != 0.0) {
-                double *mi = M + (long)i * n;
-                for (int j = 0; j < n; j++) mi[j] += e * wer[j];
-            }
-            hv[i] += wer[i] * acc;
+            if (e == 0.0) continue;
+            double we = e * wr;
+            double *mi = M + (long)i * n;
+            for (int j = i; j < nz; j++) mi[j] += we * er[j];
+            hv[i] += we * acc;
         }
     }
+    for (int i = 0; i < n; i++)
+        for (int j = 0; j < i; j++) M[(long)i * n + j] = M[(long)j * n + i];
     for (int i = 0; i < 4; i++) M[(long)i * n + i] += H[PR_ROTOR];
 #undef EE
 }
 
-/* ---------------------------------------------------------------- small dense inverse */
-/* Inverse of the m x m matrix A (row-major, leading dimension lda) into X (ldx) by LU with
- * partial pivoting (as LAPACK dgetrf); lu (m*m) and piv (m) scratch. 1 if singular. */
-static int inverse(int m, const double *A, int lda, double *X, int ldx, double *lu) {
-    int piv[m];
+/* ---------------------------------------------------------------- small SPD inverse */
+/* Inverse of the symmetric positive definite m x m matrix A (row-major, leading dimension
+ * lda; only its upper triangle is read) into X (ldx), by Cholesky A = L L^T, then
+ * X = L^-T L^-1 (a third of the LU inverse's work, and no pivoting: M + C is positive
+ * definite for positive inertias, so a non-positive pivot means a degenerate model).
+ * L (m*m) is scratch. 1 if A is not positive definite. */
+static int spd_inverse(int m, const double *A, int lda, double *X, int ldx, double *L) {
+    for (int j = 0; j < m; j++) {
+        double *lj = L + (long)j * m;
+        double djj = A[(long)j * lda + j];
+        for (int k = 0; k < j; k++) djj -= lj[k] * lj[k];
+        if (!(djj > 0.0)) return 1;
+        double ljj = sqrt(djj), il = 1.0 / ljj;
+        lj[j] = ljj;
+        for (int i = j + 1; i < m; i++) {
+            const double *li = L + (long)i * m;
+            double s = A[(long)j * lda + i];  /* A[i][j] from the upper triangle */
+            for (int k = 0; k < j; k++) s -= li[k] * lj[k];
+            L[(long)i * m + j] = s * il;
+        }
+    }
+    /* T = L^-1 in place, column by column (row i of L is still L's right of column j) */
+    for (int j = 0; j < m; j++) {
+        L[(long)j * m + j] = 1.0 / L[(long)j * m + j];
+        for (int i = j + 1; i < m; i++) {
+            const double *li = L + (long)i * m;
+            double s = 0.0;
+            for (int k = j; k < i; k++) s += li[k] * L[(long)k * m + j];
+            L[(long)i * m + j] = -s / li[i];
+        }
+    }
+    /* X = T^T T, its upper triangle summed and mirrored */
     for (int i = 0; i < m; i++)
-        for (int j = 0; j < m; j++) lu[i * m + j] = A[(long)i * lda + j];
-    for (int k = 0; k < m; k++) {
-        int pmax = k;
-        double vmax = fabs(lu[k * m + k]);
-        for (int i = k + 1; i < m; i++) {
-            double v = fabs(lu[i * m + k]);
-            if (v > vmax) { vmax = v; pmax = i; }
+        for (int j = i; j < m; j++) {
+            double s = 0.0;
+            for (int k = j; k < m; k++) s += L[(long)k * m + i] * L[(long)k * m + j];
+            X[(long)i * ldx + j] = s;
+            X[(long)j * ldx + i] = s;
         }
-        piv[k] = pmax;
-        if (lu[pmax * m + k] == 0.0) return 1;
-        if (pmax != k)
-            for (int j = 0; j < m; j++) {
-                double t = lu[k * m + j]; lu[k * m + j] = lu[pmax * m + j]; lu[pmax * m + j] = t;
-            }
-        double inv = 1.0 / lu[k * m + k];
-        for (int i = k + 1; i < m; i++) {
-            double l = lu[i * m + k] * inv;
-            lu[i * m + k] = l;
-            if (l != 0.0)
-                for (int j = k + 1; j < m; j++) lu[i * m + j] -= l * lu[k * m + j];
-        }
-    }
-    /* solve L U X = P I column by column */
-    for (int c = 0; c < m; c++) {
-        double col[m];
-        for (int i = 0; i < m; i++) col[i] = i == c ? 1.0 : 0.0;
-        for (int k = 0; k < m; k++)
-            if (piv[k] != k) { double t = col[k]; col[k] = col[piv[k]]; col[piv[k]] = t; }
-        for (int i = 1; i < m; i++) {
-            double s = col[i];
-            for (int j = 0; j < i; j++) s -= lu[i * m + j] * col[j];
-            col[i] = s;
-        }
-        for (int i = m - 1; i >= 0; i--) {
-            double s = col[i];
-            for (int j = i + 1; j < m; j++) s -= lu[i * m + j] * col[j];
-            col[i] = s / lu[i * m + i];
-        }
-        for (int i = 0; i < m; i++) X[(long)i * ldx + c] = col[i];
-    }
     return 0;
 }
 
@@ -382,7 +380,7 @@ static int maps(const Dims *d, const Par *p, double *W, const WOff *wo, const do
                 double h, const Law *law, double *m) {
     const double *H = p->hdr;
     int n = d->n, n2 = d->n2, na = d->na, ns = d->ns;
-    double *Meff = W + wo->Meff, *B = W + wo->B, *G = W + wo->G, *WC = W + wo->WC;
+    double *Meff = W + wo->Meff, *G = W + wo->G, *WC = W + wo->WC;
     double *Mi = m + d->mi, *Phi = m + d->phi, *Raug = m + d->raug;
     double iw = H[PR_IW], tc = H[PR_TC], bv = H[PR_BV];
     double cdiag[n];
@@ -398,24 +396,35 @@ static int maps(const Dims *d, const Par *p, double *W, const WOff *wo, const do
     for (int j = 0; j < ns; j++) cdiag[4 + j] = h * p->D[j] + hh4 * p->K[j];
     memcpy(Meff, M, sizeof(double) * (size_t)n * n);
     for (int i = 0; i < n; i++) Meff[(long)i * n + i] += cdiag[i];
-    /* B = [-h K | M - h^2/4 K] */
-    memset(B, 0, sizeof(double) * (size_t)n * n2);
+    /* B = [-h K | M - h^2/4 K] = [-h K | Meff - diag(e)], e = C + h^2/4 K */
+    double e[n], mk[n];
     for (int i = 0; i < n; i++) {
         double kv = i < 4 ? 0.0 : p->K[i - 4];
-        B[(long)i * n2 + i] = -h * kv;
-        for (int j = 0; j < n; j++) B[(long)i * n2 + n + j] = M[(long)i * n + j];
-        B[(long)i * n2 + n + i] -= hh4 * kv;
+        mk[i] = -h * kv;
+        e[i] = cdiag[i] + hh4 * kv;
     }
     double *v = W + wo->v;
     double *ga = W + wo->ga, *Ma = W + wo->Ma;
     if (p->hold) {
         memset(Mi, 0, sizeof(double) * (size_t)n * n);
-        if (inverse(ns, Meff + 4L * n + 4, n, Mi + 4L * n + 4, n, W + wo->lu))
+        if (spd_inverse(ns, Meff + 4L * n + 4, n, Mi + 4L * n + 4, n, W + wo->lu))
             return E_SINGULAR;
         memcpy(WC, Mi, sizeof(double) * (size_t)n * n);
         for (int i = 0; i < n; i++) v[i] = 0.0;
+        /* G = W_C B as a product (W_C B is not I - W_C diag(e) on the held joints) */
+        for (int i = 0; i < n; i++) {
+            const double *wr = WC + (long)i * n;
+            double *gr = G + (long)i * n2;
+            for (int j = 0; j < n; j++) gr[j] = wr[j] * mk[j];
+            for (int j = 0; j < n; j++) {
+                double s = 0.0;
+                for (int k = 0; k < n; k++)
+                    s += wr[k] * (M[(long)k * n + j] - (k == j ? hh4 * (k < 4 ? 0.0 : p->K[k - 4]) : 0.0));
+                gr[n + j] = s;
+            }
+        }
     } else {
-        if (inverse(n, Meff, n, Mi, n, W + wo->lu)) return E_SINGULAR;
+        if (spd_inverse(n, Meff, n, Mi, n, W + wo->lu)) return E_SINGULAR;
         const double *a4 = sc->a;
         for (int i = 0; i < n; i++) {
             const double *r = Mi + (long)i * n;
@@ -428,19 +437,18 @@ static int maps(const Dims *d, const Par *p, double *W, const WOff *wo, const do
             for (int j = 0; j < n; j++) WC[(long)i * n + j] = Mi[(long)i * n + j] - ga[i] * Ma[j];
         double hv_ = -h * sc->adot_qd;
         for (int i = 0; i < n; i++) v[i] = ga[i] * hv_;
-    }
-    /* G = W_C B; its first n columns are W_C scaled by the diagonal -h K */
-    for (int i = 0; i < n; i++) {
-        const double *wr = WC + (long)i * n;
-        double *gr = G + (long)i * n2;
-        for (int j = 0; j < n; j++) gr[j] = wr[j] * B[(long)j * n2 + j];
-        for (int j = 0; j < n; j++) {
-            double s = 0.0;
-            for (int k = 0; k < n; k++) s += wr[k] * B[(long)k * n2 + n + j];
-            gr[n + j] = s;
+        /* G = W_C B + g_a a^T (the closure's velocity term) = [W_C (-h K) | I - W_C diag(e)]:
+         * W_C Meff = I - g_a a^T since W_C = Mi - Mi a a^T Mi / (a^T Mi a), so the n^3
+         * product is an identity (the reference forms it: equal to round-off) */
+        for (int i = 0; i < n; i++) {
+            const double *wr = WC + (long)i * n;
+            double *gr = G + (long)i * n2;
+            for (int j = 0; j < n; j++) {
+                gr[j] = wr[j] * mk[j];
+                gr[n + j] = -(wr[j] * e[j]);
+            }
+            gr[n + i] += 1.0;
         }
-        if (!p->hold)
-            for (int j = 0; j < 4; j++) gr[n + j] += ga[i] * sc->a[j];
     }
     double hh = 0.5 * h;
     /* Phi rows: [dq; qd] <- [I + h/2 G (+ h/2 I on qd) ; G] */
@@ -478,31 +486,48 @@ static int maps(const Dims *d, const Par *p, double *W, const WOff *wo, const do
             Yt[2 * i] = y0 * hh; Yt[2 * i + 1] = y1 * hh;
         }
         for (int c = 0; c < 2; c++)
-            for (int e = 0; e < 2; e++) {
+            for (int e2 = 0; e2 < 2; e2++) {
                 double s = 0.0;
-                for (int i = 0; i < n; i++) s += UW[c * n + i] * Yt[2 * (n + i) + e];
-                A2[2 * c + e] = s;
+                for (int i = 0; i < n; i++) s += UW[c * n + i] * Yt[2 * (n + i) + e2];
+                A2[2 * c + e2] = s;
             }
-        /* contact rows of Phi and Raug: UW G, UW Rv */
+        /* contact rows of Phi and Raug, UW G and UW Rv, through the constrained inverse mass:
+         * UW W_C = (W_C UW^T)^T = Y^T / h (W_C is symmetric), so UW G = [Y^T (-K) |
+         * UW - Y^T diag(e) / h] and UW Rv = [Y^T | UW v] without a product over G */
+        double ih = 1.0 / h;
         for (int c = 0; c < 2; c++) {
             double *pr = Phi + (long)(n2 + c) * na, *rr = Raug + (long)(n2 + c) * (n + 1);
-            for (int j = 0; j < n2; j++) {
-                double s = 0.0;
-                for (int i = 0; i < n; i++) s += UW[c * n + i] * G[(long)i * n2 + j];
-                pr[j] = s;
+            const double *uw = UW + c * n;
+            if (p->hold) {
+                for (int j = 0; j < n2; j++) {
+                    double s = 0.0;
+                    for (int i = 0; i < n; i++) s += uw[i] * G[(long)i * n2 + j];
+                    pr[j] = s;
+                }
+            } else {
+                for (int j = 0; j < n; j++) {
+                    double y = Yt[2 * (n + j) + c];
+                    pr[j] = y * (mk[j] * ih);
+                    pr[n + j] = uw[j] - y * e[j] * ih;
+                }
             }
-            for (int j = 0; j <= n; j++) {
-                double s = 0.0;
-                for (int i = 0; i < n; i++) s += UW[c * n + i] * Raug[(long)(n + i) * (n + 1) + j];
-                rr[j] = s;
-            }
+            double sv = 0.0;
+            for (int j = 0; j < n; j++) { rr[j] = Yt[2 * (n + j) + c]; sv += uw[j] * v[j]; }
+            rr[n] = sv;
         }
-        /* deferred contact columns: Phi[:, n2:] = Phi[:, :n2] Yt */
-        for (int r = 0; r < na; r++) {
+        /* deferred contact columns: Phi[:, n2:] = Phi[:, :n2] Yt, as a product on the
+         * velocity and contact rows; the position rows are h/2 (velocity rows) + [I | h/2 I] */
+        for (int r = n; r < na; r++) {
             double *pr = Phi + (long)r * na;
             double s0 = 0.0, s1 = 0.0;
             for (int j = 0; j < n2; j++) { s0 += pr[j] * Yt[2 * j]; s1 += pr[j] * Yt[2 * j + 1]; }
             pr[n2] = s0; pr[n2 + 1] = s1;
+        }
+        for (int i = 0; i < n; i++) {
+            double *pq = Phi + (long)i * na;
+            const double *pv = Phi + (long)(n + i) * na;
+            pq[n2] = pv[n2] * hh + (Yt[2 * i] + Yt[2 * (n + i)] * hh);
+            pq[n2 + 1] = pv[n2 + 1] * hh + (Yt[2 * i + 1] + Yt[2 * (n + i) + 1] * hh);
         }
     } else {
         m[M_HASN] = 0.0; m[M_NX] = m[M_NY] = 0.0;
@@ -542,22 +567,27 @@ static void powers(const Dims *d, double *m, const Law *law, int active) {
     }
 }
 
-/* Integrator._forces: phi = Raug [base - hb (+ fr0); 1] */
+/* Integrator._forces: phi = Raug [base - hb (+ fr0); 1]: the velocity and contact rows as
+ * products, the position rows h/2 times the velocity rows (Raug's rows are so built) */
 static void forces(const Dims *d, const double *m, const double *base, double *fe, double *phi) {
     int n = d->n, na = d->na;
     const double *hb = m + d->hb, *fr0 = m + d->fr0, *Raug = m + d->raug;
     for (int i = 0; i < n; i++) fe[i] = base[i] - hb[i];
     for (int i = 0; i < 4; i++) fe[i] += fr0[i];
     fe[n] = 1.0;
-    for (int r = 0; r < na; r++) {
+    for (int r = n; r < na; r++) {
         const double *rr = Raug + (long)r * (n + 1);
         double s = 0.0;
         for (int j = 0; j <= n; j++) s += rr[j] * fe[j];
         phi[r] = s;
     }
+    double hh = 0.5 * m[M_H];
+    for (int i = 0; i < n; i++) phi[i] = phi[n + i] * hh;
 }
 
-/* Integrator._predict */
+/* Integrator._predict. A substep's positions follow from its velocities, dq1 = dq0 +
+ * h/2 (qd0 + qd1) (the map's position rows are built so), so only the velocity rows of PN
+ * are a product. */
 static void predict(const Dims *d, const double *m, const double *qd0, const Law *law,
                     double f_t_prev, int N, const double *base, double *W, const WOff *wo,
                     double *z) {
@@ -573,20 +603,25 @@ static void predict(const Dims *d, const double *m, const double *qd0, const Law
         for (int i = 0; i < n2; i++) c[i] = c[i] + (Yt[2 * i] * r0 + Yt[2 * i + 1] * f_t_prev);
     }
     const double *PN = m + d->pn;
+    double hh = 0.5 * m[M_H];
     for (int i = 0; i < n; i++) z[i] = 0.0;
     for (int i = 0; i < n; i++) z[n + i] = qd0[i];
     for (int s = 0; s < N; s++) {
-        for (int i = 0; i < n2; i++) {
+        for (int i = n; i < n2; i++) {
             const double *pr = PN + (long)i * n2;
             double acc = 0.0;
             for (int j = 0; j < n2; j++) acc += pr[j] * z[j];
             zp[i] = acc + c[i];
         }
-        memcpy(z, zp, sizeof(double) * (size_t)n2);
+        for (int i = 0; i < n; i++) z[i] = z[i] + hh * (z[n + i] + zp[n + i]);
+        memcpy(z + n, zp + n, sizeof(double) * (size_t)n);
     }
 }
 
-/* Integrator._run: N substeps of the maps m; z (n2), qd_prev (n), contact forces */
+/* Integrator._run: N substeps of the maps m; z (n2), qd_prev (n), contact forces. The
+ * velocity and contact rows of Phi are the product; the positions follow from the
+ * trapezoid in the deferred coordinates (the contact forces' columns are added at the end):
+ * dq1 = dq0 + h/2 (qd0 + qd1) + h Yv f0, Yv the velocity rows of Yt. */
 static void run(const Dims *d, const Par *p, const double *m, const double *qd0, const Law *law,
                 double f_n_prev, int N, const double *base, double *W, const WOff *wo,
                 double *z, double *qd_prev, double *fn_out, double *ft_out) {
@@ -594,15 +629,20 @@ static void run(const Dims *d, const Par *p, const double *m, const double *qd0,
     double *phi = W + wo->phi, *za = W + wo->za, *zb = W + wo->zb;
     forces(d, m, base, W + wo->fe, phi);
     const double *Phi = m + d->phi;
+    const double *Ytv = m + d->yt + 2 * n;
+    double hq = m[M_H], hh = 0.5 * hq;
     for (int i = 0; i < na; i++) za[i] = 0.0;
     for (int i = 0; i < n; i++) za[n + i] = qd0[i];
     double *cur = za, *prev = zb;
     double f_n = 0.0, f_t = 0.0;
 #define MATVEC(dst, src) \
-    for (int i_ = 0; i_ < na; i_++) { \
+    for (int i_ = n; i_ < na; i_++) { \
         const double *pr_ = Phi + (long)i_ * na; double acc_ = 0.0; \
         for (int j_ = 0; j_ < na; j_++) acc_ += pr_[j_] * (src)[j_]; \
-        (dst)[i_] = acc_ + phi[i_]; }
+        (dst)[i_] = acc_ + phi[i_]; } \
+    for (int i_ = 0; i_ < n; i_++) \
+        (dst)[i_] = (src)[i_] + hh * ((src)[n + i_] + (dst)[n + i_]) \
+                    + hq * (Ytv[2 * i_] * (src)[n2] + Ytv[2 * i_ + 1] * (src)[n2 + 1]);
     if (!law->contact) {
         for (int s = 0; s < N; s++) {
             double *t = prev; prev = cur; cur = t;
@@ -625,7 +665,6 @@ static void run(const Dims *d, const Par *p, const double *m, const double *qd0,
     for (int j = 0; j < n; j++) { u_qd += UW[j] * qd0[j]; v_t += UW[n + j] * qd0[j]; }
     double a11 = 1.0 + gam * a_uu;
     double a12 = gam * a_uw;
-    double hh = 0.5 * h;
     for (int s = 0; s < N; s++) {
         double *t = prev; prev = cur; cur = t;
         MATVEC(cur, prev);
