@@ -32,7 +32,7 @@ SOURCE = "plant/csrc/plant_step.c"
 _PR = dict(NS=0, NSUB=1, HOLD=2, GRAV=3, L0=4, L1=5, L4=6, L9=7, PSI=8, F1=9, F4=10, ROTOR=11,
            VREG=12, IW=13, BV=14, TC=15, TAUMAX=16, GX=17, GY=18, QS=19, L9SQ=20,
            MAXSTEP=21)
-S_T, S_FN, S_FT, S_FTX, S_FTY, S_HAS_TM = range(6)
+S_T, S_FN, S_FT, S_FTX, S_FTY, S_HAS_TM, S_SLOT = range(7)
 M_HAS, M_H, M_HASN, M_NX, M_NY, M_HASPC, M_PC0 = range(7)
 E_STEP, E_TAU, E_LAW, E_LONG, E_SINGULAR, E_PROJECT, E_NONFINITE = 1, 2, 3, 4, 10, 11, 12
 
@@ -135,12 +135,19 @@ class CStepper:
         S = self.S
         self.head = S[:5]
         self.q, self.qd, self.qdd = S[oq:oq + n], S[oqd:oqd + n], S[oqdd:oqdd + n]
-        self.mb = S[omaps:omaps + self._msize]
+        # the maps live in one of two slots, S[S_SLOT] saying which (a library without the
+        # slots, such as the benchmark's baseline, leaves S[S_SLOT] at 0)
+        self._slots = (S[omaps:omaps + self._msize], S[omaps + self._msize:omaps + 2 * self._msize])
         self.out = S[oout:oout + nout]
         self.addr = (P.ctypes.data, S.ctypes.data, self.W.ctypes.data)
         self.fn = lib.fpm_step
         self.lib = lib
         self.bound = None
+
+    @property
+    def mb(self) -> np.ndarray:
+        """The current maps block of S."""
+        return self._slots[1 if self.S[S_SLOT] != 0.0 else 0]
 
     # ---------------------------------------------------------------- state binding
     def _block(self, off, shape):

@@ -13,7 +13,9 @@
  * fmus/plant/fast.py from the sizes fpm_layout() reports:
  *   P  parameters (header PR_* then seg, m_pt, I_body, K, D),
  *   S  the evolving state (t, forces, q, qd, qdd, the midpoint, the last step's maps
- *      mirroring integrator.StepMaps, the outputs),
+ *      mirroring integrator.StepMaps in one of two slots, S[S_SLOT] saying which: a step
+ *      builds its maps in the other slot and commits by flipping the index, not by
+ *      copying ~9 kB; the outputs),
  *   W  scratch (kinematics, the predictor's and the new maps, vectors).
  * The state is written only when the step succeeded (the maps of the step are built in W and
  * copied), so an error leaves S as it was, like the reference's exceptions leave PlantState.
@@ -36,7 +38,7 @@ enum {
 };
 
 /* state header and the maps block header (offsets inside a maps block) */
-enum { S_T, S_FN, S_FT, S_FTX, S_FTY, S_HAS_TM, S_HDR = 8 };
+enum { S_T, S_FN, S_FT, S_FTX, S_FTY, S_HAS_TM, S_SLOT, S_HDR = 8 };
 enum { M_HAS, M_H, M_HASN, M_NX, M_NY, M_HASPC, M_PC0, M_PC1, M_PC2, M_HDR = 10 };
 
 /* return codes (fast.py maps them to the reference's ModelError messages) */
@@ -86,7 +88,7 @@ static void soff(const Dims *d, SOff *s) {
     s->qdd = o; o += d->n;
     s->qm = o; o += d->n;
     s->qdm = o; o += d->n;
-    s->maps = o; o += d->size;
+    s->maps = o; o += 2 * d->size;  /* two slots: the step's maps and the last one's */
     s->out = o; o += NOUT;
     s->size = o;
 }
@@ -325,6 +327,31 @@ static void terms(const Dims *d, const Par *p, const double *q, const double *qd
 #undef EE
 }
 
+/* ---------------------------------------------------------------- row products */
+/* y[i] = sum_j A[i][j] x[j] (+ c[i] if c) for rows r0 <= i < r1 of the row-major A (leading
+ * dimension lda), four rows at a time: each row is summed in the same order as a plain
+ * loop (the same bits), but x is loaded once for four rows and the four sums overlap. */
+static void rows_dot(const double *A, long lda, int r0, int r1, int ncol, const double *x,
+                     const double *c, double *y) {
+    int i = r0;
+    for (; i + 4 <= r1; i += 4) {
+        const double *a0 = A + i * lda, *a1 = a0 + lda, *a2 = a1 + lda, *a3 = a2 + lda;
+        double s0 = 0.0, s1 = 0.0, s2 = 0.0, s3 = 0.0;
+        for (int j = 0; j < ncol; j++) {
+            double xj = x[j];
+            s0 += a0[j] * xj; s1 += a1[j] * xj; s2 += a2[j] * xj; s3 += a3[j] * xj;
+        }
+        if (c) { s0 += c[i]; s1 += c[i + 1]; s2 += c[i + 2]; s3 += c[i + 3]; }
+        y[i] = s0; y[i + 1] = s1; y[i + 2] = s2; y[i + 3] = s3;
+    }
+    for (; i < r1; i++) {
+        const double *a0 = A + i * lda;
+        double s0 = 0.0;
+        for (int j = 0; j < ncol; j++) s0 += a0[j] * x[j];
+        y[i] = c ? s0 + c[i] : s0;
+    }
+}
+
 /* ---------------------------------------------------------------- small SPD inverse */
 /* Inverse of the symmetric positive definite m x m matrix A (row-major, leading dimension
  * lda; only its upper triangle is read) into X (ldx), by Cholesky A = L L^T, then
@@ -517,11 +544,12 @@ static int maps(const Dims *d, const Par *p, double *W, const WOff *wo, const do
         }
         /* deferred contact columns: Phi[:, n2:] = Phi[:, :n2] Yt, as a product on the
          * velocity and contact rows; the position rows are h/2 (velocity rows) + [I | h/2 I] */
-        for (int r = n; r < na; r++) {
-            double *pr = Phi + (long)r * na;
-            double s0 = 0.0, s1 = 0.0;
-            for (int j = 0; j < n2; j++) { s0 += pr[j] * Yt[2 * j]; s1 += pr[j] * Yt[2 * j + 1]; }
-            pr[n2] = s0; pr[n2 + 1] = s1;
+        {
+            double y0[n2], y1[n2], p0[na], p1[na];
+            for (int j = 0; j < n2; j++) { y0[j] = Yt[2 * j]; y1[j] = Yt[2 * j + 1]; }
+            rows_dot(Phi, na, n, na, n2, y0, NULL, p0);
+            rows_dot(Phi, na, n, na, n2, y1, NULL, p1);
+            for (int r = n; r < na; r++) { Phi[(long)r * na + n2] = p0[r]; Phi[(long)r * na + n2 + 1] = p1[r]; }
         }
         for (int i = 0; i < n; i++) {
             double *pq = Phi + (long)i * na;
@@ -575,12 +603,7 @@ static void forces(const Dims *d, const double *m, const double *base, double *f
     for (int i = 0; i < n; i++) fe[i] = base[i] - hb[i];
     for (int i = 0; i < 4; i++) fe[i] += fr0[i];
     fe[n] = 1.0;
-    for (int r = n; r < na; r++) {
-        const double *rr = Raug + (long)r * (n + 1);
-        double s = 0.0;
-        for (int j = 0; j <= n; j++) s += rr[j] * fe[j];
-        phi[r] = s;
-    }
+    rows_dot(Raug, n + 1, n, na, n + 1, fe, NULL, phi);
     double hh = 0.5 * m[M_H];
     for (int i = 0; i < n; i++) phi[i] = phi[n + i] * hh;
 }
@@ -607,12 +630,7 @@ static void predict(const Dims *d, const double *m, const double *qd0, const Law
     for (int i = 0; i < n; i++) z[i] = 0.0;
     for (int i = 0; i < n; i++) z[n + i] = qd0[i];
     for (int s = 0; s < N; s++) {
-        for (int i = n; i < n2; i++) {
-            const double *pr = PN + (long)i * n2;
-            double acc = 0.0;
-            for (int j = 0; j < n2; j++) acc += pr[j] * z[j];
-            zp[i] = acc + c[i];
-        }
+        rows_dot(PN, n2, n, n2, n2, z, c, zp);
         for (int i = 0; i < n; i++) z[i] = z[i] + hh * (z[n + i] + zp[n + i]);
         memcpy(z + n, zp + n, sizeof(double) * (size_t)n);
     }
@@ -636,10 +654,7 @@ static void run(const Dims *d, const Par *p, const double *m, const double *qd0,
     double *cur = za, *prev = zb;
     double f_n = 0.0, f_t = 0.0;
 #define MATVEC(dst, src) \
-    for (int i_ = n; i_ < na; i_++) { \
-        const double *pr_ = Phi + (long)i_ * na; double acc_ = 0.0; \
-        for (int j_ = 0; j_ < na; j_++) acc_ += pr_[j_] * (src)[j_]; \
-        (dst)[i_] = acc_ + phi[i_]; } \
+    rows_dot(Phi, na, n, na, na, (src), phi, (dst)); \
     for (int i_ = 0; i_ < n; i_++) \
         (dst)[i_] = (src)[i_] + hh * ((src)[n + i_] + (dst)[n + i_]) \
                     + hq * (Ytv[2 * i_] * (src)[n2] + Ytv[2 * i_ + 1] * (src)[n2 + 1]);
@@ -910,7 +925,8 @@ static int step_once(const double *P, double *S, double *W, double tau1, double 
     double *E = W + wo.E, *bias = W + wo.bias, *WE = W + wo.WE, *M = W + wo.M, *hv = W + wo.h;
     Scal sc;
     /* predictor: the previous step's maps with this step's inputs */
-    double *mp = S + so.maps;
+    double *mp = S + so.maps + (S[S_SLOT] != 0.0 ? d.size : 0);
+    double *m = S + so.maps + (S[S_SLOT] != 0.0 ? 0 : d.size);  /* the free slot */
     int rc;
     if (mp[M_HAS] == 0.0 || mp[M_H] != h) {
         mp = W + wo.mfresh;
@@ -924,7 +940,6 @@ static int step_once(const double *P, double *S, double *W, double tau1, double 
     double qm[n], qdm[n];
     for (int i = 0; i < n; i++) { qm[i] = z[i] * 0.5 + q0[i]; qdm[i] = (z[n + i] + qd0[i]) * 0.5; }
     terms(&d, &p, qm, qdm, E, bias, WE, M, hv, &sc);
-    double *m = W + wo.mnew;
     if ((rc = maps(&d, &p, W, &wo, M, hv, &sc, E, qd0, h, &law, m))) return rc;
     double f_n, f_t;
     double *qdp = W + wo.qdd;
@@ -949,7 +964,7 @@ static int step_once(const double *P, double *S, double *W, double tau1, double 
     memcpy(S + so.qdd, qdd, sizeof(double) * (size_t)n);
     memcpy(S + so.qm, qm, sizeof(double) * (size_t)n);
     memcpy(S + so.qdm, qdm, sizeof(double) * (size_t)n);
-    memcpy(S + so.maps, m, sizeof(double) * (size_t)d.size);
+    S[S_SLOT] = S[S_SLOT] != 0.0 ? 0.0 : 1.0;
     S[S_HAS_TM] = 1.0;
     S[S_T] += Hs;
     S[S_FN] = f_n;
