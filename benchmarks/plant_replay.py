@@ -40,13 +40,15 @@ POSITIONS = ("tip_x", "tip_y", "closure_error")
 FORCES = ("ft_fx", "ft_fy", "ft_mz", "contact_force_x", "contact_force_y")
 
 
-def record_inputs(scenario: str = "rigid-30s", stop: float | None = None) -> dict:
-    """Every step's plant inputs of a native closed-loop run: name -> array (float64)."""
+def record_inputs(scenario: str = "rigid-30s", stop: float | None = None, fmus=None) -> dict:
+    """Every step's plant inputs of a native closed-loop run: name -> array (float64);
+    fmus: a folder of prebuilt native FMUs (default: built or reused as `cosim run
+    --native` does)."""
     import cosim
     sc = cosim.load(scenario)
     wanted = [f"controller.{n}" for n in TAU] + [f"environment.{n}" for n in LAW + POINT]
     sc = dataclasses.replace(sc, record=tuple(wanted), record_interval=None)
-    run = cosim.run(sc, stop=stop, native=True, plot=False)
+    run = cosim.run(sc, stop=stop, native=fmus is None, fmus=fmus, plot=False)
     if not run.completed:
         raise RuntimeError(f"{scenario}: the recording run failed: {run.error}")
     return {v.split(".", 1)[1]: np.asarray(run.column(v), dtype=float) for v in wanted}

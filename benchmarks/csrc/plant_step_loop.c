@@ -5,8 +5,11 @@
  *   INPUT  int64 psize, ssize, wsize, steps, then P (psize doubles), S0 (ssize) and
  *          steps x 12 doubles: the exact fpm_step arguments of a recorded run;
  *   OUTPUT steps x NOUT doubles: the outputs after every step of the last repeat;
- * prints the median and the smallest wall time per step [ns] over REPEATS passes, each
- * from S0. Under callgrind use REPEATS = 1 and --toggle-collect=fpm_step.
+ * prints the median wall time per step [ns] over the blocks of BLOCK steps of REPEATS
+ * passes (each from S0; the median, not the mean, so that the blocks another process
+ * interrupts on a busy machine do not count; blocks, so that the clock's own cost is
+ * small) and the mean. Under callgrind use REPEATS = 1 and
+ * --toggle-collect=fpm_step.
  */
 #define _DEFAULT_SOURCE  /* clock_gettime and M_PI */
 #include <stdint.h>
@@ -15,6 +18,8 @@
 #include <time.h>
 
 #include PLANT_STEP
+
+#define BLOCK 10
 
 static double now(void) {
     struct timespec ts;
@@ -54,18 +59,24 @@ int main(int argc, char **argv) {
     long oout = lay[9];
     int reps = atoi(argv[3]);
     if (reps < 1) reps = 1;
-    double *t = malloc(sizeof(double) * reps);
+    long nb = steps / BLOCK, nt = 0;
+    double *t = malloc(sizeof(double) * reps * (nb + 1)), total = 0.0;
     for (int r = 0; r < reps; r++) {
         memcpy(S, S0, sizeof(double) * ssize);
-        double t0 = now();
-        for (long i = 0; i < steps; i++) {
-            const double *a = A + 12 * i;
-            int rc = fpm_step(P, S, W, a[0], a[1], a[2], a[3], a[4], a[5], a[6], a[7], a[8],
-                              a[9], a[10], a[11]);
-            if (rc) { fprintf(stderr, "step %ld: code %d\n", i, rc); return 1; }
-            if (r == reps - 1) memcpy(O + NOUT * i, S + oout, sizeof(double) * NOUT);
+        for (long i0 = 0; i0 < steps; i0 += BLOCK) {
+            long i1 = i0 + BLOCK < steps ? i0 + BLOCK : steps;
+            double t0 = now();
+            for (long i = i0; i < i1; i++) {
+                const double *a = A + 12 * i;
+                int rc = fpm_step(P, S, W, a[0], a[1], a[2], a[3], a[4], a[5], a[6], a[7],
+                                  a[8], a[9], a[10], a[11]);
+                if (rc) { fprintf(stderr, "step %ld: code %d\n", i, rc); return 1; }
+                if (r == reps - 1) memcpy(O + NOUT * i, S + oout, sizeof(double) * NOUT);
+            }
+            double dt = now() - t0;
+            if (i1 - i0 == BLOCK) t[nt++] = dt / BLOCK * 1e9;
+            total += dt;
         }
-        t[r] = (now() - t0) / steps * 1e9;
     }
     f = fopen(argv[2], "wb");
     if (!f || fwrite(O, sizeof(double), NOUT * steps, f) != (size_t)(NOUT * steps)) {
@@ -73,7 +84,7 @@ int main(int argc, char **argv) {
         return 2;
     }
     fclose(f);
-    qsort(t, reps, sizeof(double), cmp);
-    printf("%.1f %.1f\n", t[reps / 2], t[0]);
+    qsort(t, (size_t)nt, sizeof(double), cmp);
+    printf("%.1f %.1f\n", t[nt / 2], total / ((double)reps * steps) * 1e9);
     return 0;
 }

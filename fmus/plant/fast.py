@@ -161,16 +161,29 @@ class CStepper:
             return None
         n, n2, na = self.n, self.n2, self.na
         has_n = mb[M_HASN] != 0.0
+        h = float(mb[M_H])
+        hh = 0.5 * h
+        # the C step stores only the velocity and contact rows of Phi, Raug and PN: their
+        # position rows are h/2 times the velocity rows plus the trapezoid's [I | h/2 I]
+        # (and Phi's deferred contact columns Yt's position rows + h/2 its velocity rows)
+        Phi = self._block(self._phi, (na, na)).copy()
+        Raug = self._block(self._raug, (na, n + 1)).copy()
+        PN = self._block(self._pn, (n2, n2)).copy()
+        Yt = self._block(self._yt, (n2, 2)).copy()
+        eye = np.hstack((np.eye(n), hh * np.eye(n)))
+        Phi[:n, :n2] = hh * Phi[n:n2, :n2] + eye
+        Phi[:n, n2:] = hh * Phi[n:n2, n2:] + (Yt[:n] + hh * Yt[n:])
+        Raug[:n] = hh * Raug[n:n2]
+        PN[:n] = hh * PN[n:] + eye
         return dict(
-            h=float(mb[M_H]), Phi=self._block(self._phi, (na, na)).copy(),
-            Raug=self._block(self._raug, (na, n + 1)).copy(),
+            h=h, Phi=Phi, Raug=Raug,
             UW=self._block(self._uw, (2, n)).copy() if has_n else None,
-            Yt=self._block(self._yt, (n2, 2)).copy() if has_n else None,
+            Yt=Yt if has_n else None,
             A2=tuple(self._block(self._a2, (4,)).tolist()) if has_n else None,
             hb=self._block(self._hb, (n,)).copy(), fr0=self._block(self._fr0, (4,)).tolist(),
             Mi=self._block(self._mi, (n, n)).copy(),
             normal=(float(mb[M_NX]), float(mb[M_NY])) if has_n else None,
-            PN=self._block(self._pn, (n2, n2)).copy(), SN=None,
+            PN=PN, SN=None,
             pred_contact=tuple(mb[M_PC0:M_PC0 + 3].tolist()) if mb[M_HASPC] != 0.0 else None)
 
     def _load_maps(self, d: Optional[dict]) -> None:

@@ -296,29 +296,85 @@ static void terms(const Dims *d, const Par *p, const double *q, const double *qd
     sc->a[0] = 2.0 * (dx * x1 + dy * y1); sc->a[1] = 2.0 * (dx * x2 + dy * y2);
     sc->a[2] = 2.0 * (dx * x3 + dy * y3); sc->a[3] = 2.0 * (dx * x4 + dy * y4);
 
-    /* M = E^T diag(w) E (+ rotors), h = (W E)^T (bias - g). M is symmetric: only its upper
-     * triangle is summed, and each row of E only over the columns it can touch (the arm's
-     * four, then the springs between the base and its point: E's chain structure). */
+    /* M = E^T diag(w) E (+ rotors), h = (W E)^T (bias - g), in O(n^2) from the chain's
+     * structure; only M's upper triangle is summed, then mirrored.
+     * The arm's and the coupler's rows (four columns at most) are summed directly. */
     double gx = H[PR_GX], gy = H[PR_GY];
     memset(M, 0, sizeof(double) * (size_t)n * n);
     memset(hv, 0, sizeof(double) * (size_t)n);
     (void)WE;
-    for (int r = 0; r < R; r++) {
-        int kind = r < npt ? 0 : (r < 2 * npt ? 1 : 2), pt = r - kind * npt;
-        double wr = kind < 2 ? p->m_pt[pt] : p->I_body[pt];
-        /* the columns of row r that may be nonzero: 4 + the springs before its point */
-        int nz = kind < 2 ? (pt < 5 ? 4 : 4 + (pt - 5 < ns ? pt - 5 : ns))
-                          : (pt < 5 ? 4 : 4 + (pt - 5 < ns ? pt - 5 : ns));
-        const double *er = E + (long)r * n;
-        double acc = bias[r];
-        if (p->grav) acc = acc - (kind == 0 ? gx : (kind == 1 ? gy : 0.0));
-        for (int i = 0; i < nz; i++) {
-            double e = er[i];
-            if (e == 0.0) continue;
-            double we = e * wr;
-            double *mi = M + (long)i * n;
-            for (int j = i; j < nz; j++) mi[j] += we * er[j];
-            hv[i] += we * acc;
+    for (int kind = 0; kind < 3; kind++)
+        for (int pt = 0; pt < 5; pt++) {
+            int r = kind * npt + pt;
+            double wr = kind < 2 ? p->m_pt[pt] : p->I_body[pt];
+            const double *er = E + (long)r * n;
+            double acc = bias[r];
+            if (p->grav) acc = acc - (kind == 0 ? gx : (kind == 1 ? gy : 0.0));
+            for (int i = 0; i < 4; i++) {
+                double e = er[i];
+                if (e == 0.0) continue;
+                double we = e * wr;
+                double *mi = M + (long)i * n;
+                for (int j = i; j < 4; j++) mi[j] += we * er[j];
+                hv[i] += we * acc;
+            }
+        }
+    /* The beam: point pp (mass m_pp, at u_pp = perp(rel_pp) in E's terms) has the arm
+     * columns dP_c + g_c u_pp and the spring columns u_pp - w_j for the springs j before it
+     * (w_j = perp(o_j), o_j the end of sub-link j), 0 after; sub-link k's angle row is g_c
+     * on the arm and 1 on the springs j < k. So with A_l = sum_{pp>l} m (u - w_l),
+     * B_l = sum_{pp>l} m |u - w_l|^2 and I_l = sum_{k>l} I_k (moments about joint l):
+     *   M[j][l] = B_l + (w_l - w_j) . A_l + I_l            (springs j <= l)
+     *   M[c][l] = dP_c . A_l + g_c (B_l + w_l . A_l + I_l)  (arm c, spring l)
+     * and the arm block from the beam's total mass, first and second moments. */
+    {
+        const double *mb = p->m_pt + 5, *Ib = p->I_body + 5;
+        double gxa = p->grav ? gx : 0.0, gya = p->grav ? gy : 0.0;
+        double ux[nsub + 1], uy[nsub + 1], ax[nsub + 1], ay[nsub + 1];
+        double Sm = 0.0, Sux = 0.0, Suy = 0.0, Suu = 0.0, Sax = 0.0, Say = 0.0, Sua = 0.0;
+        for (int pp = 0; pp <= nsub; pp++) {
+            double m_ = mb[pp];
+            ux[pp] = -rely[pp]; uy[pp] = relx[pp];
+            ax[pp] = bias[5 + pp] - gxa; ay[pp] = bias[npt + 5 + pp] - gya;
+            Sm += m_;
+            Sux += m_ * ux[pp]; Suy += m_ * uy[pp];
+            Suu += m_ * (ux[pp] * ux[pp] + uy[pp] * uy[pp]);
+            Sax += m_ * ax[pp]; Say += m_ * ay[pp];
+            Sua += m_ * (ux[pp] * ax[pp] + uy[pp] * ay[pp]);
+        }
+        double SI = 0.0;
+        for (int k = 0; k < nsub; k++) SI += Ib[k];
+        for (int c = 0; c < 4; c++) {
+            double *mc = M + (long)c * n;
+            double pu = dPx[c] * Sux + dPy[c] * Suy;
+            for (int c2 = c; c2 < 4; c2++) {
+                double pu2 = dPx[c2] * Sux + dPy[c2] * Suy;
+                mc[c2] += (dPx[c] * dPx[c2] + dPy[c] * dPy[c2]) * Sm + g[c2] * pu + g[c] * pu2
+                          + g[c] * g[c2] * (Suu + SI);
+            }
+            hv[c] += (dPx[c] * Sax + dPy[c] * Say) + g[c] * (Sua + SI * phi_b);
+        }
+        /* joint ends o_l and their perps w_l */
+        double wx[ns > 0 ? ns : 1], wy[ns > 0 ? ns : 1], Il = SI;
+        {
+            double ox = 0.0, oy = 0.0;
+            for (int l = 0; l < ns; l++) { ox += Lx[l]; oy += Ly[l]; wx[l] = -oy; wy[l] = ox; }
+        }
+        for (int l = 0; l < ns; l++) {
+            double Ax = 0.0, Ay = 0.0, B = 0.0, hA = 0.0;
+            for (int pp = l + 1; pp <= nsub; pp++) {
+                double m_ = mb[pp], dx_ = ux[pp] - wx[l], dy_ = uy[pp] - wy[l];
+                Ax += m_ * dx_; Ay += m_ * dy_;
+                B += m_ * (dx_ * dx_ + dy_ * dy_);
+                hA += m_ * (dx_ * ax[pp] + dy_ * ay[pp]);
+            }
+            Il -= Ib[l];  /* sum over the sub-links k > l */
+            double wA = wx[l] * Ax + wy[l] * Ay;
+            for (int c = 0; c < 4; c++)
+                M[(long)c * n + 4 + l] += (dPx[c] * Ax + dPy[c] * Ay) + g[c] * (B + wA + Il);
+            for (int j = 0; j <= l; j++)
+                M[(long)(4 + j) * n + 4 + l] += B + ((wx[l] - wx[j]) * Ax + (wy[l] - wy[j]) * Ay) + Il;
+            hv[4 + l] += hA + Il * phi_b;
         }
     }
     for (int i = 0; i < n; i++)
@@ -407,8 +463,9 @@ static int maps(const Dims *d, const Par *p, double *W, const WOff *wo, const do
                 double h, const Law *law, double *m) {
     const double *H = p->hdr;
     int n = d->n, n2 = d->n2, na = d->na, ns = d->ns;
-    double *Meff = W + wo->Meff, *G = W + wo->G, *WC = W + wo->WC;
+    double *Meff = W + wo->Meff, *WC = W + wo->WC;
     double *Mi = m + d->mi, *Phi = m + d->phi, *Raug = m + d->raug;
+    double *G = Phi + (long)n * na;  /* G is Phi's velocity rows: built in place (stride na) */
     double iw = H[PR_IW], tc = H[PR_TC], bv = H[PR_BV];
     double cdiag[n];
     double *fr = m + d->fr0;
@@ -441,7 +498,7 @@ static int maps(const Dims *d, const Par *p, double *W, const WOff *wo, const do
         /* G = W_C B as a product (W_C B is not I - W_C diag(e) on the held joints) */
         for (int i = 0; i < n; i++) {
             const double *wr = WC + (long)i * n;
-            double *gr = G + (long)i * n2;
+            double *gr = G + (long)i * na;
             for (int j = 0; j < n; j++) gr[j] = wr[j] * mk[j];
             for (int j = 0; j < n; j++) {
                 double s = 0.0;
@@ -469,7 +526,7 @@ static int maps(const Dims *d, const Par *p, double *W, const WOff *wo, const do
          * product is an identity (the reference forms it: equal to round-off) */
         for (int i = 0; i < n; i++) {
             const double *wr = WC + (long)i * n;
-            double *gr = G + (long)i * n2;
+            double *gr = G + (long)i * na;
             for (int j = 0; j < n; j++) {
                 gr[j] = wr[j] * mk[j];
                 gr[n + j] = -(wr[j] * e[j]);
@@ -478,20 +535,14 @@ static int maps(const Dims *d, const Par *p, double *W, const WOff *wo, const do
         }
     }
     double hh = 0.5 * h;
-    /* Phi rows: [dq; qd] <- [I + h/2 G (+ h/2 I on qd) ; G] */
+    /* Phi rows: [dq; qd] <- [I + h/2 G (+ h/2 I on qd) ; G], Raug: [h/2 Rv; Rv] with
+     * Rv = [h W_C | v]. Only their velocity (and contact) rows are stored: the substeps
+     * take the positions from the trapezoid, and fast.py's maps_dict() forms the position
+     * rows from these for the reference's format (integrator.StepMaps). */
     for (int i = 0; i < n; i++) {
-        const double *gr = G + (long)i * n2;
-        double *pq = Phi + (long)i * na, *pv = Phi + (long)(n + i) * na;
-        for (int j = 0; j < n2; j++) { pv[j] = gr[j]; pq[j] = gr[j] * hh; }
-        pq[i] += 1.0;
-        pq[n + i] += hh;
-    }
-    /* Raug: [h/2 Rv; Rv], Rv = [h W_C | v] */
-    for (int i = 0; i < n; i++) {
-        double *rv = Raug + (long)(n + i) * (n + 1), *rq = Raug + (long)i * (n + 1);
+        double *rv = Raug + (long)(n + i) * (n + 1);
         for (int j = 0; j < n; j++) rv[j] = WC[(long)i * n + j] * h;
         rv[n] = v[i];
-        for (int j = 0; j <= n; j++) rq[j] = rv[j] * hh;
     }
     m[M_HAS] = 1.0;
     m[M_H] = h;
@@ -528,7 +579,7 @@ static int maps(const Dims *d, const Par *p, double *W, const WOff *wo, const do
             if (p->hold) {
                 for (int j = 0; j < n2; j++) {
                     double s = 0.0;
-                    for (int i = 0; i < n; i++) s += uw[i] * G[(long)i * n2 + j];
+                    for (int i = 0; i < n; i++) s += uw[i] * G[(long)i * na + j];
                     pr[j] = s;
                 }
             } else {
@@ -551,15 +602,9 @@ static int maps(const Dims *d, const Par *p, double *W, const WOff *wo, const do
             rows_dot(Phi, na, n, na, n2, y1, NULL, p1);
             for (int r = n; r < na; r++) { Phi[(long)r * na + n2] = p0[r]; Phi[(long)r * na + n2 + 1] = p1[r]; }
         }
-        for (int i = 0; i < n; i++) {
-            double *pq = Phi + (long)i * na;
-            const double *pv = Phi + (long)(n + i) * na;
-            pq[n2] = pv[n2] * hh + (Yt[2 * i] + Yt[2 * (n + i)] * hh);
-            pq[n2 + 1] = pv[n2 + 1] * hh + (Yt[2 * i + 1] + Yt[2 * (n + i) + 1] * hh);
-        }
     } else {
         m[M_HASN] = 0.0; m[M_NX] = m[M_NY] = 0.0;
-        for (int r = 0; r < n2; r++) { Phi[(long)r * na + n2] = 0.0; Phi[(long)r * na + n2 + 1] = 0.0; }
+        for (int r = n; r < n2; r++) { Phi[(long)r * na + n2] = 0.0; Phi[(long)r * na + n2 + 1] = 0.0; }
         memset(Phi + (long)n2 * na, 0, sizeof(double) * 2 * (size_t)na);
         memset(Raug + (long)n2 * (n + 1), 0, sizeof(double) * 2 * (size_t)(n + 1));
         memset(UW, 0, sizeof(double) * 2 * (size_t)n);
@@ -575,7 +620,8 @@ static void powers(const Dims *d, double *m, const Law *law, int active) {
     int n = d->n, n2 = d->n2, na = d->na;
     const double *Phi = m + d->phi, *Yt = m + d->yt, *UW = m + d->uw, *A2 = m + d->a2;
     double *PN = m + d->pn;
-    for (int i = 0; i < n2; i++) memcpy(PN + (long)i * n2, Phi + (long)i * na, sizeof(double) * (size_t)n2);
+    /* the velocity rows only (the position rows follow from them, as Phi's) */
+    for (int i = n; i < n2; i++) memcpy(PN + (long)i * n2, Phi + (long)i * na, sizeof(double) * (size_t)n2);
     if (active) {
         double h = m[M_H], k = law->k, c = law->c;
         double gam = c + 0.5 * k * h;
@@ -585,7 +631,7 @@ static void powers(const Dims *d, double *m, const Law *law, int active) {
         double f = -gam / a11, fk = k / a11, fk2 = 0.5 * h * k / a11;
         for (int j = 0; j < n2; j++) r[j] = prow[j] * f;
         for (int j = 0; j < n; j++) { r[j] -= fk * UW[j]; r[n + j] -= fk2 * UW[j]; }
-        for (int i = 0; i < n2; i++) {
+        for (int i = n; i < n2; i++) {
             double y = Yt[2 * i];
             for (int j = 0; j < n2; j++) PN[(long)i * n2 + j] = PN[(long)i * n2 + j] + y * r[j];
         }
