@@ -102,6 +102,30 @@ def native_plants(work: Path) -> dict:
     return out
 
 
+def table(d: dict) -> str:
+    """The docs/benchmarks.md table of a bench_plant_step.json."""
+    la = lambda v: " ".join(f"{x:.2f}" for x in v)  # noqa: E731
+    lines = [f"Machine: {d['cores']} cores, load average before {la(d['load_average_before'])}, "
+             f"after {la(d['load_average_after'])}; {d['rounds']} alternating rounds, "
+             f"{d['steps']} steps of rigid-30s's recorded plant inputs, commit {d['commit']}.",
+             "",
+             "| the plant's step, 2 ms | baseline (aa46969) | now | ratio |", "|---|---|---|---|"]
+    lines.append(f"| alone, no Python, no FMI: median wall time | {d['alone_baseline_us_per_step']:.2f} us "
+                 f"| {d['alone_new_us_per_step']:.2f} us | {d['alone_speedup']:.2f}x |")
+    if d.get("alone_new_instructions_per_step"):
+        lines.append(f"| alone: instructions (callgrind) | {d['alone_baseline_instructions_per_step']:,} "
+                     f"| {d['alone_new_instructions_per_step']:,} | {d['alone_instruction_ratio']:.2f}x |")
+    if "closed_loop_speedup" in d:
+        lines.append(f"| `rigid-30s`, native set in the bare C loop: median step | "
+                     f"{d['closed_loop_baseline_us_per_step']:.2f} us | "
+                     f"{d['closed_loop_new_us_per_step']:.2f} us | {d['closed_loop_speedup']:.2f}x |")
+    lines += ["", f"With the controller's torques and the environment's law replayed open loop, the "
+              f"record of the step now differs from the baseline's by at most "
+              f"{d['replay_max_position_difference_m']:.1e} m and "
+              f"{d['replay_max_force_difference_N']:.1e} N over the 30 s."]
+    return "\n".join(lines)
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--rounds", type=int, default=5, help="alternating rounds (default 5)")

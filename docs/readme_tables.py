@@ -794,6 +794,15 @@ SOURCES: Dict[str, Source] = {
         ("docs/one-fmu/one_fmu.json",),
         (("python", "benchmarks/one_fmu.py"),), minutes=3,
         note="the whole system as one FMU in libcosim, FMPy and cosim"),
+    "plant-step-bench": Source(
+        ("docs/bench/bench_plant_step.json",),
+        (("python", "benchmarks/bench_plant_step.py", "--out", "docs/bench"),), minutes=6,
+        note="the plant's C step against its baseline source, alone and in the native "
+             "closed loop, alternating rounds"),
+    "plant-substeps": Source(
+        ("docs/bench/plant_substeps.json",),
+        (("python", "benchmarks/plant_substeps.py", "--out", "docs/bench"),), minutes=1,
+        note="rigid-30s at 1, 2, 4 and 256 plant substeps, exact encoders, native builds"),
     "step-sizes": Source(
         ("docs/bench/step_sizes.json",),
         (("python", "benchmarks/step_sizes.py", "--out", "docs/bench/step_sizes.json"),),
@@ -877,6 +886,10 @@ TABLES: Dict[str, Table] = {
         "scale_prose", "docs/studies/bench/bench_sweep-scale.json")),
     "one-fmu": Table("one-fmu", lambda: _bench("one_fmu").table(
         load("docs/one-fmu/one_fmu.json"))),
+    "plant-step": Table("plant-step-bench", lambda: _bench("bench_plant_step").table(
+        load("docs/bench/bench_plant_step.json"))),
+    "plant-substeps": Table("plant-substeps", lambda: _bench("plant_substeps").table(
+        load("docs/bench/plant_substeps.json"))),
     "step-sizes": Table("step-sizes", lambda: _bench("step_sizes").table(
         load("docs/bench/step_sizes.json"))),
     "third-party-hosts": Table("third-party-hosts", third_party_hosts),
