@@ -3,9 +3,12 @@
 It only registers variables and copies them in and out of the model layer: every number of
 the physics lives in fmus/plant/. Ports follow the contract of fmus/common/ports.py.
 """
+import math
+import operator
+
 from pythonfmu.enums import Fmi2Status
 
-from fmus.common.fmi_slave import ModelError, SlaveBase
+from fmus.common.fmi_slave import ModelError, SlaveBase, snapped_step
 from fmus.common.geometry import BeamData, Geometry
 from fmus.plant import fast
 from fmus.plant.model import OUTPUT_NAMES, Plant
@@ -64,9 +67,16 @@ _INT = (
 _DEFAULTS = PlantParams()
 _WARNED = False  # the warning that the C step is unavailable was logged
 _TAU = ("tau1", "tau2", "tau3", "tau4")
+# Plant.step_values' inputs before the step size, and after it (the law point)
+_STEP_INPUTS = _TAU + ("gap", "normal_x", "normal_y", "stiffness", "damping",
+                       "friction_coefficient", "cutting_force")
+_LAW_POINT = ("law_x", "law_y", "gap_slope")
 
 
 class FlexibleManipulator(SlaveBase):
+    #: do_step's fast path on the C step (False: SlaveBase.do_step always; for the benchmark
+    #: benchmarks/bench_plant_slave.py and the tests that hold the two paths equal)
+    FAST_STEP = True
     DESCRIPTION = ("Flexible parallel manipulator (Madani & Moallem 2011): closed chain with a "
                    "flexible last link, encoders and a 6-axis force/torque sensor")
     DEFAULT_EXPERIMENT = dict(start=0.0, stop=1.0, step=0.002)
@@ -123,12 +133,46 @@ class FlexibleManipulator(SlaveBase):
     def setup(self):
         self.plant = Plant(self._params())
         self._copy_outputs()
+        self._inputs_of = operator.attrgetter(*_STEP_INPUTS)
+        self._law_point_of = operator.attrgetter(*_LAW_POINT)
+        self._outputs_of = self._values_getter([n for n, _ in self._real_outputs],
+                                               [g for _, g in self._real_outputs])
         global _WARNED
         if self.plant.c_stepper is None and not _WARNED:
             _WARNED = True  # once per process: the numpy path is correct, only slower
             self.log(f"{self.instance_name}: the plant's C step is unavailable "
                      f"({fast.unavailable_reason()}); stepping with the numpy reference "
                      "(about 15x slower)", Fmi2Status.warning)
+
+    def do_step(self, current_time, step_size):
+        # The hot path of the PythonFMU plant: one C-level read of the inputs, the C step,
+        # one read of the outputs for their finite check. The C step checks its inputs
+        # itself and leaves its state untouched when it refuses them, so only a step that
+        # succeeded is finished here; anything else (a refusal, a bad input, the numpy path,
+        # a call out of sequence) is taken by SlaveBase.do_step, which names what was wrong.
+        plant = self.plant
+        if not (self.FAST_STEP and plant.c_stepper is not None and self._stepping
+                and 0.0 < step_size < math.inf and current_time + step_size < math.inf):
+            return super().do_step(current_time, step_size)
+        inputs, point = self._inputs_of(self), self._law_point_of(self)
+        if not math.isfinite(sum(inputs) + sum(point)):  # (a number that is not a float too)
+            return super().do_step(current_time, step_size)
+        try:
+            plant.step_values(*inputs, snapped_step(step_size), *point)
+        except Exception:  # noqa: BLE001 - nothing stepped: the checked path says why
+            return super().do_step(current_time, step_size)
+        self.__dict__.update(plant.outputs)
+        self._inputs_dirty = False
+        good = self._outputs_of(self)
+        if not math.isfinite(sum(good)):  # stepped, but an output is not finite
+            try:
+                self._check_finite(self._real_outputs, "output")  # raises, naming it
+            except Exception as exc:  # noqa: BLE001 - nothing may reach pythonfmu
+                self._fail(f"step at t={current_time:.6g} s", exc)
+                self._restore_outputs()
+                return False
+        self._good_outputs = good
+        return True
 
     def step(self, t, h):
         plant = self.plant
