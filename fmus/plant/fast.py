@@ -67,6 +67,8 @@ def library():
                 lib.fpm_step.restype = ctypes.c_int
                 lib.fpm_outputs.argtypes = [vp, vp, vp]
                 lib.fpm_outputs.restype = ctypes.c_int
+                lib.fpm_step_in.argtypes = None  # called with ctypes objects only
+                lib.fpm_step_in.restype = ctypes.c_int
             except AttributeError:  # a library without the expected symbols
                 lib = None
         _lib = lib
@@ -141,6 +143,12 @@ class CStepper:
         self.out = S[oout:oout + nout]
         self.addr = (P.ctypes.data, S.ctypes.data, self.W.ctypes.data)
         self.fn = lib.fpm_step
+        # the one-array entry (one ctypes conversion per step instead of 12); None for a
+        # library without it (the benchmark's baseline)
+        self.fn_in = getattr(lib, "fpm_step_in", None)
+        self.inbuf = (ctypes.c_double * 12)()
+        self.ptrs = (ctypes.c_void_p(self.addr[0]), ctypes.c_void_p(self.addr[1]),
+                     ctypes.c_void_p(self.addr[2]), self.inbuf)
         self.lib = lib
         self.bound = None
 

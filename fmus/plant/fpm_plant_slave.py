@@ -137,6 +137,7 @@ class FlexibleManipulator(SlaveBase):
         self._law_point_of = operator.attrgetter(*_LAW_POINT)
         self._outputs_of = self._values_getter([n for n, _ in self._real_outputs],
                                                [g for _, g in self._real_outputs])
+        self._outputs_in_order = [n for n, _ in self._real_outputs] == list(OUTPUT_NAMES)
         global _WARNED
         if self.plant.c_stepper is None and not _WARNED:
             _WARNED = True  # once per process: the numpy path is correct, only slower
@@ -158,12 +159,13 @@ class FlexibleManipulator(SlaveBase):
         if not math.isfinite(sum(inputs) + sum(point)):  # (a number that is not a float too)
             return super().do_step(current_time, step_size)
         try:
-            plant.step_values(*inputs, snapped_step(step_size), *point)
+            vals = plant.step_values(*inputs, snapped_step(step_size), *point)
         except Exception:  # noqa: BLE001 - nothing stepped: the checked path says why
             return super().do_step(current_time, step_size)
         self.__dict__.update(plant.outputs)
         self._inputs_dirty = False
-        good = self._outputs_of(self)
+        # the C step's outputs are the Real outputs in their registered order
+        good = vals if self._outputs_in_order and vals is not None else self._outputs_of(self)
         if not math.isfinite(sum(good)):  # stepped, but an output is not finite
             try:
                 self._check_finite(self._real_outputs, "output")  # raises, naming it

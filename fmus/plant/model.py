@@ -89,9 +89,10 @@ class Plant:
 
     def step_values(self, tau1, tau2, tau3, tau4, gap, normal_x, normal_y, stiffness, damping,
                     friction_coefficient, cutting_force, H, law_x=None, law_y=None,
-                    gap_slope=0.0) -> None:
+                    gap_slope=0.0):
         """``step`` with the inputs as plain floats (the slave's hot path: on the C path one
-        ctypes call, which also checks the inputs); law_x, law_y as ``step``'s law_point."""
+        ctypes call, which also checks the inputs); law_x, law_y as ``step``'s law_point.
+        Returns the outputs as a list in OUTPUT_NAMES' order on the C path (None on numpy's)."""
         nat = self.c_stepper
         if nat is None:
             self.step((tau1, tau2, tau3, tau4), ContactLaw(gap, normal_x, normal_y, stiffness,
@@ -108,8 +109,13 @@ class Plant:
             nat.bind(st)
         P, S, W = nat.addr
         try:
-            rc = nat.fn(P, S, W, tau1, tau2, tau3, tau4, gap, normal_x, normal_y, stiffness,
-                        damping, friction_coefficient, cutting_force, H)
+            if nat.fn_in is not None:
+                nat.inbuf[:] = (tau1, tau2, tau3, tau4, gap, normal_x, normal_y, stiffness,
+                                damping, friction_coefficient, cutting_force, H)
+                rc = nat.fn_in(*nat.ptrs)
+            else:
+                rc = nat.fn(P, S, W, tau1, tau2, tau3, tau4, gap, normal_x, normal_y,
+                            stiffness, damping, friction_coefficient, cutting_force, H)
         except (ctypes.ArgumentError, TypeError):  # not floats: check, then pass floats
             tau, law, H = self._checked((tau1, tau2, tau3, tau4), ContactLaw(
                 gap, normal_x, normal_y, stiffness, damping, friction_coefficient,
@@ -131,6 +137,7 @@ class Plant:
                 vals[8 + i] += p.noise_force * float(nz[i])
                 vals[11 + i] += p.noise_moment * float(nz[3 + i])
         self.outputs.update(zip(OUTPUT_NAMES, vals))
+        return vals
 
     def _rebased(self, law: ContactLaw, law_x, law_y, gap_slope=0.0) -> ContactLaw:
         return law._replace(gap=self._rebased_gap(law.gap, law.normal_x, law.normal_y,

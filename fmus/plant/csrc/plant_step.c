@@ -1073,3 +1073,13 @@ CSRC_API int fpm_step(const double *P, double *S, double *W, double tau1, double
     S[S_T] = t0 + Hs;
     return OK;
 }
+
+/* fpm_step with its 12 inputs in one array (tau1..tau4, gap, nx, ny, k, c, mu, fcut, H): the
+ * PythonFMU build's call (fmus/plant/fast.py), since ctypes' cost is per argument */
+#if defined(__GNUC__)
+__attribute__((unused))
+#endif
+CSRC_API int fpm_step_in(const double *P, double *S, double *W, const double *in) {
+    return fpm_step(P, S, W, in[0], in[1], in[2], in[3], in[4], in[5], in[6], in[7], in[8],
+                    in[9], in[10], in[11]);
+}
