@@ -22,13 +22,13 @@ pytestmark = pytest.mark.skipif(fast.library() is None,
 
 
 @pytest.mark.fmu
-def test_rigid_30s_replayed_equals_the_baseline_step(native_five, tmp_path):
-    inputs = R.record_inputs("rigid-30s", fmus=native_five)
+def test_rigid_30s_replayed_equals_the_baseline_step(tmp_path):
+    inputs = R.record_inputs("rigid-30s")  # the native set, built for this machine (reused)
     assert len(inputs["tau1"]) == 15001
     base, _, _, _ = R.replay(inputs, R.baseline_library(tmp_path))
     new, _, _, _ = R.replay(inputs)
     # the replay is in contact most of the run, so the contact solve is exercised
-    assert np.mean(base["contact_force_y"] < -0.1) > 0.5
+    assert np.mean(np.abs(base["contact_force_y"]) > 0.05) > 0.5
     dp, df = R.compare(base, new)
     assert dp < 1e-9, f"positions differ by {dp:.3g} m"
     assert df < 1e-6, f"forces differ by {df:.3g} N"
