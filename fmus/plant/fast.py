@@ -32,7 +32,7 @@ SOURCE = "plant/csrc/plant_step.c"
 _PR = dict(NS=0, NSUB=1, HOLD=2, GRAV=3, L0=4, L1=5, L4=6, L9=7, PSI=8, F1=9, F4=10, ROTOR=11,
            VREG=12, IW=13, BV=14, TC=15, TAUMAX=16, GX=17, GY=18, QS=19, L9SQ=20,
            MAXSTEP=21)
-S_T, S_FN, S_FT, S_FTX, S_FTY, S_HAS_TM = range(6)
+S_T, S_FN, S_FT, S_FTX, S_FTY, S_HAS_TM, S_SLOT = range(7)
 M_HAS, M_H, M_HASN, M_NX, M_NY, M_HASPC, M_PC0 = range(7)
 E_STEP, E_TAU, E_LAW, E_LONG, E_SINGULAR, E_PROJECT, E_NONFINITE = 1, 2, 3, 4, 10, 11, 12
 
@@ -67,6 +67,8 @@ def library():
                 lib.fpm_step.restype = ctypes.c_int
                 lib.fpm_outputs.argtypes = [vp, vp, vp]
                 lib.fpm_outputs.restype = ctypes.c_int
+                lib.fpm_step_in.argtypes = None  # called with ctypes objects only
+                lib.fpm_step_in.restype = ctypes.c_int
             except AttributeError:  # a library without the expected symbols
                 lib = None
         _lib = lib
@@ -135,12 +137,25 @@ class CStepper:
         S = self.S
         self.head = S[:5]
         self.q, self.qd, self.qdd = S[oq:oq + n], S[oqd:oqd + n], S[oqdd:oqdd + n]
-        self.mb = S[omaps:omaps + self._msize]
+        # the maps live in one of two slots, S[S_SLOT] saying which (a library without the
+        # slots, such as the benchmark's baseline, leaves S[S_SLOT] at 0)
+        self._slots = (S[omaps:omaps + self._msize], S[omaps + self._msize:omaps + 2 * self._msize])
         self.out = S[oout:oout + nout]
         self.addr = (P.ctypes.data, S.ctypes.data, self.W.ctypes.data)
         self.fn = lib.fpm_step
+        # the one-array entry (one ctypes conversion per step instead of 12); None for a
+        # library without it (the benchmark's baseline)
+        self.fn_in = getattr(lib, "fpm_step_in", None)
+        self.inbuf = (ctypes.c_double * 12)()
+        self.ptrs = (ctypes.c_void_p(self.addr[0]), ctypes.c_void_p(self.addr[1]),
+                     ctypes.c_void_p(self.addr[2]), self.inbuf)
         self.lib = lib
         self.bound = None
+
+    @property
+    def mb(self) -> np.ndarray:
+        """The current maps block of S."""
+        return self._slots[1 if self.S[S_SLOT] != 0.0 else 0]
 
     # ---------------------------------------------------------------- state binding
     def _block(self, off, shape):
@@ -154,16 +169,29 @@ class CStepper:
             return None
         n, n2, na = self.n, self.n2, self.na
         has_n = mb[M_HASN] != 0.0
+        h = float(mb[M_H])
+        hh = 0.5 * h
+        # the C step stores only the velocity and contact rows of Phi, Raug and PN: their
+        # position rows are h/2 times the velocity rows plus the trapezoid's [I | h/2 I]
+        # (and Phi's deferred contact columns Yt's position rows + h/2 its velocity rows)
+        Phi = self._block(self._phi, (na, na)).copy()
+        Raug = self._block(self._raug, (na, n + 1)).copy()
+        PN = self._block(self._pn, (n2, n2)).copy()
+        Yt = self._block(self._yt, (n2, 2)).copy()
+        eye = np.hstack((np.eye(n), hh * np.eye(n)))
+        Phi[:n, :n2] = hh * Phi[n:n2, :n2] + eye
+        Phi[:n, n2:] = hh * Phi[n:n2, n2:] + (Yt[:n] + hh * Yt[n:])
+        Raug[:n] = hh * Raug[n:n2]
+        PN[:n] = hh * PN[n:] + eye
         return dict(
-            h=float(mb[M_H]), Phi=self._block(self._phi, (na, na)).copy(),
-            Raug=self._block(self._raug, (na, n + 1)).copy(),
+            h=h, Phi=Phi, Raug=Raug,
             UW=self._block(self._uw, (2, n)).copy() if has_n else None,
-            Yt=self._block(self._yt, (n2, 2)).copy() if has_n else None,
+            Yt=Yt if has_n else None,
             A2=tuple(self._block(self._a2, (4,)).tolist()) if has_n else None,
             hb=self._block(self._hb, (n,)).copy(), fr0=self._block(self._fr0, (4,)).tolist(),
             Mi=self._block(self._mi, (n, n)).copy(),
             normal=(float(mb[M_NX]), float(mb[M_NY])) if has_n else None,
-            PN=self._block(self._pn, (n2, n2)).copy(), SN=None,
+            PN=PN, SN=None,
             pred_contact=tuple(mb[M_PC0:M_PC0 + 3].tolist()) if mb[M_HASPC] != 0.0 else None)
 
     def _load_maps(self, d: Optional[dict]) -> None:

@@ -13,7 +13,9 @@
  * fmus/plant/fast.py from the sizes fpm_layout() reports:
  *   P  parameters (header PR_* then seg, m_pt, I_body, K, D),
  *   S  the evolving state (t, forces, q, qd, qdd, the midpoint, the last step's maps
- *      mirroring integrator.StepMaps, the outputs),
+ *      mirroring integrator.StepMaps in one of two slots, S[S_SLOT] saying which: a step
+ *      builds its maps in the other slot and commits by flipping the index, not by
+ *      copying ~9 kB; the outputs),
  *   W  scratch (kinematics, the predictor's and the new maps, vectors).
  * The state is written only when the step succeeded (the maps of the step are built in W and
  * copied), so an error leaves S as it was, like the reference's exceptions leave PlantState.
@@ -36,7 +38,7 @@ enum {
 };
 
 /* state header and the maps block header (offsets inside a maps block) */
-enum { S_T, S_FN, S_FT, S_FTX, S_FTY, S_HAS_TM, S_HDR = 8 };
+enum { S_T, S_FN, S_FT, S_FTX, S_FTY, S_HAS_TM, S_SLOT, S_HDR = 8 };
 enum { M_HAS, M_H, M_HASN, M_NX, M_NY, M_HASPC, M_PC0, M_PC1, M_PC2, M_HDR = 10 };
 
 /* return codes (fast.py maps them to the reference's ModelError messages) */
@@ -86,7 +88,7 @@ static void soff(const Dims *d, SOff *s) {
     s->qdd = o; o += d->n;
     s->qm = o; o += d->n;
     s->qdm = o; o += d->n;
-    s->maps = o; o += d->size;
+    s->maps = o; o += 2 * d->size;  /* two slots: the step's maps and the last one's */
     s->out = o; o += NOUT;
     s->size = o;
 }
@@ -246,14 +248,13 @@ static void terms(const Dims *d, const Par *p, const double *q, const double *qd
             EE(rx, c) = dPx[c] + (-rely[pp]) * g[c];
             EE(ry, c) = dPy[c] + relx[pp] * g[c];
         }
-        /* delta columns: sum over the sub-links k > j of C[p, k] V_k */
-        for (int j = 0; j < ns; j++) {
-            double sx = 0.0, sy = 0.0;
-            for (int k = j + 1; k < nsub; k++) {
-                double cpk = pp == nsub ? 1.0 : (k < pp ? 1.0 : (k == pp ? 0.5 : 0.0));
-                sx += cpk * -Ly[k];
-                sy += cpk * Lx[k];
-            }
+        /* delta columns: sum over the sub-links k > j of C[p, k] V_k, as a suffix sum */
+        double sx = 0.0, sy = 0.0;
+        for (int j = ns - 1; j >= 0; j--) {
+            int k = j + 1;
+            double cpk = pp == nsub ? 1.0 : (k < pp ? 1.0 : (k == pp ? 0.5 : 0.0));
+            sx += cpk * -Ly[k];
+            sy += cpk * Lx[k];
             EE(rx, 4 + j) = sx;
             EE(ry, 4 + j) = sy;
         }
@@ -295,77 +296,157 @@ static void terms(const Dims *d, const Par *p, const double *q, const double *qd
     sc->a[0] = 2.0 * (dx * x1 + dy * y1); sc->a[1] = 2.0 * (dx * x2 + dy * y2);
     sc->a[2] = 2.0 * (dx * x3 + dy * y3); sc->a[3] = 2.0 * (dx * x4 + dy * y4);
 
-    /* M = E^T diag(w) E (+ rotors), h = (W E)^T (bias - g) */
+    /* M = E^T diag(w) E (+ rotors), h = (W E)^T (bias - g), in O(n^2) from the chain's
+     * structure; only M's upper triangle is summed, then mirrored.
+     * The arm's and the coupler's rows (four columns at most) are summed directly. */
     double gx = H[PR_GX], gy = H[PR_GY];
-    for (int r = 0; r < R; r++) {
-        double wr = r < npt ? p->m_pt[r] : (r < 2 * npt ? p->m_pt[r - npt] : p->I_body[r - 2 * npt]);
-        for (int c = 0; c < n; c++) WE[(long)r * n + c] = EE(r, c) * wr;
-    }
     memset(M, 0, sizeof(double) * (size_t)n * n);
     memset(hv, 0, sizeof(double) * (size_t)n);
-    for (int r = 0; r < R; r++) {
-        const double *er = E + (long)r * n, *wer = WE + (long)r * n;
-        double acc = bias[r];
-        if (p->grav) acc = acc - (r < npt ? gx : (r < 2 * npt ? gy : 0.0));
-        for (int i = 0; i < n; i++) {
-            double e = er[i];
-            if (e != 0.0) {
+    (void)WE;
+    for (int kind = 0; kind < 3; kind++)
+        for (int pt = 0; pt < 5; pt++) {
+            int r = kind * npt + pt;
+            double wr = kind < 2 ? p->m_pt[pt] : p->I_body[pt];
+            const double *er = E + (long)r * n;
+            double acc = bias[r];
+            if (p->grav) acc = acc - (kind == 0 ? gx : (kind == 1 ? gy : 0.0));
+            for (int i = 0; i < 4; i++) {
+                double e = er[i];
+                if (e == 0.0) continue;
+                double we = e * wr;
                 double *mi = M + (long)i * n;
-                for (int j = 0; j < n; j++) mi[j] += e * wer[j];
+                for (int j = i; j < 4; j++) mi[j] += we * er[j];
+                hv[i] += we * acc;
             }
-            hv[i] += wer[i] * acc;
+        }
+    /* The beam: point pp (mass m_pp, at u_pp = perp(rel_pp) in E's terms) has the arm
+     * columns dP_c + g_c u_pp and the spring columns u_pp - w_j for the springs j before it
+     * (w_j = perp(o_j), o_j the end of sub-link j), 0 after; sub-link k's angle row is g_c
+     * on the arm and 1 on the springs j < k. So with A_l = sum_{pp>l} m (u - w_l),
+     * B_l = sum_{pp>l} m |u - w_l|^2 and I_l = sum_{k>l} I_k (moments about joint l):
+     *   M[j][l] = B_l + (w_l - w_j) . A_l + I_l            (springs j <= l)
+     *   M[c][l] = dP_c . A_l + g_c (B_l + w_l . A_l + I_l)  (arm c, spring l)
+     * and the arm block from the beam's total mass, first and second moments. */
+    {
+        const double *mb = p->m_pt + 5, *Ib = p->I_body + 5;
+        double gxa = p->grav ? gx : 0.0, gya = p->grav ? gy : 0.0;
+        double ux[nsub + 1], uy[nsub + 1], ax[nsub + 1], ay[nsub + 1];
+        double Sm = 0.0, Sux = 0.0, Suy = 0.0, Suu = 0.0, Sax = 0.0, Say = 0.0, Sua = 0.0;
+        for (int pp = 0; pp <= nsub; pp++) {
+            double m_ = mb[pp];
+            ux[pp] = -rely[pp]; uy[pp] = relx[pp];
+            ax[pp] = bias[5 + pp] - gxa; ay[pp] = bias[npt + 5 + pp] - gya;
+            Sm += m_;
+            Sux += m_ * ux[pp]; Suy += m_ * uy[pp];
+            Suu += m_ * (ux[pp] * ux[pp] + uy[pp] * uy[pp]);
+            Sax += m_ * ax[pp]; Say += m_ * ay[pp];
+            Sua += m_ * (ux[pp] * ax[pp] + uy[pp] * ay[pp]);
+        }
+        double SI = 0.0;
+        for (int k = 0; k < nsub; k++) SI += Ib[k];
+        for (int c = 0; c < 4; c++) {
+            double *mc = M + (long)c * n;
+            double pu = dPx[c] * Sux + dPy[c] * Suy;
+            for (int c2 = c; c2 < 4; c2++) {
+                double pu2 = dPx[c2] * Sux + dPy[c2] * Suy;
+                mc[c2] += (dPx[c] * dPx[c2] + dPy[c] * dPy[c2]) * Sm + g[c2] * pu + g[c] * pu2
+                          + g[c] * g[c2] * (Suu + SI);
+            }
+            hv[c] += (dPx[c] * Sax + dPy[c] * Say) + g[c] * (Sua + SI * phi_b);
+        }
+        /* joint ends o_l and their perps w_l */
+        double wx[ns > 0 ? ns : 1], wy[ns > 0 ? ns : 1], Il = SI;
+        {
+            double ox = 0.0, oy = 0.0;
+            for (int l = 0; l < ns; l++) { ox += Lx[l]; oy += Ly[l]; wx[l] = -oy; wy[l] = ox; }
+        }
+        for (int l = 0; l < ns; l++) {
+            double Ax = 0.0, Ay = 0.0, B = 0.0, hA = 0.0;
+            for (int pp = l + 1; pp <= nsub; pp++) {
+                double m_ = mb[pp], dx_ = ux[pp] - wx[l], dy_ = uy[pp] - wy[l];
+                Ax += m_ * dx_; Ay += m_ * dy_;
+                B += m_ * (dx_ * dx_ + dy_ * dy_);
+                hA += m_ * (dx_ * ax[pp] + dy_ * ay[pp]);
+            }
+            Il -= Ib[l];  /* sum over the sub-links k > l */
+            double wA = wx[l] * Ax + wy[l] * Ay;
+            for (int c = 0; c < 4; c++)
+                M[(long)c * n + 4 + l] += (dPx[c] * Ax + dPy[c] * Ay) + g[c] * (B + wA + Il);
+            for (int j = 0; j <= l; j++)
+                M[(long)(4 + j) * n + 4 + l] += B + ((wx[l] - wx[j]) * Ax + (wy[l] - wy[j]) * Ay) + Il;
+            hv[4 + l] += hA + Il * phi_b;
         }
     }
+    for (int i = 0; i < n; i++)
+        for (int j = 0; j < i; j++) M[(long)i * n + j] = M[(long)j * n + i];
     for (int i = 0; i < 4; i++) M[(long)i * n + i] += H[PR_ROTOR];
 #undef EE
 }
 
-/* ---------------------------------------------------------------- small dense inverse */
-/* Inverse of the m x m matrix A (row-major, leading dimension lda) into X (ldx) by LU with
- * partial pivoting (as LAPACK dgetrf); lu (m*m) and piv (m) scratch. 1 if singular. */
-static int inverse(int m, const double *A, int lda, double *X, int ldx, double *lu) {
-    int piv[m];
+/* ---------------------------------------------------------------- row products */
+/* y[i] = sum_j A[i][j] x[j] (+ c[i] if c) for rows r0 <= i < r1 of the row-major A (leading
+ * dimension lda), four rows at a time: each row is summed in the same order as a plain
+ * loop (the same bits), but x is loaded once for four rows and the four sums overlap. */
+static void rows_dot(const double *A, long lda, int r0, int r1, int ncol, const double *x,
+                     const double *c, double *y) {
+    int i = r0;
+    for (; i + 4 <= r1; i += 4) {
+        const double *a0 = A + i * lda, *a1 = a0 + lda, *a2 = a1 + lda, *a3 = a2 + lda;
+        double s0 = 0.0, s1 = 0.0, s2 = 0.0, s3 = 0.0;
+        for (int j = 0; j < ncol; j++) {
+            double xj = x[j];
+            s0 += a0[j] * xj; s1 += a1[j] * xj; s2 += a2[j] * xj; s3 += a3[j] * xj;
+        }
+        if (c) { s0 += c[i]; s1 += c[i + 1]; s2 += c[i + 2]; s3 += c[i + 3]; }
+        y[i] = s0; y[i + 1] = s1; y[i + 2] = s2; y[i + 3] = s3;
+    }
+    for (; i < r1; i++) {
+        const double *a0 = A + i * lda;
+        double s0 = 0.0;
+        for (int j = 0; j < ncol; j++) s0 += a0[j] * x[j];
+        y[i] = c ? s0 + c[i] : s0;
+    }
+}
+
+/* ---------------------------------------------------------------- small SPD inverse */
+/* Inverse of the symmetric positive definite m x m matrix A (row-major, leading dimension
+ * lda; only its upper triangle is read) into X (ldx), by Cholesky A = L L^T, then
+ * X = L^-T L^-1 (a third of the LU inverse's work, and no pivoting: M + C is positive
+ * definite for positive inertias, so a non-positive pivot means a degenerate model).
+ * L (m*m) is scratch. 1 if A is not positive definite. */
+static int spd_inverse(int m, const double *A, int lda, double *X, int ldx, double *L) {
+    for (int j = 0; j < m; j++) {
+        double *lj = L + (long)j * m;
+        double djj = A[(long)j * lda + j];
+        for (int k = 0; k < j; k++) djj -= lj[k] * lj[k];
+        if (!(djj > 0.0)) return 1;
+        double ljj = sqrt(djj), il = 1.0 / ljj;
+        lj[j] = ljj;
+        for (int i = j + 1; i < m; i++) {
+            const double *li = L + (long)i * m;
+            double s = A[(long)j * lda + i];  /* A[i][j] from the upper triangle */
+            for (int k = 0; k < j; k++) s -= li[k] * lj[k];
+            L[(long)i * m + j] = s * il;
+        }
+    }
+    /* T = L^-1 in place, column by column (row i of L is still L's right of column j) */
+    for (int j = 0; j < m; j++) {
+        L[(long)j * m + j] = 1.0 / L[(long)j * m + j];
+        for (int i = j + 1; i < m; i++) {
+            const double *li = L + (long)i * m;
+            double s = 0.0;
+            for (int k = j; k < i; k++) s += li[k] * L[(long)k * m + j];
+            L[(long)i * m + j] = -s / li[i];
+        }
+    }
+    /* X = T^T T, its upper triangle summed and mirrored */
     for (int i = 0; i < m; i++)
-        for (int j = 0; j < m; j++) lu[i * m + j] = A[(long)i * lda + j];
-    for (int k = 0; k < m; k++) {
-        int pmax = k;
-        double vmax = fabs(lu[k * m + k]);
-        for (int i = k + 1; i < m; i++) {
-            double v = fabs(lu[i * m + k]);
-            if (v > vmax) { vmax = v; pmax = i; }
+        for (int j = i; j < m; j++) {
+            double s = 0.0;
+            for (int k = j; k < m; k++) s += L[(long)k * m + i] * L[(long)k * m + j];
+            X[(long)i * ldx + j] = s;
+            X[(long)j * ldx + i] = s;
         }
-        piv[k] = pmax;
-        if (lu[pmax * m + k] == 0.0) return 1;
-        if (pmax != k)
-            for (int j = 0; j < m; j++) {
-                double t = lu[k * m + j]; lu[k * m + j] = lu[pmax * m + j]; lu[pmax * m + j] = t;
-            }
-        double inv = 1.0 / lu[k * m + k];
-        for (int i = k + 1; i < m; i++) {
-            double l = lu[i * m + k] * inv;
-            lu[i * m + k] = l;
-            if (l != 0.0)
-                for (int j = k + 1; j < m; j++) lu[i * m + j] -= l * lu[k * m + j];
-        }
-    }
-    /* solve L U X = P I column by column */
-    for (int c = 0; c < m; c++) {
-        double col[m];
-        for (int i = 0; i < m; i++) col[i] = i == c ? 1.0 : 0.0;
-        for (int k = 0; k < m; k++)
-            if (piv[k] != k) { double t = col[k]; col[k] = col[piv[k]]; col[piv[k]] = t; }
-        for (int i = 1; i < m; i++) {
-            double s = col[i];
-            for (int j = 0; j < i; j++) s -= lu[i * m + j] * col[j];
-            col[i] = s;
-        }
-        for (int i = m - 1; i >= 0; i--) {
-            double s = col[i];
-            for (int j = i + 1; j < m; j++) s -= lu[i * m + j] * col[j];
-            col[i] = s / lu[i * m + i];
-        }
-        for (int i = 0; i < m; i++) X[(long)i * ldx + c] = col[i];
-    }
     return 0;
 }
 
@@ -382,8 +463,9 @@ static int maps(const Dims *d, const Par *p, double *W, const WOff *wo, const do
                 double h, const Law *law, double *m) {
     const double *H = p->hdr;
     int n = d->n, n2 = d->n2, na = d->na, ns = d->ns;
-    double *Meff = W + wo->Meff, *B = W + wo->B, *G = W + wo->G, *WC = W + wo->WC;
+    double *Meff = W + wo->Meff, *WC = W + wo->WC;
     double *Mi = m + d->mi, *Phi = m + d->phi, *Raug = m + d->raug;
+    double *G = Phi + (long)n * na;  /* G is Phi's velocity rows: built in place (stride na) */
     double iw = H[PR_IW], tc = H[PR_TC], bv = H[PR_BV];
     double cdiag[n];
     double *fr = m + d->fr0;
@@ -398,24 +480,35 @@ static int maps(const Dims *d, const Par *p, double *W, const WOff *wo, const do
     for (int j = 0; j < ns; j++) cdiag[4 + j] = h * p->D[j] + hh4 * p->K[j];
     memcpy(Meff, M, sizeof(double) * (size_t)n * n);
     for (int i = 0; i < n; i++) Meff[(long)i * n + i] += cdiag[i];
-    /* B = [-h K | M - h^2/4 K] */
-    memset(B, 0, sizeof(double) * (size_t)n * n2);
+    /* B = [-h K | M - h^2/4 K] = [-h K | Meff - diag(e)], e = C + h^2/4 K */
+    double e[n], mk[n];
     for (int i = 0; i < n; i++) {
         double kv = i < 4 ? 0.0 : p->K[i - 4];
-        B[(long)i * n2 + i] = -h * kv;
-        for (int j = 0; j < n; j++) B[(long)i * n2 + n + j] = M[(long)i * n + j];
-        B[(long)i * n2 + n + i] -= hh4 * kv;
+        mk[i] = -h * kv;
+        e[i] = cdiag[i] + hh4 * kv;
     }
     double *v = W + wo->v;
     double *ga = W + wo->ga, *Ma = W + wo->Ma;
     if (p->hold) {
         memset(Mi, 0, sizeof(double) * (size_t)n * n);
-        if (inverse(ns, Meff + 4L * n + 4, n, Mi + 4L * n + 4, n, W + wo->lu))
+        if (spd_inverse(ns, Meff + 4L * n + 4, n, Mi + 4L * n + 4, n, W + wo->lu))
             return E_SINGULAR;
         memcpy(WC, Mi, sizeof(double) * (size_t)n * n);
         for (int i = 0; i < n; i++) v[i] = 0.0;
+        /* G = W_C B as a product (W_C B is not I - W_C diag(e) on the held joints) */
+        for (int i = 0; i < n; i++) {
+            const double *wr = WC + (long)i * n;
+            double *gr = G + (long)i * na;
+            for (int j = 0; j < n; j++) gr[j] = wr[j] * mk[j];
+            for (int j = 0; j < n; j++) {
+                double s = 0.0;
+                for (int k = 0; k < n; k++)
+                    s += wr[k] * (M[(long)k * n + j] - (k == j ? hh4 * (k < 4 ? 0.0 : p->K[k - 4]) : 0.0));
+                gr[n + j] = s;
+            }
+        }
     } else {
-        if (inverse(n, Meff, n, Mi, n, W + wo->lu)) return E_SINGULAR;
+        if (spd_inverse(n, Meff, n, Mi, n, W + wo->lu)) return E_SINGULAR;
         const double *a4 = sc->a;
         for (int i = 0; i < n; i++) {
             const double *r = Mi + (long)i * n;
@@ -428,35 +521,28 @@ static int maps(const Dims *d, const Par *p, double *W, const WOff *wo, const do
             for (int j = 0; j < n; j++) WC[(long)i * n + j] = Mi[(long)i * n + j] - ga[i] * Ma[j];
         double hv_ = -h * sc->adot_qd;
         for (int i = 0; i < n; i++) v[i] = ga[i] * hv_;
-    }
-    /* G = W_C B; its first n columns are W_C scaled by the diagonal -h K */
-    for (int i = 0; i < n; i++) {
-        const double *wr = WC + (long)i * n;
-        double *gr = G + (long)i * n2;
-        for (int j = 0; j < n; j++) gr[j] = wr[j] * B[(long)j * n2 + j];
-        for (int j = 0; j < n; j++) {
-            double s = 0.0;
-            for (int k = 0; k < n; k++) s += wr[k] * B[(long)k * n2 + n + j];
-            gr[n + j] = s;
+        /* G = W_C B + g_a a^T (the closure's velocity term) = [W_C (-h K) | I - W_C diag(e)]:
+         * W_C Meff = I - g_a a^T since W_C = Mi - Mi a a^T Mi / (a^T Mi a), so the n^3
+         * product is an identity (the reference forms it: equal to round-off) */
+        for (int i = 0; i < n; i++) {
+            const double *wr = WC + (long)i * n;
+            double *gr = G + (long)i * na;
+            for (int j = 0; j < n; j++) {
+                gr[j] = wr[j] * mk[j];
+                gr[n + j] = -(wr[j] * e[j]);
+            }
+            gr[n + i] += 1.0;
         }
-        if (!p->hold)
-            for (int j = 0; j < 4; j++) gr[n + j] += ga[i] * sc->a[j];
     }
     double hh = 0.5 * h;
-    /* Phi rows: [dq; qd] <- [I + h/2 G (+ h/2 I on qd) ; G] */
+    /* Phi rows: [dq; qd] <- [I + h/2 G (+ h/2 I on qd) ; G], Raug: [h/2 Rv; Rv] with
+     * Rv = [h W_C | v]. Only their velocity (and contact) rows are stored: the substeps
+     * take the positions from the trapezoid, and fast.py's maps_dict() forms the position
+     * rows from these for the reference's format (integrator.StepMaps). */
     for (int i = 0; i < n; i++) {
-        const double *gr = G + (long)i * n2;
-        double *pq = Phi + (long)i * na, *pv = Phi + (long)(n + i) * na;
-        for (int j = 0; j < n2; j++) { pv[j] = gr[j]; pq[j] = gr[j] * hh; }
-        pq[i] += 1.0;
-        pq[n + i] += hh;
-    }
-    /* Raug: [h/2 Rv; Rv], Rv = [h W_C | v] */
-    for (int i = 0; i < n; i++) {
-        double *rv = Raug + (long)(n + i) * (n + 1), *rq = Raug + (long)i * (n + 1);
+        double *rv = Raug + (long)(n + i) * (n + 1);
         for (int j = 0; j < n; j++) rv[j] = WC[(long)i * n + j] * h;
         rv[n] = v[i];
-        for (int j = 0; j <= n; j++) rq[j] = rv[j] * hh;
     }
     m[M_HAS] = 1.0;
     m[M_H] = h;
@@ -478,35 +564,47 @@ static int maps(const Dims *d, const Par *p, double *W, const WOff *wo, const do
             Yt[2 * i] = y0 * hh; Yt[2 * i + 1] = y1 * hh;
         }
         for (int c = 0; c < 2; c++)
-            for (int e = 0; e < 2; e++) {
+            for (int e2 = 0; e2 < 2; e2++) {
                 double s = 0.0;
-                for (int i = 0; i < n; i++) s += UW[c * n + i] * Yt[2 * (n + i) + e];
-                A2[2 * c + e] = s;
+                for (int i = 0; i < n; i++) s += UW[c * n + i] * Yt[2 * (n + i) + e2];
+                A2[2 * c + e2] = s;
             }
-        /* contact rows of Phi and Raug: UW G, UW Rv */
+        /* contact rows of Phi and Raug, UW G and UW Rv, through the constrained inverse mass:
+         * UW W_C = (W_C UW^T)^T = Y^T / h (W_C is symmetric), so UW G = [Y^T (-K) |
+         * UW - Y^T diag(e) / h] and UW Rv = [Y^T | UW v] without a product over G */
+        double ih = 1.0 / h;
         for (int c = 0; c < 2; c++) {
             double *pr = Phi + (long)(n2 + c) * na, *rr = Raug + (long)(n2 + c) * (n + 1);
-            for (int j = 0; j < n2; j++) {
-                double s = 0.0;
-                for (int i = 0; i < n; i++) s += UW[c * n + i] * G[(long)i * n2 + j];
-                pr[j] = s;
+            const double *uw = UW + c * n;
+            if (p->hold) {
+                for (int j = 0; j < n2; j++) {
+                    double s = 0.0;
+                    for (int i = 0; i < n; i++) s += uw[i] * G[(long)i * na + j];
+                    pr[j] = s;
+                }
+            } else {
+                for (int j = 0; j < n; j++) {
+                    double y = Yt[2 * (n + j) + c];
+                    pr[j] = y * (mk[j] * ih);
+                    pr[n + j] = uw[j] - y * e[j] * ih;
+                }
             }
-            for (int j = 0; j <= n; j++) {
-                double s = 0.0;
-                for (int i = 0; i < n; i++) s += UW[c * n + i] * Raug[(long)(n + i) * (n + 1) + j];
-                rr[j] = s;
-            }
+            double sv = 0.0;
+            for (int j = 0; j < n; j++) { rr[j] = Yt[2 * (n + j) + c]; sv += uw[j] * v[j]; }
+            rr[n] = sv;
         }
-        /* deferred contact columns: Phi[:, n2:] = Phi[:, :n2] Yt */
-        for (int r = 0; r < na; r++) {
-            double *pr = Phi + (long)r * na;
-            double s0 = 0.0, s1 = 0.0;
-            for (int j = 0; j < n2; j++) { s0 += pr[j] * Yt[2 * j]; s1 += pr[j] * Yt[2 * j + 1]; }
-            pr[n2] = s0; pr[n2 + 1] = s1;
+        /* deferred contact columns: Phi[:, n2:] = Phi[:, :n2] Yt, as a product on the
+         * velocity and contact rows; the position rows are h/2 (velocity rows) + [I | h/2 I] */
+        {
+            double y0[n2], y1[n2], p0[na], p1[na];
+            for (int j = 0; j < n2; j++) { y0[j] = Yt[2 * j]; y1[j] = Yt[2 * j + 1]; }
+            rows_dot(Phi, na, n, na, n2, y0, NULL, p0);
+            rows_dot(Phi, na, n, na, n2, y1, NULL, p1);
+            for (int r = n; r < na; r++) { Phi[(long)r * na + n2] = p0[r]; Phi[(long)r * na + n2 + 1] = p1[r]; }
         }
     } else {
         m[M_HASN] = 0.0; m[M_NX] = m[M_NY] = 0.0;
-        for (int r = 0; r < n2; r++) { Phi[(long)r * na + n2] = 0.0; Phi[(long)r * na + n2 + 1] = 0.0; }
+        for (int r = n; r < n2; r++) { Phi[(long)r * na + n2] = 0.0; Phi[(long)r * na + n2 + 1] = 0.0; }
         memset(Phi + (long)n2 * na, 0, sizeof(double) * 2 * (size_t)na);
         memset(Raug + (long)n2 * (n + 1), 0, sizeof(double) * 2 * (size_t)(n + 1));
         memset(UW, 0, sizeof(double) * 2 * (size_t)n);
@@ -522,7 +620,8 @@ static void powers(const Dims *d, double *m, const Law *law, int active) {
     int n = d->n, n2 = d->n2, na = d->na;
     const double *Phi = m + d->phi, *Yt = m + d->yt, *UW = m + d->uw, *A2 = m + d->a2;
     double *PN = m + d->pn;
-    for (int i = 0; i < n2; i++) memcpy(PN + (long)i * n2, Phi + (long)i * na, sizeof(double) * (size_t)n2);
+    /* the velocity rows only (the position rows follow from them, as Phi's) */
+    for (int i = n; i < n2; i++) memcpy(PN + (long)i * n2, Phi + (long)i * na, sizeof(double) * (size_t)n2);
     if (active) {
         double h = m[M_H], k = law->k, c = law->c;
         double gam = c + 0.5 * k * h;
@@ -532,7 +631,7 @@ static void powers(const Dims *d, double *m, const Law *law, int active) {
         double f = -gam / a11, fk = k / a11, fk2 = 0.5 * h * k / a11;
         for (int j = 0; j < n2; j++) r[j] = prow[j] * f;
         for (int j = 0; j < n; j++) { r[j] -= fk * UW[j]; r[n + j] -= fk2 * UW[j]; }
-        for (int i = 0; i < n2; i++) {
+        for (int i = n; i < n2; i++) {
             double y = Yt[2 * i];
             for (int j = 0; j < n2; j++) PN[(long)i * n2 + j] = PN[(long)i * n2 + j] + y * r[j];
         }
@@ -542,22 +641,22 @@ static void powers(const Dims *d, double *m, const Law *law, int active) {
     }
 }
 
-/* Integrator._forces: phi = Raug [base - hb (+ fr0); 1] */
+/* Integrator._forces: phi = Raug [base - hb (+ fr0); 1]: the velocity and contact rows as
+ * products, the position rows h/2 times the velocity rows (Raug's rows are so built) */
 static void forces(const Dims *d, const double *m, const double *base, double *fe, double *phi) {
     int n = d->n, na = d->na;
     const double *hb = m + d->hb, *fr0 = m + d->fr0, *Raug = m + d->raug;
     for (int i = 0; i < n; i++) fe[i] = base[i] - hb[i];
     for (int i = 0; i < 4; i++) fe[i] += fr0[i];
     fe[n] = 1.0;
-    for (int r = 0; r < na; r++) {
-        const double *rr = Raug + (long)r * (n + 1);
-        double s = 0.0;
-        for (int j = 0; j <= n; j++) s += rr[j] * fe[j];
-        phi[r] = s;
-    }
+    rows_dot(Raug, n + 1, n, na, n + 1, fe, NULL, phi);
+    double hh = 0.5 * m[M_H];
+    for (int i = 0; i < n; i++) phi[i] = phi[n + i] * hh;
 }
 
-/* Integrator._predict */
+/* Integrator._predict. A substep's positions follow from its velocities, dq1 = dq0 +
+ * h/2 (qd0 + qd1) (the map's position rows are built so), so only the velocity rows of PN
+ * are a product. */
 static void predict(const Dims *d, const double *m, const double *qd0, const Law *law,
                     double f_t_prev, int N, const double *base, double *W, const WOff *wo,
                     double *z) {
@@ -573,20 +672,20 @@ static void predict(const Dims *d, const double *m, const double *qd0, const Law
         for (int i = 0; i < n2; i++) c[i] = c[i] + (Yt[2 * i] * r0 + Yt[2 * i + 1] * f_t_prev);
     }
     const double *PN = m + d->pn;
+    double hh = 0.5 * m[M_H];
     for (int i = 0; i < n; i++) z[i] = 0.0;
     for (int i = 0; i < n; i++) z[n + i] = qd0[i];
     for (int s = 0; s < N; s++) {
-        for (int i = 0; i < n2; i++) {
-            const double *pr = PN + (long)i * n2;
-            double acc = 0.0;
-            for (int j = 0; j < n2; j++) acc += pr[j] * z[j];
-            zp[i] = acc + c[i];
-        }
-        memcpy(z, zp, sizeof(double) * (size_t)n2);
+        rows_dot(PN, n2, n, n2, n2, z, c, zp);
+        for (int i = 0; i < n; i++) z[i] = z[i] + hh * (z[n + i] + zp[n + i]);
+        memcpy(z + n, zp + n, sizeof(double) * (size_t)n);
     }
 }
 
-/* Integrator._run: N substeps of the maps m; z (n2), qd_prev (n), contact forces */
+/* Integrator._run: N substeps of the maps m; z (n2), qd_prev (n), contact forces. The
+ * velocity and contact rows of Phi are the product; the positions follow from the
+ * trapezoid in the deferred coordinates (the contact forces' columns are added at the end):
+ * dq1 = dq0 + h/2 (qd0 + qd1) + h Yv f0, Yv the velocity rows of Yt. */
 static void run(const Dims *d, const Par *p, const double *m, const double *qd0, const Law *law,
                 double f_n_prev, int N, const double *base, double *W, const WOff *wo,
                 double *z, double *qd_prev, double *fn_out, double *ft_out) {
@@ -594,15 +693,17 @@ static void run(const Dims *d, const Par *p, const double *m, const double *qd0,
     double *phi = W + wo->phi, *za = W + wo->za, *zb = W + wo->zb;
     forces(d, m, base, W + wo->fe, phi);
     const double *Phi = m + d->phi;
+    const double *Ytv = m + d->yt + 2 * n;
+    double hq = m[M_H], hh = 0.5 * hq;
     for (int i = 0; i < na; i++) za[i] = 0.0;
     for (int i = 0; i < n; i++) za[n + i] = qd0[i];
     double *cur = za, *prev = zb;
     double f_n = 0.0, f_t = 0.0;
 #define MATVEC(dst, src) \
-    for (int i_ = 0; i_ < na; i_++) { \
-        const double *pr_ = Phi + (long)i_ * na; double acc_ = 0.0; \
-        for (int j_ = 0; j_ < na; j_++) acc_ += pr_[j_] * (src)[j_]; \
-        (dst)[i_] = acc_ + phi[i_]; }
+    rows_dot(Phi, na, n, na, na, (src), phi, (dst)); \
+    for (int i_ = 0; i_ < n; i_++) \
+        (dst)[i_] = (src)[i_] + hh * ((src)[n + i_] + (dst)[n + i_]) \
+                    + hq * (Ytv[2 * i_] * (src)[n2] + Ytv[2 * i_ + 1] * (src)[n2 + 1]);
     if (!law->contact) {
         for (int s = 0; s < N; s++) {
             double *t = prev; prev = cur; cur = t;
@@ -625,7 +726,6 @@ static void run(const Dims *d, const Par *p, const double *m, const double *qd0,
     for (int j = 0; j < n; j++) { u_qd += UW[j] * qd0[j]; v_t += UW[n + j] * qd0[j]; }
     double a11 = 1.0 + gam * a_uu;
     double a12 = gam * a_uw;
-    double hh = 0.5 * h;
     for (int s = 0; s < N; s++) {
         double *t = prev; prev = cur; cur = t;
         MATVEC(cur, prev);
@@ -871,7 +971,8 @@ static int step_once(const double *P, double *S, double *W, double tau1, double 
     double *E = W + wo.E, *bias = W + wo.bias, *WE = W + wo.WE, *M = W + wo.M, *hv = W + wo.h;
     Scal sc;
     /* predictor: the previous step's maps with this step's inputs */
-    double *mp = S + so.maps;
+    double *mp = S + so.maps + (S[S_SLOT] != 0.0 ? d.size : 0);
+    double *m = S + so.maps + (S[S_SLOT] != 0.0 ? 0 : d.size);  /* the free slot */
     int rc;
     if (mp[M_HAS] == 0.0 || mp[M_H] != h) {
         mp = W + wo.mfresh;
@@ -885,7 +986,6 @@ static int step_once(const double *P, double *S, double *W, double tau1, double 
     double qm[n], qdm[n];
     for (int i = 0; i < n; i++) { qm[i] = z[i] * 0.5 + q0[i]; qdm[i] = (z[n + i] + qd0[i]) * 0.5; }
     terms(&d, &p, qm, qdm, E, bias, WE, M, hv, &sc);
-    double *m = W + wo.mnew;
     if ((rc = maps(&d, &p, W, &wo, M, hv, &sc, E, qd0, h, &law, m))) return rc;
     double f_n, f_t;
     double *qdp = W + wo.qdd;
@@ -910,7 +1010,7 @@ static int step_once(const double *P, double *S, double *W, double tau1, double 
     memcpy(S + so.qdd, qdd, sizeof(double) * (size_t)n);
     memcpy(S + so.qm, qm, sizeof(double) * (size_t)n);
     memcpy(S + so.qdm, qdm, sizeof(double) * (size_t)n);
-    memcpy(S + so.maps, m, sizeof(double) * (size_t)d.size);
+    S[S_SLOT] = S[S_SLOT] != 0.0 ? 0.0 : 1.0;
     S[S_HAS_TM] = 1.0;
     S[S_T] += Hs;
     S[S_FN] = f_n;
@@ -972,4 +1072,14 @@ CSRC_API int fpm_step(const double *P, double *S, double *W, double tau1, double
     }
     S[S_T] = t0 + Hs;
     return OK;
+}
+
+/* fpm_step with its 12 inputs in one array (tau1..tau4, gap, nx, ny, k, c, mu, fcut, H): the
+ * PythonFMU build's call (fmus/plant/fast.py), since ctypes' cost is per argument */
+#if defined(__GNUC__)
+__attribute__((unused))
+#endif
+CSRC_API int fpm_step_in(const double *P, double *S, double *W, const double *in) {
+    return fpm_step(P, S, W, in[0], in[1], in[2], in[3], in[4], in[5], in[6], in[7], in[8],
+                    in[9], in[10], in[11]);
 }
