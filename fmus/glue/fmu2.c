@@ -195,22 +195,17 @@ fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t 
         return fmi2Error;
     if (!check_vrs(inst, "fmi2SetString", vr, n, T_STRING, &any_output)) return fmi2Error;
     if (n > 0 && !value) { fmu_error(inst, "fmi2SetString: no value array"); return fmi2Error; }
+    if (!fmu_check_settable(inst, "fmi2SetString", vr, n, "fmi2ExitInitializationMode"))
+        return fmi2Error;
     for (i = 0; i < n; i++) {
         const VarInfo *var = &VARS[vr[i]];
-        if (var->causality != C_PARAMETER || inst->phase == PHASE_STEP) {
-            fmu_error(inst, "fmi2SetString: parameter %s is fixed; it can be set only "
-                      "before fmi2ExitInitializationMode", var->name);
+        if (var->causality != C_PARAMETER) {  /* (no String output or input: parameters) */
+            fmu_error(inst, "fmi2SetString: %s is not a parameter; it cannot be set",
+                      var->name);
             return fmi2Error;
         }
     }
-    for (i = 0; i < n; i++) {
-        char *d = fmu_dup_string(value[i]);
-        if (!d) { fmu_error(inst, "fmi2SetString: out of memory"); return fmi2Error; }
-        free(inst->s[vr[i]]);
-        inst->s[vr[i]] = d;
-    }
-    if (n > 0) model_changed(inst, C_PARAMETER);
-    return fmi2OK;
+    return (fmi2Status)fmu_set_strings(inst, "fmi2SetString", vr, n, value);
 }
 
 /* ------------------------------------------------------------------ step */

@@ -226,23 +226,8 @@ static fmi3Status set_values(fmi3Instance c, const char *fn, const fmi3ValueRefe
             return fmi3Error;
         }
     if (!fmu_check_settable(inst, fn, vr, n, "fmi3ExitInitializationMode")) return fmi3Error;
-    if (type == T_STRING) {
-        char *d[N_VARS > 0 ? N_VARS : 1];
-        for (i = 0; i < n; i++) {  /* copy all first: a failure changes nothing */
-            d[i] = fmu_dup_string(((const fmi3String *)in)[i]);
-            if (!d[i]) {
-                while (i > 0) free(d[--i]);
-                fmu_error(inst, "%s: out of memory", fn);
-                return fmi3Error;
-            }
-        }
-        for (i = 0; i < n; i++) {
-            free(inst->s[vr[i]]);
-            inst->s[vr[i]] = d[i];
-        }
-        if (n > 0) model_changed(inst, C_PARAMETER);
-        return fmi3OK;
-    }
+    if (type == T_STRING)
+        return (fmi3Status)fmu_set_strings(inst, fn, vr, n, (const char *const *)in);
     for (i = 0; i < n; i++) {
         double x;
         if (type == T_REAL) x = ((const fmi3Float64 *)in)[i];

@@ -196,7 +196,9 @@ int fmu_check_refs(Instance *inst, const char *fn, const unsigned int *vr, size_
     }
     *any_output = 0;
     for (i = 0; i < n; i++) {
-        if (type == T_REAL && (long)vr[i] == extra_real_vr) continue;
+        /* compared as unsigned: (long)0xffffffff is -1 where long has 32 bits (win64) */
+        if (type == T_REAL && extra_real_vr >= 0 && vr[i] == (unsigned long)extra_real_vr)
+            continue;
         if (vr[i] >= (unsigned)N_VARS || VARS[vr[i]].type != type) {
             fmu_error(inst, "%s: value reference %u is not a%s %s variable of %s", fn,
                       vr[i], strchr("AEIOU", type_names[type][0]) ? "n" : "",
@@ -210,7 +212,19 @@ int fmu_check_refs(Instance *inst, const char *fn, const unsigned int *vr, size_
 
 int fmu_check_settable(Instance *inst, const char *fn, const unsigned int *vr, size_t n,
                        const char *exit_fn) {
+    unsigned char seen[N_VARS > 0 ? N_VARS : 1];
     size_t i;
+    /* a reference set twice in one call has no one value (and a caller's count past the
+     * model's variables is one): refused, before anything is set */
+    memset(seen, 0, sizeof seen);
+    for (i = 0; i < n; i++) {
+        if (seen[vr[i]]) {
+            fmu_error(inst, "%s: value reference %u (%s) is given more than once", fn, vr[i],
+                      VARS[vr[i]].name);
+            return 0;
+        }
+        seen[vr[i]] = 1;
+    }
     for (i = 0; i < n; i++) {  /* all checked before any is set */
         const VarInfo *var = &VARS[vr[i]];
         if (var->causality == C_OUTPUT) {
@@ -232,6 +246,33 @@ void fmu_changed(Instance *inst, const unsigned int *vr, size_t n) {
     for (i = 0; i < n; i++) changed[VARS[vr[i]].causality] = 1;
     if (changed[C_PARAMETER]) model_changed(inst, C_PARAMETER);
     if (changed[C_INPUT]) model_changed(inst, C_INPUT);
+}
+
+FmuStatus fmu_set_strings(Instance *inst, const char *fn, const unsigned int *vr, size_t n,
+                          const char *const values[]) {
+    char **d;
+    size_t i;
+    if (n == 0) return FMU_OK;
+    /* copies on the heap, all made before any is freed: the count is the caller's, and a
+     * value may be the FMU's own string (a get's result passed back) */
+    d = (char **)calloc(n, sizeof *d);
+    if (!d) { fmu_error(inst, "%s: out of memory", fn); return FMU_ERROR; }
+    for (i = 0; i < n; i++) {
+        d[i] = fmu_dup_string(values[i]);
+        if (!d[i]) {
+            while (i > 0) free(d[--i]);
+            free(d);
+            fmu_error(inst, "%s: out of memory", fn);
+            return FMU_ERROR;
+        }
+    }
+    for (i = 0; i < n; i++) {
+        free(inst->s[vr[i]]);
+        inst->s[vr[i]] = d[i];
+    }
+    free(d);
+    model_changed(inst, C_PARAMETER);
+    return FMU_OK;
 }
 
 /* ------------------------------------------------------------------ start values */

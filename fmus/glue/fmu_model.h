@@ -174,9 +174,14 @@ static FMU_UNUSED FmuStatus fmu_reset(Instance *inst, const char *fn);  /* back 
  * set when one is an output */
 static FMU_UNUSED int fmu_check_refs(Instance *inst, const char *fn, const unsigned int *vr, size_t n, int type,
                    const char *const type_names[], long extra_real_vr, int *any_output);
-/* none of vr[] is an output, nor a parameter in step mode (exit_fn fixed them) */
+/* no reference of vr[] repeated, none an output, nor a parameter in step mode (exit_fn
+ * fixed them); vr[] checked by fmu_check_refs first */
 static FMU_UNUSED int fmu_check_settable(Instance *inst, const char *fn, const unsigned int *vr, size_t n,
                        const char *exit_fn);
+/* the String parameters vr[0..n) (checked) set to copies of values[]; nothing changes
+ * without memory */
+static FMU_UNUSED FmuStatus fmu_set_strings(Instance *inst, const char *fn, const unsigned int *vr,
+                                            size_t n, const char *const values[]);
 static FMU_UNUSED void fmu_changed(Instance *inst, const unsigned int *vr, size_t n);  /* model_changed */
 /* the start values of every variable, time 0, the instantiated phase; 0 ok, 1 no memory */
 static FMU_UNUSED int fmu_set_starts(Instance *inst);
