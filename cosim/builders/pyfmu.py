@@ -295,12 +295,34 @@ def _c_string(s: str) -> str:
     return json.dumps(s)  # a JSON string of ASCII text is a valid C string literal
 
 
-def compile_shim(ident: str, guid: str, dest: Path) -> None:
+_TYPE_CODES = {"Real": "R", "Integer": "I", "Boolean": "B", "String": "S"}
+_CAUSALITY_CODES = {"parameter": "p", "calculatedParameter": "c", "input": "i",
+                    "output": "o", "local": "l"}
+
+
+def var_table(xml: bytes) -> str:
+    """The variable table of a model description for fmus/glue/pyshim.c (VAR_TABLE): per
+    value reference from 0, its type and causality letters, "--" where there is none."""
+    codes: Dict[int, str] = {}
+    for sv in ET.fromstring(xml).iter("ScalarVariable"):
+        type_el = next((el for el in sv if el.tag in _TYPE_CODES), None)
+        vr = int(sv.get("valueReference"))
+        if type_el is None or not 0 <= vr < 1 << 20 or vr in codes:
+            raise BuildError(f"modelDescription.xml: variable {sv.get('name')!r} (value "
+                             f"reference {vr}) is not one the FMI front can check")
+        codes[vr] = _TYPE_CODES[type_el.tag] + _CAUSALITY_CODES.get(
+            sv.get("causality", "local"), "x")
+    return "".join(codes.get(vr, "--") for vr in range(max(codes, default=-1) + 1))
+
+
+def compile_shim(ident: str, guid: str, dest: Path, table: str) -> None:
     """cc fmus/glue/pyshim.c into `dest`: the linux64 binary of the PythonFMU build, in
-    front of pythonfmu's (renamed `<ident>_pythonfmu.so` beside it). Why: see pyshim.c."""
+    front of pythonfmu's (renamed `<ident>_pythonfmu.so` beside it), checking references
+    against `table` (var_table). Why: see pyshim.c."""
     cmd = (compiler() + list(SHIM_CFLAGS)
            + [f"-DMODEL_IDENTIFIER={_c_string(ident)}", f"-DMODEL_GUID={_c_string(guid)}",
               f"-DINNER_LIBRARY={_c_string(ident + INNER_SUFFIX + '.so')}",
+              f"-DVAR_TABLE={_c_string(table)}",
               "-I", str(SHIM_SOURCE.parent), "-I", str(fmi_headers()), "-o", str(dest),
               str(SHIM_SOURCE), "-ldl"])
     try:
@@ -337,8 +359,9 @@ def _rewrite_zip(fmu: Path, dest: Path, cls) -> None:
     linux = f"binaries/linux64/{ident}.so" if ident else None
     try:
         with zipfile.ZipFile(fmu) as zin, zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as zout:
-            guid = (ET.fromstring(zin.read("modelDescription.xml")).get("guid")
-                    if "modelDescription.xml" in zin.namelist() else None)
+            md = (zin.read("modelDescription.xml")
+                  if "modelDescription.xml" in zin.namelist() else None)
+            guid = ET.fromstring(md).get("guid") if md is not None else None
             for item in zin.infolist():
                 data = zin.read(item.filename)
                 if item.filename == "modelDescription.xml":
@@ -347,7 +370,7 @@ def _rewrite_zip(fmu: Path, dest: Path, cls) -> None:
                     zout.writestr(f"binaries/linux64/{ident}{INNER_SUFFIX}.so", data)
                     with tempfile.TemporaryDirectory(prefix="pyshim_") as td:
                         shim = Path(td) / f"{ident}.so"
-                        compile_shim(ident, guid, shim)
+                        compile_shim(ident, guid, shim, var_table(md))
                         data = shim.read_bytes()
                 zout.writestr(item, data)
         os.chmod(tmp, user_file_mode())

@@ -10,8 +10,19 @@
  * importer asked for, as fmu2.c filters its own) and turns a call that logged an error
  * into fmi2Error. The states and their messages are fmu2.c's.
  *
- * Compiled by cosim/builders/pyfmu.py with MODEL_IDENTIFIER, MODEL_GUID and INNER_LIBRARY
- * (the file name of pythonfmu's binary in the same folder) defined. Only the fmi2
+ * pythonfmu's binary checks no call's arguments either: an unknown or wrong-type value
+ * reference is an exception (fmi2Fatal, after which the next valid call can crash), a
+ * resource location that is not its FMU's folder aborts the host (std::logic_error) or
+ * crashes it. So every get and set is checked here against the model's variable table
+ * (VAR_TABLE) before pythonfmu sees it, as fmu2.c checks its own, and pythonfmu always gets
+ * the resources folder beside this binary (binaries/linux64/../../resources), whatever the
+ * importer passed: the FMU's resources are there in every unzipped FMU.
+ *
+ * Compiled by cosim/builders/pyfmu.py with MODEL_IDENTIFIER, MODEL_GUID, INNER_LIBRARY
+ * (the file name of pythonfmu's binary in the same folder) and VAR_TABLE defined:
+ * two characters per value reference from 0, its type (R, I, B, S) and causality
+ * (p parameter, c calculated parameter, i input, o output, l local, x another),
+ * "--" for a value reference the model does not have. Only the fmi2
  * functions are visible; the inner library is opened RTLD_LOCAL, so its own fmi2 names
  * never bind to another FMU's.
  */
@@ -24,8 +35,14 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include <limits.h>
+#include <stdlib.h>
+
 #include "fmi2Functions.h"
 #include "fmu_log.h"
+
+static const char VARS[] = VAR_TABLE;
+#define N_VARS ((sizeof VARS - 1) / 2)
 
 enum { PHASE_INSTANTIATED, PHASE_INITIALISATION, PHASE_STEP, PHASE_TERMINATED };
 
@@ -116,21 +133,43 @@ static void shim_logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Statu
     emit(s, status, category, msg);
 }
 
-static int load_inner(Shim *s) {
+/* the folder of this binary (binaries/linux64), without a trailing slash, into dir[n] */
+static int own_folder(Shim *s, char *dir, size_t n) {
     static int anchor;
     Dl_info info;
-    char path[4096];
     const char *slash;
-    void *lib;
-    if (F.loaded) return 1;
     if (!dladdr((void *)&anchor, &info) || !info.dli_fname) {
         shim_error(s, "fmi2Instantiate: cannot find the folder of %s's binary",
                    MODEL_IDENTIFIER);
         return 0;
     }
     slash = strrchr(info.dli_fname, '/');
-    snprintf(path, sizeof path, "%.*s/%s", slash ? (int)(slash - info.dli_fname) : 1,
-             slash ? info.dli_fname : ".", INNER_LIBRARY);
+    snprintf(dir, n, "%.*s", slash ? (int)(slash - info.dli_fname) : 1,
+             slash ? info.dli_fname : ".");
+    return 1;
+}
+
+/* the resource location pythonfmu gets: file:// and the absolute path of the resources
+ * folder beside this binary (pythonfmu strips "file://" and decodes nothing) */
+static int own_resources(Shim *s, char *uri, size_t n) {
+    char dir[4096], rel[4200], abs_path[PATH_MAX];
+    if (!own_folder(s, dir, sizeof dir)) return 0;
+    snprintf(rel, sizeof rel, "%s/../../resources", dir);
+    if (!realpath(rel, abs_path)) {
+        shim_error(s, "fmi2Instantiate: %s has no resources folder beside its binary (%s)",
+                   MODEL_IDENTIFIER, rel);
+        return 0;
+    }
+    snprintf(uri, n, "file://%s", abs_path);
+    return 1;
+}
+
+static int load_inner(Shim *s) {
+    char dir[4096], path[4200];
+    void *lib;
+    if (F.loaded) return 1;
+    if (!own_folder(s, dir, sizeof dir)) return 0;
+    snprintf(path, sizeof path, "%s/%s", dir, INNER_LIBRARY);
     lib = dlopen(path, RTLD_LAZY | RTLD_LOCAL);
     if (!lib) {
         shim_error(s, "fmi2Instantiate: cannot load %s: %s", path, dlerror());
@@ -187,6 +226,10 @@ FMI2_Export fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingO
     unsigned mask;
     int bad;
     if (!s) return fmi2Error;
+    if (n > 0 && !categories) {
+        shim_error(s, "fmi2SetDebugLogging: no categories given for %zu", n);
+        return fmi2Error;
+    }
     bad = log_mask(n, categories, &mask);
     if (bad >= 0) {
         shim_error(s, "fmi2SetDebugLogging: unknown log category '%s'",
@@ -203,6 +246,7 @@ FMI2_Export fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2St
                                           const fmi2CallbackFunctions *cb,
                                           fmi2Boolean visible, fmi2Boolean loggingOn) {
     Shim *s;
+    char uri[PATH_MAX + 16];
     if (!cb || !cb->logger) return NULL;  /* FMI 2.0: the logger is mandatory */
     s = (Shim *)calloc(1, sizeof *s);
     if (!s) return NULL;
@@ -222,11 +266,12 @@ FMI2_Export fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2St
                    "'%s'", guid ? guid : "(null)", MODEL_GUID);
         goto fail;
     }
-    if (!load_inner(s)) goto fail;
+    (void)resources;  /* pythonfmu gets its own folder's (see the top of this file) */
+    if (!load_inner(s) || !own_resources(s, uri, sizeof uri)) goto fail;
     s->inner_cb = *cb;
     s->inner_cb.logger = shim_logger;
     s->inner_cb.componentEnvironment = s;
-    s->inner = F.Instantiate(name, type, guid, resources, &s->inner_cb, visible, fmi2True);
+    s->inner = F.Instantiate(name, type, guid, uri, &s->inner_cb, visible, fmi2True);
     if (!s->inner) goto fail;
     return s;
 fail:
@@ -296,30 +341,70 @@ FMI2_Export fmi2Status fmi2Reset(fmi2Component c) {
 }
 
 /* ------------------------------------------------------------------ get / set */
-#define GETTER(Type, CType)                                                              \
+/* vr[0..n) are variables of `type` ('R', 'I', 'B', 'S'), and the arrays are there; a set
+ * also names no reference twice (which value would win?) and no output. The messages are
+ * fmu2.c's. */
+static int check_refs(Shim *s, const char *fn, const fmi2ValueReference vr[], size_t n,
+                      const void *values, char type, int set) {
+    static const char *const names[] = {"Real", "Integer", "Boolean", "String"};
+    const char *tn = names[strchr("RIBS", type) - "RIBS"];
+    unsigned char seen[N_VARS > 0 ? N_VARS : 1];
+    size_t i;
+    if (n > 0 && !vr) {
+        shim_error(s, "%s: no value references given for %zu values", fn, n);
+        return 0;
+    }
+    if (n > 0 && !values) {
+        shim_error(s, "%s: no value array", fn);
+        return 0;
+    }
+    memset(seen, 0, sizeof seen);
+    for (i = 0; i < n; i++) {
+        if (vr[i] >= N_VARS || VARS[2 * vr[i]] != type) {
+            shim_error(s, "%s: value reference %u is not a%s %s variable of %s", fn, vr[i],
+                       type == 'I' ? "n" : "", tn, MODEL_IDENTIFIER);
+            return 0;
+        }
+        if (!set) continue;
+        if (VARS[2 * vr[i] + 1] == 'o') {
+            shim_error(s, "%s: value reference %u is an output; it cannot be set", fn, vr[i]);
+            return 0;
+        }
+        if (seen[vr[i]]) {
+            shim_error(s, "%s: value reference %u is given more than once", fn, vr[i]);
+            return 0;
+        }
+        seen[vr[i]] = 1;
+    }
+    return 1;
+}
+
+#define GETTER(Type, CType, T)                                                           \
     FMI2_Export fmi2Status fmi2Get##Type(fmi2Component c, const fmi2ValueReference vr[], \
                                          size_t n, CType value[]) {                      \
         Shim *s = (Shim *)c;                                                             \
         if (!allowed(s, "fmi2Get" #Type, ANY_BUT_INSTANTIATED)) return fmi2Error;        \
+        if (!check_refs(s, "fmi2Get" #Type, vr, n, value, T, 0)) return fmi2Error;       \
         return get_outcome(F.Get##Type(s->inner, vr, n, value));                         \
     }
-#define SETTER(Type, CType)                                                              \
+#define SETTER(Type, CType, T)                                                           \
     FMI2_Export fmi2Status fmi2Set##Type(fmi2Component c, const fmi2ValueReference vr[], \
                                          size_t n, const CType value[]) {                \
         Shim *s = (Shim *)c;                                                             \
         if (!allowed(s, "fmi2Set" #Type, IN(PHASE_INSTANTIATED) |                        \
                      IN(PHASE_INITIALISATION) | IN(PHASE_STEP)))                         \
             return fmi2Error;                                                            \
+        if (!check_refs(s, "fmi2Set" #Type, vr, n, value, T, 1)) return fmi2Error;       \
         return CALL(s, F.Set##Type(s->inner, vr, n, value));                             \
     }
-GETTER(Real, fmi2Real)
-GETTER(Integer, fmi2Integer)
-GETTER(Boolean, fmi2Boolean)
-GETTER(String, fmi2String)
-SETTER(Real, fmi2Real)
-SETTER(Integer, fmi2Integer)
-SETTER(Boolean, fmi2Boolean)
-SETTER(String, fmi2String)
+GETTER(Real, fmi2Real, 'R')
+GETTER(Integer, fmi2Integer, 'I')
+GETTER(Boolean, fmi2Boolean, 'B')
+GETTER(String, fmi2String, 'S')
+SETTER(Real, fmi2Real, 'R')
+SETTER(Integer, fmi2Integer, 'I')
+SETTER(Boolean, fmi2Boolean, 'B')
+SETTER(String, fmi2String, 'S')
 
 /* ------------------------------------------------------------------ step */
 FMI2_Export fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h,

@@ -1,0 +1,147 @@
+"""Bad get/set calls from C hosts: an Error with a message, never a crash, and the instance
+goes on working.
+
+- the native FMUs, FMI 2.0 and FMI 3.0 glue (fmus/glue/fmu2.c, fmu3.c, fmu_core.c): a C
+  driver linked with each FMU's own sources under ASan/UBSan (tests/fixtures/
+  glue_abuse_driver.c) makes every bad call (counts past the model's variables, repeated
+  references, NULL arrays, unknown and wrong-type references, nValues mismatches) and a
+  valid one after each;
+- the PythonFMU builds (fmus/glue/pyshim.c in front of pythonfmu), loaded by a C host
+  (tests/fixtures/pyshim_abuse_host.c): resource locations other than the FMU's folder,
+  unknown and wrong-type references;
+- the one FMU of `cosim export NAME --fmu` (the container runtime behind
+  fmus/glue/container_front.c), loaded by the same host.
+
+Every host runs as a subprocess: a crash is a failed test, not a crashed pytest.
+"""
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+import sys
+import zipfile
+from pathlib import Path
+
+import pytest
+
+from cosim.builders import toolchain
+from cosim.builders.native import NATIVE_MODELS, build_native, fmi_headers
+
+pytestmark = pytest.mark.fmu
+
+FIXTURES = Path(__file__).resolve().parents[1] / "fixtures"
+# the controller has String parameters, the plant the most variables, an environment a
+# Boolean output
+MODELS = ["HybridController", "FlexibleManipulator", "RigidEnvironment"]
+
+
+def _cc():
+    cc = shutil.which("cc") or shutil.which("gcc")
+    if cc is None or not sys.platform.startswith("linux"):
+        pytest.skip("needs a C compiler on Linux")
+    return cc
+
+
+@pytest.fixture(scope="module")
+def native_sets(built_fmus, tmp_path_factory):
+    """{2: {name: FMI 2.0 FMU}, 3: {name: FMI 3.0 FMU}}, this machine's binaries only."""
+    py_dir = built_fmus.path(MODELS[0]).parent
+    return {fmi: build_native(MODELS, tmp_path_factory.mktemp(f"native{fmi}"), force=True,
+                              pythonfmu_dir=py_dir, fmi=fmi,
+                              platforms=(toolchain.host_platform(),))
+            for fmi in (2, 3)}
+
+
+@pytest.mark.parametrize("fmi", [2, 3])
+@pytest.mark.parametrize("name", MODELS)
+def test_native_glue_refuses_every_bad_get_and_set_under_sanitizers(name, fmi, native_sets,
+                                                                     tmp_path):
+    """Today's main: fmi3SetString with a String reference repeated past N_VARS overflows
+    fmu3.c's stack array (UBSan: index 67 out of bounds), and fmi2SetString with one
+    reference twice, the value being the FMU's own string, reads freed memory (ASan)."""
+    cc = _cc()
+    with zipfile.ZipFile(native_sets[fmi][name]) as z:
+        for f in z.namelist():
+            if f.startswith("sources/"):
+                z.extract(f, tmp_path)
+    src = tmp_path / "sources"
+    model_c = src / Path(NATIVE_MODELS[name][0]).name
+    exe = tmp_path / "driver"
+    flags = ["-g", "-O1", "-fsanitize=address,undefined", "-fno-sanitize-recover=undefined"]
+    cmd = [cc, "-ffp-contract=off", "-std=c99", "-D_DEFAULT_SOURCE", f"-DABUSE_FMI={fmi}",
+           "-I", str(src), "-I", str(fmi_headers()), "-o", str(exe),
+           str(FIXTURES / "glue_abuse_driver.c"), str(model_c), "-lm"]
+    r = subprocess.run([cmd[0]] + flags + cmd[1:], capture_output=True, text=True)
+    if r.returncode != 0 and "sanitize" in r.stderr:  # no sanitizers here: plain build
+        r = subprocess.run(cmd, capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr[-3000:]
+    env = dict(os.environ, ASAN_OPTIONS="detect_leaks=1:abort_on_error=0",
+               UBSAN_OPTIONS="halt_on_error=1:print_stacktrace=1")
+    r = subprocess.run([str(exe)], capture_output=True, text=True, timeout=600, env=env)
+    assert r.returncode == 0, r.stderr[-3000:]
+    assert r.stdout.startswith("ok "), r.stdout
+    assert "runtime error" not in r.stderr and "Sanitizer" not in r.stderr, r.stderr[-3000:]
+
+
+# ---------------------------------------------------------------------------- C hosts
+def python_host_env():
+    """The README's recipe for a non-Python host of a PythonFMU build (test_build.py)."""
+    import site
+    import sysconfig
+    lib = os.path.join(sysconfig.get_config_var("LIBDIR") or "",
+                       sysconfig.get_config_var("INSTSONAME") or "")
+    if not os.path.isfile(lib):
+        pytest.skip(f"no shared libpython ({lib}): a static Python cannot host pythonfmu FMUs")
+    return {"PATH": os.environ.get("PATH", "/usr/bin:/bin"), "LD_PRELOAD": lib,
+            "PYTHONHOME": sys.base_prefix, "PYTHONPATH": os.pathsep.join(site.getsitepackages())}
+
+
+@pytest.fixture(scope="module")
+def bad_calls_host(tmp_path_factory):
+    from cosim.builders.pyfmu import fmi_headers as fmi2_headers
+    exe = tmp_path_factory.mktemp("host") / "bad_calls_host"
+    subprocess.run([_cc(), "-O1", "-I", str(fmi2_headers()), "-o", str(exe),
+                    str(FIXTURES / "bad_calls_host.c"), "-ldl"], check=True,
+                   capture_output=True)
+    return exe
+
+
+def _refs(md):
+    """(model identifier, guid, a Real output's value reference, a Boolean's, one past the
+    largest)"""
+    from xml.etree import ElementTree as ET
+    root = ET.fromstring(md)
+    svs = list(root.iter("ScalarVariable"))
+    real_out = next(sv for sv in svs if sv.find("Real") is not None
+                    and sv.get("causality") == "output")
+    boolean = next(sv for sv in svs if sv.find("Boolean") is not None)
+    return (root.find("CoSimulation").get("modelIdentifier"), root.get("guid"),
+            real_out.get("valueReference"), boolean.get("valueReference"),
+            str(max(int(sv.get("valueReference")) for sv in svs) + 1))
+
+
+def _host_run(host, fmu, tmp_path, resources, env=None):
+    unz = tmp_path / "unz"
+    with zipfile.ZipFile(fmu) as z:
+        z.extractall(unz)
+        args = _refs(z.read("modelDescription.xml"))
+    return subprocess.run([str(host), str(unz), args[0], args[1], resources, *args[2:]],
+                          capture_output=True, text=True, timeout=600, env=env)
+
+
+@pytest.mark.parametrize("resources", ["own", "file:///tmp", "", "not a uri", "null"])
+def test_pythonfmu_build_in_a_c_host_any_resource_location_and_bad_refs(
+        resources, built_fmus, bad_calls_host, tmp_path):
+    """Today's main: file:///tmp, "" and "not a uri" segfault, NULL aborts
+    (std::logic_error); an unknown reference is fmi2Fatal, then the next valid get
+    segfaults. Wanted: an instance that works (pythonfmu gets the FMU's own resources) and
+    fmi2Error for every bad get and set, as the native build."""
+    if not sys.platform.startswith("linux"):
+        pytest.skip("the front pyshim.c is the linux64 binary")
+    r = _host_run(bad_calls_host, built_fmus.path("RigidEnvironment"), tmp_path, resources,
+                  python_host_env())
+    assert r.returncode == 0, r.stderr[-3000:]
+    assert r.stdout.startswith("ok "), (r.stdout, r.stderr[-2000:])
+    assert "is not a Real variable of RigidEnvironment" in r.stderr
+    assert "is not a Boolean variable of RigidEnvironment" in r.stderr
