@@ -25,15 +25,24 @@ coupling (rollback) has no container equivalent and is refused.
 
 The scenario itself travels in ``resources/cosim-scenario.toml`` (cosim.formats.one_fmu),
 so that ``cosim run NAME.fmu`` scores the FMU against the scenario's ``[expect]``.
+
+The container runtime checks no value reference (an unknown one, or fmi2GetBoolean on a
+Real, crashes the host), so each platform's binary is a small checking front
+(fmus/glue/container_front.c) that refuses those with fmi2Error and forwards the rest to
+the runtime, renamed ``<model identifier>_container<suffix>`` beside it; the front reads the
+variables from ``resources/cosim-refs.txt``. The front is the same for every container:
+compiled once per platform and source (cached beside the FMU builds).
 """
 from __future__ import annotations
 
+import hashlib
 import logging
 import os
 import re
 import shutil
 import tempfile
 import zipfile
+from xml.etree import ElementTree as ET
 from pathlib import Path
 from typing import TYPE_CHECKING, Dict, List, Tuple
 
@@ -172,6 +181,65 @@ def model_description(xml: bytes, system: "System", names: Dict[str, str]) -> by
     return b'<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, encoding="utf-8")
 
 
+# ---------------------------------------------------------------------------- the front
+FRONT_SOURCE = Path(__file__).resolve().parents[2] / "fmus" / "glue" / "container_front.c"
+REFS_ENTRY = "resources/cosim-refs.txt"
+_TYPES = {"Real": "R", "Integer": "I", "Boolean": "B", "String": "S"}
+_CAUSALITIES = {"parameter": "p", "calculatedParameter": "c", "input": "i", "output": "o",
+                "local": "l"}
+
+
+def refs_table(xml: bytes) -> str:
+    """resources/cosim-refs.txt of a container's model description: a line per variable,
+    "<value reference> <type> <causality>", in increasing value reference order (what
+    container_front.c reads)."""
+    rows = {}
+    for sv in ET.fromstring(xml).iter("ScalarVariable"):
+        t = next((_TYPES[el.tag] for el in sv if el.tag in _TYPES), None)
+        vr = int(sv.get("valueReference"))
+        if t is None or vr in rows:
+            raise BuildError(f"--fmu: the container's variable {sv.get('name')!r} (value "
+                             f"reference {vr}) is not one its front can check")
+        rows[vr] = f"{vr} {t} {_CAUSALITIES.get(sv.get('causality', 'local'), 'x')}\n"
+    return "".join(rows[vr] for vr in sorted(rows))
+
+
+def _front_cache() -> Path:
+    from cosim.builders.pyfmu import DEFAULT_OUT
+    return DEFAULT_OUT.parent / "container-front"
+
+
+def front_binary(platform: str) -> Path:
+    """container_front.c compiled for `platform` (linux64, win64, darwin64), cached by
+    the source's digest: one compilation per platform, whatever the scenario."""
+    from cosim.builders import toolchain
+    from cosim.builders.pyfmu import fmi_headers
+    digest = hashlib.sha256(FRONT_SOURCE.read_bytes()).hexdigest()[:16]
+    suffix = toolchain.PLATFORMS[platform].suffix
+    cached = _front_cache() / digest / f"front-{platform}{suffix}"
+    if cached.is_file():
+        return cached
+    cached.parent.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(prefix="cosim-front-") as td:
+        flags = ("-ldl",) if platform in ("linux64", "aarch64-linux") else ()
+        built = toolchain.compile_binaries(platform, [FRONT_SOURCE], [fmi_headers()], None,
+                                           Path(td), "front", extra_flags=flags)
+        src = next(iter(built.values()))
+        # a name of its own, then one rename: two exports at once never see half a file
+        tmp = cached.with_name(f".{cached.name}.{os.getpid()}.tmp")
+        shutil.copyfile(src, tmp)
+        os.replace(tmp, cached)
+    return cached
+
+
+def _fronted(name: str, ident: str) -> str | None:
+    """The platform of `name` if it is the container runtime binaries/<platform>/<ident>.*"""
+    parts = name.split("/")
+    if len(parts) == 3 and parts[0] == "binaries" and parts[2].startswith(ident + "."):
+        return parts[1]
+    return None
+
+
 def _inner_xml(fmu: Path) -> bytes:
     with zipfile.ZipFile(fmu) as z:
         return z.read("modelDescription.xml")
@@ -264,6 +332,12 @@ def build_container(system: "System", out_dir: Path) -> Path:
                         data = zin.read(info.filename)
                         if info.filename == "modelDescription.xml":
                             data = model_description(data, system, names)
+                            zout.writestr(REFS_ENTRY, refs_table(data))
+                        platform = _fronted(info.filename, ident)
+                        if platform is not None:  # the runtime, behind the checking front
+                            stem, dot, ext = info.filename.rpartition(".")
+                            zout.writestr(f"{stem}_container{dot}{ext}", data)
+                            data = front_binary(platform).read_bytes()
                         zout.writestr(info, data)
                     zout.writestr(SCENARIO_ENTRY, carried_scenario(system))
                 tmp.replace(target)

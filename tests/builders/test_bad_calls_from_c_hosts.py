@@ -145,3 +145,32 @@ def test_pythonfmu_build_in_a_c_host_any_resource_location_and_bad_refs(
     assert r.stdout.startswith("ok "), (r.stdout, r.stderr[-2000:])
     assert "is not a Real variable of RigidEnvironment" in r.stderr
     assert "is not a Boolean variable of RigidEnvironment" in r.stderr
+
+
+def test_one_fmu_of_export_refuses_bad_refs_and_resource_locations(native_sets, bad_calls_host,
+                                                                     tmp_path):
+    """Today's main: the container runtime checks nothing, fmi2GetReal with an unknown
+    reference segfaults the host. Wanted: fmi2Error from the checking front
+    (fmus/glue/container_front.c) and the container going on; a resource location that is
+    no file URI refused with a message; the runtime's own records unchanged (it is
+    forwarded to as it is, renamed beside the front)."""
+    from cosim import cli
+    if not sys.platform.startswith("linux"):
+        pytest.skip("runs the linux64 binary")
+    fmu_dir = native_sets[2]["HybridController"].parent
+    assert cli.main(["export", "rigid-15s", "--fmu", "--fmus", str(fmu_dir), "--out",
+                     str(tmp_path / "out")]) == 0
+    fmu = tmp_path / "out" / "rigid-15s.fmu"
+    r = _host_run(bad_calls_host, fmu, tmp_path / "own", "own")
+    assert r.returncode == 0, (r.returncode, r.stderr[-3000:])
+    assert r.stdout.startswith("ok "), (r.stdout, r.stderr[-2000:])
+    with zipfile.ZipFile(fmu) as z:
+        names = set(z.namelist())
+    assert {"binaries/linux64/rigid_15s.so", "binaries/linux64/rigid_15s_container.so",
+            "resources/cosim-refs.txt"} <= names
+    assert "is not a Real variable of the container" in r.stderr
+    assert "is not a Boolean variable of the container" in r.stderr
+    for bad in ("", "not a uri", "null"):
+        r = _host_run(bad_calls_host, fmu, tmp_path / f"bad{len(bad)}", bad)
+        assert r.returncode == 0 and r.stdout.strip() == "refused", (bad, r.stderr[-2000:])
+        assert "is not a file URI" in r.stderr
