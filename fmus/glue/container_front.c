@@ -382,31 +382,49 @@ SETTER(Integer, fmi2Integer, 'I')
 SETTER(Boolean, fmi2Boolean, 'B')
 SETTER(String, fmi2String, 'S')
 
+/* a pointer the call needs is there (the runtime would dereference it) */
+static int given(fmi2Component c, const char *fn, const void *p, const char *what) {
+    if (p) return 1;
+    FRONT_ERROR((Front *)c, "%s: no %s", fn, what);
+    return 0;
+}
 FMI2_Export fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *s) {
     NEED(c);
+    if (!given(c, "fmi2GetFMUstate", s, "state pointer")) return fmi2Error;
     return R.GetFMUstate(INNER(c), s);
 }
 FMI2_Export fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate s) {
     NEED(c);
+    if (!given(c, "fmi2SetFMUstate", s, "state")) return fmi2Error;
     return R.SetFMUstate(INNER(c), s);
 }
 FMI2_Export fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *s) {
     NEED(c);
+    if (!s || !*s) return fmi2OK;  /* nothing to free */
     return R.FreeFMUstate(INNER(c), s);
 }
 FMI2_Export fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate s,
                                                   size_t *size) {
     NEED(c);
+    if (!given(c, "fmi2SerializedFMUstateSize", s, "state") ||
+        !given(c, "fmi2SerializedFMUstateSize", size, "size pointer"))
+        return fmi2Error;
     return R.SerializedFMUstateSize(INNER(c), s, size);
 }
 FMI2_Export fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate s, fmi2Byte b[],
                                              size_t size) {
     NEED(c);
+    if (!given(c, "fmi2SerializeFMUstate", s, "state") ||
+        !given(c, "fmi2SerializeFMUstate", b, "byte array"))
+        return fmi2Error;
     return R.SerializeFMUstate(INNER(c), s, b, size);
 }
 FMI2_Export fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte b[],
                                                size_t size, fmi2FMUstate *s) {
     NEED(c);
+    if (!given(c, "fmi2DeSerializeFMUstate", b, "byte array") ||
+        !given(c, "fmi2DeSerializeFMUstate", s, "state pointer"))
+        return fmi2Error;
     return R.DeSerializeFMUstate(INNER(c), b, size, s);
 }
 FMI2_Export fmi2Status fmi2GetDirectionalDerivative(fmi2Component c,

@@ -481,36 +481,49 @@ FMI2_Export fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2V
 }
 
 /* ------------------------------------------------------------------ FMU state */
+/* a pointer the call needs is there (pythonfmu would dereference it) */
+static int given(Shim *s, const char *fn, const void *p, const char *what) {
+    if (p) return 1;
+    shim_error(s, "%s: no %s", fn, what);
+    return 0;
+}
 FMI2_Export fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *state) {
     Shim *s = (Shim *)c;
-    if (!s) return fmi2Error;
+    if (!s || !given(s, "fmi2GetFMUstate", state, "state pointer")) return fmi2Error;
     return CALL(s, F.GetFMUstate(s->inner, state));
 }
 FMI2_Export fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate state) {
     Shim *s = (Shim *)c;
-    if (!s) return fmi2Error;
+    if (!s || !given(s, "fmi2SetFMUstate", state, "state")) return fmi2Error;
     return CALL(s, F.SetFMUstate(s->inner, state));
 }
 FMI2_Export fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *state) {
     Shim *s = (Shim *)c;
     if (!s) return fmi2Error;
+    if (!state || !*state) return fmi2OK;  /* nothing to free */
     return CALL(s, F.FreeFMUstate(s->inner, state));
 }
 FMI2_Export fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate state,
                                                   size_t *size) {
     Shim *s = (Shim *)c;
-    if (!s) return fmi2Error;
+    if (!s || !given(s, "fmi2SerializedFMUstateSize", state, "state") ||
+        !given(s, "fmi2SerializedFMUstateSize", size, "size pointer"))
+        return fmi2Error;
     return CALL(s, F.SerializedFMUstateSize(s->inner, state, size));
 }
 FMI2_Export fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate state,
                                              fmi2Byte bytes[], size_t size) {
     Shim *s = (Shim *)c;
-    if (!s) return fmi2Error;
+    if (!s || !given(s, "fmi2SerializeFMUstate", state, "state") ||
+        !given(s, "fmi2SerializeFMUstate", bytes, "byte array"))
+        return fmi2Error;
     return CALL(s, F.SerializeFMUstate(s->inner, state, bytes, size));
 }
 FMI2_Export fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte bytes[],
                                                size_t size, fmi2FMUstate *state) {
     Shim *s = (Shim *)c;
-    if (!s) return fmi2Error;
+    if (!s || !given(s, "fmi2DeSerializeFMUstate", bytes, "byte array") ||
+        !given(s, "fmi2DeSerializeFMUstate", state, "state pointer"))
+        return fmi2Error;
     return CALL(s, F.DeSerializeFMUstate(s->inner, bytes, size, state));
 }
