@@ -174,3 +174,38 @@ def test_one_fmu_of_export_refuses_bad_refs_and_resource_locations(native_sets, 
         r = _host_run(bad_calls_host, fmu, tmp_path / f"bad{len(bad)}", bad)
         assert r.returncode == 0 and r.stdout.strip() == "refused", (bad, r.stderr[-2000:])
         assert "is not a file URI" in r.stderr
+
+
+def test_one_fmu_has_the_front_on_every_platform_and_win64_checks_under_wine(native_five,
+                                                                             tmp_path):
+    """The native FMUs of every platform inside: each platform's binary of the one FMU is
+    the front, the runtime beside it. Under Wine (where installed) the win64 front refuses
+    the bad calls that make today's win64 runtime fault (page fault at 0xffffffffffffffff)."""
+    from cosim import cli
+    from cosim.builders.pyfmu import fmi_headers as fmi2_headers
+    assert cli.main(["export", "rigid-15s", "--fmu", "--fmus", str(native_five), "--out",
+                     str(tmp_path / "out")]) == 0
+    fmu = tmp_path / "out" / "rigid-15s.fmu"
+    with zipfile.ZipFile(fmu) as z:
+        binaries = [n for n in z.namelist() if n.startswith("binaries/")]
+    fronts = {n.split("/")[1] for n in binaries if Path(n).stem == "rigid_15s"}
+    runtimes = {n.split("/")[1] for n in binaries if Path(n).stem == "rigid_15s_container"}
+    assert fronts == runtimes and {"linux64", "win64"} <= fronts, binaries
+    wine = shutil.which("wine")
+    if wine is None or not toolchain.zig_available():
+        pytest.skip("no Wine (or no zig) to run the win64 binary")
+    exe = tmp_path / "host.exe"
+    subprocess.run(toolchain.zig_cc("x86_64-windows-gnu") + [
+        "-O1", "-I", str(fmi2_headers()), "-o", str(exe), str(FIXTURES / "bad_calls_host.c")],
+        check=True, capture_output=True, timeout=600)
+    unz = tmp_path / "unz"
+    with zipfile.ZipFile(fmu) as z:
+        z.extractall(unz)
+        args = _refs(z.read("modelDescription.xml"))
+    win = "Z:" + unz.as_posix()  # Wine's drive for the Unix root
+    r = subprocess.run([wine, str(exe), win, args[0], args[1], f"file:///{win}/resources",
+                        *args[2:]], capture_output=True, text=True, timeout=600,
+                       env=dict(os.environ, WINEDEBUG="-all"))
+    assert r.returncode == 0, r.stderr[-3000:]
+    assert r.stdout.strip().startswith("ok "), (r.stdout, r.stderr[-2000:])
+    assert "is not a Real variable of the container" in r.stderr
