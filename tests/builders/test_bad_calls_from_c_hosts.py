@@ -176,11 +176,11 @@ def test_one_fmu_of_export_refuses_bad_refs_and_resource_locations(native_sets, 
         assert "is not a file URI" in r.stderr
 
 
-def test_one_fmu_has_the_front_on_every_platform_and_win64_checks_under_wine(native_five,
-                                                                             tmp_path):
+def test_win64_front_and_native_build_refuse_bad_refs_under_wine(native_five, tmp_path):
     """The native FMUs of every platform inside: each platform's binary of the one FMU is
     the front, the runtime beside it. Under Wine (where installed) the win64 front refuses
-    the bad calls that make today's win64 runtime fault (page fault at 0xffffffffffffffff)."""
+    the bad calls that make today's win64 runtime fault (page fault at 0xffffffffffffffff),
+    and so does the native win64 FMU."""
     from cosim import cli
     from cosim.builders.pyfmu import fmi_headers as fmi2_headers
     assert cli.main(["export", "rigid-15s", "--fmu", "--fmus", str(native_five), "--out",
@@ -198,14 +198,21 @@ def test_one_fmu_has_the_front_on_every_platform_and_win64_checks_under_wine(nat
     subprocess.run(toolchain.zig_cc("x86_64-windows-gnu") + [
         "-O1", "-I", str(fmi2_headers()), "-o", str(exe), str(FIXTURES / "bad_calls_host.c")],
         check=True, capture_output=True, timeout=600)
-    unz = tmp_path / "unz"
-    with zipfile.ZipFile(fmu) as z:
-        z.extractall(unz)
-        args = _refs(z.read("modelDescription.xml"))
-    win = "Z:" + unz.as_posix()  # Wine's drive for the Unix root
-    r = subprocess.run([wine, str(exe), win, args[0], args[1], f"file:///{win}/resources",
-                        *args[2:]], capture_output=True, text=True, timeout=600,
-                       env=dict(os.environ, WINEDEBUG="-all"))
-    assert r.returncode == 0, r.stderr[-3000:]
-    assert r.stdout.strip().startswith("ok "), (r.stdout, r.stderr[-2000:])
-    assert "is not a Real variable of the container" in r.stderr
+    # and the native win64 FMU itself: today's fmi2GetReal takes 0xffffffff for the FMI 3.0
+    # layer's extra time reference ((long)0xffffffff is -1 where long has 32 bits) and
+    # reads v[0xffffffff]: a page fault
+    for what, path, message in (
+            ("container", fmu, "is not a Real variable of the container"),
+            ("native", native_five / "RigidEnvironment.fmu",
+             "value reference 4294967295 is not a Real variable of RigidEnvironment")):
+        unz = tmp_path / what
+        with zipfile.ZipFile(path) as z:
+            z.extractall(unz)
+            args = _refs(z.read("modelDescription.xml"))
+        win = "Z:" + unz.as_posix()  # Wine's drive for the Unix root
+        r = subprocess.run([wine, str(exe), win, args[0], args[1], f"file:///{win}/resources",
+                            *args[2:]], capture_output=True, text=True, timeout=600,
+                           env=dict(os.environ, WINEDEBUG="-all"))
+        assert r.returncode == 0, (what, r.stderr[-3000:])
+        assert r.stdout.strip().startswith("ok "), (what, r.stdout, r.stderr[-2000:])
+        assert message in r.stderr, what
