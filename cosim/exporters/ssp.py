@@ -10,20 +10,26 @@ input connector without one breaks it, and FMPy would overwrite a constant input
 initial 0.0 at every step); constant inputs travel in the parameter set instead, which
 libcosim applies to inputs too.
 
-The system's own connectors: an output per recorded variable and an input per input that
-nothing drives (the controller's external references ``x_ref``, ``force_ref``), named
-``plant_tip_x``, ``controller_x_ref`` (FMPy's SSP runner names a component's connectors
-``plant.tip_x`` in the same table as the system's, so these must differ) and connected to
-their components, so that a tool that treats the archive as one block (or builds one FMU
-from it, as fmu-manipulation-toolbox's ``fmucontainer``) has the scenario's signals as its
-outputs and the references as its inputs.
+Two SSDs, as SSP 1.0 allows variants beside the default:
 
-Those connections have no element at the system's end (SSP 1.0: the system itself), which
-libcosim's parser cannot take: it requires ``startElement`` and ``endElement`` on every
-child of ``ssd:Connections``. So the archive also carries a variant, ``LIBCOSIM_SSD``
-(``SystemStructure-libcosim.ssd``, beside the default as SSP 1.0 allows): the same system
-without the system's own connectors and their connections, which libcosim runs as it ran
-the archive before them (cosim.interop.ssp_tools points it there).
+- ``SystemStructure.ssd`` (SSD_NAME), the default: the components and the connections
+  between them, no connectors of the system itself. libcosim (its parser requires
+  ``startElement`` and ``endElement`` on every ``ssd:Connection``), Ecos (it looks every
+  connection's elements up among the components: "No element named: ") and FMPy load it as
+  it is, and all three read only this name from an archive.
+- ``SystemStructure-system-connectors.ssd`` (CONNECTORS_SSD): the same system with
+  connectors of its own, an output per recorded variable and an input per input that
+  nothing drives (the controller's external references ``x_ref``, ``force_ref``), named
+  ``plant_tip_x``, ``controller_x_ref`` (FMPy's SSP runner names a component's connectors
+  ``plant.tip_x`` in the same table as the system's, so these must differ) and connected
+  to their components, so that a tool that treats the archive as one block (or builds one
+  FMU from it, as fmu-manipulation-toolbox's ``fmucontainer``) has the scenario's signals
+  as its outputs and the references as its inputs. ``cosim run NAME.ssp/NAME-OF-SSD`` runs it.
+
+Every component's parameter set has the one name PARAMETER_SET: libcosim applies each
+component's first set by default, cosim applies every set, and Ecos applies a set only when
+its name is passed to ``init`` and gathers the components' sets by name, so that one
+argument gives it the whole scenario.
 """
 from __future__ import annotations
 
@@ -34,14 +40,14 @@ from typing import TYPE_CHECKING, Dict, List, Optional
 from xml.etree import ElementTree as ET
 
 from cosim.formats.scenario import Scenario
-from cosim.formats.ssp import (BASE_UNITS, LIBCOSIM_SSD, NS, OSP_ANNOTATION, SCENARIO_ENTRY,
-                               SSD_NAME, SspError)
+from cosim.formats.ssp import (BASE_UNITS, CONNECTORS_SSD, NS, OSP_ANNOTATION, PARAMETER_SET,
+                               SCENARIO_ENTRY, SSD_NAME, SspError)
 from cosim.formats.ssp.toml_text import dumps, scenario_doc
 
 if TYPE_CHECKING:  # the system is built by the caller (cosim.api.export)
     from cosim.engine.system import System
 
-__all__ = ["export", "system_structure"]
+__all__ = ["export", "system_structure", "promote"]
 
 for _prefix, _uri in NS.items():
     ET.register_namespace(_prefix, _uri)
@@ -119,9 +125,9 @@ def system_connector(key: str) -> str:
 
 
 def system_structure(system: System, sources: Dict[str, str],
-                     own_connectors: bool = True) -> bytes:
-    """SystemStructure.ssd of `system`; `sources`: instance -> archive path of its FMU;
-    without `own_connectors`, the libcosim variant (no connectors of the system itself)."""
+                     own_connectors: bool = False) -> bytes:
+    """The SSD of `system`; `sources`: instance -> archive path of its FMU; with
+    `own_connectors`, the variant with the system's own connectors (CONNECTORS_SSD)."""
     sc = system.scenario
     root = ET.Element(_q("ssd", "SystemStructureDescription"),
                       {"version": "1.0", "name": sc.name})
@@ -166,7 +172,7 @@ def system_structure(system: System, sources: Dict[str, str],
             bind = ET.SubElement(binds, _q("ssd", "ParameterBinding"))
             pv = ET.SubElement(bind, _q("ssd", "ParameterValues"))
             ps = ET.SubElement(pv, _q("ssv", "ParameterSet"),
-                               {"version": "1.0", "name": f"{inst.name}-parameters"})
+                               {"version": "1.0", "name": PARAMETER_SET})
             params = ET.SubElement(ps, _q("ssv", "Parameters"))
             for port, value in values:
                 p = ET.SubElement(params, _q("ssv", "Parameter"), {"name": port.name})
@@ -269,10 +275,35 @@ def export(scenario: Scenario, out_dir: Path, system: "System") -> Path:
     tmp = target.with_name(target.name + ".part")
     with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as z:
         z.writestr(SSD_NAME, ssd)
-        z.writestr(LIBCOSIM_SSD, system_structure(system, sources, own_connectors=False))
+        z.writestr(CONNECTORS_SSD, system_structure(system, sources, own_connectors=True))
         for entry, path in files.items():
             # an FMU is already compressed: store it as it is
             z.write(path, entry, compress_type=zipfile.ZIP_STORED)
         z.writestr(SCENARIO_ENTRY, scenario_text(scenario))
     tmp.replace(target)
     return target
+
+
+def promote(ssp: Path, ssd_name: str, out: Path) -> Path:
+    """Write OUT, a copy of the archive `ssp` whose default SystemStructure.ssd is its SSD
+    `ssd_name` (the old default kept under `ssd_name`), for a tool that reads only the
+    default, such as fmu-manipulation-toolbox with the system's own connectors
+    (CONNECTORS_SSD). Return `out`."""
+    ssp, out = Path(ssp), Path(out)
+    with zipfile.ZipFile(ssp) as zi:
+        if ssd_name not in zi.namelist():
+            raise SspError(f"{ssp}: {ssd_name}: no such SSD in the archive")
+        tmp = out.with_name(out.name + ".part")
+        with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as zo:
+            for info in zi.infolist():
+                name = {ssd_name: SSD_NAME, SSD_NAME: ssd_name}.get(info.filename,
+                                                                   info.filename)
+                zo.writestr(_renamed(info, name), zi.read(info.filename))
+    tmp.replace(out)
+    return out
+
+
+def _renamed(info: zipfile.ZipInfo, name: str) -> zipfile.ZipInfo:
+    new = zipfile.ZipInfo(name, info.date_time)
+    new.compress_type = info.compress_type
+    return new

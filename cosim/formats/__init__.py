@@ -15,13 +15,16 @@ __all__ = ["load"]
 
 
 def load(name_or_path: Union[str, Path]) -> "Scenario":
-    """A scenario from a shipped name, a ``.toml`` file, an ``.ssp`` archive or a ``.fmu``
+    """A scenario from a shipped name, a ``.toml`` file, an ``.ssp`` archive (``NAME.ssp``
+    its default SSD, ``NAME.ssp/OTHER.ssd`` another SSD inside it) or a ``.fmu``
     written by ``cosim export --fmu`` (a scenario of one instance). Raise ScenarioError (an
     SspError for a bad archive) naming the file and the key."""
     if Path(str(name_or_path)).suffix == ".fmu":
         from cosim.formats.one_fmu import read as read_fmu
         return read_fmu(Path(name_or_path))
-    if Path(str(name_or_path)).suffix == ".ssp":
+    p = Path(str(name_or_path))
+    if p.suffix == ".ssp" or (p.suffix == ".ssd" and p.parent.suffix == ".ssp"):
+        # NAME.ssp, or NAME.ssp/OTHER.ssd: another SSD in the archive (ssp.reader.split)
         from cosim.formats.ssp import read
         return read(Path(name_or_path))
     from cosim.formats.scenario import resolve

@@ -1,7 +1,9 @@
-"""Run an SSP archive in another tool, unchanged: libcosim (libcosimpy) or FMPy's SSP runner;
-or the one-FMU export (``cosim export --fmu``) in libcosim or FMPy's ``simulate_fmu``.
+"""Run an SSP archive in another tool, unchanged: libcosim (libcosimpy), Ecos (ecospy) or
+FMPy's SSP runner; or the one-FMU export (``cosim export --fmu``) in libcosim or FMPy's
+``simulate_fmu``.
 
-    python -m cosim.interop.ssp_tools libcosim|fmpy FILE.ssp OUT.npz [--stop T]
+    python -m cosim.interop.ssp_tools libcosim|ecos|fmpy FILE.ssp OUT.npz [--stop T]
+                                [--no-parameter-set]
     python -m cosim.interop.ssp_tools libcosim-fmu|fmpy-fmu FILE.fmu OUT.npz [--stop T]
     python -m cosim.interop.ssp_tools cosim NAME|FILE.toml|FILE.ssp OUT.npz [--stop T]
                                 [--algorithm A] [--fmus DIR] [--set INSTANCE.PARAM=VALUE ...]
@@ -18,11 +20,13 @@ most about 1000 rows, from t = 0).
 The process then leaves with os._exit: a process that loaded PythonFMU binaries can abort
 in dlclose at exit, and the results file is what the caller reads.
 
-libcosim reads everything from the archive (FMUs, connections, parameter set, start and
-stop, the step from the osp:FixedStepAlgorithm annotation), from the archive's libcosim
-variant of the SSD when it has one (``SystemStructure-libcosim.ssd``: libcosim's parser
-takes no connection to the system's own connectors, see cosim.exporters.ssp): the
-archive is unpacked into a temporary folder and libcosim given that file. FMPy's ``simulate_ssp``
+libcosim reads everything from the archive's default SSD (FMUs, connections, parameter set,
+start and stop, the step from the osp:FixedStepAlgorithm annotation). Ecos (``ecospy``)
+reads the FMUs, the connections and the parameter sets, and is given what it does not read
+as a user gives it: the step (its constructor's ``step_size``), the stop (``step``), and
+the name of the parameter set (``init(parameter_set=PARAMETER_SET)``: Ecos applies a set
+only when named; ``--no-parameter-set`` runs it without, as a plain run does). It records
+``instance::variable`` through ``get_real`` after every step. FMPy's ``simulate_ssp``
 ignores the parameter bindings and the default experiment (a limitation of FMPy 0.3): the
 parameter set is read from the archive here and passed, with the times, explicitly
 (:func:`fmpy_parameter_set`). FMPy's runner also starts every connector at 0.0 and labels
@@ -42,9 +46,9 @@ from xml.etree import ElementTree as ET
 
 import numpy as np
 
-from cosim.formats.ssp import LIBCOSIM_SSD, NS, OSP_ANNOTATION, SSD_NAME
+from cosim.formats.ssp import NS, OSP_ANNOTATION, PARAMETER_SET, SSD_NAME
 
-__all__ = ["run_libcosim", "run_fmpy", "run_cosim", "run_fmu_libcosim", "run_fmu_fmpy",
+__all__ = ["run_libcosim", "run_ecos", "run_fmpy", "run_cosim", "run_fmu_libcosim", "run_fmu_fmpy",
            "fmu_experiment", "max_difference", "as_result",
            "fmpy_parameter_set", "experiment", "run_in_subprocess"]
 
@@ -75,14 +79,7 @@ def run_libcosim(ssp: Path, stop: Optional[float] = None) -> Dict[str, np.ndarra
     start, stop_ssd, step = experiment(ssp)
     stop = stop_ssd if stop is None else stop
     n = int(round((stop - start) / step))
-    import tempfile
-    with zipfile.ZipFile(ssp) as z:
-        variant = LIBCOSIM_SSD in z.namelist()
-        if variant:
-            unpacked = tempfile.mkdtemp(prefix="cosim-libcosim-")
-            z.extractall(unpacked)
-    source = os.path.join(unpacked, LIBCOSIM_SSD) if variant else str(ssp)
-    ex = CosimExecution.from_ssp_file(source)     # the step from the archive's annotation
+    ex = CosimExecution.from_ssp_file(str(ssp))   # the step from the archive's annotation
     obs = CosimObserver.create_last_value()
     ex.add_observer(obs)
     real = CosimVariableType.REAL.value
@@ -95,10 +92,53 @@ def run_libcosim(ssp: Path, stop: Optional[float] = None) -> Dict[str, np.ndarra
                 vrs.append(v.reference)
                 keys.append(f"{info.name.decode()}.{v.name.decode()}")
         slaves.append((info.index, vrs, keys))
-    cols = _step_libcosim(ex, obs, slaves, start, step, n)
-    if variant:
-        import shutil
-        shutil.rmtree(unpacked, ignore_errors=True)
+    return _step_libcosim(ex, obs, slaves, start, step, n)
+
+
+def real_outputs(ssp: Path) -> List[str]:
+    """``instance.variable`` of every Real output of the archive's components, read from
+    the model descriptions of the FMUs it holds."""
+    import tempfile
+    from fmpy import read_model_description
+    root = ET.fromstring(zipfile.ZipFile(ssp).read(SSD_NAME))
+    keys = []
+    with tempfile.TemporaryDirectory(prefix="cosim-ssp-") as tmp, zipfile.ZipFile(ssp) as z:
+        for comp in root.iter(f"{{{NS['ssd']}}}Component"):
+            md = read_model_description(z.extract(comp.get("source"), tmp), validate=False)
+            keys += [f"{comp.get('name')}.{v.name}" for v in md.modelVariables
+                     if v.causality == "output" and v.type in ("Real", "Float64")]
+    return keys
+
+
+def run_ecos(ssp: Path, stop: Optional[float] = None,
+             parameter_set: Optional[str] = PARAMETER_SET) -> Dict[str, np.ndarray]:
+    """The archive in Ecos (ecospy), given the step and `parameter_set` (None: none, as a
+    plain ``init()``)."""
+    from ecospy import EcosSimulation
+    start, stop_ssd, step = experiment(ssp)
+    stop = stop_ssd if stop is None else stop
+    n = int(round((stop - start) / step))
+    keys = real_outputs(ssp)
+    cols = {k: np.full(n, np.nan) for k in keys}
+    ids = [k.replace(".", "::", 1) for k in keys]   # Ecos names a variable instance::name
+    done, error = 0, ""
+    sim = EcosSimulation(ssp_path=str(ssp), step_size=step)
+    try:
+        sim.init(start_time=start, parameter_set=parameter_set)
+        get = sim.get_real
+        for k in range(n):
+            sim.step(1)
+            for key, ident in zip(keys, ids):
+                cols[key][k] = get(ident)
+            done = k + 1
+        sim.terminate()
+    except Exception as exc:  # noqa: BLE001 - ecospy raises plain exceptions
+        error = f"step {done + 1}: {exc}"
+    finally:
+        sim.free()   # every instance freed before the process exits (PythonFMU's dlclose)
+    cols["time"] = start + step * np.arange(1, n + 1)
+    cols["_completed"] = np.array(done == n and not error)
+    cols["_error"] = np.array(error)
     return cols
 
 
@@ -232,8 +272,8 @@ def run_fmpy(ssp: Path, stop: Optional[float] = None) -> Dict[str, np.ndarray]:
 
 def run_in_subprocess(tool: str, ssp, out: Path, stop: Optional[float] = None,
                       timeout: float = 900, algorithm: Optional[str] = None,
-                      fmu_dir: Optional[Path] = None,
-                      sets: Sequence[str] = ()) -> Dict[str, np.ndarray]:
+                      fmu_dir: Optional[Path] = None, sets: Sequence[str] = (),
+                      parameter_set: bool = True) -> Dict[str, np.ndarray]:
     """Run `tool` on `ssp` in a fresh interpreter (this module as a script) and load its
     results; raise RuntimeError with the driver's last output line if it wrote none."""
     import subprocess
@@ -246,6 +286,8 @@ def run_in_subprocess(tool: str, ssp, out: Path, stop: Optional[float] = None,
         cmd += ["--fmus", str(fmu_dir)]
     for a in sets:
         cmd += ["--set", a]
+    if not parameter_set:
+        cmd += ["--no-parameter-set"]
     p = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout)
     if not Path(out).is_file():
         tail = (p.stderr or p.stdout).strip().splitlines()[-1:] or [f"exit status {p.returncode}"]
@@ -295,7 +337,8 @@ def as_result(sc, cols: Dict[str, np.ndarray]):
 
 def main(argv: Optional[List[str]] = None) -> None:
     ap = argparse.ArgumentParser(prog="python -m cosim.interop.ssp_tools")
-    ap.add_argument("tool", choices=("libcosim", "fmpy", "cosim", "libcosim-fmu", "fmpy-fmu"))
+    ap.add_argument("tool", choices=("libcosim", "ecos", "fmpy", "cosim", "libcosim-fmu",
+                                     "fmpy-fmu"))
     ap.add_argument("ssp", help="the .ssp (for cosim: also a scenario name or .toml; for "
                                 "*-fmu: the one-FMU export)")
     ap.add_argument("out", type=Path)
@@ -304,12 +347,18 @@ def main(argv: Optional[List[str]] = None) -> None:
     ap.add_argument("--fmus", type=Path, help="cosim only: prebuilt project FMUs")
     ap.add_argument("--set", action="append", default=[], metavar="INSTANCE.PARAM=VALUE",
                     help="cosim only: a parameter, as cosim run --set")
+    ap.add_argument("--no-parameter-set", action="store_true",
+                    help=f"ecos only: init() without parameter_set={PARAMETER_SET!r}, as a "
+                         "plain run")
     args = ap.parse_args(argv)
     status = 0
     try:
         t0 = time.perf_counter()
         if args.tool == "cosim":
             cols = run_cosim(args.ssp, args.stop, args.algorithm, args.fmus, args.set)
+        elif args.tool == "ecos":
+            cols = run_ecos(Path(args.ssp), args.stop,
+                            None if args.no_parameter_set else PARAMETER_SET)
         elif args.tool.endswith("-fmu"):
             run = run_fmu_libcosim if args.tool == "libcosim-fmu" else run_fmu_fmpy
             cols = run(Path(args.ssp), args.stop)

@@ -16,7 +16,8 @@ import pytest
 
 from cosim import cli
 from cosim.formats import scenario as scenario_mod
-from cosim.formats.ssp import NS, SCENARIO_ENTRY, SSD_NAME, SspError, read
+from cosim.formats.ssp import (CONNECTORS_SSD, NS, PARAMETER_SET, SCENARIO_ENTRY, SSD_NAME,
+                               SspError, read)
 from cosim.formats.ssp.toml_text import dumps, scenario_doc
 
 SCHEMA_DIR = Path(__import__("fmpy.ssp", fromlist=["x"]).__file__).with_name("schema")
@@ -59,16 +60,16 @@ def rigid(fmu_dir, tmp_path_factory):
     return out / "rigid-30s.ssp"
 
 
-def _ssd(path) -> bytes:
-    return zipfile.ZipFile(path).read(SSD_NAME)
+def _ssd(path, entry=SSD_NAME) -> bytes:
+    return zipfile.ZipFile(path).read(entry)
 
 
 # ---------------------------------------------------------------------------- the archive
-def _validate(path):
+def _validate(path, entry=SSD_NAME):
     from lxml import etree
     ssd_schema = etree.XMLSchema(file=str(SCHEMA_DIR / "SystemStructureDescription.xsd"))
     ssv_schema = etree.XMLSchema(file=str(SCHEMA_DIR / "SystemStructureParameterValues.xsd"))
-    root = etree.fromstring(_ssd(path))
+    root = etree.fromstring(_ssd(path, entry))
     assert ssd_schema.validate(root), f"{path.name}: {ssd_schema.error_log}"
     # the inline parameter sets sit in an xs:any (lax) of the SSD schema: validate them too
     sets = root.findall(".//ssd:ParameterValues/ssv:ParameterSet", namespaces=NS)
@@ -86,6 +87,9 @@ def test_every_export_validates_against_the_ssp_1_0_schemas(name, fmu_dir, tmp_p
     _export(fmu_dir, tmp_path, *args)
     path = tmp_path / f"{scenario_mod.resolve(name).name}.ssp"
     root, sets = _validate(path)
+    _validate(path, CONNECTORS_SSD)
+    # one name for every component's set: the one argument Ecos needs to apply them all
+    assert {ps.get("name") for ps in sets} <= {PARAMETER_SET}
     text = _ssd(path).decode()
     # the literal prefixes libcosim's parser matches, all four namespaces declared on the root
     head = text.split(">", 2)[1]
@@ -97,6 +101,8 @@ def test_every_export_validates_against_the_ssp_1_0_schemas(name, fmu_dir, tmp_p
                      r'<osp:FixedStepAlgorithm baseStepSize="0.002" />', text)
     if name.startswith("rigid-30s"):
         assert len(sets) == 2
+    else:   # every shipped scenario sets a parameter (the controller's duration at least)
+        assert sets
 
 
 @pytest.mark.fmu
@@ -147,7 +153,7 @@ def test_the_system_has_connectors_for_the_record_and_the_inputs_nothing_drives(
                                                                                   fmu_dir):
     from cosim.engine.system import build_system
     system = build_system(scenario_mod.resolve("rigid-30s"), fmu_dir=fmu_dir)
-    root, _ = _validate(rigid)
+    root, _ = _validate(rigid, CONNECTORS_SSD)
     q = lambda p, t: f"{{{NS[p]}}}{t}"  # noqa: E731
     own = {c.get("name"): (c.get("kind"), c[0].tag.rpartition("}")[2], c[0].get("unit"))
            for c in root.find(f"{q('ssd', 'System')}/{q('ssd', 'Connectors')}")}
@@ -173,47 +179,60 @@ def test_the_system_has_connectors_for_the_record_and_the_inputs_nothing_drives(
 
 
 @pytest.mark.fmu
-def test_the_libcosim_variant_is_the_ssd_without_the_systems_own_connectors(rigid, tmp_path):
+def test_the_default_ssd_has_no_connectors_of_the_system_and_the_variant_has_them(rigid):
     from lxml import etree
-    from cosim.formats.ssp import LIBCOSIM_SSD
     z = zipfile.ZipFile(rigid)
-    full, variant = (etree.fromstring(z.read(n)) for n in (SSD_NAME, LIBCOSIM_SSD))
-    schema = etree.XMLSchema(file=str(SCHEMA_DIR / "SystemStructureDescription.xsd"))
-    assert schema.validate(variant), schema.error_log
+    assert sorted(n for n in z.namelist() if n.endswith(".ssd")) == [CONNECTORS_SSD, SSD_NAME]
+    plain, full = (etree.fromstring(z.read(n)) for n in (SSD_NAME, CONNECTORS_SSD))
     ns = {"ssd": NS["ssd"]}
+    assert plain.find("ssd:System/ssd:Connectors", ns) is None
     assert full.find("ssd:System/ssd:Connectors", ns) is not None
-    assert variant.find("ssd:System/ssd:Connectors", ns) is None
+    # every connection of the default between two components (libcosim and Ecos take no other)
     assert all(c.get("startElement") and c.get("endElement")
-               for c in variant.iterfind(".//ssd:Connection", ns))
-    assert len(variant.findall(".//ssd:Connection", ns)) == \
+               for c in plain.iterfind(".//ssd:Connection", ns))
+    assert len(plain.findall(".//ssd:Connection", ns)) == \
         len(full.findall(".//ssd:Connection", ns)) - 23
-    # x_ref and force_ref: no connector where nothing connects them, as before
-    names = {c.get("name") for c in variant.iterfind(
+    # x_ref and force_ref: no connector where nothing connects them
+    names = {c.get("name") for c in plain.iterfind(
         ".//ssd:Component[@name='controller']/ssd:Connectors/ssd:Connector", ns)}
     assert "x_ref" not in names and "tip_x" not in names and "tau1" in names
-    # why the variant: libcosim refuses a connection with no element at one end
-    probe = (
-        "import os, sys\n"
-        "from libcosimpy.CosimLogging import CosimLogLevel, log_output_level\n"
-        "log_output_level(CosimLogLevel.ERROR)\n"
-        "from libcosimpy.CosimExecution import CosimExecution\n"
-        "from libcosimpy._internal import get_last_error_message\n"
-        "try:\n    CosimExecution.from_ssp_file(sys.argv[1]); print('read')\n"
-        "except AssertionError:\n    print(get_last_error_message())\n"
-        "sys.stdout.flush(); os._exit(0)\n")
-    r = subprocess.run([sys.executable, "-c", probe, str(rigid)], capture_output=True,
-                       text=True, timeout=120)
-    assert "startElement" in r.stdout, (r.stdout, r.stderr[-500:])
+
+
+@pytest.mark.fmu
+def test_a_run_takes_the_ssd_the_path_names_inside_the_archive(rigid, tmp_path, capsys):
+    """NAME.ssp is its default SSD, NAME.ssp/OTHER.ssd another one of the archive; both run
+    the same system (the system's own connectors drive and show nothing cosim records)."""
+    from cosim.formats.ssp.reader import split
+    assert split(rigid) == (rigid, SSD_NAME)
+    assert split(rigid / CONNECTORS_SSD) == (rigid, CONNECTORS_SSD)
+    a, b = read(rigid), read(rigid / CONNECTORS_SSD)
+    assert dataclasses.replace(a, source=None) == dataclasses.replace(b, source=None)
+    import cosim
+    ra = cosim.run(a.with_simulation(stop=0.02), plot=False).result
+    rb = cosim.run(rigid / CONNECTORS_SSD, stop=0.02, plot=False).result
+    assert ra.completed and np.array_equal(ra.data, rb.data)
+    assert cli.main(["run", str(rigid / CONNECTORS_SSD), "--stop", "0.01", "--out",
+                     str(tmp_path), "-q", "--no-plot"]) == 0
+    capsys.readouterr()
+    assert cli.main(["run", str(rigid / "Other.ssd"), "--out", str(tmp_path), "-q"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "Traceback" not in err
+    assert (f"{rigid}: Other.ssd: no such SSD in the archive; it has {CONNECTORS_SSD}, "
+            f"{SSD_NAME}") in err
 
 
 @pytest.mark.fmu
 def test_fmu_manipulation_toolbox_makes_one_fmu_of_the_archive_alone(rigid, tmp_path):
     """No outputs listed by hand, no unconnected input, no description of the links."""
     import logging
-    import shutil
     from fmpy import read_model_description
     from fmu_manipulation_toolbox.assembly import Assembly
-    shutil.copyfile(rigid, tmp_path / "rigid-30s.ssp")
+    from cosim.exporters.ssp import promote
+    # the toolbox reads only SystemStructure.ssd: the variant with the system's connectors
+    # made the default of a copy
+    promote(rigid, CONNECTORS_SSD, tmp_path / "rigid-30s.ssp")
+    assert _ssd(tmp_path / "rigid-30s.ssp") == _ssd(rigid, CONNECTORS_SSD)
+    assert _ssd(tmp_path / "rigid-30s.ssp", CONNECTORS_SSD) == _ssd(rigid)
     errors = []
     handler = logging.Handler(logging.ERROR)
     handler.emit = lambda record: errors.append(record.getMessage())
@@ -298,13 +317,14 @@ def test_run_of_the_archive_equals_the_toml_run_bit_for_bit(rigid, fmu_dir, tmp_
 
 
 # ---------------------------------------------------------------------------- bad archives
-def _variant(src: Path, dst: Path, ssd=None, drop=()):
-    """A copy of archive `src` with the SSD text changed by `ssd(text)` and entries dropped."""
+def _variant(src: Path, dst: Path, ssd=None, drop=(), base=SSD_NAME):
+    """A copy of archive `src` with the SSD text changed by `ssd(text)` and entries dropped;
+    its default SSD taken from the archive's SSD `base`."""
     with zipfile.ZipFile(src) as zi, zipfile.ZipFile(dst, "w") as zo:
         for info in zi.infolist():
             if info.filename in drop:
                 continue
-            data = zi.read(info.filename)
+            data = zi.read(base if info.filename == SSD_NAME else info.filename)
             if info.filename == SSD_NAME and ssd is not None:
                 data = ssd(data.decode()).encode()
             zo.writestr(info, data)
@@ -355,16 +375,20 @@ BAD = {
                       "SystemStructure.ssd: malformed XML at line"),
     "nested-system": (dict(ssd=_sub(_COMPONENT, '<ssd:System name="inner" />' + _COMPONENT)),
                       "ssd:System 'inner': nested systems are not supported"),
-    "own-connector-unknown": (dict(ssd=_sub('endConnector="plant_tip_x"',
+    # the system's own connectors: in the variant, made an archive's default
+    "own-connector-unknown": (dict(base=CONNECTORS_SSD,
+                                   ssd=_sub('endConnector="plant_tip_x"',
                                             'endConnector="plant_tip_xx"')),
                               "ssd:Connection plant.tip_x -> rigid-30s.plant_tip_xx: the "
                               "system has no connector 'plant_tip_xx'; did you mean "
                               "'plant_tip_x'?"),
-    "own-connector-kind": (dict(ssd=_sub('<ssd:Connector name="plant_tip_x" kind="output">',
+    "own-connector-kind": (dict(base=CONNECTORS_SSD,
+                                ssd=_sub('<ssd:Connector name="plant_tip_x" kind="output">',
                                          '<ssd:Connector name="plant_tip_x" kind="input">')),
                            "ssd:Connection plant.tip_x -> rigid-30s.plant_tip_x: the system's "
                            "'plant_tip_x' is an input and plant.tip_x an output"),
-    "own-connector-both": (dict(ssd=_sub('startElement="plant" startConnector="tip_x" '
+    "own-connector-both": (dict(base=CONNECTORS_SSD,
+                                ssd=_sub('startElement="plant" startConnector="tip_x" '
                                          'endConnector="plant_tip_x"',
                                          'startConnector="controller_x_ref" '
                                          'endConnector="plant_tip_x"')),

@@ -19,11 +19,18 @@ from __future__ import annotations
 
 from cosim.formats.scenario import ScenarioError
 
-__all__ = ["SspError", "read", "SSD_NAME", "LIBCOSIM_SSD", "SCENARIO_ENTRY"]
+__all__ = ["SspError", "read", "SSD_NAME", "CONNECTORS_SSD", "PARAMETER_SET",
+           "SCENARIO_ENTRY"]
 
+# the default SSD: the system without connectors of its own, which libcosim, Ecos and FMPy
+# load as it is (see cosim.exporters.ssp)
 SSD_NAME = "SystemStructure.ssd"
-# the same system without the system's own connectors, for libcosim (see cosim.exporters.ssp)
-LIBCOSIM_SSD = "SystemStructure-libcosim.ssd"
+# the variant beside it: the same system with its own connectors (the record as outputs, the
+# inputs nothing drives as inputs), for tools that treat the archive as one block
+CONNECTORS_SSD = "SystemStructure-system-connectors.ssd"
+# the one name of every component's parameter set: Ecos applies a set only when its name is
+# passed (init(parameter_set=...)) and gathers the components' sets by name
+PARAMETER_SET = "scenario"
 SCENARIO_ENTRY = "extra/cosim-scenario.toml"
 
 NS = {

@@ -1,6 +1,8 @@
 """Read an SSP 1.0 archive into the Scenario its TOML gives (see cosim.formats.ssp).
 
-FMUs, connections, parameters and the experiment come from ``SystemStructure.ssd``; the
+FMUs, connections, parameters and the experiment come from ``SystemStructure.ssd``, or
+from another SSD of the archive named after it (``NAME.ssp/SystemStructure-system-connectors.ssd``,
+see :func:`split`); the
 FMUs are unpacked from the archive into a cache folder keyed by their content, so a
 scenario read twice runs the same files. Metrics, record, expectations, the paper's
 figures, the master algorithm and the coupling come from ``extra/cosim-scenario.toml``
@@ -39,7 +41,7 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover
     import tomli as tomllib
 
-__all__ = ["read", "cache_dir"]
+__all__ = ["read", "split", "cache_dir"]
 
 _TYPES = ("Real", "Integer", "Boolean", "String")
 _VERSION = re.compile(r"^1[.][0-9]+(-.*)?$")   # the SSP 1.0 schema's version pattern
@@ -198,22 +200,38 @@ def _number(text: str, integer: bool) -> bool:
         return False
 
 
-def read(path: Union[str, Path], cache: Optional[Path] = None) -> Scenario:
-    """The Scenario of the SSP archive at `path` (raise SspError)."""
+def split(path: Union[str, Path]) -> Tuple[Path, str]:
+    """(archive, SSD entry) of `path`: ``NAME.ssp`` is the archive's default SSD,
+    ``NAME.ssp/OTHER.ssd`` the SSD OTHER.ssd inside the archive NAME.ssp."""
+    path = Path(path)
+    if path.suffix == ".ssd" and path.parent.suffix == ".ssp" and not path.parent.is_dir():
+        return path.parent, path.name
+    return path, SSD_NAME
+
+
+def read(path: Union[str, Path], cache: Optional[Path] = None,
+         ssd: Optional[str] = None) -> Scenario:
+    """The Scenario of the SSP archive at `path` (raise SspError), from its SSD `ssd` (by
+    default the one `path` names: see :func:`split`)."""
+    archive, entry = split(path)
     try:
-        return _read(path, cache)
+        return _read(archive, cache, ssd or entry)
     except RecursionError:  # the carried TOML or the SSD nested a thousand deep
         raise SspError(f"{path}: nested too deeply (its XML or its {SCENARIO_ENTRY})") from None
 
 
-def _read(path: Union[str, Path], cache: Optional[Path] = None) -> Scenario:
+def _read(path: Union[str, Path], cache: Optional[Path], ssd_name: str) -> Scenario:
     from fmpy import read_model_description
 
     path = Path(path)
     a = _Archive(path)
-    root = a.xml(SSD_NAME)
+    if ssd_name not in a.names:
+        others = sorted(n for n in a.names if n.endswith(".ssd"))
+        raise a.fail(ssd_name, "no such SSD in the archive; it has "
+                     + (", ".join(others) or "none"))
+    root = a.xml(ssd_name)
     if root.tag != _t("ssd", "SystemStructureDescription"):
-        raise a.fail(f"{SSD_NAME}: {_local(root.tag)}", "expected ssd:SystemStructureDescription "
+        raise a.fail(f"{ssd_name}: {_local(root.tag)}", "expected ssd:SystemStructureDescription "
                      f"in the namespace {NS['ssd']} (SSP 1.0)")
     version = root.get("version", "")
     if not _VERSION.match(version):
@@ -223,7 +241,7 @@ def _read(path: Union[str, Path], cache: Optional[Path] = None) -> Scenario:
     if system is None:
         raise a.fail("ssd:System", "missing")
     sysname = system.get("name", "")
-    ssd_dir = posixpath.dirname(SSD_NAME)
+    ssd_dir = posixpath.dirname(ssd_name)
     units = _units(root, a)
     where_cache = Path(cache) if cache is not None else cache_dir()
 
