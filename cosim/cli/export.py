@@ -7,8 +7,10 @@
 Writes DIR/NAME.ssp: SystemStructure.ssd (components, typed connectors, every connection,
 the parameters and constant inputs as a parameter set, units, the default experiment with
 the step size in libcosim's annotation), the FMUs under resources/, and the scenario's
-metrics, record and expectations in extra/cosim-scenario.toml. libcosim, FMPy and
-`cosim run/check/compare/bench NAME.ssp` read it. With --fmu, also DIR/NAME.fmu: the same
+metrics, record and expectations in extra/cosim-scenario.toml; beside the default SSD,
+SystemStructure-system-connectors.ssd, the same system with connectors of its own (`cosim
+run NAME.ssp/SystemStructure-system-connectors.ssd`). libcosim, Ecos, FMPy and `cosim
+run/check/compare/bench NAME.ssp` read it. With --fmu, also DIR/NAME.fmu: the same
 system as one FMI 2.0 co-simulation FMU (an FMU container, the native FMUs inside unless
 --pythonfmu or --fmus DIR), for tools that import single FMUs; `cosim run NAME.fmu` scores it
 against the scenario's [expect]. Exit status: 0 written, 2 bad input.

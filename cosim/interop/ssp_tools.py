@@ -251,7 +251,10 @@ def fmpy_parameter_set(ssp: Path):
     return ParameterSet(name="parameters", parameters=params)
 
 
-def run_fmpy(ssp: Path, stop: Optional[float] = None) -> Dict[str, np.ndarray]:
+def run_fmpy(ssp: Path, stop: Optional[float] = None,
+             parameter_set: bool = True) -> Dict[str, np.ndarray]:
+    """The archive in FMPy's simulate_ssp, given the step, the stop and (unless not
+    `parameter_set`) the archive's parameter sets (:func:`fmpy_parameter_set`)."""
     import fmpy.fmi1
     from fmpy.ssp.simulation import simulate_ssp
     # never unload a PythonFMU binary (see tests/conftest.py); the process ends with _exit
@@ -261,7 +264,8 @@ def run_fmpy(ssp: Path, stop: Optional[float] = None) -> Dict[str, np.ndarray]:
     n = int(round((stop - start) / step))
     # FMPy steps while t < stop with t accumulated: stop half a step early to get n steps
     res = simulate_ssp(str(ssp), start_time=start, stop_time=start + (n - 0.5) * step,
-                       step_size=step, parameter_set=fmpy_parameter_set(ssp))
+                       step_size=step,
+                       parameter_set=fmpy_parameter_set(ssp) if parameter_set else None)
     cols = {name: np.asarray(res[name], dtype=float) for name in res.dtype.names
             if name != "time"}
     cols["time"] = np.asarray(res["time"]) + step   # values at the end of each row's step
@@ -348,8 +352,8 @@ def main(argv: Optional[List[str]] = None) -> None:
     ap.add_argument("--set", action="append", default=[], metavar="INSTANCE.PARAM=VALUE",
                     help="cosim only: a parameter, as cosim run --set")
     ap.add_argument("--no-parameter-set", action="store_true",
-                    help=f"ecos only: init() without parameter_set={PARAMETER_SET!r}, as a "
-                         "plain run")
+                    help=f"ecos: init() without parameter_set={PARAMETER_SET!r}; fmpy: "
+                         "simulate_ssp without parameter_set: as a plain run")
     args = ap.parse_args(argv)
     status = 0
     try:
@@ -362,9 +366,10 @@ def main(argv: Optional[List[str]] = None) -> None:
         elif args.tool.endswith("-fmu"):
             run = run_fmu_libcosim if args.tool == "libcosim-fmu" else run_fmu_fmpy
             cols = run(Path(args.ssp), args.stop)
+        elif args.tool == "fmpy":
+            cols = run_fmpy(Path(args.ssp), args.stop, not args.no_parameter_set)
         else:
-            cols = (run_libcosim if args.tool == "libcosim" else run_fmpy)(Path(args.ssp),
-                                                                           args.stop)
+            cols = run_libcosim(Path(args.ssp), args.stop)
         cols["_wall_time_s"] = np.array(time.perf_counter() - t0)
         args.out.parent.mkdir(parents=True, exist_ok=True)
         tmp = args.out.with_name(args.out.name + ".part.npz")

@@ -537,3 +537,13 @@ def test_the_controller_takes_a_first_sample_of_all_zero_angles_as_no_reading_ye
     zero.set(**{n: 0.0 for n in ports})
     assert zero.step(0.004, 0.002) != 0
     assert start["theta1"] != 0.0
+
+
+def test_promote_refuses_an_ssd_the_archive_does_not_have(tmp_path):
+    from cosim.exporters.ssp import promote
+    src = tmp_path / "a.ssp"
+    with zipfile.ZipFile(src, "w") as z:
+        z.writestr(SSD_NAME, "<x/>")
+    with pytest.raises(SspError, match=f"{CONNECTORS_SSD}: no such SSD in the archive"):
+        promote(src, CONNECTORS_SSD, tmp_path / "b.ssp")
+    assert not (tmp_path / "b.ssp").exists() and not (tmp_path / "b.ssp.part").exists()
