@@ -1,16 +1,24 @@
-"""The exported rigid-30s.ssp run unchanged in other tools, against cosim (the README table in
-"The whole system in another tool").
+"""The exported rigid-30s.ssp run unchanged in other tools, against cosim (docs/ssp.md, "The
+archive in each tool"), and every shipped scenario's archive run as a user runs it ("A plain
+run of each scenario").
 
     python benchmarks/ssp_tools.py [--stop T] [--out DIR] [--fmus DIR]   # + DIR/ssp_tools.json
 
-Exports rigid-30s with `--algorithm jacobi` (libcosim's fixed-step algorithm and FMPy's SSP
-runner both step Jacobi), runs the archive in libcosim (libcosimpy), FMPy (simulate_ssp) and
-cosim, and `cosim run rigid-30s --algorithm jacobi` from the TOML as the yardstick, each in a
-fresh interpreter (cosim.interop.ssp_tools), then prints one markdown row per tool: what it read
+Exports rigid-30s with `--algorithm jacobi` (libcosim's and Ecos's fixed-step algorithms and
+FMPy's SSP runner all step Jacobi), runs the archive in libcosim (libcosimpy), Ecos (ecospy,
+given the parameter set's name), FMPy (simulate_ssp) and cosim, and `cosim run rigid-30s
+--algorithm jacobi` from the TOML as the yardstick, each in a fresh interpreter
+(cosim.interop.ssp_tools), then prints one markdown row per tool: what it read
 from the archive, whether it reached the stop time, the max difference against the TOML run
 (force the environment feels, true tip position, and the largest over every Real output at
 the same time points), whether the run keeps the scenario's [expect] bounds (scored as cosim
 scores its own runs), and the wall time.
+
+Then the plain runs: every shipped scenario exported with no option, run to its stop in each
+tool with no more than the tool needs to run at all (libcosim and cosim: nothing; Ecos: the
+step; FMPy: the step and the stop) and once more with the parameter set's name (Ecos) or the
+parameter set (FMPy), and the distance of the final tip position from cosim's Jacobi run of
+the scenario: what a user who runs the archive gets.
 """
 from __future__ import annotations
 
@@ -35,8 +43,20 @@ READ = {
                    "metrics, record and bounds from `extra/`",
     "libcosim": "FMUs, connections, parameter set, start and stop, the step from "
                 "`osp:FixedStepAlgorithm`",
+    "Ecos": "FMUs, connections and the parameter set (its name passed: `init(parameter_set="
+            "\"scenario\")`); the step and the stop passed",
     "FMPy": "FMUs and connections; the parameter set and the times passed explicitly "
             "(its runner ignores both)",
+}
+# the plain runs: label -> (tool, what the run is given beyond the archive, parameter set?)
+PLAIN = {
+    "cosim (SSP)": ("cosim", "nothing: `cosim run NAME.ssp --algorithm jacobi`", True),
+    "libcosim": ("libcosim", "nothing", True),
+    "Ecos": ("ecos", "the step", False),
+    "Ecos, named set": ("ecos", "the step, `parameter_set=\"scenario\"`", True),
+    "FMPy": ("fmpy", "the step and the stop", False),
+    "FMPy, parameter set": ("fmpy", "the step, the stop, `parameter_set=` read from the SSD",
+                            True),
 }
 
 
@@ -48,6 +68,8 @@ def main(argv=None) -> int:
     ap.add_argument("--fmus", type=Path, default=None, help="prebuilt project FMUs")
     args = ap.parse_args(argv)
     out = args.out or Path(tempfile.mkdtemp(prefix="ssp_tools_"))
+    import os
+    load_before = os.getloadavg()[0]   # the wall times depend on what else the machine runs
     export = ["export", "rigid-30s", "--algorithm", "jacobi", "--out", str(out)]
     if args.stop is not None:
         export += ["--stop", repr(args.stop)]
@@ -62,6 +84,7 @@ def main(argv=None) -> int:
         "cosim (TOML)": ("cosim", "rigid-30s", dict(algorithm="jacobi", fmu_dir=args.fmus)),
         "cosim (SSP)": ("cosim", ssp, {}),
         "libcosim": ("libcosim", ssp, {}),
+        "Ecos": ("ecos", ssp, {}),
         "FMPy": ("fmpy", ssp, {}),
     }
     cols = {}
@@ -74,6 +97,7 @@ def main(argv=None) -> int:
     ref = cols["cosim (TOML)"]
     from importlib.metadata import version as dist_version
     version = {"libcosim": f"libcosimpy {dist_version('libcosimpy')}",
+               "Ecos": f"ecospy {dist_version('ecospy')}",
                "FMPy": f"FMPy {dist_version('fmpy')}"}
     rows = []
     for label, c in cols.items():
@@ -113,15 +137,74 @@ def main(argv=None) -> int:
            else "not installed: `pip install OMSimulator` fails here (its build downloads the "
                 "binaries from build.openmodelica.org, which is not reachable)")
     rows.append({"label": "OMSimulator", "not_run": oms})
-    doc = {"stop": stop, "step": sc.simulation.step, "rows": rows}
+    doc = {"stop": stop, "step": sc.simulation.step, "rows": rows,
+           "plain": plain_runs(out, args.fmus, args.stop), "versions": version}
+    doc["load_average"] = [load_before, os.getloadavg()[0]]
     print(f"rigid-30s, Jacobi, 0 .. {stop:g} s ({int(round(stop / sc.simulation.step))} steps "
           f"of {sc.simulation.step * 1e3:g} ms)\n")
     print(table(doc))
+    print(plain_table(doc))
     print(f"archive and runs in {out}")
     if args.out is not None:
         (out / "ssp_tools.json").write_text(json.dumps(_clean(doc), indent=2) + "\n")
         print(f"wrote {out / 'ssp_tools.json'}")
     return 0
+
+
+def plain_runs(out: Path, fmus, stop=None) -> list:
+    """Every shipped scenario's default archive in each tool of PLAIN: the final tip's
+    distance from cosim's Jacobi run of the scenario [m]."""
+    import numpy as np
+    from cosim.formats.scenario import shipped
+    rows = []
+    for name in sorted(shipped()):
+        d = out / "plain" / name
+        export = ["export", name, "--out", str(d)] + (["--fmus", str(fmus)] if fmus else [])
+        export += ["--stop", repr(stop)] if stop is not None else []
+        if cli.main(export) != 0:
+            raise SystemExit(f"cosim export {name} failed")
+        ssp = d / f"{name}.ssp"
+        ref = run_in_subprocess("cosim", name, d / "ref.npz", stop=stop, algorithm="jacobi",
+                                fmu_dir=fmus)
+        row = {"scenario": name, "stop": float(ref["time"][-1]), "runs": {}}
+        for label, (tool, _, pset) in PLAIN.items():
+            kw = {"algorithm": "jacobi"} if tool == "cosim" else {}
+            try:
+                c = run_in_subprocess(tool, ssp, d / f"{tool}-{pset}.npz", stop=stop,
+                                      parameter_set=pset, **kw)
+            except RuntimeError as exc:
+                row["runs"][label] = {"error": str(exc).split(": ", 1)[-1]}
+                continue
+            if not bool(c["_completed"]):
+                row["runs"][label] = {"completed": False, "stopped": str(c["_error"])}
+                continue
+            off = float(np.hypot(c["plant.tip_x"][-1] - ref["plant.tip_x"][-1],
+                                 c["plant.tip_y"][-1] - ref["plant.tip_y"][-1]))
+            row["runs"][label] = {"completed": bool(c["_completed"]), "tip_off_m": off}
+        rows.append(row)
+    return rows
+
+
+def plain_table(doc) -> str:
+    """The plain runs: one row per tool, one column per scenario."""
+    names = [r["scenario"] for r in doc["plain"]]
+    out = ["| tool | given beyond the archive | " + " | ".join(
+        f"{n} ({r['stop']:g} s)" for n, r in zip(names, doc["plain"])) + " |",
+        "|---|---|" + "---|" * len(names)]
+    for label, (_, given, _) in PLAIN.items():
+        cells = []
+        for r in doc["plain"]:
+            run = r["runs"].get(label, {})
+            if "error" in run:
+                cells.append(f"did not run: {run['error'][:60]}")
+            elif not run.get("completed"):
+                cells.append(f"stopped: {run.get('stopped', '')[:120]}")
+            else:
+                off = run["tip_off_m"] * 1e3
+                cells.append("0 (bit for bit)" if off == 0 else
+                             f"{off:.3g} mm" if off >= 1e-3 else f"{off:.1e} mm")
+        out.append(f"| {label} | {given} | " + " | ".join(cells) + " |")
+    return "\n".join(out) + "\n"
 
 
 def table(doc) -> str:
@@ -157,6 +240,9 @@ def table(doc) -> str:
                        f"(0, 0) FMPy gave it ({first['force_normal']:.3g} N): with it "
                        f"{first['failed_with_it']} not met")
         out.append(f"| {name} | {READ[label]} | {status} | {diff} | {bounds} | {r['wall_s']:.1f} |")
+    if doc.get("load_average"):
+        a, b = doc["load_average"]
+        out.append(f"\n(1-minute load average {a:.1f} at the start, {b:.1f} at the end.)")
     return "\n".join(out) + "\n"
 
 

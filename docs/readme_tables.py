@@ -756,7 +756,8 @@ SOURCES: Dict[str, Source] = {
     "ssp-tools": Source(
         ("docs/ssp/ssp_tools.json",),
         (("python", "benchmarks/ssp_tools.py", "--out", "results/ssp-tools"),),
-        (("results/ssp-tools/ssp_tools.json", "docs/ssp"),), minutes=2),
+        (("results/ssp-tools/ssp_tools.json", "docs/ssp"),), minutes=6,
+        note="rigid-30s in each tool, then every shipped scenario's plain run in each"),
     "sweep-bench": Source(
         ("docs/studies/bench/bench_sweep.json",),
         (("python", "benchmarks/bench_sweep.py", "--repeats", "5", "--out",
@@ -862,6 +863,8 @@ TABLES: Dict[str, Table] = {
                              _sweep_run("Run 2", "docs/studies/bench/bench_sweep-run2.json")),
     "ssp-tools": Table("ssp-tools",
                        lambda: _bench("ssp_tools").table(load("docs/ssp/ssp_tools.json"))),
+    "ssp-plain-runs": Table("ssp-tools", lambda: _bench("ssp_tools").plain_table(
+        load("docs/ssp/ssp_tools.json"))),
     "native": Table("native-bench", native),
     "native-reading": Table("native-bench", native_reading),
     "throughput-shared-reading": Table("sweep-bench-shared", shared_runs_reading),

@@ -92,13 +92,14 @@ def _held_to_cosim(tool, cols, ref):
     assert len(shared) >= 30
     if tool == "libcosim":   # the same algorithm to the bit, every output
         diff, key, t = max_difference(ref, cols)
-        assert diff < 1e-9, (key, t)
+        assert diff == 0.0, (key, t)
     else:
-        # the plant and the controller step as in cosim's Jacobi run; the environment's
-        # reports start from Ecos's own initialisation (its exchanges in initialisation
-        # mode), so they are held to the force the tip feels
+        # the plant and the controller to the bit, as in cosim's Jacobi run; Ecos reads every
+        # output after setting the next step's inputs, so what the environment computes
+        # from its inputs when read shows the tip one communication point later: held to
+        # the force it reports
         diff, key, t = max_difference(_part(ref, ("plant.", "controller.")), cols)
-        assert diff < 1e-9, (key, t)
+        assert diff == 0.0, (key, t)
         force = max_difference({k: cols[k] for k in ("time", "environment.force_normal")},
                                ref)[0]
         assert force < 0.02   # [N]; the scenarios' bound on the force error is 0.08 N
@@ -131,7 +132,7 @@ def test_a_full_run_of_the_archive_applies_the_scenarios_parameters(tool, archiv
     assert len(cols["time"]) == 7500
     _held_to_cosim(tool, cols, ref)
     for key in ("plant.tip_x", "plant.tip_y"):
-        assert abs(cols[key][-1] - ref[key][-1]) < 1e-9
+        assert cols[key][-1] == ref[key][-1]
     res = as_result(read(ssp), cols)
     assert metrics.check_expectations(res, metrics.compute(res)) == []
     if tool == "ecos":

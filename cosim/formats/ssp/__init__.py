@@ -6,7 +6,8 @@ literal prefixes ``ssd:``, ``ssc:``, ``ssv:`` that libcosim's parser matches), e
 under ``resources/``, one ``ssd:Component`` per instance with typed connectors, every
 connection (the automatic ones written out), the parameters and constant inputs as an
 inline parameter set, ``ssd:Units`` and a ``DefaultExperiment`` carrying the step in
-libcosim's ``osp:FixedStepAlgorithm`` annotation. What SSP has no place for (metrics,
+libcosim's ``osp:FixedStepAlgorithm`` annotation; beside it ``CONNECTORS_SSD``, the same
+system with connectors of its own. What SSP has no place for (metrics,
 record, expectations, the paper's figures, master algorithm and coupling) travels as the
 scenario's own TOML in ``extra/cosim-scenario.toml``.
 

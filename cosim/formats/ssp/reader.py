@@ -11,7 +11,7 @@ when the archive carries one (``cosim export`` writes it), else from the default
 Supported: one flat system of FMI 2.0 co-simulation components with typed connectors
 (ssc:Real, ssc:Integer, ssc:Boolean, ssc:String) connected output to input, parameter
 sets inline or as .ssv files in the archive, and the system's own connectors (``cosim
-export`` writes them): an output connected from a component's output is what the system
+export`` writes them in its second SSD, CONNECTORS_SSD): an output connected from a component's output is what the system
 shows (cosim records what the scenario says), an input connected to a component's input
 drives it from outside (cosim leaves it at its start value, as an unconnected input).
 Everything else (a nested system, signal dictionaries, a system connector that feeds
