@@ -256,16 +256,33 @@ def run_fmpy(ssp: Path, stop: Optional[float] = None,
     """The archive in FMPy's simulate_ssp, given the step, the stop and (unless not
     `parameter_set`) the archive's parameter sets (:func:`fmpy_parameter_set`)."""
     import fmpy.fmi1
+    import fmpy.ssp.simulation as runner
     from fmpy.ssp.simulation import simulate_ssp
     # never unload a PythonFMU binary (see tests/conftest.py); the process ends with _exit
     fmpy.fmi1._FMU.freeLibrary = lambda self: None
     start, stop_ssd, step = experiment(ssp)
     stop = stop_ssd if stop is None else stop
     n = int(round((stop - start) / step))
-    # FMPy steps while t < stop with t accumulated: stop half a step early to get n steps
-    res = simulate_ssp(str(ssp), start_time=start, stop_time=start + (n - 0.5) * step,
-                       step_size=step,
-                       parameter_set=fmpy_parameter_set(ssp) if parameter_set else None)
+    # simulate_ssp keeps no rows of a run that fails: note where each step is, to say so
+    where = {"t": start, "component": ""}
+    do_step = runner.do_step
+
+    def noted(component, t, h):
+        where.update(t=t, component=component.name)
+        do_step(component, t, h)
+
+    runner.do_step = noted
+    try:
+        # FMPy steps while t < stop with t summed: stop half a step early to get n steps
+        res = simulate_ssp(str(ssp), start_time=start, stop_time=start + (n - 0.5) * step,
+                           step_size=step,
+                           parameter_set=fmpy_parameter_set(ssp) if parameter_set else None)
+    except Exception as exc:  # noqa: BLE001 - FMPy raises plain exceptions
+        return {"time": np.empty(0), "_completed": np.array(False),
+                "_error": np.array(f"the step from t = {where['t']:.4g} s: "
+                                   f"{where['component']}: {exc}")}
+    finally:
+        runner.do_step = do_step
     cols = {name: np.asarray(res[name], dtype=float) for name in res.dtype.names
             if name != "time"}
     cols["time"] = np.asarray(res["time"]) + step   # values at the end of each row's step
