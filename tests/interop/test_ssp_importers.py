@@ -141,3 +141,21 @@ def test_a_full_run_of_the_archive_applies_the_scenarios_parameters(tool, archiv
         off = np.hypot(plain["plant.tip_x"][-1] - ref["plant.tip_x"][-1],
                        plain["plant.tip_y"][-1] - ref["plant.tip_y"][-1])
         assert off > 0.01   # [m]: the controller's default duration, 30 s
+
+
+@pytest.mark.fmu
+def test_an_fmpy_run_that_fails_says_from_which_time_and_component(archives, tmp_path):
+    """FMPy's simulate_ssp keeps no rows of a failed run; the driver names the step: here
+    a 3 ms step, which the controller refuses (its sample time is 2 ms)."""
+    import zipfile
+    from cosim.formats.ssp import SSD_NAME
+    src, bad = archives["rigid-15s"], tmp_path / "step-3ms.ssp"
+    with zipfile.ZipFile(src) as zi, zipfile.ZipFile(bad, "w") as zo:
+        for info in zi.infolist():
+            data = zi.read(info.filename)
+            if info.filename == SSD_NAME:
+                data = data.replace(b'baseStepSize="0.002"', b'baseStepSize="0.003"')
+            zo.writestr(info, data)
+    cols = run_in_subprocess("fmpy", bad, tmp_path / "fmpy.npz", stop=0.03)
+    assert not bool(cols["_completed"]) and len(cols["time"]) == 0
+    assert str(cols["_error"]).startswith("the step from t = 0 s: controller: fmi2DoStep")
