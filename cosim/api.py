@@ -552,9 +552,9 @@ def export(scenario: ScenarioLike, out: Union[str, Path] = "results", *, set: Se
            stop: Optional[float] = None, coupling: Optional[str] = None,
            fmu: bool = False, pythonfmu: bool = False, fmi: int = 2) -> Path:
     """The whole system of a scenario as one SSP 1.0 archive, OUT/NAME.ssp (its FMUs, every
-    connection, the parameters, units and default experiment, system connectors for the
-    recorded variables and the inputs nothing drives, and the scenario's own TOML for what
-    SSP has no place for). Return its path.
+    connection, the parameters, units and default experiment, a second SSD with system
+    connectors for the recorded variables and the inputs nothing drives, and the scenario's
+    own TOML for what SSP has no place for). Return its path.
 
     With `fmu`, also OUT/NAME.fmu beside it: the same system as one FMI 2.0 co-simulation
     FMU (cosim.exporters.container), and return that path. It embeds the native FMUs
