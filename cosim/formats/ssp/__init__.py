@@ -6,7 +6,8 @@ literal prefixes ``ssd:``, ``ssc:``, ``ssv:`` that libcosim's parser matches), e
 under ``resources/``, one ``ssd:Component`` per instance with typed connectors, every
 connection (the automatic ones written out), the parameters and constant inputs as an
 inline parameter set, ``ssd:Units`` and a ``DefaultExperiment`` carrying the step in
-libcosim's ``osp:FixedStepAlgorithm`` annotation. What SSP has no place for (metrics,
+libcosim's ``osp:FixedStepAlgorithm`` annotation; beside it ``CONNECTORS_SSD``, the same
+system with connectors of its own. What SSP has no place for (metrics,
 record, expectations, the paper's figures, master algorithm and coupling) travels as the
 scenario's own TOML in ``extra/cosim-scenario.toml``.
 
@@ -19,11 +20,18 @@ from __future__ import annotations
 
 from cosim.formats.scenario import ScenarioError
 
-__all__ = ["SspError", "read", "SSD_NAME", "LIBCOSIM_SSD", "SCENARIO_ENTRY"]
+__all__ = ["SspError", "read", "SSD_NAME", "CONNECTORS_SSD", "PARAMETER_SET",
+           "SCENARIO_ENTRY"]
 
+# the default SSD: the system without connectors of its own, which libcosim, Ecos and FMPy
+# load as it is (see cosim.exporters.ssp)
 SSD_NAME = "SystemStructure.ssd"
-# the same system without the system's own connectors, for libcosim (see cosim.exporters.ssp)
-LIBCOSIM_SSD = "SystemStructure-libcosim.ssd"
+# the variant beside it: the same system with its own connectors (the record as outputs, the
+# inputs nothing drives as inputs), for tools that treat the archive as one block
+CONNECTORS_SSD = "SystemStructure-system-connectors.ssd"
+# the one name of every component's parameter set: Ecos applies a set only when its name is
+# passed (init(parameter_set=...)) and gathers the components' sets by name
+PARAMETER_SET = "scenario"
 SCENARIO_ENTRY = "extra/cosim-scenario.toml"
 
 NS = {
