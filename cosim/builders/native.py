@@ -58,6 +58,8 @@ from cosim.builders import fmi3 as fmi3_md
 from cosim.builders import pyfmu as pybuild
 from cosim.builders import toolchain
 from cosim.builders.pyfmu import BuildError
+from fmus.common.parameters import c_header as params_c_header
+from fmus.common.parameters import declaration
 
 #: the FMI glue every native FMU shares (no model in it)
 GLUE_DIR = pybuild.FMUS_DIR / "glue"
@@ -253,6 +255,9 @@ def stage_sources(ident: str, xml: bytes, values: Dict[int, tuple], dest: Path,
     for f in (model_c,) + included:
         shutil.copyfile(pybuild.FMUS_DIR / f, dest / Path(f).name)
     (dest / "model_config.h").write_text(model_config(xml, values, defines))
+    # the declared parameters' checks (fmus/common/parameters.py), run by fmu_core.c
+    params, cross = declaration(ident)
+    (dest / "params_check.h").write_text(params_c_header(ident, params, cross))
     return [Path(model_c).name]
 
 
@@ -352,6 +357,8 @@ def _newest_source() -> float:
     files = [Path(__file__), Path(pybuild.__file__), Path(fmi3_md.__file__),
              Path(toolchain.__file__)]
     files += list(GLUE_DIR.glob("*"))
+    files += [pybuild.FMUS_DIR / "common" / "parameters.py"]
+    files += [pybuild.FMUS_DIR / k / "parameters.py" for k in ("plant", "controller", "environment")]
     files += [pybuild.FMUS_DIR / f for m in NATIVE_MODELS.values() for f in (m[0],) + m[1]]
     return max(f.stat().st_mtime for f in files if f.is_file())
 

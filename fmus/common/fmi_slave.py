@@ -55,6 +55,8 @@ from pythonfmu.default_experiment import DefaultExperiment
 from pythonfmu.enums import Fmi2Causality, Fmi2Initial, Fmi2Status, Fmi2Variability
 from pythonfmu.variables import Boolean, Integer, Real, String
 
+from .parameters import check as check_parameters
+
 __all__ = ["ModelError", "SlaveBase", "VariableInfo", "snapped_step"]
 
 #: ticks per second of the FMUs' clock: a step size is taken to the nearest picosecond
@@ -167,6 +169,7 @@ class SlaveBase(Fmi2Slave):
         self._attr_bound: set = set()         # names whose getter is the plain attribute
         self._default_set: dict = {}          # name -> causality, for the setters add() made
         self._plans: dict = {}                # (kind, vr tuple) -> compiled get/set (see below)
+        self._declared = None                 # (params, cross) of add_parameters
 
     # ------------------------------------------------------------------ registration
     def add(self, name: str, causality: str, *, unit: Optional[str] = None,
@@ -260,6 +263,15 @@ class SlaveBase(Fmi2Slave):
                 self._real_params.append((name, var.getter))
             elif causality == "output":
                 self._real_outputs.append((name, var.getter))
+
+    def add_parameters(self, params, cross=()) -> None:
+        """Register the declared parameters `params` (fmus/common/parameters.Param, in their
+        order: the value references follow it), each starting at its declared default, and
+        check them and the `cross` rules at the exit of initialisation mode, before setup()."""
+        for p in params:
+            setattr(self, p.name, p.type(p.default))
+            self.add(p.name, "parameter", unit=p.unit, description=p.description, type=p.type)
+        self._declared = (tuple(params), tuple(cross))
 
     def add_ports(self, kind: str, *, exclude=(), extras: bool = True) -> None:
         """Register every port of the contract for `kind` ("plant", "controller",
@@ -466,6 +478,9 @@ class SlaveBase(Fmi2Slave):
         # The return value is ignored by pythonfmu's C++ side (see module docstring).
         try:
             self._check_finite(self._real_params, "parameter")
+            if self._declared is not None:  # the declaration's rules (params_check.h in C)
+                params, cross = self._declared
+                check_parameters(params, cross, {p.name: getattr(self, p.name) for p in params})
             self.setup()
             if self._has_evaluate:
                 self._check_finite(self._real_inputs, "input")

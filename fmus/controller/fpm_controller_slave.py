@@ -25,15 +25,9 @@ from fmus.common.fmi_slave import ModelError, SlaveBase
 from fmus.common.geometry import BeamData, Geometry, Task
 from fmus.controller.control_law import (SAMPLE_OUTPUTS, SCHEMES, ControllerParams,
                                          HybridControlLaw)
+from fmus.controller.parameters import CROSS, PARAMETERS
 from fmus.controller.reference import (Profile, default_force_profile,
                                        default_position_profile, parse_waypoints)
-
-_P = ControllerParams.__dataclass_fields__  # defaults live in one place: the dataclass
-
-
-def _default(name):
-    return _P[name].default
-
 
 # the sample's readings and outputs, by attribute name (in HybridControlLaw.sample_values' order)
 _READINGS = operator.attrgetter("theta1", "theta2", "theta3", "theta4", "ft_fx", "ft_fy",
@@ -66,7 +60,7 @@ class HybridController(SlaveBase):
 
     def __init__(self, **kw):
         super().__init__(**kw)
-        geom, task, beam = Geometry.default(), Task.default(), BeamData()
+        geom, task = Geometry.default(), Task.default()
         # inputs start at the work point (undeflected tip on the surface), so that the FMU
         # run alone sees a sensible pose rather than all-zero joint angles
         seg = np.array([0.5 * geom.L10, 0.5 * geom.L10])
@@ -100,89 +94,7 @@ class HybridController(SlaveBase):
         self.add("saturated", "output", type=bool, description="true while the torque "
                  "limit scales the torques down (integrators frozen)")
 
-        # ---- parameters: sampling, task frame, scheme
-        self.sample_period = _default("Ts")
-        self.add("sample_period", "parameter", unit="s",
-                 description="controller sample period; the communication step must be a whole "
-                 "multiple of it (k samples per step, inputs held) or a whole fraction")
-        self.surface_angle = _default("surface_angle")
-        self.add("surface_angle", "parameter", unit="rad", description="angle of the "
-                 "surface tangent (task-frame position axis) to the base x axis")
-        self.scheme = _default("scheme")
-        self.add("scheme", "parameter", type=str, description="'modified' (Eqs. 24-25, "
-                 "Fisher & Mujtaba) or 'original' (Eq. 19, J^-1 -> J^+; kinematically unstable)")
-        # ---- gains
-        for name, unit, desc in (
-                ("kp_p", "N.m/rad", "position loop proportional gain on q_es (Eq. 21)"),
-                ("kd_p", "N.m.s/rad", "position loop derivative gain on qdot_es (Eq. 21)"),
-                ("ki_p", "N.m/(rad.s)", "position loop integral gain (Eq. 21)"),
-                ("kp_f", "1", "force loop proportional gain on lambda_e (Eq. 21)"),
-                ("ki_f", "1/s", "force loop integral gain (Eq. 21)"),
-                ("kd_f", "N.s/m", "force loop damping of the tip velocity into the surface"),
-                ("force_feedforward", "1", "weight of the desired-force feedforward "
-                 "(S_perp J)^T F_d (0: none, 1: full)"),
-                ("force_min", "N", "contact-keeping preload: the force loop regulates "
-                 "max(F_d, force_min), reported as force_des"),
-                ("foreshortening", "1", "tip estimate's axial correction, times L v^2 (0.4: "
-                 "bent cantilever; 0: the paper's one-spring estimate alone)"),
-                ("k_zeta", "N.m/rad", "orientation hold stiffness (null space of J)"),
-                ("d_zeta", "N.m.s/rad", "orientation hold damping (null space of J)"),
-                ("kd_joint", "N.m.s/rad", "joint-space damping on the observed velocities"),
-                ("observer_bandwidth", "rad/s", "high-gain observer bandwidth 1/eps"),
-                ("tau_max", "N.m", "motor torque limit (the torque vector is scaled down)"),
-                ("int_x_max", "m.s", "anti-windup clamp of the position error integral"),
-                ("int_f_max", "N.s", "anti-windup clamp of the force error integral")):
-            setattr(self, name, float(_default(name)))
-            self.add(name, "parameter", unit=unit, description=desc)
-        self.hold_initial_zeta = True
-        self.add("hold_initial_zeta", "parameter", type=bool, description="hold the "
-                 "orientation measured at the first sample (else zeta_ref)")
-        self.zeta_ref = float(task.zeta0)
-        self.add("zeta_ref", "parameter", unit="rad", description="orientation to hold "
-                 "when hold_initial_zeta is false")
-        # ---- nominal model (the controller's own, one spring)
-        for name, unit in (("L0", "m"), ("L1", "m"), ("L4", "m"), ("L9", "m"),
-                           ("psi", "rad"), ("L10", "m")):
-            setattr(self, f"model_{name}", float(getattr(geom, name)))
-            self.add(f"model_{name}", "parameter", unit=unit,
-                     description=f"controller's nominal {name} (its own one-spring model)")
-        self.model_EI = float(beam.EI)
-        self.add("model_EI", "parameter", unit="N.m2", description="controller's nominal "
-                 "bending stiffness E I of the beam (Eq. 27)")
-        # ---- references
-        self.use_external_x_ref = False
-        self.add("use_external_x_ref", "parameter", type=bool,
-                 description="take the position reference from the x_ref input")
-        self.use_external_force_ref = False
-        self.add("use_external_force_ref", "parameter", type=bool,
-                 description="take the force reference from the force_ref input")
-        self.duration = 30.0
-        self.add("duration", "parameter", unit="s", description="duration of the built-in "
-                 "position trajectory (out over the stroke and back)")
-        self.x_start = float(task.T0[0])
-        self.add("x_start", "parameter", unit="m", description="start (and end) of the "
-                 "built-in position trajectory along the surface")
-        self.stroke = float(task.stroke)
-        self.add("stroke", "parameter", unit="m", description="stroke of the built-in "
-                 "position trajectory")
-        self.force_max = float(task.force_max)
-        self.add("force_max", "parameter", unit="N", description="final level of the "
-                 "built-in force profile")
-        self.force_start_fraction = 0.15
-        self.add("force_start_fraction", "parameter", unit="1", description="fraction of "
-                 "duration with zero desired force at the start (Fig. 11)")
-        self.force_levels = 3
-        self.add("force_levels", "parameter", type=int, description="number of equal "
-                 "ramps-and-holds of the built-in force profile")
-        self.force_ramp_time = 1.0
-        self.add("force_ramp_time", "parameter", unit="s", description="duration of each "
-                 "force ramp")
-        self.x_waypoints = ""
-        self.add("x_waypoints", "parameter", type=str, description="custom position "
-                 "waypoints 't:x, t:x, ...' (quintic blends); empty: the built-in trajectory")
-        self.force_waypoints = ""
-        self.add("force_waypoints", "parameter", type=str, description="custom force "
-                 "waypoints 't:F, t:F, ...' (linear ramps); empty: the built-in profile")
+        self.add_parameters(PARAMETERS, CROSS)  # fmus/controller/parameters.py
 
         self.law = None
         self._t_first = None   # time of the first sample

@@ -2,8 +2,9 @@
 
 A slave script combines ``EnvironmentSlave`` with SlaveBase
 (``class RigidEnvironment(EnvironmentSlave, SlaveBase)``: the build finds the model class by
-its SlaveBase base), lists its parameters in ``PARAMETERS`` and turns them into model
-parameters in ``build_params()``.
+its SlaveBase base); its parameters are declared in fmus/environment/parameters.py (under
+its class name, the model identifier), and ``build_params()`` turns them into model
+parameters.
 
 Direct feedthrough: every output is a function of the current inputs (and the groove), so
 the output getters evaluate the model lazily, once per distinct input set, whenever an
@@ -24,17 +25,17 @@ from __future__ import annotations
 
 import math
 import operator
-from typing import ClassVar, Optional, Tuple
+from typing import Optional, Tuple
 
 from pythonfmu.enums import Fmi2Status
 
 from ..common.fmi_slave import ModelError
-from ..common.geometry import Task
 from ..common.ports import ports_for
 from . import fast
+from .parameters import DECLARATIONS
 from .contact import ContactModelError, ContactReport, EnvironmentParams, cut_area, new_state
 
-__all__ = ["EnvironmentSlave", "EXTRA_OUTPUTS", "COMMON_PARAMETERS", "blade_parameters"]
+__all__ = ["EnvironmentSlave", "EXTRA_OUTPUTS"]
 
 # outputs beyond ports.py, identical for the three environments: (name, unit, description)
 EXTRA_OUTPUTS = (
@@ -47,36 +48,6 @@ EXTRA_OUTPUTS = (
     ("cut_area", "m2", "cross-section area of all slits cut so far (0 for a rigid surface)"),
 )
 
-_TASK = Task.default()
-# (name, default, unit, description[, type]) of parameters every environment has
-COMMON_PARAMETERS = (
-    ("surface_x", _TASK.T0[0], "m", "x of the surface reference point (default: the "
-     "undeflected tip at the work point)"),
-    ("surface_y", _TASK.surface_y, "m", "y of the surface reference point (default: the "
-     "task's surface height)"),
-    ("surface_angle", 0.0, "rad", "angle of the surface tangent from +x; the outward normal "
-     "is (-sin, cos), +y at 0"),
-)
-
-
-def blade_parameters(d: dict) -> tuple:
-    """Parameters of the blade and of the grid the groove is stored on, defaults from d."""
-    return (
-        ("fracture_toughness", d["fracture_toughness"], "J/m2", "fracture toughness of the "
-         "material the blade cuts (cutting force = toughness * new slit depth)"),
-        ("cut_ratio", d["cut_ratio"], "1", "depth of the slit a sliding blade leaves, as a "
-         "fraction of its penetration (0: no cutting)"),
-        ("blade_height", d["blade_height"], "m", "deepest slit the blade can cut below the "
-         "undisturbed surface"),
-        ("blade_length", d["blade_length"], "m", "length of blade in the slit behind the tip: "
-         "the slit opens over it, fully once the tip is this far away"),
-        ("groove_s_min", -0.06, "m", "start of the groove grid along the surface (from the "
-         "reference point)"),
-        ("groove_s_max", 0.06, "m", "end of the groove grid along the surface"),
-        ("groove_nodes", 1201, None, "number of groove grid nodes", int),
-    )
-
-
 _INPUTS = ("tip_x", "tip_y", "tip_vx", "tip_vy")
 _WARNED = False  # the warning that the C law is unavailable was logged
 
@@ -85,7 +56,6 @@ class EnvironmentSlave:
     """Mixin (before SlaveBase in the bases): the environment port set and its behaviour."""
 
     DEFAULT_EXPERIMENT = dict(start=0.0, stop=1.0, step=0.002)
-    PARAMETERS: ClassVar[tuple] = ()
 
     def build_params(self) -> EnvironmentParams:  # pragma: no cover - abstract
         raise NotImplementedError
@@ -103,11 +73,7 @@ class EnvironmentSlave:
         self._bad_key = None       # last non-finite input set already logged
         self._report_outputs = set()  # outputs read from the report (see fast_getter)
 
-        for spec in self.all_parameters():
-            name, default, unit, desc = spec[:4]
-            typ = spec[4] if len(spec) > 4 else float
-            setattr(self, name, typ(default))
-            self.add(name, "parameter", unit=unit, description=desc, type=typ)
+        self.add_parameters(*DECLARATIONS[type(self).__name__])  # fmus/environment/parameters.py
         # the tip starts on the surface reference point, at rest: no force, no cut
         start = dict(tip_x=self.surface_x, tip_y=self.surface_y, tip_vx=0.0, tip_vy=0.0)
         for p in ports_for("environment"):
@@ -123,11 +89,12 @@ class EnvironmentSlave:
 
     @classmethod
     def all_parameters(cls) -> tuple:
-        return COMMON_PARAMETERS + tuple(cls.PARAMETERS)
+        """The declared parameters (fmus/common/parameters.Param) of this environment."""
+        return DECLARATIONS[cls.__name__][0]
 
     def parameter_values(self) -> dict:
         """name -> current value of every parameter (the model builders' keywords)."""
-        return {spec[0]: getattr(self, spec[0]) for spec in self.all_parameters()}
+        return {p.name: getattr(self, p.name) for p in self.all_parameters()}
 
     def _getter(self, name):
         self._report_outputs.add(name)

@@ -9,54 +9,9 @@ from fmus.common.fmi_slave import ModelError, SlaveBase
 from fmus.common.geometry import BeamData, Geometry
 from fmus.plant import fast
 from fmus.plant.model import OUTPUT_NAMES, Plant
+from fmus.plant.parameters import CROSS, PARAMETERS
 from fmus.plant.params import PlantParams
 
-# (name, unit, description) of the Real parameters, in PlantParams / Geometry / BeamData terms
-_GEOMETRY = (
-    ("L0", "m", "distance between the base joints A' and A"),
-    ("L1", "m", "length of the proximal links L1 (A-B, A'-B')"),
-    ("L4", "m", "length of the distal links L4 (B-N, B'-M)"),
-    ("L9", "m", "length of the coupler L9 (M-N)"),
-    ("psi", "rad", "angle of the undeflected beam L10 relative to the direction M -> N"),
-    ("L10", "m", "length of the flexible link L10 (the beam)"),
-)
-_BEAM = (
-    ("beam_E", "Pa", "Young's modulus of the beam"),
-    ("beam_thickness", "m", "beam thickness in the plane of bending"),
-    ("beam_width", "m", "beam width out of the plane"),
-    ("beam_mass", "kg", "beam mass"),
-)
-_REAL = (
-    ("damping_ratio", "1", "structural damping ratio of the first bending mode (stiffness-proportional damping)"),
-    ("link_density", "kg/m", "mass per length of the rigid links L1, L4, L9 (aluminium bar)"),
-    ("link_width", "m", "in-plane width of the rigid links (for their inertia)"),
-    ("joint_mass", "kg", "hardware mass of each passive joint, at the distal end of its link"),
-    ("sensor_mass", "kg", "mass of the F/T sensor and beam clamp at P"),
-    ("sensor_inertia", "kg.m2", "moment of inertia of the sensor and clamp about P"),
-    ("rotor_inertia", "kg.m2", "motor rotor inertia at each base joint"),
-    ("joint_viscous", "N.m.s/rad", "viscous friction at each base joint"),
-    ("joint_coulomb", "N.m", "Coulomb friction torque at each base joint"),
-    ("joint_friction_velocity", "rad/s", "regularisation velocity of the joint Coulomb friction (tanh)"),
-    ("tau_max", "N.m", "torque saturation of each motor"),
-    ("gravity_x", "m/s2", "gravity along the base x axis (in the plane)"),
-    ("gravity_y", "m/s2", "gravity along the base y axis (in the plane)"),
-    ("gravity_z", "m/s2", "gravity normal to the plane (no effect on the planar motion)"),
-    ("friction_velocity", "m/s", "regularisation velocity v_reg of the tip friction, tanh(v_t/v_reg)"),
-    ("noise_force", "N", "standard deviation of the F/T force noise (0: off)"),
-    ("noise_moment", "N.m", "standard deviation of the F/T moment noise (0: off)"),
-    ("tip_x0", "m", "initial undeflected tip position x"),
-    ("tip_y0", "m", "initial undeflected tip position y"),
-    ("zeta0", "rad", "initial undeflected beam direction"),
-    ("max_step", "s", "longest step taken with frozen terms: a longer communication step is "
-     "taken as several equal steps of at most this length (each of `substeps` substeps)"),
-)
-_INT = (
-    ("n_s", "number of virtual torsion springs of the beam (1 to 200)"),
-    ("encoder_ppr", "encoder pulses per revolution (0: exact angles)"),
-    ("counts_per_pulse", "encoder counts per pulse (4: quadrature decoding)"),
-    ("noise_seed", "seed of the F/T sensor noise"),
-    ("substeps", "plant substeps per step of at most max_step (a longer communication step is several such steps)"),
-)
 # The defaults are taken once, at import, while the FMU's resources (the design's default
 # geometry file) certainly exist: an importer may delete an instance's unzip folder while the
 # module stays imported (FMPy's extract + rmtree per instance), and a later Geometry.default()
@@ -74,31 +29,7 @@ class FlexibleManipulator(SlaveBase):
     def __init__(self, **kw):
         super().__init__(**kw)
         defaults = _DEFAULTS
-        geo, beam = defaults.geometry, defaults.beam
-        for name, unit, desc in _GEOMETRY:
-            setattr(self, name, float(getattr(geo, name)))
-            self.add(name, "parameter", unit=unit, description=desc)
-        for name, unit, desc in _BEAM:
-            setattr(self, name, float(getattr(beam, name[5:])))
-            self.add(name, "parameter", unit=unit, description=desc)
-        for name, unit, desc in _REAL:
-            setattr(self, name, float(getattr(defaults, name)))
-            self.add(name, "parameter", unit=unit, description=desc)
-        for name, desc in _INT:
-            setattr(self, name, int(getattr(defaults, name)))
-            self.add(name, "parameter", type=int, description=desc)
-        self.layout = defaults.layout
-        self.add("layout", "parameter", type=str,
-                 description="beam discretisation: 'hencky' (default) or 'equal' (corrected Eq. 1)")
-        self.hold_arm = False
-        self.add("hold_arm", "parameter", type=bool,
-                 description="hold the four joints fixed (a clamped beam on a held arm, for tests)")
-        self.contact_coupling = defaults.contact_coupling
-        self.add("contact_coupling", "parameter", type=str,
-                 description="'impedance' (default): the reported contact law integrated inside "
-                             "the substeps (port contract); 'force_hold': the naive scheme, the "
-                             "law's force at the exchange point held over the step (diverges on "
-                             "a stiff surface; for contrast)")
+        self.add_parameters(PARAMETERS, CROSS)  # fmus/plant/parameters.py
         # ports; the outputs start at their values for the default parameters
         self.gap, self.normal_y = 1.0, 1.0
         self.plant = Plant(defaults)
@@ -109,9 +40,7 @@ class FlexibleManipulator(SlaveBase):
         self.add_ports("plant")
 
     def _params(self) -> PlantParams:
-        values = {name: getattr(self, name) for name, _, _ in _GEOMETRY + _BEAM + _REAL}
-        values.update({name: getattr(self, name) for name, _ in _INT})
-        values["layout"] = self.layout
+        values = {p.name: getattr(self, p.name) for p in PARAMETERS}
         values["hold_arm"] = bool(self.hold_arm)
         values["contact_coupling"] = str(self.contact_coupling)
         return PlantParams.from_values(**values)

@@ -154,11 +154,7 @@ static int profiles(const Instance *inst, Prof *xp, Prof *fp, char *err, size_t 
         if (parse_waypoints(inst->s[VR_x_waypoints], "parameter x_waypoints", xp, err, en))
             return 1;
     } else {
-        double x0 = V(x_start);
-        if (!(d > 0.0)) {
-            snprintf(err, en, "duration = %s s must be > 0", py_repr(d, b));
-            return 1;
-        }
+        double x0 = V(x_start);  /* (duration > 0: params_check.h) */
         xp->n = 3;
         xp->t[0] = 0.0; xp->t[1] = 0.5 * d; xp->t[2] = d;
         xp->v[0] = x0; xp->v[1] = x0 + V(stroke); xp->v[2] = x0;
@@ -176,20 +172,8 @@ static int profiles(const Instance *inst, Prof *xp, Prof *fp, char *err, size_t 
         double fmax = V(force_max), sf = V(force_start_fraction), ef = 0.75;
         double ramp_time = V(force_ramp_time), t0, span, dt, ramp;
         int levels = (int)V(force_levels), k;
-        char b2[32];
-        if (!(d > 0.0)) {
-            snprintf(err, en, "duration = %s s must be > 0", py_repr(d, b));
-            return 1;
-        }
-        if (!(0.0 <= sf && sf < ef && ef <= 1.0)) {
-            snprintf(err, en, "force profile fractions must satisfy 0 <= start_fraction (%s) "
-                     "< end_fraction (%s) <= 1", py_repr(sf, b), py_repr(ef, b2));
-            return 1;
-        }
-        if (levels < 1) {
-            snprintf(err, en, "force profile levels = %d must be >= 1", levels);
-            return 1;
-        }
+        /* duration > 0, 0 <= start_fraction < 0.75 and 1 <= levels <= 2047:
+         * params_check.h */
         t0 = sf * d;
         span = (ef - sf) * d;
         dt = span / levels;
@@ -199,7 +183,7 @@ static int profiles(const Instance *inst, Prof *xp, Prof *fp, char *err, size_t 
                      py_repr(ramp_time, b));
             return 1;
         }
-        if (2 + 2 * (long)levels > MAX_WAYPOINTS) {
+        if (2 + 2 * (long)levels > MAX_WAYPOINTS) {  /* (a guard: the declaration's bound) */
             snprintf(err, en, "force profile levels = %d: at most %d", levels,
                      MAX_WAYPOINTS / 2 - 1);
             return 1;
@@ -217,32 +201,51 @@ static int profiles(const Instance *inst, Prof *xp, Prof *fp, char *err, size_t 
     return profile_check(fp, err, en);
 }
 
+/* the slave's _check_force_profile: a negative desired force, or one far past what the
+ * beam can carry (DEFLECTION_LIMIT 0.2 of its length, refused past 10 times it), is refused;
+ * past the limit alone, a warning */
+static int force_profile_check(Instance *inst, const Prof *fp, double EI, char *err,
+                               size_t en) {
+    const char *source = blank(inst->s[VR_force_waypoints]) ? "force_max" : "force_waypoints";
+    double low = fp->v[0], peak = fp->v[0], L = V(model_L10), limit;
+    char b[32], what[512];
+    int i;
+    for (i = 1; i < fp->n; i++) {
+        low = pmin(low, fp->v[i]);
+        peak = pmax(peak, fp->v[i]);
+    }
+    peak = pmax(peak, V(force_min));
+    if (low < 0.0) {
+        snprintf(err, en, "parameter %s: a desired normal force of %s N is negative; the tool "
+                 "presses on the surface (>= 0 N)", source, py_repr(low, b));
+        return 1;
+    }
+    limit = 0.2 * L * 3.0 * EI / fpm_pow(L, 3.0);
+    snprintf(what, sizeof what, "the beam's deflection limit: %.3g N bends the tip by 0.2 x "
+             "its %g m length (tip stiffness 3 EI / L^3 with the controller's model_EI = "
+             "%.4g N.m2)", limit, L, EI);
+    if (peak > 10.0 * limit) {
+        snprintf(err, en, "parameter %s: the desired normal force of %.4g N is far past %s",
+                 source, peak, what);
+        return 1;
+    }
+    if (peak > limit)
+        fmu_log(inst, FMU_WARNING, "%s: parameter %s: the desired normal force of %.4g N "
+                "exceeds %s", inst->name, source, peak, what);
+    return 0;
+}
+
 /* the slave's _params() and ControllerParams.__post_init__, then HybridControlLaw._pack */
 static int build(Instance *inst, char *err, size_t en) {
     Model *m = inst->model;
-    static const char *const geo_names[5] = {"L0", "L1", "L4", "L9", "L10"};
     double geo[5] = {V(model_L0), V(model_L1), V(model_L4), V(model_L9), V(model_L10)};
     double psi = V(model_psi), EI_model = V(model_EI), I, E, EI, Ts, z0, alpha, beta;
     double a;
     char b[32];
     Prof *xp = NULL, *fp = NULL;
     int i, rc = 1;
-    for (i = 0; i < 5; i++) {
-        if (!(isfinite(geo[i]) && geo[i] > 0.0)) {
-            snprintf(err, en, "controller model geometry: Geometry.%s must be a positive finite "
-                     "number, got %s", geo_names[i], py_repr(geo[i], b));
-            return 1;
-        }
-    }
-    if (!isfinite(psi)) {
-        snprintf(err, en, "controller model geometry: Geometry.psi must be finite, got %s",
-                 py_repr(psi, b));
-        return 1;
-    }
-    if (!(EI_model > 0.0)) {
-        snprintf(err, en, "parameter model_EI = %s N.m2 must be > 0", py_repr(EI_model, b));
-        return 1;
-    }
+    /* each parameter's own rule was checked before (params_check.h, generated from
+     * fmus/controller/parameters.py); what is left here is what the model derives */
     /* BeamData(L=model_L10, E=model_EI / I, thickness, width, mass of the default beam) */
     I = 10e-3 * fpm_pow(0.72e-3, 3.0) / 12.0;
     E = EI_model / I;
@@ -252,55 +255,6 @@ static int build(Instance *inst, char *err, size_t en) {
         return 1;
     }
     EI = E * (10e-3 * fpm_pow(0.72e-3, 3.0) / 12.0);
-    {
-        double fm = V(force_min);
-        static const char *const pos_names[5] = {"Ts", "observer_bandwidth", "tau_max",
-                                                 "int_x_max", "int_f_max"};
-        double pos[5] = {V(sample_period), V(observer_bandwidth), V(tau_max), V(int_x_max),
-                         V(int_f_max)};
-        static const char *const gain_names[11] = {"kp_p", "kd_p", "ki_p", "kp_f", "ki_f",
-                                                   "kd_f", "force_feedforward", "k_zeta",
-                                                   "d_zeta", "kd_joint", "foreshortening"};
-        double gains[11] = {V(kp_p), V(kd_p), V(ki_p), V(kp_f), V(ki_f), V(kd_f),
-                            V(force_feedforward), V(k_zeta), V(d_zeta), V(kd_joint),
-                            V(foreshortening)};
-        const char *scheme = inst->s[VR_scheme];
-        if (!(isfinite(fm) && fm >= 0.0)) {
-            snprintf(err, en, "controller parameter force_min = %s N must be finite and >= 0",
-                     py_repr(fm, b));
-            return 1;
-        }
-        for (i = 0; i < 5; i++) {
-            if (!(isfinite(pos[i]) && pos[i] > 0.0)) {
-                snprintf(err, en, "controller parameter %s = %s must be a positive finite "
-                         "number", pos_names[i], py_repr(pos[i], b));
-                return 1;
-            }
-        }
-        for (i = 0; i < 11; i++) {
-            if (!(isfinite(gains[i]) && gains[i] >= 0.0)) {
-                snprintf(err, en, "controller gain %s = %s must be finite and >= 0 (a "
-                         "negative gain turns the loop's feedback positive)", gain_names[i],
-                         py_repr(gains[i], b));
-                return 1;
-            }
-        }
-        if (!isfinite(V(surface_angle))) {
-            snprintf(err, en, "controller parameter surface_angle = %s must be finite",
-                     py_repr(V(surface_angle), b));
-            return 1;
-        }
-        if (strcmp(scheme, "modified") != 0 && strcmp(scheme, "original") != 0) {
-            char r[600];
-            char s2[256];
-            strncpy(s2, scheme, sizeof s2 - 1);
-            s2[sizeof s2 - 1] = 0;
-            py_str_repr(s2, r, sizeof r);
-            snprintf(err, en, "controller parameter scheme = %s must be one of "
-                     "('modified', 'original')", r);
-            return 1;
-        }
-    }
     xp = (Prof *)malloc(sizeof *xp);
     fp = (Prof *)malloc(sizeof *fp);
     if (!xp || !fp) {
@@ -308,6 +262,8 @@ static int build(Instance *inst, char *err, size_t en) {
         goto done;
     }
     if (profiles(inst, xp, fp, err, en)) goto done;
+    if (V(use_external_force_ref) == 0.0 && force_profile_check(inst, fp, EI, err, en))
+        goto done;
     /* observer_gains(bandwidth, Ts) */
     Ts = V(sample_period);
     z0 = fpm_exp(-V(observer_bandwidth) * Ts);

@@ -37,12 +37,6 @@ static const int OUT_VRS[NOUT] = {
     VR_ft_fx, VR_ft_fy, VR_ft_fz, VR_ft_mx, VR_ft_my, VR_ft_mz, VR_beam_deflection, VR_zeta,
     VR_contact_force_x, VR_contact_force_y, VR_closure_error, VR_energy, VR_chord_angle};
 
-static size_t append(char *buf, size_t n, size_t used, const char *fmt, const char *a,
-                     const char *b) {
-    if (used < n) used += (size_t)snprintf(buf + used, n - used, fmt, a, b);
-    return used;
-}
-
 /* kinematics._two_link_ik; 0 ok, else the UnreachablePose message in err */
 static int two_link_ik(double bx, double tx, double ty, double L1, double L4, int elbow,
                        const char *arm, double *t_prox, double *t_dist, char *err, size_t en) {
@@ -66,99 +60,15 @@ static int two_link_ik(double bx, double tx, double ty, double L1, double L4, in
  * fast.CStepper: the C step's parameter and state blocks */
 static int build(Instance *inst, char *err, size_t en) {
     Model *m = inst->model;
-    static const char *const geo_names[5] = {"L0", "L1", "L4", "L9", "L10"};
     double geo[5] = {V(L0), V(L1), V(L4), V(L9), V(L10)};
-    static const char *const beam_names[5] = {"L", "E", "thickness", "width", "mass"};
     double beam[5] = {V(L10), V(beam_E), V(beam_thickness), V(beam_width), V(beam_mass)};
-    char b[32], b2[32], b3[32], problems[4096];
-    size_t used = 0;
-    int i, ns, nsub, npt;
+    char b[32], b2[32], b3[32];
+    int ns, nsub, npt;
     long lay[24];
-    problems[0] = 0;
-    for (i = 0; i < 5; i++) {
-        if (!(isfinite(geo[i]) && geo[i] > 0.0)) {
-            snprintf(err, en, "plant geometry: Geometry.%s must be a positive finite number, "
-                     "got %s", geo_names[i], py_repr(geo[i], b));
-            return 1;
-        }
-    }
-    if (!isfinite(V(psi))) {
-        snprintf(err, en, "plant geometry: Geometry.psi must be finite, got %s",
-                 py_repr(V(psi), b));
-        return 1;
-    }
-    for (i = 0; i < 5; i++) {
-        if (!(isfinite(beam[i]) && beam[i] > 0.0)) {
-            snprintf(err, en, "plant beam: BeamData.%s must be a positive finite number, got %s",
-                     beam_names[i], py_repr(beam[i], b));
-            return 1;
-        }
-    }
-    /* PlantParams.__post_init__: every problem, in its order */
+    /* each parameter's own rule was checked before (params_check.h, generated from
+     * fmus/plant/parameters.py); here: what the native build lacks, then the model */
     {
-        static const char *const pos[7] = {"link_density", "link_width", "sensor_mass",
-                                           "rotor_inertia", "tau_max", "friction_velocity",
-                                           "joint_friction_velocity"};
-        const double posv[7] = {V(link_density), V(link_width), V(sensor_mass),
-                                V(rotor_inertia), V(tau_max), V(friction_velocity),
-                                V(joint_friction_velocity)};
-        static const char *const nonneg[7] = {"damping_ratio", "joint_mass", "sensor_inertia",
-                                              "joint_viscous", "joint_coulomb", "noise_force",
-                                              "noise_moment"};
-        const double nonnegv[7] = {V(damping_ratio), V(joint_mass), V(sensor_inertia),
-                                   V(joint_viscous), V(joint_coulomb), V(noise_force),
-                                   V(noise_moment)};
-        static const char *const fin[6] = {"gravity_x", "gravity_y", "gravity_z", "tip_x0",
-                                           "tip_y0", "zeta0"};
-        const double finv[6] = {V(gravity_x), V(gravity_y), V(gravity_z), V(tip_x0),
-                                V(tip_y0), V(zeta0)};
-        const char *layout = inst->s[VR_layout], *coupling = inst->s[VR_contact_coupling];
-        char r[600];
-#define PROBLEM(name, value, rule)                                                        \
-    used = append(problems, sizeof problems, used, used ? "; %s = %s: " rule : "%s = %s: " rule, \
-                  name, value)
-        for (i = 0; i < 7; i++)
-            if (!(isfinite(posv[i]) && posv[i] > 0)) {
-                PROBLEM(pos[i], py_repr(posv[i], b), "must be a positive finite number");
-            }
-        for (i = 0; i < 7; i++)
-            if (!(isfinite(nonnegv[i]) && nonnegv[i] >= 0)) {
-                PROBLEM(nonneg[i], py_repr(nonnegv[i], b), "must be a finite number >= 0");
-            }
-        for (i = 0; i < 6; i++)
-            if (!isfinite(finv[i])) {
-                PROBLEM(fin[i], py_repr(finv[i], b), "must be finite");
-            }
-        snprintf(b2, sizeof b2, "%d", (int)V(n_s));
-        if (!(V(n_s) >= 1)) PROBLEM("n_s", b2, "must be an integer >= 1");
-        if (strcmp(layout, "hencky") != 0 && strcmp(layout, "equal") != 0) {
-            char s2[256];
-            strncpy(s2, layout, sizeof s2 - 1);
-            s2[sizeof s2 - 1] = 0;
-            py_str_repr(s2, r, sizeof r);
-            PROBLEM("layout", r, "must be one of ('hencky', 'equal')");
-        }
-        if (strcmp(coupling, "impedance") != 0 && strcmp(coupling, "force_hold") != 0) {
-            char s2[256];
-            strncpy(s2, coupling, sizeof s2 - 1);
-            s2[sizeof s2 - 1] = 0;
-            py_str_repr(s2, r, sizeof r);
-            PROBLEM("contact_coupling", r, "must be one of ('impedance', 'force_hold')");
-        }
-        snprintf(b2, sizeof b2, "%d", (int)V(encoder_ppr));
-        if (!(V(encoder_ppr) >= 0)) PROBLEM("encoder_ppr", b2, "must be an integer >= 0 (0: exact angles)");
-        snprintf(b2, sizeof b2, "%d", (int)V(counts_per_pulse));
-        if (!(V(counts_per_pulse) >= 1)) PROBLEM("counts_per_pulse", b2, "must be an integer >= 1");
-        snprintf(b2, sizeof b2, "%d", (int)V(substeps));
-        if (!(V(substeps) >= 1 && V(substeps) <= 1000))
-            PROBLEM("substeps", b2, "must be an integer from 1 to 1000");
-        if (!(isfinite(V(max_step)) && V(max_step) >= 1e-6 && V(max_step) <= 1.0))
-            PROBLEM("max_step", py_repr(V(max_step), b), "must be a number of seconds from 1e-6 to 1");
-#undef PROBLEM
-        if (used) {
-            snprintf(err, en, "plant parameters: %s", problems);
-            return 1;
-        }
+        const char *coupling = inst->s[VR_contact_coupling];
         if (strcmp(coupling, "impedance") != 0) {
             snprintf(err, en, "contact_coupling = 'force_hold' is not in the native build "
                      "(the naive scheme is numpy only); use the PythonFMU build for it");
