@@ -18,6 +18,7 @@ from bisect import bisect_right
 from dataclasses import dataclass
 from typing import Tuple
 
+import ctypes
 import math
 
 import numpy as np
@@ -108,10 +109,16 @@ def default_position_profile(x_start: float, stroke: float, duration: float,
 
 def default_force_profile(force_max: float, duration: float, start_fraction: float = 0.15,
                           levels: int = 3, ramp_time: float = 1.0,
-                          end_fraction: float = 0.75, blend: str = "cosine") -> Profile:
+                          end_fraction: float = 0.75, blend: str = "cosine",
+                          c_code: bool = True) -> Profile:
     """0 N until ``start_fraction * duration``, then ``levels`` ramps of ``ramp_time`` to
     equal force levels, spread until ``end_fraction * duration``, the last at ``force_max``,
-    held to the end."""
+    held to the end.
+
+    The waypoints are computed in C (csrc/hybrid_law.c's hc_force_profile, the native
+    build's too, through fmus.common.clib); this Python loop is the fallback where no
+    library loads (FLEXPM_NATIVE=0, no compiler) and with ``c_code=False``: the same
+    operations, the same doubles."""
     if not duration > 0.0:
         raise ValueError(f"duration = {duration!r} s must be > 0")
     if not 0.0 <= start_fraction < end_fraction <= 1.0:
@@ -119,6 +126,16 @@ def default_force_profile(force_max: float, duration: float, start_fraction: flo
                          f"({start_fraction}) < end_fraction ({end_fraction}) <= 1")
     if levels < 1:
         raise ValueError(f"force profile levels = {levels} must be >= 1")
+    c = _c_force_profile() if c_code and levels <= _C_LEVELS_MAX else None
+    if c is not None:
+        n = 2 * levels + 1
+        t, v = (ctypes.c_double * n)(), (ctypes.c_double * n)()
+        got = c(float(force_max), float(duration), float(start_fraction), int(levels),
+                float(ramp_time), float(end_fraction), t, v, n)
+        if got == -2:
+            raise ValueError(f"force profile ramp_time = {ramp_time} s must be > 0")
+        if got == n:
+            return Profile(tuple(t), tuple(v), blend)
     t0 = start_fraction * duration
     span = (end_fraction - start_fraction) * duration
     dt = span / levels
@@ -133,3 +150,28 @@ def default_force_profile(force_max: float, duration: float, start_fraction: flo
         times += [ts + ramp, ts + dt] if k < levels - 1 else [ts + ramp]
         values += [level, level] if k < levels - 1 else [level]
     return Profile(tuple(times), tuple(values), blend)
+
+
+#: the C library's source (the controller's sample and its force profile)
+_C_SOURCE = "controller/csrc/hybrid_law.c"
+# the C function takes an int count of levels
+_C_LEVELS_MAX = 2 ** 30
+_c_profile = []  # [function or None], once per process
+
+
+def _c_force_profile():
+    """hc_force_profile from the controller's C library, or None (no library, disabled)."""
+    if not _c_profile:
+        from ..common import clib
+        lib = clib.load(_C_SOURCE)
+        fn = None
+        if lib is not None:
+            try:
+                fn = lib.hc_force_profile
+                fn.restype = ctypes.c_int
+                fn.argtypes = [ctypes.c_double] * 3 + [ctypes.c_int] + [ctypes.c_double] * 2 + [
+                    ctypes.POINTER(ctypes.c_double)] * 2 + [ctypes.c_int]
+            except AttributeError:  # a library of an older source: never guess
+                fn = None
+        _c_profile.append(fn)
+    return _c_profile[0]

@@ -269,5 +269,6 @@ def test_the_pythonfmu_plant_refuses_n_s_outside_1_to_200_before_allocating(buil
                        timeout=300)
     line = one_line(r.stderr)
     assert r.returncode == 2, r.stderr
-    rule = "must be an integer >= 1" if n_s < 1 else "the plant takes 1 to 200"
-    assert f"n_s = {n_s}: {rule}" in line and "MemoryError" not in line
+    # the declared rule (fmus/plant/parameters.py), checked before the plant is built
+    assert (f"parameter n_s = {n_s}: it must be an integer from 1 to 200" in line
+            and "MemoryError" not in line)

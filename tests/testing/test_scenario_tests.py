@@ -118,8 +118,7 @@ def test_a_failing_run_is_a_failure_with_the_fmus_message(pytester, fmus):
         "at t = 0.07* s: the run diverged: environment.force_normal = * exceeds 5 x the peak "
         "desired force so far*"])
     # an FMU that refuses its parameter at initialisation: its own message, one line
-    r.stdout.fnmatch_lines(["*controller parameter tau_max = -1.0 must be a positive finite "
-                            "number*"])
+    r.stdout.fnmatch_lines(["*parameter tau_max = -1.0 N.m: it must be a finite number > 0*"])
 
 
 def test_a_malformed_file_is_a_collection_error_in_one_line(pytester):

@@ -66,6 +66,41 @@ static double wrap(double angle)
 static double pmax(double a, double b) { return b > a ? b : a; }
 static double pmin(double a, double b) { return b < a ? b : a; }
 
+/* The built-in force profile, computed here for both builds (the PythonFMU build's
+ * reference.default_force_profile calls it through ctypes, the native controller.c directly):
+ * 0 N until start_fraction * duration, then `levels` ramps of ramp_time to equal levels spread
+ * until end_fraction * duration, the last at force_max, held to the end. Writes the
+ * 2 + 2 levels - 1 waypoints to t[] and v[] and returns their number; -1 if the arguments
+ * break their rules (duration > 0, 0 <= start_fraction < end_fraction <= 1, levels >= 1:
+ * the callers name them), -2 if the ramps have no time (min(ramp_time, spacing) <= 0), -3 if
+ * more than `capacity` waypoints (checked before any is written). */
+CSRC_API int hc_force_profile(double force_max, double duration, double start_fraction,
+                              int levels, double ramp_time, double end_fraction, double *t,
+                              double *v, int capacity)
+{
+    double t0, span, dt, ramp;
+    int n = 0;
+    if (!(duration > 0.0) || !(0.0 <= start_fraction && start_fraction < end_fraction &&
+                               end_fraction <= 1.0) || levels < 1)
+        return -1;
+    t0 = start_fraction * duration;
+    span = (end_fraction - start_fraction) * duration;
+    dt = span / levels;
+    ramp = pmin(ramp_time, dt);
+    if (ramp <= 0.0)
+        return -2;
+    if (2 * (long)levels + 1 > (long)capacity)
+        return -3;
+    t[n] = 0.0; v[n++] = 0.0;
+    t[n] = t0; v[n++] = 0.0;
+    for (int k = 0; k < levels; k++) {
+        double level = force_max * (k + 1) / levels, ts = t0 + k * dt;
+        t[n] = ts + ramp; v[n++] = level;
+        if (k < levels - 1) { t[n] = ts + dt; v[n++] = level; }
+    }
+    return n;
+}
+
 /* reference.Profile.__call__: (value, d value / dt) */
 static void profile(const double *pr, double t, double *value, double *rate)
 {

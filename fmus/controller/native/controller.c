@@ -167,34 +167,21 @@ static int profiles(const Instance *inst, Prof *xp, Prof *fp, char *err, size_t 
             return 1;
         fp->blend = 2;  /* linear */
     } else {
-        /* reference.default_force_profile(force_max, duration, start_fraction, levels,
-         * ramp_time), end_fraction 0.75, cosine blends */
-        double fmax = V(force_max), sf = V(force_start_fraction), ef = 0.75;
-        double ramp_time = V(force_ramp_time), t0, span, dt, ramp;
-        int levels = (int)V(force_levels), k;
-        /* duration > 0, 0 <= start_fraction < 0.75 and 1 <= levels <= 2047:
-         * params_check.h */
-        t0 = sf * d;
-        span = (ef - sf) * d;
-        dt = span / levels;
-        ramp = pmin(ramp_time, dt);
-        if (ramp <= 0.0) {
+        /* reference.default_force_profile: hybrid_law.c's hc_force_profile, which the
+         * PythonFMU build runs too; end_fraction 0.75, cosine blends. duration > 0,
+         * 0 <= start_fraction < 0.75 and 1 <= levels <= 2047: params_check.h */
+        double ramp_time = V(force_ramp_time);
+        fp->n = hc_force_profile(V(force_max), d, V(force_start_fraction),
+                                 (int)V(force_levels), ramp_time, 0.75, fp->t, fp->v,
+                                 MAX_WAYPOINTS);
+        if (fp->n == -2) {
             snprintf(err, en, "force profile ramp_time = %s s must be > 0",
                      py_repr(ramp_time, b));
             return 1;
         }
-        if (2 + 2 * (long)levels > MAX_WAYPOINTS) {  /* (a guard: the declaration's bound) */
-            snprintf(err, en, "force profile levels = %d: at most %d", levels,
-                     MAX_WAYPOINTS / 2 - 1);
+        if (fp->n < 0) {  /* (a guard: the declaration's rules come first) */
+            snprintf(err, en, "force profile: duration, start fraction or levels out of range");
             return 1;
-        }
-        fp->n = 0;
-        fp->t[fp->n] = 0.0; fp->v[fp->n++] = 0.0;
-        fp->t[fp->n] = t0; fp->v[fp->n++] = 0.0;
-        for (k = 0; k < levels; k++) {
-            double level = fmax * (k + 1) / levels, ts = t0 + k * dt;
-            fp->t[fp->n] = ts + ramp; fp->v[fp->n++] = level;
-            if (k < levels - 1) { fp->t[fp->n] = ts + dt; fp->v[fp->n++] = level; }
         }
         fp->blend = 1;  /* cosine */
     }

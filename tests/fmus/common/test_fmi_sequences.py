@@ -107,7 +107,8 @@ def _controller(**params):
 
 
 @pytest.mark.parametrize("params,expect", [
-    (dict(force_max=-1.0), "force_max: a desired normal force of -1.0 N is negative"),
+    (dict(force_max=-1.0), "parameter force_max = -1.0 N: it must be a finite number >= 0; "
+                           "the tool presses on the surface"),
     (dict(force_waypoints="0:0, 1:-0.1"), "force_waypoints: a desired normal force of -0.1 N"),
     (dict(force_max=1e9), "force_max: the desired normal force of 1e+09 N is far past the "
                           "beam's deflection limit: 0.444 N"),

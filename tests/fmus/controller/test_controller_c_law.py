@@ -148,3 +148,38 @@ def test_non_finite_readings_raise_the_same_error_and_change_nothing():
         msgs.append(str(e.value))
     assert msgs[0] == msgs[1]
     assert c.get_state() == before
+
+
+# ---------------------------------------------------------------- the built-in force profile
+@pytest.mark.parametrize("args", [
+    (0.3, 30.0), (0.3, 30.0, 0.15, 3, 1.0), (1.7, 12.3, 0.1, 7, 0.3), (0.0, 2.0, 0.0, 1, 5.0),
+    (2.0, 1e-300, 0.0, 2047, 1e300), (0.3, 30.0, 0.15, 1, 1e-300), (0.1, 7.0, 0.7, 2, 0.01, 0.9),
+])
+def test_the_force_profile_is_computed_in_c_with_the_python_loop_s_doubles(args, monkeypatch):
+    """The PythonFMU slave and the native controller.c take the built-in force profile from
+    one C function (hybrid_law.c's hc_force_profile); the Python loop, the fallback without
+    a library, gives the same doubles."""
+    from fmus.controller import reference
+    fn = reference._c_force_profile()
+    if fn is None:
+        pytest.skip(f"no native controller: {clib.reason(C_SOURCE)}")
+    calls = []
+    monkeypatch.setattr(reference, "_c_profile", [lambda *a: calls.append(a) or fn(*a)])
+    c = reference.default_force_profile(*args)
+    assert len(calls) == 1  # the C function made it
+    py = reference.default_force_profile(*args, c_code=False)
+    assert c == py and len(c.times) == 2 * (args[3] if len(args) > 3 else 3) + 1
+
+
+def test_the_c_force_profile_refuses_as_the_python_loop():
+    from fmus.controller import reference
+    if reference._c_force_profile() is None:
+        pytest.skip(f"no native controller: {clib.reason(C_SOURCE)}")
+    for c_code in (True, False):
+        with pytest.raises(ValueError, match="force profile ramp_time = 0.0 s must be > 0"):
+            reference.default_force_profile(0.3, 30.0, ramp_time=0.0, c_code=c_code)
+    f = reference._c_force_profile()
+    t = (reference.ctypes.c_double * 3)()
+    assert f(0.3, 30.0, 0.15, 3, 1.0, 0.75, t, t, 3) == -3  # too many for the buffer: none
+    assert list(t) == [0.0, 0.0, 0.0]
+    assert f(0.3, -1.0, 0.15, 3, 1.0, 0.75, t, t, 3) == -1
