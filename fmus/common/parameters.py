@@ -316,3 +316,41 @@ def declaration(ident: str) -> Tuple[Tuple[Param, ...], Tuple[Cross, ...]]:
     else:
         raise KeyError(f"no parameter declaration for {ident!r}")
     return mod.PARAMETERS, mod.CROSS
+
+
+# ---------------------------------------------------------------------------- docs
+IDENTIFIERS = ("FlexibleManipulator", "HybridController", "RigidEnvironment",
+               "DeformableEnvironment", "NonuniformEnvironment")
+_TYPE_NAMES = {float: "Real", int: "Integer", bool: "Boolean", str: "String"}
+
+
+def _takes(p: Param) -> str:
+    text = {"any": "any" if p.type is bool else "any text"}.get(p.rule.kind, p.rule.text)
+    if p.model_rule:
+        text += f"; {p.model_rule}"
+    if p.native_default_only:
+        text += "; PythonFMU build only (the native build refuses any other value)"
+    return text
+
+
+def markdown_table() -> str:
+    """docs/fmus.md's parameter tables (``python -m fmus.common.parameters``): for each FMU
+    every declared parameter, its type, unit, default and the values it takes."""
+    out = []
+    for ident in IDENTIFIERS:
+        params, cross = declaration(ident)
+        out += [f"`{ident}`:", "", "| parameter | type | unit | default | takes |",
+                "|---|---|---|---|---|"]
+        for p in params:
+            unit = p.unit if p.unit and p.unit != "1" else ""
+            default = _fmt(p, p.default)
+            out.append(f"| `{p.name}` | {_TYPE_NAMES[p.type]} | {unit} | `{default}` | "
+                       f"{_takes(p)} |")
+        for c in cross:
+            out.append(f"| `{c.a}`, `{c.b}` | | | | `{c.a}` {c.op} `{c.b}` |")
+        out.append("")
+    return "\n".join(out).rstrip("\n")
+
+
+if __name__ == "__main__":
+    print(markdown_table())
