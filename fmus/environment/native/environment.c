@@ -47,8 +47,10 @@ struct Model {
     double bad_value;
 };
 
-/* ------------------------------------------------------------------ parameter checks */
-/* contact.py's _check: "<name> = <repr> <unit>: it must be <rule>" */
+/* ------------------------------------------------------------------ parameters */
+/* Each parameter's own rule was checked before model_setup (params_check.h, generated from
+ * fmus/environment/parameters.py); here only what contact.py derives from them is checked,
+ * with its messages: "parameter <what> = <repr> <unit>: it must be <rule>" */
 static int check(char *err, size_t n, const char *name, double v, const char *unit,
                  const char *rule, int ok) {
     char b[32];
@@ -59,149 +61,72 @@ static int check(char *err, size_t n, const char *name, double v, const char *un
 #define POSITIVE(name, v, unit) check(err, en, name, v, unit, "a finite number > 0", (v) > 0.0)
 #define NONNEGATIVE(name, v, unit) \
     check(err, en, name, v, unit, "a finite number >= 0", (v) >= 0.0)
-#define FINITE(name, v, unit) check(err, en, name, v, unit, "finite", 1)
 
 #define V(name) (inst->v[VR_##name])
 
 #if HAS_BLADE
-static int hertz(char *err, size_t en, const char *name, double E, double R, double nu,
-                 double *k) {
-    if (POSITIVE(name, E, "Pa") || POSITIVE("indenter_radius", R, "m") ||
-        check(err, en, "poisson_ratio", nu, "", "in [0, 0.5]", 0.0 <= nu && nu <= 0.5))
-        return 1;
-    *k = contact_hertz(E, R, nu);
-    return 0;
-}
-
-static int blade_grid(const Instance *inst, Params *p, char *err, size_t en) {
-    char a[32], b[32];
-    double nodes = V(groove_nodes);
+static void blade_grid(const Instance *inst, Params *p) {
     p->toughness = V(fracture_toughness);
     p->cut_ratio = V(cut_ratio);
     p->blade_h = V(blade_height);
     p->blade_L = V(blade_length);
-    if (NONNEGATIVE("fracture_toughness", p->toughness, "J/m2") ||
-        check(err, en, "cut_ratio", p->cut_ratio, "", "in [0, 1]",
-              0.0 <= p->cut_ratio && p->cut_ratio <= 1.0) ||
-        POSITIVE("blade_height", p->blade_h, "m") || POSITIVE("blade_length", p->blade_L, "m"))
-        return 1;
     p->s_min = V(groove_s_min);
     p->s_max = V(groove_s_max);
-    if (FINITE("groove_s_min", p->s_min, "m") || FINITE("groove_s_max", p->s_max, "m"))
-        return 1;
-    if (!(p->s_max > p->s_min)) {
-        snprintf(err, en, "parameter groove_s_max = %s m must exceed groove_s_min = %s m",
-                 py_repr(p->s_max, a), py_repr(p->s_min, b));
-        return 1;
-    }
-    if (!(nodes >= 2.0 && nodes <= 1000000.0)) {
-        snprintf(err, en, "parameter groove_nodes = %d: it must be an integer in [2, 1000000]",
-                 (int)nodes);
-        return 1;
-    }
-    p->nodes = (int)nodes;
+    p->nodes = (int)V(groove_nodes);
     p->ds = contact_grid_spacing(p->s_min, p->s_max, p->nodes);
-    return 0;
 }
 #endif
 
-static int surface(const Instance *inst, Params *p, char *err, size_t en) {
-    double a;
+static void surface(const Instance *inst, Params *p) {
+    double a = V(surface_angle);
     p->x0 = V(surface_x);
     p->y0 = V(surface_y);
-    a = V(surface_angle);
-    if (FINITE("surface_x", p->x0, "m") || FINITE("surface_y", p->y0, "m") ||
-        FINITE("surface_angle", a, "rad"))
-        return 1;
     p->tx = fpm_cos(a);
     p->ty = fpm_sin(a);
     p->nx = 0.0 - fpm_sin(a);
     p->ny = fpm_cos(a);
-    return 0;
 }
 
-/* contact.py's rigid_params / deformable_params / nonuniform_params, checks in the order
- * Python evaluates them (a call's arguments before the call) */
+/* contact.py's rigid_params / deformable_params / nonuniform_params: the derived checks in
+ * the order Python evaluates them */
 static int build_params(const Instance *inst, Params *p, char *err, size_t en) {
     memset(p, 0, sizeof *p);
+    surface(inst, p);
 #if ENV_LAW == 0
-    if (surface(inst, p, err, en)) return 1;
-    {
-        double k = V(k_contact), z = V(damping_ratio), m = V(contact_mass);
-        if (POSITIVE("k_contact", k, "N/m") || NONNEGATIVE("damping_ratio", z, "") ||
-            POSITIVE("contact_mass", m, "kg"))
-            return 1;
-        p->k_lin = k;
-        p->law = CONTACT_LINEAR;
-        p->b_lin = contact_critical_damping(k, z, m);
-    }
+    p->k_lin = V(k_contact);
+    p->law = CONTACT_LINEAR;
+    p->b_lin = contact_critical_damping(V(k_contact), V(damping_ratio), V(contact_mass));
+    if (NONNEGATIVE("contact damping", p->b_lin, "N.s/m")) return 1;
 #elif ENV_LAW == 1
     p->law = CONTACT_HUNT_CROSSLEY;
-    if (hertz(err, en, "youngs_modulus", V(youngs_modulus), V(indenter_radius),
-              V(poisson_ratio), &p->k) ||
-        blade_grid(inst, p, err, en))
-        return 1;
+    p->k = contact_hertz(V(youngs_modulus), V(indenter_radius), V(poisson_ratio));
+    p->n = 1.5;
+    p->alpha = V(hc_alpha);
+    blade_grid(inst, p);
+    if (POSITIVE("Hunt-Crossley stiffness k", p->k, "N/m^n")) return 1;
 #else
     {
-        double k1, k2, h, H;
-        if (hertz(err, en, "layer_modulus", V(layer_modulus), V(indenter_radius),
-                  V(poisson_ratio), &k1) ||
-            hertz(err, en, "object_modulus", V(object_modulus), V(indenter_radius),
-                  V(poisson_ratio), &k2))
-            return 1;
+        double k1 = contact_hertz(V(layer_modulus), V(indenter_radius), V(poisson_ratio));
+        double k2 = contact_hertz(V(object_modulus), V(indenter_radius), V(poisson_ratio));
         p->amp = V(profile_amplitude);
         p->wavelength = V(profile_wavelength);
         p->phase = V(profile_phase);
-        if (check(err, en, "profile_amplitude", p->amp, "", "in (-1, 1)", fabs(p->amp) < 1.0) ||
-            POSITIVE("profile_wavelength", p->wavelength, "m") ||
-            FINITE("profile_phase", p->phase, "rad"))
-            return 1;
         if (POSITIVE("layer stiffness k_layer", k1, "N/m^n") ||
             POSITIVE("object stiffness k_object", k2, "N/m^n"))
-            return 1;
-        H = V(body_thickness);
-        h = V(layer_thickness);
-        if (POSITIVE("body_thickness", H, "m") || NONNEGATIVE("layer_thickness", h, "m"))
-            return 1;
-        if (h >= H) {
-            char b1[32], b2[32];
-            snprintf(err, en, "parameter layer_thickness = %s m is not less than "
-                     "body_thickness = %s m: the layer must be thinner than the body it lies "
-                     "on", py_repr(h, b1), py_repr(H, b2));
-            return 1;
-        }
-        p->crush = V(crush_strain);
-        if (check(err, en, "crush_strain", p->crush, "", "in (0, 1]",
-                  0.0 < p->crush && p->crush <= 1.0))
             return 1;
         p->law = CONTACT_LAYERED;
         p->k = k1;
         p->k_object = k2;
-        p->h_layer = h;
-        p->H_body = H;
+        p->h_layer = V(layer_thickness);
+        p->H_body = V(body_thickness);
+        p->crush = V(crush_strain);
         p->n = 1.5;
         p->alpha = V(hc_alpha);
-        if (NONNEGATIVE("hc_alpha", p->alpha, "s/m")) return 1;
-        if (blade_grid(inst, p, err, en)) return 1;
+        blade_grid(inst, p);
     }
-#endif
-#if ENV_LAW != 0
-    if (surface(inst, p, err, en)) return 1;
-#endif
-#if ENV_LAW == 0
-    if (POSITIVE("k_contact", p->k_lin, "N/m") ||
-        NONNEGATIVE("contact damping", p->b_lin, "N.s/m"))
-        return 1;
-#elif ENV_LAW == 1
-    p->n = 1.5;
-    p->alpha = V(hc_alpha);
-    if (POSITIVE("Hunt-Crossley stiffness k", p->k, "N/m^n") ||
-        NONNEGATIVE("hc_alpha", p->alpha, "s/m"))
-        return 1;
 #endif
     p->mu = V(mu);
     p->v_reg = V(v_reg);
-    if (NONNEGATIVE("mu", p->mu, "") || POSITIVE("v_reg", p->v_reg, "m/s")) return 1;
 #if HAS_BLADE
     if (p->blade_L < p->ds) {
         char b1[32];
