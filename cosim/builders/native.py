@@ -83,7 +83,8 @@ NATIVE_MODELS: Dict[str, tuple] = {
     # the sample itself is the C twin the PythonFMU build runs through ctypes
     "HybridController": ("controller/native/controller.c", ("controller/csrc/hybrid_law.c", FPM_MATH), {}),
     # the step is the C transcription the PythonFMU build runs through ctypes
-    "FlexibleManipulator": ("plant/native/plant.c", ("plant/csrc/plant_step.c", FPM_MATH), {}),
+    "FlexibleManipulator": ("plant/native/plant.c", ("plant/csrc/plant_step.c",
+                                                     "plant/csrc/initial_pose.c", FPM_MATH), {}),
 }
 # what is still PythonFMU only, and why (cosim build --native says so)
 NOT_NATIVE_YET: Dict[str, str] = {}

@@ -38,6 +38,7 @@ from ..common.fmi_slave import ModelError
 from ..common.kinematics import (BodyKinematics, UnreachablePose, _beam_structure, _PERP_SIGN,
                                  body_kinematics, inverse_kinematics)
 from .beam import BeamLayout, beam_layout, euler_bernoulli
+from .initial_pose import initial_theta
 from .params import PlantParams
 from .sensors import wrench_in_sensor_frame
 
@@ -270,7 +271,8 @@ def initial_state(model: PlantModel):
     by inverse kinematics; an unreachable pose raises ModelError naming the parameters."""
     p = model.params
     try:
-        theta = inverse_kinematics(model.geom, p.tip_x0, p.tip_y0, p.zeta0, model.seg)
+        # computed in C (csrc/initial_pose.c, the native build's), numpy without a library
+        theta = initial_theta(model.geom, p.tip_x0, p.tip_y0, p.zeta0, model.seg)
     except UnreachablePose as e:
         raise ModelError(f"initial tip pose tip_x0 = {p.tip_x0!r} m, tip_y0 = {p.tip_y0!r} m, "
                          f"zeta0 = {p.zeta0!r} rad is not reachable: {e}") from None

@@ -19,6 +19,7 @@
 #include <string.h>
 
 #include "plant_step.c"
+#include "initial_pose.c"
 
 #define V(name) (inst->v[VR_##name])
 
@@ -36,25 +37,6 @@ static const int OUT_VRS[NOUT] = {
     VR_theta1, VR_theta2, VR_theta3, VR_theta4, VR_tip_x, VR_tip_y, VR_tip_vx, VR_tip_vy,
     VR_ft_fx, VR_ft_fy, VR_ft_fz, VR_ft_mx, VR_ft_my, VR_ft_mz, VR_beam_deflection, VR_zeta,
     VR_contact_force_x, VR_contact_force_y, VR_closure_error, VR_energy, VR_chord_angle};
-
-/* kinematics._two_link_ik; 0 ok, else the UnreachablePose message in err */
-static int two_link_ik(double bx, double tx, double ty, double L1, double L4, int elbow,
-                       const char *arm, double *t_prox, double *t_dist, char *err, size_t en) {
-    double rx = tx - bx, ry = ty, d = fpm_hypot(rx, ry), cos_a, a, ex, ey;
-    if (!(fabs(L1 - L4) < d && d < L1 + L4)) {
-        snprintf(err, en, "%s arm cannot reach (%.4f, %.4f) m: its base is %.4f m away, but "
-                 "L1 = %.4f m and L4 = %.4f m reach only %.4f to %.4f m", arm, tx, ty, d, L1,
-                 L4, fabs(L1 - L4), L1 + L4);
-        return 1;
-    }
-    cos_a = (L1 * L1 + d * d - L4 * L4) / (2.0 * L1 * d);
-    a = fpm_acos(cos_a < -1.0 ? -1.0 : (cos_a > 1.0 ? 1.0 : cos_a));
-    *t_prox = fpm_atan2(ry, rx) + elbow * a;
-    ex = tx - (bx + L1 * fpm_cos(*t_prox));
-    ey = ty - (0.0 + L1 * fpm_sin(*t_prox));
-    *t_dist = fpm_atan2(ey, ex);
-    return 0;
-}
 
 /* the slave's _params() (PlantParams.from_values), build_model, initial_state and
  * fast.CStepper: the C step's parameter and state blocks */
@@ -159,29 +141,21 @@ static int build(Instance *inst, char *err, size_t en) {
         for (k = 0; k < ns; k++) P[o++] = K;
         for (k = 0; k < ns; k++) P[o++] = beta * K;
         (void)npt;
-        /* dynamics.initial_state: inverse kinematics of the undeflected tip pose */
+        /* dynamics.initial_state: initial_pose.c's fpm_initial_pose, which the PythonFMU
+         * build runs too; out of reach, the UnreachablePose message of kinematics.py */
         {
-            double x_T = V(tip_x0), y_T = V(tip_y0), z = V(zeta0), sx = 0.0, sy = 0.0;
-            double e9x, e9y, Px, Py, Nx, Ny, Mx, My;
-            char why[400];
-            for (k = 0; k < nsub; k++) {
-                double ux = seg[k] * fpm_cos(z), uy = seg[k] * fpm_sin(z);
-                if (k == 0) { sx = ux; sy = uy; } else { sx += ux; sy += uy; }
-            }
-            Px = x_T - sx;
-            Py = y_T - sy;
-            e9x = fpm_cos(z - V(psi));
-            e9y = fpm_sin(z - V(psi));
-            Nx = Px + 0.5 * geo[3] * e9x; Ny = Py + 0.5 * geo[3] * e9y;
-            Mx = Px - 0.5 * geo[3] * e9x; My = Py - 0.5 * geo[3] * e9y;
-            if (two_link_ik(0.5 * geo[0], Nx, Ny, geo[1], geo[2], -1, "right", &th0[0], &th0[1],
-                            why, sizeof why) ||
-                two_link_ik(-0.5 * geo[0], Mx, My, geo[1], geo[2], 1, "left", &th0[2], &th0[3],
-                            why, sizeof why)) {
+            double x_T = V(tip_x0), y_T = V(tip_y0), z = V(zeta0), info[3];
+            const double g5[5] = {geo[0], geo[1], geo[2], geo[3], V(psi)};
+            int arm = fpm_initial_pose(g5, seg, nsub, x_T, y_T, z, th0, info);
+            if (arm != 0) {
+                double L1 = geo[1], L4 = geo[2];
                 free(seg); free(P); free(S); free(W);
                 snprintf(err, en, "initial tip pose tip_x0 = %s m, tip_y0 = %s m, zeta0 = %s "
-                         "rad is not reachable: %s", py_repr(x_T, b), py_repr(y_T, b2),
-                         py_repr(z, b3), why);
+                         "rad is not reachable: %s arm cannot reach (%.4f, %.4f) m: its base "
+                         "is %.4f m away, but L1 = %.4f m and L4 = %.4f m reach only %.4f to "
+                         "%.4f m", py_repr(x_T, b), py_repr(y_T, b2), py_repr(z, b3),
+                         arm == 1 ? "right" : "left", info[0], info[1], info[2], L1, L4,
+                         fabs(L1 - L4), L1 + L4);
                 return 1;
             }
         }
