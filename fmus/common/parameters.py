@@ -230,10 +230,8 @@ def _c_str(s: str) -> str:
         c = chr(b)
         if c in '"\\':
             out.append("\\" + c)
-        elif 32 <= b < 127 and c != "?" and c != "%":
+        elif 32 <= b < 127 and c != "?":  # (no trigraphs)
             out.append(c)
-        elif c == "%":
-            out.append("%")
         else:
             out.append(f"\\{b:03o}")
     return '"' + "".join(out) + '"'
