@@ -96,7 +96,7 @@ def nonnegative() -> Rule:
 
 def between(lo: float, hi: float, text: Optional[str] = None, *, lo_open: bool = False,
             hi_open: bool = False) -> Rule:
-    text = text or f"{'(' if lo_open else '['}{lo:g}, {hi:g}{')' if hi_open else ']'}"
+    text = text or f"in {'(' if lo_open else '['}{lo:g}, {hi:g}{')' if hi_open else ']'}"
     return Rule("range", text, lo=float(lo), hi=float(hi), lo_open=lo_open, hi_open=hi_open)
 
 

@@ -78,7 +78,7 @@ def test_messages_rules_and_their_order():
     assert verdict(ps, cross, base) is None
     assert verdict(ps, cross, dict(base, a=-1.0)) == \
         "parameter a = -1.0 m: it must be a finite number > 0"
-    assert verdict(ps, cross, dict(base, b=0.0)) == "parameter b = 0.0 m: it must be (0, 1)"
+    assert verdict(ps, cross, dict(base, b=0.0)) == "parameter b = 0.0 m: it must be in (0, 1)"
     assert verdict(ps, cross, dict(base, k=11)) == \
         "parameter k = 11: it must be an integer from 1 to 10"
     assert verdict(ps, cross, dict(base, s="z")) == \
