@@ -6,7 +6,8 @@ a direct-feedthrough slave (the environments) may also implement ``evaluate()``
 (outputs from the current inputs, no time advance), called lazily on fmi2GetXXX after
 an input was set.
 SlaveBase turns every exception of those two into an FMU log message with an error status,
-checks that inputs and parameters are finite, and saves internal numpy state together with
+checks that inputs and parameters are finite and the parameters declared with
+``add_parameters`` follow their declaration (fmus/common/parameters.py), and saves internal numpy state together with
 the registered variables in fmi2GetFMUstate/fmi2SetFMUstate.
 
 Facts about pythonfmu 0.7 (its C++ side, PySlaveInstance.cpp) that shape this class:

@@ -108,8 +108,7 @@ class HybridController(SlaveBase):
                             L9=self.model_L9, psi=self.model_psi, L10=self.model_L10)
         except ValueError as e:
             raise ModelError(f"controller model geometry: {e}") from None
-        if not (self.model_EI > 0.0):
-            raise ModelError(f"parameter model_EI = {self.model_EI!r} N.m2 must be > 0")
+        # (each parameter's own rule: fmus/controller/parameters.py, checked before setup)
         # BeamData with the given E I: scale E, keep the section
         b = BeamData()
         beam = BeamData(L=self.model_L10, E=self.model_EI / b.I, thickness=b.thickness,
