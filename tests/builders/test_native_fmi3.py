@@ -103,7 +103,7 @@ def test_archive_sources_binaries_and_modes(name, fmi3_fmus):
     assert fmi3_md.source_files(build) == [model_c]
     assert set(infos) == ({"modelDescription.xml", f"binaries/x86_64-linux/{name}.so",
                            "sources/buildDescription.xml", "sources/model_config.h",
-                           "sources/fmu3.c", "sources/fmu_core.c", "sources/fmu_model.h",
+                           "sources/params_check.h", "sources/fmu3.c", "sources/fmu_core.c", "sources/fmu_model.h",
                            "sources/fmu_log.h", f"sources/{model_c}"}
                           | {f"sources/{Path(f).name}" for f in included})
     for i in infos.values():  # 0644 whatever the umask

@@ -90,6 +90,7 @@ def test_model_description_is_the_pythonfmu_one(name, native_fmus, built_fmus):
     assert ({f"sources/{s}" for s in sources} | {f"sources/{Path(f).name}" for f in included}
             | {"sources/fmu2.c", "sources/fmu_core.c", "sources/fmu2.h",
                "sources/fmu_model.h", "sources/fmu_log.h", "sources/model_config.h",
+               "sources/params_check.h",  # the declared parameters' checks (generated)
                *binary_names(name, DEFAULT_PLATFORMS),    # one binary per platform
                "modelDescription.xml"}) == files
     assert not any(f.endswith(".py") or f.startswith("resources/") for f in files)

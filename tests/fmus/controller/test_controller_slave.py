@@ -127,7 +127,7 @@ def test_negative_gains_are_refused(gain):
 
 @pytest.mark.parametrize("params, word", [
     (dict(scheme="inverse"), "scheme"),
-    (dict(sample_period=0.0), "Ts"),
+    (dict(sample_period=0.0), "sample_period"),  # the FMU's name, not the model's Ts
     (dict(observer_bandwidth=-5.0), "observer_bandwidth"),
     (dict(x_waypoints="0:0.28, oops"), "x_waypoints"),
     (dict(force_waypoints="5:0.1, 1:0.2"), "non-decreasing"),
