@@ -18,9 +18,9 @@ def plant_fmu(built_fmus):
 
 
 @pytest.mark.parametrize("params, words", [
-    (dict(n_s=0), ["n_s", ">= 1"]),
-    (dict(L1=-0.1), ["L1", "positive"]),
-    (dict(link_density=0.0), ["link_density", "positive"]),
+    (dict(n_s=0), ["n_s", "from 1 to 200"]),
+    (dict(L1=-0.1), ["L1", "a length from 1e-06 to 1000 m"]),
+    (dict(link_density=0.0), ["link_density", "> 0"]),
     (dict(tip_x0=3.0), ["tip_x0", "not reachable"]),
 ])
 def test_bad_parameters_give_an_fmu_error_and_a_message(plant_fmu, fmu_slave, params, words):
