@@ -30,6 +30,7 @@ from typing import Optional, Tuple
 from pythonfmu.enums import Fmi2Status
 
 from ..common.fmi_slave import ModelError
+from ..common.parameters import check as check_parameters
 from ..common.ports import ports_for
 from . import fast
 from .parameters import DECLARATIONS
@@ -122,6 +123,10 @@ class EnvironmentSlave:
 
     # ------------------------------------------------------------------ model
     def _make_params(self) -> EnvironmentParams:
+        # the declaration's rules first, as at the exit of initialisation mode: the outputs
+        # read in initialisation mode name a bad parameter as the exit would (and as
+        # environment.c does)
+        check_parameters(*DECLARATIONS[type(self).__name__], self.parameter_values())
         try:
             return self.build_params()
         except ContactModelError as e:

@@ -18,6 +18,7 @@
 #include <string.h>
 
 #include "contact.c"
+#include "params_check.h"  /* (fmu_core.c includes it too: one definition) */
 
 #ifndef ENV_LAW
 #error "model_config.h must define ENV_LAW (0 rigid, 1 deformable, 2 nonuniform)"
@@ -197,8 +198,16 @@ static int compute(Instance *inst, double *out) {
     } else {  /* initialisation mode: the parameters may still change */
         Params p;
         char err[400];
+        int vr = first_nonfinite(inst, C_PARAMETER);
         err[0] = 0;
-        if (build_params(inst, &p, err, sizeof err)) {
+        /* the checks of the exit of initialisation mode, in its order (fmu_core.c) */
+        if (vr >= 0) {
+            char bv[32];
+            snprintf(err, sizeof err, "parameter %s = %s is not finite; it must be a finite "
+                     "number", VARS[vr].name, py_repr(inst->v[vr], bv));
+        }
+        if (err[0] || params_check(inst, err, sizeof err) ||
+            build_params(inst, &p, err, sizeof err)) {
             if (!m->have_bad || memcmp(u, m->bad_key, sizeof u) != 0) {
                 char bx[32], by[32];
                 fmu_error(inst, "outputs for tip (%s, %s) failed: %s", py_repr(u[0], bx),
