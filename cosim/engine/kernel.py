@@ -39,7 +39,7 @@ PROFILE_BLOCK = 1 << 16  # steps whose clock marks are allocated at once (cosim 
 
 OP_TAKE, OP_SET, OP_STEP, OP_GET, OP_GETSTATE, OP_SETSTATE, OP_SAVE, OP_TEST, OP_JUMP = range(9)
 MARK_BEFORE, MARK_AFTER = 0x10, 0x20
-R_DONE, R_STATUS, R_NONFINITE, R_DIVERGED, R_FULL, R_STATE = range(6)
+R_DONE, R_STATUS, R_NONFINITE, R_DIVERGED, R_FULL, R_STATE, R_ARGS = range(7)
 # the role of each call (cosim.engine.fmu_host.FUNCTIONS names it in the FMU's standard)
 ROLE = {OP_SET: "set_real", OP_STEP: "do_step", OP_GET: "get_real",
         OP_GETSTATE: "get_state", OP_SETSTATE: "set_state"}
@@ -240,6 +240,8 @@ class Kernel:
         while K.k < end or K.pos:
             k_before, pos_before = K.k, K.pos
             r = run(ref, min(BATCH, end - K.k))
+            if r == R_ARGS:  # the C side refused the struct (a record stride below 1)
+                raise ValueError(f"master kernel: record stride {K.every} is below 1")
             if r == R_DONE and (K.k, K.pos) == (k_before, pos_before):
                 break  # no step left to take: never spin on a call that does nothing
             m.k = K.k

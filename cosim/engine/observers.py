@@ -70,7 +70,9 @@ class Recorder(Observer):
         self.index = np.array([master.index[p.key] for p in master.system.record], dtype=np.intp)
         self.names = [p.key for p in master.system.record]
         self.units = [p.unit for p in master.system.record]
-        self.every = max(1, int(every))
+        if not 1 <= every <= 2 ** 62:  # the C kernel's int64 stride (k % every): no wrap to 0
+            raise ValueError(f"record stride of {every!r} steps is outside 1 .. 2**62")
+        self.every = int(every)
         if self.every == 1:
             self.stepped = self._stepped_each  # no stride test on the hot path
         self.start, self.h = master.start, master.h

@@ -378,7 +378,14 @@ def _check_interval(interval: Optional[float], sim: Simulation, where: str, key:
             or not math.isfinite(interval) or not interval > 0:
         raise ScenarioError(f"{where}: {key}: expected a finite number of seconds > 0, "
                             f"got {interval!r}")
+    span = sim.stop - sim.start
+    if interval > span * (1 + 1e-9):  # longer than the run: it would record the start only
+        raise ScenarioError(f"{where}: {key}: {interval:g} s is longer than the run "
+                            f"({span:g} s from start to stop)")
     n = interval / sim.step
+    if n < 1 - 1e-6:
+        raise ScenarioError(f"{where}: {key}: {interval:g} s is shorter than the "
+                            f"communication step of {sim.step:g} s")
     if round(n) < 1 or abs(n - round(n)) > 1e-6 * max(1.0, n):
         raise ScenarioError(f"{where}: {key}: {interval:g} s is not a whole number of "
                             f"communication steps of {sim.step:g} s")

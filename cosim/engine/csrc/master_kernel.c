@@ -70,7 +70,8 @@ enum { OP_TAKE = 0, OP_SET = 1, OP_STEP = 2, OP_GET = 3, OP_GETSTATE = 4, OP_SET
 #define OP_MARK_AFTER 0x20     /* and after it */
 
 /* why cosim_kernel_run returned */
-enum { R_DONE = 0, R_STATUS = 1, R_NONFINITE = 2, R_DIVERGED = 3, R_FULL = 4, R_STATE = 5 };
+enum { R_DONE = 0, R_STATUS = 1, R_NONFINITE = 2, R_DIVERGED = 3, R_FULL = 4, R_STATE = 5,
+       R_ARGS = 6 };  /* R_ARGS: the struct holds a value the loop cannot run with */
 
 typedef struct {
     double *y;
@@ -118,6 +119,7 @@ int cosim_kernel_run(kernel_t *K, int64_t n_steps) {
     double *y = K->y;
     const double h = K->h;
     int64_t end = K->k + n_steps;
+    if (K->rec_buf && K->every < 1) return R_ARGS;  /* k % every: a stride of 0 is SIGFPE */
     while (K->k < end) {
         const double t = K->start + (double)K->k * h;
         int64_t p;
