@@ -36,7 +36,8 @@ from typing import Any, Callable, Dict, Iterator, List, Optional, Sequence, Tupl
 from cosim.errors import Terminated  # SIGTERM as Ctrl-C: the study stops the same way
 from cosim.formats.scenario import ScenarioError
 from cosim.studies import output
-from cosim.studies.point import FINISHED, FmuFile, PointTask, file_hash, point_key, run_point
+from cosim.studies.point import (FINISHED, STATUSES, FmuFile, PointTask, file_hash, point_key,
+                                 run_point)
 from cosim.studies.study import MAX_POINTS, SIGNAL_METRIC, Point, Study, StudyError
 
 __all__ = ["Prepared", "Preparer", "prepare", "run_study", "SweepOutcome", "local_client",
@@ -388,6 +389,46 @@ def _error_of(exc: BaseException) -> str:
     return f"{type(exc).__name__}: {' '.join(str(exc).split())}"
 
 
+def _number(v) -> bool:
+    return v is None or (isinstance(v, (int, float)) and not isinstance(v, bool))
+
+
+def checked_row(row: Any, t: PointTask, metrics: Sequence[str]) -> Dict:
+    """The row a worker returned for task `t`, or the point's error row saying what was
+    wrong with it: a worker (a user's run_point, a plugin, a version mismatch) can hand
+    back anything, and the study must go on without a non-number recorded as finished."""
+    def bad(why: str) -> Dict:
+        return {"index": t.index, "key": t.key, "status": "error",
+                "error": f"the worker returned a malformed row: {why}", "metrics": {},
+                "wall_time_s": None, "worker": worker}
+    worker = ""
+    if not isinstance(row, dict):
+        return bad(f"{type(row).__name__} {_short(row)} instead of a table of results")
+    worker = row.get("worker") if isinstance(row.get("worker"), str) else ""
+    status = row.get("status")
+    if status not in STATUSES:
+        return bad(f"unknown status {_short(status)} (expected one of {', '.join(STATUSES)})")
+    m = row.get("metrics")
+    if m is None:
+        m = {}
+    if not isinstance(m, dict):
+        return bad(f"metrics is {type(m).__name__} {_short(m)}, not a table")
+    for k in metrics:
+        if not _number(m.get(k)):
+            return bad(f"metric {k} = {_short(m.get(k))} is not a number")
+    error = row.get("error")
+    wall = row.get("wall_time_s")
+    out = dict(row, index=t.index, key=t.key, metrics=m, worker=worker,
+               error=None if error is None else str(error).replace("\n", " "),
+               wall_time_s=wall if _number(wall) else None)
+    return out
+
+
+def _short(v) -> str:
+    text = repr(v)
+    return text if len(text) <= 60 else text[:57] + "..."
+
+
 def run_study(study: Study, out_dir, *, client=None, workers: Optional[int] = None,
               scheduler: Optional[str] = None, stop: Optional[float] = None, fmu_dir=None,
               fresh: bool = False, progress: bool = True, plot: bool = True,
@@ -448,6 +489,7 @@ def run_study(study: Study, out_dir, *, client=None, workers: Optional[int] = No
         except Exception as exc:  # noqa: BLE001 - e.g. KilledWorker: the point's row
             row = {"index": t.index, "key": t.key, "status": "error",
                    "error": _error_of(exc), "metrics": {}, "wall_time_s": None}
+        row = checked_row(row, t, study.metrics)
         rec = row.pop("record", None)
         ran += 1
         record(row, prep.points[t.index], rec)
@@ -489,7 +531,8 @@ def run_study(study: Study, out_dir, *, client=None, workers: Optional[int] = No
                     continue
                 line = old.get(task.key)
                 prev = None if line is None else table.parse_line(line)
-                if prev is not None and prev.get("status") in FINISHED and (
+                if prev is not None and prev.get("status") in FINISHED and all(
+                        _number(v) for v in (prev.get("metrics") or {}).values()) and (
                         not keep or output.has_point_files(study, out, p.index)):
                     reused += 1
                     record(dict(prev, index=p.index, key=task.key, reused=True), p)
