@@ -96,7 +96,20 @@ METRIC_NAMES = (
     "max_deflection", "max_penetration", "max_force_actual", "max_force_desired",
     "wall_time_s", "real_time_factor",
 )
-_NAME_RE = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
+# a name that becomes DIR/NAME.csv, .json, ...: one file name inside DIR (no "..", no
+# separator, NUL or newline: \Z, since "$" also matches before a final newline), not hidden
+# and not read as an option, short enough for its longest suffix
+_FILE_NAME = re.compile(r"[A-Za-z0-9_][A-Za-z0-9_.-]{0,127}\Z")
+FILE_NAME_RULE = ("a file-name-safe string (1 to 128 letters, digits, '_', '.' or '-', "
+                  "not starting with '.' or '-')")
+
+
+def file_name_safe(name) -> bool:
+    """Whether `name` (a scenario's or a study's) may name files inside the output folder."""
+    return isinstance(name, str) and _FILE_NAME.match(name) is not None
+
+
+_NAME_RE = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*\Z")
 
 
 # ---------------------------------------------------------------------------- dataclasses
@@ -421,8 +434,8 @@ def _loads(text: str, source, name) -> Scenario:
     r.unknown(doc, _TOP, "")
 
     sc_name = doc.get("name", name or (src.stem if src else "scenario"))
-    if not isinstance(sc_name, str) or not re.match(r"^[A-Za-z0-9_.-]+$", sc_name):
-        raise r.fail("name", f"expected a file-name-safe string, got {sc_name!r}")
+    if not file_name_safe(sc_name):
+        raise r.fail("name", f"expected {FILE_NAME_RULE}, got {sc_name!r}")
     description = r.string(doc, "description", "description", default="")
 
     # [simulation]

@@ -21,7 +21,7 @@ _SYMBOLS = {
     "W": (1.0, {"kg": 1, "m": 2, "s": -3}), "Pa": (1.0, {"kg": 1, "m": -1, "s": -2}),
     "Hz": (1.0, {"s": -1}), "V": (1.0, {"kg": 1, "m": 2, "s": -3, "A": -1}),
 }
-_TOKEN = re.compile(r"^([A-Za-z]+|1)(-?\d+)?$")
+_TOKEN = re.compile(r"^([A-Za-z]+|1)(-?\d+)?\Z")
 
 
 def unit_base(unit: str):

@@ -59,7 +59,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple, Union
 
-from cosim.formats.scenario import read_text, resolve_file
+from cosim.formats.scenario import FILE_NAME_RULE, file_name_safe, read_text, resolve_file
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -94,7 +94,7 @@ _COMPARE_METRICS = ("max_force_difference", "max_position_difference",
 #: a statistic of one recorded signal over the whole run (the co-simulation's in compare
 #: mode): "max:controller.cond22b", "min:...", "final:..." (recorded for the study if the
 #: scenario's [record] leaves it out)
-SIGNAL_METRIC = re.compile(r"^(max|min|final):([A-Za-z_][A-Za-z0-9_]*\.[A-Za-z_][A-Za-z0-9_.\[\]]*)$")
+SIGNAL_METRIC = re.compile(r"^(max|min|final):([A-Za-z_][A-Za-z0-9_]*\.[A-Za-z_][A-Za-z0-9_.\[\]]*)\Z")
 
 
 def metric_names(mode: str) -> Tuple[str, ...]:
@@ -367,7 +367,7 @@ class _Reader:
         return v
 
 
-_SET_NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*\.[A-Za-z_][A-Za-z0-9_.\[\]]*$")
+_SET_NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*\.[A-Za-z_][A-Za-z0-9_.\[\]]*\Z")
 
 
 def _check_name(r: _Reader, name: str, path: str) -> None:
@@ -468,8 +468,8 @@ def loads(text: str, source: Optional[Union[str, Path]] = None, name: Optional[s
     base_dir = src.parent if src else None
 
     st_name = doc.get("name", name or (src.stem if src else "study"))
-    if not isinstance(st_name, str) or not re.match(r"^[A-Za-z0-9_.-]+$", st_name):
-        raise r.fail("name", f"expected a file-name-safe string, got {st_name!r}")
+    if not file_name_safe(st_name):
+        raise r.fail("name", f"expected {FILE_NAME_RULE}, got {st_name!r}")
     description = doc.get("description", "")
     if not isinstance(description, str):
         raise r.fail("description", f"expected a string, got {description!r}")

@@ -76,3 +76,49 @@ def test_the_c_kernel_refuses_a_record_stride_below_1(fmus, tmp_path):
                        timeout=600)
     assert p.returncode == 0, p.stderr
     assert p.stdout.startswith("True |") and "record stride 0 is below 1" in p.stdout
+
+
+# ---------------------------------------------------------------- names that become files
+RULE = ("expected a file-name-safe string (1 to 128 letters, digits, '_', '.' or '-', "
+        "not starting with '.' or '-')")
+BAD_NAMES = ['..', '.', '/', '', 'a/b', '../up', 'a\\u0000b', 'a\\nb', 'ends\\n', '-x',
+             'x' * 129]
+
+
+def _tree(folder):
+    return sorted(str(p.relative_to(folder)) for p in folder.rglob("*"))
+
+
+@pytest.mark.parametrize("name", BAD_NAMES)
+def test_a_study_name_that_would_leave_out_is_a_one_line_error(fmus, tmp_path, cosim, name):
+    base = scenario_file(tmp_path, fmus, stop=0.1)
+    d = tmp_path / "studies"
+    d.mkdir()
+    f = d / "st.toml"
+    f.write_text(f'name = "{name}"\nscenario = "{base}"\nmetrics = ["max_force_error"]\n'
+                 '[parameters]\n"controller.force_max" = [0.1, 0.2]\n')
+    before = _tree(tmp_path)
+    code, _, err = cosim("sweep", f, "--out", d / "out", "--workers", "1", "--quiet")
+    assert code == 2 and f"{f}: name: {RULE}, got " in one_line(err)
+    assert _tree(tmp_path) == before          # nothing written, inside --out or out of it
+
+
+@pytest.mark.parametrize("name", BAD_NAMES)
+def test_a_scenario_name_that_would_leave_out_is_a_one_line_error(fmus, tmp_path, cosim,
+                                                                 name):
+    f = scenario_file(tmp_path, fmus, stop=0.1)
+    f.write_text(f.read_text().replace('name = "s"', f'name = "{name}"', 1))
+    before = _tree(tmp_path)
+    code, _, err = cosim("run", f, "--out", tmp_path / "out", "--no-plot", "-q")
+    assert code == 2 and f"{f}: name: {RULE}, got " in one_line(err)
+    assert _tree(tmp_path) == before
+
+
+@pytest.mark.parametrize("metric", ["max:plant.tip_x\\n", "final:plant.tip_x\\nx"])
+def test_a_signal_metric_ending_in_a_newline_is_no_metric(fmus, tmp_path, cosim, metric):
+    base = scenario_file(tmp_path, fmus, stop=0.1)
+    f = tmp_path / "st.toml"
+    f.write_text(f'name = "st"\nscenario = "{base}"\nmetrics = ["{metric}"]\n'
+                 '[parameters]\n"controller.force_max" = [0.1, 0.2]\n')
+    code, _, err = cosim("sweep", f, "--out", tmp_path / "out", "--workers", "1", "--quiet")
+    assert code == 2 and "metrics" in one_line(err) and not (tmp_path / "out").exists()

@@ -42,8 +42,7 @@ else:  # pragma: no cover
 __all__ = ["read", "cache_dir"]
 
 _TYPES = ("Real", "Integer", "Boolean", "String")
-_VERSION = re.compile(r"^1[.][0-9]+(-.*)?$")   # the SSP 1.0 schema's version pattern
-_NAME = re.compile(r"^[A-Za-z0-9_.-]+$")
+_VERSION = re.compile(r"^1[.][0-9]+(-.*)?\Z")   # the SSP 1.0 schema's version pattern
 
 
 def _t(prefix: str, tag: str) -> str:
@@ -257,7 +256,7 @@ def _read(path: Union[str, Path], cache: Optional[Path] = None) -> Scenario:
                          "components only)")
         if kind != "ssd:Component":
             raise a.fail(what, "not supported (ssd:Component only)")
-        if not re.match(r"^[A-Za-z_][A-Za-z0-9_]*$", name):
+        if not re.match(r"^[A-Za-z_][A-Za-z0-9_]*\Z", name):
             raise a.fail(what, "component names must be letters, digits and _")
         if name in fmus:
             raise a.fail(what, "a second component of that name")
@@ -433,7 +432,8 @@ def _read(path: Union[str, Path], cache: Optional[Path] = None) -> Scenario:
     for key in ("fmus", "connections", "auto_connect"):
         doc.pop(key, None)
     if "name" not in doc:
-        doc["name"] = root.get("name") if _NAME.match(root.get("name") or "") else path.stem
+        from cosim.formats.scenario import file_name_safe
+        doc["name"] = root.get("name") if file_name_safe(root.get("name")) else path.stem
     sim = dict(doc.get("simulation") or {})
     de = root.find(_t("ssd", "DefaultExperiment"))
     if de is not None:

@@ -15,7 +15,7 @@ from cosim.formats.scenario import Scenario
 
 __all__ = ["dumps", "scenario_doc"]
 
-_BARE = re.compile(r"^[A-Za-z0-9_-]+$")
+_BARE = re.compile(r"^[A-Za-z0-9_-]+\Z")
 
 
 def _key(k: str) -> str:
