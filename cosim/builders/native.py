@@ -36,7 +36,8 @@ holds the compilers and flags and names every platform's folders (FMI 3.0: ``x86
 description and ``sources/`` are the same for every platform.
 
 Use: ``cosim build --native [--fmi 3] [--out DIR] [--force] [--platforms LIST] [NAME ...]``
-(default ``build/fmus-native/``, ``build/fmus-native-fmi3/`` for FMI 3.0), or
+(default ``fmus-native/``, ``fmus-native-fmi3/`` for FMI 3.0, beside the PythonFMU set:
+``build/`` of the checkout, whatever the current folder), or
 ``build_native()`` from Python.
 """
 from __future__ import annotations
@@ -61,8 +62,10 @@ from cosim.builders.pyfmu import BuildError
 
 #: the FMI glue every native FMU shares (no model in it)
 GLUE_DIR = pybuild.FMUS_DIR / "glue"
-DEFAULT_OUT = Path("build/fmus-native")
-DEFAULT_OUT_FMI3 = Path("build/fmus-native-fmi3")
+# beside the PythonFMU set (build/fmus-native/ of the checkout, or the user's cache folder),
+# never the current folder: every run from anywhere shares one native set too
+DEFAULT_OUT = pybuild.DEFAULT_OUT.parent / "fmus-native"
+DEFAULT_OUT_FMI3 = pybuild.DEFAULT_OUT.parent / "fmus-native-fmi3"
 FMI_VERSIONS = (2, 3)
 
 # the models' own math functions (sin, cos, atan2, acos, hypot, exp, pow, tanh), which
@@ -228,8 +231,9 @@ def model_config(xml: bytes, values: Dict[int, tuple], defines: Dict[str, int]) 
 
 # ---------------------------------------------------------------------------- compile
 def default_out(fmi: int = 2) -> Path:
-    """Where `cosim build --native` writes the FMI `fmi` build by default."""
-    return DEFAULT_OUT_FMI3 if fmi == 3 else DEFAULT_OUT
+    """Where `cosim build --native` and `--native` runs write the FMI `fmi` build by
+    default: beside the PythonFMU set's folder (read now, so a test can move it)."""
+    return Path(pybuild.DEFAULT_OUT).parent / ("fmus-native-fmi3" if fmi == 3 else "fmus-native")
 
 
 def _check_fmi(fmi) -> int:
@@ -401,7 +405,7 @@ def use_native(sc, out_dir: Path | str | None = None):
     import dataclasses
     names = sorted({i.fmu for i in sc.instances if not i.is_path and i.fmu in NATIVE_MODELS})
     # run here: this machine's binary is the one needed (a fuller build is reused)
-    built = (build_native(names, out_dir or DEFAULT_OUT, platforms=(toolchain.host_platform(),))
+    built = (build_native(names, out_dir or default_out(2), platforms=(toolchain.host_platform(),))
              if names else {})
     insts, python = [], []
     for i in sc.instances:

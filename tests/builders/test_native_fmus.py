@@ -130,16 +130,23 @@ def test_native_option_swaps_in_the_native_builds(built_fmus, tmp_path, monkeypa
     from cosim.builders import pyfmu as pybuild
     from cosim import cli
     from cosim.formats.scenario import ScenarioError
-    monkeypatch.chdir(tmp_path)
+    # from an empty folder: the native set goes beside the PythonFMU set's folder (the
+    # checkout's build/, or the user's cache), not into ./build/ of the current folder
+    share = tmp_path / "share"
+    here = tmp_path / "empty"
+    here.mkdir()
+    monkeypatch.chdir(here)
+    monkeypatch.setattr(pybuild, "DEFAULT_OUT", share / "fmus")
     monkeypatch.setattr(pybuild, "ensure_built",
                         lambda names: {n: built_fmus.path(n) for n in names})
     args = argparse.Namespace(environment="nonuniform", set=["environment.mu=0.3"],
                               stop=0.1, native=True, fmu_dir=None)
     sc = cli._load(args, "rigid-15s")
     env = sc.instance("environment")
-    assert Path(env.fmu) == tmp_path / "build/fmus-native/NonuniformEnvironment.fmu"
+    assert Path(env.fmu) == share / "fmus-native/NonuniformEnvironment.fmu"
     assert env.parameter_dict == {"mu": 0.3}
-    assert Path(sc.instance("plant").fmu) == tmp_path / "build/fmus-native/FlexibleManipulator.fmu"
+    assert Path(sc.instance("plant").fmu) == share / "fmus-native/FlexibleManipulator.fmu"
+    assert list(here.iterdir()) == []
     result = cosim.run(sc, plot=False).result
     assert result.completed and len(result.time) == 51
     with pytest.raises(ScenarioError, match="--native and --fmus"):
