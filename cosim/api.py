@@ -82,8 +82,10 @@ def vary(sc: ScenarioLike, *, environment: Optional[str] = None, set: Sets = Non
             sc = sc.with_fmu("environment", ENVIRONMENTS[env], f"--environment {env}")
         elif env.endswith(".fmu") or "/" in env:
             p = Path(env).expanduser().resolve()
-            if not p.is_file():
-                raise ScenarioError(f"command line: --environment {env}: FMU file {p} not found")
+            from cosim.formats.archives import file_problem
+            problem = file_problem(p)
+            if problem:
+                raise ScenarioError(f"command line: --environment {env}: FMU file {p} {problem}")
             sc = sc.with_fmu("environment", str(p), f"--environment {env}")
         else:
             raise ScenarioError(f"command line: --environment {env or repr(env)}: expected one of "

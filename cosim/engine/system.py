@@ -23,6 +23,7 @@ from pathlib import Path
 from typing import Callable, Dict, List, Mapping, Optional, Sequence, Tuple
 
 from cosim.engine.fmu_host import Fmu, FmuError
+from cosim.formats import archives
 from cosim.formats.scenario import ENVIRONMENTS, Scenario, ScenarioError  # noqa: F401
 
 __all__ = ["Port", "Connection", "System", "build_system", "resolve_fmu", "ENVIRONMENTS",
@@ -132,8 +133,9 @@ def resolve_fmu(scenario: Scenario, instance: str, builder: Optional[Callable] =
         p = Path(inst.fmu).expanduser()
         if not p.is_absolute() and scenario.source is not None:
             p = scenario.source.parent / p
-        if not p.is_file():
-            raise scenario.error(key, f"FMU file {p} not found")
+        problem = archives.file_problem(p)
+        if problem:
+            raise scenario.error(key, f"FMU file {p} {problem}")
         return p.resolve()
     from cosim.builders import pyfmu as build
     if inst.fmu not in build.SLAVES:
@@ -143,8 +145,11 @@ def resolve_fmu(scenario: Scenario, instance: str, builder: Optional[Callable] =
                              f"{', '.join(build.SLAVES)} (or give the path of a .fmu file)")
     if fmu_dir is not None:
         p = Path(fmu_dir) / f"{inst.fmu}.fmu"
-        if not p.is_file():
+        problem = archives.file_problem(p)
+        if problem == "not found":
             raise scenario.error(key, f"FMU {inst.fmu!r} is missing: no {p}")
+        if problem:
+            raise scenario.error(key, f"FMU file {p} {problem}")
         return p.resolve()
     if inst.fmu not in build.available():
         raise scenario.error(key, f"FMU {inst.fmu!r} is missing: its source "
@@ -333,6 +338,11 @@ def build_system(scenario: Scenario, builder: Optional[Callable] = None,
     fallback_warnings = _law_point_fallback(names, fmus, conns, constant_keys)
     for c in conns.values():
         where = f"connections.{c.target.key}"
+        if c.source.instance == c.target.instance:  # legal, but rarely what was meant
+            fallback_warnings.append(
+                f"{scenario.where}: {where}: {c.source.key} -> {c.target.key} connects "
+                f"{c.source.instance}'s output to its own input: the input gets the output "
+                "of the step before (a one-step delay)")
         if c.source.type != c.target.type:
             problems.append((where, f"type mismatch: {c.source.key} is {c.source.type}, "
                              f"{c.target.key} is {c.target.type}"))

@@ -18,6 +18,11 @@ def load(name_or_path: Union[str, Path]) -> "Scenario":
     """A scenario from a shipped name, a ``.toml`` file, an ``.ssp`` archive or a ``.fmu``
     written by ``cosim export --fmu`` (a scenario of one instance). Raise ScenarioError (an
     SspError for a bad archive) naming the file and the key."""
+    from cosim.formats.archives import file_problem
+    problem = file_problem(name_or_path)
+    if problem and problem != "not found":  # /dev/zero, a FIFO, a folder: never opened
+        from cosim.formats.scenario import ScenarioError
+        raise ScenarioError(f"{name_or_path}: {problem}")
     if Path(str(name_or_path)).suffix == ".fmu":
         from cosim.formats.one_fmu import read as read_fmu
         return read_fmu(Path(name_or_path))

@@ -19,7 +19,8 @@ import zipfile
 from pathlib import Path
 from typing import Callable, Optional
 
-__all__ = ["LIMIT", "limit", "check", "member_name_problem", "stream", "extract_all"]
+__all__ = ["LIMIT", "limit", "check", "member_name_problem", "file_problem", "stream",
+           "extract_all"]
 
 _DEFAULT = 512 * 2 ** 20
 LIMIT: Optional[int] = None  # None: COSIM_ARCHIVE_LIMIT, or 512 MiB
@@ -57,6 +58,25 @@ def member_name_problem(name: str) -> Optional[str]:
     if "\0" in name:
         return "has a NUL character"
     return None
+
+
+def file_problem(path) -> Optional[str]:
+    """Why `path` cannot be opened as an archive (None if it can): missing, or there but no
+    regular file; /dev/zero or a FIFO would be read forever, a folder is no zip."""
+    import stat
+    try:
+        mode = os.stat(path).st_mode
+    except FileNotFoundError:
+        return "not found"
+    except OSError as exc:
+        return f"cannot be read: {exc.strerror or exc}"
+    if stat.S_ISREG(mode):
+        return None
+    kind = ("a folder" if stat.S_ISDIR(mode) else "a FIFO" if stat.S_ISFIFO(mode)
+            else "a character device" if stat.S_ISCHR(mode)
+            else "a block device" if stat.S_ISBLK(mode)
+            else "a socket" if stat.S_ISSOCK(mode) else "a special file")
+    return f"not a regular file ({kind})"
 
 
 def check(zf: zipfile.ZipFile, fail: Callable[[str, str], Exception]) -> None:

@@ -581,6 +581,10 @@ def _loads(text: str, source, name) -> Scenario:
 
 def read_text(path: Path, error: type, kind: str) -> str:
     """The text of a `kind` file ("scenario", "study"), or `error` in one line."""
+    from cosim.formats.archives import file_problem
+    problem = file_problem(path)
+    if problem and problem != "not found":  # /dev/zero or a FIFO: read forever, or blocks
+        raise error(f"{path}: the {kind} file is {problem}")
     try:
         return path.read_text(encoding="utf-8")
     except FileNotFoundError:

@@ -122,3 +122,89 @@ def test_a_signal_metric_ending_in_a_newline_is_no_metric(fmus, tmp_path, cosim,
                  '[parameters]\n"controller.force_max" = [0.1, 0.2]\n')
     code, _, err = cosim("sweep", f, "--out", tmp_path / "out", "--workers", "1", "--quiet")
     assert code == 2 and "metrics" in one_line(err) and not (tmp_path / "out").exists()
+
+
+# ---------------------------------------------------------------- SSP member names
+@pytest.fixture
+def cache(tmp_path, monkeypatch):
+    d = tmp_path / "cache"
+    monkeypatch.setenv("XDG_CACHE_HOME", str(d))
+    return d
+
+
+@pytest.mark.parametrize("member,problem", [
+    ("../../evil.txt", "points outside the archive's folder (..)"),
+    ("resources/../../evil.txt", "points outside the archive's folder (..)"),
+    ("/etc/evil.txt", "is an absolute path"),
+    ("C:/evil.txt", "is an absolute path"),
+])
+def test_an_ssp_member_named_outside_the_archive_is_refused(fmus, tmp_path, cosim, cache,
+                                                            member, problem):
+    """docs/scenarios.md: a member named with an absolute path or .. is refused (it was
+    skipped without a word, as no component named it)."""
+    import zipfile
+    f = scenario_file(tmp_path, fmus, stop=0.1)
+    assert cosim("export", f, "--out", tmp_path / "exp")[0] == 0
+    bad = tmp_path / "evil.ssp"
+    with zipfile.ZipFile(tmp_path / "exp" / "s.ssp") as zi, zipfile.ZipFile(bad, "w") as zo:
+        for info in zi.infolist():
+            zo.writestr(info, zi.read(info.filename))
+        zo.writestr(member, b"evil")
+    code, out, err = cosim("run", bad, "--out", tmp_path / "o", "-q", "--no-plot")
+    assert code == 2 and out == ""
+    assert one_line(err).endswith(f"{bad}: {member}: the member name {problem}")
+    assert not (tmp_path / "o").exists() and not cache.exists()
+    assert not (tmp_path / "evil.txt").exists() and not (tmp_path.parent / "evil.txt").exists()
+
+
+# ---------------------------------------------------------------- paths that are no file
+def _special(tmp_path, kind):
+    if kind == "dev-zero":
+        return "/dev/zero"
+    p = tmp_path / f"special-{kind}.fmu"
+    if kind == "fifo":
+        os.mkfifo(p)
+    else:
+        p.mkdir()
+    return str(p)
+
+
+KINDS = [("dev-zero", "a character device"), ("fifo", "a FIFO"), ("folder", "a folder")]
+
+
+@pytest.mark.parametrize("kind,what", KINDS)
+def test_an_fmu_path_that_is_no_regular_file_says_so(fmus, tmp_path, kind, what):
+    path = _special(tmp_path, kind)
+    f = scenario_file(tmp_path, fmus, stop=0.1)
+    f.write_text(f.read_text().replace(str(fmus["StandInWall"]), path))
+    code, _, err = _cosim("run", f, "--out", tmp_path / "o", "-q", "--no-plot", tmp=tmp_path)
+    assert code == 2
+    assert f"fmus.environment.fmu: FMU file {path} not a regular file ({what})" in one_line(err)
+    code, _, err = _cosim("run", scenario_file(tmp_path, fmus, stop=0.1), "--environment",
+                          path, "--out", tmp_path / "o", "-q", "--no-plot", tmp=tmp_path)
+    assert code == 2
+    assert f"--environment {path}: FMU file {path} not a regular file ({what})" in one_line(err)
+
+
+@pytest.mark.parametrize("kind,what", KINDS[:2])
+def test_a_scenario_or_archive_that_is_no_regular_file_says_so(tmp_path, kind, what):
+    """Read whole, /dev/zero grew without end and a FIFO blocked: refused before opening."""
+    path = _special(tmp_path, kind)
+    for target in (path, path + ".ssp"):
+        if not os.path.exists(target):
+            os.symlink(path, target)
+        code, _, err = _cosim("run", target, "--out", tmp_path / "o", "-q", tmp=tmp_path)
+        assert code == 2 and f"not a regular file ({what})" in one_line(err), err
+
+
+# ---------------------------------------------------------------- an output to its own input
+def test_an_fmu_output_wired_to_its_own_input_is_a_warning_printed_once(fmus, tmp_path):
+    f = scenario_file(tmp_path, fmus, stop=0.1,
+                      connections='"environment.tip_x" = "environment.gap"')
+    code, out, err = _cosim("run", f, "--out", tmp_path / "o", "--no-plot", tmp=tmp_path)
+    text = ("connections.environment.tip_x: environment.gap -> environment.tip_x connects "
+            "environment's output to its own input")
+    assert code == 0, err
+    assert (out + err).count(text) == 1, out + err
+    doc = json.loads((tmp_path / "o" / "s.json").read_text())
+    assert sum(text in w for w in doc["warnings"]) == 1

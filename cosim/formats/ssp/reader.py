@@ -68,6 +68,9 @@ class _Archive:
     def __init__(self, path: Path):
         self.path = path
         self.where = str(path)
+        problem = archives.file_problem(path)
+        if problem and problem != "not found":  # /dev/zero, a FIFO: never opened as a zip
+            raise SspError(f"{path}: {problem}")
         try:
             self.zip = zipfile.ZipFile(path)
         except FileNotFoundError:
@@ -76,6 +79,10 @@ class _Archive:
             raise SspError(f"{path}: not an SSP archive (a zip file): {exc}") from None
         # untrusted: every member's size, and the whole, before anything is read
         archives.check(self.zip, self.fail)
+        for info in self.zip.infolist():  # refused, not skipped: docs/scenarios.md says so
+            problem = archives.member_name_problem(info.filename)
+            if problem:
+                raise self.fail(info.filename, f"the member name {problem}")
         self.names = set(self.zip.namelist())
 
     def fail(self, element: str, message: str) -> SspError:
