@@ -49,16 +49,21 @@ import shutil
 import subprocess
 import sys
 import tempfile
+import time
 import zipfile
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
-from typing import Dict, Iterable, List, Optional
+from typing import Callable, Dict, Iterable, List, Optional
 from xml.etree import ElementTree as ET
 
 from cosim.builders import fmi3 as fmi3_md
 from cosim.builders import pyfmu as pybuild
 from cosim.builders import toolchain
 from cosim.builders.pyfmu import BuildError
+
+#: None, or a function given one line per FMU and platform as it is compiled (cosim build
+#: --native sets it: a cold zig cache takes minutes, which must not pass in silence)
+report: Optional[Callable[[str], None]] = None
 
 #: the FMI glue every native FMU shares (no model in it)
 GLUE_DIR = pybuild.FMUS_DIR / "glue"
@@ -303,9 +308,17 @@ def build_native_fmu(ident: str, pythonfmu: Path, out_dir: Path,
         c_files = stage_sources(ident, py_xml, values, src, fmi=fmi)
 
         def one(name: str) -> Dict[str, Path]:
-            return toolchain.compile_binaries(
+            say = report
+            if say is not None:
+                say(f"compiling {ident} (FMI {fmi}.0) for {name} ...")
+            t0 = time.monotonic()
+            got = toolchain.compile_binaries(
                 name, [src / f for f in c_files], [src, fmi_headers()], {}, td / "work",
                 ident, fmi=fmi, extra_flags=extra_flags)
+            if say is not None:
+                say(f"compiled {ident} (FMI {fmi}.0) for {name} in "
+                    f"{time.monotonic() - t0:.1f} s")
+            return got
 
         # the compilers are separate processes: one thread per platform, up to the cores
         workers = max(1, min(len(platforms), os.cpu_count() or 1))
@@ -431,6 +444,8 @@ def main(argv: Optional[List[str]] = None) -> int:
     ap.add_argument("--platforms", default="all", help=f"comma-separated binaries/ platforms "
                     f"(default all: {','.join(toolchain.DEFAULT_PLATFORMS)})")
     args = ap.parse_args(argv)
+    global report
+    report = report or (lambda line: print(line, file=sys.stderr, flush=True))
     try:
         built = build_native(args.names or None, args.out, force=args.force, fmi=args.fmi,
                              platforms=args.platforms)

@@ -138,13 +138,30 @@ def system_cc() -> List[str]:
     return shlex.split(os.environ.get("CC") or "cc")
 
 
-def _run(cmd: Sequence[str], what: str) -> None:
+def compile_timeout() -> float:
+    """A hang guard, not a speed limit: how long one compiler call may take (seconds,
+    $COSIM_COMPILE_TIMEOUT, default an hour). A cold zig cache on a busy 2-core machine
+    took more than the old 600 s for one Windows binary: an honest build is never cut."""
+    text = os.environ.get("COSIM_COMPILE_TIMEOUT", "").strip()
     try:
-        r = subprocess.run(list(cmd), capture_output=True, text=True, timeout=600)
+        value = float(text) if text else 3600.0
+    except ValueError:
+        raise BuildError(f"COSIM_COMPILE_TIMEOUT={text!r}: expected a number of seconds") \
+            from None
+    if not value > 0:
+        raise BuildError(f"COSIM_COMPILE_TIMEOUT={text!r}: expected a number of seconds > 0")
+    return value
+
+
+def _run(cmd: Sequence[str], what: str) -> None:
+    limit = compile_timeout()
+    try:
+        r = subprocess.run(list(cmd), capture_output=True, text=True, timeout=limit)
     except OSError as e:
         raise BuildError(f"cannot run the C compiler {cmd[0]!r} for {what}: {e}") from None
     except subprocess.TimeoutExpired:
-        raise BuildError(f"compiling {what} took more than 600 s") from None
+        raise BuildError(f"compiling {what} did not finish in {limit:g} s (a hang guard: "
+                         f"COSIM_COMPILE_TIMEOUT)") from None
     if r.returncode != 0:
         msg = [ln for ln in (r.stderr or r.stdout).strip().splitlines() if ln.strip()]
         raise BuildError(f"compiling {what} failed: " + "\n".join(msg[:20]))

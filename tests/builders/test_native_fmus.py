@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 import os
 import shutil
 import subprocess
@@ -942,3 +943,24 @@ def test_sanitizers_find_nothing_across_scenarios_and_200_cycles(name, native_fm
         assert r.returncode == 0, (f.name, r.stderr[-3000:])
         assert r.stdout.startswith("ok "), r.stdout
         assert "runtime error" not in r.stderr and "Sanitizer" not in r.stderr, r.stderr
+
+
+def test_cosim_build_native_says_what_it_compiles_on_stderr(built_fmus, tmp_path):
+    """A cold zig cache makes the first build take minutes: a line per FMU and platform
+    before and after each compile, on stderr (stdout keeps its one line per FMU)."""
+    py = built_fmus.path("RigidEnvironment").parent
+    script = ("import sys\nfrom cosim.builders import native, pyfmu\n"
+              f"pyfmu.ensure_built = lambda names: {{n: pyfmu.Path({str(py)!r}) / (n + '.fmu') "
+              "for n in names}\n"
+              "from cosim import cli\n"
+              "code = cli.main(sys.argv[1:])\nimport os; sys.stdout.flush(); "
+              "sys.stderr.flush(); os._exit(code)\n")
+    r = subprocess.run([sys.executable, "-c", script, "build", "--native", "--force",
+                        "--platforms", "linux64", "--out", str(tmp_path), "RigidEnvironment"],
+                       capture_output=True, text=True, timeout=3600)  # a hang guard only
+    assert r.returncode == 0, r.stderr
+    lines = r.stderr.strip().splitlines()
+    assert lines[0] == "compiling RigidEnvironment (FMI 2.0) for linux64 ..."
+    assert re.fullmatch(r"compiled RigidEnvironment \(FMI 2\.0\) for linux64 in \d+\.\d s",
+                        lines[1]), r.stderr
+    assert len(lines) == 2 and "RigidEnvironment" in r.stdout and "compil" not in r.stdout

@@ -75,3 +75,25 @@ def test_universal_dylib_parses_with_both_slices(tmp_path):
     for s in fat:
         exports = {sym.name for sym in s.symbols if sym.has_export_info}
         assert "_api" in exports and "_twice" not in exports   # -fvisibility=hidden
+
+
+# ---------------------------------------------------------------- a busy machine
+def test_the_compile_limit_is_a_hang_guard_not_a_speed_limit(monkeypatch):
+    """600 s cut 71 honest cross-compiles on a loaded machine with a cold zig cache: the
+    default is an hour, and only a set limit ends a compiler call early."""
+    monkeypatch.delenv("COSIM_COMPILE_TIMEOUT", raising=False)
+    assert toolchain.compile_timeout() == 3600.0
+    monkeypatch.setenv("COSIM_COMPILE_TIMEOUT", "7200")
+    assert toolchain.compile_timeout() == 7200.0
+    for bad in ("soon", "0", "-5", "nan"):
+        monkeypatch.setenv("COSIM_COMPILE_TIMEOUT", bad)
+        with pytest.raises(BuildError, match="COSIM_COMPILE_TIMEOUT"):
+            toolchain.compile_timeout()
+
+
+def test_a_compiler_that_hangs_past_the_guard_is_one_error(monkeypatch):
+    monkeypatch.setenv("COSIM_COMPILE_TIMEOUT", "0.5")
+    with pytest.raises(BuildError) as e:
+        toolchain._run(["sleep", "30"], "a hanging compiler")
+    assert str(e.value) == ("compiling a hanging compiler did not finish in 0.5 s (a hang "
+                            "guard: COSIM_COMPILE_TIMEOUT)")
