@@ -84,14 +84,42 @@ def built_fmus(tmp_path_factory) -> BuiltFMUs:
     return result
 
 
+def shared_native(built_fmus, tmp_path_factory, fmi: int = 2) -> Path:
+    """The folder of the five native FMUs for every default platform, FMI `fmi`, built
+    once per test session and shared by every module and every pytest-xdist worker (each
+    its own process: a file lock in the session's common temp folder makes the first one
+    build and the others wait for it). A cross build of five is minutes with a cold zig
+    cache on a busy machine; built once per module it was the suite's slowest part."""
+    import fcntl
+    import os
+
+    from cosim.builders.native import NATIVE_MODELS, build_native
+    base = tmp_path_factory.getbasetemp()
+    root = base.parent if os.environ.get("PYTEST_XDIST_WORKER") else base
+    out = root / f"native_shared_fmi{fmi}"
+    out.mkdir(exist_ok=True)
+    names = list(NATIVE_MODELS)
+    with open(out / ".lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)  # released when the file closes
+        done = out / ".built"
+        if not done.exists():
+            build_native(names, out, force=True, fmi=fmi,
+                         pythonfmu_dir=built_fmus.path(names[0]).parent)
+            done.write_text("the five, every default platform\n")
+    return out
+
+
 @pytest.fixture(scope="session")
 def native_five(built_fmus, tmp_path_factory) -> Path:
-    """The folder of the five native FMUs, built once per session from built_fmus."""
-    from cosim.builders.native import NATIVE_MODELS, build_native
-    names = list(NATIVE_MODELS)
-    out = tmp_path_factory.mktemp("native_five")
-    build_native(names, out, force=True, pythonfmu_dir=built_fmus.path(names[0]).parent)
-    return out
+    """The folder of the five native FMUs (every default platform), built once per session
+    and shared with the other xdist workers (shared_native)."""
+    return shared_native(built_fmus, tmp_path_factory)
+
+
+@pytest.fixture(scope="session")
+def native_five_fmi3(built_fmus, tmp_path_factory) -> Path:
+    """The same as FMI 3.0 FMUs."""
+    return shared_native(built_fmus, tmp_path_factory, fmi=3)
 
 
 # ---------------------------------------------------------------------------- FMPy driver

@@ -14,6 +14,7 @@ from fmpy.validation import validate_fmu
 from cosim.builders.pyfmu import (FMUS_DIR, BuildError, build_fmu, complete_model_description,
                          is_stale, stage, unit_base)
 from fmus.common.fmi_slave import SlaveBase
+from fixtures.processes import HANG  # a hang guard, never a speed limit
 
 FIXTURES = str(Path(__file__).resolve().parents[1] / "fixtures")
 
@@ -241,10 +242,10 @@ def test_fmu_runs_in_a_host_without_python(fixture_fmus, tmp_path):
     vr = next(sv.get("valueReference") for sv in root.iter("ScalarVariable")
               if sv.get("name") == "z")
     r = subprocess.run([str(host), str(unz), "DummyAlpha", root.get("guid"), "0.1", "0.01", vr],
-                       env=python_host_env(), capture_output=True, text=True, timeout=60)
+                       env=python_host_env(), capture_output=True, text=True, timeout=HANG)
     assert r.returncode == 0, r.stderr
     assert r.stdout.split() == ["t=0.1", "value=0.19999999999999998"]  # z = gain*u*t = 0.2
     # and without the recipe the same host cannot even load it
     bare = subprocess.run([str(host), str(unz), "DummyAlpha", root.get("guid"), "0.1", "0.01", vr],
-                          env={"PATH": "/usr/bin:/bin"}, capture_output=True, text=True, timeout=60)
+                          env={"PATH": "/usr/bin:/bin"}, capture_output=True, text=True, timeout=HANG)
     assert bare.returncode != 0 and "undefined symbol" in bare.stderr

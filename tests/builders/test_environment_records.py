@@ -25,6 +25,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from fixtures.processes import HANG  # a hang guard, never a speed limit
 
 pytestmark = pytest.mark.fmu
 
@@ -65,7 +66,7 @@ def _run(fmu_dir: Path, out: Path, law: str) -> dict:
     out.mkdir()
     r = subprocess.run([sys.executable, "-c", DRIVER, str(fmu_dir), ",".join(SCENARIOS),
                         str(out), str(STOP), law], capture_output=True, text=True,
-                       timeout=600, cwd=REPO,
+                       timeout=HANG, cwd=REPO,
                        env=dict(os.environ, FLEXPM_NATIVE_LIBM="system"))
     assert r.returncode == 0, r.stderr[-3000:]
     return json.loads(r.stdout.strip().splitlines()[-1])

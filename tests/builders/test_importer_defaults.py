@@ -12,6 +12,7 @@ import sys
 from pathlib import Path
 
 import pytest
+from fixtures.processes import HANG  # a hang guard, never a speed limit
 
 DRIVER = Path(__file__).resolve().parents[1] / "fixtures" / "importer_defaults_driver.py"
 FMUS = ("FlexibleManipulator", "HybridController", "RigidEnvironment",
@@ -26,7 +27,7 @@ def driven(request, built_fmus, native_five):
     else:
         paths = [str(built_fmus.path(n)) for n in FMUS]
     r = subprocess.run([sys.executable, str(DRIVER), *paths], capture_output=True, text=True,
-                       timeout=900)
+                       timeout=HANG)
     assert r.returncode == 0, r.stderr[-3000:]
     doc = json.loads(r.stdout.strip().splitlines()[-1])
     return {Path(p).stem: doc[p] for p in paths}
@@ -79,7 +80,7 @@ def test_the_exported_system_runs_under_simulate_ssp_with_no_options(build, buil
     fmus = native_five if build == "native" else built_fmus.path("HybridController").parent
     ssp = export("rigid-15s", tmp_path, fmus=fmus)
     r = subprocess.run([sys.executable, str(DRIVER), "--ssp", str(ssp)], capture_output=True,
-                       text=True, timeout=600)
+                       text=True, timeout=HANG)
     assert r.returncode == 0, r.stderr[-3000:]
     got = json.loads(r.stdout.strip().splitlines()[-1])[str(ssp)]
     assert got["ok"], got.get("error")

@@ -28,6 +28,7 @@ import pytest
 from cosim.builders import fmi3 as fmi3_md
 from cosim.builders import toolchain
 from cosim.builders.native import NATIVE_MODELS, build_native
+from fixtures.processes import HANG  # a hang guard, never a speed limit
 
 pytestmark = pytest.mark.fmu
 
@@ -449,7 +450,7 @@ def _runs(folders, specs, tmp_path, env=None):
         for n, p in fmus.items():
             os.symlink(p, tmp_path / label / f"{n}.fmu")
     r = subprocess.run([sys.executable, "-c", _RUN, str(tmp_path), ",".join(specs),
-                        ",".join(folders)], capture_output=True, text=True, timeout=900,
+                        ",".join(folders)], capture_output=True, text=True, timeout=HANG,
                        cwd=REPO, env=env)
     assert r.returncode == 0, r.stderr[-3000:]
     return json.loads(r.stdout.strip().splitlines()[-1])

@@ -28,6 +28,7 @@ import pytest
 
 from cosim.builders.native import NATIVE_MODELS, binary_names, build_native, fmi_headers
 from cosim.builders.toolchain import DEFAULT_PLATFORMS
+from fixtures.processes import HANG  # a hang guard, never a speed limit
 
 pytestmark = pytest.mark.fmu
 
@@ -40,11 +41,9 @@ H = 0.002
 
 
 @pytest.fixture(scope="module")
-def native_fmus(built_fmus, tmp_path_factory):
-    dirs = {built_fmus.path(n).parent for n in NATIVE}
-    assert len(dirs) == 1
-    out = tmp_path_factory.mktemp("native")
-    return build_native(NATIVE, out, force=True, pythonfmu_dir=dirs.pop())
+def native_fmus(native_five):
+    """The session's shared cross build (tests/conftest.py), built once for every module."""
+    return {n: (native_five / f"{n}.fmu").resolve() for n in NATIVE}
 
 
 def _slave_class(name):
@@ -717,7 +716,7 @@ def test_runs_in_the_c_host_with_an_empty_environment(native_fmus, tmp_path):
         vr = next(sv.get("valueReference") for sv in root.iter("ScalarVariable")
                   if sv.get("name") == out)
         r = subprocess.run(["env", "-i", str(host), str(unz), name, root.get("guid"), "0.1",
-                            "0.002", vr], capture_output=True, text=True, timeout=60)
+                            "0.002", vr], capture_output=True, text=True, timeout=HANG)
         assert r.returncode == 0, r.stderr
         # the Python slave through the same 50 steps from its defaults
         py = _slave_class(name)(instance_name="host", resources=None)
@@ -768,7 +767,7 @@ def test_runs_in_libcosim_without_python_variables(native_fmus):
         u = dict(tip_x=p.surface.x0 + 1e-3, tip_y=p.surface.y0 - 1e-3, tip_vx=0.01,
                  tip_vy=-0.002)
         r = subprocess.run([sys.executable, "-c", _LIBCOSIM, str(path), json.dumps(u),
-                            json.dumps(names)], capture_output=True, text=True, timeout=120,
+                            json.dumps(names)], capture_output=True, text=True, timeout=HANG,
                            env=env)
         assert r.returncode == 0, r.stderr[-2000:]
         line = next(ln for ln in r.stdout.splitlines() if ln.startswith("RESULT "))
@@ -786,7 +785,7 @@ def test_runs_in_libcosim_without_python_variables(native_fmus):
                        ("FlexibleManipulator", ["theta1", "tip_x", "tip_y", "tip_vy", "zeta",
                                                 "energy"])):
         r = subprocess.run([sys.executable, "-c", _LIBCOSIM, str(native_fmus[name]), "{}",
-                            json.dumps(outs)], capture_output=True, text=True, timeout=120,
+                            json.dumps(outs)], capture_output=True, text=True, timeout=HANG,
                            env=env)
         assert r.returncode == 0, r.stderr[-2000:]
         line = next(ln for ln in r.stdout.splitlines() if ln.startswith("RESULT "))
@@ -869,7 +868,7 @@ def scenario_runs(native_fmus, built_fmus, tmp_path_factory):
     py_dir = built_fmus.path("FlexibleManipulator").parent
     r = subprocess.run([sys.executable, "-c", _RUN_SCENARIOS, str(py_dir), str(mixed),
                         ",".join(names), str(out)], capture_output=True, text=True,
-                       timeout=600, cwd=REPO)
+                       timeout=HANG, cwd=REPO)
     assert r.returncode == 0, r.stderr[-3000:]
     return names, json.loads(r.stdout.strip().splitlines()[-1]), out
 
@@ -939,7 +938,7 @@ def test_sanitizers_find_nothing_across_scenarios_and_200_cycles(name, native_fm
     for i, f in enumerate(files):
         cycles = "200" if i == 0 else "2"
         r = subprocess.run([str(exe), str(f), cycles], capture_output=True, text=True,
-                           timeout=300, env=env)
+                           timeout=HANG, env=env)
         assert r.returncode == 0, (f.name, r.stderr[-3000:])
         assert r.stdout.startswith("ok "), r.stdout
         assert "runtime error" not in r.stderr and "Sanitizer" not in r.stderr, r.stderr
@@ -957,7 +956,7 @@ def test_cosim_build_native_says_what_it_compiles_on_stderr(built_fmus, tmp_path
               "sys.stderr.flush(); os._exit(code)\n")
     r = subprocess.run([sys.executable, "-c", script, "build", "--native", "--force",
                         "--platforms", "linux64", "--out", str(tmp_path), "RigidEnvironment"],
-                       capture_output=True, text=True, timeout=3600)  # a hang guard only
+                       capture_output=True, text=True, timeout=HANG)  # a hang guard only
     assert r.returncode == 0, r.stderr
     lines = r.stderr.strip().splitlines()
     assert lines[0] == "compiling RigidEnvironment (FMI 2.0) for linux64 ..."

@@ -35,6 +35,7 @@ from xml.etree import ElementTree as ET
 
 import numpy as np
 import pytest
+from fixtures.processes import HANG  # a hang guard, never a speed limit
 
 from cosim.builders.native import NATIVE_MODELS, fmi_headers
 
@@ -183,7 +184,7 @@ def test_five_fmus_loaded_rtld_global_give_the_records_of_rtld_local(build, nati
         stop = "1.0"
     for mode in ("local", "global"):
         r = subprocess.run([sys.executable, "-c", _RUN, str(fmu_dir), mode, str(tmp_path),
-                            stop], capture_output=True, text=True, timeout=600, cwd=REPO,
+                            stop], capture_output=True, text=True, timeout=HANG, cwd=REPO,
                            env=env)
         assert r.returncode == 0, r.stderr[-3000:]
         assert "Sanitizer" not in r.stderr and "runtime error" not in r.stderr, r.stderr
@@ -276,7 +277,7 @@ def test_the_plant_and_controller_sources_link_into_one_program(headers, native_
     steps = 300
     r = subprocess.run([str(exe), *guids, str(steps), repr(H),
                         *(",".join(map(str, v)) for v in conn)],
-                       capture_output=True, text=True, timeout=120)
+                       capture_output=True, text=True, timeout=HANG)
     assert r.returncode == 0, r.stderr
     got = [[float(x) for x in ln.split()] for ln in r.stdout.splitlines()]
     want = _loop_with_fmpy(dirs["FlexibleManipulator"], dirs["HybridController"], guids,
@@ -382,7 +383,7 @@ def test_fmpy_build_route_links_libm_and_runs_under_env_i(native_five, tmp_path)
                       if sv.get("name") in ("tau1", "tip_y"))
             r = subprocess.run(["env", "-i", str(host), str(unz), name, root.get("guid"),
                                 "0.1", repr(H), vr], capture_output=True, text=True,
-                               timeout=60)
+                               timeout=HANG)
             if with_libm:
                 assert "libm.so" in needed
                 assert r.returncode == 0 and r.stdout.startswith("t=0.1 "), r.stderr
@@ -565,7 +566,7 @@ def test_a_nan_sample_counter_reads_nothing_out_of_bounds_under_asan(native_five
     np.savetxt(inputs, np.array(rows), fmt="%.17g")
     env = dict(os.environ, ASAN_OPTIONS="detect_leaks=1", UBSAN_OPTIONS="halt_on_error=1")
     r = subprocess.run([str(exe), str(inputs), "2", "corrupt-states"], capture_output=True,
-                       text=True, timeout=300, env=env)
+                       text=True, timeout=HANG, env=env)
     assert r.returncode == 0, r.stderr[-3000:]
     assert r.stdout.startswith("ok ") and "corrupt states refused" in r.stdout, r.stdout
     assert "Sanitizer" not in r.stderr and "runtime error" not in r.stderr, r.stderr
@@ -608,7 +609,7 @@ def test_infinite_and_overflowing_steps_are_errors_in_both_builds(native_five, b
     for label, paths in (("native", [native_five / f"{n}.fmu" for n in NATIVE]),
                          ("pythonfmu", [built_fmus.path(n) for n in NATIVE])):
         r = subprocess.run([sys.executable, "-c", _STEPS, *map(str, paths)],
-                           capture_output=True, text=True, timeout=300, cwd=REPO)
+                           capture_output=True, text=True, timeout=HANG, cwd=REPO)
         assert r.returncode == 0, r.stderr[-3000:]
         results[label] = json.loads(r.stdout.strip().splitlines()[-1])
     assert results["native"] == results["pythonfmu"]

@@ -25,6 +25,7 @@ import cosim
 from cosim.builders import toolchain
 from cosim.builders.native import NATIVE_MODELS, binary_names, build_native
 from cosim.builders.toolchain import DEFAULT_PLATFORMS, PLATFORMS
+from fixtures.processes import HANG  # a hang guard, never a speed limit
 
 pytestmark = pytest.mark.fmu
 lief = pytest.importorskip("lief")
@@ -122,7 +123,7 @@ def test_a_host_only_fmu_is_rebuilt_for_more_platforms(fmu_dir, built_fmus, tmp_
 
 def _cosim(*args, env=None):
     return subprocess.run([sys.executable, "-m", "cosim.cli", *args], capture_output=True,
-                          text=True, cwd=REPO, env=env, timeout=600)
+                          text=True, cwd=REPO, env=env, timeout=HANG)
 
 
 def test_cli_unknown_platform_is_one_line_exit_2(tmp_path):

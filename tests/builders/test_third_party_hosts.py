@@ -7,6 +7,7 @@ import importlib.util
 from pathlib import Path
 
 import pytest
+from fixtures.processes import HANG  # a hang guard, never a speed limit
 
 
 REPO = Path(__file__).resolve().parents[2]
@@ -53,15 +54,6 @@ def test_an_absent_tool_is_skipped_with_its_reason(monkeypatch, tmp_path):
     assert "set $FMUCHECK" in hosts.missing_reason("fmuCheck")
 
 
-@pytest.fixture(scope="module")
-def native_five_fmi3(built_fmus, tmp_path_factory):
-    from cosim.builders.native import NATIVE_MODELS, build_native
-    out = tmp_path_factory.mktemp("native_five_fmi3")
-    build_native(list(NATIVE_MODELS), out, force=True,
-                 pythonfmu_dir=built_fmus.path("FlexibleManipulator").parent, fmi=3)
-    return out
-
-
 def test_each_tool_runs_the_fmi_versions_it_reads(tmp_path, monkeypatch):
     assert hosts.FMI_VERSIONS == {"fmuCheck": (2,), "fmusim": (2, 3)}
     monkeypatch.setattr(hosts, "tool_path", lambda t: tmp_path)  # both "present"
@@ -83,7 +75,7 @@ def test_the_native_fmus_run_under_the_tool_with_its_defaults_and_2_4_10_ms(tool
     failed = []
     for name in hosts.FMUS:
         for step in hosts.STEPS:
-            row = hosts.run_one(tool, exe, folder / f"{name}.fmu", step, timeout=120)
+            row = hosts.run_one(tool, exe, folder / f"{name}.fmu", step, timeout=HANG)
             assert row["fmi"] == fmi
             if row["status"] != "ok":
                 failed.append(f"{name} at {step or 'default'}: {row['errors']}")

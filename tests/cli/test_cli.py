@@ -10,6 +10,7 @@ import pytest
 from cosim import cli
 from cosim.results.files import read_csv
 from fixtures.master.standins import build_standins, scenario_file, scenario_text
+from fixtures.processes import HANG  # a hang guard, never a speed limit
 
 pytestmark = pytest.mark.fmu
 
@@ -22,7 +23,7 @@ def fmus():
 def _cosim(*args):
     """Run the command in a fresh interpreter, as a user would (tracebacks would show)."""
     r = subprocess.run([sys.executable, "-m", "cosim.cli", *map(str, args)],
-                       capture_output=True, text=True, timeout=120)
+                       capture_output=True, text=True, timeout=HANG)
     return r.returncode, r.stdout, r.stderr
 
 

@@ -10,7 +10,7 @@ import sys
 import pytest
 
 from fixtures.master.standins import scenario_file
-from fixtures.processes import one_line
+from fixtures.processes import HANG, one_line
 
 pytestmark = pytest.mark.fmu
 
@@ -20,7 +20,7 @@ def _cosim(*args, tmp):
     in `tmp`: (exit status, stdout, stderr)."""
     env = {**os.environ, "TMPDIR": str(tmp)}
     p = subprocess.run([sys.executable, "-m", "cosim.cli", *map(str, args)], env=env,
-                       capture_output=True, text=True, timeout=600)  # a hang guard only
+                       capture_output=True, text=True, timeout=HANG)  # a hang guard only
     return p.returncode, p.stdout, p.stderr
 
 
@@ -73,7 +73,7 @@ def test_the_c_kernel_refuses_a_record_stride_below_1(fmus, tmp_path):
         "    print(m._kernel is not None, '|', exc, flush=True)\n"
         "os._exit(0)\n")
     p = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
-                       timeout=600)
+                       timeout=HANG)
     assert p.returncode == 0, p.stderr
     assert p.stdout.startswith("True |") and "record stride 0 is below 1" in p.stdout
 

@@ -16,7 +16,7 @@ from cosim.engine.master import Master
 from cosim.results.files import read_csv
 from cosim.engine.system import build_system
 from fixtures.master.standins import scenario_file
-from fixtures.processes import one_line, start, wait_for_rows
+from fixtures.processes import HANG, one_line, start, wait_for_rows
 
 pytestmark = pytest.mark.fmu
 
@@ -119,7 +119,7 @@ def test_ctrl_c_is_an_interruption_not_an_fmu_failure_and_keeps_the_results(fmus
         proc = start("run", f, "--out", out, "--quiet", "--no-plot")
         wait_for_rows(out / "s.part.csv", 600 + 300 * i, proc)
         proc.send_signal(signal.SIGINT)
-        _, err = proc.communicate(timeout=60)
+        _, err = proc.communicate(timeout=HANG)
         assert proc.returncode == 130, err
         assert "interrupted at t =" in err and "Fatal" not in err and "Traceback" not in err
         doc = json.loads((out / "s.json").read_text())

@@ -14,7 +14,7 @@ import pytest
 
 from cosim.results.files import read_csv
 from fixtures.master.standins import scenario_file
-from fixtures.processes import start, wait_for_rows
+from fixtures.processes import HANG, catches, start, wait_for_rows, wait_until_catching
 
 pytestmark = pytest.mark.fmu
 
@@ -47,12 +47,12 @@ def test_a_second_run_into_the_same_folder_is_refused_before_it_steps(fmus, tmp_
     first = start("run", f, "--out", out, "-q", "--no-plot")
     wait_for_rows(out / "s.part.csv", 600, first)
     second = start("run", short, "--out", out, "-q", "--no-plot")
-    _, err = second.communicate(timeout=120)
+    _, err = second.communicate(timeout=HANG)
     lines = _error_lines(err)
     assert second.returncode == 2 and len(lines) == 1, err
     assert f"--out {out}: another run (process {first.pid}) is writing s's results" in lines[0]
     first.send_signal(signal.SIGINT)
-    _, err = first.communicate(timeout=60)
+    _, err = first.communicate(timeout=HANG)
     assert first.returncode == 130, err
     _, _, t, _ = _readable_csv(out / "s.csv")
     doc = json.loads((out / "s.json").read_text())
@@ -61,7 +61,7 @@ def test_a_second_run_into_the_same_folder_is_refused_before_it_steps(fmus, tmp_
     assert sorted(p.name for p in out.iterdir()) == ["s.csv", "s.json"]  # no lock left
     # the lock went with the first run: the short one now runs, and replaces both files
     done = start("run", short, "--out", out, "-q", "--no-plot")
-    _, err = done.communicate(timeout=120)
+    _, err = done.communicate(timeout=HANG)
     assert done.returncode == 0, err
     assert _readable_csv(out / "s.csv")[2][-1] == pytest.approx(0.2)
 
@@ -71,7 +71,7 @@ def test_runs_of_different_scenarios_share_a_folder(fmus, tmp_path):
     procs = [start("run", scenario_file(tmp_path, fmus, name=n, stop=0.4), "--out", out,
                     "-q", "--no-plot") for n in ("a", "b")]
     for p in procs:
-        _, err = p.communicate(timeout=120)
+        _, err = p.communicate(timeout=HANG)
         assert p.returncode == 0, err
     for n in ("a", "b"):
         assert _readable_csv(out / f"{n}.csv")[2][-1] == pytest.approx(0.4)
@@ -108,7 +108,7 @@ def test_a_full_disk_ends_the_run_and_keeps_its_rows_in_a_fallback(fmus, tmp_pat
     fallback_root = tmp_path / "tmp"
     fallback_root.mkdir()
     p = start("run", f, "--out", tmpfs, "-q", env={"TMPDIR": str(fallback_root)})
-    out_text, err = p.communicate(timeout=300)
+    out_text, err = p.communicate(timeout=HANG)
     lines = _error_lines(err)
     assert p.returncode == 1, err
     assert lines[0].startswith(f"error: could not write the record {tmpfs}/s.csv: "
@@ -134,7 +134,7 @@ def test_a_full_disk_with_no_room_for_a_fallback_either_is_still_one_error(fmus,
     anywhere; the run still ends cleanly, says so, and reports only files that exist."""
     f = scenario_file(tmp_path, fmus, stop=1e9, metrics="")
     p = start("run", f, "--out", tmpfs_tmp / "out", "-q", env={"TMPDIR": str(tmpfs_tmp)})
-    out_text, err = p.communicate(timeout=300)
+    out_text, err = p.communicate(timeout=HANG)
     lines = _error_lines(err)
     assert p.returncode == 1, err
     assert lines[0].startswith("error: could not write the record "), err
@@ -145,7 +145,7 @@ def test_a_full_disk_with_no_room_for_a_fallback_either_is_still_one_error(fmus,
 def test_fmus_that_cannot_be_extracted_are_one_error_and_leave_nothing(fmus, tmp_path, tmpfs):
     f = scenario_file(tmp_path, fmus, stop=0.2)
     p = start("run", f, "--out", tmp_path / "out", "-q", env={"TMPDIR": str(tmpfs)})
-    _, err = p.communicate(timeout=120)
+    _, err = p.communicate(timeout=HANG)
     lines = _error_lines(err)
     assert p.returncode == 2 and len(lines) == 1, err
     assert "the archive: cannot extract: No space left on device" in lines[0]
@@ -161,7 +161,7 @@ def test_a_deleted_results_folder_ends_the_run_and_reports_only_written_files(fm
     p = start("run", f, "--out", out, "-q", "--no-plot", env={"TMPDIR": str(fallback_root)})
     wait_for_rows(out / "s.part.csv", 600, p)
     subprocess.run(["rm", "-rf", str(out)], check=True)
-    out_text, err = p.communicate(timeout=120)
+    out_text, err = p.communicate(timeout=HANG)
     lines = _error_lines(err)
     assert p.returncode == 1, err
     assert lines[0].startswith(f"error: could not write the record {out}/s.csv: deleted "
@@ -183,7 +183,7 @@ def test_sigterm_stops_after_the_recorded_step_writes_the_results_and_exits_143(
     p = start("run", f, "--out", out, "-q", env={"TMPDIR": str(tmp)})
     wait_for_rows(out / "s.part.csv", 700, p)
     p.send_signal(signal.SIGTERM)
-    out_text, err = p.communicate(timeout=60)
+    out_text, err = p.communicate(timeout=HANG)
     assert p.returncode == 143, err
     assert _error_lines(err) == [next(ln for ln in err.splitlines() if ln.strip())]
     assert err.startswith("error: terminated (SIGTERM) at t = ")
@@ -195,41 +195,50 @@ def test_sigterm_stops_after_the_recorded_step_writes_the_results_and_exits_143(
     assert list(tmp.iterdir()) == []  # the FMUs' /tmp/cosim_<Model>_* folders are gone
 
 
-@pytest.fixture(scope="module")
-def boot_s():
-    """How long this machine's interpreter takes to start and import the command line (the
-    moment main() installs its handlers): a signal before that is the interpreter's own."""
-    times = []
-    for _ in range(3):
-        t0 = time.perf_counter()
-        subprocess.run([sys.executable, "-c", "import cosim.cli"], check=True)
-        times.append(time.perf_counter() - t0)
-    # the slowest of three, doubled: on a loaded machine (or while another worker writes
-    # the bytecode caches) a start can take longer than the median, and a signal then
-    # lands in the interpreter's own imports
-    return 2 * max(times)
-
-
 @pytest.mark.parametrize("sig, status", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
 @pytest.mark.parametrize("delay", [0.0, 0.1, 0.25, 0.4, 0.55, 0.7, 0.9, 1.2])
 def test_a_signal_during_start_up_is_one_line_and_its_exit_status(fmus, tmp_path, sig,
-                                                                   status, delay, boot_s):
+                                                                   status, delay):
     """Imports, the scenario, FMU loading and instantiation (where pythonfmu's Python
     code must not see the interrupt: it reported fmi2Fatal "[ctor] findClass
     KeyboardInterrupt"): whenever the signal lands, one line and 128 + the signal (an
-    interrupted run if it lands after the start: the same status)."""
+    interrupted run if it lands after the start: the same status). The signal is sent
+    `delay` after the event of main() installing its SIGTERM handler (seen in
+    /proc/PID/status), not after a guess at how long this machine takes to start: a
+    signal before that event is the interpreter's own, whatever the load."""
     f = scenario_file(tmp_path, fmus, stop=1e9, metrics="")
     tmp = tmp_path / "tmp"
     tmp.mkdir()
     p = start("run", f, "--out", tmp_path / "out", "-q", "--no-plot",
                env={"TMPDIR": str(tmp)})
-    time.sleep(boot_s + delay)
+    wait_until_catching(p, signal.SIGTERM)
+    time.sleep(delay)
     p.send_signal(sig)
-    _, err = p.communicate(timeout=60)
+    _, err = p.communicate(timeout=HANG)
     assert p.returncode == status, err
     lines = _error_lines(err)
     assert len(lines) == 1 and ("interrupted" in lines[0] or "terminated" in lines[0]), err
     assert not [d for d in tmp.iterdir() if d.name.startswith("cosim_")]
+
+
+def test_the_start_up_event_is_main_installing_its_handler(tmp_path):
+    """The event the test above waits for: no SIGTERM handler while the interpreter starts,
+    one once main() runs (a child that stops on input when it has one)."""
+    child = subprocess.Popen([sys.executable, "-c", "import signal, sys\n"
+                              "print(flush=True); sys.stdin.readline()\n"
+                              "signal.signal(signal.SIGTERM, lambda *a: None)\n"
+                              "print(flush=True); sys.stdin.readline()\n"],
+                             stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+    try:
+        child.stdout.readline()
+        assert not catches(child.pid, signal.SIGTERM)
+        child.stdin.write("\n")
+        child.stdin.flush()
+        child.stdout.readline()
+        assert catches(child.pid, signal.SIGTERM)
+    finally:
+        child.kill()
+        child.communicate()
 
 
 @pytest.mark.parametrize("command", ["check", "bench"])
@@ -241,7 +250,7 @@ def test_sigterm_stops_check_and_bench_with_143(fmus, tmp_path, command):
     p = start(command, *args, "--out", out, *(["-q"] if command == "check" else []))
     wait_for_rows(out / "s.part.csv", 700, p)
     p.send_signal(signal.SIGTERM)
-    _, err = p.communicate(timeout=60)
+    _, err = p.communicate(timeout=HANG)
     assert p.returncode == 143, err
     assert _error_lines(err) == [f"error: {json.loads((out / 's.json').read_text())['error']}"]
     assert not (out / "g.csv").exists()

@@ -13,7 +13,7 @@ import pytest
 from cosim.formats import archives
 from cosim.formats.ssp import SCENARIO_ENTRY, SSD_NAME
 from fixtures.master.standins import scenario_file
-from fixtures.processes import one_line
+from fixtures.processes import HANG, one_line
 
 pytestmark = pytest.mark.fmu
 
@@ -266,7 +266,7 @@ def test_the_pythonfmu_plant_refuses_n_s_outside_1_to_200_before_allocating(buil
             f"{str(plant.parent)!r}, '--set', 'plant.n_s={n_s}', '--stop', '0.01', '--out', "
             f"{str(tmp_path / 'o')!r}, '-q']))")
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                       timeout=300)
+                       timeout=HANG)
     line = one_line(r.stderr)
     assert r.returncode == 2, r.stderr
     rule = "must be an integer >= 1" if n_s < 1 else "the plant takes 1 to 200"

@@ -38,6 +38,7 @@ from pathlib import Path
 from typing import List, Optional
 
 import pytest
+from fixtures.processes import HANG  # a hang guard, never a speed limit
 
 REPO = Path(__file__).resolve().parents[2]
 PAGES = [REPO / "README.md", *sorted((REPO / "docs").glob("*.md"))]
@@ -187,7 +188,7 @@ def run_block(b: Block, cwd: Path) -> Optional[str]:
     else:
         argv = ["bash", "-eo", "pipefail", "-c", code]
     r = subprocess.run(argv, cwd=cwd, env=env, stdout=subprocess.PIPE,
-                       stderr=subprocess.STDOUT, text=True, timeout=300)
+                       stderr=subprocess.STDOUT, text=True, timeout=HANG)
     for _ in range(RETRIES):
         if r.returncode not in ABORTED or r.returncode == b.status:
             break
@@ -196,7 +197,7 @@ def run_block(b: Block, cwd: Path) -> Optional[str]:
         # hundred on a loaded machine): a fault of the command's exit, not of the page
         warnings.warn(f"{b.where}: aborted at exit ({r.returncode}); run again")
         r = subprocess.run(argv, cwd=cwd, env=env, stdout=subprocess.PIPE,
-                           stderr=subprocess.STDOUT, text=True, timeout=300)
+                           stderr=subprocess.STDOUT, text=True, timeout=HANG)
     if r.returncode != b.status:
         return (f"{b.where}: exit status {r.returncode}, expected {b.status}\n"
                 f"{code}\n--- output:\n{r.stdout[-3000:]}")

@@ -25,6 +25,7 @@ from cosim.results.files import read_csv
 from cosim.formats.scenario import load, resolve, shipped
 from cosim.engine.system import build_system
 from fixtures.master.standins import build_standins, scenario_text
+from fixtures.processes import HANG  # a hang guard, never a speed limit
 
 ROOT = Path(__file__).resolve().parents[2]
 pytestmark = pytest.mark.fmu
@@ -129,7 +130,7 @@ def test_the_force_loop_held_at_rest_does_not_ring_with_or_without_the_delay(fmu
 def _subprocess(args, cwd):
     env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
     return subprocess.run([sys.executable, *args], cwd=cwd, env=env, capture_output=True,
-                          text=True, timeout=600)
+                          text=True, timeout=HANG)
 
 
 def test_libcosim_equals_cosim_jacobi_on_rigid_30s_bound_for_bound(fmu_dir, jacobi_checks,

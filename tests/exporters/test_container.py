@@ -18,6 +18,7 @@ import numpy as np
 import pytest
 
 from cosim import cli
+from fixtures.processes import HANG  # a hang guard, never a speed limit
 
 pytestmark = pytest.mark.fmu
 
@@ -25,13 +26,8 @@ SCENARIOS = ("rigid-30s", "deformable-15s")
 
 
 @pytest.fixture(scope="module")
-def native_dir(built_fmus, tmp_path_factory):
-    from cosim.builders.native import NATIVE_MODELS, build_native
-    dirs = {built_fmus.path(n).parent for n in NATIVE_MODELS}
-    assert len(dirs) == 1
-    out = tmp_path_factory.mktemp("native")
-    build_native(list(NATIVE_MODELS), out, force=True, pythonfmu_dir=dirs.pop())
-    return out
+def native_dir(native_five):
+    return native_five  # the session's shared cross build (tests/conftest.py)
 
 
 @pytest.fixture(scope="module")
@@ -274,7 +270,7 @@ def test_the_pages_fmpy_example_prints_what_it_states(exports, tmp_path):
     (tmp_path / "results").mkdir()
     shutil.copyfile(exports["rigid-30s"], tmp_path / "results" / "rigid-30s.fmu")
     r = subprocess.run([sys.executable, "-c", py], cwd=tmp_path, capture_output=True,
-                       text=True, timeout=300)
+                       text=True, timeout=HANG)
     stated = out.splitlines()
     assert stated[:2] == ["rigid-30s: wrote results/rigid-30s.ssp",
                           "rigid-30s: wrote results/rigid-30s.fmu"]
@@ -292,7 +288,7 @@ def test_the_pages_cosim_run_example_prints_what_it_states(exports, tmp_path):
     shutil.copyfile(exports["rigid-30s"], tmp_path / "results" / "rigid-30s.fmu")
     r = subprocess.run([sys.executable, "-m", "cosim.cli", "run", "results/rigid-30s.fmu",
                         "--out", "results", "-q", "--no-plot"], cwd=tmp_path,
-                       capture_output=True, text=True, timeout=300)
+                       capture_output=True, text=True, timeout=HANG)
     assert r.returncode == 0, r.stderr
     timing = re.compile(r"in [0-9.]+ s \([0-9.]+x real time\)")   # varies, as the page says
     assert [timing.sub("", ln) for ln in r.stdout.splitlines()] == \

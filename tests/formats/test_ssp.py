@@ -18,6 +18,7 @@ from cosim import cli
 from cosim.formats import scenario as scenario_mod
 from cosim.formats.ssp import NS, SCENARIO_ENTRY, SSD_NAME, SspError, read
 from cosim.formats.ssp.toml_text import dumps, scenario_doc
+from fixtures.processes import HANG  # a hang guard, never a speed limit
 
 SCHEMA_DIR = Path(__import__("fmpy.ssp", fromlist=["x"]).__file__).with_name("schema")
 
@@ -202,7 +203,7 @@ def test_the_libcosim_variant_is_the_ssd_without_the_systems_own_connectors(rigi
         "except AssertionError:\n    print(get_last_error_message())\n"
         "sys.stdout.flush(); os._exit(0)\n")
     r = subprocess.run([sys.executable, "-c", probe, str(rigid)], capture_output=True,
-                       text=True, timeout=120)
+                       text=True, timeout=HANG)
     assert "startElement" in r.stdout, (r.stdout, r.stderr[-500:])
 
 
@@ -394,7 +395,7 @@ def test_a_bad_archive_is_a_one_line_error_naming_the_element_exit_2(case, rigid
 def test_the_command_line_reports_a_bad_archive_without_a_traceback(rigid, tmp_path):
     bad = _variant(rigid, tmp_path / "bad.ssp", drop=("resources/HybridController.fmu",))
     r = subprocess.run([sys.executable, "-m", "cosim.cli", "check", str(bad), "--out",
-                        str(tmp_path)], capture_output=True, text=True, timeout=120)
+                        str(tmp_path)], capture_output=True, text=True, timeout=HANG)
     assert r.returncode == 2 and "Traceback" not in r.stderr
     assert "ssd:Component 'controller'" in r.stderr and "missing from the archive" in r.stderr
 

@@ -22,6 +22,7 @@ import pytest
 from cosim import cli
 from cosim.studies import study as S
 from cosim.studies.study import StudyError
+from fixtures.processes import HANG  # a hang guard, never a speed limit
 
 BASE = '''name = "{name}"
 scenario = "rigid-30s"
@@ -324,7 +325,7 @@ class External:
         """fn() on every worker: worker address -> result (waits for the workers)."""
         from dask.distributed import Client
         with Client(self.address, timeout="30s") as c:
-            c.wait_for_workers(self.workers, timeout=60)
+            c.wait_for_workers(self.workers, timeout=HANG)
             return c.run(fn)
 
     def close(self):
@@ -360,7 +361,7 @@ def test_study_on_an_external_scheduler_and_workers_in_other_folders(built_fmus,
 ''')
     r = subprocess.run([sys.executable, "-m", "cosim.cli", "sweep", str(f), "--out",
                         str(run_dir / "out"), "--scheduler", ext.address, "--fmus", str(fmus),
-                        "--quiet"], cwd=run_dir, capture_output=True, text=True, timeout=180)
+                        "--quiet"], cwd=run_dir, capture_output=True, text=True, timeout=HANG)
     assert r.returncode == 0, r.stdout + r.stderr
     assert "ext: 4 points (4 completed)" in r.stdout and "4 run in" in r.stdout
     assert "on 2 workers" in r.stdout
@@ -700,7 +701,7 @@ def test_the_table_keeps_no_row_so_its_memory_does_not_grow_with_the_study(tmp_p
     client has threads of its own.)"""
     n = 20000
     r = subprocess.run([sys.executable, "-c", _TABLE_MEMORY, str(tmp_path), str(n),
-                        BASE.format(name="big")], capture_output=True, text=True, timeout=300)
+                        BASE.format(name="big")], capture_output=True, text=True, timeout=HANG)
     assert r.returncode == 0, r.stderr
     m = json.loads(r.stdout)
     # rows 2,000 to 20,000: nothing kept
@@ -774,7 +775,7 @@ def _sweep(f, out, address, fmus, cwd, *more):
                             text=True)
 
 
-def _wait_for_rows(path, n, proc, timeout=120):
+def _wait_for_rows(path, n, proc, timeout=HANG):
     """Until the CSV has `n` rows (the study still running)."""
     t0 = time.monotonic()
     while time.monotonic() - t0 < timeout:
@@ -803,7 +804,7 @@ def test_no_point_is_lost_when_every_worker_is_killed_mid_study(built_fmus, exte
     _wait_for_rows(out / "kill.csv", 1, proc)
     for pid in pids:                          # kill -9 every worker; the nannies restart them
         os.kill(pid, signal.SIGKILL)
-    stdout, stderr = proc.communicate(timeout=240)
+    stdout, stderr = proc.communicate(timeout=HANG)
     assert proc.returncode == 0, stdout + stderr
     assert "kill: 10 points (10 completed)" in stdout
     rows = _rows(out / "kill.csv")
@@ -828,7 +829,7 @@ def test_a_lost_scheduler_ends_the_study_at_once_in_one_line_and_it_resumes(
     _wait_for_rows(out / "lost.csv", 2, proc)
     t0 = time.monotonic()
     os.kill(ext.procs[0].pid, signal.SIGKILL)
-    stdout, stderr = proc.communicate(timeout=60)
+    stdout, stderr = proc.communicate(timeout=HANG)
     seconds = time.monotonic() - t0
     rows = _rows(out / "lost.csv")
     assert proc.returncode == 1 and seconds < 8, (seconds, stdout, stderr)
@@ -841,7 +842,7 @@ def test_a_lost_scheduler_ends_the_study_at_once_in_one_line_and_it_resumes(
     # the rerun (here on a local cluster) keeps them and runs the rest
     r = subprocess.run([sys.executable, "-m", "cosim.cli", "sweep", str(f), "--out", str(out),
                         "--workers", "1", "--fmus", str(fmus), "-q", "--no-plot"], cwd=run_dir,
-                       capture_output=True, text=True, timeout=180)
+                       capture_output=True, text=True, timeout=HANG)
     assert r.returncode == 0, r.stdout + r.stderr
     assert f"{len(rows)} kept from an earlier run; {10 - len(rows)} run in" in r.stdout
 
@@ -863,7 +864,7 @@ def test_sigterm_stops_the_study_keeps_its_rows_and_removes_the_workers_folders(
     made = set(tmp.glob("cosim-sweep-fmus-*"))
     assert made                               # the worker's folder, while it runs
     proc.send_signal(signal.SIGTERM)
-    stdout, stderr = proc.communicate(timeout=60)
+    stdout, stderr = proc.communicate(timeout=HANG)
     assert proc.returncode == 143, stdout + stderr
     rows = _rows(out / "term.csv")
     assert stderr.strip() == (f"cosim sweep: interrupted by SIGTERM; {len(rows)} finished "

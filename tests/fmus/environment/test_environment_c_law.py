@@ -21,6 +21,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from fixtures.processes import HANG  # a hang guard, never a speed limit
 from hypothesis import example, given, settings, strategies as st
 
 from fmus.common.fmi_slave import ModelError
@@ -344,7 +345,7 @@ def test_built_fmu_evaluates_in_c_from_its_prebuilt_library_without_a_compiler(
     env.pop("FLEXPM_NATIVE_LIBM", None)  # the FMU's prebuilt library is the own functions'
     tests = Path(__file__).resolve().parents[2]
     r = subprocess.run([sys.executable, "-c", _FMU_PROBE, str(built_fmus.path(name)),
-                        str(tests)], capture_output=True, text=True, timeout=120, env=env,
+                        str(tests)], capture_output=True, text=True, timeout=HANG, env=env,
                        cwd=str(tmp_path))
     assert r.returncode == 0, r.stderr[-2000:]
     reason = next(ln for ln in r.stdout.splitlines() if ln.startswith("REASON"))

@@ -24,6 +24,7 @@ from fmus.plant.dynamics import terms
 from fmus.plant.integrator import ContactLaw, PlantState
 from fmus.plant.model import OUTPUT_NAMES, Plant
 from fmus.plant.params import PlantParams
+from fixtures.processes import HANG  # a hang guard, never a speed limit
 
 H = 0.002
 
@@ -283,7 +284,7 @@ def test_built_fmu_steps_in_c_from_its_prebuilt_library_without_a_compiler(built
                FLEXPM_NATIVE_CACHE=str(tmp_path / "empty-cache"))
     env.pop("FLEXPM_NATIVE", None)
     r = subprocess.run([sys.executable, "-c", _FMU_PROBE, str(path)], capture_output=True,
-                       text=True, timeout=120, env=env, cwd=str(tmp_path))
+                       text=True, timeout=HANG, env=env, cwd=str(tmp_path))
     assert r.returncode == 0, r.stderr[-2000:]
     reason = next(ln for ln in r.stdout.splitlines() if ln.startswith("REASON"))
     assert "prebuilt" in reason and "plant_step-" in reason, reason
