@@ -173,6 +173,65 @@ def run_output() -> str:
             + "\n```\n")
 
 
+# ---------------------------------------------------------------- docs/ci.md: raised gains
+CI_RAISED = "docs/ci/rigid-soft-force-loop.json"
+CI_SCENARIO = "examples/ci-scenarios/scenarios/rigid-soft-force-loop.toml"
+
+
+def _ci_failed(doc, only=None) -> list:
+    """The run's upper bounds that fail (with `only`: that metric's, failing or not), in
+    cosim check's words, from its metrics and the scenario file's [expect], so every
+    figure comes from the data."""
+    from cosim.formats.scenario import load as load_scenario
+    from cosim.results.metrics import UNITS, _fmt
+    sc = load_scenario(REPO / CI_SCENARIO)
+    out = []
+    for b in sc.expect.bounds:
+        v = doc["metrics"].get(b.metric)
+        if b.max is None or v is None or (b.metric != only if only else v <= b.max):
+            continue
+        unit = UNITS.get(b.metric)
+        out.append(f"{b.metric} = {_fmt(v, unit)} exceeds the bound {_fmt(b.max, unit)}")
+    return out
+
+
+def ci_raised_gains() -> str:
+    """What pytest reports for the CI example with its force gains raised (kp_f = 3,
+    ki_f = 40): the failed bounds in cosim check's words, then the run's table."""
+    from cosim.formats.scenario import load as load_scenario
+    from cosim.results.report import headline, run_table
+    doc = load(CI_RAISED)
+    name = doc["scenario"]
+    head = headline(doc)
+    state = head.split(": ", 1)[1].split(";")[0]
+    table = run_table(load_scenario(REPO / CI_SCENARIO), doc["metrics"]).splitlines()
+    lines = [f" scenario {name} ".center(80, "_"),
+             f"FAIL {name}  [{state}; ...]",
+             *[f"  - {f}" for f in _ci_failed(doc)],
+             " Captured cosim call ".center(80, "-"),
+             head.split(";")[0] + "; ...", *table[:2], "  ..."]
+    return "```text\n" + "\n".join(lines) + "\n```\n"
+
+
+def ci_raised_gains_junit() -> str:
+    """The JUnit XML of `cosim check` for the same run: its failed bound as the failure."""
+    doc = load(CI_RAISED)
+    failed = _ci_failed(doc, only="max_force_error")[0]
+    return f"""```xml
+<testsuites name="cosim check" tests="2" failures="1" errors="0" time="1.450">
+  <testsuite name="cosim check" skipped="0" tests="2" failures="1" errors="0" time="1.450"
+             timestamp="2026-12-16T14:36:34" hostname="vm">
+    <testcase classname="cosim.check" name="deformable-stiff-position-loop" time="0.960">
+      <system-out>deformable-stiff-position-loop: completed 10 of 10 s in 0.50 s ...
+    </testcase>
+    <testcase classname="cosim.check" name="{doc['scenario']}" time="0.489">
+      <failure message="{failed}" type="bound">
+        {failed}</failure>
+      <system-out>{doc['scenario']}: completed 10 of 10 s in 0.36 s ...
+```
+"""
+
+
 # ---------------------------------------------------------------- the per-master table
 def masters(results=None) -> str:
     """The per-master table: each shipped scenario in cosim's Gauss-Seidel and Jacobi masters and
@@ -742,6 +801,12 @@ SOURCES: Dict[str, Source] = {
          ("results/coupling/rigid-30s.compare.png", "docs/figures"),
          ("results/coupling/deformable-15s.compare.png", "docs/figures")), minutes=25,
         note="its sweep part is the study coupling-stiffness, on 2 worker processes"),
+    "ci-raised-gains": Source(
+        (CI_RAISED,),
+        (("python", "-m", "cosim.cli", "run", CI_SCENARIO, "--set", "controller.kp_f=3.0",
+          "--set", "controller.ki_f=40.0", "--quiet", "--no-plot", "--out", "results/ci"),),
+        (("results/ci/rigid-soft-force-loop.json", "docs/ci"),), minutes=0.2, ok=(0, 1),
+        note="docs/ci.md's example with its force gains raised: the bound it fails"),
     "masters": Source(
         ("docs/masters/masters.json",),
         (("python", "benchmarks/bench_masters.py", "--out", "docs/masters"),), minutes=20),
@@ -835,6 +900,8 @@ TABLES: Dict[str, Table] = {
     "check": Table("check", check, results=True),
     "run-rigid-30s": Table("check", run_output),
     "masters": Table("masters", masters, results=True),
+    "ci-raised-gains": Table("ci-raised-gains", ci_raised_gains),
+    "ci-raised-gains-junit": Table("ci-raised-gains", ci_raised_gains_junit),
     "fidelity": Table("coupling", _coupling("table_fidelity")),
     "fidelity-reading": Table("coupling", _coupling("prose_fidelity")),
     "stiffness-sweep": Table("coupling", _coupling("table_sweep")),
