@@ -221,6 +221,23 @@ def test_a_signal_during_start_up_is_one_line_and_its_exit_status(fmus, tmp_path
     assert not [d for d in tmp.iterdir() if d.name.startswith("cosim_")]
 
 
+def test_a_child_gets_sigint_at_its_default_even_where_the_tests_ignore_it(fmus, tmp_path):
+    """Under a runner's background job the test process ignores SIGINT, and so did every
+    child it started: a Ctrl-C before the master's handler was lost, and the start-up test
+    above waited for a run of 1e9 s."""
+    f = scenario_file(tmp_path, fmus, stop=1e9, metrics="")
+    old = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        p = start("run", f, "--out", tmp_path / "out", "-q", "--no-plot")
+    finally:
+        signal.signal(signal.SIGINT, old)
+    wait_until_catching(p, signal.SIGTERM)
+    assert catches(p.pid, signal.SIGINT)  # Python's own KeyboardInterrupt handler
+    p.send_signal(signal.SIGINT)
+    _, err = p.communicate(timeout=HANG)
+    assert p.returncode == 130, err
+
+
 def test_the_start_up_event_is_main_installing_its_handler(tmp_path):
     """The event the test above waits for: no SIGTERM handler while the interpreter starts,
     one once main() runs (a child that stops on input when it has one)."""
