@@ -13,6 +13,7 @@ from pathlib import Path
 import pytest
 
 from cosim.builders.pyfmu import BuildError, available, build_fmu
+from fixtures.native_sets import shared_native
 
 # Never unload an FMU's shared library in the test process (FMPy's freeInstance and
 # simulate_fmu call dlclose). A PythonFMU binary leaves objects in the interpreter (its
@@ -82,31 +83,6 @@ def built_fmus(tmp_path_factory) -> BuiltFMUs:
         except BuildError as e:
             result.errors[name] = str(e)
     return result
-
-
-def shared_native(built_fmus, tmp_path_factory, fmi: int = 2) -> Path:
-    """The folder of the five native FMUs for every default platform, FMI `fmi`, built
-    once per test session and shared by every module and every pytest-xdist worker (each
-    its own process: a file lock in the session's common temp folder makes the first one
-    build and the others wait for it). A cross build of five is minutes with a cold zig
-    cache on a busy machine; built once per module it was the suite's slowest part."""
-    import fcntl
-    import os
-
-    from cosim.builders.native import NATIVE_MODELS, build_native
-    base = tmp_path_factory.getbasetemp()
-    root = base.parent if os.environ.get("PYTEST_XDIST_WORKER") else base
-    out = root / f"native_shared_fmi{fmi}"
-    out.mkdir(exist_ok=True)
-    names = list(NATIVE_MODELS)
-    with open(out / ".lock", "w") as lock:
-        fcntl.flock(lock, fcntl.LOCK_EX)  # released when the file closes
-        done = out / ".built"
-        if not done.exists():
-            build_native(names, out, force=True, fmi=fmi,
-                         pythonfmu_dir=built_fmus.path(names[0]).parent)
-            done.write_text("the five, every default platform\n")
-    return out
 
 
 @pytest.fixture(scope="session")

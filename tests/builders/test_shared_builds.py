@@ -1,13 +1,13 @@
 """The session's cross-compiled native set is built once and shared by every module and
-every pytest-xdist worker (tests/conftest.py shared_native): a cold cross build of five
+every pytest-xdist worker (tests/fixtures/native_sets.py): a cold cross build of five
 FMUs is minutes on a busy machine, and built once per module it ran into the compile
 limit."""
 import threading
 import time
 from pathlib import Path
 
-import conftest
 from cosim.builders import native
+from fixtures import native_sets
 
 
 class _Factory:
@@ -41,7 +41,7 @@ def test_two_workers_share_one_build_the_second_waiting_for_the_first(tmp_path, 
     got = {}
 
     def worker(name):
-        got[name] = conftest.shared_native(_Built(), _Factory(tmp_path / f"popen-{name}"))
+        got[name] = native_sets.shared_native(_Built(), _Factory(tmp_path / f"popen-{name}"))
     first = threading.Thread(target=worker, args=("gw0",))
     first.start()
     assert started.wait(60)  # an event: the first worker is building
@@ -53,6 +53,6 @@ def test_two_workers_share_one_build_the_second_waiting_for_the_first(tmp_path, 
     assert len(calls) == 1 and calls[0][2] == 2
     assert all((got["gw1"] / f"{n}.fmu").read_text() == "built" for n in native.NATIVE_MODELS)
     # FMI 3.0 is a set of its own, and a later module of the same worker builds nothing
-    conftest.shared_native(_Built(), _Factory(tmp_path / "popen-gw0"), fmi=3)
-    conftest.shared_native(_Built(), _Factory(tmp_path / "popen-gw0"))
+    native_sets.shared_native(_Built(), _Factory(tmp_path / "popen-gw0"), fmi=3)
+    native_sets.shared_native(_Built(), _Factory(tmp_path / "popen-gw0"))
     assert [c[2] for c in calls] == [2, 3]
