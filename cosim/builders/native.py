@@ -445,6 +445,7 @@ def main(argv: Optional[List[str]] = None) -> int:
                     f"(default all: {','.join(toolchain.DEFAULT_PLATFORMS)})")
     args = ap.parse_args(argv)
     global report
+    said = report
     report = report or (lambda line: print(line, file=sys.stderr, flush=True))
     try:
         built = build_native(args.names or None, args.out, force=args.force, fmi=args.fmi,
@@ -452,6 +453,8 @@ def main(argv: Optional[List[str]] = None) -> int:
     except BuildError as e:
         print(f"cosim build --native: {e}", file=sys.stderr)
         return 2
+    finally:
+        report = said
     for n, p in built.items():
         print(f"{n:24s} {p}")
     if not args.names:

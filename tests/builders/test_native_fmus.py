@@ -963,3 +963,14 @@ def test_cosim_build_native_says_what_it_compiles_on_stderr(built_fmus, tmp_path
     assert re.fullmatch(r"compiled RigidEnvironment \(FMI 2\.0\) for linux64 in \d+\.\d s",
                         lines[1]), r.stderr
     assert len(lines) == 2 and "RigidEnvironment" in r.stdout and "compil" not in r.stdout
+
+
+def test_the_compile_lines_are_for_cosim_build_only(monkeypatch):
+    """cosim build --native sets the report for itself: a later command in the same
+    process (an export with --native) prints no compile lines."""
+    from cosim import api, cli
+    from cosim.builders import native as nb
+    monkeypatch.setattr(api, "build", lambda *a, **k: {})
+    assert nb.report is None
+    cli.main(["build", "--native", "--platforms", "linux64"])
+    assert nb.report is None
