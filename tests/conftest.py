@@ -13,6 +13,7 @@ from pathlib import Path
 import pytest
 
 from cosim.builders.pyfmu import BuildError, available, build_fmu
+from fixtures.native_sets import shared_native
 
 # Never unload an FMU's shared library in the test process (FMPy's freeInstance and
 # simulate_fmu call dlclose). A PythonFMU binary leaves objects in the interpreter (its
@@ -86,12 +87,15 @@ def built_fmus(tmp_path_factory) -> BuiltFMUs:
 
 @pytest.fixture(scope="session")
 def native_five(built_fmus, tmp_path_factory) -> Path:
-    """The folder of the five native FMUs, built once per session from built_fmus."""
-    from cosim.builders.native import NATIVE_MODELS, build_native
-    names = list(NATIVE_MODELS)
-    out = tmp_path_factory.mktemp("native_five")
-    build_native(names, out, force=True, pythonfmu_dir=built_fmus.path(names[0]).parent)
-    return out
+    """The folder of the five native FMUs (every default platform), built once per session
+    and shared with the other xdist workers (shared_native)."""
+    return shared_native(built_fmus, tmp_path_factory)
+
+
+@pytest.fixture(scope="session")
+def native_five_fmi3(built_fmus, tmp_path_factory) -> Path:
+    """The same as FMI 3.0 FMUs."""
+    return shared_native(built_fmus, tmp_path_factory, fmi=3)
 
 
 # ---------------------------------------------------------------------------- FMPy driver

@@ -36,7 +36,8 @@ holds the compilers and flags and names every platform's folders (FMI 3.0: ``x86
 description and ``sources/`` are the same for every platform.
 
 Use: ``cosim build --native [--fmi 3] [--out DIR] [--force] [--platforms LIST] [NAME ...]``
-(default ``build/fmus-native/``, ``build/fmus-native-fmi3/`` for FMI 3.0), or
+(default ``fmus-native/``, ``fmus-native-fmi3/`` for FMI 3.0, beside the PythonFMU set:
+``build/`` of the checkout, whatever the current folder), or
 ``build_native()`` from Python.
 """
 from __future__ import annotations
@@ -48,10 +49,11 @@ import shutil
 import subprocess
 import sys
 import tempfile
+import time
 import zipfile
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
-from typing import Dict, Iterable, List, Optional
+from typing import Callable, Dict, Iterable, List, Optional
 from xml.etree import ElementTree as ET
 
 from cosim.builders import fmi3 as fmi3_md
@@ -61,10 +63,16 @@ from cosim.builders.pyfmu import BuildError
 from fmus.common.parameters import c_header as params_c_header
 from fmus.common.parameters import declaration
 
+#: None, or a function given one line per FMU and platform as it is compiled (cosim build
+#: --native sets it: a cold zig cache takes minutes, which must not pass in silence)
+report: Optional[Callable[[str], None]] = None
+
 #: the FMI glue every native FMU shares (no model in it)
 GLUE_DIR = pybuild.FMUS_DIR / "glue"
-DEFAULT_OUT = Path("build/fmus-native")
-DEFAULT_OUT_FMI3 = Path("build/fmus-native-fmi3")
+# beside the PythonFMU set (build/fmus-native/ of the checkout, or the user's cache folder),
+# never the current folder: every run from anywhere shares one native set too
+DEFAULT_OUT = pybuild.DEFAULT_OUT.parent / "fmus-native"
+DEFAULT_OUT_FMI3 = pybuild.DEFAULT_OUT.parent / "fmus-native-fmi3"
 FMI_VERSIONS = (2, 3)
 
 # the models' own math functions (sin, cos, atan2, acos, hypot, exp, pow, tanh), which
@@ -230,8 +238,9 @@ def model_config(xml: bytes, values: Dict[int, tuple], defines: Dict[str, int]) 
 
 # ---------------------------------------------------------------------------- compile
 def default_out(fmi: int = 2) -> Path:
-    """Where `cosim build --native` writes the FMI `fmi` build by default."""
-    return DEFAULT_OUT_FMI3 if fmi == 3 else DEFAULT_OUT
+    """Where `cosim build --native` and `--native` runs write the FMI `fmi` build by
+    default: beside the PythonFMU set's folder (read now, so a test can move it)."""
+    return Path(pybuild.DEFAULT_OUT).parent / ("fmus-native-fmi3" if fmi == 3 else "fmus-native")
 
 
 def _check_fmi(fmi) -> int:
@@ -304,9 +313,17 @@ def build_native_fmu(ident: str, pythonfmu: Path, out_dir: Path,
         c_files = stage_sources(ident, py_xml, values, src, fmi=fmi)
 
         def one(name: str) -> Dict[str, Path]:
-            return toolchain.compile_binaries(
+            say = report
+            if say is not None:
+                say(f"compiling {ident} (FMI {fmi}.0) for {name} ...")
+            t0 = time.monotonic()
+            got = toolchain.compile_binaries(
                 name, [src / f for f in c_files], [src, fmi_headers()], {}, td / "work",
                 ident, fmi=fmi, extra_flags=extra_flags)
+            if say is not None:
+                say(f"compiled {ident} (FMI {fmi}.0) for {name} in "
+                    f"{time.monotonic() - t0:.1f} s")
+            return got
 
         # the compilers are separate processes: one thread per platform, up to the cores
         workers = max(1, min(len(platforms), os.cpu_count() or 1))
@@ -408,7 +425,7 @@ def use_native(sc, out_dir: Path | str | None = None):
     import dataclasses
     names = sorted({i.fmu for i in sc.instances if not i.is_path and i.fmu in NATIVE_MODELS})
     # run here: this machine's binary is the one needed (a fuller build is reused)
-    built = (build_native(names, out_dir or DEFAULT_OUT, platforms=(toolchain.host_platform(),))
+    built = (build_native(names, out_dir or default_out(2), platforms=(toolchain.host_platform(),))
              if names else {})
     insts, python = [], []
     for i in sc.instances:
@@ -434,12 +451,17 @@ def main(argv: Optional[List[str]] = None) -> int:
     ap.add_argument("--platforms", default="all", help=f"comma-separated binaries/ platforms "
                     f"(default all: {','.join(toolchain.DEFAULT_PLATFORMS)})")
     args = ap.parse_args(argv)
+    global report
+    said = report
+    report = report or (lambda line: print(line, file=sys.stderr, flush=True))
     try:
         built = build_native(args.names or None, args.out, force=args.force, fmi=args.fmi,
                              platforms=args.platforms)
     except BuildError as e:
         print(f"cosim build --native: {e}", file=sys.stderr)
         return 2
+    finally:
+        report = said
     for n, p in built.items():
         print(f"{n:24s} {p}")
     if not args.names:

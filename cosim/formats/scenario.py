@@ -100,7 +100,20 @@ METRIC_NAMES = (
     "max_deflection", "max_penetration", "max_force_actual", "max_force_desired",
     "wall_time_s", "real_time_factor",
 )
-_NAME_RE = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
+# a name that becomes DIR/NAME.csv, .json, ...: one file name inside DIR (no "..", no
+# separator, NUL or newline: \Z, since "$" also matches before a final newline), not hidden
+# and not read as an option, short enough for its longest suffix
+_FILE_NAME = re.compile(r"[A-Za-z0-9_][A-Za-z0-9_.-]{0,127}\Z")
+FILE_NAME_RULE = ("a file-name-safe string (1 to 128 letters, digits, '_', '.' or '-', "
+                  "not starting with '.' or '-')")
+
+
+def file_name_safe(name) -> bool:
+    """Whether `name` (a scenario's or a study's) may name files inside the output folder."""
+    return isinstance(name, str) and _FILE_NAME.match(name) is not None
+
+
+_NAME_RE = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*\Z")
 
 
 # ---------------------------------------------------------------------------- dataclasses
@@ -398,7 +411,14 @@ def _check_interval(interval: Optional[float], sim: Simulation, where: str, key:
             or not math.isfinite(interval) or not interval > 0:
         raise ScenarioError(f"{where}: {key}: expected a finite number of seconds > 0, "
                             f"got {interval!r}")
+    span = sim.stop - sim.start
+    if interval > span * (1 + 1e-9):  # longer than the run: it would record the start only
+        raise ScenarioError(f"{where}: {key}: {interval:g} s is longer than the run "
+                            f"({span:g} s from start to stop)")
     n = interval / sim.step
+    if n < 1 - 1e-6:
+        raise ScenarioError(f"{where}: {key}: {interval:g} s is shorter than the "
+                            f"communication step of {sim.step:g} s")
     if round(n) < 1 or abs(n - round(n)) > 1e-6 * max(1.0, n):
         raise ScenarioError(f"{where}: {key}: {interval:g} s is not a whole number of "
                             f"communication steps of {sim.step:g} s")
@@ -434,8 +454,8 @@ def _loads(text: str, source, name) -> Scenario:
     r.unknown(doc, _TOP, "")
 
     sc_name = doc.get("name", name or (src.stem if src else "scenario"))
-    if not isinstance(sc_name, str) or not re.match(r"^[A-Za-z0-9_.-]+$", sc_name):
-        raise r.fail("name", f"expected a file-name-safe string, got {sc_name!r}")
+    if not file_name_safe(sc_name):
+        raise r.fail("name", f"expected {FILE_NAME_RULE}, got {sc_name!r}")
     description = r.string(doc, "description", "description", default="")
 
     # [simulation]
@@ -590,6 +610,10 @@ def _loads(text: str, source, name) -> Scenario:
 
 def read_text(path: Path, error: type, kind: str) -> str:
     """The text of a `kind` file ("scenario", "study"), or `error` in one line."""
+    from cosim.formats.archives import file_problem
+    problem = file_problem(path)
+    if problem and problem != "not found":  # /dev/zero or a FIFO: read forever, or blocks
+        raise error(f"{path}: the {kind} file is {problem}")
     try:
         return path.read_text(encoding="utf-8")
     except FileNotFoundError:

@@ -44,8 +44,7 @@ else:  # pragma: no cover
 __all__ = ["read", "split", "cache_dir"]
 
 _TYPES = ("Real", "Integer", "Boolean", "String")
-_VERSION = re.compile(r"^1[.][0-9]+(-.*)?$")   # the SSP 1.0 schema's version pattern
-_NAME = re.compile(r"^[A-Za-z0-9_.-]+$")
+_VERSION = re.compile(r"^1[.][0-9]+(-.*)?\Z")   # the SSP 1.0 schema's version pattern
 
 
 def _t(prefix: str, tag: str) -> str:
@@ -71,6 +70,9 @@ class _Archive:
     def __init__(self, path: Path):
         self.path = path
         self.where = str(path)
+        problem = archives.file_problem(path)
+        if problem and problem != "not found":  # /dev/zero, a FIFO: never opened as a zip
+            raise SspError(f"{path}: {problem}")
         try:
             self.zip = zipfile.ZipFile(path)
         except FileNotFoundError:
@@ -79,6 +81,10 @@ class _Archive:
             raise SspError(f"{path}: not an SSP archive (a zip file): {exc}") from None
         # untrusted: every member's size, and the whole, before anything is read
         archives.check(self.zip, self.fail)
+        for info in self.zip.infolist():  # refused, not skipped: docs/scenarios.md says so
+            problem = archives.member_name_problem(info.filename)
+            if problem:
+                raise self.fail(info.filename, f"the member name {problem}")
         self.names = set(self.zip.namelist())
 
     def fail(self, element: str, message: str) -> SspError:
@@ -275,7 +281,7 @@ def _read(path: Union[str, Path], cache: Optional[Path], ssd_name: str) -> Scena
                          "components only)")
         if kind != "ssd:Component":
             raise a.fail(what, "not supported (ssd:Component only)")
-        if not re.match(r"^[A-Za-z_][A-Za-z0-9_]*$", name):
+        if not re.match(r"^[A-Za-z_][A-Za-z0-9_]*\Z", name):
             raise a.fail(what, "component names must be letters, digits and _")
         if name in fmus:
             raise a.fail(what, "a second component of that name")
@@ -454,7 +460,8 @@ def _read(path: Union[str, Path], cache: Optional[Path], ssd_name: str) -> Scena
     for key in ("fmus", "connections", "auto_connect"):
         doc.pop(key, None)
     if "name" not in doc:
-        doc["name"] = root.get("name") if _NAME.match(root.get("name") or "") else path.stem
+        from cosim.formats.scenario import file_name_safe
+        doc["name"] = root.get("name") if file_name_safe(root.get("name")) else path.stem
     sim = dict(doc.get("simulation") or {})
     de = root.find(_t("ssd", "DefaultExperiment"))
     if de is not None:
