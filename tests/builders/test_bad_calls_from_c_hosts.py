@@ -27,6 +27,7 @@ import pytest
 
 from cosim.builders import toolchain
 from cosim.builders.native import NATIVE_MODELS, build_native, fmi_headers
+from fixtures.processes import HANG  # a hang guard, never a speed limit
 
 pytestmark = pytest.mark.fmu
 
@@ -78,7 +79,7 @@ def test_native_glue_refuses_every_bad_get_and_set_under_sanitizers(name, fmi, n
     assert r.returncode == 0, r.stderr[-3000:]
     env = dict(os.environ, ASAN_OPTIONS="detect_leaks=1:abort_on_error=0",
                UBSAN_OPTIONS="halt_on_error=1:print_stacktrace=1")
-    r = subprocess.run([str(exe)], capture_output=True, text=True, timeout=600, env=env)
+    r = subprocess.run([str(exe)], capture_output=True, text=True, timeout=HANG, env=env)
     assert r.returncode == 0, r.stderr[-3000:]
     assert r.stdout.startswith("ok "), r.stdout
     assert "runtime error" not in r.stderr and "Sanitizer" not in r.stderr, r.stderr[-3000:]
@@ -127,7 +128,7 @@ def _host_run(host, fmu, tmp_path, resources, env=None):
         z.extractall(unz)
         args = _refs(z.read("modelDescription.xml"))
     return subprocess.run([str(host), str(unz), args[0], args[1], resources, *args[2:]],
-                          capture_output=True, text=True, timeout=600, env=env)
+                          capture_output=True, text=True, timeout=HANG, env=env)
 
 
 @pytest.mark.parametrize("resources", ["own", "file:///tmp", "", "not a uri", "null"])
@@ -197,7 +198,7 @@ def test_win64_front_and_native_build_refuse_bad_refs_under_wine(native_five, tm
     exe = tmp_path / "host.exe"
     subprocess.run(toolchain.zig_cc("x86_64-windows-gnu") + [
         "-O1", "-I", str(fmi2_headers()), "-o", str(exe), str(FIXTURES / "bad_calls_host.c")],
-        check=True, capture_output=True, timeout=600)
+        check=True, capture_output=True, timeout=HANG)
     # and the native win64 FMU itself: today's fmi2GetReal takes 0xffffffff for the FMI 3.0
     # layer's extra time reference ((long)0xffffffff is -1 where long has 32 bits) and
     # reads v[0xffffffff]: a page fault
@@ -211,7 +212,7 @@ def test_win64_front_and_native_build_refuse_bad_refs_under_wine(native_five, tm
             args = _refs(z.read("modelDescription.xml"))
         win = "Z:" + unz.as_posix()  # Wine's drive for the Unix root
         r = subprocess.run([wine, str(exe), win, args[0], args[1], f"file:///{win}/resources",
-                            *args[2:]], capture_output=True, text=True, timeout=600,
+                            *args[2:]], capture_output=True, text=True, timeout=HANG,
                            env=dict(os.environ, WINEDEBUG="-all"))
         assert r.returncode == 0, (what, r.stderr[-3000:])
         assert r.stdout.strip().startswith("ok "), (what, r.stdout, r.stderr[-2000:])

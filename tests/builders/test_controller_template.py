@@ -13,6 +13,7 @@ from xml.etree import ElementTree as ET
 
 import pytest
 import yaml  # (PyYAML: a dependency of dask, which cosim needs)
+from fixtures.processes import HANG  # a hang guard, never a speed limit
 
 REPO = Path(__file__).resolve().parents[2]
 COSIM = [sys.executable, "-m", "cosim.cli"]
@@ -20,7 +21,7 @@ COSIM = [sys.executable, "-m", "cosim.cli"]
 pytestmark = pytest.mark.fmu
 
 
-def _run(argv, cwd, timeout=900):
+def _run(argv, cwd, timeout=HANG):
     return subprocess.run(argv, cwd=cwd, capture_output=True, text=True, timeout=timeout)
 
 
@@ -173,7 +174,7 @@ def test_the_fmu_is_valid_has_the_contract_s_ports_and_restores_its_state(tmp_pa
         assert sv.get("causality") == p.causality and sv[0].get("unit") == p.unit
     # fmi2GetFMUstate / fmi2SetFMUstate: the filters and integrators come back, so the same
     # steps after a restore give the same torques (in a process of its own: PythonFMU)
-    r = _run([sys.executable, "-c", STATE_SCRIPT, str(fmu)], tmp_path, timeout=300)
+    r = _run([sys.executable, "-c", STATE_SCRIPT, str(fmu)], tmp_path, timeout=HANG)
     assert r.returncode == 0, r.stdout + r.stderr
     first, again, other = json.loads(r.stdout.strip().splitlines()[-1])
     assert first == again and first != other

@@ -17,6 +17,7 @@ from cosim import cli
 from cosim.formats import scenario as scenario_mod
 from cosim.formats.ssp import read
 from cosim.interop.ssp_tools import as_result, max_difference, run_in_subprocess
+from fixtures.processes import HANG  # a hang guard, never a speed limit
 
 SHIPPED = sorted(scenario_mod.shipped())
 SHORT = 2.0   # [s] of simulated time for every scenario; one full-length run per tool below
@@ -27,7 +28,7 @@ def _ecos_reason():
     """Why Ecos cannot run here (None if it can): its binary needs oneTBB (libtbb12)."""
     try:
         p = subprocess.run([sys.executable, "-c", "import ecospy"], capture_output=True,
-                           text=True, timeout=300)
+                           text=True, timeout=HANG)
     except subprocess.TimeoutExpired:
         return "importing ecospy hung"
     if p.returncode:
