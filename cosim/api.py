@@ -20,7 +20,7 @@ import dataclasses
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Dict, List, Mapping, Optional, Sequence, Tuple, Union
+from typing import TYPE_CHECKING, Any, Callable, Dict, List, Mapping, Optional, Sequence, Tuple, Union
 
 from cosim import formats
 from cosim.errors import INPUT_ERRORS, BuildError, FmuError, OutDirError, ScenarioError
@@ -753,20 +753,26 @@ def export(scenario: ScenarioLike, out: Union[str, Path] = "results", *, set: Se
 def build(names: Optional[Sequence[str]] = None, *, native: bool = False,
           out: Union[str, Path, None] = None, force: bool = False,
           fmi: int = 2,
-          platforms: Union[str, Sequence[str], None] = None) -> Dict[str, Path]:
+          platforms: Union[str, Sequence[str], None] = None,
+          report: Optional[Callable[[str], None]] = None) -> Dict[str, Path]:
     """Build the project's FMUs (default: all; `native`: the C builds, which need no Python
     at run time) into `out` (default build/fmus/, build/fmus-native/, or with `fmi`=3
     build/fmus-native-fmi3/: FMI 3.0 co-simulation FMUs, native only), reusing those that
     are up to date unless `force`. `platforms` (native only; names or "linux64,win64",
     default all: linux64, win64, darwin64, aarch64-linux): the binaries/ folders. Return
-    identifier -> FMU path. Raise BuildError."""
+    identifier -> FMU path. `report` (native only): called with a line for each FMU and
+    platform as it is compiled (minutes with a cold compiler cache). Raise BuildError."""
     if fmi != 2 and not native:
         raise BuildError(f"fmi={fmi!r}: the PythonFMU builds are FMI 2.0 only; FMI 3.0 "
                          f"FMUs are native builds (native=True, cosim build --native --fmi 3)")
     if native:
         from cosim.builders import native as nb
-        return nb.build_native(names or None, out or None, force=force, fmi=fmi,
-                               platforms=platforms)
+        said, nb.report = nb.report, report or nb.report
+        try:
+            return nb.build_native(names or None, out or None, force=force, fmi=fmi,
+                                   platforms=platforms)
+        finally:  # this call only: a later export or run in the process says nothing
+            nb.report = said
     if platforms is not None:
         raise BuildError("platforms= is for the native builds (native=True); the PythonFMU "
                          "builds carry this machine's binaries only")

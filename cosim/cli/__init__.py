@@ -100,15 +100,11 @@ def cmd_build(args) -> int:
     from cosim import api
     out = Path(args.out) if args.out else None
     before = {f.resolve(): f.stat().st_mtime for f in out.glob("*.fmu")} if out else {}
-    from cosim.builders import native as nb
-    said = nb.report
-    if args.native:  # a line per FMU and platform compiled, to stderr (minutes when cold)
-        nb.report = lambda line: print(line, file=sys.stderr, flush=True)
-    try:
-        built = api.build(args.names or None, native=args.native, out=out, force=args.force,
-                          fmi=args.fmi, platforms=args.platforms)
-    finally:  # this command only: a later export or run in the process says nothing
-        nb.report = said
+    # a line per FMU and platform compiled, to stderr (minutes when the cache is cold)
+    built = api.build(args.names or None, native=args.native, out=out, force=args.force,
+                      fmi=args.fmi, platforms=args.platforms,
+                      report=(lambda line: print(line, file=sys.stderr, flush=True))
+                      if args.native else None)
     if not built:
         print("cosim build: no slave scripts found under fmus/", file=sys.stderr)
         return EXIT_USAGE
