@@ -600,6 +600,20 @@ def _startup_summary() -> str:
             f"({r['base_s']:.2f} s; [docs/benchmarks.md](docs/benchmarks.md)).\n")
 
 
+def suite_time() -> str:
+    """The README's sentence of docs/bench/suite_time.json: how long the test command took."""
+    d = load("docs/bench/suite_time.json")
+    m, c = d["meta"], d["counts"]
+    load_ = ("load average not recorded" if d.get("load_unknown") else
+             f"load average {m['load_before'][0]:.1f} before, {m['load_after'][0]:.1f} after")
+    others = ", ".join(f"{n} {k}" for k, n in c.items() if k != "passed" and n)
+    return (f"How long: {d['wall_s'] / 60:.1f} minutes for `.ci/run` on a fresh clone of "
+            f"`{d['commit']}`, set-up included, on a {m['cores']}-core machine ({load_}; "
+            f"{m['date'][:10]}): {c.get('passed', 0)} passed"
+            + (f", {others}" if others else "") + ". A busy machine takes longer; no test "
+            "depends on its speed.\n")
+
+
 def third_party_hosts() -> str:
     """The tools that ran the native FMUs, by FMI version: what was run, how many runs ended
     at the stop time with no error in their logs, the slowest."""
@@ -936,6 +950,10 @@ SOURCES: Dict[str, Source] = {
         (("python", "benchmarks/platforms.py", "--out", "docs/bench/platforms.json"),),
         minutes=2, note="the native FMUs under Wine, QEMU and a 32-bit build; needs wine, "
         "qemu-user-static and libc6-arm64-cross"),
+    "suite-time": Source(
+        ("docs/bench/suite_time.json",),
+        (("python", "benchmarks/suite_time.py", "--out", "docs/bench"),), minutes=25,
+        note="the README's test command, .ci/run on a fresh clone of HEAD, timed"),
     "startup": Source(
         ("docs/bench/startup.json",),
         (("python", "benchmarks/bench_startup.py"),), minutes=1,
@@ -1036,6 +1054,7 @@ TABLES: Dict[str, Table] = {
         load("docs/bench/platforms.json"))),
     "startup": Table("startup", _startup),
     "startup-summary": Table("startup", _startup_summary),
+    "suite-time": Table("suite-time", suite_time),
     "controller-contract": Table("controller-contract", controller_contract),
     "controller-template": Table("controller-template", lambda: _bench(
         "controller_template").table(load("docs/controllers/template.json"))),
