@@ -104,6 +104,21 @@ def test_a_new_controller_s_readme_commands_rebuild_and_pass(tmp_path, language)
         r.stdout + r.stderr
 
 
+def test_a_new_controller_keeps_rigid_30s_s_bounds_through_controller(tmp_path):
+    """As the controller authors' page says: `cosim new controller X`, then the shipped
+    rigid-30s with X swapped in by --controller, to its end, within its [expect] bounds."""
+    r = _run(COSIM + ["new", "controller", "X"], tmp_path)
+    assert r.returncode == 0, r.stderr
+    r = _run(COSIM + ["check", "rigid-30s", "--controller", "X/X.fmu", "--quiet", "--out",
+                      "res"], tmp_path)
+    assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-2000:]
+    assert r.stdout.startswith("PASS rigid-30s"), r.stdout
+    doc = json.loads((tmp_path / "res" / "rigid-30s.json").read_text())
+    assert doc["status"] == "completed" and doc["t_end"] == pytest.approx(30.0)
+    assert doc["expect"]["passed"] is True
+    assert doc["metrics"]["max_force_error"] <= 0.04
+
+
 def test_an_existing_folder_is_refused_unless_force(tmp_path):
     import cosim
     folder = cosim.new_controller("Twice", out=tmp_path)
