@@ -28,10 +28,11 @@ from typing import TYPE_CHECKING
 _FROM = {
     "cosim.api": ("ALGORITHMS", "ENVIRONMENTS", "INPUT_ERRORS", "BuildError", "Check",
                   "FmuError", "OutDirError", "Run", "Scenario", "ScenarioError", "build",
-                  "check", "compare", "compare_runs", "RunsComparison", "export", "fmus",
+                  "check", "compare", "compare_runs", "export", "fmus",
                   "load", "one_line", "prepare", "run", "score", "shipped_scenarios", "vary",
                   "write_junit", "new_controller", "build_controller"),
     "cosim.errors": ("StudyError",),
+    "cosim.results.runs": ("RunsComparison",),
     "cosim.studies": ("Study", "load_study", "shipped_studies", "sweep"),
 }
 _WHERE = {name: module for module, names in _FROM.items() for name in names}
@@ -39,11 +40,12 @@ _WHERE = {name: module for module, names in _FROM.items() for name in names}
 if TYPE_CHECKING:
     from cosim.api import (ALGORITHMS, ENVIRONMENTS, INPUT_ERRORS, BuildError, Check,
                            FmuError, OutDirError, Run, Scenario, ScenarioError, build, check,
-                           RunsComparison, compare, compare_runs, export, fmus, load, one_line,
+                           compare, compare_runs, export, fmus, load, one_line,
                            prepare, run, score, shipped_scenarios, vary, write_junit,
                            new_controller, build_controller)
     from cosim import kinematics
     from cosim.errors import StudyError
+    from cosim.results.runs import RunsComparison
     from cosim.studies import Study, load_study, shipped_studies, sweep
 
 

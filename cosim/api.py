@@ -20,7 +20,8 @@ import dataclasses
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Callable, Dict, List, Mapping, Optional, Sequence, Tuple, Union
+from typing import (TYPE_CHECKING, Any, Callable, Dict, List, Mapping, Optional, Sequence, Tuple,
+                    Union)
 
 from cosim import formats
 from cosim.errors import INPUT_ERRORS, BuildError, FmuError, OutDirError, ScenarioError
@@ -612,25 +613,8 @@ def compare(scenario: ScenarioLike, *, exact: bool = True, method: str = "LSODA"
     return cmp
 
 
-@dataclass
-class RunsComparison:
-    """Runs side by side (:func:`compare_runs`): ``runs`` (cosim.results.runs.RunRecord:
-    label, JSON document, record), ``table()`` their metrics in columns, ``path`` the
-    overlaid figure if one was written."""
-    runs: List[Any]
-    path: Optional[Path] = None
-
-    @property
-    def labels(self) -> List[str]:
-        return [r.label for r in self.runs]
-
-    def table(self) -> str:
-        from cosim.results.runs import table
-        return table(self.runs)
-
-
 def compare_runs(runs: Sequence[Union[str, Path, Run]], *, out: Union[str, Path, None] = None,
-                 labels: Optional[Sequence[str]] = None) -> RunsComparison:
+                 labels: Optional[Sequence[str]] = None) -> "RunsComparison":
     """Two or more runs overlaid: each a results JSON written by :func:`run` with `out`
     (its CSV beside it) or a :class:`Run`; the first is the reference the others are read
     against (FMPy's ``plot_result(..., reference=...)``). With `out` (a .png path), write
@@ -638,37 +622,22 @@ def compare_runs(runs: Sequence[Union[str, Path, Run]], *, out: Union[str, Path,
     in, with the folder where two would read the same). Raise ScenarioError for a file
     that is not a run's results, OutDirError for a figure that cannot be written."""
     from cosim.results import runs as runs_mod
-    if len(runs) < 2:
-        raise ScenarioError(f"compare-runs: give two or more runs, got {len(runs)}")
-    records, folders = [], []
-    for r in runs:
-        if isinstance(r, Run):
-            from cosim.results.files import summary
-            doc = summary(r.result, r.metrics, r.failed)
-            records.append(runs_mod.RunRecord(runs_mod._label(doc), doc, r.time, r.records))
-            folders.append(None)
-        else:
-            records.append(runs_mod.read_run(r))
-            folders.append(Path(r).parent.name or None)
-    if labels is not None:
-        if len(labels) != len(records):
-            raise ScenarioError(f"compare-runs: {len(labels)} labels for {len(records)} runs")
-        for rec, label in zip(records, labels):
-            rec.label = str(label)
-    else:
-        runs_mod.unique_labels(records, folders)
-    cmp = RunsComparison(records)
+    from cosim.results.files import summary
+    items = [runs_mod.record_of(summary(r.result, r.metrics, r.failed), r.time, r.records)
+             if isinstance(r, Run) else r for r in runs]
     if out is not None:
         out = Path(out)
         if out.suffix.lower() != ".png":
             raise ScenarioError(f"--out {out}: the figure is a .png file")
         check_out_dir(out.parent if str(out.parent) else ".")
-        try:
-            cmp.path = runs_mod.figure(records, out)
-        except OSError as exc:
-            raise OutDirError(f"--out {out}: cannot write the figure: "
-                              f"{exc.strerror or exc}") from None
-    return cmp
+    return runs_mod.compare(items, out=out, labels=labels)
+
+
+def __getattr__(name: str):
+    if name == "RunsComparison":  # with the records it compares; imported when asked
+        from cosim.results.runs import RunsComparison
+        return RunsComparison
+    raise AttributeError(f"module 'cosim.api' has no attribute {name!r}")
 
 
 def check_out_dir(out: Union[str, Path], option: str = "--out") -> Path:

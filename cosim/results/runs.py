@@ -18,7 +18,8 @@ import numpy as np
 
 from cosim.errors import ScenarioError
 
-__all__ = ["RunRecord", "read_run", "table", "figure", "METRICS"]
+__all__ = ["RunRecord", "RunsComparison", "read_run", "record_of", "compare", "table",
+           "figure", "METRICS"]
 
 #: the rows of the table: (metric, unit, scale to the unit shown)
 METRICS = (("max_force_error", "N", 1.0), ("rms_force_error", "N", 1.0),
@@ -163,3 +164,56 @@ def figure(runs: Sequence[RunRecord], path) -> Path:
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
+
+
+def record_of(doc: Dict, time: np.ndarray, columns: Dict[str, np.ndarray]) -> RunRecord:
+    """The record of a finished run (its JSON document, time and columns)."""
+    return RunRecord(_label(doc), doc, time, columns)
+
+
+@dataclass
+class RunsComparison:
+    """Runs side by side (:func:`cosim.compare_runs`): ``runs`` (RunRecord: label, JSON
+    document, record), ``table()`` their metrics in columns, ``path`` the overlaid figure
+    if one was written."""
+    runs: List[RunRecord]
+    path: Optional[Path] = None
+
+    @property
+    def labels(self) -> List[str]:
+        return [r.label for r in self.runs]
+
+    def table(self) -> str:
+        return table(self.runs)
+
+
+def compare(items: Sequence, *, out: Optional[Path] = None,
+            labels: Optional[Sequence[str]] = None) -> RunsComparison:
+    """The comparison of `items` (RunRecords, or paths of runs' JSON documents), labelled
+    by `labels` or uniquely by scenario, FMUs and folder; with `out`, its figure there."""
+    from cosim.errors import OutDirError
+    if len(items) < 2:
+        raise ScenarioError(f"compare-runs: give two or more runs, got {len(items)}")
+    records, folders = [], []
+    for item in items:
+        if isinstance(item, RunRecord):
+            records.append(item)
+            folders.append(None)
+        else:
+            records.append(read_run(item))
+            folders.append(Path(item).parent.name or None)
+    if labels is not None:
+        if len(labels) != len(records):
+            raise ScenarioError(f"compare-runs: {len(labels)} labels for {len(records)} runs")
+        for rec, label in zip(records, labels):
+            rec.label = str(label)
+    else:
+        unique_labels(records, folders)
+    cmp = RunsComparison(records)
+    if out is not None:
+        try:
+            cmp.path = figure(records, out)
+        except OSError as exc:
+            raise OutDirError(f"--out {out}: cannot write the figure: "
+                              f"{exc.strerror or exc}") from None
+    return cmp
