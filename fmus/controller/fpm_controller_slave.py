@@ -49,6 +49,9 @@ def step_size_message(h: float, Ts: float) -> str:
 
 
 class HybridController(SlaveBase):
+    #: do_step's fast path (False: SlaveBase.do_step always; for benchmarks/
+    #: bench_pythonfmu_step.py and the tests that hold the two paths equal)
+    FAST_STEP = True
     DESCRIPTION = ("Modified hybrid position/force controller (Fisher & Mujtaba, Eqs. 24-25) "
                    "of the flexible parallel manipulator, sampled at 2 ms, with high-gain "
                    "velocity observer, sensor-based deflection/force estimation and a "
@@ -100,6 +103,7 @@ class HybridController(SlaveBase):
         self._t_first = None   # time of the first sample
         self._k = 0            # samples taken
         self._h_ok = None      # the last step size found to be a multiple or divisor of Ts
+        self._h_fast = None    # the importer's step size (unsnapped) that snaps to _h_ok
 
     # ------------------------------------------------------------------ setup
     def _params(self) -> ControllerParams:
@@ -180,6 +184,14 @@ class HybridController(SlaveBase):
         self._t_first = None
         self._k = 0
         self._h_ok = None
+        self._h_fast = None
+        self._inputs_of = self._values_getter([n for n, _ in self._real_inputs],
+                                              [g for _, g in self._real_inputs])
+        self._outputs_of = self._values_getter([n for n, _ in self._real_outputs],
+                                               [g for _, g in self._real_outputs])
+        self._readings_first = [n for n, _ in self._real_inputs][:10] == [
+            "theta1", "theta2", "theta3", "theta4", "ft_fx", "ft_fy", "ft_fz", "ft_mx",
+            "ft_my", "ft_mz"]
         self._readings0 = _READINGS(self)   # start values or the importer's initial exchange
         # outputs valid at the initial exchange: references at t = 0, estimates from the
         # current inputs, zero torque (the first sample computes the first torques)
@@ -237,6 +249,58 @@ class HybridController(SlaveBase):
             raise ModelError(f"communication step size h = {h!r} s is more than "
                              f"{MAX_SAMPLES_PER_STEP} sample periods")
         self._h_ok = h
+
+    def do_step(self, current_time, step_size):
+        # The hot path: SlaveBase.do_step and step() inlined for a step size already checked
+        # (the same unsnapped value as the last good step), after the first step, with
+        # finite inputs. Anything else (the first step, a new step size, a non-finite input,
+        # a call out of sequence) is taken by SlaveBase.do_step, which names what was wrong.
+        # The samples, their errors and the outputs written are step()'s and _sample()'s.
+        if not (self.FAST_STEP and self._stepping and step_size == self._h_fast
+                and current_time + step_size < math.inf and self._t_first is not None):
+            ok = super().do_step(current_time, step_size)
+            if ok and self._stepping and self._readings_first:
+                self._h_fast = step_size  # snapped to _h_ok, which step() found good
+            return ok
+        vals = self._inputs_of(self)
+        if not math.isfinite(sum(vals)):  # (a number that is not a float too)
+            return super().do_step(current_time, step_size)
+        h, law = self._h_ok, self.law
+        Ts = law.p.Ts
+        end = current_time + h - 0.5 * min(h, Ts)
+        t_first, k = self._t_first, self._k
+        t_sample = t_first + k * Ts
+        if t_sample <= end:
+            readings = vals[:10]
+            x_ref = vals[10] if self.use_external_x_ref else None
+            f_ref = vals[11] if self.use_external_force_ref else None
+            sample, update = law.sample_values, self.__dict__.update
+            try:
+                while t_sample <= end:
+                    try:
+                        out = sample(t_sample, readings, x_ref, f_ref)
+                    except ValueError as e:
+                        raise ModelError(f"sample at t = {t_sample:.6g} s: {e}") from None
+                    k += 1
+                    self._k = k
+                    update(zip(_SAMPLE_NAMES, out))
+                    self.saturated = out[15] != 0.0
+                    t_sample = t_first + k * Ts
+            except Exception as exc:  # noqa: BLE001 - nothing may reach pythonfmu
+                self._fail(f"step at t={current_time:.6g} s", exc)
+                self._restore_outputs()
+                return False
+        self._inputs_dirty = False
+        good = self._outputs_of(self)
+        if not math.isfinite(sum(good)):  # sampled, but an output is not finite
+            try:
+                self._check_finite(self._real_outputs, "output")  # raises, naming it
+            except Exception as exc:  # noqa: BLE001 - nothing may reach pythonfmu
+                self._fail(f"step at t={current_time:.6g} s", exc)
+                self._restore_outputs()
+                return False
+        self._good_outputs = good
+        return True
 
     def step(self, t, h):
         if h != self._h_ok:

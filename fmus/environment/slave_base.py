@@ -50,6 +50,7 @@ EXTRA_OUTPUTS = (
 )
 
 _INPUTS = ("tip_x", "tip_y", "tip_vx", "tip_vy")
+_TIP_OF = operator.attrgetter(*_INPUTS)
 _WARNED = False  # the warning that the C law is unavailable was logged
 
 
@@ -57,6 +58,9 @@ class EnvironmentSlave:
     """Mixin (before SlaveBase in the bases): the environment port set and its behaviour."""
 
     DEFAULT_EXPERIMENT = dict(start=0.0, stop=1.0, step=0.002)
+    #: do_step's fast path (False: SlaveBase.do_step always; for benchmarks/
+    #: bench_pythonfmu_step.py and the tests that hold the two paths equal)
+    FAST_STEP = True
 
     def build_params(self) -> EnvironmentParams:  # pragma: no cover - abstract
         raise NotImplementedError
@@ -119,6 +123,8 @@ class EnvironmentSlave:
             return lambda s, _h=head: _h(s.report())  # noqa: E731
         if any(name in self._report_outputs for name in names[n:]):
             return None  # interleaved: the getters one by one
+        if len(tail) == 1:  # (cut_area after the report's outputs: every step's read)
+            return lambda s, _h=head, _g=tail[0]: _h(s.report()) + (_g(),)  # noqa: E731
         return lambda s, _h=head, _t=tuple(tail): _h(s.report()) + tuple(g() for g in _t)  # noqa: E731
 
     # ------------------------------------------------------------------ model
@@ -155,7 +161,12 @@ class EnvironmentSlave:
             raise ModelError(f"tip ({u[0]!r}, {u[1]!r}) m moving at ({u[2]!r}, {u[3]!r}) m/s "
                              f"is beyond {self.INPUT_LIMIT:g} m or m/s; outputs keep their "
                              f"last valid values")
-        r_now = (self.tip_x, self.tip_y)
+        self._advance(u)
+
+    def _advance(self, u) -> None:
+        """The groove over the path since the last step, for the checked inputs u, and
+        the report after it (step's work once its inputs passed)."""
+        r_now = (u[0], u[1])
         self._law.advance_state(self._state, self._r_last, r_now)
         self._r_last = r_now
         self._version += 1
@@ -164,6 +175,27 @@ class EnvironmentSlave:
             raise ModelError(f"tip ({u[0]!r}, {u[1]!r}) m moving at ({u[2]!r}, {u[3]!r}) "
                              f"m/s gives no valid contact report; outputs keep their last "
                              f"valid values")
+
+    def do_step(self, current_time, step_size):
+        # The hot path: SlaveBase.do_step and step() inlined. The inputs are checked by one
+        # comparison (a NaN fails it too); anything it refuses, and any call out of sequence,
+        # is taken by SlaveBase.do_step, which names what was wrong, before any state moved.
+        if not (self.FAST_STEP and self._stepping and 0.0 < step_size < math.inf
+                and current_time + step_size < math.inf):
+            return super().do_step(current_time, step_size)
+        u = _TIP_OF(self)
+        if not abs(u[0]) + abs(u[1]) + abs(u[2]) + abs(u[3]) < self.INPUT_LIMIT:
+            return super().do_step(current_time, step_size)
+        try:
+            self._advance(u)
+            self._inputs_dirty = False
+            # (the cached report again, and cut_area: the generic output check's values)
+            self._good_outputs = self._check_finite(self._real_outputs, "output")
+        except Exception as exc:  # noqa: BLE001 - nothing may reach pythonfmu
+            self._fail(f"step at t={current_time:.6g} s", exc)
+            self._restore_outputs()
+            return False
+        return True
 
     def report(self) -> ContactReport:
         """The model's report for the current inputs (cached per input set and state)."""
