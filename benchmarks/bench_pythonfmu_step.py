@@ -148,12 +148,12 @@ def table(d: dict) -> str:
     """docs/benchmarks.md's table of docs/bench/bench_pythonfmu_step.json."""
     rows = ["| instructions per closed-loop step | generic slaves (FAST_STEP off) | "
             "fast slaves |", "|---|---:|---:|"]
-    names = (("in the plant's C step (plant_step.c)", "plant"),
-             ("in the controller's C sample (hybrid_law.c)", "controller"),
-             ("in the environment's C law (contact.c)", "environment"))
-    for label, key in names:
-        rows.append(f"| {label} | {d[f'generic_c_{key}_per_step']:,} | "
-                    f"{d[f'fast_c_{key}_per_step']:,} |")
+    # (the split between the three libraries is not given: callgrind_annotate merges
+    # functions of the same name, such as the shared fpm_* maths, across them)
+    inside = {k: sum(d[f"{k}_c_{key}_per_step"] for key, _ in C_LIBRARIES)
+              for k in ("generic", "fast")}
+    rows.append(f"| in the C steps (plant_step.c, hybrid_law.c, contact.c) | "
+                f"{inside['generic']:,} | {inside['fast']:,} |")
     rows.append(f"| **outside the C steps (the slaves' Python)** | "
                 f"**{d['generic_outside_c_per_step']:,}** | "
                 f"**{d['fast_outside_c_per_step']:,}** |")

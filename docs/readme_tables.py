@@ -931,6 +931,11 @@ SOURCES: Dict[str, Source] = {
         (("python", "benchmarks/bench_plant_step.py", "--out", "docs/bench"),), minutes=6,
         note="the plant's C step against its baseline source, alone and in the native "
              "closed loop, alternating rounds"),
+    "pythonfmu-step-bench": Source(
+        ("docs/bench/bench_pythonfmu_step.json",),
+        (("python", "benchmarks/bench_pythonfmu_step.py", "--out", "docs/bench"),),
+        minutes=1, note="instructions per closed-loop step of the PythonFMU slaves "
+                        "(callgrind), inside and outside the C steps, generic and fast"),
     "plant-substeps": Source(
         ("docs/bench/plant_substeps.json",),
         (("python", "benchmarks/plant_substeps.py", "--out", "docs/bench"),), minutes=1,
@@ -1043,6 +1048,8 @@ TABLES: Dict[str, Table] = {
         load("docs/one-fmu/one_fmu.json"))),
     "plant-step": Table("plant-step-bench", lambda: _bench("bench_plant_step").table(
         load("docs/bench/bench_plant_step.json"))),
+    "pythonfmu-step": Table("pythonfmu-step-bench", lambda: _bench(
+        "bench_pythonfmu_step").table(load("docs/bench/bench_pythonfmu_step.json"))),
     "plant-substeps": Table("plant-substeps", lambda: _bench("plant_substeps").table(
         load("docs/bench/plant_substeps.json"))),
     "step-sizes": Table("step-sizes", lambda: _bench("step_sizes").table(
