@@ -59,8 +59,10 @@ def main(argv=None) -> int:
         return 2
     doc["test_command"] = next((ln.strip() for ln in text.splitlines()
                                 if "pytest" in ln and ln.startswith("  ")), None)
-    if args.log:  # that sitting's load average was not recorded with its log
-        doc["load_unknown"] = True
+    if args.log:  # that sitting's load average was not recorded with its log; its date is
+        doc["load_unknown"] = True  # the log's
+        import time
+        sitting.date = time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime(args.log.stat().st_mtime))
     sitting.write(args.out, "suite_time.json", doc)
     return 0
 

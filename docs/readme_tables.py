@@ -597,21 +597,19 @@ def _startup_summary() -> str:
     r = rows["cosim --help"]
     return (f"The command starts fast: `cosim --help` takes {r['head_s']:.2f} s, "
             f"{r['ratio']:.0f} times faster than before the library's redesign "
-            f"({r['base_s']:.2f} s; [docs/benchmarks.md](docs/benchmarks.md)).\n")
+            f"({r['base_s']:.2f} s).\n")
 
 
 def suite_time() -> str:
     """The README's sentence of docs/bench/suite_time.json: how long the test command took."""
     d = load("docs/bench/suite_time.json")
     m, c = d["meta"], d["counts"]
-    load_ = ("load average not recorded" if d.get("load_unknown") else
-             f"load average {m['load_before'][0]:.1f} before, {m['load_after'][0]:.1f} after")
-    others = ", ".join(f"{n} {k}" for k, n in c.items() if k != "passed" and n)
-    return (f"How long: {d['wall_s'] / 60:.1f} minutes for `.ci/run` on a fresh clone of "
-            f"`{d['commit']}`, set-up included, on a {m['cores']}-core machine ({load_}; "
-            f"{m['date'][:10]}): {c.get('passed', 0)} passed"
-            + (f", {others}" if others else "") + ". A busy machine takes longer; no test "
-            "depends on its speed.\n")
+    load_ = ("" if d.get("load_unknown") else
+             f", load average {m['load_before'][0]:.1f} to {m['load_after'][0]:.1f}")
+    others = "".join(f", {n} {k}" for k, n in c.items() if k != "passed" and n)
+    return (f"It took {d['wall_s'] / 60:.1f} minutes, set-up included, in `.ci/run` on "
+            f"{m['date'][:10]} ({m['cores']} cores{load_}; `{d['commit']}`): "
+            f"{c.get('passed', 0)} passed{others}.\n")
 
 
 def third_party_hosts() -> str:
