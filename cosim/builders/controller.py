@@ -245,6 +245,18 @@ def c_model_description(name: str, variables: List[dict], guid: str) -> bytes:
     return ET.tostring(root, encoding="UTF-8", xml_declaration=True)
 
 
+def _c_params_check(name: str, variables: List[dict]) -> str:
+    """params_check.h of the C controller (fmus/common/parameters.py's c_header): each of
+    controller.toml's parameters declared a Real with the rule finite, which fmu_core.c
+    checks before params_check(), so a non-finite value is refused by the project's
+    message and any finite value is passed on to the model's own setup."""
+    from fmus.common.parameters import Param, c_header, finite
+    params = [Param(v["name"], float, v["unit"], v["start"], v["description"], finite())
+              for v in variables if v["causality"] == "parameter"]
+    return c_header(name, params, (), origin=f"cosim new controller from {name}'s "
+                                             f"{MANIFEST} parameters")
+
+
 def _build_c(m: dict, folder: Path) -> Path:
     """NAME.c with fmus/glue/ for this machine (cosim/builders/toolchain.py), the model
     description and model_config.h written from the contract and controller.toml, the
@@ -267,6 +279,8 @@ def _build_c(m: dict, folder: Path) -> Path:
         shutil.copyfile(m["source"], src / m["source"].name)
         (src / "model_config.h").write_text(native.model_config(
             xml, values, {"FMU_LAYER": '"fmu2.c"'}))
+        # fmu_core.c runs params_check() before model_setup(), as in the project's FMUs
+        (src / "params_check.h").write_text(_c_params_check(name, variables))
         libs = toolchain.compile_binaries(toolchain.host_platform(), [src / m["source"].name],
                                           [src, native.fmi_headers()], {}, Path(td) / "work",
                                           name, fmi=2)
