@@ -185,7 +185,12 @@ def test_local_study_rows_statuses_failures_kept_apart_and_resume(built_fmus, tm
     assert float(rows[2]["max_force_actual"]) > 1.0
     # a parameter the FMU rejects at initialisation: that point's error, one line
     assert rows[3]["error"].startswith("controller: fmi2ExitInitializationMode")
-    assert "Ts = -0.002" in rows[3]["error"] and rows[3]["max_force_error"] == ""
+    # (the declaration's message: fmus/controller/parameters.py)
+    from fmus.common.parameters import declaration, message
+    period = next(p for p in declaration("HybridController")[0] if p.name == "sample_period")
+    assert message(period, -0.002) == ("parameter sample_period = -0.002 s: it must be a "
+                                       "finite number > 0")
+    assert rows[3]["error"].endswith(message(period, -0.002)) and rows[3]["max_force_error"] == ""
     assert len({r["worker"] for r in rows}) == 2       # both workers took points
     doc = json.loads((out / "tiny.json").read_text())
     assert doc["counts"] == {"completed": 3, "failed": 1, "outside-bounds": 0, "error": 1}
