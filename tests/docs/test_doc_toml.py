@@ -1,7 +1,14 @@
 """Every ```toml block of README.md and docs/*.md parses, and a block that is a whole
 scenario or a whole study file loads with cosim's own loader as pasted (the full scenario
 example of docs/scenarios.md had `auto_connect` inside [fmus.environment], which TOML reads
-as a key of that table)."""
+as a key of that table).
+
+A block that is part of a scenario file (tables to add to one, not a file on its own) says
+so in an HTML comment on the line before it, naming the test that runs it in a whole
+scenario; it still parses:
+
+    <!-- doc-toml: part (tests/PATH.py runs it in a whole scenario) -->
+"""
 from __future__ import annotations
 
 import re
@@ -16,6 +23,7 @@ from cosim.studies import study as ST
 REPO = Path(__file__).resolve().parents[2]
 PAGES = [REPO / "README.md", *sorted((REPO / "docs").glob("*.md"))]
 FENCE = re.compile(r"^```([\w-]*)[^\n]*\n(.*?)^```[ \t]*$", re.S | re.M)
+PART = re.compile(r"<!--\s*doc-toml:\s*part\s*\(([^)]*)\)\s*-->[ \t]*\n\Z")
 
 
 def toml_blocks():
@@ -24,7 +32,10 @@ def toml_blocks():
         for m in FENCE.finditer(text):
             if m.group(1) == "toml":
                 line = text.count("\n", 0, m.start()) + 1
-                yield pytest.param(page, m.group(2), id=f"{page.relative_to(REPO)}:{line}")
+                part = PART.search(text, 0, m.start())   # on the line before the fence
+                why = part.group(1) if part else None
+                yield pytest.param(page, m.group(2), why,
+                                   id=f"{page.relative_to(REPO)}:{line}")
 
 
 BLOCKS = list(toml_blocks())
@@ -42,10 +53,14 @@ def kind(doc: dict) -> str:
     return "fragment"
 
 
-@pytest.mark.parametrize("page,code", BLOCKS)
-def test_a_toml_block_of_the_docs_parses_and_loads(page, code, tmp_path):
+@pytest.mark.parametrize("page,code,part", BLOCKS)
+def test_a_toml_block_of_the_docs_parses_and_loads(page, code, part, tmp_path):
     doc = tomllib.loads(code)              # a TOML error names the line
     what = kind(doc)
+    if part is not None:                   # tables of a scenario: the test it names runs it
+        runner = REPO / part.split()[0]
+        assert runner.is_file() and page.name in runner.read_text(), part
+        return
     f = tmp_path / "block.toml"
     f.write_text(code)
     if what == "scenario":
