@@ -36,6 +36,7 @@ import ctypes
 import functools
 import itertools
 import math
+import os
 import shutil
 import weakref
 import tempfile
@@ -305,11 +306,16 @@ class Fmu:
     def instantiate(self, logging_on: bool = True) -> None:
         self._unzip = self._unzip_dir = _unzip_dir(self.path, self.name)
         slave_class = FMU3Slave if self.fmi == 3 else FMU2Slave
+        # FMPy changes into the binary's folder to load it and changes back only if the
+        # load succeeds: a failed load would leave the process in the unpacked folder, and
+        # every later os.getcwd() would fail once that folder is removed
+        cwd = os.getcwd()
         try:  # loads the binary: missing, or not a library for this platform
             self._slave = slave_class(guid=self.md.guid, unzipDirectory=self._unzip,
                                       modelIdentifier=self.model_identifier,
                                       instanceName=self.name)
         except Exception as exc:  # noqa: BLE001 - FMPy raises OSError or a plain Exception
+            os.chdir(cwd)
             why = " ".join(str(exc).replace(str(self._unzip), "").split())
             raise FmuError(self.name, "load", None,
                            detail=f"cannot load the binary of {self.path} "

@@ -105,10 +105,14 @@ def test_an_fmu_with_a_broken_binary_is_a_one_line_error(fmus, tmp_path, kind, c
                     zo.writestr(item, b"not a shared library" * 8)
             else:
                 zo.writestr(item, zi.read(item.filename))
+    cwd = os.getcwd()
     code, _, err = cosim("run", scenario_file(tmp_path, fmus), "--environment", bad, "--out",
                           tmp_path / "o")
     line = one_line(err)
     assert code == 2 and f"cannot load the binary of {bad}" in line
+    # FMPy changed into the unpacked binary's folder to load it: the process is back where
+    # it was (a folder removed later would otherwise fail every os.getcwd() of the process)
+    assert os.getcwd() == cwd
 
 
 # ---------------------------------------------------------------- case 6: Ctrl-C
