@@ -20,15 +20,20 @@ def load(name_or_path: Union[str, Path]) -> "Scenario":
     written by ``cosim export --fmu`` (a scenario of one instance). Raise ScenarioError (an
     SspError for a bad archive) naming the file and the key."""
     from cosim.formats.archives import file_problem
-    problem = file_problem(name_or_path)
+    p = Path(str(name_or_path))
+    in_archive = p.suffix == ".ssd" and p.parent.suffix == ".ssp"
+    file = p
+    if in_archive:  # NAME.ssp/OTHER.ssd: the file to check is the archive NAME.ssp
+        from cosim.formats.ssp.reader import split
+        file = split(p)[0]
+    problem = file_problem(file)
     if problem and problem != "not found":  # /dev/zero, a FIFO, a folder: never opened
         from cosim.formats.scenario import ScenarioError
-        raise ScenarioError(f"{name_or_path}: {problem}")
-    if Path(str(name_or_path)).suffix == ".fmu":
+        raise ScenarioError(f"{file if in_archive else name_or_path}: {problem}")
+    if p.suffix == ".fmu":
         from cosim.formats.one_fmu import read as read_fmu
         return read_fmu(Path(name_or_path))
-    p = Path(str(name_or_path))
-    if p.suffix == ".ssp" or (p.suffix == ".ssd" and p.parent.suffix == ".ssp"):
+    if p.suffix == ".ssp" or in_archive:
         # NAME.ssp, or NAME.ssp/OTHER.ssd: another SSD in the archive (ssp.reader.split)
         from cosim.formats.ssp import read
         return read(Path(name_or_path))

@@ -190,8 +190,9 @@ def test_an_fmu_path_that_is_no_regular_file_says_so(fmus, tmp_path, kind, what)
 def test_a_scenario_or_archive_that_is_no_regular_file_says_so(tmp_path, kind, what):
     """Read whole, /dev/zero grew without end and a FIFO blocked: refused before opening."""
     path = _special(tmp_path, kind)
-    for target in (path, path + ".ssp"):
-        if not os.path.exists(target):
+    # NAME.ssp/OTHER.ssd names an SSD inside the archive NAME.ssp: the archive is checked
+    for target in (path, path + ".ssp", path + ".ssp/SystemStructure.ssd"):
+        if not os.path.exists(target) and not target.endswith(".ssd"):
             os.symlink(path, target)
         code, _, err = _cosim("run", target, "--out", tmp_path / "o", "-q", tmp=tmp_path)
         assert code == 2 and f"not a regular file ({what})" in one_line(err), err
