@@ -28,6 +28,7 @@ import pytest
 from cosim.builders import fmi3 as fmi3_md
 from cosim.builders import toolchain
 from cosim.builders.native import NATIVE_MODELS, build_native
+from fixtures.native_sets import pythonfmu_dir_of
 from fixtures.processes import HANG  # a hang guard, never a speed limit
 
 pytestmark = pytest.mark.fmu
@@ -39,13 +40,14 @@ H = 0.002
 
 
 @pytest.fixture(scope="module")
-def fmi3_fmus(built_fmus, tmp_path_factory):
+def fmi3_fmus(native_five, tmp_path_factory):
     out = tmp_path_factory.mktemp("native_fmi3")
     # this machine's binaries only: the tests below run them; the platforms' builds are
-    # test_one_fmu_for_every_platform_parsed (a full cross build of five is minutes)
-    return build_native(NATIVE, out, force=True,
-                        pythonfmu_dir=built_fmus.path(NATIVE[0]).parent, fmi=3,
-                        platforms=(toolchain.host_platform(),))
+    # test_one_fmu_for_every_platform_parsed (a full cross build of five is minutes).
+    # From the PythonFMU builds the shared FMI 2.0 set (fmi2_fmus) came from: another
+    # worker's builds have other GUIDs
+    return build_native(NATIVE, out, force=True, pythonfmu_dir=pythonfmu_dir_of(native_five),
+                        fmi=3, platforms=(toolchain.host_platform(),))
 
 
 @pytest.fixture(scope="module")
