@@ -157,7 +157,10 @@ def test_a_misspelled_connection_is_reported_once(pytester, fmus):
     r.assert_outcomes(errors=1)
     text = r.stdout.str()
     assert "During handling of the above exception" not in text, text
-    assert text.count("RigidEnvironment has no variable 'tip_xx'; did you mean 'tip_x'?") == 1
+    # once in the error's report; pytest's own short summary (-r, on by default for errors)
+    # may recap it in one line
+    report = text.split("short test summary info")[0]
+    assert report.count("RigidEnvironment has no variable 'tip_xx'; did you mean 'tip_x'?") == 1, text
 
 
 # ---------------------------------------------------------------------------- options
