@@ -71,6 +71,19 @@ class BuiltFMUs(dict):
             pytest.fail(f"{name} did not build:\n{self.errors[name]}", pytrace=False)
         pytest.skip(f"no slave script for {name} yet")
 
+    def folder(self) -> Path:
+        """The folder of the five project FMUs, each as path() gives it."""
+        from cosim.builders.pyfmu import SLAVES
+        return [self.path(n) for n in SLAVES][0].parent
+
+
+@pytest.fixture(scope="module")
+def unpack_cache(tmp_path_factory):
+    """Unpacked FMUs go to a temporary cache, for this process and the drivers it starts."""
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv("XDG_CACHE_HOME", str(tmp_path_factory.mktemp("cache")))
+        yield
+
 
 @pytest.fixture(scope="session")
 def built_fmus(tmp_path_factory) -> BuiltFMUs:

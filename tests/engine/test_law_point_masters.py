@@ -19,7 +19,6 @@ import numpy as np
 import pytest
 
 from cosim import cli
-from cosim.builders.pyfmu import SLAVES
 from cosim.engine.master import run_system
 from cosim.results.files import read_csv
 from cosim.formats.scenario import load, resolve, shipped
@@ -33,8 +32,7 @@ pytestmark = pytest.mark.fmu
 
 @pytest.fixture(scope="module")
 def fmu_dir(built_fmus):
-    paths = {n: built_fmus.path(n) for n in SLAVES}
-    return next(iter(paths.values())).parent
+    return built_fmus.folder()
 
 
 # ---------------------------------------------------------------------------- stand-ins

@@ -34,20 +34,12 @@ def test_the_carried_scenario_toml_reads_back_to_the_same_scenario(name):
 
 
 # ---------------------------------------------------------------------------- fixtures
+pytestmark = pytest.mark.usefixtures("unpack_cache")
+
+
 @pytest.fixture(scope="module")
 def fmu_dir(built_fmus):
-    for name in ("FlexibleManipulator", "HybridController", "RigidEnvironment",
-                 "DeformableEnvironment", "NonuniformEnvironment"):
-        built_fmus.path(name)
-    return Path(built_fmus["FlexibleManipulator"]).parent
-
-
-@pytest.fixture(scope="module", autouse=True)
-def _cache(tmp_path_factory):
-    """Unpacked FMUs go to a temporary cache, for this process and the drivers it starts."""
-    with pytest.MonkeyPatch.context() as mp:
-        mp.setenv("XDG_CACHE_HOME", str(tmp_path_factory.mktemp("cache")))
-        yield
+    return built_fmus.folder()
 
 
 def _export(fmu_dir, out, *args):

@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import subprocess
 import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -44,20 +43,12 @@ def ecos():
         pytest.skip(reason)
 
 
+pytestmark = pytest.mark.usefixtures("unpack_cache")
+
+
 @pytest.fixture(scope="module")
 def fmu_dir(built_fmus):
-    for name in ("FlexibleManipulator", "HybridController", "RigidEnvironment",
-                 "DeformableEnvironment", "NonuniformEnvironment"):
-        built_fmus.path(name)
-    return Path(built_fmus["FlexibleManipulator"]).parent
-
-
-@pytest.fixture(scope="module", autouse=True)
-def _cache(tmp_path_factory):
-    """Unpacked FMUs go to a temporary cache, for this process and the drivers it starts."""
-    with pytest.MonkeyPatch.context() as mp:
-        mp.setenv("XDG_CACHE_HOME", str(tmp_path_factory.mktemp("cache")))
-        yield
+    return built_fmus.folder()
 
 
 @pytest.fixture(scope="module")

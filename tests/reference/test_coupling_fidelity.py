@@ -35,10 +35,7 @@ _CACHE = {}
 
 @pytest.fixture(scope="module")
 def fmu_dir(built_fmus):
-    for name in ("FlexibleManipulator", "HybridController", "RigidEnvironment",
-                 "DeformableEnvironment", "NonuniformEnvironment"):
-        path = built_fmus.path(name)
-    return path.parent
+    return built_fmus.folder()
 
 
 def _scenario(name, stop, **params):
