@@ -47,3 +47,17 @@ def stepper(sl):
             s.set_real(ivr, [values[i][j] for i, j in src])
         return values, [s.do_step(t, H) for s in sl]
     return step
+
+
+def run(fast_step: dict, steps: int, kept):
+    """The three slaves stepped `steps` times, every step asserted OK: (slaves, rows,
+    logged), each row the outputs read before the step and kept(slaves) after it."""
+    logged = []
+    sl = slaves(fast_step, logged)
+    step = stepper(sl)
+    rows = []
+    for i in range(steps):
+        values, ok = step(i * H)
+        assert all(ok), logged
+        rows.append((values, *kept(sl)))
+    return sl, rows, logged

@@ -6,22 +6,15 @@ import math
 import pytest
 
 from fmus.controller.control_law import _c_sample
-from tests.fmus.closed_loop import H, slaves, stepper
+from tests.fmus.closed_loop import H, run
 
 pytestmark = pytest.mark.skipif(_c_sample() is None, reason="no C controller sample")
 STEPS = 300
 
 
 def _run(fast_step, steps=STEPS):
-    logged = []
-    sl = slaves({"HybridController": fast_step}, logged)
-    step = stepper(sl)
-    rows = []
-    for i in range(steps):
-        values, ok = step(i * H)
-        assert all(ok), logged
-        rows.append((values, sl[1].saturated, sl[1]._k, sl[1]._good_outputs))
-    return sl, rows, logged
+    return run({"HybridController": fast_step}, steps,
+               lambda sl: (sl[1].saturated, sl[1]._k, sl[1]._good_outputs))
 
 
 def test_fast_do_step_equals_the_generic_one_bit_for_bit():

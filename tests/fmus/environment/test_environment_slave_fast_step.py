@@ -6,7 +6,7 @@ import math
 import pytest
 
 from fmus.environment import fast
-from tests.fmus.closed_loop import H, slaves, stepper
+from tests.fmus.closed_loop import H, run
 
 pytestmark = pytest.mark.skipif(fast.library() is None,
                                 reason=f"no C contact law: {fast.unavailable_reason()}")
@@ -14,15 +14,8 @@ STEPS = 300
 
 
 def _run(fast_step, steps=STEPS):
-    logged = []
-    sl = slaves({"RigidEnvironment": fast_step}, logged)
-    step = stepper(sl)
-    rows = []
-    for i in range(steps):
-        values, ok = step(i * H)
-        assert all(ok), logged
-        rows.append((values, sl[2]._good_outputs, sl[2]._r_last, sl[2]._version))
-    return sl, rows, logged
+    return run({"RigidEnvironment": fast_step}, steps,
+               lambda sl: (sl[2]._good_outputs, sl[2]._r_last, sl[2]._version))
 
 
 def test_fast_do_step_equals_the_generic_one_bit_for_bit():
