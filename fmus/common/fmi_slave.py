@@ -41,7 +41,12 @@ Facts about pythonfmu 0.7 (its C++ side, PySlaveInstance.cpp) that shape this cl
   default uses JSON, which fails on numpy arrays, so SlaveBase uses pickle.
 - The C++ side finds the model class by importing the module named in
   ``resources/slavemodule.txt``; variables are read back through the getters on each
-  fmi2GetXXX call, so attributes are the single source of truth.
+  fmi2GetXXX call, so attributes (or a subclass's getters) are the single source of truth.
+  The one shortcut: a subclass's fast do_step may leave the Real outputs' values as one
+  list (``_outvec``), which fmi2GetReal hands over without reading them one by one; every
+  other path that may change an output (a set, a generic step, a state restored, the exit
+  of initialisation mode) drops it. tests/fmus/common/test_output_vector.py holds the two
+  answers equal bit for bit.
 """
 from __future__ import annotations
 
@@ -110,6 +115,21 @@ class VariableInfo:
                 f"{self.type.__name__}, unit={self.unit!r})")
 
 
+def _listed_output(i: int, name: str) -> property:
+    """The Real output `name` as item i of the slave's list self._y (SlaveBase.LISTED_OUTPUTS).
+    Assigning it copies the list first (a fast step's list may be shared as _outvec and
+    _good_outputs) and drops _outvec."""
+    def get(self):
+        return self._y[i]
+
+    def put(self, value):
+        y = list(self._y)
+        y[i] = value
+        self._y = y
+        self._outvec = None
+    return property(get, put, doc=f"output {name} (item {i} of self._y)")
+
+
 def _is_descriptor(cls, name: str) -> bool:
     """Is `name` a class-level data descriptor (a property...)? Then the attribute does not
     live in the instance dict and the fast get/set paths must not bypass it."""
@@ -139,11 +159,17 @@ class SlaveBase(Fmi2Slave):
     # __init_subclass__); written by add(), read by cosim/builders/pyfmu.py's post-pass.
     UNITS: ClassVar[Dict[str, Optional[str]]] = {}
     VARIABLES: ClassVar[Dict[str, VariableInfo]] = {}
+    # Real outputs kept as one list, self._y, in this order (their registered order), not as
+    # attributes: a fast do_step replaces the list whole (one store, not one per output) and
+    # leaves it as _outvec; self.<name> reads and writes its item (_listed_output)
+    LISTED_OUTPUTS: ClassVar[tuple] = ()
 
     def __init_subclass__(cls, **kw):
         super().__init_subclass__(**kw)
         cls.UNITS = {}
         cls.VARIABLES = {}
+        for i, name in enumerate(cls.__dict__.get("LISTED_OUTPUTS", ())):
+            setattr(cls, name, _listed_output(i, name))
         # pythonfmu reads `description` and `default_experiment` from the class
         if cls.DESCRIPTION is not None:
             cls.description = cls.DESCRIPTION
@@ -171,6 +197,12 @@ class SlaveBase(Fmi2Slave):
         self._default_set: dict = {}          # name -> causality, for the setters add() made
         self._plans: dict = {}                # (kind, vr tuple) -> compiled get/set (see below)
         self._declared = None                 # (params, cross) of add_parameters
+        # the Real outputs' values in _real_outputs' order (floats, no -0), left by a
+        # subclass's fast do_step for fmi2GetReal to hand over without reading them one by
+        # one; None whenever an output may have changed since (every other path clears it)
+        self._outvec: Optional[list] = None
+        self._listed = {name: i for i, name in enumerate(self.LISTED_OUTPUTS)}
+        self._y = [0.0] * len(self._listed)
 
     # ------------------------------------------------------------------ registration
     def add(self, name: str, causality: str, *, unit: Optional[str] = None,
@@ -194,6 +226,10 @@ class SlaveBase(Fmi2Slave):
             raise ValueError(f"variable {name!r}: a description is required")
         if name in self._names:
             raise ValueError(f"variable {name!r} registered twice")
+        if getter is None and name in self._listed:
+            if causality != "output" or type is not float:
+                raise ValueError(f"variable {name!r}: LISTED_OUTPUTS are Real outputs")
+            getter = lambda _i=self._listed[name]: self._y[_i]  # noqa: E731
         if getter is None and not hasattr(self, name):
             raise AttributeError(f"variable {name!r}: set self.{name} (its start value) "
                                  f"before registering it, or pass a getter")
@@ -233,20 +269,27 @@ class SlaveBase(Fmi2Slave):
             # bind explicitly (pythonfmu would also, but nested "a.b" lookup is not wanted)
             var.getter = lambda _n=name: getattr(self, _n)
             self._attr_bound.add(name)
+        # (every setter clears _outvec: what is set may change the outputs)
         if setter is None and causality != "output" and variability != "constant":
             conv = type
             if causality == "input":
                 def var_setter(v, _n=name, _c=conv):
                     setattr(self, _n, _c(v))
                     self._inputs_dirty = True
-                var.setter = var_setter
+                    self._outvec = None
             else:
-                var.setter = lambda v, _n=name, _c=conv: setattr(self, _n, _c(v))
-        elif setter is not None and causality == "input":
+                def var_setter(v, _n=name, _c=conv):
+                    setattr(self, _n, _c(v))
+                    self._outvec = None
+            var.setter = var_setter
+        elif setter is not None:
             user_setter = setter
-            def var_setter(v, _s=user_setter):
+            dirty = causality == "input"
+            def var_setter(v, _s=user_setter, _d=dirty):
                 _s(v)
-                self._inputs_dirty = True
+                if _d:
+                    self._inputs_dirty = True
+                self._outvec = None
             var.setter = var_setter
         self.register_variable(var, nested=False)
         self._names.add(name)
@@ -349,6 +392,12 @@ class SlaveBase(Fmi2Slave):
 
     def _values_getter(self, names, getters):
         """self -> the values of the registered variables `names` (their getters given)."""
+        if names and all(n in self._listed for n in names):  # items of self._y
+            if len(names) == 1:
+                i = self._listed[names[0]]
+                return lambda s: (s._y[i],)  # noqa: E731
+            take = operator.itemgetter(*[self._listed[n] for n in names])
+            return lambda s: take(s._y)  # noqa: E731
         if all(n in self._attr_bound and not _is_descriptor(type(self), n) for n in names):
             if not names:
                 return lambda s: ()  # noqa: E731
@@ -373,6 +422,7 @@ class SlaveBase(Fmi2Slave):
     def _refresh(self) -> None:
         """Recompute feedthrough outputs if an input changed (see evaluate)."""
         self._inputs_dirty = False
+        self._outvec = None
         try:
             self._check_finite(self._real_inputs, "input")
             self.evaluate()
@@ -390,6 +440,21 @@ class SlaveBase(Fmi2Slave):
     # locals set from outside, descriptors, wrong types, unknown references) goes to
     # pythonfmu's loop, which raises as before.
     # The C++ side reads the result of get_* with PyList_GetItem: it must be a list.
+    def _plan_vec(self, vrs):
+        """A function outvec -> the list of the values of `vrs`, if they are all Real
+        outputs, or None."""
+        vr_of = {v.name: vr for vr, v in self.vars.items()}
+        index = {vr_of[n]: i for i, (n, _g) in enumerate(self._real_outputs)}
+        idx = [index.get(vr) for vr in vrs]
+        if not idx or None in idx:
+            return None
+        if idx == list(range(len(index))):
+            return list.copy
+        if len(idx) == 1:
+            return lambda v, _i=idx[0]: [v[_i]]  # noqa: E731
+        take = operator.itemgetter(*idx)
+        return lambda v, _t=take: list(_t(v))  # noqa: E731
+
     def _plan_get(self, vrs, cls):
         """A function self -> sequence of the values of `vrs`, or None (slow path)."""
         vs = [self.vars.get(vr) for vr in vrs]
@@ -433,6 +498,7 @@ class SlaveBase(Fmi2Slave):
         if plan is None or len(values) != len(plan[0]):
             return slow(self, vrs, values)
         self.__dict__.update(zip(plan[0], map(plan[2], values)))
+        self._outvec = None
         if plan[1]:
             self._inputs_dirty = True
 
@@ -442,9 +508,12 @@ class SlaveBase(Fmi2Slave):
             self._refresh()
         key = (0, *vrs)
         try:
-            plan = self._plans[key]
+            plan, take = self._plans[key]
         except KeyError:
-            plan = self._plans[key] = self._plan_get(vrs, Real)
+            plan, take = self._plans[key] = self._plan_get(vrs, Real), self._plan_vec(vrs)
+        vec = self._outvec
+        if vec is not None and take is not None:  # (outputs only, after a fast step)
+            return take(vec)
         # x + 0.0: no output is reported as -0 (IEEE -0 + 0 = +0; fmu2.c does the same)
         if plan is None:
             return [float(x) + 0.0 for x in Fmi2Slave.get_real(self, vrs)]
@@ -465,7 +534,11 @@ class SlaveBase(Fmi2Slave):
             plan = self._plans[key] = self._plan_set(vrs, Real)
         if plan is None or len(values) != len(plan[0]):
             return Fmi2Slave.set_real(self, vrs, values)
-        self.__dict__.update(zip(plan[0], map(plan[2], values)))
+        # the values as given, not float(v) each: pythonfmu's C++ side hands over Python
+        # floats (fmi2Real), and what reads a Real input takes any number (the getters
+        # convert, the C steps' buffers take ints, the checks sum them)
+        self.__dict__.update(zip(plan[0], values))
+        self._outvec = None  # (feedthrough outputs follow the inputs)
         if plan[1]:
             self._inputs_dirty = True
 
@@ -477,6 +550,7 @@ class SlaveBase(Fmi2Slave):
 
     def exit_initialization_mode(self):
         # The return value is ignored by pythonfmu's C++ side (see module docstring).
+        self._outvec = None
         try:
             self._check_finite(self._real_params, "parameter")
             if self._declared is not None:  # the declaration's rules (params_check.h in C)
@@ -507,6 +581,7 @@ class SlaveBase(Fmi2Slave):
         if not (self._stepping and 0.0 < step_size < math.inf
                 and current_time + step_size < math.inf):
             return self._refuse(current_time, step_size)
+        self._outvec = None
         try:
             self._check_finite(self._real_inputs, "input")
             self.step(current_time, snapped_step(step_size))
@@ -541,12 +616,17 @@ class SlaveBase(Fmi2Slave):
     def _restore_outputs(self) -> None:
         """After a failed step the outputs are those of the last good step (FMI 2.0 leaves
         them undefined after fmi2Discard; an importer that reads them gets finite values)."""
+        self._outvec = None
         good = self._good_outputs
         if good is None:
             return
+        y = list(self._y)
         for (name, _), value in zip(self._real_outputs, good):
             if name in self._attr_bound:
                 self.__dict__[name] = value
+            elif name in self._listed:
+                y[self._listed[name]] = value
+        self._y = y
 
     def terminate(self):
         self._terminated = True
@@ -565,16 +645,17 @@ class SlaveBase(Fmi2Slave):
                 "_terminated": self._terminated, "_good_outputs": self._good_outputs}
 
     def _set_fmu_state(self, state: Dict[str, Any]):
+        self._outvec = None
         try:
             by_name = {v.name: v for v in self.vars.values()}
             for name, value in state["variables"].items():
                 var = by_name[name]
-                if name in self._attr_bound:
+                if name in self._attr_bound or name in self._listed:
                     setattr(self, name, value)
-                elif var.setter is not None:
+                elif var.setter is not None and var.causality is not Fmi2Causality.output:
                     var.setter(value)
-                # else: a computed output (custom getter, no setter): it is restored
-                # through get/set_internal_state of the subclass
+                # else: a computed output (custom getter; pythonfmu gives it a setter of
+                # the attribute anyway): it is restored through get/set_internal_state
             self.set_internal_state(copy.deepcopy(state["internal"]))
             self._error = state["_error"]
             self._initialised = state["_initialised"]

@@ -33,6 +33,12 @@ from fmus.controller.reference import (Profile, default_force_profile,
 _READINGS = operator.attrgetter("theta1", "theta2", "theta3", "theta4", "ft_fx", "ft_fy",
                                 "ft_fz", "ft_mx", "ft_my", "ft_mz")
 _SAMPLE_NAMES = ("tau1", "tau2", "tau3", "tau4") + SAMPLE_OUTPUTS
+# the Real outputs in their registered order (ports, then the extras), and the sample's
+# values in that order
+_OUTPUTS = ("tau1", "tau2", "tau3", "tau4", "x_des", "x_est", "force_des", "force_est",
+            "deflection_est", "cond22a", "cond22b", "cond23", "zeta_est", "chord_angle_est",
+            "normal_position_est")
+_IN_OUTPUT_ORDER = operator.itemgetter(*[_SAMPLE_NAMES.index(n) for n in _OUTPUTS])
 
 
 # samples one communication step may take (2000 s at 2 ms): beyond, a typing error
@@ -60,6 +66,8 @@ class HybridController(SlaveBase):
     # coarsen the step to keep <= 1000 steps: any multiple of the sample period works). The paper's 30 s experiment is the reference generator's `duration`
     # (30 s default), run by the master (scenario rigid-30s) with a 30 s stop time.
     DEFAULT_EXPERIMENT = dict(start=0.0, stop=2.0, step=0.002)
+    # the outputs as one list, self._y: a sample's values become it whole
+    LISTED_OUTPUTS = _OUTPUTS
 
     def __init__(self, **kw):
         super().__init__(**kw)
@@ -99,6 +107,9 @@ class HybridController(SlaveBase):
 
         self.add_parameters(PARAMETERS, CROSS)  # fmus/controller/parameters.py
 
+        if [n for n, _ in self._real_outputs] != list(_OUTPUTS):
+            raise RuntimeError("the controller's Real outputs are registered in another order "
+                               "than _OUTPUTS: make them agree")
         self.law = None
         self._t_first = None   # time of the first sample
         self._k = 0            # samples taken
@@ -187,12 +198,13 @@ class HybridController(SlaveBase):
         self._h_fast = None
         self._inputs_of = self._values_getter([n for n, _ in self._real_inputs],
                                               [g for _, g in self._real_inputs])
-        self._outputs_of = self._values_getter([n for n, _ in self._real_outputs],
-                                               [g for _, g in self._real_outputs])
         self._readings_first = [n for n, _ in self._real_inputs][:10] == [
             "theta1", "theta2", "theta3", "theta4", "ft_fx", "ft_fy", "ft_fz", "ft_mx",
             "ft_my", "ft_mz"]
         self._readings0 = _READINGS(self)   # start values or the importer's initial exchange
+        # a sample's outputs are fmi2GetReal's answer (SlaveBase._outvec) if they have no -0:
+        # the C law's (numpy's may)
+        self._vec_ok = self.law._c_sample is not None
         # outputs valid at the initial exchange: references at t = 0, estimates from the
         # current inputs, zero torque (the first sample computes the first torques)
         x_d, _, F_d = self.law.references(0.0, self._x_ref_in(), self._f_ref_in())
@@ -267,6 +279,9 @@ class HybridController(SlaveBase):
             return super().do_step(current_time, step_size)
         h, law = self._h_ok, self.law
         Ts = law.p.Ts
+        vec = self._outvec  # held between samples
+        self._outvec = None
+        y = None
         end = current_time + h - 0.5 * min(h, Ts)
         t_first, k = self._t_first, self._k
         t_sample = t_first + k * Ts
@@ -274,7 +289,7 @@ class HybridController(SlaveBase):
             readings = vals[:10]
             x_ref = vals[10] if self.use_external_x_ref else None
             f_ref = vals[11] if self.use_external_force_ref else None
-            sample, update = law.sample_values, self.__dict__.update
+            sample = law.sample_values
             try:
                 while t_sample <= end:
                     try:
@@ -283,15 +298,16 @@ class HybridController(SlaveBase):
                         raise ModelError(f"sample at t = {t_sample:.6g} s: {e}") from None
                     k += 1
                     self._k = k
-                    update(zip(_SAMPLE_NAMES, out))
+                    self._y = y = list(_IN_OUTPUT_ORDER(out))
                     self.saturated = out[15] != 0.0
                     t_sample = t_first + k * Ts
             except Exception as exc:  # noqa: BLE001 - nothing may reach pythonfmu
                 self._fail(f"step at t={current_time:.6g} s", exc)
                 self._restore_outputs()
                 return False
+            vec = y if self._vec_ok else None
         self._inputs_dirty = False
-        good = self._outputs_of(self)
+        good = self._y
         if not math.isfinite(sum(good)):  # sampled, but an output is not finite
             try:
                 self._check_finite(self._real_outputs, "output")  # raises, naming it
@@ -300,6 +316,7 @@ class HybridController(SlaveBase):
                 self._restore_outputs()
                 return False
         self._good_outputs = good
+        self._outvec = vec
         return True
 
     def step(self, t, h):
@@ -335,8 +352,7 @@ class HybridController(SlaveBase):
         except ValueError as e:
             raise ModelError(f"sample at t = {t_sample:.6g} s: {e}") from None
         self._k += 1
-        # tau1..tau4 and the estimates in one update (this runs every sample)
-        self.__dict__.update(zip(_SAMPLE_NAMES, out))
+        self._y = list(_IN_OUTPUT_ORDER(out))  # tau1..tau4 and the estimates
         self.saturated = out[15] != 0.0
 
     # ------------------------------------------------------------------ FMU state

@@ -8,7 +8,8 @@ reference, the test oracle and the fallback where fmus/common/clib.py's fallback
 law of a class contact.c does not implement.
 
 ``law(params)`` gives the model of one EnvironmentParams behind two calls, the same for the
-C and the numpy path: ``evaluate(state, x, y, vx, vy) -> ContactReport`` and
+C and the numpy path: ``evaluate(state, x, y, vx, vy) -> ContactReport`` (no -0 in it, the
+rule of the FMI getters, which the PythonFMU slave hands the report's values to) and
 ``advance_state(state, r_start, r_end)``, on the same ContactState (its groove and cut
 arrays are handed to the C code by address, its s_last and area copied in and out), so an
 FMU state saved on either path restores on the other.
@@ -202,7 +203,9 @@ class ReferenceContact:
 
     def evaluate(self, state: ContactState, x: float, y: float, vx: float,
                  vy: float) -> ContactReport:
-        return contact.evaluate(self.params, state, x, y, vx, vy)
+        r = contact.evaluate(self.params, state, x, y, vx, vy)
+        # no -0 in the report, as contact_evaluate_io gives it (the FMI getters' rule)
+        return r._make(v if type(v) is bool else v + 0.0 for v in r)
 
     def advance_state(self, state: ContactState, r_start, r_end) -> None:
         contact.advance_state(self.params, state, r_start, r_end)

@@ -150,6 +150,14 @@ class EnvironmentSlave:
                      Fmi2Status.warning)
         self._r_last = (self.tip_x, self.tip_y)
         self._version += 1
+        # fmi2GetReal's answer after a fast step (SlaveBase._outvec): the Real outputs are
+        # the report's fields, in some order, then cut_area (fast.law's reports have no -0)
+        names = [n for n, _ in self._real_outputs]
+        fields = ContactReport._fields
+        self._vec_of = None
+        if (names[-1:] == ["cut_area"]
+                and all(n in fields for n in names[:-1])):
+            self._vec_of = operator.itemgetter(*[fields.index(n) for n in names[:-1]])
 
     # a tip this far from anything (or this fast) is refused before it touches the groove:
     # its contact report would overflow (a 1e300 m tip gave gap = -inf)
@@ -163,18 +171,29 @@ class EnvironmentSlave:
                              f"last valid values")
         self._advance(u)
 
-    def _advance(self, u) -> None:
+    def _advance(self, u) -> ContactReport:
         """The groove over the path since the last step, for the checked inputs u, and
-        the report after it (step's work once its inputs passed)."""
+        the report after it (step's work once its inputs passed), which it returns."""
         r_now = (u[0], u[1])
-        self._law.advance_state(self._state, self._r_last, r_now)
+        law, state = self._law, self._state
+        law.advance_state(state, self._r_last, r_now)
         self._r_last = r_now
         self._version += 1
-        self.report()  # the outputs after the step (cached: fmi2GetReal reads this one)
+        try:
+            report = law.evaluate(state, *u)
+        except Exception:  # noqa: BLE001 - report() below logs why
+            report = None
+        if report is not None and math.isfinite(sum(report)):
+            # report()'s work for inputs that passed step()'s check (finite, bounded); the
+            # outputs after the step, cached: fmi2GetReal reads this one
+            self._report, self._key, self._bad_key = report, (u, self._version), None
+            return report
+        report = self.report()  # the same evaluation, which logs what was wrong
         if self._bad_key == u:  # refused by the model (logged)
             raise ModelError(f"tip ({u[0]!r}, {u[1]!r}) m moving at ({u[2]!r}, {u[3]!r}) "
                              f"m/s gives no valid contact report; outputs keep their last "
                              f"valid values")
+        return report
 
     def do_step(self, current_time, step_size):
         # The hot path: SlaveBase.do_step and step() inlined. The inputs are checked by one
@@ -186,15 +205,23 @@ class EnvironmentSlave:
         u = _TIP_OF(self)
         if not abs(u[0]) + abs(u[1]) + abs(u[2]) + abs(u[3]) < self.INPUT_LIMIT:
             return super().do_step(current_time, step_size)
+        self._outvec = None
         try:
-            self._advance(u)
+            report = self._advance(u)
             self._inputs_dirty = False
-            # (the cached report again, and cut_area: the generic output check's values)
-            self._good_outputs = self._check_finite(self._real_outputs, "output")
+            vec_of = self._vec_of
+            if vec_of is not None:  # the outputs from the step's report, as a list
+                vec = list(vec_of(report))
+                vec.append(self._state.area + 0.0)
+            if vec_of is None or not math.isfinite(sum(vec)):
+                # (the cached report again, and cut_area: the generic output check's values)
+                self._good_outputs = self._check_finite(self._real_outputs, "output")
+                return True
         except Exception as exc:  # noqa: BLE001 - nothing may reach pythonfmu
             self._fail(f"step at t={current_time:.6g} s", exc)
             self._restore_outputs()
             return False
+        self._good_outputs = self._outvec = vec
         return True
 
     def report(self) -> ContactReport:

@@ -34,7 +34,8 @@ _PR = dict(NS=0, NSUB=1, HOLD=2, GRAV=3, L0=4, L1=5, L4=6, L9=7, PSI=8, F1=9, F4
            MAXSTEP=21)
 S_T, S_FN, S_FT, S_FTX, S_FTY, S_HAS_TM, S_SLOT = range(7)
 M_HAS, M_H, M_HASN, M_NX, M_NY, M_HASPC, M_PC0 = range(7)
-E_STEP, E_TAU, E_LAW, E_LONG, E_SINGULAR, E_PROJECT, E_NONFINITE = 1, 2, 3, 4, 10, 11, 12
+E_STEP, E_TAU, E_LAW, E_LONG, E_LAW_POINT = 1, 2, 3, 4, 5
+E_SINGULAR, E_PROJECT, E_NONFINITE = 10, 11, 12
 
 #: the PlantParams fields the C step implements; a plant whose parameters set any OTHER field
 #: (one added later) to a non-default value steps with numpy, so a new option is never
@@ -46,6 +47,10 @@ IMPLEMENTED = frozenset((
     "gravity_z", "friction_velocity", "encoder_ppr", "counts_per_pulse", "noise_force",
     "noise_moment", "noise_seed", "tip_x0", "tip_y0", "zeta0", "substeps", "max_step",
     "hold_arm"))
+
+#: fpm_step_io's buffer: the slave's inputs in this order, then the step size H [s]
+IO_INPUTS = ("tau1", "tau2", "tau3", "tau4", "gap", "normal_x", "normal_y", "stiffness",
+             "damping", "friction_coefficient", "cutting_force", "law_x", "law_y", "gap_slope")
 
 _lib = None
 _lib_tried = False
@@ -67,8 +72,8 @@ def library():
                 lib.fpm_step.restype = ctypes.c_int
                 lib.fpm_outputs.argtypes = [vp, vp, vp]
                 lib.fpm_outputs.restype = ctypes.c_int
-                lib.fpm_step_in.argtypes = None  # called with ctypes objects only
-                lib.fpm_step_in.restype = ctypes.c_int
+                lib.fpm_step_io.argtypes = None  # called with ctypes objects only
+                lib.fpm_step_io.restype = ctypes.c_int
             except AttributeError:  # a library without the expected symbols
                 lib = None
         _lib = lib
@@ -109,6 +114,7 @@ class CStepper:
     """The C step of one Plant: parameter, state and scratch arrays, and the bound state."""
 
     def __init__(self, plant, lib):
+        self.plant = plant  # (whose outputs bind() copies by default)
         model = plant.model
         p = model.params
         g = model.geom
@@ -143,12 +149,13 @@ class CStepper:
         self.out = S[oout:oout + nout]
         self.addr = (P.ctypes.data, S.ctypes.data, self.W.ctypes.data)
         self.fn = lib.fpm_step
-        # the one-array entry (one ctypes conversion per step instead of 12); None for a
-        # library without it (the benchmark's baseline)
-        self.fn_in = getattr(lib, "fpm_step_in", None)
-        self.inbuf = (ctypes.c_double * 12)()
+        # the one-array entry (inputs, law point and step size in IO_INPUTS' order: one ctypes
+        # conversion per step instead of 15; the law re-based in C); None for a library
+        # without it (the benchmark's baseline)
+        self.fn_io = getattr(lib, "fpm_step_io", None)
+        self.iobuf = (ctypes.c_double * (len(IO_INPUTS) + 1))()  # + H
         self.ptrs = (ctypes.c_void_p(self.addr[0]), ctypes.c_void_p(self.addr[1]),
-                     ctypes.c_void_p(self.addr[2]), self.inbuf)
+                     ctypes.c_void_p(self.addr[2]), self.iobuf)
         self.lib = lib
         self.bound = None
 
@@ -228,8 +235,13 @@ class CStepper:
         st.q, st.qd, st.qdd = st.q.copy(), st.qd.copy(), st.qdd.copy()
         self.bound = None
 
-    def bind(self, st) -> None:
-        """Copy the PlantState st into S and make it follow S."""
+    def bind(self, st, outputs=None) -> None:
+        """Copy the PlantState st into S and make it follow S, and the outputs at st into
+        S's (fpm_step_io re-bases the law to their tip): `outputs` in OUTPUT_NAMES' order,
+        or (None) the plant's."""
+        if outputs is None:
+            from .model import OUTPUT_NAMES
+            outputs = [self.plant.outputs[n] for n in OUTPUT_NAMES]
         maps = None if st.maps is None else st.maps.as_dict()
         q, qd, qdd = np.array(st.q, dtype=float), np.array(st.qd, dtype=float), np.array(st.qdd, dtype=float)
         self._detach()
@@ -237,6 +249,8 @@ class CStepper:
         self.head[:] = (st.t, st.f_n, st.f_t, st.f_tip[0], st.f_tip[1])
         self.q[:], self.qd[:], self.qdd[:] = q, qd, qdd
         self._load_maps(maps)
+        if outputs is not None:
+            self.out[:] = outputs
         st.q, st.qd, st.qdd = self.q, self.qd, self.qdd
         st.maps = CMaps(self)
         st.tm, st.qd_mid = None, None  # the sensor's midpoint terms live in the C scratch

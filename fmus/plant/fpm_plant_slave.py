@@ -21,20 +21,18 @@ from fmus.plant.params import PlantParams
 # would then fall back silently to the class defaults.
 _DEFAULTS = PlantParams()
 _WARNED = False  # the warning that the C step is unavailable was logged
-_TAU = ("tau1", "tau2", "tau3", "tau4")
-# Plant.step_values' inputs before the step size, and after it (the law point)
-_STEP_INPUTS = _TAU + ("gap", "normal_x", "normal_y", "stiffness", "damping",
-                       "friction_coefficient", "cutting_force")
-_LAW_POINT = ("law_x", "law_y", "gap_slope")
 
 
 class FlexibleManipulator(SlaveBase):
-    #: do_step's fast path on the C step (False: SlaveBase.do_step always; for the benchmark
-    #: benchmarks/bench_plant_slave.py and the tests that hold the two paths equal)
+    #: do_step's fast path on the C step (False: SlaveBase.do_step always; for
+    #: benchmarks/bench_pythonfmu_step.py and the tests that hold the two paths equal)
     FAST_STEP = True
     DESCRIPTION = ("Flexible parallel manipulator (Madani & Moallem 2011): closed chain with a "
                    "flexible last link, encoders and a 6-axis force/torque sensor")
     DEFAULT_EXPERIMENT = dict(start=0.0, stop=1.0, step=0.002)
+
+    # the outputs as one list, self._y: the C step's output list becomes it whole
+    LISTED_OUTPUTS = OUTPUT_NAMES
 
     def __init__(self, **kw):
         super().__init__(**kw)
@@ -48,6 +46,9 @@ class FlexibleManipulator(SlaveBase):
         self.law_x, self.law_y = self.tip_x, self.tip_y
         self.gap_slope = 0.0  # unconnected: a flat surface (an environment without the port)
         self.add_ports("plant")
+        if [n for n, _ in self._real_outputs] != list(OUTPUT_NAMES):
+            raise RuntimeError("the plant's Real outputs are registered in another order than "
+                               "fmus/plant/model.py's OUTPUT_NAMES: make them agree")
 
     def _params(self) -> PlantParams:
         values = {p.name: getattr(self, p.name) for p in PARAMETERS}
@@ -56,17 +57,15 @@ class FlexibleManipulator(SlaveBase):
         return PlantParams.from_values(**values)
 
     def _copy_outputs(self) -> None:
-        for name, value in self.plant.outputs.items():
-            setattr(self, name, value)
+        out = self.plant.outputs
+        self._y = [out[n] for n in OUTPUT_NAMES]
+        self._outvec = None
 
     def setup(self):
         self.plant = Plant(self._params())
         self._copy_outputs()
-        self._inputs_of = operator.attrgetter(*_STEP_INPUTS)
-        self._law_point_of = operator.attrgetter(*_LAW_POINT)
-        self._outputs_of = self._values_getter([n for n, _ in self._real_outputs],
-                                               [g for _, g in self._real_outputs])
-        self._outputs_in_order = [n for n, _ in self._real_outputs] == list(OUTPUT_NAMES)
+        self._io_of = operator.attrgetter(*fast.IO_INPUTS)
+        self._h_step = self._h_snapped = None  # the importer's step size and it snapped
         global _WARNED
         if self.plant.c_stepper is None and not _WARNED:
             _WARNED = True  # once per process: the numpy path is correct, only slower
@@ -75,43 +74,47 @@ class FlexibleManipulator(SlaveBase):
                      "(about 15x slower)", Fmi2Status.warning)
 
     def do_step(self, current_time, step_size):
-        # The hot path of the PythonFMU plant: one C-level read of the inputs, the C step,
-        # one read of the outputs for their finite check. The C step checks its inputs
-        # itself and leaves its state untouched when it refuses them, so only a step that
-        # succeeded is finished here; anything else (a refusal, a bad input, the numpy path,
-        # a call out of sequence) is taken by SlaveBase.do_step, which names what was wrong.
+        # The hot path of the PythonFMU plant: one C-level read of the inputs, one ctypes
+        # call (the law re-based and the step taken in C), one update of the outputs. The C
+        # step checks its inputs itself and leaves its state untouched when it refuses them,
+        # so only a step that succeeded is finished here; anything else (a refusal, a bad
+        # input, the numpy path, a call out of sequence) is taken by SlaveBase.do_step,
+        # which names what was wrong.
         plant = self.plant
         if not (self.FAST_STEP and plant.c_stepper is not None and self._stepping
                 and 0.0 < step_size < math.inf and current_time + step_size < math.inf):
             return super().do_step(current_time, step_size)
-        inputs, point = self._inputs_of(self), self._law_point_of(self)
-        if not math.isfinite(sum(inputs) + sum(point)):  # (a number that is not a float too)
+        inputs = self._io_of(self)
+        if not math.isfinite(sum(inputs)):  # (a number that is not a float too)
             return super().do_step(current_time, step_size)
+        if step_size != self._h_step:  # (importers keep one step size: snap it once)
+            self._h_step, self._h_snapped = step_size, snapped_step(step_size)
         try:
-            vals = plant.step_values(*inputs, snapped_step(step_size), *point)
+            vals = plant.step_io(inputs, self._h_snapped)
         except Exception:  # noqa: BLE001 - nothing stepped: the checked path says why
             return super().do_step(current_time, step_size)
-        self.__dict__.update(plant.outputs)
         self._inputs_dirty = False
-        # the C step's outputs are the Real outputs in their registered order
-        good = vals if self._outputs_in_order and vals is not None else self._outputs_of(self)
-        if not math.isfinite(sum(good)):  # stepped, but an output is not finite
+        self._y = vals  # the C step's outputs are the Real outputs, in order
+        if not math.isfinite(sum(vals)):  # stepped, but an output is not finite
             try:
                 self._check_finite(self._real_outputs, "output")  # raises, naming it
             except Exception as exc:  # noqa: BLE001 - nothing may reach pythonfmu
                 self._fail(f"step at t={current_time:.6g} s", exc)
                 self._restore_outputs()
                 return False
-        self._good_outputs = good
+        self._good_outputs = self._outvec = vals  # (fmi2GetReal's answer until they change)
         return True
 
     def step(self, t, h):
         plant = self.plant
-        plant.step_values(self.tau1, self.tau2, self.tau3, self.tau4, self.gap, self.normal_x,
-                          self.normal_y, self.stiffness, self.damping,
-                          self.friction_coefficient, self.cutting_force, h, self.law_x,
-                          self.law_y, self.gap_slope)
-        self.__dict__.update(plant.outputs)
+        vals = plant.step_values(self.tau1, self.tau2, self.tau3, self.tau4, self.gap,
+                                 self.normal_x, self.normal_y, self.stiffness, self.damping,
+                                 self.friction_coefficient, self.cutting_force, h, self.law_x,
+                                 self.law_y, self.gap_slope)
+        if vals is None:  # the numpy path
+            self._copy_outputs()
+        else:
+            self._y = vals
 
     def get_internal_state(self):
         return self.plant.get_state()

@@ -58,7 +58,8 @@ class Plant:
         self._w_rows = np.concatenate((mb, mb, m.I_body[5:]))
         self._g_rows = np.concatenate((np.full(self._nb, m.g_xy[0]), np.full(self._nb, m.g_xy[1]),
                                        np.zeros(self._nb)))
-        self.outputs: Dict[str, float] = {}
+        self._vals = None  # the outputs of the last C step, not yet in the dict (outputs)
+        self.outputs = {}
         self._update_outputs()
         self._noise = params.noise_force > 0.0 or params.noise_moment > 0.0
         self.c_stepper = None if c_step is False else fast.stepper(self)
@@ -90,32 +91,54 @@ class Plant:
     def step_values(self, tau1, tau2, tau3, tau4, gap, normal_x, normal_y, stiffness, damping,
                     friction_coefficient, cutting_force, H, law_x=None, law_y=None,
                     gap_slope=0.0):
-        """``step`` with the inputs as plain floats (the slave's hot path: on the C path one
-        ctypes call, which also checks the inputs); law_x, law_y as ``step``'s law_point.
+        """``step`` with the inputs as plain floats; law_x, law_y as ``step``'s law_point.
         Returns the outputs as a list in OUTPUT_NAMES' order on the C path (None on numpy's)."""
-        nat = self.c_stepper
-        if nat is None:
+        if self.c_stepper is None:
             self.step((tau1, tau2, tau3, tau4), ContactLaw(gap, normal_x, normal_y, stiffness,
                       damping, friction_coefficient, cutting_force), H,
                       None if law_x is None else (law_x, law_y), gap_slope)
-            return
+            return None
+        if law_x is None:  # the law is at the step's start tip
+            out = self.outputs
+            law_x, law_y = out["tip_x"], out["tip_y"]
+        return self.step_io((tau1, tau2, tau3, tau4, gap, normal_x, normal_y, stiffness, damping,
+                             friction_coefficient, cutting_force, law_x, law_y, gap_slope), H)
+
+    def step_io(self, inputs, H):
+        """The slave's hot path on the C step: one ctypes call. inputs = the values of
+        fast.IO_INPUTS (torques, contact law, law point and slope), H [s]. Returns the
+        outputs as a list in OUTPUT_NAMES' order (no -0 among them); ModelError names a bad
+        input (the state is untouched then)."""
+        nat = self.c_stepper
+        st = self.state
+        if st is not nat.bound:
+            nat.bind(st, [self.outputs[n] for n in OUTPUT_NAMES])
+        if nat.fn_io is None:  # a library without the one-array entry (the baseline)
+            return self._step_args(nat, st, *inputs, H)
+        io = nat.iobuf
+        try:
+            io[0:14] = inputs
+            io[14] = H
+        except TypeError:  # not numbers: the checked path names them
+            return self._step_args(nat, st, *inputs, H)
+        rc = nat.fn_io(*nat.ptrs)
+        if rc:
+            return self._step_args(nat, st, *inputs, H)  # raises, naming the bad input
+        return self._stepped(nat, st)
+
+    def _step_args(self, nat, st, tau1, tau2, tau3, tau4, gap, normal_x, normal_y, stiffness,
+                   damping, friction_coefficient, cutting_force, law_x, law_y, gap_slope, H):
+        """step_io by fpm_step's 15 arguments, the law re-based in Python: the path of the
+        checks that name a bad input, and of a library without fpm_step_io."""
         out = self.outputs
-        if law_x is not None and (law_x != out["tip_x"] or law_y != out["tip_y"]):
+        if law_x != out["tip_x"] or law_y != out["tip_y"]:
             # (Gauss-Seidel: the law is at the tip already, nothing to move)
             gap = self._rebased_gap(gap, normal_x, normal_y, stiffness, law_x, law_y,
                                     gap_slope)
-        st = self.state
-        if st is not nat.bound:
-            nat.bind(st)
         P, S, W = nat.addr
         try:
-            if nat.fn_in is not None:
-                nat.inbuf[:] = (tau1, tau2, tau3, tau4, gap, normal_x, normal_y, stiffness,
-                                damping, friction_coefficient, cutting_force, H)
-                rc = nat.fn_in(*nat.ptrs)
-            else:
-                rc = nat.fn(P, S, W, tau1, tau2, tau3, tau4, gap, normal_x, normal_y,
-                            stiffness, damping, friction_coefficient, cutting_force, H)
+            rc = nat.fn(P, S, W, tau1, tau2, tau3, tau4, gap, normal_x, normal_y,
+                        stiffness, damping, friction_coefficient, cutting_force, H)
         except (ctypes.ArgumentError, TypeError):  # not floats: check, then pass floats
             tau, law, H = self._checked((tau1, tau2, tau3, tau4), ContactLaw(
                 gap, normal_x, normal_y, stiffness, damping, friction_coefficient,
@@ -127,6 +150,10 @@ class Plant:
                              cutting_force)
             tau, law, H = self._checked(tau, law, H)  # raises for bad inputs
             raise nat.error(rc, st.t, tau, law, H)
+        return self._stepped(nat, st)
+
+    def _stepped(self, nat, st):
+        """After a C step: the state's scalars and the outputs from S."""
         st.t, st.f_n, st.f_t, fx, fy = nat.head.tolist()
         st.f_tip = (fx, fy)
         vals = nat.out.tolist()
@@ -136,8 +163,21 @@ class Plant:
             for i in range(3):
                 vals[8 + i] += p.noise_force * float(nz[i])
                 vals[11 + i] += p.noise_moment * float(nz[3 + i])
-        self.outputs.update(zip(OUTPUT_NAMES, vals))
+        self._vals = vals  # self.outputs from them when asked (the hot path never asks)
         return vals
+
+    @property
+    def outputs(self) -> Dict[str, float]:
+        """The outputs by name (OUTPUT_NAMES) at the current state."""
+        vals = self._vals
+        if vals is not None:
+            self._vals = None
+            self._outputs.update(zip(OUTPUT_NAMES, vals))
+        return self._outputs
+
+    @outputs.setter
+    def outputs(self, values: Dict[str, float]) -> None:
+        self._outputs, self._vals = values, None
 
     def _rebased(self, law: ContactLaw, law_x, law_y, gap_slope=0.0) -> ContactLaw:
         return law._replace(gap=self._rebased_gap(law.gap, law.normal_x, law.normal_y,

@@ -316,5 +316,8 @@ CSRC_API int hc_sample(const double *P, double *X, double *IO)
     out[13] = cond22b;
     out[14] = cond23;
     out[15] = saturated ? 1.0 : 0.0;
+    /* no -0 among the outputs (IEEE -0 + 0 = +0), as the FMI getters report them: the
+     * PythonFMU slave hands them to fmi2GetReal as they are */
+    for (int i = 0; i < 15; i++) out[i] += 0.0;
     return 0;
 }

@@ -353,6 +353,9 @@ CSRC_API void contact_evaluate_io(const ContactParams *p, const double *groove, 
     ContactReport r;
     contact_evaluate(p, groove, io[0], io[1], io[2], io[3], &r);
     memcpy(io + 4, &r, sizeof r);
+    /* no -0 in the report (IEEE -0 + 0 = +0), as the FMI getters report it: the PythonFMU
+     * slave hands these values to fmi2GetReal as they are */
+    for (size_t i = 0; i < sizeof r / sizeof(double); i++) io[4 + i] += 0.0;
 }
 
 CSRC_API int contact_advance_io(const ContactParams *p, double *groove, double *cut, double *io) {

@@ -42,8 +42,8 @@ enum { S_T, S_FN, S_FT, S_FTX, S_FTY, S_HAS_TM, S_SLOT, S_HDR = 8 };
 enum { M_HAS, M_H, M_HASN, M_NX, M_NY, M_HASPC, M_PC0, M_PC1, M_PC2, M_HDR = 10 };
 
 /* return codes (fast.py maps them to the reference's ModelError messages) */
-enum { OK = 0, E_STEP = 1, E_TAU = 2, E_LAW = 3, E_LONG = 4, E_SINGULAR = 10,
-       E_PROJECT = 11, E_NONFINITE = 12 };
+enum { OK = 0, E_STEP = 1, E_TAU = 2, E_LAW = 3, E_LONG = 4, E_LAW_POINT = 5,
+       E_SINGULAR = 10, E_PROJECT = 11, E_NONFINITE = 12 };
 #define MAX_INNER_STEPS 100000  /* integrator.py MAX_INNER_STEPS */
 #define MIN_STEP 1e-9           /* integrator.py MIN_STEP */
 
@@ -929,6 +929,9 @@ static void outputs(const Dims *d, const Par *p, const double *q, const double *
     out[19] = kin + pot + 0.5 * el;
     /* chord angle v: direction of P -> T in the undeflected beam's frame (model.py) */
     out[20] = fpm_atan2(cz * rely[nsub] - sz * relx[nsub], cz * relx[nsub] + sz * rely[nsub]);
+    /* no output is -0 (IEEE -0 + 0 = +0), as the FMI getters report them: the PythonFMU
+     * slave hands this array to fmi2GetReal as it is */
+    for (int i = 0; i < NOUT; i++) out[i] += 0.0;
 }
 
 /* ---------------------------------------------------------------- the step */
@@ -1074,12 +1077,31 @@ CSRC_API int fpm_step(const double *P, double *S, double *W, double tau1, double
     return OK;
 }
 
-/* fpm_step with its 12 inputs in one array (tau1..tau4, gap, nx, ny, k, c, mu, fcut, H): the
- * PythonFMU build's call (fmus/plant/fast.py), since ctypes' cost is per argument */
+/* The PythonFMU build's step in one call (fmus/plant/fast.py; ctypes' cost is per argument):
+ * io[0..10] = tau1..tau4, gap, nx, ny, k, c, mu, fcut; io[11..13] = law_x, law_y, gap_slope,
+ * the point the law was evaluated at and its slope (port contract); io[14] = H [s].
+ * E_LAW_POINT: a law point or slope that is not finite (the caller's checks name it). */
 #if defined(__GNUC__)
 __attribute__((unused))
 #endif
-CSRC_API int fpm_step_in(const double *P, double *S, double *W, const double *in) {
-    return fpm_step(P, S, W, in[0], in[1], in[2], in[3], in[4], in[5], in[6], in[7], in[8],
-                    in[9], in[10], in[11]);
+CSRC_API int fpm_step_io(const double *P, double *S, double *W, const double *io) {
+    double gap = io[4], nx = io[5], ny = io[6], k = io[7];
+    double law_x = io[11], law_y = io[12], slope = io[13];
+    Dims d; SOff so;
+    if (!(isfinite(law_x) && isfinite(law_y))) return E_LAW_POINT;
+    /* integrator.rebased_gap (the native build's plant.c the same): the law moved from
+     * (law_x, law_y) to this step's start tip, the tip of the outputs in S */
+    if (k > 0.0) {
+        dims((int)P[PR_NS], &d); soff(&d, &so);
+        double dx = S[so.out + 4] - law_x, dy = S[so.out + 5] - law_y;
+        if (!(dx == 0.0 && dy == 0.0)) {
+            double norm = fpm_hypot(nx, ny);
+            if (norm > 0.0) {
+                if (!isfinite(slope)) return E_LAW_POINT;
+                gap = gap + ((nx * dx + ny * dy) + slope * (ny * dx - nx * dy)) / norm;
+            }
+        }
+    }
+    return fpm_step(P, S, W, io[0], io[1], io[2], io[3], gap, nx, ny, k, io[8], io[9], io[10],
+                    io[14]);
 }
