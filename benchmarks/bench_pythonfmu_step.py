@@ -6,19 +6,27 @@
 The three slaves of rigid-30s (plant, controller, rigid environment) are driven in this
 process as pythonfmu's C++ side drives them for a master every 2 ms step: get_real of every
 slave's Real outputs, set_real of every connected Real input (inputs are connected to the
-output of the same name), then each slave's do_step. The script runs itself under
-valgrind --tool=callgrind with collection off, warms up (the get/set plans are compiled on
-the first calls), switches collection on for STEPS closed-loop steps (callgrind_control) and
-reads the C steps' shares from the dump: the instructions executed in the three C
-libraries' own code (fmus/plant/csrc/plant_step.c, fmus/controller/csrc/hybrid_law.c,
-fmus/environment/csrc/contact.c, built by fmus/common/clib.py; their maths is their own,
-fpm_math, so no libm time hides outside them). What is left is the slaves' Python around
-them (and the interpreter's and ctypes' own work for it).
+output of the same name), then each slave's do_step. Each set of slaves is counted in its
+own run of this script under valgrind --tool=callgrind with collection off: it warms up
+(the get/set plans are compiled on the first calls), switches collection on for STEPS
+closed-loop steps (callgrind_control) and reads the C steps' shares from the dump: the
+instructions executed in the three C libraries' own code (the plant's, controller's and
+environment's csrc/, built by fmus/common/clib.py; their maths is their own, fpm_math, so
+no libm time hides outside them).
+
+The sets, counted in one sitting:
+- ``baseline``: the slaves of BASELINE (the commit before the plant's speed work), its
+  ``fmus/`` taken from git (``git archive``) into a temporary folder;
+- ``generic``: today's slaves with FAST_STEP = False (SlaveBase.do_step everywhere), the path
+  the fast ones must equal bit for bit;
+- ``fast``: today's slaves as shipped;
+- ``floor``: the same driver around stand-ins that answer at once (a stored list for
+  get_real, nothing for set_real and do_step): the driver's own cost, which stands for
+  pythonfmu's C++ side and is no slave's.
+The slaves' Python is a set's instructions outside the C steps less the floor's.
 
 Instruction counts, not times: the machine this runs on is shared, and wall times there are
-noise; the count of the same work is the same whatever the load. ``--generic`` counts the
-slaves with FAST_STEP = False (SlaveBase.do_step everywhere), the path the fast ones must
-equal bit for bit; the default counts both and their ratio.
+noise; the count of the same work is the same whatever the load.
 """
 from __future__ import annotations
 
@@ -27,16 +35,25 @@ import datetime
 import json
 import os
 import subprocess
+import statistics
 import sys
 import tempfile
+import time
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 sys.path.insert(0, str(REPO / "benchmarks"))
+if os.environ.get("BENCH_PYTHONFMU_TREE"):  # the baseline's run: its fmus/, not today's
+    sys.path.insert(0, os.environ["BENCH_PYTHONFMU_TREE"])
 
 H = 0.002
+#: the commit whose slaves are the baseline (benchmarks/baseline/ keeps its plant step)
+BASELINE = "aa46969"
+KINDS = ("baseline", "generic", "fast", "floor")
 WARMUP = 200
+ROUNDS = 7          # wall-time rounds, the sets alternating
+WALL_STEPS = 5000   # closed-loop steps a round
 STEPS = 500
 # the C libraries of the steps: (key, the prefix of their file name in clib's cache)
 C_LIBRARIES = (("plant", "plant_step-"), ("controller", "hybrid_law-"),
@@ -55,6 +72,28 @@ def closed_loop(fast_step: bool):
         s.FAST_STEP = fast_step
         s.enter_initialization_mode()
         s.exit_initialization_mode()
+    return _wired(slaves)
+
+
+class _StandIn:
+    """A slave that answers at once: the driver's floor (see the module docstring)."""
+
+    def __init__(self, slave):
+        self.vars, self.instance_name = slave.vars, slave.instance_name
+        self._out = [0.0] * len(slave.vars)
+
+    def get_real(self, vrs):
+        return self._out
+
+    def set_real(self, vrs, values):
+        pass
+
+    def do_step(self, t, h):
+        return True
+
+
+def _wired(slaves):
+    """The driver's step() over `slaves`, inputs wired to the outputs of the same name."""
 
     def reals(s, causality):
         return [(v.name, vr) for vr, v in s.vars.items()
@@ -83,35 +122,86 @@ def closed_loop(fast_step: bool):
     return step, slaves
 
 
-def _under_callgrind(kinds, steps: int) -> None:
+def _under_callgrind(kind, steps: int) -> None:
     def ctl(*a):
         subprocess.run(["callgrind_control", *a, str(os.getpid())], capture_output=True)
-    for kind in kinds:
-        step, _slaves = closed_loop(kind == "fast")
-        for _ in range(WARMUP):
-            step()
-        ctl("-z")
-        ctl("-i", "on")
-        for _ in range(steps):
-            step()
-        ctl("-i", "off")
-        ctl("-d", kind)
+    step, slaves = closed_loop(kind != "generic")
+    if kind == "floor":
+        step, _ = _wired([_StandIn(s) for s in slaves])
+    for _ in range(WARMUP):
+        step()
+    ctl("-z")
+    ctl("-i", "on")
+    for _ in range(steps):
+        step()
+    ctl("-i", "off")
+    ctl("-d", kind)
 
 
-def instructions(kinds=("generic", "fast"), steps: int = STEPS) -> dict:
-    """Instructions per closed-loop step: total, in the C steps, outside them, per kind."""
+def _under_wall(kind, steps: int) -> None:
+    """Print the wall time per step [us] of `steps` closed-loop steps after the warm-up."""
+    step, slaves = closed_loop(kind != "generic")
+    if kind == "floor":
+        step, _ = _wired([_StandIn(s) for s in slaves])
+    for _ in range(WARMUP):
+        step()
+    t0 = time.perf_counter()
+    for _ in range(steps):
+        step()
+    print(json.dumps((time.perf_counter() - t0) / steps * 1e6))
+
+
+def wall_times(kinds=KINDS, rounds: int = ROUNDS, steps: int = WALL_STEPS) -> dict:
+    """Median wall time per closed-loop step [us] of each set, each timed in a process of
+    its own, the sets alternating round by round (a load that comes and goes falls on
+    all of them alike)."""
+    work = Path(tempfile.mkdtemp(prefix="bench_pythonfmu_step-wall-"))
+    tree = _baseline_tree(work) if "baseline" in kinds else None
+    times = {k: [] for k in kinds}
+    for _ in range(rounds):
+        for kind in kinds:
+            env = dict(os.environ, PYTHONHASHSEED="0")
+            if kind == "baseline":
+                env["BENCH_PYTHONFMU_TREE"] = str(tree)
+            r = subprocess.run([sys.executable, __file__, "--under-wall", kind, str(steps)],
+                               capture_output=True, text=True, timeout=7200, env=env,
+                               check=True)
+            times[kind].append(json.loads(r.stdout.strip().splitlines()[-1]))
+    res = {f"{k}_wall_us_per_step": round(statistics.median(v), 2) for k, v in times.items()}
+    res.update({f"{k}_wall_us_rounds": [round(x, 2) for x in v] for k, v in times.items()})
+    if {"baseline", "fast"} <= set(kinds):
+        res["wall_fast_over_baseline"] = round(res["fast_wall_us_per_step"]
+                                               / res["baseline_wall_us_per_step"], 3)
+    return res
+
+
+def _baseline_tree(work: Path) -> Path:
+    """BASELINE's fmus/ (its slaves, models and C sources) unpacked under `work`."""
+    tree = work / f"baseline-{BASELINE}"
+    tree.mkdir()
+    archive = subprocess.run(["git", "-C", str(REPO), "archive", BASELINE, "fmus"],
+                             capture_output=True, check=True).stdout
+    subprocess.run(["tar", "-x", "-C", str(tree)], input=archive, check=True)
+    return tree
+
+
+def instructions(kinds=KINDS, steps: int = STEPS) -> dict:
+    """Instructions per closed-loop step: total, in the C steps, outside them, per kind;
+    the slaves' Python (outside the C steps less the floor) and its ratios."""
     work = Path(tempfile.mkdtemp(prefix="bench_pythonfmu_step-cg-"))
-    out = work / "cg.out"
-    env = dict(os.environ, PYTHONHASHSEED="0")
-    subprocess.run(["valgrind", "--tool=callgrind", "--instr-atstart=no",
-                    f"--callgrind-out-file={out}", sys.executable, __file__,
-                    "--under-callgrind", ",".join(kinds), str(steps)],
-                   capture_output=True, text=True, timeout=7200, env=env, check=True)
     res = {}
-    for i, kind in enumerate(kinds, 1):
+    for kind in kinds:
+        out = work / f"cg.{kind}"
+        env = dict(os.environ, PYTHONHASHSEED="0")
+        if kind == "baseline":  # its fmus/ first on the path (the script's own stays 2nd)
+            env["BENCH_PYTHONFMU_TREE"] = str(_baseline_tree(work))
+        subprocess.run(["valgrind", "--tool=callgrind", "--instr-atstart=no",
+                        f"--callgrind-out-file={out}", sys.executable, __file__,
+                        "--under-callgrind", kind, str(steps)],
+                       capture_output=True, text=True, timeout=7200, env=env, check=True)
         # self cost per function (every function: threshold 100 %), summed per library
         r = subprocess.run(["callgrind_annotate", "--inclusive=no", "--threshold=100",
-                            f"{out}.{i}"], capture_output=True, text=True, check=True)
+                            f"{out}.1"], capture_output=True, text=True, check=True)
         total, c = 0, dict.fromkeys((k for k, _ in C_LIBRARIES), 0)
         for line in r.stdout.splitlines():
             if "PROGRAM TOTALS" in line:
@@ -128,9 +218,15 @@ def instructions(kinds=("generic", "fast"), steps: int = STEPS) -> dict:
         for key, _ in C_LIBRARIES:
             res[f"{kind}_c_{key}_per_step"] = round(c[key] / steps)
         res[f"{kind}_outside_c_per_step"] = round((total - inside) / steps)
-    if "generic" in kinds and "fast" in kinds:
-        res["outside_c_fast_over_generic"] = round(
-            res["fast_outside_c_per_step"] / res["generic_outside_c_per_step"], 3)
+    if "floor" in kinds:
+        floor = res["floor_outside_c_per_step"]
+        for kind in kinds:
+            if kind != "floor":
+                res[f"{kind}_slaves_python_per_step"] = res[f"{kind}_outside_c_per_step"] - floor
+    for kind in ("generic", "fast"):
+        if {kind, "baseline", "floor"} <= set(kinds):
+            res[f"slaves_python_{kind}_over_baseline"] = round(
+                res[f"{kind}_slaves_python_per_step"] / res["baseline_slaves_python_per_step"], 3)
     return res
 
 
@@ -146,46 +242,65 @@ def _commit():
 
 def table(d: dict) -> str:
     """docs/benchmarks.md's table of docs/bench/bench_pythonfmu_step.json."""
-    rows = ["| instructions per closed-loop step | generic slaves (FAST_STEP off) | "
-            "fast slaves |", "|---|---:|---:|"]
+    kinds = ("baseline", "generic", "fast")
+    rows = [f"| instructions per closed-loop step | baseline slaves ({d['baseline_commit']}) | "
+            "today's, FAST_STEP off | today's, as shipped |", "|---|---:|---:|---:|"]
     # (the split between the three libraries is not given: callgrind_annotate merges
     # functions of the same name, such as the shared fpm_* maths, across them)
-    inside = {k: sum(d[f"{k}_c_{key}_per_step"] for key, _ in C_LIBRARIES)
-              for k in ("generic", "fast")}
-    rows.append(f"| in the C steps (plant_step.c, hybrid_law.c, contact.c) | "
-                f"{inside['generic']:,} | {inside['fast']:,} |")
-    rows.append(f"| **outside the C steps (the slaves' Python)** | "
-                f"**{d['generic_outside_c_per_step']:,}** | "
-                f"**{d['fast_outside_c_per_step']:,}** |")
-    rows.append(f"| total | {d['generic_instructions_per_step']:,} | "
-                f"{d['fast_instructions_per_step']:,} |")
+    inside = {k: sum(d[f"{k}_c_{key}_per_step"] for key, _ in C_LIBRARIES) for k in kinds}
+    rows.append("| in the C steps (the three csrc/ libraries) | "
+                + " | ".join(f"{inside[k]:,}" for k in kinds) + " |")
+    rows.append("| outside them: the driver (pythonfmu's side, stand-in slaves) | "
+                + " | ".join(f"{d['floor_outside_c_per_step']:,}" for _ in kinds) + " |")
+    rows.append("| **outside them: the slaves' Python** | "
+                + " | ".join(f"**{d[f'{k}_slaves_python_per_step']:,}**" for k in kinds) + " |")
+    rows.append("| total | " + " | ".join(f"{d[f'{k}_instructions_per_step']:,}" for k in kinds)
+                + " |")
+    if "fast_wall_us_per_step" in d:
+        rows.append("| wall time per step, the driver's included (median) | "
+                    + " | ".join(f"{d[f'{k}_wall_us_per_step']:.2f} us" for k in kinds) + " |")
     return "\n".join(rows) + (
-        f"\n\nOutside the C steps, fast / generic = {d['outside_c_fast_over_generic']:.3f} "
-        f"(callgrind, {d['steps']} steps after {d['warmup']}; commit {d['commit']}, "
-        f"load average {d['load_average_before'][0]} during the sitting: instruction counts "
-        f"do not depend on it).")
+        f"\n\nThe slaves' Python, as shipped / baseline = "
+        f"{d['slaves_python_fast_over_baseline']:.3f}; FAST_STEP off / baseline = "
+        f"{d['slaves_python_generic_over_baseline']:.3f} (callgrind, {d['steps']} steps after "
+        f"{d['warmup']}; commit {d['commit']}, load average {d['load_average_before'][0]} "
+        f"during the sitting: instruction counts do not depend on it)."
+        + (f" Wall time, as shipped / baseline = {d['wall_fast_over_baseline']:.3f}: medians "
+           f"of {d['wall_rounds']} alternating rounds of {d['wall_steps']:,} steps, each set "
+           f"in a process of its own; the driver alone takes "
+           f"{d['floor_wall_us_per_step']:.2f} us a step." if "wall_fast_over_baseline" in d
+           else ""))
 
 
 def main(argv=None) -> int:
-    if len(sys.argv) > 1 and sys.argv[1] == "--under-callgrind":
-        _under_callgrind(sys.argv[2].split(","), int(sys.argv[3]))
+    if len(sys.argv) > 1 and sys.argv[1] in ("--under-callgrind", "--under-wall"):
+        (_under_callgrind if sys.argv[1] == "--under-callgrind" else _under_wall)(
+            sys.argv[2], int(sys.argv[3]))
         sys.stdout.flush()
         os._exit(0)  # no dlclose of the C libraries at exit
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", type=Path)
     ap.add_argument("--steps", type=int, default=STEPS)
-    ap.add_argument("--generic", action="store_true", help="count the generic slaves only")
-    ap.add_argument("--fast", action="store_true", help="count the fast slaves only")
+    ap.add_argument("--rounds", type=int, default=ROUNDS,
+                    help="wall-time rounds (0: instruction counts only)")
+    ap.add_argument("--kinds", default=",".join(KINDS),
+                    help=f"the sets to count, of {','.join(KINDS)} (default: all)")
     a = ap.parse_args(argv)
-    kinds = ("generic",) if a.generic else ("fast",) if a.fast else ("generic", "fast")
+    kinds = tuple(k for k in a.kinds.split(",") if k)
+    if not kinds or set(kinds) - set(KINDS):
+        ap.error(f"--kinds {a.kinds!r}: give some of {','.join(KINDS)}")
     res = {"benchmark": "benchmarks/bench_pythonfmu_step.py",
            "about": "the PythonFMU set of rigid-30s (plant, controller, rigid environment) "
                     "in-process: get_real, set_real, do_step per slave per 2 ms step; "
-                    "instructions per step (callgrind), in the C steps and outside them",
+                    "instructions per step (callgrind), in the C steps and outside them; "
+                    "median wall time per step over alternating rounds",
            "date_utc": datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M"),
            "commit": _commit(), "cores": os.cpu_count(), "load_average_before": _load(),
-           "warmup": WARMUP, "steps": a.steps}
+           "warmup": WARMUP, "steps": a.steps, "baseline_commit": BASELINE}
     res.update(instructions(kinds, a.steps))
+    if a.rounds > 0:
+        res["wall_rounds"], res["wall_steps"] = a.rounds, WALL_STEPS
+        res.update(wall_times(kinds, a.rounds))
     res["load_average_after"] = _load()
     for k, v in res.items():
         print(f"{k}: {v}")

@@ -933,7 +933,8 @@ SOURCES: Dict[str, Source] = {
         ("docs/bench/bench_pythonfmu_step.json",),
         (("python", "benchmarks/bench_pythonfmu_step.py", "--out", "docs/bench"),),
         minutes=1, note="instructions per closed-loop step of the PythonFMU slaves "
-                        "(callgrind), inside and outside the C steps, generic and fast"),
+                        "(callgrind), inside and outside the C steps: the baseline "
+                        "commit's, generic and fast, and the driver alone"),
     "plant-substeps": Source(
         ("docs/bench/plant_substeps.json",),
         (("python", "benchmarks/plant_substeps.py", "--out", "docs/bench"),), minutes=1,
