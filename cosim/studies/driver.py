@@ -509,7 +509,12 @@ def run_study(study: Study, out_dir, *, client=None, workers: Optional[int] = No
         """Collect the points that finish within half a second; note a lost scheduler."""
         nonlocal lost
         try:
-            done, _ = wait(list(futures.values()), timeout=0.5, return_when="FIRST_COMPLETED")
+            # on this study's client: dask's wait runs on the default client's loop, which
+            # is another client's in a process with two (a notebook's, a benchmark's), where
+            # a finished point was then only seen at the timeout (rows 0.25 s late)
+            with client.as_current():
+                done, _ = wait(list(futures.values()), timeout=0.5,
+                               return_when="FIRST_COMPLETED")
         except (TimeoutError, asyncio.TimeoutError):
             done = []
         except FuturesCancelledError:         # a lost scheduler cancels them all

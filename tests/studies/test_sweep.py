@@ -252,6 +252,32 @@ def test_interrupted_study_keeps_finished_rows_and_resumes(built_fmus, client, t
 
 
 @pytest.mark.fmu
+def test_the_driver_waits_on_its_own_client_when_another_is_the_default(
+        built_fmus, client, tmp_path, monkeypatch):
+    """dask's wait runs on the default client's loop: with a second client made after the
+    study's (a notebook's, a benchmark's), every wait must be the study's own, or a finished
+    point is only seen at the wait's timeout."""
+    import dask.distributed
+    from dask.distributed import Client, default_client
+    from cosim.studies.driver import run_study
+    fmus = built_fmus.path("FlexibleManipulator").parent
+    st = S.load(_write(tmp_path, "two", '[parameters]\n"controller.force_max" = [0.1, 0.2]\n'
+                       'stop = 0.1\n'))
+    real_wait, seen = dask.distributed.wait, []
+
+    def spy(*a, **k):
+        seen.append(default_client() is client)
+        return real_wait(*a, **k)
+    monkeypatch.setattr(dask.distributed, "wait", spy)
+    with Client(client.cluster, set_as_default=True) as other:
+        assert default_client() is other
+        res = run_study(st, tmp_path / "out", client=client, fmu_dir=fmus, progress=False,
+                        plot=False)
+    assert res.count("completed") == 2
+    assert seen and all(seen), seen
+
+
+@pytest.mark.fmu
 def test_seeded_sampled_study_reproduces_on_the_workers(built_fmus, client, tmp_path):
     from cosim.studies.driver import run_study
     fmus = built_fmus.path("FlexibleManipulator").parent
