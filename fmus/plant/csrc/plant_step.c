@@ -16,7 +16,8 @@
  *      mirroring integrator.StepMaps in one of two slots, S[S_SLOT] saying which: a step
  *      builds its maps in the other slot and commits by flipping the index, not by
  *      copying ~9 kB; the outputs),
- *   W  scratch (kinematics, the predictor's and the new maps, vectors).
+ *   W  scratch (kinematics, the predictor's and the new maps, vectors), all zero when
+ *      allocated: terms() zeroes E once per W and marks it done in W itself.
  * The state is written only when the step succeeded (the maps of the step are built in W and
  * copied), so an error leaves S as it was, like the reference's exceptions leave PlantState.
  */
@@ -96,7 +97,7 @@ static void soff(const Dims *d, SOff *s) {
 /* work offsets */
 typedef struct {
     long E, bias, WE, M, h, Meff, lu, piv, B, G, WC, Ma, ga, v, fe, base, phi, za, zb, z, zp,
-         q1, qd1, qdd, mfresh, mnew, size;
+         q1, qd1, qdd, mfresh, mnew, e_zeroed, size;
 } WOff;
 
 static void woff(const Dims *d, WOff *w) {
@@ -128,6 +129,7 @@ static void woff(const Dims *d, WOff *w) {
     w->qdd = o; o += n;
     w->mfresh = o; o += d->size;
     w->mnew = o; o += d->size;
+    w->e_zeroed = o; o += 1;   /* 1.0 once terms() has zeroed E (W starts all zero) */
     w->size = o;
 }
 
@@ -184,7 +186,8 @@ static void sublinks(const Par *p, int nsub, const double *q, const double *qd, 
 }
 
 static void terms(const Dims *d, const Par *p, const double *q, const double *qd,
-                  double *E, double *bias, double *WE, double *M, double *hv, Scal *sc) {
+                  double *E, double *bias, double *WE, double *M, double *hv, Scal *sc,
+                  double *e_zeroed) {
     const double *H = p->hdr;
     int n = d->n, npt = d->npt, nsub = d->nsub, R = d->R, ns = d->ns;
     double t1 = q[0], t2 = q[1], t3 = q[2], t4 = q[3];
@@ -232,7 +235,13 @@ static void terms(const Dims *d, const Par *p, const double *q, const double *qd
         rely[nsub] = ay;
     }
 
-    memset(E, 0, sizeof(double) * (size_t)R * n);
+    /* E's zero entries are the same at every call (the chain's structure: every entry
+     * written below is written at every call) and nothing else writes E, so it is zeroed
+     * once per scratch W, not at every call */
+    if (*e_zeroed == 0.0) {
+        memset(E, 0, sizeof(double) * (size_t)R * n);
+        *e_zeroed = 1.0;
+    }
 #define EE(r, c) E[(long)(r) * n + (c)]
     /* arm links' centres of mass */
     EE(0, 0) = f1 * x1; EE(npt, 0) = f1 * y1;
@@ -979,7 +988,7 @@ static int step_once(const double *P, double *S, double *W, double tau1, double 
     int rc;
     if (mp[M_HAS] == 0.0 || mp[M_H] != h) {
         mp = W + wo.mfresh;
-        terms(&d, &p, q0, qd0, E, bias, WE, M, hv, &sc);
+        terms(&d, &p, q0, qd0, E, bias, WE, M, hv, &sc, W + wo.e_zeroed);
         if ((rc = maps(&d, &p, W, &wo, M, hv, &sc, E, qd0, h, &law, mp))) return rc;
         powers(&d, mp, &law, law.contact && S[S_FN] > 0.0);
     }
@@ -988,7 +997,7 @@ static int step_once(const double *P, double *S, double *W, double tau1, double 
     /* corrector: terms at the mean of the start and the predicted end */
     double qm[n], qdm[n];
     for (int i = 0; i < n; i++) { qm[i] = z[i] * 0.5 + q0[i]; qdm[i] = (z[n + i] + qd0[i]) * 0.5; }
-    terms(&d, &p, qm, qdm, E, bias, WE, M, hv, &sc);
+    terms(&d, &p, qm, qdm, E, bias, WE, M, hv, &sc, W + wo.e_zeroed);
     if ((rc = maps(&d, &p, W, &wo, M, hv, &sc, E, qd0, h, &law, m))) return rc;
     double f_n, f_t;
     double *qdp = W + wo.qdd;
