@@ -139,6 +139,7 @@ def main(argv=None) -> int:
     from cosim.engine.baseline import run_bare_loop
     from cosim.engine.master import Master
     from cosim.engine.system import build_system
+    from fmus.plant import fast
     res = {"benchmark": "benchmarks/bench_plant_step.py",
            "about": "the plant's C step (fmus/plant/csrc/plant_step.c) against its baseline "
                     "(benchmarks/baseline/plant_step_aa46969.c) on rigid-30s's recorded plant "
@@ -150,7 +151,7 @@ def main(argv=None) -> int:
     inputs = R.record_inputs("rigid-30s")
     res["steps"] = len(inputs["tau1"])
     libs = {"baseline": R.baseline_library(work),
-            "new": R.typed(ctypes.CDLL(str(R.compile_step(NEW, work))))}
+            "new": fast.typed(ctypes.CDLL(str(R.compile_step(NEW, work))))}
     recs, exes, inps = {}, {}, {}
     args = None
     for name, src in BUILDS:

@@ -71,19 +71,9 @@ def compile_step(source: Path, dest_dir: Path) -> Path:
 def baseline_library(dest_dir: Path | None = None):
     """The baseline step as a ctypes library with fast.library()'s argument types."""
     from fmus.common import clib
+    from fmus.plant import fast
     path = compile_step(BASELINE, Path(dest_dir) if dest_dir else clib._cache_dir())
-    return typed(ctypes.CDLL(str(path)))
-
-
-def typed(lib):
-    vp, d = ctypes.c_void_p, ctypes.c_double
-    lib.fpm_layout.argtypes = [ctypes.c_int, ctypes.POINTER(ctypes.c_long)]
-    lib.fpm_layout.restype = ctypes.c_int
-    lib.fpm_step.argtypes = [vp, vp, vp] + [d] * 12
-    lib.fpm_step.restype = ctypes.c_int
-    lib.fpm_outputs.argtypes = [vp, vp, vp]
-    lib.fpm_outputs.restype = ctypes.c_int
-    return lib
+    return fast.typed(ctypes.CDLL(str(path)))
 
 
 def replay(inputs: dict, lib=None, H: float = 0.002, capture: bool = False):

@@ -57,6 +57,23 @@ _lib_tried = False
 _refused = ""  # why the last stepper() call returned None for a plant's parameters
 
 
+def typed(lib):
+    """`lib` (a ctypes library of a plant step source) with its entries' argument types set;
+    fpm_step_io's where it has one (the benchmark's baseline has not). AttributeError for a
+    library without the others."""
+    vp, d = ctypes.c_void_p, ctypes.c_double
+    lib.fpm_layout.argtypes = [ctypes.c_int, ctypes.POINTER(ctypes.c_long)]
+    lib.fpm_layout.restype = ctypes.c_int
+    lib.fpm_step.argtypes = [vp, vp, vp] + [d] * 12
+    lib.fpm_step.restype = ctypes.c_int
+    lib.fpm_outputs.argtypes = [vp, vp, vp]
+    lib.fpm_outputs.restype = ctypes.c_int
+    if hasattr(lib, "fpm_step_io"):
+        lib.fpm_step_io.argtypes = None  # called with ctypes objects only
+        lib.fpm_step_io.restype = ctypes.c_int
+    return lib
+
+
 def library():
     """The ctypes library with argument types set, or None (clib.reason(SOURCE) says why)."""
     global _lib, _lib_tried
@@ -65,15 +82,8 @@ def library():
         lib = clib.load(SOURCE)
         if lib is not None:
             try:
-                vp, d = ctypes.c_void_p, ctypes.c_double
-                lib.fpm_layout.argtypes = [ctypes.c_int, ctypes.POINTER(ctypes.c_long)]
-                lib.fpm_layout.restype = ctypes.c_int
-                lib.fpm_step.argtypes = [vp, vp, vp] + [d] * 12
-                lib.fpm_step.restype = ctypes.c_int
-                lib.fpm_outputs.argtypes = [vp, vp, vp]
-                lib.fpm_outputs.restype = ctypes.c_int
-                lib.fpm_step_io.argtypes = None  # called with ctypes objects only
-                lib.fpm_step_io.restype = ctypes.c_int
+                lib = typed(lib)
+                lib.fpm_step_io  # noqa: B018 - the project's library has the one-array entry
             except AttributeError:  # a library without the expected symbols
                 lib = None
         _lib = lib
