@@ -365,16 +365,26 @@ class SlaveBase(Fmi2Slave):
         """Restore what get_internal_state() returned (a deep copy of it)."""
 
     # ------------------------------------------------------------------ checks
-    def _check_finite(self, entries, what: str) -> None:
-        # hot path (every step): one C-level attrgetter (or the slave's fast_getter) and one
-        # sum; the culprit is looked for only if the sum is not finite (large finite values
-        # may overflow: then nothing is found and the check passes)
+    def _values_of(self, entries):
+        """The values of `entries` ((name, getter) of registered variables, such as
+        _real_outputs) by one compiled getter: a C-level attrgetter or the slave's
+        fast_getter where they serve."""
         key = id(entries), len(entries)
         fast = self._fast_get.get(key)
         if fast is None:
             fast = self._fast_get[key] = self._values_getter([n for n, _ in entries],
                                                              [g for _, g in entries])
-        values = fast(self)
+        return fast(self)
+
+    def _output_values(self):
+        """The Real outputs' values, in _real_outputs' order."""
+        return self._values_of(self._real_outputs)
+
+    def _check_finite(self, entries, what: str) -> None:
+        # hot path (every step): one compiled getter (_values_of) and one sum; the culprit
+        # is looked for only if the sum is not finite (large finite values may overflow:
+        # then nothing is found and the check passes)
+        values = self._values_of(entries)
         if math.isfinite(sum(values)):
             return values
         for (name, _), value in zip(entries, values):
@@ -591,6 +601,24 @@ class SlaveBase(Fmi2Slave):
             self._fail(f"step at t={current_time:.6g} s", exc)
             self._restore_outputs()
             return False
+        return True
+
+    def _fast_step_done(self, current_time: float, good, vec) -> bool:
+        """The end of a subclass's fast do_step, once its model has stepped: `good` the Real
+        outputs' values (_real_outputs' order) are checked finite and kept as the last good
+        ones, `vec` (the same values as a list of floats with no -0, or None) becomes
+        fmi2GetReal's answer. An output that is not finite is logged by name, the outputs
+        go back to the last good step's and the step fails, as in do_step."""
+        self._inputs_dirty = False  # the step computed the outputs from these inputs
+        if not math.isfinite(sum(good)):
+            try:
+                self._check_finite(self._real_outputs, "output")  # raises, naming it
+            except Exception as exc:  # noqa: BLE001 - nothing may reach pythonfmu
+                self._fail(f"step at t={current_time:.6g} s", exc)
+                self._restore_outputs()
+                return False
+        self._good_outputs = good
+        self._outvec = vec
         return True
 
     def _refuse(self, current_time, step_size) -> bool:

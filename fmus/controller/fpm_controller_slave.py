@@ -280,7 +280,6 @@ class HybridController(SlaveBase):
         h, law = self._h_ok, self.law
         Ts = law.p.Ts
         vec = self._outvec  # held between samples
-        self._outvec = None
         y = None
         end = current_time + h - 0.5 * min(h, Ts)
         t_first, k = self._t_first, self._k
@@ -306,18 +305,7 @@ class HybridController(SlaveBase):
                 self._restore_outputs()
                 return False
             vec = y if self._vec_ok else None
-        self._inputs_dirty = False
-        good = self._y
-        if not math.isfinite(sum(good)):  # sampled, but an output is not finite
-            try:
-                self._check_finite(self._real_outputs, "output")  # raises, naming it
-            except Exception as exc:  # noqa: BLE001 - nothing may reach pythonfmu
-                self._fail(f"step at t={current_time:.6g} s", exc)
-                self._restore_outputs()
-                return False
-        self._good_outputs = good
-        self._outvec = vec
-        return True
+        return self._fast_step_done(current_time, self._y, vec)
 
     def step(self, t, h):
         if h != self._h_ok:

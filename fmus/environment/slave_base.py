@@ -205,24 +205,18 @@ class EnvironmentSlave:
         u = _TIP_OF(self)
         if not abs(u[0]) + abs(u[1]) + abs(u[2]) + abs(u[3]) < self.INPUT_LIMIT:
             return super().do_step(current_time, step_size)
-        self._outvec = None
         try:
             report = self._advance(u)
-            self._inputs_dirty = False
-            vec_of = self._vec_of
-            if vec_of is not None:  # the outputs from the step's report, as a list
-                vec = list(vec_of(report))
-                vec.append(self._state.area + 0.0)
-            if vec_of is None or not math.isfinite(sum(vec)):
-                # (the cached report again, and cut_area: the generic output check's values)
-                self._good_outputs = self._check_finite(self._real_outputs, "output")
-                return True
         except Exception as exc:  # noqa: BLE001 - nothing may reach pythonfmu
             self._fail(f"step at t={current_time:.6g} s", exc)
             self._restore_outputs()
             return False
-        self._good_outputs = self._outvec = vec
-        return True
+        vec_of = self._vec_of
+        if vec_of is None:  # (outputs not laid out as the report: read one by one)
+            return self._fast_step_done(current_time, self._output_values(), None)
+        vec = list(vec_of(report))  # the outputs from the step's report, then cut_area
+        vec.append(self._state.area + 0.0)
+        return self._fast_step_done(current_time, vec, vec)
 
     def report(self) -> ContactReport:
         """The model's report for the current inputs (cached per input set and state)."""

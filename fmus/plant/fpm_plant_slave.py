@@ -93,17 +93,8 @@ class FlexibleManipulator(SlaveBase):
             vals = plant.step_io(inputs, self._h_snapped)
         except Exception:  # noqa: BLE001 - nothing stepped: the checked path says why
             return super().do_step(current_time, step_size)
-        self._inputs_dirty = False
         self._y = vals  # the C step's outputs are the Real outputs, in order
-        if not math.isfinite(sum(vals)):  # stepped, but an output is not finite
-            try:
-                self._check_finite(self._real_outputs, "output")  # raises, naming it
-            except Exception as exc:  # noqa: BLE001 - nothing may reach pythonfmu
-                self._fail(f"step at t={current_time:.6g} s", exc)
-                self._restore_outputs()
-                return False
-        self._good_outputs = self._outvec = vals  # (fmi2GetReal's answer until they change)
-        return True
+        return self._fast_step_done(current_time, vals, vals)
 
     def step(self, t, h):
         plant = self.plant
