@@ -32,6 +32,7 @@ from __future__ import annotations
 
 import argparse
 import datetime
+import functools
 import json
 import os
 import subprocess
@@ -122,14 +123,21 @@ def _wired(slaves):
     return step, slaves
 
 
-def _under_callgrind(kind, steps: int) -> None:
-    def ctl(*a):
-        subprocess.run(["callgrind_control", *a, str(os.getpid())], capture_output=True)
+def _warm_driver(kind):
+    """The driver's step() over the set `kind`, after WARMUP steps (the get/set plans are
+    compiled on the first calls)."""
     step, slaves = closed_loop(kind != "generic")
     if kind == "floor":
         step, _ = _wired([_StandIn(s) for s in slaves])
     for _ in range(WARMUP):
         step()
+    return step
+
+
+def _under_callgrind(kind, steps: int) -> None:
+    def ctl(*a):
+        subprocess.run(["callgrind_control", *a, str(os.getpid())], capture_output=True)
+    step = _warm_driver(kind)
     ctl("-z")
     ctl("-i", "on")
     for _ in range(steps):
@@ -140,11 +148,7 @@ def _under_callgrind(kind, steps: int) -> None:
 
 def _under_wall(kind, steps: int) -> None:
     """Print the wall time per step [us] of `steps` closed-loop steps after the warm-up."""
-    step, slaves = closed_loop(kind != "generic")
-    if kind == "floor":
-        step, _ = _wired([_StandIn(s) for s in slaves])
-    for _ in range(WARMUP):
-        step()
+    step = _warm_driver(kind)
     t0 = time.perf_counter()
     for _ in range(steps):
         step()
@@ -155,17 +159,12 @@ def wall_times(kinds=KINDS, rounds: int = ROUNDS, steps: int = WALL_STEPS) -> di
     """Median wall time per closed-loop step [us] of each set, each timed in a process of
     its own, the sets alternating round by round (a load that comes and goes falls on
     all of them alike)."""
-    work = Path(tempfile.mkdtemp(prefix="bench_pythonfmu_step-wall-"))
-    tree = _baseline_tree(work) if "baseline" in kinds else None
     times = {k: [] for k in kinds}
     for _ in range(rounds):
         for kind in kinds:
-            env = dict(os.environ, PYTHONHASHSEED="0")
-            if kind == "baseline":
-                env["BENCH_PYTHONFMU_TREE"] = str(tree)
             r = subprocess.run([sys.executable, __file__, "--under-wall", kind, str(steps)],
-                               capture_output=True, text=True, timeout=7200, env=env,
-                               check=True)
+                               capture_output=True, text=True, timeout=7200,
+                               env=_env(kind), check=True)
             times[kind].append(json.loads(r.stdout.strip().splitlines()[-1]))
     res = {f"{k}_wall_us_per_step": round(statistics.median(v), 2) for k, v in times.items()}
     res.update({f"{k}_wall_us_rounds": [round(x, 2) for x in v] for k, v in times.items()})
@@ -175,14 +174,24 @@ def wall_times(kinds=KINDS, rounds: int = ROUNDS, steps: int = WALL_STEPS) -> di
     return res
 
 
-def _baseline_tree(work: Path) -> Path:
-    """BASELINE's fmus/ (its slaves, models and C sources) unpacked under `work`."""
-    tree = work / f"baseline-{BASELINE}"
+@functools.lru_cache(maxsize=None)
+def _baseline_tree() -> Path:
+    """BASELINE's fmus/ (its slaves, models and C sources), unpacked once a run."""
+    tree = Path(tempfile.mkdtemp(prefix="bench_pythonfmu_step-")) / f"baseline-{BASELINE}"
     tree.mkdir()
     archive = subprocess.run(["git", "-C", str(REPO), "archive", BASELINE, "fmus"],
                              capture_output=True, check=True).stdout
     subprocess.run(["tar", "-x", "-C", str(tree)], input=archive, check=True)
     return tree
+
+
+def _env(kind) -> dict:
+    """The environment of the set `kind`'s process: the baseline's has BASELINE's fmus/
+    first on its path (the script's own stays second)."""
+    env = dict(os.environ, PYTHONHASHSEED="0")
+    if kind == "baseline":
+        env["BENCH_PYTHONFMU_TREE"] = str(_baseline_tree())
+    return env
 
 
 def instructions(kinds=KINDS, steps: int = STEPS) -> dict:
@@ -192,13 +201,11 @@ def instructions(kinds=KINDS, steps: int = STEPS) -> dict:
     res = {}
     for kind in kinds:
         out = work / f"cg.{kind}"
-        env = dict(os.environ, PYTHONHASHSEED="0")
-        if kind == "baseline":  # its fmus/ first on the path (the script's own stays 2nd)
-            env["BENCH_PYTHONFMU_TREE"] = str(_baseline_tree(work))
         subprocess.run(["valgrind", "--tool=callgrind", "--instr-atstart=no",
                         f"--callgrind-out-file={out}", sys.executable, __file__,
                         "--under-callgrind", kind, str(steps)],
-                       capture_output=True, text=True, timeout=7200, env=env, check=True)
+                       capture_output=True, text=True, timeout=7200, env=_env(kind),
+                       check=True)
         # self cost per function (every function: threshold 100 %), summed per library
         r = subprocess.run(["callgrind_annotate", "--inclusive=no", "--threshold=100",
                             f"{out}.1"], capture_output=True, text=True, check=True)
