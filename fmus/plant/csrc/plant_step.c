@@ -1089,17 +1089,17 @@ CSRC_API int fpm_step(const double *P, double *S, double *W, double tau1, double
 /* The PythonFMU build's step in one call (fmus/plant/fast.py; ctypes' cost is per argument):
  * io[0..10] = tau1..tau4, gap, nx, ny, k, c, mu, fcut; io[11..13] = law_x, law_y, gap_slope,
  * the point the law was evaluated at and its slope (port contract); io[14] = H [s].
- * On return io[4] is the gap re-based to the step's start tip, as the step used it (the
- * native build's messages quote it). E_LAW_POINT: a law point or slope that is not finite
- * (the caller's checks name it). The native plant.c steps through it too. */
-CSRC_API int fpm_step_io(const double *P, double *S, double *W, double *io) {
+ * E_LAW_POINT: a law point or slope that is not finite (the caller's checks name it). */
+#if defined(__GNUC__)
+__attribute__((unused))
+#endif
+CSRC_API int fpm_step_io(const double *P, double *S, double *W, const double *io) {
     double gap = io[4], nx = io[5], ny = io[6], k = io[7];
     double law_x = io[11], law_y = io[12], slope = io[13];
     Dims d; SOff so;
     if (!(isfinite(law_x) && isfinite(law_y))) return E_LAW_POINT;
-    /* integrator.rebased_gap: the law moved from (law_x, law_y) to this step's start tip
-     * (the tip of the outputs in S), along the normal and, by the law's gap_slope, along
-     * the tangent (ny, -nx) */
+    /* integrator.rebased_gap (the native build's plant.c the same): the law moved from
+     * (law_x, law_y) to this step's start tip, the tip of the outputs in S */
     if (k > 0.0) {
         dims((int)P[PR_NS], &d); soff(&d, &so);
         double dx = S[so.out + 4] - law_x, dy = S[so.out + 5] - law_y;
@@ -1111,7 +1111,6 @@ CSRC_API int fpm_step_io(const double *P, double *S, double *W, double *io) {
             }
         }
     }
-    io[4] = gap;
     return fpm_step(P, S, W, io[0], io[1], io[2], io[3], gap, nx, ny, k, io[8], io[9], io[10],
                     io[14]);
 }

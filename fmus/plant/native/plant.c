@@ -207,17 +207,23 @@ int model_setup(Instance *inst, char *err, size_t n) {
 
 FmuStatus model_step(Instance *inst, double t, double h) {
     Model *m = inst->model;
-    double nx = V(normal_x), ny = V(normal_y), k = V(stiffness), gap;
+    double gap = V(gap), nx = V(normal_x), ny = V(normal_y), k = V(stiffness);
     double tau[4] = {V(tau1), V(tau2), V(tau3), V(tau4)};
-    /* the PythonFMU build's call: the law re-based to the step's start tip in plant_step.c */
-    double io[15] = {tau[0], tau[1], tau[2], tau[3], V(gap), nx, ny, k, V(damping),
-                     V(friction_coefficient), V(cutting_force), V(law_x), V(law_y),
-                     V(gap_slope), h};
     char b[7][32];
     int rc, i;
     (void)t;
-    rc = fpm_step_io(m->P, m->S, m->W, io);
-    gap = io[4];  /* re-based, as the step used it */
+    /* integrator.rebased_gap: the law moved from (law_x, law_y) to this step's start tip,
+     * along the normal and, by the law's gap_slope, along the tangent (ny, -nx) */
+    if (k > 0.0) {
+        double dx = V(tip_x) - V(law_x), dy = V(tip_y) - V(law_y);
+        if (!(dx == 0.0 && dy == 0.0)) {
+            double norm = fpm_hypot(nx, ny);
+            if (norm > 0.0)
+                gap = gap + ((nx * dx + ny * dy) + V(gap_slope) * (ny * dx - nx * dy)) / norm;
+        }
+    }
+    rc = fpm_step(m->P, m->S, m->W, tau[0], tau[1], tau[2], tau[3], gap, nx, ny, k,
+                  V(damping), V(friction_coefficient), V(cutting_force), h);
     if (rc == OK) {
         copy_outputs(inst);
         i = first_nonfinite(inst, C_OUTPUT);
@@ -228,16 +234,7 @@ FmuStatus model_step(Instance *inst, double t, double h) {
         }
         return FMU_OK;
     }
-    /* the reference's messages (integrator.rebased_gap, ContactLaw.checked,
-     * fast.CStepper.error) */
-    if (rc == E_LAW_POINT) {  /* (the glue refuses non-finite inputs before the step) */
-        const char *name = !isfinite(V(law_x)) ? "law_x" : !isfinite(V(law_y)) ? "law_y"
-                                                                                : "gap_slope";
-        double v = !isfinite(V(law_x)) ? V(law_x) : !isfinite(V(law_y)) ? V(law_y)
-                                                                        : V(gap_slope);
-        fmu_error(inst, "contact input %s = %s is not finite", name, py_repr(v, b[0]));
-        return FMU_ERROR;
-    }
+    /* the reference's messages (ContactLaw.checked, fast.CStepper.error) */
     if (rc == E_LAW) {
         static const char *const names[4] = {"stiffness", "damping", "friction_coefficient",
                                               "cutting_force"};
